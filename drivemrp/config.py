@@ -1,0 +1,241 @@
+"""YAML configs loaded into typed, frozen dataclasses.
+
+A config class is a frozen dataclass whose fields are ``int``, ``float``,
+``bool``, ``str``, ``Literal[...]``, ``tuple[...]`` of those, ``dict[str, float]``
+or another config dataclass (a YAML section). Ranges live in the field's
+metadata (see :func:`setting`). Every problem is a :class:`ConfigError` naming
+the file (or ``--set``), the dotted key and what was expected.
+
+Example::
+
+    cfg = load_config(ProceduralSceneConfig, "configs/scenes/procedural.yaml",
+                      overrides=["layout.lanes_max=4"])
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from drivemrp.errors import ConfigError
+
+C = TypeVar("C")
+
+_MISSING = dataclasses.MISSING
+
+
+def setting(default: Any, *, min: float | None = None, max: float | None = None, doc: str = "",
+            ordered: bool = False) -> Any:
+    """A config field with an allowed range and a one-line description.
+
+    ``min``/``max`` bound a number or every element of a tuple of numbers;
+    ``ordered=True`` asks a tuple to be non-decreasing (a ``(low, high)`` range).
+    """
+    metadata = {"min": min, "max": max, "doc": doc, "ordered": ordered}
+    if isinstance(default, (list, dict)):
+        raise TypeError("use tuples (immutable) for sequence defaults")
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def section(cls: type) -> Any:
+    """A nested config section with its class's defaults."""
+    return dataclasses.field(default_factory=cls)
+
+
+def load_yaml_mapping(path: str | Path) -> dict:
+    """Read a YAML file that must hold a mapping (``yaml.safe_load`` only)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: config file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot read config file ({exc})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({exc})".replace("\n", " ")) from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of keys at the top level, got {type(data).__name__}")
+    return data
+
+
+def load_config(cls: type[C], path: str | Path | None = None, overrides: Sequence[str] = ()) -> C:
+    """Build ``cls`` from defaults, then the YAML file at ``path``, then ``KEY=VALUE`` overrides."""
+    data = load_yaml_mapping(path) if path is not None else {}
+    source = str(path) if path is not None else "<defaults>"
+    origins: dict[str, str] = {}
+    for override in overrides:
+        key, value = parse_override(override)
+        _set_dotted(cls, data, key, value, f"--set {override}")
+        origins[key] = f"--set {override}"
+    return config_from_dict(cls, data, source=source, origins=origins)
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``'a.b=0.5'`` -> ``('a.b', 0.5)``; the value is parsed as YAML (numbers, lists, booleans)."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError(f"--set {text}: expected KEY=VALUE, for example rules.collision_margin_m=0.5")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError:
+        value = raw
+    return key, value
+
+
+def _set_dotted(cls: type, data: dict, key: str, value: Any, origin: str) -> None:
+    parts = key.split(".")
+    current_cls: Any = cls
+    node = data
+    for depth, part in enumerate(parts):
+        fields = {f.name: f for f in dataclasses.fields(current_cls)}
+        if part not in fields:
+            prefix = ".".join(parts[:depth])
+            where = f"section '{prefix}'" if prefix else "the top level"
+            raise ConfigError(f"{origin}: unknown key '{key}' (known at {where}: {', '.join(sorted(fields))})")
+        field_type = typing.get_type_hints(current_cls)[part]
+        if depth == len(parts) - 1:
+            node[part] = value
+            return
+        if not dataclasses.is_dataclass(field_type):
+            raise ConfigError(f"{origin}: '{'.'.join(parts[:depth + 1])}' is a value, not a section")
+        child = node.get(part)
+        if child is None:
+            child = node[part] = {}
+        elif not isinstance(child, dict):
+            raise ConfigError(f"{origin}: '{'.'.join(parts[:depth + 1])}' must be a section")
+        node, current_cls = child, field_type
+
+
+def config_from_dict(cls: type[C], data: Mapping, *, source: str, prefix: str = "",
+                     origins: Mapping[str, str] | None = None) -> C:
+    """Validate ``data`` against ``cls`` recursively; unknown keys are errors."""
+    origins = origins or {}
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{source}: section '{prefix.rstrip('.')}' must be a mapping, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        key = prefix + str(unknown[0])
+        raise ConfigError(f"{origins.get(key, source)}: unknown key '{key}' "
+                          f"(expected one of: {', '.join(sorted(fields))})")
+    values = {}
+    for name, field in fields.items():
+        if name not in data:
+            continue
+        key = prefix + name
+        field_type = hints[name]
+        if dataclasses.is_dataclass(field_type):
+            values[name] = config_from_dict(field_type, data[name] or {}, source=source, prefix=key + ".",
+                                            origins=origins)
+        else:
+            values[name] = _coerce(data[name], field_type, field.metadata, key, origins.get(key, source))
+    try:
+        return cls(**values)
+    except (ValueError, TypeError) as exc:  # cross-field checks in __post_init__
+        raise ConfigError(f"{source}: section '{prefix.rstrip('.') or '<top>'}': {exc}") from None
+
+
+def _describe(field_type: Any, metadata: Mapping) -> str:
+    origin = typing.get_origin(field_type)
+    if origin is typing.Literal:
+        return "one of " + ", ".join(repr(a) for a in typing.get_args(field_type))
+    lo, hi = metadata.get("min"), metadata.get("max")
+    bounds = ""
+    if lo is not None or hi is not None:
+        bounds = f" in [{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}]"
+    if origin is tuple:
+        args = typing.get_args(field_type)
+        inner = _describe(args[0], {})
+        count = "any number of" if (len(args) == 2 and args[1] is Ellipsis) else f"{len(args)}"
+        order = " (low <= high)" if metadata.get("ordered") else ""
+        return f"a list of {count} {inner} values{bounds}{order}"
+    if origin is dict:
+        return f"a mapping of names to numbers{bounds}"
+    names = {int: "an integer", float: "a number", bool: "true or false", str: "a string"}
+    return names.get(field_type, str(field_type)) + bounds
+
+
+def _coerce(value: Any, field_type: Any, metadata: Mapping, key: str, source: str) -> Any:
+    def fail(reason: str = "") -> typing.NoReturn:
+        shown = repr(value) if not isinstance(value, str) else f"'{value}'"
+        extra = f" ({reason})" if reason else ""
+        raise ConfigError(f"{source}: key '{key}': expected {_describe(field_type, metadata)}, got {shown}{extra}")
+
+    origin = typing.get_origin(field_type)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(field_type) if a is not type(None)]
+        if value is None:
+            return None
+        return _coerce(value, args[0], metadata, key, source)
+    if origin is typing.Literal:
+        if value not in typing.get_args(field_type):
+            fail()
+        return value
+    if origin is tuple:
+        args = typing.get_args(field_type)
+        if not isinstance(value, (list, tuple)):
+            fail()
+        if len(args) == 2 and args[1] is Ellipsis:
+            element_types = [args[0]] * len(value)
+        else:
+            if len(value) != len(args):
+                fail(f"{len(value)} values")
+            element_types = list(args)
+        out = tuple(_coerce(v, t, {**metadata, "ordered": False}, key, source) for v, t in zip(value, element_types))
+        if metadata.get("ordered") and any(a > b for a, b in zip(out, out[1:])):
+            fail("not in increasing order")
+        return out
+    if origin is dict:
+        if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
+            fail()
+        return {k: _coerce(v, float, metadata, f"{key}.{k}", source) for k, v in value.items()}
+    if field_type is bool:
+        if not isinstance(value, bool):
+            fail()
+        return value
+    if field_type is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            fail()
+    elif field_type is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            fail()
+        value = float(value)
+        if not math.isfinite(value):
+            fail("not finite")
+    elif field_type is str:
+        if not isinstance(value, str):
+            fail()
+        return value
+    else:
+        raise TypeError(f"unsupported config field type {field_type!r} at {key}")
+    lo, hi = metadata.get("min"), metadata.get("max")
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        fail("out of range")
+    return value
+
+
+def config_to_dict(config: Any) -> dict:
+    """A plain, YAML/JSON-ready dict of a config dataclass (tuples become lists)."""
+    def convert(value: Any) -> Any:
+        if dataclasses.is_dataclass(value):
+            return {f.name: convert(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        if isinstance(value, tuple):
+            return [convert(v) for v in value]
+        if isinstance(value, dict):
+            return {k: convert(v) for k, v in value.items()}
+        return value
+
+    return convert(config)

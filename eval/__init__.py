@@ -1,0 +1,1 @@
+"""The evaluation stage: the DriveMRP metric, reports and plots (to come)."""

@@ -1,0 +1,1 @@
+"""The render stage (OpenCV): scene previews now; BEV layouts, front views, captions and the dataset writer next."""

@@ -1,0 +1,1 @@
+"""The simulator stage (JAX, never torch): scenes, scene files, procedural scenes and, next, synthesis kernels."""
