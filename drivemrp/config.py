@@ -194,7 +194,13 @@ def _coerce(value: Any, field_type: Any, metadata: Mapping, key: str, source: st
             if len(value) != len(args):
                 fail(f"{len(value)} values")
             element_types = list(args)
-        out = tuple(_coerce(v, t, {**metadata, "ordered": False}, key, source) for v, t in zip(value, element_types))
+        out = []
+        for position, (element, element_type) in enumerate(zip(value, element_types)):
+            try:
+                out.append(_coerce(element, element_type, {**metadata, "ordered": False}, key, source))
+            except ConfigError:
+                fail(f"element {position} is {element!r}")
+        out = tuple(out)
         if metadata.get("ordered") and any(a > b for a, b in zip(out, out[1:])):
             fail("not in increasing order")
         return out

@@ -334,6 +334,13 @@ def stack_scenes(scenes: list[Scene]) -> Scene:
     return jax.tree_util.tree_map(lambda *leaves: np.stack(leaves), *scenes)
 
 
+def concatenate_scenes(batches: list[Scene]) -> Scene:
+    """Join batches with batch shape ``(N_i,)`` into one ``(sum N_i,)`` batch."""
+    if not batches:
+        raise ValueError("concatenate_scenes needs at least one batch")
+    return jax.tree_util.tree_map(lambda *leaves: np.concatenate(leaves), *batches)
+
+
 def index_scene(batch: Scene, index: int | slice) -> Scene:
     """Take scene ``index`` (or a slice of scenes) from a batch along the leading dimension."""
     return jax.tree_util.tree_map(lambda leaf: leaf[index], batch)

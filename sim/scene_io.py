@@ -59,9 +59,24 @@ def write_scene_shard(path: str | Path, scenes: Scene, metas: Sequence[SceneMeta
         "scenes": [meta.to_json() for meta in metas],
     }
     flat[HEADER_KEY] = np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8)
+    atomic_write_bytes(path, npz_bytes(flat, compress=compress))
+
+
+def npz_bytes(arrays: dict[str, np.ndarray], *, compress: bool = True) -> bytes:
+    """An ``.npz`` archive that ``np.load`` reads, byte-identical for identical arrays.
+
+    ``np.savez`` stamps each member with the current time; a fixed stamp makes
+    reruns and resumed runs produce the same files.
+    """
     buffer = io.BytesIO()
-    (np.savez_compressed if compress else np.savez)(buffer, **flat)
-    atomic_write_bytes(path, buffer.getvalue())
+    method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
+    with zipfile.ZipFile(buffer, "w", compression=method, compresslevel=1 if compress else None) as archive:
+        for name, array in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = method
+            with archive.open(info, "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.ascontiguousarray(array), allow_pickle=False)
+    return buffer.getvalue()
 
 
 def read_scene_shard(path: str | Path, *, validate: bool = True) -> SceneShard:

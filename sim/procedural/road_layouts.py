@@ -129,9 +129,9 @@ def build_open_road(rng: np.random.Generator, config: LayoutConfig, curved: bool
     s = strip.sample_s(0.0, length, step)
     drivable = [_strip_polygon(strip, s, -n_fwd * width, n_back * width)]
     sidewalk_s = (0.0, length)
-    sidewalks = [(0, -n_fwd * width - 2.0, sidewalk_s)]
+    sidewalks = [(0, -n_fwd * width - 3.5, sidewalk_s)]
     if two_way:
-        sidewalks.append((0, n_back * width + 2.0, sidewalk_s))
+        sidewalks.append((0, n_back * width + 3.5, sidewalk_s))
     ego_lanes = [i for i, lane in enumerate(lanes) if lane.ego_direction]
     return RoadLayout(
         name="curve" if curved else "straight", strips=[strip], traffic_lanes=lanes, lines=lines,
@@ -200,8 +200,10 @@ def build_intersection(rng: np.random.Generator, config: LayoutConfig) -> RoadLa
     lanes = main_lanes + cross_lanes
     extra = _turn_connectors(main, main_box, n_fwd, n_back, width, m_fwd, m_back, cross_width, cross_length,
                              centre_s, speed_limit, main_light)
-    sidewalks = [(0, -n_fwd * width - 2.0, (0.0, main_box[0] - 2.0)), (0, n_back * width + 2.0, (0.0, main_box[0] - 2.0)),
-                 (0, -n_fwd * width - 2.0, (main_box[1] + 2.0, length)), (0, n_back * width + 2.0, (main_box[1] + 2.0, length))]
+    # Sidewalks stop short of the crosswalks; pedestrians keep clear of parked cars at the kerb.
+    before, after = (0.0, main_box[0] - gap - 1.0), (main_box[1] + gap + 1.0, length)
+    sidewalks = [(0, -n_fwd * width - 3.5, before), (0, n_back * width + 3.5, before),
+                 (0, -n_fwd * width - 3.5, after), (0, n_back * width + 3.5, after)]
     ego_lanes = [i for i, lane in enumerate(lanes) if lane.ego_direction]
     return RoadLayout(
         name="intersection", strips=[main, cross], traffic_lanes=lanes, lines=lines, drivable=drivable,

@@ -323,7 +323,7 @@ def _pedestrians(rng, layout: RoadLayout, config: TrafficConfig, time_s: np.ndar
         strip_index, d, _ = layout.sidewalks[0]
         strip = layout.strips[strip_index]
         s0 = ego.s_m + float(rng.uniform(15.0, 60.0))
-        x0, y0, h0 = strip.pose(s0, d + 2.0 + float(rng.uniform(0.0, 1.5)))  # just inside the road edge
+        x0, y0, h0 = strip.pose(s0, d + 3.5 + float(rng.uniform(0.3, 1.5)))  # just inside the road edge
         tracks.append(_straight_walk(np.array([x0, y0]), float(h0) + np.pi / 2 * np.sign(-d),
                                      float(rng.uniform(1.0, 1.5)), time_s, "jaywalker"))
     return tracks
@@ -343,16 +343,29 @@ def _roadside(rng, layout: RoadLayout, config: TrafficConfig, time_s: np.ndarray
         return []
     strip = layout.strips[lane.strip]
     edge_d = min(l.d_m - l.width_m / 2 for l in layout.traffic_lanes if l.strip == lane.strip and l.direction > 0)
+    # The kerb exists where the right sidewalk does (never across a side road or a crosswalk).
+    kerbs = [(lo + 6.0, hi - 6.0) for strip_index, d, (lo, hi) in layout.sidewalks
+             if strip_index == lane.strip and d < 0 and hi - lo > 12.0]
+    if not kerbs:
+        return []
+
+    def kerb_s(offset_lo: float, offset_hi: float, length: float) -> float | None:
+        s0 = ego.s_m + float(rng.uniform(offset_lo, offset_hi))
+        return s0 if any(lo + length / 2 <= s0 <= hi - length / 2 for lo, hi in kerbs) else None
+
     tracks = []
     for _ in range(int(rng.integers(config.parked_vehicles[0], config.parked_vehicles[1] + 1))):
         length, width, height = _sample_vehicle(rng, config)
-        s0 = ego.s_m + float(rng.uniform(-30.0, 80.0))
+        s0 = kerb_s(-30.0, 80.0, length)
+        if s0 is None:
+            continue
         x0, y0, h0 = strip.pose(s0, edge_d - width / 2 - 0.2)
         tracks.append(_standing(x0, y0, h0, length, width, height, AgentType.VEHICLE, time_s, "parked"))
     if rng.random() < config.static_object_probability:
-        s_first = ego.s_m + float(rng.uniform(10.0, 60.0))
+        count = int(rng.integers(3, 6))
+        s_first = kerb_s(10.0, 60.0, 3.0 * count)
         barrier = rng.random() < 0.3
-        for k in range(int(rng.integers(3, 6))):
+        for k in range(count if s_first is not None else 0):
             x0, y0, h0 = strip.pose(s_first + 3.0 * k, edge_d - 0.6)
             size = (1.5, 0.4, 1.0) if barrier else (0.4, 0.4, 0.7)
             tracks.append(_standing(x0, y0, h0, *size, AgentType.STATIC_OBJECT, time_s, "static"))
@@ -367,7 +380,7 @@ def _standing(x0, y0, heading, length, width, height, agent_type, time_s, role) 
 
 def generate_agents(rng, layout: RoadLayout, config: TrafficConfig, ego: EgoSlot, time_s: np.ndarray,
                     current: int, max_agents: int) -> AgentTracks:
-    """All agents of a scene, non-overlapping at t0 (and lane changers clear of others), nearest first."""
+    """All agents of a scene: no two overlap at any step, none overlaps the ego at t0; nearest kept first."""
     dt = float(time_s[1] - time_s[0])
     lane_agents = _place_lane_traffic(rng, layout, config, ego, dt)
     _cap_speeds_for_stopping(lane_agents, layout, config)
@@ -397,8 +410,7 @@ def generate_agents(rng, layout: RoadLayout, config: TrafficConfig, ego: EgoSlot
     order = np.array(sorted(order), dtype=int)
     tracks = _select(tracks, order)
     parts = [parts[i] for i in order]
-    _undo_conflicting_lane_changes(tracks, parts, layout, current)
-    return tracks
+    return _select(tracks, _resolve_track_conflicts(tracks, parts, layout))
 
 
 def _stack(parts: list[dict], steps: int) -> AgentTracks:
@@ -438,26 +450,55 @@ def _non_overlapping_at(tracks: AgentTracks, step: int, ego_box: np.ndarray, mar
     return kept[1:]
 
 
-def _undo_conflicting_lane_changes(tracks: AgentTracks, parts: list[dict], layout: RoadLayout, current: int) -> None:
-    """A lane change that would hit another agent in the future is replaced by lane keeping."""
-    for row, part in enumerate(parts):
-        if part.get("lane_change") is None:
+# Who gives way when two tracks collide: the lower value is dropped first.
+_KEEP_PRIORITY = {"pedestrian_sidewalk": 0, "pedestrian_crossing": 0, "jaywalker": 0, "static": 1, "cyclist": 2,
+                  "parked": 3, "vehicle": 4, "lead": 5}
+
+
+def _track_overlaps(tracks: AgentTracks, margin_m: float = 0.1) -> list[tuple[int, int]]:
+    """Pairs of agents whose boxes overlap at some step, history or future (centre-distance pre-filter, then SAT)."""
+    x, y = tracks.x, tracks.y
+    reach = np.hypot(tracks.length, tracks.width) / 2 + margin_m
+    # Shape: (N, N, T) centre distances against the sum of the bounding radii.
+    close = np.hypot(x[:, None] - x[None], y[:, None] - y[None]) < (reach[:, None] + reach[None])[..., None]
+    close &= ~np.eye(len(tracks), dtype=bool)[..., None]
+    pairs = []
+    for i, j in zip(*np.nonzero(np.triu(close.any(-1)))):
+        steps = np.flatnonzero(close[i, j])
+        box_i = np.stack([x[i, steps], y[i, steps], tracks.heading[i, steps],
+                          np.full(len(steps), tracks.length[i]), np.full(len(steps), tracks.width[i])], -1)
+        box_j = np.stack([x[j, steps], y[j, steps], tracks.heading[j, steps],
+                          np.full(len(steps), tracks.length[j]), np.full(len(steps), tracks.width[j])], -1)
+        if boxes_overlap(box_i, box_j, margin_m=margin_m).any():
+            pairs.append((int(i), int(j)))
+    return pairs
+
+
+def _resolve_track_conflicts(tracks: AgentTracks, parts: list[dict], layout: RoadLayout) -> np.ndarray:
+    """Make tracks collision-free: undo a lane change that causes a conflict, else drop the agent that
+    gives way. Returns the rows to keep."""
+    keep = np.ones(len(tracks), dtype=bool)
+    for _ in range(len(tracks)):
+        rows = np.flatnonzero(keep)
+        pairs = _track_overlaps(_select(tracks, rows))
+        if not pairs:
+            break
+        i, j = (int(rows[k]) for k in pairs[0])
+        changer = next((k for k in (i, j) if parts[k].get("lane_change") is not None), None)
+        if changer is not None:
+            _keep_lane(tracks, parts, layout, changer)
             continue
-        lane_id, motion, source_row = part["lane_change"]
-        others = np.array([i for i in range(len(tracks)) if i != row])
-        if len(others) == 0:
-            continue
-        future = slice(current, tracks.x.shape[1])
-        mine = np.stack([tracks.x[row, future], tracks.y[row, future], tracks.heading[row, future],
-                         np.full(tracks.x[row, future].shape, tracks.length[row]),
-                         np.full(tracks.x[row, future].shape, tracks.width[row])], axis=-1)
-        theirs = np.stack([tracks.x[others, future], tracks.y[others, future], tracks.heading[others, future],
-                           np.broadcast_to(tracks.length[others, None], tracks.x[others, future].shape),
-                           np.broadcast_to(tracks.width[others, None], tracks.x[others, future].shape)], axis=-1)
-        if not boxes_overlap(mine[None], theirs, margin_m=0.2).any():
-            continue
-        lateral = np.zeros_like(motion["lateral"][source_row])  # lane changers are vehicles: centred
-        x, y, heading, vx, vy = _to_road_frame(layout, np.array([lane_id]), motion["u"][source_row][None],
-                                               motion["speed"][source_row][None], lateral[None], lateral[None])
-        tracks.x[row], tracks.y[row], tracks.heading[row] = x[0], y[0], heading[0]
-        tracks.vx[row], tracks.vy[row] = vx[0], vy[0]
+        loser = min((i, j), key=lambda k: (_KEEP_PRIORITY.get(tracks.role[k], 0), -k))
+        keep[loser] = False
+    return np.flatnonzero(keep)
+
+
+def _keep_lane(tracks: AgentTracks, parts: list[dict], layout: RoadLayout, row: int) -> None:
+    """Replace agent ``row``'s lane change by lane keeping (same longitudinal motion)."""
+    lane_id, motion, source_row = parts[row]["lane_change"]
+    parts[row] = {**parts[row], "lane_change": None}
+    lateral = np.zeros_like(motion["lateral"][source_row])  # lane changers are vehicles: centred
+    x, y, heading, vx, vy = _to_road_frame(layout, np.array([lane_id]), motion["u"][source_row][None],
+                                           motion["speed"][source_row][None], lateral[None], lateral[None])
+    tracks.x[row], tracks.y[row], tracks.heading[row] = x[0], y[0], heading[0]
+    tracks.vx[row], tracks.vy[row] = vx[0], vy[0]

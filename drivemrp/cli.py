@@ -1,0 +1,227 @@
+"""The ``drivemrp`` command. Stage modules are imported only by the subcommand that needs them,
+so ``drivemrp --help`` is fast and the JAX side never imports torch."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from drivemrp.errors import DriveMRPError
+
+REPO_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+DEFAULT_SCENES_CONFIG = REPO_CONFIGS / "scenes" / "procedural.yaml"
+
+
+def _config_arguments(parser: argparse.ArgumentParser, default: Path | None) -> None:
+    parser.add_argument("--config", type=Path, default=default,
+                        help=f"YAML config file (default: {default.relative_to(REPO_CONFIGS.parent) if default else 'built-in defaults'})")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="override one config key, e.g. --set layout.lanes_ego_direction=[2,3]; repeatable")
+
+
+def _load_scenes_config(args):
+    from drivemrp.config import load_config
+    from drivemrp.sim.procedural.config import ProceduralSceneConfig
+
+    path = args.config
+    if path == DEFAULT_SCENES_CONFIG and not path.exists():
+        path = None  # an installed (non-editable) copy without the repo's configs/: built-in defaults
+    return load_config(ProceduralSceneConfig, path, args.overrides)
+
+
+def _cmd_scenes_generate(args) -> int:
+    config = _load_scenes_config(args)
+    if args.print_config:
+        return _print_config(config)
+    from drivemrp.sim.scene_generation_job import generate_scene_files
+
+    summary = generate_scene_files(config, num_scenes=args.num, seed=args.seed, out_dir=args.out,
+                                   workers=args.workers, shard_index=args.shard_index, num_shards=args.num_shards,
+                                   progress=not args.no_progress)
+    failed = f"; {summary.scenes_failed} failed (see errors.jsonl)" if summary.scenes_failed else ""
+    print(f"wrote {summary.scenes_written} scenes in {summary.files_written} files to {args.out} "
+          f"({summary.scenes_per_s:.0f} scenes/s); {summary.files_resumed} finished files kept{failed}")
+    if summary.layouts:
+        print("layouts: " + ", ".join(f"{name} {count}" for name, count in sorted(summary.layouts.items())))
+    return 0
+
+
+def _print_config(config) -> int:
+    import yaml
+
+    from drivemrp.config import config_to_dict
+
+    print(yaml.safe_dump(config_to_dict(config), sort_keys=False), end="")
+    return 0
+
+
+def _cmd_scenes_show(args) -> int:
+    import cv2
+
+    from drivemrp.render.scene_preview import render_scene_preview
+    from drivemrp.sim.scene_io import read_scene_shard
+
+    shard = read_scene_shard(args.file)
+    scene, meta = shard.scene(args.index)
+    image = render_scene_preview(scene, meta, size_px=args.size, metres_per_pixel=args.metres_per_pixel)
+    out = args.out or Path(args.file).with_suffix(f".{args.index}.png")
+    ok, encoded = cv2.imencode(".png", image)
+    if not ok:
+        raise DriveMRPError(f"{out}: PNG encoding failed")
+    from drivemrp.atomic_io import atomic_write_bytes
+
+    try:
+        atomic_write_bytes(out, encoded.tobytes())
+    except OSError as exc:
+        raise DriveMRPError(f"{out}: cannot write the preview ({exc.strerror or exc})") from None
+    print(f"{out}: preview of {meta.scene_id} ({meta.scenario_type})")
+    return 0
+
+
+def _scene_paths(paths: list[Path]) -> list[Path]:
+    from drivemrp.sim.scene_io import list_scene_files
+
+    files: list[Path] = []
+    for path in paths:
+        files.extend(list_scene_files(path) if path.is_dir() else [path])
+    if not files:
+        raise DriveMRPError(f"{', '.join(map(str, paths))}: no scene files (*.npz)")
+    return files
+
+
+def _cmd_scenes_validate(args) -> int:
+    from drivemrp.sim.scene_io import read_scene_shard
+
+    total = 0
+    bad = 0
+    for path in _scene_paths(args.paths):
+        try:
+            total += len(read_scene_shard(path))
+        except DriveMRPError as exc:
+            bad += 1
+            print(f"invalid: {exc}", file=sys.stderr)
+    print(f"{total} valid scenes; {bad} invalid files")
+    return 1 if bad else 0
+
+
+def _cmd_scenes_stats(args) -> int:
+    from drivemrp.sim.scene import concatenate_scenes
+    from drivemrp.sim.scene_io import read_scene_shard
+    from drivemrp.sim.scene_stats import folder_stats
+
+    shards = [read_scene_shard(path) for path in _scene_paths(args.paths)]
+    batch = concatenate_scenes([shard.scenes for shard in shards])
+    types = [meta.scenario_type for shard in shards for meta in shard.metas]
+    for line in folder_stats(batch, types).lines():
+        print(line)
+    return 0
+
+
+def _cmd_config_show(args) -> int:
+    from drivemrp.config import load_config
+
+    if args.kind == "scenes":
+        return _print_config(_load_scenes_config(args))
+    from drivemrp.sim.rules_config import RulesConfig
+
+    path = args.config or REPO_CONFIGS / "rules.yaml"
+    return _print_config(load_config(RulesConfig, path, args.overrides))
+
+
+def _cmd_bench_scenes(args) -> int:
+    from drivemrp.sim.scene_bench import run_scene_bench
+
+    return run_scene_bench(_load_scenes_config(args), num_scenes=args.num, workers=args.workers,
+                           as_json=args.json)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="drivemrp",
+        description="DriveMRP: synthesize high-risk ego trajectories, render them for vision-language models, "
+                    "fine-tune and evaluate motion-risk prediction. Flow: sim -> render -> vlm -> eval.")
+    parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    scenes = commands.add_parser("scenes", help="make, inspect and check scene files (the simulator's input)",
+                                 description="Scene files: padded arrays + masks in the ego frame at t0 "
+                                             "(docs/scene-format.md).")
+    scene_commands = scenes.add_subparsers(dest="scenes_command", metavar="ACTION", required=True)
+
+    generate = scene_commands.add_parser(
+        "generate", help="write built-in procedural scenes as scene files",
+        description="Generate deterministic procedural scenes (straight, curved, intersection, merge layouts) "
+                    "into scene files of config 'scenes_per_file' scenes each. Resumable: a rerun skips "
+                    "finished files. Example: drivemrp scenes generate --num 1000 --seed 0 --out runs/scenes")
+    generate.add_argument("--num", type=int, required=True, help="number of scenes")
+    generate.add_argument("--seed", type=int, default=0, help="stream seed; scene i depends only on (seed, i)")
+    generate.add_argument("--out", type=Path, required=True, help="output folder")
+    generate.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    generate.add_argument("--shard-index", type=int, default=0, help="this machine's share of the files")
+    generate.add_argument("--num-shards", type=int, default=1, help="machines sharing the run")
+    generate.add_argument("--no-progress", action="store_true", help="no progress bar")
+    generate.add_argument("--print-config", action="store_true", help="print the resolved config and exit")
+    _config_arguments(generate, DEFAULT_SCENES_CONFIG)
+    generate.set_defaults(handler=_cmd_scenes_generate)
+
+    show = scene_commands.add_parser("show", help="draw a top-down preview PNG of one scene",
+                                     description="Example: drivemrp scenes show runs/scenes/scenes-00000.npz "
+                                                 "--index 3 --out preview.png")
+    show.add_argument("file", type=Path, help="scene file (.npz)")
+    show.add_argument("--index", type=int, default=0, help="scene index within the file")
+    show.add_argument("--out", type=Path, default=None, help="PNG path (default: beside the file)")
+    show.add_argument("--size", type=int, default=800, help="image size in pixels")
+    show.add_argument("--metres-per-pixel", type=float, default=0.15)
+    show.set_defaults(handler=_cmd_scenes_show)
+
+    validate = scene_commands.add_parser("validate", help="check scene files against the scene contract",
+                                         description="Example: drivemrp scenes validate runs/scenes")
+    validate.add_argument("paths", type=Path, nargs="+", help="scene files or folders")
+    validate.set_defaults(handler=_cmd_scenes_validate)
+
+    stats = scene_commands.add_parser("stats", help="counts and a diversity statistic of scene files",
+                                      description="Example: drivemrp scenes stats runs/scenes")
+    stats.add_argument("paths", type=Path, nargs="+", help="scene files or folders")
+    stats.set_defaults(handler=_cmd_scenes_stats)
+
+    config = commands.add_parser("config", help="show a resolved config (defaults + file + --set)")
+    config_commands = config.add_subparsers(dest="config_command", metavar="ACTION", required=True)
+    config_show = config_commands.add_parser("show", help="print the resolved config as YAML",
+                                             description="Example: drivemrp config show rules "
+                                                         "--set collision_margin_m=0.5")
+    config_show.add_argument("kind", choices=["scenes", "rules"])
+    _config_arguments(config_show, None)
+    config_show.set_defaults(handler=_cmd_config_show)
+
+    bench = commands.add_parser("bench", help="measure throughput against a baseline in the same run")
+    bench_commands = bench.add_subparsers(dest="bench_command", metavar="TARGET", required=True)
+    bench_scenes = bench_commands.add_parser(
+        "scenes", help="procedural scenes/s: one process vs the parallel job writing files",
+        description="Times scene generation in one process (the baseline) and the full 'scenes generate' job "
+                    "with all workers writing files. Example: drivemrp bench scenes --num 2000 --json")
+    bench_scenes.add_argument("--num", type=int, default=2000, help="scenes per measurement")
+    bench_scenes.add_argument("--workers", type=int, default=None)
+    bench_scenes.add_argument("--json", action="store_true", help="print one JSON object on the last line")
+    _config_arguments(bench_scenes, DEFAULT_SCENES_CONFIG)
+    bench_scenes.set_defaults(handler=_cmd_bench_scenes)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.handler(args)
+    except DriveMRPError as exc:
+        if args.debug:
+            raise
+        print(f"drivemrp: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("drivemrp: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
