@@ -57,8 +57,6 @@ def _print_config(config) -> int:
 
 
 def _cmd_scenes_show(args) -> int:
-    import cv2
-
     from drivemrp.render.scene_preview import render_scene_preview
     from drivemrp.sim.scene_io import read_scene_shard
 
@@ -66,16 +64,39 @@ def _cmd_scenes_show(args) -> int:
     scene, meta = shard.scene(args.index)
     image = render_scene_preview(scene, meta, size_px=args.size, metres_per_pixel=args.metres_per_pixel)
     out = args.out or Path(args.file).with_suffix(f".{args.index}.png")
-    ok, encoded = cv2.imencode(".png", image)
-    if not ok:
-        raise DriveMRPError(f"{out}: PNG encoding failed")
+    _write_png(out, image)
+    print(f"{out}: preview of {meta.scene_id} ({meta.scenario_type})")
+    return 0
+
+
+def _write_png(path: Path, image) -> None:
+    import cv2
+
     from drivemrp.atomic_io import atomic_write_bytes
 
+    ok, encoded = cv2.imencode(".png", image)
+    if not ok:
+        raise DriveMRPError(f"{path}: PNG encoding failed")
     try:
-        atomic_write_bytes(out, encoded.tobytes())
+        atomic_write_bytes(path, encoded.tobytes())
     except OSError as exc:
-        raise DriveMRPError(f"{out}: cannot write the preview ({exc.strerror or exc})") from None
-    print(f"{out}: preview of {meta.scene_id} ({meta.scenario_type})")
+        raise DriveMRPError(f"{path}: cannot write the image ({exc.strerror or exc})") from None
+
+
+def _cmd_scenes_gallery(args) -> int:
+    from drivemrp.render.scene_preview import render_gallery
+    from drivemrp.sim.scene_io import read_scene_shard
+
+    picked: dict[str, list] = {}
+    for path in _scene_paths(args.paths):
+        shard = read_scene_shard(path)
+        for index, meta in enumerate(shard.metas):
+            kind = picked.setdefault(meta.scenario_type, [])
+            if len(kind) < args.per_type:
+                kind.append(shard.scene(index))
+    items = [item for kind in sorted(picked) for item in picked[kind]]
+    _write_png(args.out, render_gallery(items, columns=args.columns))
+    print(f"{args.out}: {len(items)} scenes ({', '.join(sorted(picked))})")
     return 0
 
 
@@ -174,6 +195,14 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--size", type=int, default=800, help="image size in pixels")
     show.add_argument("--metres-per-pixel", type=float, default=0.15)
     show.set_defaults(handler=_cmd_scenes_show)
+
+    gallery = scene_commands.add_parser("gallery", help="draw a grid of previews, a few per scenario type",
+                                        description="Example: drivemrp scenes gallery runs/scenes --out gallery.png")
+    gallery.add_argument("paths", type=Path, nargs="+", help="scene files or folders")
+    gallery.add_argument("--out", type=Path, required=True, help="PNG path")
+    gallery.add_argument("--per-type", type=int, default=2, help="scenes per scenario type")
+    gallery.add_argument("--columns", type=int, default=4)
+    gallery.set_defaults(handler=_cmd_scenes_gallery)
 
     validate = scene_commands.add_parser("validate", help="check scene files against the scene contract",
                                          description="Example: drivemrp scenes validate runs/scenes")

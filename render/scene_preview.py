@@ -146,3 +146,20 @@ def _legend(canvas: _Canvas, meta: SceneMeta | None, scene: Scene) -> None:
     for row, text in enumerate(lines):
         cv2.putText(canvas.image, text, (10, 22 + 20 * row), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (240, 240, 240), 1,
                     cv2.LINE_AA)
+
+
+def render_gallery(items: list[tuple[Scene, SceneMeta]], *, columns: int = 4, tile_px: int = 480) -> np.ndarray:
+    """A grid of previews (BGR uint8), ``columns`` wide, in the order given."""
+    if not items:
+        raise ValueError("render_gallery needs at least one scene")
+    tiles = [render_scene_preview(scene, meta, size_px=tile_px, metres_per_pixel=0.2) for scene, meta in items]
+    columns = min(columns, len(tiles))
+    rows = -(-len(tiles) // columns)
+    blank = np.full_like(tiles[0], _BACKGROUND)
+    tiles += [blank] * (rows * columns - len(tiles))
+    grid = [np.concatenate(tiles[r * columns:(r + 1) * columns], axis=1) for r in range(rows)]
+    image = np.concatenate(grid, axis=0)
+    # Thin separators so tiles read as separate scenes.
+    image[:, ::tile_px] = (200, 200, 200)
+    image[::tile_px] = (200, 200, 200)
+    return image

@@ -8,15 +8,16 @@ from drivemrp.sim.procedural.config import CameraConfig, EgoConfig
 from drivemrp.sim.procedural.reference_line import ReferenceLine
 
 
-def sample_ego_motion(rng, config: EgoConfig, speed_limit_mps: float) -> tuple[float, float]:
-    """Speed (m/s) and longitudinal acceleration (m/s^2) at t0, never reversing over the history."""
+def sample_ego_motion(rng, config: EgoConfig, speed_limit_mps: float, history_s: float) -> tuple[float, float]:
+    """Speed (m/s) and longitudinal acceleration (m/s^2) at t0; over the history the speed stays within
+    the configured range (never reversing, never above the maximum)."""
     low, high = config.speed_mps
     if rng.random() < config.stopped_probability or high <= 0:
         return 0.0, 0.0
     speed = float(np.clip(speed_limit_mps * rng.uniform(0.3, 1.1), max(low, 0.5), high))
     accel = float(rng.uniform(*config.accel_mps2))
-    # v(t) = v0 + a t must stay >= 0 for t in [-2 s, 0]: a <= v0 / 2.
-    accel = min(accel, speed / 2.0)
+    # v(t) = v0 + a t for t in [-history_s, 0] must stay in [0, high]: (v0 - high) / h <= a <= v0 / h.
+    accel = float(np.clip(accel, (speed - high) / history_s, speed / history_s))
     return speed, accel
 
 
@@ -41,8 +42,11 @@ def ego_history(strip: ReferenceLine, lane_d_m: float, s0_m: float, speed_mps: f
     stretch = (1.0 - kappa * d)[:, None]
     direction = stretch * tangent + slope * normal
     velocity = s_dot[:, None] * direction
-    # d(direction)/ds = kappa * (stretch * normal - slope * tangent), with d along the lane constant-curvature.
-    accel = accel_mps2 * direction + (s_dot ** 2 * kappa)[:, None] * (stretch * normal - slope * tangent)
+    # d(direction)/ds = -(kappa' d + kappa slope) tangent + kappa (stretch normal - slope tangent).
+    kappa_rate = strip.curvature_rate_at(s)
+    turn = (kappa[:, None] * (stretch * normal - slope * tangent)
+            - (kappa_rate * d + kappa * slope)[:, None] * tangent)
+    accel = accel_mps2 * direction + (s_dot ** 2)[:, None] * turn
     heading = lane_heading + np.arctan2(slope, stretch[:, 0])
     return {"x": x, "y": y, "heading": heading, "vx": velocity[:, 0], "vy": velocity[:, 1],
             "ax": accel[:, 0], "ay": accel[:, 1]}

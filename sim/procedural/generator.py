@@ -34,7 +34,7 @@ def generate_scene(config: ProceduralSceneConfig, seed: int, index: int) -> tupl
     lane_index, ego_s = layout.ego_placements[int(rng.integers(len(layout.ego_placements)))]
     lane = layout.traffic_lanes[lane_index]
     strip = layout.strips[lane.strip]
-    speed, accel = sample_ego_motion(rng, config.ego, lane.speed_limit_mps)
+    speed, accel = sample_ego_motion(rng, config.ego, lane.speed_limit_mps, limits.num_history_steps * limits.dt_s)
     lateral_offset = float(rng.uniform(-1.0, 1.0)) * config.ego.lateral_offset_m
     heading_offset = float(rng.uniform(-1.0, 1.0)) * config.ego.heading_noise_rad
     history = ego_history(strip, lane.d_m, ego_s, speed, accel, lateral_offset, heading_offset,
@@ -63,8 +63,10 @@ def generate_scene(config: ProceduralSceneConfig, seed: int, index: int) -> tupl
 
     counts = {kind.name.lower(): int((agents.agent_type == kind).sum()) for kind in AgentType if kind}
     lead_gap = _lead_gap(agents, origin, origin_heading, current, ego_cfg)
+    speed_t0 = float(np.hypot(history["vx"][-1], history["vy"][-1]))
+    accel_t0 = float(history["ax"][-1] * np.cos(origin_heading) + history["ay"][-1] * np.sin(origin_heading))
     attributes = {**layout.attributes, "layout": layout_name, "ego_lane_index": int(lane.lane_index),
-                  "ego_speed_mps": round(speed, 3), "ego_accel_mps2": round(accel, 3),
+                  "ego_speed_mps": round(speed_t0, 3), "ego_accel_mps2": round(accel_t0, 3),
                   "agent_counts": counts, "lead_vehicle_gap_m": lead_gap,
                   "camera_horizontal_fov_deg": round(camera["horizontal_fov_deg"], 2)}
     meta = SceneMeta(scene_id=scene_id_for(seed, index), source="procedural",

@@ -14,7 +14,7 @@ import numpy as np
 class ReferenceLine:
     """A curve sampled densely. Arrays: ``xy (N, 2)``, ``s (N,)``, ``heading (N,)`` (unwrapped), ``curvature (N,)``."""
 
-    def __init__(self, xy: np.ndarray, heading: np.ndarray | None = None):
+    def __init__(self, xy: np.ndarray, heading: np.ndarray | None = None, curvature: np.ndarray | None = None):
         xy = np.asarray(xy, dtype=np.float64)
         step = np.linalg.norm(np.diff(xy, axis=0), axis=1)
         keep = np.concatenate([[True], step > 1e-9])
@@ -26,27 +26,31 @@ class ReferenceLine:
         else:
             heading = np.asarray(heading, dtype=np.float64)[keep]
         self.heading = heading
-        self.curvature = np.gradient(self.heading, self.s) if len(self.s) > 2 else np.zeros_like(self.s)
+        if curvature is None:
+            curvature = np.gradient(self.heading, self.s) if len(self.s) > 2 else np.zeros_like(self.s)
+        else:
+            curvature = np.asarray(curvature, dtype=np.float64)[keep]
+        self.curvature = curvature
 
     @classmethod
     def from_curvature(cls, start_xy, start_heading_rad: float, length_m: float, *,
                        curvature_onset_m: float = 0.0, curvature_per_m: float = 0.0,
-                       step_m: float = 1.0) -> "ReferenceLine":
-        """Straight until ``curvature_onset_m``, then a constant-curvature arc (exact closed form)."""
+                       transition_m: float = 30.0, step_m: float = 0.5) -> "ReferenceLine":
+        """Straight until ``curvature_onset_m``, then a clothoid over ``transition_m`` into a constant arc.
+
+        Roads are built this way so curvature (and a vehicle's lateral
+        acceleration) never jumps. Heading and position are integrated from
+        the curvature profile with the trapezoid rule on a fine grid.
+        """
         s = np.linspace(0.0, length_m, max(int(np.ceil(length_m / step_m)) + 1, 2))
-        arc = np.clip(s - curvature_onset_m, 0.0, None)
-        heading = start_heading_rad + curvature_per_m * arc
-        straight = np.minimum(s, curvature_onset_m) if curvature_onset_m > 0 else np.zeros_like(s)
-        h0 = start_heading_rad
-        x = start_xy[0] + straight * np.cos(h0)
-        y = start_xy[1] + straight * np.sin(h0)
-        if abs(curvature_per_m) > 1e-9:
-            x = x + (np.sin(heading) - np.sin(h0)) / curvature_per_m
-            y = y - (np.cos(heading) - np.cos(h0)) / curvature_per_m
-        else:
-            x = x + arc * np.cos(h0)
-            y = y + arc * np.sin(h0)
-        return cls(np.stack([x, y], axis=1), heading)
+        ramp = np.clip((s - curvature_onset_m) / transition_m, 0.0, 1.0) if transition_m > 0 \
+            else (s >= curvature_onset_m).astype(np.float64)
+        curvature = curvature_per_m * ramp
+        ds = np.diff(s)
+        heading = start_heading_rad + np.concatenate([[0.0], np.cumsum(0.5 * (curvature[1:] + curvature[:-1]) * ds)])
+        x = start_xy[0] + np.concatenate([[0.0], np.cumsum(0.5 * (np.cos(heading[1:]) + np.cos(heading[:-1])) * ds)])
+        y = start_xy[1] + np.concatenate([[0.0], np.cumsum(0.5 * (np.sin(heading[1:]) + np.sin(heading[:-1])) * ds)])
+        return cls(np.stack([x, y], axis=1), heading, curvature)
 
     @property
     def length_m(self) -> float:
@@ -76,6 +80,13 @@ class ReferenceLine:
         s = np.asarray(s, dtype=np.float64)
         inside = (s >= 0) & (s <= self.s[-1])
         return np.where(inside, np.interp(s, self.s, self.curvature), 0.0)
+
+    def curvature_rate_at(self, s) -> np.ndarray:
+        """d(curvature)/ds, 1/m^2 (non-zero along clothoid transitions)."""
+        s = np.asarray(s, dtype=np.float64)
+        rate = np.gradient(self.curvature, self.s) if len(self.s) > 2 else np.zeros_like(self.s)
+        inside = (s >= 0) & (s <= self.s[-1])
+        return np.where(inside, np.interp(s, self.s, rate), 0.0)
 
     def sample_s(self, s_from: float, s_to: float, step_m: float) -> np.ndarray:
         """Arc lengths from ``s_from`` to ``s_to`` (inclusive) about ``step_m`` apart."""

@@ -59,6 +59,9 @@ class RoadLayout:
     attributes: dict = dataclasses.field(default_factory=dict)
 
 
+_CURVE_DESIGN_LATERAL_ACCEL_MPS2 = 2.0
+
+
 def _line_step(config: LayoutConfig, curved: bool) -> float:
     return config.segment_length_m if curved else 4 * config.segment_length_m
 
@@ -124,6 +127,10 @@ def build_open_road(rng: np.random.Generator, config: LayoutConfig, curved: bool
     strip = ReferenceLine.from_curvature((0.0, 0.0), 0.0, length, curvature_onset_m=onset,
                                          curvature_per_m=curvature)
     speed_limit = _speed_limit(rng, config, urban=two_way)
+    if curved:
+        # Curves are signed for the speed they can be driven at: about 2 m/s^2 of lateral acceleration.
+        design_kmh = np.floor(np.sqrt(_CURVE_DESIGN_LATERAL_ACCEL_MPS2 * radius) * 3.6 / 5.0) * 5.0
+        speed_limit = float(max(min(speed_limit, design_kmh / 3.6), config.speed_limit_mps[0]))
     step = _line_step(config, curved)
     lines, lanes = _cross_section(rng, config, 0, strip, n_fwd, n_back, width, speed_limit, [(0.0, length)], step)
     s = strip.sample_s(0.0, length, step)
@@ -269,19 +276,23 @@ def build_merge(rng: np.random.Generator, config: LayoutConfig) -> RoadLayout:
     outer = right - width
     lines.append((main.points(np.array([merge_start, merge_end]), outer), LineType.ROAD_EDGE))
     lines.append((main.points(np.array([merge_end, taper_end]), np.array([outer, right])), LineType.ROAD_EDGE))
-    # The ramp: an arc that meets the acceleration lane tangentially at merge_start.
-    ramp_radius = float(rng.uniform(120.0, 300.0))
-    ramp_arc_len = 60.0
-    start_xy = main.points(merge_start, right - width / 2)
-    backward = ReferenceLine.from_curvature(start_xy, np.pi, ramp_arc_len, curvature_per_m=1.0 / ramp_radius,
-                                            step_m=2.0)
-    ramp_arc = backward.xy[::-1]
-    along = main.points(np.linspace(merge_start, merge_end, 12)[1:], right - width / 2)
-    taper_s = np.linspace(merge_end, taper_end + 10.0, 10)[1:]
-    taper_d = np.interp(taper_s, [merge_end, taper_end + 10.0], [right - width / 2, right + width / 2])
-    onward = main.points(np.linspace(taper_end + 10.0, length + 20.0, 6)[1:], right + width / 2)
-    ramp = ReferenceLine(np.concatenate([ramp_arc, along, main.points(taper_s, taper_d), onward]))
-    ramp_merge_s = float(ramp.s[len(ramp_arc) - 1])
+    # The ramp runs parallel at an offset, swings in with a quintic smoothstep and meets the acceleration
+    # lane tangentially; the taper into the main road is another smoothstep. Both are C2, so a vehicle's
+    # lateral acceleration along the ramp never jumps.
+    def smoothstep(q):
+        q = np.clip(q, 0.0, 1.0)
+        return 10 * q ** 3 - 15 * q ** 4 + 6 * q ** 5
+
+    # 120 m to swing in by 4-8 m: at most about 2 m/s^2 of lateral acceleration at 25 m/s.
+    ramp_len = 120.0
+    ramp_offset = float(rng.uniform(4.0, 8.0))
+    centre_d = right - width / 2
+    x = np.arange(merge_start - ramp_len - 40.0, length + 20.0, 0.5)
+    swing = smoothstep((x - (merge_start - ramp_len)) / ramp_len)
+    taper = smoothstep((x - merge_end) / (taper_end + 10.0 - merge_end))
+    d = centre_d - ramp_offset * (1.0 - swing) + width * taper
+    ramp = ReferenceLine(main.points(x, d))
+    ramp_merge_s = float(np.interp(merge_start, x, ramp.s))
     ramp_arc_s = ramp.sample_s(0.0, ramp_merge_s, 5.0)
     lines.append((ramp.points(ramp_arc_s, width / 2), LineType.ROAD_EDGE))
     lines.append((ramp.points(ramp_arc_s, -width / 2), LineType.ROAD_EDGE))

@@ -275,6 +275,7 @@ def _lane_tracks(agents: list[_LaneAgent], layout: RoadLayout, ego: EgoSlot, con
 def _to_road_frame(layout: RoadLayout, lane_ids: np.ndarray, u, speed, lateral, lateral_rate):
     """Lane coordinates -> road-frame x, y, heading, vx, vy, each ``(N, T)``."""
     x, y, heading = (np.empty_like(u) for _ in range(3))
+    speed = np.array(speed, dtype=np.float64)
     for lane_index in np.unique(lane_ids):
         rows = lane_ids == lane_index
         lane = layout.traffic_lanes[lane_index]
@@ -282,6 +283,8 @@ def _to_road_frame(layout: RoadLayout, lane_ids: np.ndarray, u, speed, lateral, 
         s = lane.direction * u[rows]
         d = lane.d_m + lane.direction * lateral[rows]
         x[rows], y[rows], heading[rows] = strip.pose(s, d)
+        # Progress is measured on the reference line; an offset lane is longer (or shorter) by 1 - kappa d.
+        speed[rows] *= 1.0 - strip.curvature_at(s) * d
         if lane.direction < 0:
             heading[rows] += np.pi
     # Velocity: speed along the lane plus the lateral rate across it.

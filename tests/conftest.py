@@ -1,0 +1,33 @@
+"""Shared fixtures: small procedural scenes built on the fly (no data on disk needed)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+SHARED_DATA = REPO_ROOT.parent / "shared" / "data" / "real"
+
+
+@pytest.fixture(scope="session")
+def scene_config():
+    from drivemrp.sim.procedural.config import ProceduralSceneConfig
+
+    return ProceduralSceneConfig()
+
+
+@pytest.fixture(scope="session")
+def procedural_scenes(scene_config):
+    """300 scenes of stream 7 with their metas (generated once per test session)."""
+    from drivemrp.sim.procedural.generator import generate_scene
+
+    return [generate_scene(scene_config, 7, index) for index in range(300)]
+
+
+@pytest.fixture
+def one_scene(procedural_scenes):
+    return procedural_scenes[0]

@@ -1,0 +1,52 @@
+import numpy as np
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from drivemrp.sim.geometry import box_corners, boxes_overlap, transform_points, wrap_angle
+
+
+def _polygon(box):
+    return shapely.Polygon(box_corners(*box))
+
+
+def test_box_overlap_agrees_with_shapely_on_random_pairs():
+    rng = np.random.default_rng(0)
+    n = 10_000
+    a = np.stack([rng.uniform(-6, 6, n), rng.uniform(-6, 6, n), rng.uniform(-np.pi, np.pi, n),
+                  rng.uniform(0.3, 12, n), rng.uniform(0.3, 3, n)], -1)
+    b = np.stack([np.zeros(n), np.zeros(n), rng.uniform(-np.pi, np.pi, n),
+                  rng.uniform(0.3, 12, n), rng.uniform(0.3, 3, n)], -1)
+    ours = boxes_overlap(a, b)
+    pa = shapely.polygons(box_corners(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4]))
+    pb = shapely.polygons(box_corners(b[:, 0], b[:, 1], b[:, 2], b[:, 3], b[:, 4]))
+    theirs = shapely.area(shapely.intersection(pa, pb)) > 1e-9
+    assert 0.2 < ours.mean() < 0.8  # both outcomes well represented
+    assert (ours == theirs).mean() > 0.999
+
+
+def test_touching_boxes_do_not_overlap_and_margin_inflates():
+    a = np.array([0.0, 0.0, 0.0, 4.0, 2.0])
+    b = np.array([4.0, 0.0, 0.0, 4.0, 2.0])  # rear of b touches the front of a
+    assert not boxes_overlap(a, b)
+    assert boxes_overlap(a, b, margin_m=0.01)
+    c = np.array([4.5, 0.0, 0.0, 4.0, 2.0])  # 0.5 m gap
+    assert not boxes_overlap(a, c, margin_m=0.2)
+    assert boxes_overlap(a, c, margin_m=0.3)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-50, 50), st.floats(-50, 50), st.floats(-3.1, 3.1), st.floats(-50, 50), st.floats(-50, 50))
+def test_transform_preserves_distances_and_origin(x0, y0, heading, px, py):
+    origin = np.array([x0, y0])
+    points = np.array([[px, py], [x0, y0]])
+    local = transform_points(points, origin, heading)
+    np.testing.assert_allclose(local[1], [0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(local[0]), np.hypot(px - x0, py - y0), atol=1e-9)
+
+
+@given(st.floats(-100, 100))
+def test_wrap_angle_range(angle):
+    wrapped = wrap_angle(np.float64(angle))
+    assert -np.pi <= wrapped < np.pi
+    assert np.isclose(np.cos(wrapped), np.cos(angle)) and np.isclose(np.sin(wrapped), np.sin(angle))

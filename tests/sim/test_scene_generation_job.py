@@ -1,0 +1,151 @@
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from drivemrp.cli import main
+from drivemrp.sim.scene_io import list_scene_files, read_scene_shard
+
+
+def _generate(out, *extra):
+    return main(["scenes", "generate", "--num", "23", "--seed", "4", "--out", str(out), "--no-progress",
+                 "--set", "scenes_per_file=5", *extra])
+
+
+def _bytes(folder):
+    return {path.name: path.read_bytes() for path in list_scene_files(folder)}
+
+
+def test_generate_writes_valid_files_and_a_manifest(tmp_path, capsys):
+    assert _generate(tmp_path / "run", "--workers", "2") == 0
+    files = list_scene_files(tmp_path / "run")
+    assert [f.name for f in files] == [f"scenes-{k:05d}.npz" for k in range(5)]
+    shards = [read_scene_shard(path) for path in files]
+    assert sum(len(s) for s in shards) == 23
+    ids = [meta.scene_id for s in shards for meta in s.metas]
+    assert ids == [f"procedural-s4-{i:07d}" for i in range(23)]
+    manifest = json.loads((tmp_path / "run" / "manifest.json").read_text())
+    assert manifest["seed"] == 4 and manifest["num_scenes"] == 23
+    assert "wrote 23 scenes in 5 files" in capsys.readouterr().out
+
+
+def test_workers_resume_and_shards_give_identical_files(tmp_path, capsys):
+    assert _generate(tmp_path / "one", "--workers", "1") == 0
+    reference = _bytes(tmp_path / "one")
+    assert _generate(tmp_path / "two", "--workers", "2") == 0
+    assert _bytes(tmp_path / "two") == reference
+
+    # Resume: a rerun writes nothing; a lost or truncated file is made again, identically.
+    capsys.readouterr()
+    assert _generate(tmp_path / "one") == 0
+    assert "wrote 0 scenes in 0 files" in capsys.readouterr().out
+    (tmp_path / "one" / "scenes-00002.npz").unlink()
+    truncated = tmp_path / "one" / "scenes-00003.npz"
+    truncated.write_bytes(truncated.read_bytes()[:100])
+    assert _generate(tmp_path / "one") == 0
+    assert "wrote 10 scenes in 2 files" in capsys.readouterr().out
+    assert _bytes(tmp_path / "one") == reference
+
+    # Two machines, one folder each half: the union is the single run.
+    for index in range(2):
+        assert _generate(tmp_path / "sharded", "--shard-index", str(index), "--num-shards", "2") == 0
+    assert _bytes(tmp_path / "sharded") == reference
+
+
+def test_rerun_with_another_seed_into_the_same_folder_is_refused(tmp_path, capsys):
+    assert _generate(tmp_path / "run") == 0
+    code = main(["scenes", "generate", "--num", "23", "--seed", "5", "--out", str(tmp_path / "run"),
+                 "--no-progress", "--set", "scenes_per_file=5"])
+    assert code == 2
+    assert "another run" in capsys.readouterr().err
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "drivemrp.cli", *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=120)
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["scenes", "generate", "--num", "5", "--out", "{tmp}/x", "--set", "traffic.truck_probability=2"],
+     "traffic.truck_probability"),
+    (["scenes", "show", "{tmp}/missing.npz"], "missing.npz: scene file not found"),
+    (["scenes", "generate", "--num", "0", "--out", "{tmp}/x"], "--num"),
+    (["scenes", "generate", "--num", "5", "--out", "/proc/drivemrp-cannot-write"], "cannot write"),
+])
+def test_bad_input_is_one_line_without_traceback(tmp_path, args, fragment):
+    result = _cli(*[a.replace("{tmp}", str(tmp_path)) for a in args])
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("drivemrp: error:"), result.stderr
+    assert fragment in lines[0]
+    assert "Traceback" not in result.stderr
+
+
+def test_corrupt_file_is_named_and_debug_shows_the_traceback(tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"PK\x03\x04 not really a zip")
+    result = _cli("scenes", "show", str(bad))
+    assert result.returncode == 2 and str(bad) in result.stderr and "Traceback" not in result.stderr
+    debug = _cli("--debug", "scenes", "show", str(bad))
+    assert debug.returncode != 0 and "Traceback" in debug.stderr
+
+
+def test_show_validate_and_stats(tmp_path, capsys):
+    assert _generate(tmp_path / "run") == 0
+    png = tmp_path / "preview.png"
+    assert main(["scenes", "show", str(tmp_path / "run" / "scenes-00001.npz"), "--index", "2", "--out", str(png),
+                 "--size", "400"]) == 0
+    image = cv2.imread(str(png))
+    assert image.shape == (400, 400, 3)
+    assert main(["scenes", "validate", str(tmp_path / "run")]) == 0
+    capsys.readouterr()
+    assert main(["scenes", "stats", str(tmp_path / "run")]) == 0
+    out = capsys.readouterr().out
+    assert "scenes: 23" in out and "nearest-neighbour distance" in out
+
+
+def test_help_is_fast_and_imports_no_stage(tmp_path):
+    code = ("import sys, time; t = time.perf_counter(); from drivemrp.cli import build_parser; "
+            "build_parser().format_help(); "
+            "print(sorted(m for m in ('jax', 'torch', 'cv2', 'transformers') if m in sys.modules))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert result.stdout.strip() == "[]"
+    for command in (["--help"], ["scenes", "generate", "--help"], ["scenes", "show", "--help"],
+                    ["bench", "scenes", "--help"], ["config", "show", "--help"]):
+        assert _cli(*command).returncode == 0
+
+
+def test_the_simulator_side_never_imports_torch(tmp_path):
+    code = ("import sys; from drivemrp.cli import main; "
+            f"main(['scenes', 'generate', '--num', '3', '--out', r'{tmp_path}/s', '--no-progress', '--workers', '1']); "
+            "print('torch' in sys.modules)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.stdout.strip().splitlines()[-1] == "False", result.stderr
+
+
+def test_config_show_applies_overrides(capsys):
+    assert main(["config", "show", "rules", "--set", "collision_margin_m=0.5"]) == 0
+    assert "collision_margin_m: 0.5" in capsys.readouterr().out
+
+
+def test_a_failing_scene_is_logged_and_skipped(tmp_path, monkeypatch):
+    from drivemrp.sim import scene_generation_job
+    from drivemrp.sim.procedural import generator
+
+    real = generator.generate_scene
+
+    def flaky(config, seed, index):
+        if index == 3:
+            raise ValueError("synthetic failure for the test")
+        return real(config, seed, index)
+
+    monkeypatch.setattr(scene_generation_job, "generate_scene", flaky)
+    assert _generate(tmp_path / "run", "--workers", "1") == 0
+    errors = [json.loads(line) for line in (tmp_path / "run" / "errors.jsonl").read_text().splitlines()]
+    assert [e["scene_id"] for e in errors] == ["procedural-s4-0000003"]
+    shards = [read_scene_shard(p) for p in list_scene_files(tmp_path / "run")]
+    assert sum(len(s) for s in shards) == 22
+    assert np.all([m.scene_id != "procedural-s4-0000003" for s in shards for m in s.metas])
