@@ -1,0 +1,12 @@
+"""The format document must describe every field the code reads and writes."""
+
+from drivemrp.sim.scene import SUBSTRUCTS, Scene
+from tests.conftest import REPO_ROOT
+
+
+def test_every_scene_field_is_documented():
+    text = (REPO_ROOT / "docs" / "scene-format.md").read_text()
+    names = [f"{sub}.{field}" for sub, cls in SUBSTRUCTS.items() for field in cls.FIELD_SPECS]
+    names += list(Scene.FIELD_SPECS)
+    missing = [name for name in names if f"`{name}`" not in text]
+    assert not missing, missing
