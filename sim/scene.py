@@ -284,17 +284,25 @@ class SceneMeta:
 
 SUBSTRUCTS: dict[str, type] = {"ego": EgoHistory, "agents": Agents, "road_map": RoadMap, "camera": Camera}
 
-_DTYPES = {"f": np.float32, "b": np.bool_, "i": np.int32}
+KIND_DTYPES = {"f": np.float32, "b": np.bool_, "i": np.int32}  # FieldSpec kind -> dtype
+
+
+def iter_field_specs():
+    """Yield ``(dotted_name, spec)`` for every array of the scene contract, in file order."""
+    for sub_name, cls in SUBSTRUCTS.items():
+        for field_name, spec in cls.FIELD_SPECS.items():
+            yield f"{sub_name}.{field_name}", spec
+    for field_name, spec in Scene.FIELD_SPECS.items():
+        yield field_name, spec
 
 
 def iter_field_arrays(scene: Scene):
     """Yield ``(dotted_name, array, spec)`` for every array of a scene."""
-    for sub_name, cls in SUBSTRUCTS.items():
-        sub = getattr(scene, sub_name)
-        for field_name, spec in cls.FIELD_SPECS.items():
-            yield f"{sub_name}.{field_name}", getattr(sub, field_name), spec
-    for field_name, spec in Scene.FIELD_SPECS.items():
-        yield field_name, getattr(scene, field_name), spec
+    for name, spec in iter_field_specs():
+        holder = scene
+        for part in name.split(".")[:-1]:
+            holder = getattr(holder, part)
+        yield name, getattr(holder, name.rsplit(".", 1)[-1]), spec
 
 
 def scene_from_flat(arrays: dict[str, np.ndarray]) -> Scene:
@@ -313,18 +321,10 @@ def empty_scene(limits: SceneLimits) -> dict[str, np.ndarray]:
     """Zeroed flat arrays of one scene at ``limits`` (all masks False), to be filled by a source."""
     sizes = limits.symbol_sizes()
     flat = {}
-    for name, _, (kind, symbols, _) in _spec_items():
+    for name, (kind, symbols, _) in iter_field_specs():
         shape = tuple(sizes[s] if isinstance(s, str) else s for s in symbols)
-        flat[name] = np.zeros(shape, dtype=_DTYPES[kind])
+        flat[name] = np.zeros(shape, dtype=KIND_DTYPES[kind])
     return flat
-
-
-def _spec_items():
-    for sub_name, cls in SUBSTRUCTS.items():
-        for field_name, spec in cls.FIELD_SPECS.items():
-            yield f"{sub_name}.{field_name}", None, spec
-    for field_name, spec in Scene.FIELD_SPECS.items():
-        yield field_name, None, spec
 
 
 def stack_scenes(scenes: list[Scene]) -> Scene:

@@ -20,7 +20,7 @@ import numpy as np
 
 from drivemrp.atomic_io import atomic_write_bytes
 from drivemrp.errors import SceneFileError, SceneValidationError
-from drivemrp.sim.scene import Scene, SceneMeta, _DTYPES, _spec_items, index_scene, scene_from_flat, scene_to_flat
+from drivemrp.sim.scene import Scene, SceneMeta, KIND_DTYPES, iter_field_specs, index_scene, scene_from_flat, scene_to_flat
 
 FORMAT_NAME = "drivemrp-scenes"
 SCENE_SCHEMA_VERSION = 1
@@ -90,14 +90,14 @@ def read_scene_shard(path: str | Path, *, validate: bool = True) -> SceneShard:
                 raise SceneFileError(f"{label}: not a DriveMRP scene file (no '{HEADER_KEY}' entry)")
             header = _parse_header(archive[HEADER_KEY], label)
             flat = {}
-            for name, _, (kind, symbols, _) in _spec_items():
+            for name, (kind, symbols, _) in iter_field_specs():
                 if name not in names:
                     raise SceneFileError(f"{label}: missing array '{name}' required by schema "
                                          f"version {SCENE_SCHEMA_VERSION}")
                 array = archive[name]
-                if array.dtype != _DTYPES[kind]:
+                if array.dtype != KIND_DTYPES[kind]:
                     raise SceneFileError(f"{label}: array '{name}' has dtype {array.dtype}, "
-                                         f"expected {np.dtype(_DTYPES[kind]).name}")
+                                         f"expected {np.dtype(KIND_DTYPES[kind]).name}")
                 if array.ndim != len(symbols) + 1 or array.shape[0] != header["num_scenes"]:
                     raise SceneFileError(f"{label}: array '{name}' has shape {array.shape}, expected "
                                          f"({header['num_scenes']}, {', '.join(map(str, symbols))})")

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from drivemrp.errors import SceneValidationError
-from drivemrp.sim.scene import (AgentType, LineType, Scene, TrafficLightState, _DTYPES,
+from drivemrp.sim.scene import (AgentType, LineType, Scene, TrafficLightState, KIND_DTYPES,
                                 iter_field_arrays)
 
 # The ego pose at t0 defines the frame; anything further off means the source forgot the transform.
@@ -40,8 +40,8 @@ def validate_scene(scene: Scene, source: str | None = None) -> None:
         if value is None:
             fail(name, "missing")
         array = np.asarray(value)
-        if array.dtype != _DTYPES[kind]:
-            fail(name, f"dtype {array.dtype}, expected {np.dtype(_DTYPES[kind]).name}")
+        if array.dtype != KIND_DTYPES[kind]:
+            fail(name, f"dtype {array.dtype}, expected {np.dtype(KIND_DTYPES[kind]).name}")
         rank = len(symbols)
         if array.ndim < rank:
             fail(name, f"shape {array.shape} has rank {array.ndim}, expected at least {rank} "

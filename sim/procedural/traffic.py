@@ -83,8 +83,7 @@ class _LaneAgent:
     role: str = "vehicle"
 
 
-def _place_lane_traffic(rng, layout: RoadLayout, config: TrafficConfig, ego: EgoSlot,
-                        time_step_s: float) -> list[_LaneAgent]:
+def _place_lane_traffic(rng, layout: RoadLayout, config: TrafficConfig, ego: EgoSlot) -> list[_LaneAgent]:
     agents: list[_LaneAgent] = []
     ego_lane = layout.traffic_lanes[ego.lane]
     ego_u = ego.s_m + ego.rear_axle_to_center_m  # box centre progress (ego lanes drive +s)
@@ -384,8 +383,7 @@ def _standing(x0, y0, heading, length, width, height, agent_type, time_s, role) 
 def generate_agents(rng, layout: RoadLayout, config: TrafficConfig, ego: EgoSlot, time_s: np.ndarray,
                     current: int, max_agents: int) -> AgentTracks:
     """All agents of a scene: no two overlap at any step, none overlaps the ego at t0; nearest kept first."""
-    dt = float(time_s[1] - time_s[0])
-    lane_agents = _place_lane_traffic(rng, layout, config, ego, dt)
+    lane_agents = _place_lane_traffic(rng, layout, config, ego)
     _cap_speeds_for_stopping(lane_agents, layout, config)
     parts: list[dict] = []
     changing = np.zeros(0, dtype=bool)
