@@ -60,10 +60,20 @@ def build_reference_path(lane_xy: np.ndarray, lane_valid: np.ndarray, *, start_s
 
 
 def project_to_path(path_xy: np.ndarray, path_heading: np.ndarray, step_m: float, points_xy, xp=np):
-    """Frenet ``(s, d)`` of points ``(..., 2)`` on a path ``(R, 2)`` (nearest sample, then along its tangent)."""
-    # Shape: (..., R) squared distances to every sample.
-    diff = points_xy[..., None, :] - path_xy
-    nearest = xp.argmin((diff ** 2).sum(-1), axis=-1)
+    """Frenet ``(s, d)`` of points ``(..., 2)`` on a path ``(R, 2)`` (nearest sample, then along its tangent).
+
+    NumPy inputs use a k-d tree for the nearest sample; JAX inputs a dense argmin (jit-able).
+    """
+    if xp is np:
+        from scipy.spatial import cKDTree
+
+        points_xy = np.asarray(points_xy, dtype=np.float64)
+        _, nearest = cKDTree(path_xy).query(points_xy.reshape(-1, 2))
+        nearest = nearest.reshape(points_xy.shape[:-1])
+    else:
+        # Shape: (..., R) squared distances to every sample.
+        diff = points_xy[..., None, :] - path_xy
+        nearest = xp.argmin((diff ** 2).sum(-1), axis=-1)
     base = path_xy[nearest]
     heading = path_heading[nearest]
     offset = points_xy - base
@@ -99,7 +109,7 @@ def frenet_to_cartesian(path_xy, path_heading, path_curvature, step_m: float, s,
       s, d: tuples ``(value, 1st, 2nd, 3rd time derivative)``, each (...).
     Returns a dict of (...) arrays: x_m, y_m, heading_rad, speed_mps, accel_lon_mps2, accel_lat_mps2,
       jerk_lon_mps3 (d accel_lon / dt), jerk_mps3 (magnitude of the jerk vector), curvature_per_m
-      (signed, of the driven path).
+      (signed, of the driven path), progress_rate_mps (speed along the reference, negative = reversing).
     """
     s0, s1, s2, s3 = s
     d0, d1, d2, d3 = d
@@ -132,4 +142,5 @@ def frenet_to_cartesian(path_xy, path_heading, path_curvature, step_m: float, s,
     jerk_lon = jerk_t * ut + jerk_n * un + accel_lat * curvature * speed
     return {"x_m": point[..., 0], "y_m": point[..., 1], "heading_rad": heading, "speed_mps": speed,
             "accel_lon_mps2": accel_lon, "accel_lat_mps2": accel_lat, "jerk_lon_mps3": jerk_lon,
-            "jerk_mps3": jnp.sqrt(jerk_t ** 2 + jerk_n ** 2), "curvature_per_m": curvature}
+            "jerk_mps3": jnp.sqrt(jerk_t ** 2 + jerk_n ** 2), "curvature_per_m": curvature,
+            "progress_rate_mps": A}

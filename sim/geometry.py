@@ -54,15 +54,17 @@ def boxes_overlap(box_a, box_b, margin_m: float = 0.0, xp=np):
 
 def _separated_on_own_axes(corners_own, corners_other, heading, xp):
     """True where the projections of both boxes overlap on both face normals of ``corners_own``."""
-    # Shape: (..., 2, 2) the two axes (along heading, across heading).
-    axes = xp.stack([xp.stack([xp.cos(heading), xp.sin(heading)], -1),
-                     xp.stack([-xp.sin(heading), xp.cos(heading)], -1)], -2)
-    # Shape: (..., 4, 2) projections of the 4 corners on the 2 axes.
-    proj_own = xp.einsum("...ck,...ak->...ca", corners_own, axes)
-    proj_other = xp.einsum("...ck,...ak->...ca", corners_other, axes)
-    low = xp.maximum(proj_own.min(axis=-2), proj_other.min(axis=-2))
-    high = xp.minimum(proj_own.max(axis=-2), proj_other.max(axis=-2))
-    return (high - low > 0).all(axis=-1)
+    c, s = xp.cos(heading)[..., None], xp.sin(heading)[..., None]
+    overlaps = None
+    # The two axes: along the heading (c, s) and across it (-s, c). Shapes: (..., 4) projections.
+    for ax, ay in ((c, s), (-s, c)):
+        own = corners_own[..., 0] * ax + corners_own[..., 1] * ay
+        other = corners_other[..., 0] * ax + corners_other[..., 1] * ay
+        low = xp.maximum(own.min(axis=-1), other.min(axis=-1))
+        high = xp.minimum(own.max(axis=-1), other.max(axis=-1))
+        axis_overlap = high - low > 0
+        overlaps = axis_overlap if overlaps is None else overlaps & axis_overlap
+    return overlaps
 
 
 def transform_points(points_xy, origin_xy, origin_heading_rad, xp=np):
@@ -78,3 +80,65 @@ def rotate_vectors(vectors_xy, angle_rad, xp=np):
     c, s = xp.cos(angle_rad), xp.sin(angle_rad)
     return xp.stack([c * vectors_xy[..., 0] - s * vectors_xy[..., 1],
                      s * vectors_xy[..., 0] + c * vectors_xy[..., 1]], axis=-1)
+
+
+def point_to_box_distance(points_xy, box, xp=np):
+    """Euclidean distance from points ``(..., 2)`` to oriented boxes ``(..., 5)`` (0 inside)."""
+    dx = points_xy[..., 0] - box[..., 0]
+    dy = points_xy[..., 1] - box[..., 1]
+    c, s = xp.cos(box[..., 2]), xp.sin(box[..., 2])
+    along = xp.abs(c * dx + s * dy) - box[..., 3] / 2
+    across = xp.abs(-s * dx + c * dy) - box[..., 4] / 2
+    return xp.sqrt(xp.maximum(along, 0.0) ** 2 + xp.maximum(across, 0.0) ** 2)
+
+
+def box_distance(box_a, box_b, xp=np):
+    """Exact Euclidean distance between oriented boxes ``(..., 5)``; 0 where they overlap.
+
+    Between disjoint convex polygons the closest pair always includes a vertex
+    of one of them, so the distance is the least of the 8 vertex-to-box
+    distances, each taken in the other box's frame. Overlap is the
+    separating-axis test written with projected half-extents (strict: touching
+    boxes do not overlap). Two cos/sin pairs per box pair, no corner arrays: this
+    is the hot loop of the collision rule.
+    """
+    ca, sa = xp.cos(box_a[..., 2]), xp.sin(box_a[..., 2])
+    cb, sb = xp.cos(box_b[..., 2]), xp.sin(box_b[..., 2])
+    hla, hwa = box_a[..., 3] / 2, box_a[..., 4] / 2
+    hlb, hwb = box_b[..., 3] / 2, box_b[..., 4] / 2
+    dx, dy = box_b[..., 0] - box_a[..., 0], box_b[..., 1] - box_a[..., 1]
+    cr, sr = ca * cb + sa * sb, ca * sb - sa * cb          # cos, sin of (heading_b - heading_a)
+    bx, by = ca * dx + sa * dy, -sa * dx + ca * dy         # b's centre in a's frame
+    ax, ay = -(cb * dx + sb * dy), sb * dx - cb * dy       # a's centre in b's frame
+    acr, asr = xp.abs(cr), xp.abs(sr)
+    overlap = ((xp.abs(bx) < hla + acr * hlb + asr * hwb) & (xp.abs(by) < hwa + asr * hlb + acr * hwb)
+               & (xp.abs(ax) < hlb + acr * hla + asr * hwa) & (xp.abs(ay) < hwb + asr * hla + acr * hwa))
+
+    def corner_distances(cx, cy, c, s, hl, hw, other_hl, other_hw):
+        """Least distance from the 4 corners of a box (centre cx, cy; axes (c, s) in the other's frame)."""
+        ex, ey, fx, fy = c * hl, s * hl, -s * hw, c * hw
+        best = None
+        for sign_l, sign_w in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+            px = cx + sign_l * ex + sign_w * fx
+            py = cy + sign_l * ey + sign_w * fy
+            dist_sq = xp.maximum(xp.abs(px) - other_hl, 0.0) ** 2 + xp.maximum(xp.abs(py) - other_hw, 0.0) ** 2
+            best = dist_sq if best is None else xp.minimum(best, dist_sq)
+        return best
+
+    b_in_a = corner_distances(bx, by, cr, sr, hlb, hwb, hla, hwa)
+    a_in_b = corner_distances(ax, ay, cr, -sr, hla, hwa, hlb, hwb)
+    return xp.where(overlap, 0.0, xp.sqrt(xp.minimum(b_in_a, a_in_b)))
+
+
+def segments_cross(p0, p1, q0, q1, xp=np):
+    """Whether segments p0->p1 and q0->q1 (each ``(..., 2)``) properly cross.
+
+    Strict: the endpoints of each lie strictly on opposite sides of the other, so touching or
+    ending on a line is not a crossing.
+    """
+    def cross(o, a, b):
+        return (a[..., 0] - o[..., 0]) * (b[..., 1] - o[..., 1]) - (a[..., 1] - o[..., 1]) * (b[..., 0] - o[..., 0])
+
+    side_p0, side_p1 = cross(q0, q1, p0), cross(q0, q1, p1)
+    side_q0, side_q1 = cross(p0, p1, q0), cross(p0, p1, q1)
+    return (side_p0 * side_p1 < 0) & (side_q0 * side_q1 < 0)

@@ -50,3 +50,33 @@ def test_wrap_angle_range(angle):
     wrapped = wrap_angle(np.float64(angle))
     assert -np.pi <= wrapped < np.pi
     assert np.isclose(np.cos(wrapped), np.cos(angle)) and np.isclose(np.sin(wrapped), np.sin(angle))
+
+
+def test_box_distance_agrees_with_shapely():
+    from drivemrp.sim.geometry import box_distance
+
+    rng = np.random.default_rng(3)
+    n = 10_000
+    a = np.stack([rng.uniform(-10, 10, n), rng.uniform(-10, 10, n), rng.uniform(-np.pi, np.pi, n),
+                  rng.uniform(0.3, 12, n), rng.uniform(0.3, 3, n)], -1)
+    b = np.stack([np.zeros(n), np.zeros(n), rng.uniform(-np.pi, np.pi, n),
+                  rng.uniform(0.3, 12, n), rng.uniform(0.3, 3, n)], -1)
+    ours = box_distance(a, b)
+    pa = shapely.polygons(box_corners(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4]))
+    pb = shapely.polygons(box_corners(b[:, 0], b[:, 1], b[:, 2], b[:, 3], b[:, 4]))
+    theirs = shapely.distance(pa, pb)
+    assert (theirs == 0).mean() > 0.1 and (theirs > 1).mean() > 0.1
+    np.testing.assert_allclose(ours, theirs, atol=1e-6)
+
+
+def test_segments_cross_agrees_with_shapely():
+    from drivemrp.sim.geometry import segments_cross
+
+    rng = np.random.default_rng(4)
+    p0, p1, q0, q1 = (rng.uniform(-5, 5, (20_000, 2)) for _ in range(4))
+    ours = segments_cross(p0, p1, q0, q1)
+    theirs = shapely.intersects(shapely.linestrings(np.stack([p0, p1], 1)), shapely.linestrings(np.stack([q0, q1], 1)))
+    assert 0.1 < ours.mean() < 0.9
+    assert (ours == theirs).all()  # touching has probability 0 on random floats
+    # Ending exactly on the line is not a crossing.
+    assert not segments_cross(np.array([0.0, -1.0]), np.array([0.0, 0.0]), np.array([-1.0, 0.0]), np.array([1.0, 0.0]))

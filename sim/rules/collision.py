@@ -1,0 +1,76 @@
+"""Collision: the ego footprint against every agent box at every future step.
+
+Semantics: a collision is an ego-agent pair at the same step whose exact
+Euclidean box distance is below ``collision_margin_m`` (overlap counts as
+distance 0; with a zero margin, boxes that only touch do not collide).
+
+A cheap pre-filter ranks agents per candidate by a lower bound on the
+distance (centre distance minus both bounding radii, at window centres every
+``window`` steps, less the most both can move in half a window); only the
+``top_k`` nearest agents get the exact test at every step. (An agent observed
+only between window centres is ranked as far.) An agent outside the
+top-k has a lower bound at least that of all k checked agents, so a
+collision can be missed only when k agents all come within the margin by the
+bound yet none collides; ``prefilter_saturated`` flags those candidates.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from drivemrp.sim.geometry import box_distance
+
+_FAR_M = 1e6
+
+
+def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 5):
+    """Args:
+      ego_box: (C, F, 5) ego footprint (centre x, y, heading, length, width) per candidate and step.
+      agent_box: (A, F, 5); agent_valid: (A, F).
+    Returns dict of (C,): collision (bool), min_distance_m, closest_agent (index, -1 none),
+      first_collision_step (-1 none), collision_agent (index, -1 none), prefilter_saturated.
+    """
+    num_steps = ego_box.shape[1]
+    # Pre-filter on window centres every `window` steps: within half a window of a centre, the
+    # distance can shrink by at most both boxes' largest per-step motion times the offset.
+    centres = jnp.arange(window // 2, num_steps, window)
+    reach_steps = float(window // 2)
+    ego_move = jnp.sqrt((jnp.diff(ego_box[..., :2], axis=1) ** 2).sum(-1)).max(-1)                 # (C,)
+    agent_step = jnp.sqrt((jnp.diff(agent_box[..., :2], axis=1) ** 2).sum(-1))
+    agent_move = jnp.where(agent_valid[:, 1:] & agent_valid[:, :-1], agent_step, 0.0).max(-1)      # (A,)
+    ego_c, agent_c = ego_box[:, centres], agent_box[:, centres]                                  # (C, W, 5), (A, W, 5)
+    # Shape: (C, A, W) centre distances; bounding radii are half diagonals.
+    delta = ego_c[:, None, :, :2] - agent_c[None, :, :, :2]
+    centre = jnp.sqrt((delta ** 2).sum(-1))
+    radius_ego = 0.5 * jnp.hypot(ego_c[..., 3], ego_c[..., 4])                                  # (C, W)
+    radius_agent = 0.5 * jnp.hypot(agent_c[..., 3], agent_c[..., 4])                            # (A, W)
+    bound = (centre - radius_ego[:, None, :] - radius_agent[None]
+             - reach_steps * (ego_move[:, None, None] + agent_move[None, :, None]))
+    bound = jnp.where(agent_valid[None, :, centres], bound, _FAR_M)
+    # Shape: (C, A) -> the k agents with the smallest bound over time.
+    k = min(top_k, agent_box.shape[0])
+    neg_bound, nearest = jax.lax.top_k(-bound.min(-1), k)                    # (C, k)
+    boxes = agent_box[nearest]                                              # (C, k, F, 5)
+    valid = agent_valid[nearest]                                            # (C, k, F)
+    exact = box_distance(ego_box[:, None], boxes, xp=jnp)                   # (C, k, F)
+    exact = jnp.where(valid, exact, _FAR_M)
+    hit = (exact < margin_m) | ((exact <= 0.0) & valid)
+    hit = hit & valid
+    per_agent_min = exact.min(-1)                                           # (C, k)
+    best = jnp.argmin(per_agent_min, axis=-1)
+    min_distance = jnp.take_along_axis(per_agent_min, best[:, None], -1)[:, 0]
+    any_hit = hit.any(axis=(1, 2))
+    step_hit = hit.any(1)                                                   # (C, F)
+    first_step = jnp.where(any_hit, jnp.argmax(step_hit, axis=-1), -1)
+    # The agent of the first collision (lowest distance at that step).
+    at_first = jnp.take_along_axis(jnp.where(hit, exact, _FAR_M), jnp.maximum(first_step, 0)[:, None, None], -1)[..., 0]
+    collision_agent = jnp.where(any_hit, jnp.take_along_axis(nearest, jnp.argmin(at_first, -1)[:, None], -1)[:, 0], -1)
+    has_agent = min_distance < _FAR_M
+    saturated = (-neg_bound[:, -1] < margin_m) & ~any_hit
+    return {"collision": any_hit,
+            "min_distance_m": jnp.where(has_agent, min_distance, jnp.inf),
+            "closest_agent": jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 0], -1),
+            "first_collision_step": first_step,
+            "collision_agent": collision_agent,
+            "prefilter_saturated": saturated}

@@ -1,0 +1,40 @@
+"""Drivable-area departure: a footprint corner farther than the tolerance from the drivable area.
+
+The distance comes from a per-scene raster (``scene_prep``): the Euclidean
+distance from each cell centre to the drivable union (0 inside), read with
+bilinear interpolation. Its error is about half a cell (0.1 m at the default
+0.2 m); the shapely comparison in the tests holds outside that band. Corners
+outside the raster window count as far outside.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+_OUTSIDE_WINDOW_M = 1e3
+
+
+def distance_outside(raster, points_xy, *, origin_xy: tuple[float, float], resolution_m: float):
+    """Bilinear lookup of the raster (HR, WR) at points (..., 2); rows follow y, columns x."""
+    height, width = raster.shape
+    u = (points_xy[..., 0] - origin_xy[0]) / resolution_m - 0.5
+    v = (points_xy[..., 1] - origin_xy[1]) / resolution_m - 0.5
+    inside = (u >= 0) & (u <= width - 1) & (v >= 0) & (v <= height - 1)
+    u0 = jnp.clip(jnp.floor(u), 0, width - 2).astype(jnp.int32)
+    v0 = jnp.clip(jnp.floor(v), 0, height - 2).astype(jnp.int32)
+    fu = jnp.clip(u - u0, 0.0, 1.0)
+    fv = jnp.clip(v - v0, 0.0, 1.0)
+    top = raster[v0, u0] * (1 - fu) + raster[v0, u0 + 1] * fu
+    bottom = raster[v0 + 1, u0] * (1 - fu) + raster[v0 + 1, u0 + 1] * fu
+    value = top * (1 - fv) + bottom * fv
+    return jnp.where(inside, value, _OUTSIDE_WINDOW_M)
+
+
+def check_drivable_area(raster, corners, *, origin_xy, resolution_m: float, tolerance_m: float):
+    """Args: raster (HR, WR); corners (C, F, 4, 2). Returns dict of (C,): departed, max_departure_m,
+    first_departure_step (-1 none)."""
+    distance = distance_outside(raster, corners, origin_xy=origin_xy, resolution_m=resolution_m).max(-1)  # (C, F)
+    over = distance > tolerance_m
+    departed = over.any(-1)
+    return {"departed": departed, "max_departure_m": distance.max(-1),
+            "first_departure_step": jnp.where(departed, jnp.argmax(over, -1), -1)}

@@ -1,0 +1,56 @@
+"""Illegal line crossing: a footprint corner crosses a line segment of an illegal type.
+
+Semantics: between consecutive steps each corner moves along a straight
+segment; a crossing is a proper intersection of that motion with a line
+segment (strict: a corner that stops exactly on a line has not crossed it),
+see :func:`drivemrp.sim.geometry.segments_cross`. A corner already across a
+line at t0 only counts if it crosses again.
+
+Only the segments listed in the arc-length bin of the ego's rear axle at the
+start of each step are tested; the bins are built (``scene_prep``) so that
+they hold every illegal segment the footprint can reach within one step.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from drivemrp.sim.geometry import segments_cross
+
+
+_EMPTY_SLOT_M = 1e6  # empty bin slots hold a degenerate segment this far away: it can never be crossed
+
+
+def bin_segment_table(seg_start, seg_end, seg_type, seg_bins):
+    """Per-bin segment coordinates ``(NB, M, 4)`` and types ``(NB, M)`` (-1 empty), NumPy, built once per scene."""
+    import numpy as np
+
+    safe = np.maximum(seg_bins, 0)
+    table = np.concatenate([seg_start[safe], seg_end[safe]], axis=-1).astype(np.float32)
+    table[seg_bins < 0] = _EMPTY_SLOT_M
+    return table, np.where(seg_bins >= 0, seg_type[safe], -1).astype(np.int32)
+
+
+def check_line_crossings(corners, ego_s, bin_segments, bin_types, *, bin_m: float):
+    """Args:
+      corners: (C, F + 1, 4, 2) footprint corners at t0 and every future step.
+      ego_s: (C, F + 1) rear-axle arc length on the reference line.
+      bin_segments: (NB, M, 4) segment (x0, y0, x1, y1) per bin slot; bin_types: (NB, M), -1 empty.
+    Returns dict of (C,): crossed (bool), first_cross_step (index of the step the crossing ends at, -1),
+      crossed_line_type (-1).
+    """
+    num_bins = bin_segments.shape[0]
+    bin_index = jnp.clip(jnp.floor(ego_s[:, :-1] / bin_m), 0, num_bins - 1).astype(jnp.int32)   # (C, F)
+    segments = bin_segments[bin_index]                                                      # (C, F, M, 4)
+    q0, q1 = segments[..., None, :, :2], segments[..., None, :, 2:]                          # (C, F, 1, M, 2)
+    p0, p1 = corners[:, :-1, :, None], corners[:, 1:, :, None]                              # (C, F, 4, 1, 2)
+    cross = segments_cross(p0, p1, q0, q1, xp=jnp)                                          # (C, F, 4, M)
+    per_step = cross.any(axis=2)                                                            # (C, F, M)
+    step_any = per_step.any(-1)                                                             # (C, F)
+    crossed = step_any.any(-1)
+    first = jnp.argmax(step_any, axis=-1)
+    slot = jnp.argmax(jnp.take_along_axis(per_step, first[:, None, None], 1)[:, 0], axis=-1)
+    types = bin_types[jnp.take_along_axis(bin_index, first[:, None], 1)[:, 0], slot]
+    return {"crossed": crossed,
+            "first_cross_step": jnp.where(crossed, first + 1, -1),
+            "crossed_line_type": jnp.where(crossed, types, -1)}

@@ -1,0 +1,43 @@
+"""Abnormal acceleration and deceleration: longitudinal acceleration beyond a threshold, sustained.
+
+Semantics: samples are ``dt`` apart; a run of ``k`` consecutive samples over
+the threshold lasts ``k * dt`` seconds, and the rule fires when a run lasts at
+least ``min_duration_s`` (5 samples for 0.5 s at 0.1 s). Bounds are strict,
+as nuPlan's (``a > 2.40`` and ``a < -4.05``).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+
+def run_lengths(mask):
+    """For each position, the length of the run of True ending there (0 where False); last axis."""
+    steps = jnp.arange(mask.shape[-1])
+    last_false = jax.lax.cummax(jnp.where(mask, -1, steps), axis=mask.ndim - 1)
+    run = jnp.where(mask, steps - last_false, 0)
+    return run
+
+
+def sustained(mask, min_samples: int):
+    """Per row: whether a run of ``min_samples`` True exists, the start index of the first such run
+    (-1 if none) and the longest run length."""
+    run = run_lengths(mask)
+    reached = run >= min_samples
+    fired = reached.any(-1)
+    first_end = jnp.argmax(reached, axis=-1)
+    start = jnp.where(fired, first_end - min_samples + 1, -1)
+    return fired, start, run.max(-1)
+
+
+def check_longitudinal(accel_lon_mps2, *, dt_s: float, max_accel_mps2: float, min_accel_mps2: float,
+                       min_duration_s: float):
+    """Args: accel_lon_mps2 (C, F). Returns dict of (C,) values."""
+    samples = max(1, int(round(min_duration_s / dt_s)))
+    accel_fired, accel_start, accel_run = sustained(accel_lon_mps2 > max_accel_mps2, samples)
+    decel_fired, decel_start, decel_run = sustained(accel_lon_mps2 < min_accel_mps2, samples)
+    return {"abnormal_acceleration": accel_fired, "abnormal_deceleration": decel_fired,
+            "peak_accel_mps2": accel_lon_mps2.max(-1), "peak_decel_mps2": accel_lon_mps2.min(-1),
+            "accel_over_s": accel_run * dt_s, "decel_over_s": decel_run * dt_s,
+            "accel_start_step": accel_start, "decel_start_step": decel_start}

@@ -1,0 +1,149 @@
+"""Target estimation: for each scene and risk category, K candidate motions as Frenet polynomials.
+
+Each candidate is a longitudinal profile ``s(t)`` and a lateral profile
+``d(t)`` (quintic or quartic coefficients and a duration each) that start
+from the ego's t0 state. The category is only the intent; the label comes
+from the rules. Draws are seeded by the scene's key.
+
+- ``no_risk``: a comfortable speed profile; lane keeping, or a lane change
+  across a dashed line to the adjacent lane centre.
+- ``collision``: an agent (lead, cut-in, adjacent, crossing, pedestrian) and a
+  hazard time t*, drawn jointly among the pairs the ego can reach; the ego's
+  box centre meets the agent's future box centre at t*.
+- ``abnormal_deceleration``: braking at a mean 4.2-5.2 m/s^2 (to a stop or a large speed drop).
+- ``abnormal_acceleration``: speeding up at a mean 2.6-4.2 m/s^2, capped at the maximum speed.
+- ``illegal_lane_change``: a lateral move past the nearest solid / double-solid
+  line or road edge on either side.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from drivemrp.sim.polynomials import quartic_coefficients, quintic_coefficients
+from drivemrp.sim.rules.labels import RiskLabel
+from drivemrp.sim.scene import LineType
+from drivemrp.sim.synthesis_config import CategoryConfig
+
+CATEGORY_ORDER = (RiskLabel.NO_RISK, RiskLabel.COLLISION, RiskLabel.ABNORMAL_ACCELERATION,
+                  RiskLabel.ABNORMAL_DECELERATION, RiskLabel.ILLEGAL_LANE_CHANGE)
+
+
+def _uniform(key, shape, bounds):
+    return jax.random.uniform(key, shape, minval=bounds[0], maxval=bounds[1])
+
+
+def _lateral(d0, d_dot0, d_target, duration):
+    return quintic_coefficients(d0, d_dot0, 0.0, d_target, 0.0, 0.0, duration)
+
+
+def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s: float):
+    """Candidates of one (unbatched) prepared scene ``p``.
+
+    Returns dict of (5K, ...) arrays: s_coeffs (6), s_duration, d_coeffs (6), d_duration,
+    intent (RiskLabel), target_ok, target_agent (-1), target_time_s.
+    """
+    K = config.candidates_per_category
+    s0, d0 = p.ego_s0, p.ego_d0
+    v0, a0, d_dot0 = p.ego_s_dot0, p.ego_s_ddot0, p.ego_d_dot0
+    keys = jax.random.split(key, 24)
+    shape = (K,)
+    zeros = jnp.zeros(shape)
+
+    def keep_lane(k):
+        return _lateral(d0, d_dot0, zeros, _uniform(k, shape, config.lane_keep_duration_s)), \
+            _uniform(k, shape, config.lane_keep_duration_s)
+
+    # no_risk: comfortable speed, lane keeping or a legal (dashed) lane change.
+    mean_accel = _uniform(keys[0], shape, config.comfort_accel_mps2)
+    v_target = jnp.clip(v0 + mean_accel * horizon_s, 0.0, config.max_speed_mps)
+    change = jax.random.uniform(keys[1], shape) < config.legal_lane_change_probability
+    side = jax.random.bernoulli(keys[2], 0.5, shape).astype(jnp.int32)   # 0 left, 1 right
+    side_type = p.side_line_type[side]
+    dashed = (side_type == LineType.DASHED) & jnp.isfinite(p.side_line_d[side])
+    change = change & dashed
+    sign = jnp.where(side == 0, 1.0, -1.0)
+    d_target = jnp.where(change, sign * p.lane_width, 0.0)
+    d_duration = jnp.where(change, _uniform(keys[3], shape, config.lane_change_duration_s),
+                           _uniform(keys[4], shape, config.lane_keep_duration_s))
+    v_target = jnp.where(change, jnp.maximum(v_target, config.min_lateral_move_speed_mps), v_target)
+    no_risk = {"s_coeffs": quartic_coefficients(s0, v0, a0, v_target, 0.0, horizon_s),
+               "s_duration": jnp.full(shape, horizon_s),
+               "d_coeffs": _lateral(d0, d_dot0, d_target, d_duration), "d_duration": d_duration,
+               "target_ok": jnp.ones(shape, bool)}
+
+    # collision: (agent, step) pairs the ego can reach, drawn jointly.
+    agent_s, agent_d = p.agent_sd[..., 0], p.agent_sd[..., 1]                       # (A, F)
+    t = p.future_time                                                                # (F,)
+    gap = agent_s - s0 - p.ego_rear_to_center                                        # (A, F)
+    needed_accel = 2 * (gap - v0 * t) / t ** 2
+    final_speed = 2 * gap / t - v0
+    reachable = (p.agent_valid & (t >= config.collision_time_s[0]) & (t <= config.collision_time_s[1])
+                 & (jnp.abs(agent_d) <= config.collision_max_lateral_m) & (gap > 0.5)
+                 & (needed_accel > -6.0) & (needed_accel < 4.0)
+                 & (final_speed >= 0.0) & (final_speed <= config.max_speed_mps))
+    logits = jnp.where(reachable, 0.0, -jnp.inf).reshape(-1)
+    pick = jax.random.categorical(keys[5], jnp.where(reachable.any(), logits, 0.0), shape=shape)
+    num_steps = t.shape[0]
+    agent, step = pick // num_steps, pick % num_steps
+    hazard_time = t[step]
+    box = p.agent_box[agent, step]                                                   # (K, 5)
+    s_hit = agent_s[agent, step] - p.ego_rear_to_center + _uniform(keys[6], shape, (-0.25, 0.25)) * box[:, 3]
+    d_hit = agent_d[agent, step] + _uniform(keys[7], shape, (-0.25, 0.25)) * box[:, 4]
+    v_hit = jnp.clip(2 * (s_hit - s0) / hazard_time - v0, 0.0, config.max_speed_mps)
+    collision = {"s_coeffs": quintic_coefficients(s0, v0, a0, s_hit, v_hit, 0.0, hazard_time),
+                 "s_duration": hazard_time,
+                 "d_coeffs": _lateral(d0, d_dot0, d_hit, hazard_time), "d_duration": hazard_time,
+                 "target_ok": jnp.broadcast_to(reachable.any(), shape) & reachable[agent, step],
+                 "target_agent": agent, "target_time_s": hazard_time}
+
+    # abnormal_acceleration: speed up hard for a while.
+    accel = _uniform(keys[8], shape, config.speedup_accel_mps2)
+    duration = _uniform(keys[9], shape, config.speedup_duration_s)
+    v_up = jnp.minimum(v0 + accel * duration, config.max_speed_mps)
+    lateral, lateral_duration = keep_lane(keys[10])
+    speed_up = {"s_coeffs": quartic_coefficients(s0, v0, a0, v_up, 0.0, duration), "s_duration": duration,
+                "d_coeffs": lateral, "d_duration": lateral_duration,
+                "target_ok": v_up > v0 + 1.0}
+
+    # abnormal_deceleration: brake hard, to a stop or a large speed drop.
+    decel = _uniform(keys[11], shape, config.braking_decel_mps2)
+    duration = _uniform(keys[12], shape, config.braking_duration_s)
+    v_down = jnp.maximum(v0 - decel * duration, 0.0)
+    duration = jnp.where(v_down <= 0.0, jnp.maximum(v0 / decel, 0.3), duration)
+    # Hold the lane offset (just damp any drift) and finish before the ego slows right down: lateral
+    # motion at a crawl is a sideways slide (curvature without bound), not braking.
+    lateral_duration = jnp.clip(0.6 * duration, 0.5, horizon_s)
+    lateral = _lateral(d0, d_dot0, d0 + 0.3 * d_dot0, lateral_duration)
+    braking = {"s_coeffs": quartic_coefficients(s0, v0, a0, v_down, 0.0, duration), "s_duration": duration,
+               "d_coeffs": lateral, "d_duration": lateral_duration,
+               "target_ok": jnp.broadcast_to(v0 >= config.min_braking_speed_mps, shape)}
+
+    # illegal_lane_change: past the nearest illegal line on one side (the other if that side has none).
+    side = jax.random.bernoulli(keys[14], 0.5, shape).astype(jnp.int32)
+    has = jnp.isfinite(p.illegal_line_d)                                             # (2,)
+    side = jnp.where(has[side], side, 1 - side)
+    line_d = p.illegal_line_d[side]
+    sign = jnp.where(side == 0, 1.0, -1.0)
+    d_target = line_d + sign * _uniform(keys[15], shape, config.beyond_line_m)
+    d_duration = _uniform(keys[16], shape, config.lane_change_duration_s)
+    v_keep = jnp.maximum(v0 + _uniform(keys[17], shape, (-0.3, 0.3)) * horizon_s, config.min_lateral_move_speed_mps)
+    lane_change = {"s_coeffs": quartic_coefficients(s0, v0, a0, v_keep, 0.0, horizon_s),
+                   "s_duration": jnp.full(shape, horizon_s),
+                   "d_coeffs": _lateral(d0, d_dot0, jnp.nan_to_num(d_target), d_duration), "d_duration": d_duration,
+                   "target_ok": has[side]}
+
+    by_category = {RiskLabel.NO_RISK: no_risk, RiskLabel.COLLISION: collision,
+                   RiskLabel.ABNORMAL_ACCELERATION: speed_up, RiskLabel.ABNORMAL_DECELERATION: braking,
+                   RiskLabel.ILLEGAL_LANE_CHANGE: lane_change}
+    out = {}
+    for name in ("s_coeffs", "s_duration", "d_coeffs", "d_duration", "target_ok"):
+        out[name] = jnp.concatenate([jnp.broadcast_to(by_category[c][name], by_category[c][name].shape)
+                                     for c in CATEGORY_ORDER])
+    out["intent"] = jnp.concatenate([jnp.full(shape, int(c), jnp.int32) for c in CATEGORY_ORDER])
+    out["target_agent"] = jnp.concatenate([jnp.full(shape, -1, jnp.int32) if c != RiskLabel.COLLISION
+                                           else collision["target_agent"].astype(jnp.int32) for c in CATEGORY_ORDER])
+    out["target_time_s"] = jnp.concatenate([jnp.full(shape, -1.0) if c != RiskLabel.COLLISION
+                                            else collision["target_time_s"] for c in CATEGORY_ORDER])
+    return out
