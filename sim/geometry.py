@@ -93,7 +93,14 @@ def point_to_box_distance(points_xy, box, xp=np):
 
 
 def box_distance(box_a, box_b, xp=np):
-    """Exact Euclidean distance between oriented boxes ``(..., 5)``; 0 where they overlap.
+    """Exact Euclidean distance between oriented boxes ``(..., 5)``; 0 where they overlap or touch."""
+    distance, _ = box_distance_and_overlap(box_a, box_b, xp=xp)
+    return distance
+
+
+def box_distance_and_overlap(box_a, box_b, xp=np):
+    """Exact Euclidean distance between oriented boxes ``(..., 5)`` (0 where they overlap), and
+    whether they overlap with positive area.
 
     Between disjoint convex polygons the closest pair always includes a vertex
     of one of them, so the distance is the least of the 8 vertex-to-box
@@ -127,7 +134,7 @@ def box_distance(box_a, box_b, xp=np):
 
     b_in_a = corner_distances(bx, by, cr, sr, hlb, hwb, hla, hwa)
     a_in_b = corner_distances(ax, ay, cr, -sr, hla, hwa, hlb, hwb)
-    return xp.where(overlap, 0.0, xp.sqrt(xp.minimum(b_in_a, a_in_b)))
+    return xp.where(overlap, 0.0, xp.sqrt(xp.minimum(b_in_a, a_in_b))), overlap
 
 
 def segments_cross(p0, p1, q0, q1, xp=np):

@@ -19,7 +19,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from drivemrp.sim.geometry import box_distance
+from drivemrp.sim.geometry import box_distance_and_overlap
 
 _FAR_M = 1e6
 
@@ -34,11 +34,11 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
     num_steps = ego_box.shape[1]
     # Pre-filter on window centres every `window` steps: within half a window of a centre, the
     # distance can shrink by at most both boxes' largest per-step motion times the offset.
-    centres = jnp.arange(window // 2, num_steps, window)
+    centres = jnp.arange(min(window // 2, num_steps - 1), num_steps, window)
     reach_steps = float(window // 2)
-    ego_move = jnp.sqrt((jnp.diff(ego_box[..., :2], axis=1) ** 2).sum(-1)).max(-1)                 # (C,)
+    ego_move = jnp.sqrt((jnp.diff(ego_box[..., :2], axis=1) ** 2).sum(-1)).max(-1, initial=0.0)    # (C,)
     agent_step = jnp.sqrt((jnp.diff(agent_box[..., :2], axis=1) ** 2).sum(-1))
-    agent_move = jnp.where(agent_valid[:, 1:] & agent_valid[:, :-1], agent_step, 0.0).max(-1)      # (A,)
+    agent_move = jnp.where(agent_valid[:, 1:] & agent_valid[:, :-1], agent_step, 0.0).max(-1, initial=0.0)
     ego_c, agent_c = ego_box[:, centres], agent_box[:, centres]                                  # (C, W, 5), (A, W, 5)
     # Shape: (C, A, W) centre distances; bounding radii are half diagonals.
     delta = ego_c[:, None, :, :2] - agent_c[None, :, :, :2]
@@ -53,10 +53,9 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
     neg_bound, nearest = jax.lax.top_k(-bound.min(-1), k)                    # (C, k)
     boxes = agent_box[nearest]                                              # (C, k, F, 5)
     valid = agent_valid[nearest]                                            # (C, k, F)
-    exact = box_distance(ego_box[:, None], boxes, xp=jnp)                   # (C, k, F)
+    exact, overlap = box_distance_and_overlap(ego_box[:, None], boxes, xp=jnp)   # (C, k, F)
     exact = jnp.where(valid, exact, _FAR_M)
-    hit = (exact < margin_m) | ((exact <= 0.0) & valid)
-    hit = hit & valid
+    hit = ((exact < margin_m) | overlap) & valid
     per_agent_min = exact.min(-1)                                           # (C, k)
     best = jnp.argmin(per_agent_min, axis=-1)
     min_distance = jnp.take_along_axis(per_agent_min, best[:, None], -1)[:, 0]

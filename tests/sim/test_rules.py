@@ -1,0 +1,182 @@
+"""Rule kernels against shapely and against hand-made profiles."""
+
+import types
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import shapely
+
+from drivemrp.sim.geometry import box_corners
+from drivemrp.sim.rules.collision import check_collisions
+from drivemrp.sim.rules.drivable_area import check_drivable_area
+from drivemrp.sim.rules.labels import RiskLabel, label_flags, primary_label
+from drivemrp.sim.rules.lane_crossing import bin_segment_table, check_line_crossings
+from drivemrp.sim.rules.longitudinal import check_longitudinal
+from drivemrp.sim.scene_prep import _drivable_raster, raster_geometry
+from drivemrp.sim.synthesis_config import SimulatorConfig
+
+
+def _boxes(rng, shape, spread):
+    return np.stack([rng.uniform(-spread, spread, shape), rng.uniform(-spread, spread, shape),
+                     rng.uniform(-np.pi, np.pi, shape), rng.uniform(0.5, 10, shape), rng.uniform(0.4, 2.6, shape)],
+                    -1).astype(np.float32)
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.3])
+def test_collision_rule_agrees_with_shapely(margin):
+    rng = np.random.default_rng(0)
+    C, A, F = 400, 6, 5  # 12,000 box pairs
+    ego, agents = _boxes(rng, (C, F), 12.0), _boxes(rng, (A, F), 12.0)
+    valid = rng.uniform(size=(A, F)) > 0.1
+    out = check_collisions(jnp.asarray(ego), jnp.asarray(agents), jnp.asarray(valid), margin_m=margin, top_k=A)
+    ego_poly = shapely.polygons(box_corners(*np.moveaxis(ego, -1, 0)))
+    agent_poly = shapely.polygons(box_corners(*np.moveaxis(agents, -1, 0)))
+    distance = shapely.distance(ego_poly[:, None], agent_poly[None])          # (C, A, F)
+    overlap = shapely.area(shapely.intersection(ego_poly[:, None], agent_poly[None])) > 0
+    hit = ((distance < margin) | overlap) & valid[None]
+    assert 0.1 < hit.any((1, 2)).mean() < 0.95
+    np.testing.assert_array_equal(np.asarray(out["collision"]), hit.any((1, 2)))
+    nearest = np.where(valid[None], distance, np.inf).min((1, 2))
+    np.testing.assert_allclose(np.asarray(out["min_distance_m"]), nearest, atol=1e-4)
+    first = np.where(hit.any((1, 2)), np.argmax(hit.any(1), -1), -1)
+    np.testing.assert_array_equal(np.asarray(out["first_collision_step"]), first)
+
+
+def test_collision_prefilter_keeps_the_answer():
+    """With 4 of 40 agents checked exactly, verdicts match checking all of them, except where the
+    pre-filter says it was saturated (the documented, rare, case)."""
+    rng = np.random.default_rng(1)
+    C, A, F = 300, 40, 30
+    t = np.arange(F) * 0.1
+    ego = np.zeros((C, F, 5), np.float32)
+    ego[..., 0] = rng.uniform(5, 15, (C, 1)) * t
+    ego[..., 1] = rng.uniform(-2, 2, (C, 1)) * t
+    ego[..., 3], ego[..., 4] = 5.2, 2.3
+    agents = _boxes(rng, (A, 1), 40.0).repeat(F, axis=1)
+    agents[..., 0] += rng.uniform(-10, 10, (A, 1)) * t
+    valid = np.ones((A, F), bool)
+    full = check_collisions(jnp.asarray(ego), jnp.asarray(agents), jnp.asarray(valid), margin_m=0.3, top_k=A)
+    few = check_collisions(jnp.asarray(ego), jnp.asarray(agents), jnp.asarray(valid), margin_m=0.3, top_k=4)
+    assert 0.2 < np.asarray(full["collision"]).mean() < 0.9
+    saturated = np.asarray(few["prefilter_saturated"])
+    assert saturated.mean() < 0.05
+    for key in ("collision", "first_collision_step"):
+        differ = np.asarray(few[key]) != np.asarray(full[key])
+        assert not (differ & ~saturated).any(), key
+
+
+def test_touching_is_not_a_collision_without_margin():
+    ego = jnp.asarray([[[0.0, 0.0, 0.0, 4.0, 2.0]]])
+    agent = jnp.asarray([[[4.0, 0.0, 0.0, 4.0, 2.0]]])
+    valid = jnp.ones((1, 1), bool)
+    assert not bool(check_collisions(ego, agent, valid, margin_m=0.0, top_k=1)["collision"][0])
+    assert bool(check_collisions(ego, agent, valid, margin_m=0.01, top_k=1)["collision"][0])
+
+
+def _profile(values, total=30):
+    accel = np.zeros((1, total), np.float32)
+    accel[0, 3:3 + len(values)] = values
+    return jnp.asarray(accel)
+
+
+@pytest.mark.parametrize("values, expect_accel, expect_decel", [
+    ([2.39] * 20, False, False),      # just under for 2 s
+    ([2.41] * 5, True, False),        # just over for exactly 0.5 s
+    ([2.41] * 4, False, False),       # over, but 0.4 s only
+    ([2.41] * 4 + [2.0] + [2.41] * 4, False, False),  # two short runs are not one long one
+    ([-4.04] * 20, False, False),
+    ([-4.06] * 5, False, True),
+    ([-4.06] * 4, False, False),
+    ([-9.0] * 6, False, True),
+])
+def test_longitudinal_rules_on_hand_made_profiles(values, expect_accel, expect_decel):
+    out = check_longitudinal(_profile(values), dt_s=0.1, max_accel_mps2=2.40, min_accel_mps2=-4.05,
+                             min_duration_s=0.5)
+    assert bool(out["abnormal_acceleration"][0]) == expect_accel
+    assert bool(out["abnormal_deceleration"][0]) == expect_decel
+    if expect_accel:
+        assert int(out["accel_start_step"][0]) == 3
+        assert float(out["accel_over_s"][0]) == pytest.approx(0.1 * len(values))
+
+
+@pytest.mark.parametrize("batch", [(), (3,), (3, 4)])
+def test_longitudinal_rule_vmaps_over_any_batch(batch):
+    rng = np.random.default_rng(2)
+    accel = jnp.asarray(rng.uniform(-6, 4, batch + (7, 30)), jnp.float32)
+
+    def rule(a):
+        return check_longitudinal(a, dt_s=0.1, max_accel_mps2=2.4, min_accel_mps2=-4.05, min_duration_s=0.5)
+
+    fn = rule
+    for _ in batch:
+        fn = jax.vmap(fn)
+    batched = fn(accel)
+    flat = rule(accel.reshape(-1, 30))
+    for key in batched:
+        np.testing.assert_array_equal(np.asarray(batched[key]).reshape(-1), np.asarray(flat[key]).reshape(-1))
+    jitted = jax.jit(fn)(accel)
+    for key in batched:
+        np.testing.assert_array_equal(np.asarray(jitted[key]), np.asarray(batched[key]))
+
+
+def test_line_crossing_agrees_with_shapely_on_random_polylines():
+    rng = np.random.default_rng(3)
+    C, F, S = 200, 10, 40
+    start = rng.uniform(-20, 20, (C, 1, 4, 2))
+    steps = rng.normal(0, 1.5, (C, F, 4, 2))
+    corners = np.concatenate([start, start + np.cumsum(steps, axis=1)], axis=1).astype(np.float32)  # (C, F+1, 4, 2)
+    seg_start = rng.uniform(-25, 25, (S, 2)).astype(np.float32)
+    seg_end = (seg_start + rng.normal(0, 6, (S, 2))).astype(np.float32)
+    seg_type = rng.integers(1, 5, S).astype(np.int32)
+    bins = np.arange(S, dtype=np.int32)[None]                 # one bin holding every segment
+    table, kinds = bin_segment_table(seg_start, seg_end, seg_type, bins)
+    out = check_line_crossings(jnp.asarray(corners), jnp.zeros((C, F + 1)), jnp.asarray(table), jnp.asarray(kinds),
+                               bin_m=1000.0)
+    lines = shapely.linestrings(np.stack([seg_start, seg_end], 1))
+    paths = shapely.linestrings(np.moveaxis(corners, 2, 1).reshape(C * 4, F + 1, 2))
+    hits = shapely.intersects(paths[:, None], lines[None]).reshape(C, 4, S).any((1, 2))
+    assert 0.2 < hits.mean() < 0.98
+    np.testing.assert_array_equal(np.asarray(out["crossed"]), hits)
+
+
+def _star(rng, centre, count=12):
+    angle = np.sort(rng.uniform(0, 2 * np.pi, count))
+    radius = rng.uniform(8, 30, count)
+    return centre + np.stack([radius * np.cos(angle), radius * np.sin(angle)], -1)
+
+
+def test_drivable_area_agrees_with_shapely_outside_the_raster_band():
+    rng = np.random.default_rng(4)
+    config = SimulatorConfig()
+    polygons = [_star(rng, np.array([30.0, 0.0])), _star(rng, np.array([70.0, 10.0]))]
+    G, V = 4, 16
+    xy = np.zeros((G, V, 2), np.float32)
+    valid = np.zeros((G, V), bool)
+    for g, polygon in enumerate(polygons):
+        xy[g, :len(polygon)], valid[g, :len(polygon)] = polygon, True
+    raster = _drivable_raster(types.SimpleNamespace(drivable_xy_m=xy, drivable_valid=valid), config)
+    points = np.stack([rng.uniform(-10, 110, 20000), rng.uniform(-40, 40, 20000)], -1).astype(np.float32)
+    x0, y0, resolution = raster_geometry(config)
+    corners = points.reshape(-1, 1, 1, 2)
+    out = check_drivable_area(jnp.asarray(raster), jnp.asarray(corners), origin_xy=(x0, y0), resolution_m=resolution,
+                              tolerance_m=0.3)
+    union = shapely.union_all([shapely.Polygon(p) for p in polygons])
+    distance = shapely.distance(union, shapely.points(points))
+    ours = np.asarray(out["max_departure_m"])
+    band = resolution  # documented raster error: about half a cell, tested at one cell
+    clear = np.abs(distance - 0.3) > band
+    assert clear.mean() > 0.9 and (distance > 0.3).mean() > 0.2
+    np.testing.assert_array_equal(ours[clear] > 0.3, distance[clear] > 0.3)
+    near = distance < 2.0  # where the value decides a label; farther out every reading is a departure
+    np.testing.assert_allclose(ours[near], distance[near], atol=band)
+
+
+def test_primary_label_follows_the_priority():
+    flags = label_flags(jnp.array([True, False, False, False, False]), jnp.array([True, True, False, False, False]),
+                        jnp.array([True, True, True, False, False]), jnp.array([True, True, True, True, False]))
+    labels = np.asarray(primary_label(flags))
+    assert labels.tolist() == [RiskLabel.COLLISION, RiskLabel.ILLEGAL_LANE_CHANGE, RiskLabel.ABNORMAL_DECELERATION,
+                               RiskLabel.ABNORMAL_ACCELERATION, RiskLabel.NO_RISK]
+    assert np.asarray(flags)[4].tolist() == [True, False, False, False, False]
