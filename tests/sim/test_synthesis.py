@@ -1,0 +1,205 @@
+"""Batch synthesis end to end on procedural scenes, with an independent shapely re-check of labels."""
+
+import json
+import os
+import subprocess
+import sys
+
+import jax
+import numpy as np
+import pytest
+import shapely
+
+from drivemrp.config import load_config
+from drivemrp.sim.geometry import box_corners
+from drivemrp.sim.rules.labels import RiskLabel
+from drivemrp.sim.rules_config import RulesConfig
+from drivemrp.sim.scene import LineType, index_scene, scene_from_flat, scene_to_flat, stack_scenes
+from drivemrp.sim.scene_prep import SkipReason
+from drivemrp.sim.synth_io import read_synth_batch, write_synth_batch
+from drivemrp.sim.synthesis import synthesize
+from drivemrp.sim.synthesis_config import SimulatorConfig
+
+CONFIG = load_config(SimulatorConfig, None, ["categories.candidates_per_category=6"])
+RULES = RulesConfig()
+
+
+@pytest.fixture(scope="module")
+def synthesized(procedural_scenes):
+    items = procedural_scenes[:200]
+    scenes = stack_scenes([scene for scene, _ in items])
+    ids = [meta.scene_id for _, meta in items]
+    return scenes, ids, synthesize(scenes, CONFIG, RULES, seed=3, scene_ids=ids)
+
+
+def test_every_label_is_synthesized_and_kept_only_when_intended(synthesized):
+    _, _, batch = synthesized
+    labels = batch.arrays["label"]
+    assert set(labels.tolist()) == set(int(k) for k in RiskLabel)
+    assert (labels == batch.arrays["intent"]).all()
+    assert batch.arrays["feasible"].all()
+    assert sum(batch.stats["kept"].values()) == len(batch)
+    counts = np.bincount(labels, minlength=5)
+    assert counts.min() >= 30, counts
+
+
+def _recheck(scene, sample, batch, index, rules):
+    """Labels from the stored trajectory with shapely and plain NumPy, independent of the kernels."""
+    x, y = batch.arrays["trajectory.x_m"][index], batch.arrays["trajectory.y_m"][index]
+    heading = batch.arrays["trajectory.heading_rad"][index]
+    r2c = float(scene.ego.rear_axle_to_center_m)
+    cx, cy = x + r2c * np.cos(heading), y + r2c * np.sin(heading)
+    corners = box_corners(cx, cy, heading, float(scene.ego.length_m), float(scene.ego.width_m))     # (F, 4, 2)
+    ego = shapely.polygons(corners)
+    t0 = scene.current_index
+    agents = scene.agents
+    collided = False
+    for step in range(len(x)):
+        rows = np.flatnonzero(np.asarray(agents.valid[:, t0 + 1 + step]))
+        if not len(rows):
+            continue
+        boxes = box_corners(agents.x_m[rows, t0 + 1 + step], agents.y_m[rows, t0 + 1 + step],
+                            agents.heading_rad[rows, t0 + 1 + step], agents.length_m[rows], agents.width_m[rows])
+        others = shapely.polygons(boxes)
+        if (shapely.distance(ego[step], others) < rules.collision_margin_m).any():
+            collided = True
+            break
+    accel = batch.arrays["trajectory.accel_lon_mps2"][index]
+
+    def sustained(mask, samples=5):
+        run = 0
+        for flag in mask:
+            run = run + 1 if flag else 0
+            if run >= samples:
+                return True
+        return False
+
+    road = scene.road_map
+    illegal = {LineType.SOLID, LineType.DOUBLE_SOLID, LineType.ROAD_EDGE}
+    keep = np.asarray(road.line_valid) & np.isin(np.asarray(road.line_type), list(illegal))
+    lines = shapely.linestrings(np.stack([road.line_start_xy_m[keep], road.line_end_xy_m[keep]], 1))
+    start = box_corners(r2c, 0.0, 0.0, float(scene.ego.length_m), float(scene.ego.width_m))[None]  # t0 footprint
+    paths = shapely.linestrings(np.moveaxis(np.concatenate([start, corners]), 1, 0))
+    crossed = bool(shapely.intersects(paths[:, None], lines[None]).any()) if len(lines) else False
+    polygons = [shapely.Polygon(p[v]) for p, v in zip(road.drivable_xy_m, road.drivable_valid) if v.sum() >= 3]
+    union = shapely.union_all(polygons)
+    departure = float(shapely.distance(union, shapely.points(corners.reshape(-1, 2))).max())
+    return {"collision": collided, "abnormal_acceleration": sustained(accel > rules.max_longitudinal_accel_mps2),
+            "abnormal_deceleration": sustained(accel < rules.min_longitudinal_accel_mps2),
+            "crossed": crossed, "departure_m": departure}
+
+
+def test_labels_agree_with_an_independent_shapely_recheck(synthesized, procedural_scenes):
+    scenes, _, batch = synthesized
+    rng = np.random.default_rng(0)
+    agree, checked = 0, 0
+    for index in rng.choice(len(batch), size=min(250, len(batch)), replace=False):
+        scene = index_scene(scenes, int(batch.arrays["scene_index"][index]))
+        check = _recheck(scene, None, batch, index, RULES)
+        near_band = abs(check["departure_m"] - RULES.drivable_tolerance_m) < 0.2
+        if near_band:
+            continue  # inside the raster's documented error band
+        lane = check["crossed"] or check["departure_m"] > RULES.drivable_tolerance_m
+        if check["collision"]:
+            expected = RiskLabel.COLLISION
+        elif lane:
+            expected = RiskLabel.ILLEGAL_LANE_CHANGE
+        elif check["abnormal_deceleration"]:
+            expected = RiskLabel.ABNORMAL_DECELERATION
+        elif check["abnormal_acceleration"]:
+            expected = RiskLabel.ABNORMAL_ACCELERATION
+        else:
+            expected = RiskLabel.NO_RISK
+        checked += 1
+        agree += int(expected == batch.arrays["label"][index])
+        assert expected == batch.arrays["label"][index], (index, check, batch.arrays["label"][index])
+    assert checked > 150 and agree == checked
+
+
+def test_same_seed_same_arrays_and_file_round_trip(synthesized, tmp_path):
+    scenes, ids, batch = synthesized
+    again = synthesize(scenes, CONFIG, RULES, seed=3, scene_ids=ids)
+    assert again.arrays.keys() == batch.arrays.keys()
+    for key in batch.arrays:
+        np.testing.assert_array_equal(again.arrays[key], batch.arrays[key], err_msg=key)
+    other = synthesize(scenes, CONFIG, RULES, seed=4, scene_ids=ids)
+    assert not np.array_equal(other.arrays["trajectory.x_m"][:10], batch.arrays["trajectory.x_m"][:10])
+    write_synth_batch(tmp_path / "a.npz", batch)
+    loaded, header = read_synth_batch(tmp_path / "a.npz")
+    assert loaded.scene_ids == batch.scene_ids and header["stats"] == json.loads(json.dumps(batch.stats))
+    for key in batch.arrays:
+        np.testing.assert_array_equal(loaded.arrays[key], batch.arrays[key])
+    write_synth_batch(tmp_path / "b.npz", again)
+    assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()
+
+
+def test_a_scene_does_not_depend_on_its_batch(synthesized):
+    scenes, ids, batch = synthesized
+    alone = synthesize(index_scene(scenes, slice(5, 6)), CONFIG, RULES, seed=3, scene_ids=ids[5:6])
+    mine = batch.arrays["scene_index"] == 5
+    np.testing.assert_array_equal(alone.arrays["trajectory.x_m"], batch.arrays["trajectory.x_m"][mine])
+
+
+def test_jit_and_eager_give_the_same_answers(procedural_scenes):
+    from drivemrp.sim.scene_prep import prepare_scenes
+    from drivemrp.sim.synthesis import _scene_kernel, compiled_kernel, scene_keys
+
+    small = load_config(SimulatorConfig, None, ["categories.candidates_per_category=2"])
+    scenes = stack_scenes([scene for scene, _ in procedural_scenes[:2]])
+    prepared = prepare_scenes(scenes, small, RULES)
+    keys = scene_keys(0, ["a", "b"])
+    jitted = compiled_kernel(small, RULES, 0.1)(prepared, keys)
+    with jax.disable_jit():
+        eager = _scene_kernel(jax.tree_util.tree_map(lambda leaf: leaf[1], prepared), keys[1], config=small,
+                              rules=RULES, dt_s=0.1)
+    for key in ("label", "flags", "feasible", "trajectory.x_m", "collision.min_distance_m"):
+        np.testing.assert_allclose(np.asarray(eager[key]), np.asarray(jitted[key][1]), rtol=1e-4, atol=1e-4,
+                                   err_msg=key)
+
+
+def test_sharded_over_two_host_devices_gives_the_same_answers(tmp_path):
+    script = f"""
+import numpy as np, jax
+from drivemrp.config import load_config
+from drivemrp.sim.procedural.config import ProceduralSceneConfig
+from drivemrp.sim.procedural.generator import generate_scene
+from drivemrp.sim.rules_config import RulesConfig
+from drivemrp.sim.scene import stack_scenes
+from drivemrp.sim.synthesis import synthesize
+from drivemrp.sim.synthesis_config import SimulatorConfig
+assert len(jax.devices()) == 2
+config = load_config(SimulatorConfig, None, ["categories.candidates_per_category=4"])
+items = [generate_scene(ProceduralSceneConfig(), 9, i) for i in range(5)]
+scenes = stack_scenes([s for s, _ in items]); ids = [m.scene_id for _, m in items]
+one = synthesize(scenes, config, RulesConfig(), seed=1, scene_ids=ids)
+two = synthesize(scenes, config, RulesConfig(), seed=1, scene_ids=ids, devices=jax.devices())
+assert one.arrays.keys() == two.arrays.keys()
+for key in one.arrays:
+    np.testing.assert_allclose(one.arrays[key], two.arrays[key], rtol=1e-5, atol=1e-5, err_msg=key)
+print("same", len(one))
+"""
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.startswith("same")
+
+
+def test_bad_scenes_are_skipped_with_a_counted_reason(procedural_scenes):
+    scenes = [scene for scene, _ in procedural_scenes[:5]]
+    flats = [{k: v.copy() for k, v in scene_to_flat(s).items()} for s in scenes]
+    flats[0]["agents.x_m"][0, 25] = np.nan                                   # NaN in a valid entry
+    flats[1]["road_map.lane_centerline_valid"][...] = False                  # no lanes
+    flats[2]["agents.valid"][...] = False                                    # zero agents
+    lane_xy = flats[3]["road_map.lane_centerline_xy_m"]
+    flats[3]["road_map.lane_centerline_valid"] &= (lane_xy[..., 0] < 10.0)   # every lane ends 10 m ahead
+    batch = synthesize(stack_scenes([scene_from_flat(f) for f in flats]), CONFIG, RULES, seed=0,
+                       scene_ids=[f"s{i}" for i in range(5)])
+    skipped = batch.stats["scenes_skipped"]
+    assert skipped == {"invalid_scene": 1, "no_ego_lane": 1, "reference_too_short": 1}
+    kept_scenes = set(batch.arrays["scene_index"].tolist())
+    assert kept_scenes <= {2, 4} and 4 in kept_scenes
+    # The scene without agents yields no collision sample, and says why.
+    no_agents = batch.arrays["scene_index"] == 2
+    assert not (batch.arrays["label"][no_agents] == RiskLabel.COLLISION).any()
+    assert batch.stats["dropped"]["collision: no reachable target"] >= CONFIG.categories.candidates_per_category
+    assert SkipReason.OK == 0
