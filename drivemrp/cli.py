@@ -144,6 +144,10 @@ def _cmd_config_show(args) -> int:
 
     if args.kind == "scenes":
         return _print_config(_load_scenes_config(args))
+    if args.kind == "sim":
+        from drivemrp.sim.synthesis_config import SimulatorConfig
+
+        return _print_config(load_config(SimulatorConfig, args.config or REPO_CONFIGS / "sim.yaml", args.overrides))
     from drivemrp.sim.rules_config import RulesConfig
 
     path = args.config or REPO_CONFIGS / "rules.yaml"
@@ -155,6 +159,31 @@ def _cmd_bench_scenes(args) -> int:
 
     return run_scene_bench(_load_scenes_config(args), num_scenes=args.num, workers=args.workers,
                            as_json=args.json)
+
+
+def _cmd_simulate(args) -> int:
+    from drivemrp.sim.simulate_job import simulate_folder, summary_lines
+    from drivemrp.sim.synthesis_config import load_simulator_configs
+
+    sim_path = args.config if args.config.exists() or args.config != REPO_CONFIGS / "sim.yaml" else None
+    rules_path = args.rules if args.rules.exists() or args.rules != REPO_CONFIGS / "rules.yaml" else None
+    config, rules = load_simulator_configs(sim_path, rules_path, args.overrides)
+    devices = None
+    if args.all_devices:
+        import jax
+
+        devices = jax.devices()
+    stats = simulate_folder(args.scenes, args.out, config, rules, seed=args.seed,
+                            scenes_per_batch=args.scenes_per_batch, devices=devices, progress=not args.no_progress)
+    for line in summary_lines(stats):
+        print(line)
+    return 0
+
+
+def _cmd_bench_sim(args) -> int:
+    from drivemrp.sim.sim_bench import run_sim_bench
+
+    return run_sim_bench(quick=args.quick, as_json=args.json)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -214,12 +243,29 @@ def build_parser() -> argparse.ArgumentParser:
     stats.add_argument("paths", type=Path, nargs="+", help="scene files or folders")
     stats.set_defaults(handler=_cmd_scenes_stats)
 
+    simulate = commands.add_parser(
+        "simulate", help="synthesize and auto-label risk trajectories for scene files",
+        description="For every scene, K candidates per risk category are solved as Frenet polynomials, "
+                    "rule-checked (collision, abnormal acceleration/deceleration, illegal lane change) and kept "
+                    "where the rules confirm the intent. Writes synth-<file>.npz per scene file and "
+                    "synth_stats.json; resumable. Example: drivemrp simulate --scenes runs/scenes --out runs/synth "
+                    "--set rules.collision_margin_m=0.5")
+    simulate.add_argument("--scenes", type=Path, required=True, help="folder of scene files")
+    simulate.add_argument("--out", type=Path, required=True, help="output folder")
+    simulate.add_argument("--seed", type=int, default=0)
+    simulate.add_argument("--scenes-per-batch", type=int, default=32, help="scenes per compiled call")
+    simulate.add_argument("--all-devices", action="store_true", help="shard the scene axis over every local device")
+    simulate.add_argument("--no-progress", action="store_true")
+    simulate.add_argument("--rules", type=Path, default=REPO_CONFIGS / "rules.yaml", help="rule thresholds")
+    _config_arguments(simulate, REPO_CONFIGS / "sim.yaml")
+    simulate.set_defaults(handler=_cmd_simulate)
+
     config = commands.add_parser("config", help="show a resolved config (defaults + file + --set)")
     config_commands = config.add_subparsers(dest="config_command", metavar="ACTION", required=True)
     config_show = config_commands.add_parser("show", help="print the resolved config as YAML",
                                              description="Example: drivemrp config show rules "
                                                          "--set collision_margin_m=0.5")
-    config_show.add_argument("kind", choices=["scenes", "rules"])
+    config_show.add_argument("kind", choices=["scenes", "rules", "sim"])
     _config_arguments(config_show, None)
     config_show.set_defaults(handler=_cmd_config_show)
 
@@ -234,6 +280,14 @@ def build_parser() -> argparse.ArgumentParser:
     bench_scenes.add_argument("--json", action="store_true", help="print one JSON object on the last line")
     _config_arguments(bench_scenes, DEFAULT_SCENES_CONFIG)
     bench_scenes.set_defaults(handler=_cmd_bench_scenes)
+    bench_sim = bench_commands.add_parser(
+        "sim", help="synthesis kernel candidates/s vs NumPy and shapely baselines",
+        description="Candidates solved and fully rule-checked per second at 64 agents x 30 steps x 512 segments, "
+                    "for several batch sizes, compile time apart, with a brute-force NumPy and a per-trajectory "
+                    "shapely baseline on the same trajectories. Example: drivemrp bench sim --quick --json")
+    bench_sim.add_argument("--quick", action="store_true", help="two batch sizes, small baselines (< 30 s)")
+    bench_sim.add_argument("--json", action="store_true", help="print one JSON object on the last line")
+    bench_sim.set_defaults(handler=_cmd_bench_sim)
     return parser
 
 

@@ -59,7 +59,7 @@ def file_scene_ranges(num_scenes: int, per_file: int) -> list[tuple[int, int]]:
 def _file_is_complete(path: Path, expected_scenes: int) -> bool:
     """A finished file: its header reads and names the expected scene count (failed scenes excepted)."""
     try:
-        with np.load(path, allow_pickle=False) as archive:
+        with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as archive:
             header = _parse_header(archive[HEADER_KEY], str(path))
         return 0 < header["num_scenes"] <= expected_scenes
     except (SceneFileError, OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
@@ -103,6 +103,18 @@ def _generate_file(task: tuple[ProceduralSceneConfig, int, int, int, str]) -> di
             "layouts": Counter(meta.scenario_type for meta in metas)}
 
 
+def _start_method() -> str:
+    """fork is cheap and safe while this process has started no JAX backend (generation is NumPy only);
+    once one runs (a library caller, the tests), forking a multithreaded process can deadlock."""
+    try:
+        from jax._src import xla_bridge
+
+        started = xla_bridge.backends_are_initialized()
+    except (ImportError, AttributeError):
+        started = True
+    return "forkserver" if started else "fork"
+
+
 def generate_scene_files(config: ProceduralSceneConfig, *, num_scenes: int, seed: int, out_dir: str | Path,
                          workers: int | None = None, shard_index: int = 0, num_shards: int = 1,
                          progress: bool = True) -> GenerationSummary:
@@ -144,8 +156,7 @@ def generate_scene_files(config: ProceduralSceneConfig, *, num_scenes: int, seed
             results = map(_generate_file, tasks)
             pool = None
         else:
-            # fork is safe here: the parent has not started any JAX backend (numpy-only work).
-            pool = multiprocessing.get_context("fork").Pool(workers)
+            pool = multiprocessing.get_context(_start_method()).Pool(workers)
             results = pool.imap_unordered(_generate_file, tasks)
         for result in results:
             summary.files_written += 1

@@ -123,17 +123,30 @@ def _shard(prepared: PreparedScenes, keys, devices):
     return jax.device_put(prepared, sharding), jax.device_put(keys, sharding)
 
 
-def run_kernel(prepared: PreparedScenes, keys, config: SimulatorConfig, rules: RulesConfig, dt_s: float,
-               devices=None) -> dict[str, np.ndarray]:
-    """Run the compiled kernel, optionally sharded over ``devices``; returns NumPy arrays (B, 5K, ...)."""
+def _pad_batch(prepared: PreparedScenes, keys, size: int):
+    """Pad the scene axis to ``size`` with copies of the last scene marked not ok (never kept)."""
     batch = int(np.shape(prepared.ok)[0])
+    pad = size - batch
+    if pad <= 0:
+        return prepared, keys
+    prepared = jax.tree_util.tree_map(lambda leaf: np.concatenate([leaf, np.repeat(leaf[-1:], pad, axis=0)]),
+                                      prepared)
+    prepared = prepared.replace(ok=np.concatenate([np.asarray(prepared.ok[:batch]), np.zeros(pad, bool)]))
+    return prepared, np.concatenate([keys, np.repeat(keys[-1:], pad, axis=0)])
+
+
+def run_kernel(prepared: PreparedScenes, keys, config: SimulatorConfig, rules: RulesConfig, dt_s: float,
+               devices=None, pad_to: int | None = None) -> dict[str, np.ndarray]:
+    """Run the compiled kernel, optionally sharded over ``devices``; returns NumPy arrays (B, 5K, ...).
+
+    ``pad_to`` pads the scene axis to a fixed size so that batches of varying size share one compilation.
+    """
+    batch = int(np.shape(prepared.ok)[0])
+    size = max(batch, pad_to or 0)
     if devices is not None and len(devices) > 1:
-        pad = (-batch) % len(devices)
-        if pad:
-            prepared = jax.tree_util.tree_map(
-                lambda leaf: np.concatenate([leaf, np.repeat(leaf[-1:], pad, axis=0)]), prepared)
-            prepared = prepared.replace(ok=np.concatenate([prepared.ok[:batch], np.zeros(pad, bool)]))
-            keys = np.concatenate([keys, np.repeat(keys[-1:], pad, axis=0)])
+        size += (-size) % len(devices)
+    prepared, keys = _pad_batch(prepared, keys, size)
+    if devices is not None and len(devices) > 1:
         prepared, keys = _shard(prepared, keys, devices)
     out = compiled_kernel(config, rules, dt_s)(prepared, keys)
     return {name: np.asarray(value)[:batch] for name, value in out.items()}
@@ -149,14 +162,14 @@ def scene_keys(seed: int, scene_ids: list[str]) -> np.ndarray:
 
 
 def synthesize(scenes: Scene, config: SimulatorConfig, rules: RulesConfig, *, seed: int,
-               scene_ids: list[str] | None = None, devices=None) -> SynthBatch:
+               scene_ids: list[str] | None = None, devices=None, pad_to: int | None = None) -> SynthBatch:
     """Synthesize and auto-label risk candidates for a batch of scenes (batch shape ``(B,)``)."""
     (batch,) = scenes.batch_shape
     scene_ids = scene_ids or [f"scene-{i}" for i in range(batch)]
     prepared = prepare_scenes(scenes, config, rules)
     time_s = np.asarray(scenes.time_s[0])
     dt_s = float(time_s[1] - time_s[0])
-    out = run_kernel(prepared, scene_keys(seed, scene_ids), config, rules, dt_s, devices)
+    out = run_kernel(prepared, scene_keys(seed, scene_ids), config, rules, dt_s, devices, pad_to)
     return collect(out, prepared, scene_ids, time_s[scenes.current_index + 1:])
 
 

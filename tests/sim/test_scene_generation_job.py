@@ -149,3 +149,25 @@ def test_a_failing_scene_is_logged_and_skipped(tmp_path, monkeypatch):
     shards = [read_scene_shard(p) for p in list_scene_files(tmp_path / "run")]
     assert sum(len(s) for s in shards) == 22
     assert np.all([m.scene_id != "procedural-s4-0000003" for s in shards for m in s.metas])
+
+
+def test_simulate_writes_resumable_synth_files(tmp_path, capsys):
+    from drivemrp.sim.synth_io import read_synth_batch
+
+    assert main(["scenes", "generate", "--num", "6", "--seed", "2", "--out", str(tmp_path / "scenes"),
+                 "--no-progress", "--set", "scenes_per_file=3"]) == 0
+    args = ["simulate", "--scenes", str(tmp_path / "scenes"), "--out", str(tmp_path / "synth"), "--no-progress",
+            "--scenes-per-batch", "4", "--set", "categories.candidates_per_category=3",
+            "--set", "rules.collision_margin_m=0.5"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "scenes: 6 in 2 files (0 already done" in out and "illegal_lane_change" in out
+    first = tmp_path / "synth" / "synth-scenes-00000.npz"
+    batch, header = read_synth_batch(first)
+    assert header["rules"]["collision_margin_m"] == 0.5 and header["scene_file"] == "scenes-00000.npz"
+    assert set(batch.scene_ids) <= {f"procedural-s2-{i:07d}" for i in range(3)}
+    before = first.read_bytes()
+    assert main(args) == 0
+    assert "(2 already done" in capsys.readouterr().out
+    assert first.read_bytes() == before
+    assert main(["simulate", "--scenes", str(tmp_path / "nothing"), "--out", str(tmp_path / "x")]) == 2
