@@ -12,7 +12,7 @@ map_index:  # Per-scene map indexes: the drivable-area distance raster and the l
   drivable_x_range_m: [-20.0, 150.0]  # raster extent, ego frame
   drivable_y_range_m: [-60.0, 60.0]  # raster extent, ego frame
   line_bin_m: 4.0  # arc-length bin of the line-segment index; [0.5, 50.0]
-  segments_per_bin: 12  # illegal segments kept per bin (nearest first); [1, 256]
+  segments_per_bin: 8  # illegal segments kept per bin (nearest first); [1, 256]
   line_lateral_reach_m: 20.0  # lines farther from the reference are ignored; [1.0, 200.0]
 categories:  # How candidates of each risk category are drawn (the intent; labels come from the rules).
   candidates_per_category: 64  # per scene and category; [1, 100000]
@@ -30,4 +30,4 @@ categories:  # How candidates of each risk category are drawn (the intent; label
   beyond_line_m: [0.8, 2.2]  # illegal lane changes end this far past the line; [0.0, 20.0]
   lane_keep_duration_s: [2.0, 3.0]  # [0.5, 20.0]
   min_lateral_move_speed_mps: 3.0  # lane changes from slower speeds first speed up to this; [0.0, 50.0]
-collision_top_k_agents: 8  # agents per candidate checked exactly after the distance pre-filter; [1, 1024]
+collision_top_k_agents: 4  # agents per candidate checked exactly after the distance pre-filter; [1, 1024]

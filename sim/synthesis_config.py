@@ -30,7 +30,7 @@ class MapIndexConfig:
     drivable_x_range_m: tuple[float, float] = setting((-20.0, 150.0), ordered=True, doc="raster extent, ego frame")
     drivable_y_range_m: tuple[float, float] = setting((-60.0, 60.0), ordered=True, doc="raster extent, ego frame")
     line_bin_m: float = setting(4.0, min=0.5, max=50.0, doc="arc-length bin of the line-segment index")
-    segments_per_bin: int = setting(12, min=1, max=256, doc="illegal segments kept per bin (nearest first)")
+    segments_per_bin: int = setting(8, min=1, max=256, doc="illegal segments kept per bin (nearest first)")
     line_lateral_reach_m: float = setting(20.0, min=1.0, max=200.0, doc="lines farther from the reference are ignored")
 
 
@@ -67,7 +67,7 @@ class SimulatorConfig:
     reference: ReferenceConfig = section(ReferenceConfig)
     map_index: MapIndexConfig = section(MapIndexConfig)
     categories: CategoryConfig = section(CategoryConfig)
-    collision_top_k_agents: int = setting(8, min=1, max=1024,
+    collision_top_k_agents: int = setting(4, min=1, max=1024,
                                           doc="agents per candidate checked exactly after the distance pre-filter")
 
 

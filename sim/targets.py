@@ -83,8 +83,10 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
                  & (jnp.abs(agent_d) <= config.collision_max_lateral_m) & (gap > 0.5)
                  & (needed_accel > -6.0) & (needed_accel < 4.0)
                  & (final_speed >= 0.0) & (final_speed <= config.max_speed_mps))
-    logits = jnp.where(reachable, 0.0, -jnp.inf).reshape(-1)
-    pick = jax.random.categorical(keys[5], jnp.where(reachable.any(), logits, 0.0), shape=shape)
+    # Uniform over the reachable pairs by inverse CDF (a Gumbel draw per pair and candidate costs far more).
+    cdf = jnp.cumsum(reachable.reshape(-1).astype(jnp.float32))
+    pick = jnp.searchsorted(cdf, jax.random.uniform(keys[5], shape) * jnp.maximum(cdf[-1], 1.0), side="right")
+    pick = jnp.clip(pick, 0, cdf.shape[0] - 1)
     num_steps = t.shape[0]
     agent, step = pick // num_steps, pick % num_steps
     hazard_time = t[step]

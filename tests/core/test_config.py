@@ -15,8 +15,21 @@ RULES_YAML = REPO_ROOT / "configs" / "rules.yaml"
 
 
 def test_shipped_yaml_files_match_the_dataclass_defaults():
+    from drivemrp.sim.synthesis_config import SimulatorConfig
+
     assert load_config(ProceduralSceneConfig, SCENES_YAML) == ProceduralSceneConfig()
     assert load_config(RulesConfig, RULES_YAML) == RulesConfig()
+    assert load_config(SimulatorConfig, REPO_ROOT / "configs" / "sim.yaml") == SimulatorConfig()
+
+
+def test_rules_overrides_route_to_the_rules_config():
+    from drivemrp.sim.synthesis_config import load_simulator_configs
+
+    sim, rules = load_simulator_configs(None, RULES_YAML, ["rules.collision_margin_m=0.5",
+                                                           "categories.candidates_per_category=3"])
+    assert rules.collision_margin_m == 0.5 and sim.categories.candidates_per_category == 3
+    with pytest.raises(ConfigError, match="rules.bogus|bogus"):
+        load_simulator_configs(None, RULES_YAML, ["rules.bogus=1"])
 
 
 def test_rules_defaults_are_the_design_thresholds():
@@ -105,7 +118,9 @@ def test_every_field_is_documented_or_bounded():
                 yield from leaves(hints[field.name], prefix + field.name + ".")
             else:
                 yield prefix + field.name, field
-    for cls in (ProceduralSceneConfig, RulesConfig):
+    from drivemrp.sim.synthesis_config import SimulatorConfig
+
+    for cls in (ProceduralSceneConfig, RulesConfig, SimulatorConfig):
         for name, field in leaves(cls):
             if field.type in ("bool", bool):
                 continue
