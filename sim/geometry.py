@@ -98,9 +98,10 @@ def box_distance(box_a, box_b, xp=np):
     return distance
 
 
-def box_distance_and_overlap(box_a, box_b, xp=np):
+def box_distance_and_overlap(box_a, box_b, xp=np, cos_sin_a=None, cos_sin_b=None):
     """Exact Euclidean distance between oriented boxes ``(..., 5)`` (0 where they overlap), and
-    whether they overlap with positive area.
+    whether they overlap with positive area. ``cos_sin_a/b``: the boxes' heading cos and sin, when the
+    caller already has them (they dominate the cost of a pair).
 
     Between disjoint convex polygons the closest pair always includes a vertex
     of one of them, so the distance is the least of the 8 vertex-to-box
@@ -109,8 +110,8 @@ def box_distance_and_overlap(box_a, box_b, xp=np):
     boxes do not overlap). Two cos/sin pairs per box pair, no corner arrays: this
     is the hot loop of the collision rule.
     """
-    ca, sa = xp.cos(box_a[..., 2]), xp.sin(box_a[..., 2])
-    cb, sb = xp.cos(box_b[..., 2]), xp.sin(box_b[..., 2])
+    ca, sa = cos_sin_a if cos_sin_a is not None else (xp.cos(box_a[..., 2]), xp.sin(box_a[..., 2]))
+    cb, sb = cos_sin_b if cos_sin_b is not None else (xp.cos(box_b[..., 2]), xp.sin(box_b[..., 2]))
     hla, hwa = box_a[..., 3] / 2, box_a[..., 4] / 2
     hlb, hwb = box_b[..., 3] / 2, box_b[..., 4] / 2
     dx, dy = box_b[..., 0] - box_a[..., 0], box_b[..., 1] - box_a[..., 1]

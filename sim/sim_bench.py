@@ -120,6 +120,7 @@ def run_sim_bench(*, quick: bool, as_json: bool) -> int:
     scene_counts = (2, 8) if quick else (2, 8, 25, 100)
     repeats = 2 if quick else 3
     scenes, ids = _bench_scenes(max(scene_counts))
+    prepare_scenes(jax.tree_util.tree_map(lambda leaf: leaf[:1], scenes), config, rules)  # imports, caches
     start = time.perf_counter()
     prepared_all = prepare_scenes(scenes, config, rules)
     prep_s_per_scene = (time.perf_counter() - start) / max(scene_counts)
@@ -145,13 +146,16 @@ def run_sim_bench(*, quick: bool, as_json: bool) -> int:
         out = {k: np.asarray(v) for k, v in result.items()}
     best = max(sizes, key=lambda s: s["candidates_per_s"])
 
-    # Baselines on the first scene's candidates (the same trajectories the kernel produced).
-    rows_numpy = np.arange(min(per_scene, 128 if quick else 640))
-    numpy_s = _time(lambda: _numpy_rules(prepared_all, out, 0, rows_numpy, rules, config), 1)
-    numpy_rate = len(rows_numpy) / numpy_s
-    rows_shapely = np.arange(8 if quick else 40)
-    shapely_s = _time(lambda: _shapely_rules(scenes, prepared_all, out, 0, rows_shapely, rules), 1)
-    shapely_rate = len(rows_shapely) / shapely_s
+    # Baselines on candidates of the first scenes (the same trajectories the kernel produced).
+    baseline_scenes = range(min(2 if quick else 4, scene_counts[-1]))
+    numpy_rows = np.arange(64 if quick else 160)
+    numpy_s = sum(_time(lambda b=b: _numpy_rules(prepared_all, out, b, numpy_rows, rules, config), 1)
+                  for b in baseline_scenes)
+    numpy_rate = len(numpy_rows) * len(baseline_scenes) / numpy_s
+    shapely_rows = np.arange(8 if quick else 40)
+    shapely_s = sum(_time(lambda b=b: _shapely_rules(scenes, prepared_all, out, b, shapely_rows, rules), 1)
+                    for b in baseline_scenes)
+    shapely_rate = len(shapely_rows) * len(baseline_scenes) / shapely_s
     peak_rss_gib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 ** 2
 
     report = {"benchmark": "sim", "machine": machine, "jax": jax.__version__,

@@ -94,11 +94,20 @@ def _scene_kernel(p: PreparedScenes, key, *, config: SimulatorConfig, rules: Rul
             **{f"trajectory.{k}": future[k] for k in TRAJECTORY_FIELDS}}
 
 
+_SCENES_PER_GROUP = 2
+
+
 @functools.lru_cache(maxsize=16)
 def compiled_kernel(config: SimulatorConfig, rules: RulesConfig, dt_s: float):
     """The jitted batch kernel: (PreparedScenes (B,), keys (B, 2)) -> dict of (B, 5K, ...) arrays."""
     kernel = functools.partial(_scene_kernel, config=config, rules=rules, dt_s=dt_s)
-    return jax.jit(jax.vmap(kernel))
+
+    def batch_kernel(prepared, keys):
+        # Scenes go through in small vmapped groups: the working set of one group stays in cache, which
+        # is faster on CPU than one vmap over the whole batch (same results).
+        return jax.lax.map(lambda item: kernel(*item), (prepared, keys), batch_size=_SCENES_PER_GROUP)
+
+    return jax.jit(batch_kernel)
 
 
 @dataclasses.dataclass

@@ -53,18 +53,26 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
     neg_bound, nearest = jax.lax.top_k(-bound.min(-1), k)                    # (C, k)
     boxes = agent_box[nearest]                                              # (C, k, F, 5)
     valid = agent_valid[nearest]                                            # (C, k, F)
-    exact, overlap = box_distance_and_overlap(ego_box[:, None], boxes, xp=jnp)   # (C, k, F)
+    ego_cs = (jnp.cos(ego_box[..., 2])[:, None], jnp.sin(ego_box[..., 2])[:, None])          # (C, 1, F)
+    agent_cos, agent_sin = jnp.cos(agent_box[..., 2]), jnp.sin(agent_box[..., 2])             # (A, F)
+    exact, overlap = box_distance_and_overlap(ego_box[:, None], boxes, xp=jnp, cos_sin_a=ego_cs,
+                                              cos_sin_b=(agent_cos[nearest], agent_sin[nearest]))  # (C, k, F)
     exact = jnp.where(valid, exact, _FAR_M)
     hit = ((exact < margin_m) | overlap) & valid
-    per_agent_min = exact.min(-1)                                           # (C, k)
+    # Integer min-reductions instead of argmax/gathers over (C, k, F): the first hit step per checked
+    # agent, then the earliest over agents (ties: the lower slot).
+    steps = jnp.arange(num_steps, dtype=jnp.int32)
+    first_per_agent = jnp.where(hit, steps, num_steps).min(-1)                              # (C, k)
+    slots = jnp.arange(k, dtype=jnp.int32)
+    first_key = (first_per_agent * k + slots).min(-1)                                       # (C,)
+    first_step = first_key // k
+    any_hit = first_step < num_steps
+    collision_slot = first_key % k
+    per_agent_min = exact.min(-1)                                                           # (C, k)
     best = jnp.argmin(per_agent_min, axis=-1)
-    min_distance = jnp.take_along_axis(per_agent_min, best[:, None], -1)[:, 0]
-    any_hit = hit.any(axis=(1, 2))
-    step_hit = hit.any(1)                                                   # (C, F)
-    first_step = jnp.where(any_hit, jnp.argmax(step_hit, axis=-1), -1)
-    # The agent of the first collision (lowest distance at that step).
-    at_first = jnp.take_along_axis(jnp.where(hit, exact, _FAR_M), jnp.maximum(first_step, 0)[:, None, None], -1)[..., 0]
-    collision_agent = jnp.where(any_hit, jnp.take_along_axis(nearest, jnp.argmin(at_first, -1)[:, None], -1)[:, 0], -1)
+    min_distance = per_agent_min.min(-1)
+    first_step = jnp.where(any_hit, first_step, -1)
+    collision_agent = jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, 0], -1)
     has_agent = min_distance < _FAR_M
     saturated = (-neg_bound[:, -1] < margin_m) & ~any_hit
     return {"collision": any_hit,
