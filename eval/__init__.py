@@ -1,1 +1,1 @@
-"""The evaluation stage: the DriveMRP metric, reports and plots (to come)."""
+"""The evaluation stage (no JAX): the DriveMRP metric, reports, plots and baselines."""

@@ -1,30 +1,12 @@
-"""Risk labels, their priority, and auto-labelling from the rule flags.
-
-The primary label is the highest-priority rule that fires:
-collision > illegal_lane_change > abnormal_deceleration > abnormal_acceleration > no_risk.
-A collision outranks everything (it is the outcome the others lead to); a lane
-violation outranks speed changes because it is a rule breach in itself; hard
-braking outranks hard acceleration as the more dangerous to followers.
-"""
+"""Auto-labelling from the rule flags, in JAX (labels and priority: :mod:`drivemrp.risk_labels`)."""
 
 from __future__ import annotations
 
-import enum
-
 import jax.numpy as jnp
 
+from drivemrp.risk_labels import LABEL_NAMES, PRIORITY, RiskLabel
 
-class RiskLabel(enum.IntEnum):
-    NO_RISK = 0
-    COLLISION = 1
-    ABNORMAL_ACCELERATION = 2
-    ABNORMAL_DECELERATION = 3
-    ILLEGAL_LANE_CHANGE = 4
-
-
-LABEL_NAMES = {label: label.name.lower() for label in RiskLabel}
-PRIORITY = (RiskLabel.COLLISION, RiskLabel.ILLEGAL_LANE_CHANGE, RiskLabel.ABNORMAL_DECELERATION,
-            RiskLabel.ABNORMAL_ACCELERATION)
+__all__ = ["LABEL_NAMES", "PRIORITY", "RiskLabel", "label_flags", "primary_label"]
 
 
 def label_flags(collision, illegal_lane_change, abnormal_deceleration, abnormal_acceleration):

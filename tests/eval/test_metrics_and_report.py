@@ -1,0 +1,133 @@
+import json
+
+import numpy as np
+import pytest
+
+from drivemrp.cli import main
+from drivemrp.eval.baselines import baseline_predictions, write_predictions
+from drivemrp.eval.report import evaluate
+from drivemrp.eval.risk_metrics import risk_metrics
+from drivemrp.eval.synthetic_split import caption_for, write_synthetic_split
+from drivemrp.eval.text_metrics import bertscore_f1, rouge_f1
+from drivemrp.risk_labels import LABELS_IN_ORDER
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_risk_metrics_equal_scikit_learn_on_random_labels(seed):
+    from sklearn.metrics import accuracy_score, f1_score, precision_recall_fscore_support, recall_score
+
+    rng = np.random.default_rng(seed)
+    true = [LABELS_IN_ORDER[i] for i in rng.integers(0, 5, 400)]
+    predicted = [LABELS_IN_ORDER[i] if i < 5 else None for i in rng.integers(0, 6, 400)]
+    as_str = [p if p is not None else "unparsed" for p in predicted]
+    ours = risk_metrics(true, predicted)
+    labels = list(LABELS_IN_ORDER)
+    assert ours["accuracy"] == pytest.approx(100 * accuracy_score(true, as_str))
+    assert ours["macro_recall"] == pytest.approx(100 * recall_score(true, as_str, labels=labels, average="macro",
+                                                                    zero_division=0))
+    assert ours["macro_f1"] == pytest.approx(100 * f1_score(true, as_str, labels=labels, average="macro",
+                                                            zero_division=0))
+    precision, recall, f1, support = precision_recall_fscore_support(true, as_str, labels=labels, zero_division=0)
+    for i, label in enumerate(labels):
+        assert ours["per_class"][label]["precision"] == pytest.approx(100 * precision[i])
+        assert ours["per_class"][label]["recall"] == pytest.approx(100 * recall[i])
+        assert ours["per_class"][label]["f1"] == pytest.approx(100 * f1[i])
+        assert ours["per_class"][label]["support"] == support[i]
+    assert ours["unparsed"] == sum(p is None for p in predicted)
+
+
+def test_rouge_equals_rouge_score_called_directly():
+    from rouge_score.rouge_scorer import RougeScorer
+
+    predictions = ["the ego brakes hard behind the truck", "a pedestrian crosses", ""]
+    references = ["the ego vehicle is braking hard behind a truck", "pedestrians crossing the road", "no risk"]
+    ours = rouge_f1(predictions, references)
+    scorer = RougeScorer(["rouge1", "rouge2", "rougeL"], use_stemmer=True)
+    for i, (p, r) in enumerate(zip(predictions, references)):
+        direct = scorer.score(r, p)
+        for name in ("rouge1", "rouge2", "rougeL"):
+            assert ours[name][i] == pytest.approx(direct[name].fmeasure)
+
+
+def test_bertscore_identical_is_one_and_empty_is_zero():
+    scores = bertscore_f1(["the ego keeps its lane", "", "   "], ["the ego keeps its lane", "reference", "ref"])
+    assert scores[0] == pytest.approx(1.0, abs=1e-4)
+    assert scores[1] == 0.0 and scores[2] == 0.0
+    different = bertscore_f1(["a truck overtakes on the left"], ["the ego brakes hard at the crosswalk"])
+    assert 0.0 < different[0] < 0.95
+
+
+@pytest.fixture
+def dataset(tmp_path):
+    write_synthetic_split(tmp_path / "data", "test", 25, seed=3)
+    write_synthetic_split(tmp_path / "data", "train", 12, seed=4)
+    return tmp_path / "data"
+
+
+def test_report_compares_methods_and_lists_problems(dataset, tmp_path):
+    rules = tmp_path / "rules.jsonl"
+    write_predictions(baseline_predictions("rules", dataset, "test"), rules)
+    rng = np.random.default_rng(0)
+    records = baseline_predictions("random", dataset, "test", seed=1)
+    lines = [json.dumps(r) for r in records[:20]]          # 5 samples missing
+    lines.append(json.dumps({"id": "not-in-split", "text": "#Trajectory risk: safe"}))
+    lines.append(json.dumps(records[0]))                  # duplicate
+    lines.append('{"id": "broken", "text": ')             # malformed line
+    lines.append(json.dumps({"id": records[1]["id"] + "x", "text": ""}))
+    noisy = tmp_path / "noisy.jsonl"
+    noisy.write_bytes(("\n".join(lines) + "\n").encode() + b'{"id": "latin", "text": "caf\xe9"}\n')
+    del rng
+    report = evaluate([rules, noisy], dataset, "test", tmp_path / "report")
+    assert report["methods"]["rules"]["accuracy"] == 100.0
+    assert report["methods"]["rules"]["macro_f1"] == 100.0
+    problems = " | ".join(report["methods"]["noisy"]["problems"])
+    for fragment in ("noisy.jsonl:22: duplicate id", "noisy.jsonl:23: malformed JSON", "noisy.jsonl:25: not UTF-8",
+                     "ids not in split", "5 samples of split 'test' have no prediction", "empty text"):
+        assert fragment in problems, problems
+    markdown = (tmp_path / "report" / "report.md").read_text()
+    table = [line for line in markdown.splitlines() if line.startswith("| ") and "ROUGE-1" not in line
+             and not line.startswith("| label") and "|---" not in line and line.split("|")[1].strip()
+             in ("rules", "noisy")]
+    assert [row.split("|")[1].strip() for row in table] == ["rules", "noisy"]
+    for name in ("report.json", "confusion_rules.png", "confusion_noisy.png", "per_class_f1.png"):
+        assert (tmp_path / "report" / name).stat().st_size > 0
+    assert json.loads((tmp_path / "report" / "report.json").read_text())["bertscore_model"]
+
+
+def test_majority_and_random_baselines(dataset):
+    majority = baseline_predictions("majority", dataset, "test")
+    assert len({r["text"] for r in majority}) == 1
+    first = baseline_predictions("random", dataset, "test", seed=5)
+    again = baseline_predictions("random", dataset, "test", seed=5)
+    other = baseline_predictions("random", dataset, "test", seed=6)
+    assert first == again and first != other
+
+
+def test_cli_baseline_then_eval(dataset, tmp_path, capsys):
+    preds = tmp_path / "majority.jsonl"
+    assert main(["baseline", "majority", "--data", str(dataset), "--out", str(preds)]) == 0
+    assert main(["eval", "--pred", str(preds), "--data", str(dataset), "--out", str(tmp_path / "r"),
+                 "--no-bertscore"]) == 0
+    out = capsys.readouterr().out
+    assert "majority: ROUGE-1" in out and "BERTScore -" in out
+    assert main(["eval", "--pred", str(tmp_path / "absent.jsonl"), "--data", str(dataset),
+                 "--out", str(tmp_path / "r")]) == 2
+    assert main(["eval", "--pred", str(preds), "--data", str(tmp_path / "nodata"), "--out", str(tmp_path / "r")]) == 2
+
+
+def test_caption_templates_parse_to_their_label():
+    from drivemrp.eval.label_parser import parse_risk_label
+
+    rng = np.random.default_rng(0)
+    for label in LABELS_IN_ORDER:
+        assert parse_risk_label(caption_for(label, rng)) == label
+
+
+def test_the_eval_side_never_imports_jax():
+    import subprocess
+    import sys
+
+    code = ("import sys; import drivemrp.eval.report, drivemrp.eval.baselines; "
+            "print('jax' in sys.modules)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.stdout.strip() == "False", result.stderr
