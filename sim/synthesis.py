@@ -59,7 +59,7 @@ def _scene_kernel(p: PreparedScenes, key, *, config: SimulatorConfig, rules: Rul
     future = {name: value[:, 1:] for name, value in kin.items()}
 
     collision = check_collisions(ego_box[:, 1:], p.agent_box, p.agent_valid, margin_m=rules.collision_margin_m,
-                                 top_k=config.collision_top_k_agents)
+                                 top_k=config.collision_top_k_agents, report_saturation=False)
     longitudinal = check_longitudinal(future["accel_lon_mps2"], dt_s=dt_s,
                                       max_accel_mps2=rules.max_longitudinal_accel_mps2,
                                       min_accel_mps2=rules.min_longitudinal_accel_mps2,

@@ -24,12 +24,15 @@ from drivemrp.sim.geometry import box_distance_and_overlap
 _FAR_M = 1e6
 
 
-def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 5):
+def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 5,
+                     report_saturation: bool = True):
     """Args:
       ego_box: (C, F, 5) ego footprint (centre x, y, heading, length, width) per candidate and step.
       agent_box: (A, F, 5); agent_valid: (A, F).
     Returns dict of (C,): collision (bool), min_distance_m, closest_agent (index, -1 none),
-      first_collision_step (-1 none), collision_agent (index, -1 none), prefilter_saturated.
+      first_collision_step (-1 none), collision_agent (index, -1 none) and, with ``report_saturation``,
+      prefilter_saturated (this diagnostic costs about as much as the rest of the rule on CPU, so the
+      synthesis kernel leaves it out; the tests measure how rare it is).
     """
     num_steps = ego_box.shape[1]
     # Pre-filter on window centres every `window` steps: within half a window of a centre, the
@@ -50,7 +53,8 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
     bound = jnp.where(agent_valid[None, :, centres], bound, _FAR_M)
     # Shape: (C, A) -> the k agents with the smallest bound over time.
     k = min(top_k, agent_box.shape[0])
-    neg_bound, nearest = jax.lax.top_k(-bound.min(-1), k)                    # (C, k)
+    agent_bound = bound.min(-1)                                              # (C, A)
+    _, nearest = jax.lax.top_k(-agent_bound, k)                              # (C, k)
     boxes = agent_box[nearest]                                              # (C, k, F, 5)
     valid = agent_valid[nearest]                                            # (C, k, F)
     ego_cs = (jnp.cos(ego_box[..., 2])[:, None], jnp.sin(ego_box[..., 2])[:, None])          # (C, 1, F)
@@ -74,10 +78,13 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
     first_step = jnp.where(any_hit, first_step, -1)
     collision_agent = jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, 0], -1)
     has_agent = min_distance < _FAR_M
-    saturated = (-neg_bound[:, -1] < margin_m) & ~any_hit
-    return {"collision": any_hit,
-            "min_distance_m": jnp.where(has_agent, min_distance, jnp.inf),
-            "closest_agent": jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 0], -1),
-            "first_collision_step": first_step,
-            "collision_agent": collision_agent,
-            "prefilter_saturated": saturated}
+    out = {"collision": any_hit,
+           "min_distance_m": jnp.where(has_agent, min_distance, jnp.inf),
+           "closest_agent": jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 0], -1),
+           "first_collision_step": first_step,
+           "collision_agent": collision_agent}
+    if report_saturation:
+        # The k-th agent's bound, by a gather (reading top_k's values is slower on CPU than its indices).
+        kth_bound = jnp.take_along_axis(agent_bound, nearest[:, -1:], axis=-1)[:, 0]
+        out["prefilter_saturated"] = (kth_bound < margin_m) & ~any_hit
+    return out

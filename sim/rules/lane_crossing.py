@@ -45,12 +45,14 @@ def check_line_crossings(corners, ego_s, bin_segments, bin_types, *, bin_m: floa
     q0, q1 = segments[..., None, :, :2], segments[..., None, :, 2:]                          # (C, F, 1, M, 2)
     p0, p1 = corners[:, :-1, :, None], corners[:, 1:, :, None]                              # (C, F, 4, 1, 2)
     cross = segments_cross(p0, p1, q0, q1, xp=jnp)                                          # (C, F, 4, M)
-    per_step = cross.any(axis=2)                                                            # (C, F, M)
-    step_any = per_step.any(-1)                                                             # (C, F)
-    crossed = step_any.any(-1)
-    first = jnp.argmax(step_any, axis=-1)
-    slot = jnp.argmax(jnp.take_along_axis(per_step, first[:, None, None], 1)[:, 0], axis=-1)
-    types = bin_types[jnp.take_along_axis(bin_index, first[:, None], 1)[:, 0], slot]
+    per_slot = cross.any(axis=2)                                                            # (C, F, M)
+    # The first crossing as one integer min-reduction over (step, slot) keys (no argmax / gathers).
+    steps, slots = per_slot.shape[1], per_slot.shape[2]
+    keys = (jnp.arange(steps, dtype=jnp.int32)[:, None] * slots + jnp.arange(slots, dtype=jnp.int32))
+    first_key = jnp.where(per_slot, keys, steps * slots).min(axis=(1, 2))                    # (C,)
+    crossed = first_key < steps * slots
+    first, slot = jnp.minimum(first_key // slots, steps - 1), first_key % slots
+    first_bin = jnp.take_along_axis(bin_index, first[:, None], axis=1)[:, 0]
     return {"crossed": crossed,
             "first_cross_step": jnp.where(crossed, first + 1, -1),
-            "crossed_line_type": jnp.where(crossed, types, -1)}
+            "crossed_line_type": jnp.where(crossed, bin_types[first_bin, slot], -1)}
