@@ -59,7 +59,7 @@ def _scene_kernel(p: PreparedScenes, key, *, config: SimulatorConfig, rules: Rul
     future = {name: value[:, 1:] for name, value in kin.items()}
 
     collision = check_collisions(ego_box[:, 1:], p.agent_box, p.agent_valid, margin_m=rules.collision_margin_m,
-                                 top_k=config.collision_top_k_agents, report_saturation=False)
+                                 top_k=config.collision_top_k_agents, report_saturation=True)
     longitudinal = check_longitudinal(future["accel_lon_mps2"], dt_s=dt_s,
                                       max_accel_mps2=rules.max_longitudinal_accel_mps2,
                                       min_accel_mps2=rules.min_longitudinal_accel_mps2,
@@ -212,6 +212,9 @@ def collect(out: dict[str, np.ndarray], prepared: PreparedScenes, scene_ids: lis
                 count = int((mine & out["target_ok"] & out["feasible"] & (out["label"] == label)).sum())
                 stats["dropped"][f"{name}: rules found {LABEL_NAMES[label]}"] = count
     stats["dropped"] = Counter({k: v for k, v in stats["dropped"].items() if v})
+    # Kept samples whose collision verdict the pre-filter cannot vouch for (see rules/collision.py; the
+    # flag is stored per sample as collision.prefilter_saturated).
+    stats["kept_with_saturated_collision_prefilter"] = int((keep & out["collision.prefilter_saturated"]).sum())
     rows = keep.reshape(-1)
     arrays = {name: value.reshape((batch * candidates,) + value.shape[2:])[rows] for name, value in out.items()}
     arrays["scene_index"] = scene_index.reshape(-1)[rows]

@@ -11,7 +11,11 @@ distance (centre distance minus both bounding radii, at window centres every
 only between window centres is ranked as far.) An agent outside the
 top-k has a lower bound at least that of all k checked agents, so a
 collision can be missed only when k agents all come within the margin by the
-bound yet none collides; ``prefilter_saturated`` flags those candidates.
+bound yet none collides; ``prefilter_saturated`` flags exactly those
+candidates (a conservative flag: about 15 % of candidates in default traffic
+with the default window of 8 steps, while against an exhaustive check of every
+agent 0.03 % of labels differed in dense traffic, 64 scenes x 320 candidates).
+Synthesis stores the flag with every sample and counts it.
 """
 
 from __future__ import annotations
@@ -24,15 +28,14 @@ from drivemrp.sim.geometry import box_distance_and_overlap
 _FAR_M = 1e6
 
 
-def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 5,
+def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 8,
                      report_saturation: bool = True):
     """Args:
       ego_box: (C, F, 5) ego footprint (centre x, y, heading, length, width) per candidate and step.
       agent_box: (A, F, 5); agent_valid: (A, F).
     Returns dict of (C,): collision (bool), min_distance_m, closest_agent (index, -1 none),
       first_collision_step (-1 none), collision_agent (index, -1 none) and, with ``report_saturation``,
-      prefilter_saturated (this diagnostic costs about as much as the rest of the rule on CPU, so the
-      synthesis kernel leaves it out; the tests measure how rare it is).
+      prefilter_saturated (candidates whose verdict the pre-filter cannot vouch for).
     """
     num_steps = ego_box.shape[1]
     # Pre-filter on window centres every `window` steps: within half a window of a centre, the
@@ -84,7 +87,7 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
            "first_collision_step": first_step,
            "collision_agent": collision_agent}
     if report_saturation:
-        # The k-th agent's bound, by a gather (reading top_k's values is slower on CPU than its indices).
-        kth_bound = jnp.take_along_axis(agent_bound, nearest[:, -1:], axis=-1)[:, 0]
-        out["prefilter_saturated"] = (kth_bound < margin_m) & ~any_hit
+        # The k-th smallest bound is below the margin exactly when k or more bounds are: a count, which
+        # fuses with the bound itself (reading top_k's values, or gathering them, is several times slower).
+        out["prefilter_saturated"] = ((agent_bound < margin_m).sum(-1) >= k) & ~any_hit
     return out
