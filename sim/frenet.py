@@ -89,13 +89,17 @@ def path_lookup(path_xy, path_heading, path_curvature, step_m: float, s):
     index = jnp.clip(jnp.floor(u), 0, count - 2).astype(jnp.int32)
     frac = u - index
     inside_frac = jnp.clip(frac, 0.0, 1.0)
-    h0, h1 = path_heading[index], path_heading[index + 1]
+
+    def at(array, offset):  # index is clipped to [0, count - 2]: skip the gather's bounds handling
+        return jnp.asarray(array).at[index + offset].get(mode="promise_in_bounds")
+
+    h0, h1 = at(path_heading, 0), at(path_heading, 1)
     heading = h0 + (h1 - h0) * inside_frac
     # Inside a cell the heading is linear in s; the midpoint rule integrates it to second order, so the
     # position's derivative agrees with the interpolated heading. Beyond either end: straight on.
     chord = h0 + (h1 - h0) * inside_frac / 2
-    position = path_xy[index] + (step_m * frac)[..., None] * jnp.stack([jnp.cos(chord), jnp.sin(chord)], -1)
-    k0, k1 = path_curvature[index], path_curvature[index + 1]
+    position = at(path_xy, 0) + (step_m * frac)[..., None] * jnp.stack([jnp.cos(chord), jnp.sin(chord)], -1)
+    k0, k1 = at(path_curvature, 0), at(path_curvature, 1)
     inside = (u >= 0) & (u <= count - 1)
     curvature = jnp.where(inside, k0 + (k1 - k0) * inside_frac, 0.0)
     curvature_rate = jnp.where(inside, (k1 - k0) / step_m, 0.0)

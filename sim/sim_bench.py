@@ -26,7 +26,6 @@ from drivemrp.machine import describe_machine
 from drivemrp.sim.geometry import box_corners, box_distance, segments_cross
 from drivemrp.sim.procedural.config import ProceduralSceneConfig
 from drivemrp.sim.procedural.generator import generate_scene
-from drivemrp.sim.rules.drivable_area import distance_outside
 from drivemrp.sim.rules_config import RulesConfig
 from drivemrp.sim.scene import LineType, stack_scenes
 from drivemrp.sim.scene_prep import prepare_scenes, raster_geometry
@@ -76,10 +75,23 @@ def _numpy_rules(prepared, out, scene: int, rows: np.ndarray, rules: RulesConfig
     unique = np.unique(table, axis=0)
     crossed = segments_cross(corners[:, :-1, :, None], corners[:, 1:, :, None],
                              unique[None, None, None, :, :2], unique[None, None, None, :, 2:]).any((1, 2, 3))
-    x0, y0, res = raster_geometry(config)
-    departure = np.asarray(distance_outside(np.asarray(prepared.drivable_distance[scene]), corners,
-                                            origin_xy=(x0, y0), resolution_m=res)).max((1, 2))
+    departure = _numpy_raster_lookup(np.asarray(prepared.drivable_distance[scene]), corners, config).max((1, 2))
     return collision, over, crossed, departure
+
+
+def _numpy_raster_lookup(raster, points, config: SimulatorConfig):
+    """Bilinear raster lookup in plain NumPy (the kernel's is in JAX)."""
+    x0, y0, res = raster_geometry(config)
+    height, width = raster.shape
+    u = (points[..., 0] - x0) / res - 0.5
+    v = (points[..., 1] - y0) / res - 0.5
+    u0 = np.clip(np.floor(u), 0, width - 2).astype(int)
+    v0 = np.clip(np.floor(v), 0, height - 2).astype(int)
+    fu, fv = np.clip(u - u0, 0, 1), np.clip(v - v0, 0, 1)
+    top = raster[v0, u0] * (1 - fu) + raster[v0, u0 + 1] * fu
+    bottom = raster[v0 + 1, u0] * (1 - fu) + raster[v0 + 1, u0 + 1] * fu
+    inside = (u >= 0) & (u <= width - 1) & (v >= 0) & (v <= height - 1)
+    return np.where(inside, top * (1 - fv) + bottom * fv, 1e3)
 
 
 def _shapely_rules(scenes, prepared, out, scene: int, rows: np.ndarray, rules: RulesConfig):
@@ -147,7 +159,7 @@ def run_sim_bench(*, quick: bool, as_json: bool) -> int:
     best = max(sizes, key=lambda s: s["candidates_per_s"])
 
     # Baselines on candidates of the first scenes (the same trajectories the kernel produced).
-    baseline_scenes = range(min(2 if quick else 4, scene_counts[-1]))
+    baseline_scenes = range(min(2 if quick else 6, scene_counts[-1]))
     numpy_rows = np.arange(64 if quick else 160)
     numpy_s = sum(_time(lambda b=b: _numpy_rules(prepared_all, out, b, numpy_rows, rules, config), 1)
                   for b in baseline_scenes)

@@ -58,12 +58,13 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
     k = min(top_k, agent_box.shape[0])
     agent_bound = bound.min(-1)                                              # (C, A)
     _, nearest = jax.lax.top_k(-agent_bound, k)                              # (C, k)
-    boxes = agent_box[nearest]                                              # (C, k, F, 5)
-    valid = agent_valid[nearest]                                            # (C, k, F)
+    boxes = jnp.asarray(agent_box).at[nearest].get(mode="promise_in_bounds")             # (C, k, F, 5)
+    valid = jnp.asarray(agent_valid).at[nearest].get(mode="promise_in_bounds")           # (C, k, F)
     ego_cs = (jnp.cos(ego_box[..., 2])[:, None], jnp.sin(ego_box[..., 2])[:, None])          # (C, 1, F)
     agent_cos, agent_sin = jnp.cos(agent_box[..., 2]), jnp.sin(agent_box[..., 2])             # (A, F)
     exact, overlap = box_distance_and_overlap(ego_box[:, None], boxes, xp=jnp, cos_sin_a=ego_cs,
-                                              cos_sin_b=(agent_cos[nearest], agent_sin[nearest]))  # (C, k, F)
+                                              cos_sin_b=(agent_cos.at[nearest].get(mode="promise_in_bounds"),
+                                                         agent_sin.at[nearest].get(mode="promise_in_bounds")))  # (C, k, F)
     exact = jnp.where(valid, exact, _FAR_M)
     hit = ((exact < margin_m) | overlap) & valid
     # Integer min-reductions instead of argmax/gathers over (C, k, F): the first hit step per checked

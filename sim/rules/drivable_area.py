@@ -24,8 +24,14 @@ def distance_outside(raster, points_xy, *, origin_xy: tuple[float, float], resol
     v0 = jnp.clip(jnp.floor(v), 0, height - 2).astype(jnp.int32)
     fu = jnp.clip(u - u0, 0.0, 1.0)
     fv = jnp.clip(v - v0, 0.0, 1.0)
-    top = raster[v0, u0] * (1 - fu) + raster[v0, u0 + 1] * fu
-    bottom = raster[v0 + 1, u0] * (1 - fu) + raster[v0 + 1, u0 + 1] * fu
+    flat = jnp.asarray(raster).reshape(-1)
+    index = v0 * width + u0
+
+    def cell(offset):  # indices are clipped above, so the gather may skip its own bounds handling
+        return flat.at[index + offset].get(mode="promise_in_bounds")
+
+    top = cell(0) * (1 - fu) + cell(1) * fu
+    bottom = cell(width) * (1 - fu) + cell(width + 1) * fu
     value = top * (1 - fv) + bottom * fv
     return jnp.where(inside, value, _OUTSIDE_WINDOW_M)
 

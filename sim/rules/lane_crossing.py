@@ -41,7 +41,7 @@ def check_line_crossings(corners, ego_s, bin_segments, bin_types, *, bin_m: floa
     """
     num_bins = bin_segments.shape[0]
     bin_index = jnp.clip(jnp.floor(ego_s[:, :-1] / bin_m), 0, num_bins - 1).astype(jnp.int32)   # (C, F)
-    segments = bin_segments[bin_index]                                                      # (C, F, M, 4)
+    segments = jnp.asarray(bin_segments).at[bin_index].get(mode="promise_in_bounds")                   # (C, F, M, 4)
     q0, q1 = segments[..., None, :, :2], segments[..., None, :, 2:]                          # (C, F, 1, M, 2)
     p0, p1 = corners[:, :-1, :, None], corners[:, 1:, :, None]                              # (C, F, 4, 1, 2)
     cross = segments_cross(p0, p1, q0, q1, xp=jnp)                                          # (C, F, 4, M)
