@@ -67,7 +67,6 @@ def dataset(tmp_path):
 def test_report_compares_methods_and_lists_problems(dataset, tmp_path):
     rules = tmp_path / "rules.jsonl"
     write_predictions(baseline_predictions("rules", dataset, "test"), rules)
-    rng = np.random.default_rng(0)
     records = baseline_predictions("random", dataset, "test", seed=1)
     lines = [json.dumps(r) for r in records[:20]]          # 5 samples missing
     lines.append(json.dumps({"id": "not-in-split", "text": "#Trajectory risk: safe"}))
@@ -76,7 +75,6 @@ def test_report_compares_methods_and_lists_problems(dataset, tmp_path):
     lines.append(json.dumps({"id": records[1]["id"] + "x", "text": ""}))
     noisy = tmp_path / "noisy.jsonl"
     noisy.write_bytes(("\n".join(lines) + "\n").encode() + b'{"id": "latin", "text": "caf\xe9"}\n')
-    del rng
     report = evaluate([rules, noisy], dataset, "test", tmp_path / "report")
     assert report["methods"]["rules"]["accuracy"] == 100.0
     assert report["methods"]["rules"]["macro_f1"] == 100.0

@@ -43,7 +43,7 @@ def test_every_label_is_synthesized_and_kept_only_when_intended(synthesized):
     assert counts.min() >= 30, counts
 
 
-def _recheck(scene, sample, batch, index, rules):
+def _recheck(scene, batch, index, rules):
     """Labels from the stored trajectory with shapely and plain NumPy, independent of the kernels."""
     x, y = batch.arrays["trajectory.x_m"][index], batch.arrays["trajectory.y_m"][index]
     heading = batch.arrays["trajectory.heading_rad"][index]
@@ -95,7 +95,7 @@ def test_labels_agree_with_an_independent_shapely_recheck(synthesized, procedura
     agree, checked = 0, 0
     for index in rng.choice(len(batch), size=min(250, len(batch)), replace=False):
         scene = index_scene(scenes, int(batch.arrays["scene_index"][index]))
-        check = _recheck(scene, None, batch, index, RULES)
+        check = _recheck(scene, batch, index, RULES)
         near_band = abs(check["departure_m"] - RULES.drivable_tolerance_m) < 0.2
         if near_band:
             continue  # inside the raster's documented error band
