@@ -14,20 +14,24 @@ DEFAULT_SCENES_CONFIG = REPO_CONFIGS / "scenes" / "procedural.yaml"
 
 
 def _config_arguments(parser: argparse.ArgumentParser, default: Path | None) -> None:
-    parser.add_argument("--config", type=Path, default=default,
-                        help=f"YAML config file (default: {default.relative_to(REPO_CONFIGS.parent) if default else 'built-in defaults'})")
+    shown = default.relative_to(REPO_CONFIGS.parent) if default else "built-in defaults"
+    parser.add_argument("--config", type=Path, default=default, help=f"YAML config file (default: {shown})")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="override one config key, e.g. --set layout.lanes_ego_direction=[2,3]; repeatable")
+
+
+def _config_file(path: Path | None, default: Path) -> Path | None:
+    """The config file to read: ``path``, else ``default``; None (the built-in defaults) when that is the
+    repository's default file and it is absent, as in an installed, non-editable copy."""
+    path = path or default
+    return None if path == default and not path.exists() else path
 
 
 def _load_scenes_config(args):
     from drivemrp.config import load_config
     from drivemrp.sim.procedural.config import ProceduralSceneConfig
 
-    path = args.config
-    if path == DEFAULT_SCENES_CONFIG and not path.exists():
-        path = None  # an installed (non-editable) copy without the repo's configs/: built-in defaults
-    return load_config(ProceduralSceneConfig, path, args.overrides)
+    return load_config(ProceduralSceneConfig, _config_file(args.config, DEFAULT_SCENES_CONFIG), args.overrides)
 
 
 def _cmd_scenes_generate(args) -> int:
@@ -147,11 +151,12 @@ def _cmd_config_show(args) -> int:
     if args.kind == "sim":
         from drivemrp.sim.synthesis_config import SimulatorConfig
 
-        return _print_config(load_config(SimulatorConfig, args.config or REPO_CONFIGS / "sim.yaml", args.overrides))
+        return _print_config(load_config(SimulatorConfig, _config_file(args.config, REPO_CONFIGS / "sim.yaml"),
+                                         args.overrides))
     from drivemrp.sim.rules_config import RulesConfig
 
-    path = args.config or REPO_CONFIGS / "rules.yaml"
-    return _print_config(load_config(RulesConfig, path, args.overrides))
+    return _print_config(load_config(RulesConfig, _config_file(args.config, REPO_CONFIGS / "rules.yaml"),
+                                     args.overrides))
 
 
 def _cmd_bench_scenes(args) -> int:
@@ -165,9 +170,8 @@ def _cmd_simulate(args) -> int:
     from drivemrp.sim.simulate_job import simulate_folder, summary_lines
     from drivemrp.sim.synthesis_config import load_simulator_configs
 
-    sim_path = args.config if args.config.exists() or args.config != REPO_CONFIGS / "sim.yaml" else None
-    rules_path = args.rules if args.rules.exists() or args.rules != REPO_CONFIGS / "rules.yaml" else None
-    config, rules = load_simulator_configs(sim_path, rules_path, args.overrides)
+    config, rules = load_simulator_configs(_config_file(args.config, REPO_CONFIGS / "sim.yaml"),
+                                           _config_file(args.rules, REPO_CONFIGS / "rules.yaml"), args.overrides)
     devices = None
     if args.all_devices:
         import jax

@@ -44,12 +44,10 @@ _PATTERNS = [(label, re.compile(pattern, re.IGNORECASE)) for label, patterns in 
 
 def risk_section(text: str) -> str:
     """The text of the ``#Trajectory risk:`` section, or the whole text when there is none."""
-    match = None
-    for match in _SECTION.finditer(text):
-        pass  # the last such header: models sometimes restate the question first
-    if match is None:
+    headers = list(_SECTION.finditer(text))
+    if not headers:
         return text
-    body = match.group(1)
+    body = headers[-1].group(1)  # the last such header: models sometimes restate the question first
     end = _NEXT_SECTION.search(body)
     return body[: end.start()] if end else body
 

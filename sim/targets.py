@@ -52,8 +52,9 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
     zeros = jnp.zeros(shape)
 
     def keep_lane(k):
-        return _lateral(d0, d_dot0, zeros, _uniform(k, shape, config.lane_keep_duration_s)), \
-            _uniform(k, shape, config.lane_keep_duration_s)
+        """Back to the lane centre; returns (coefficients, duration)."""
+        duration = _uniform(k, shape, config.lane_keep_duration_s)
+        return _lateral(d0, d_dot0, zeros, duration), duration
 
     # no_risk: comfortable speed, lane keeping or a legal (dashed) lane change.
     mean_accel = _uniform(keys[0], shape, config.comfort_accel_mps2)

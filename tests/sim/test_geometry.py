@@ -6,20 +6,20 @@ from hypothesis import strategies as st
 from drivemrp.sim.geometry import box_corners, boxes_overlap, transform_points, wrap_angle
 
 
-def _polygon(box):
-    return shapely.Polygon(box_corners(*box))
+def _random_box_pairs(seed: int, spread_m: float, n: int = 10_000):
+    """Boxes a anywhere within +-spread_m of boxes b at the origin, and both as shapely polygons."""
+    rng = np.random.default_rng(seed)
+    a = np.stack([rng.uniform(-spread_m, spread_m, n), rng.uniform(-spread_m, spread_m, n),
+                  rng.uniform(-np.pi, np.pi, n), rng.uniform(0.3, 12, n), rng.uniform(0.3, 3, n)], -1)
+    b = np.stack([np.zeros(n), np.zeros(n), rng.uniform(-np.pi, np.pi, n),
+                  rng.uniform(0.3, 12, n), rng.uniform(0.3, 3, n)], -1)
+    polygons = [shapely.polygons(box_corners(*np.moveaxis(boxes, -1, 0))) for boxes in (a, b)]
+    return a, b, *polygons
 
 
 def test_box_overlap_agrees_with_shapely_on_random_pairs():
-    rng = np.random.default_rng(0)
-    n = 10_000
-    a = np.stack([rng.uniform(-6, 6, n), rng.uniform(-6, 6, n), rng.uniform(-np.pi, np.pi, n),
-                  rng.uniform(0.3, 12, n), rng.uniform(0.3, 3, n)], -1)
-    b = np.stack([np.zeros(n), np.zeros(n), rng.uniform(-np.pi, np.pi, n),
-                  rng.uniform(0.3, 12, n), rng.uniform(0.3, 3, n)], -1)
+    a, b, pa, pb = _random_box_pairs(0, 6.0)
     ours = boxes_overlap(a, b)
-    pa = shapely.polygons(box_corners(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4]))
-    pb = shapely.polygons(box_corners(b[:, 0], b[:, 1], b[:, 2], b[:, 3], b[:, 4]))
     theirs = shapely.area(shapely.intersection(pa, pb)) > 1e-9
     assert 0.2 < ours.mean() < 0.8  # both outcomes well represented
     assert (ours == theirs).mean() > 0.999
@@ -55,15 +55,8 @@ def test_wrap_angle_range(angle):
 def test_box_distance_agrees_with_shapely():
     from drivemrp.sim.geometry import box_distance
 
-    rng = np.random.default_rng(3)
-    n = 10_000
-    a = np.stack([rng.uniform(-10, 10, n), rng.uniform(-10, 10, n), rng.uniform(-np.pi, np.pi, n),
-                  rng.uniform(0.3, 12, n), rng.uniform(0.3, 3, n)], -1)
-    b = np.stack([np.zeros(n), np.zeros(n), rng.uniform(-np.pi, np.pi, n),
-                  rng.uniform(0.3, 12, n), rng.uniform(0.3, 3, n)], -1)
+    a, b, pa, pb = _random_box_pairs(3, 10.0)
     ours = box_distance(a, b)
-    pa = shapely.polygons(box_corners(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4]))
-    pb = shapely.polygons(box_corners(b[:, 0], b[:, 1], b[:, 2], b[:, 3], b[:, 4]))
     theirs = shapely.distance(pa, pb)
     assert (theirs == 0).mean() > 0.1 and (theirs > 1).mean() > 0.1
     np.testing.assert_allclose(ours, theirs, atol=1e-6)

@@ -158,7 +158,7 @@ def test_jit_and_eager_give_the_same_answers(procedural_scenes):
 
 
 def test_sharded_over_two_host_devices_gives_the_same_answers(tmp_path):
-    script = f"""
+    script = """
 import numpy as np, jax
 from drivemrp.config import load_config
 from drivemrp.sim.procedural.config import ProceduralSceneConfig
