@@ -1,0 +1,238 @@
+"""The BEV layout (OpenCV): map, agents, ego and the planned trajectory with its speed as colour.
+
+Ego-centred and heading-up: the ego's rear axle sits at the centre column,
+``ego_row_fraction`` down the image, x (forward) pointing up and y (left)
+pointing left. Lines are drawn by type so that they look different: dashed
+white (painted dashes along the line's arc length), solid white, double
+solid yellow (two strokes), road edge thick orange-grey, stop lines red.
+Agents are filled oriented boxes coloured by type with a heading mark and
+their track id. Everything is anti-aliased at sub-pixel precision and
+deterministic (same input, same bytes).
+
+A scene's layout is drawn once (:func:`render_bev_base`) and each sample
+draws only its trajectory over a copy (:func:`draw_trajectory_bev`).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from drivemrp.render.render_config import BevConfig
+from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
+from drivemrp.sim.scene import AgentType, LineType, Scene
+
+_SHIFT = 4  # fixed-point fractional bits for cv2 drawing
+_SCALE = 1 << _SHIFT
+# BGR colours.
+BACKGROUND = (28, 28, 28)
+DRIVABLE = (82, 82, 82)
+CROSSWALK = (160, 160, 160)
+WHITE = (235, 235, 235)
+YELLOW = (0, 200, 255)
+ROAD_EDGE = (60, 140, 200)
+STOP_LINE = (60, 60, 230)
+AGENT_COLOURS = {AgentType.VEHICLE: (230, 160, 60), AgentType.PEDESTRIAN: (60, 220, 250),
+                 AgentType.BICYCLE: (220, 90, 220), AgentType.STATIC_OBJECT: (40, 110, 255),
+                 AgentType.UNSET: (170, 170, 170)}
+EGO = (90, 220, 90)
+
+
+class BevCanvas:
+    """Ego-frame metres -> pixel coordinates of a BEV image."""
+
+    def __init__(self, config: BevConfig):
+        self.config = config
+        self.mpp = config.metres_per_pixel
+        self.centre_col = config.width_px / 2.0
+        self.ego_row = config.height_px * config.ego_row_fraction
+
+    def to_px(self, xy_m: np.ndarray) -> np.ndarray:
+        """Float pixel (col, row) ``(..., 2)`` of ego-frame points ``(..., 2)``."""
+        xy_m = np.asarray(xy_m, np.float64)
+        return np.stack([self.centre_col - xy_m[..., 1] / self.mpp, self.ego_row - xy_m[..., 0] / self.mpp], -1)
+
+    def to_fixed(self, xy_m: np.ndarray) -> np.ndarray:
+        """Fixed-point int32 pixel coordinates for cv2 drawing with ``shift=_SHIFT``."""
+        px = np.clip(self.to_px(xy_m), -1e5, 1e5)
+        return np.round(px * _SCALE).astype(np.int32)
+
+    def visible_extent_m(self) -> tuple[float, float, float, float]:
+        """(x_min, x_max, y_min, y_max) of the ego frame that the image shows."""
+        c = self.config
+        return ((self.ego_row - c.height_px) * self.mpp, self.ego_row * self.mpp,
+                (self.centre_col - c.width_px) * self.mpp, self.centre_col * self.mpp)
+
+
+def box_outline(x, y, heading, length, width) -> np.ndarray:
+    """Corners ``(..., 4, 2)`` of oriented boxes, counter-clockwise from front-left."""
+    c, s = np.cos(heading), np.sin(heading)
+    local = np.array([[0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5], [0.5, -0.5]])
+    dx = local[:, 0] * np.asarray(length)[..., None]
+    dy = local[:, 1] * np.asarray(width)[..., None]
+    cx, cy = np.asarray(x)[..., None], np.asarray(y)[..., None]
+    cc, ss = np.asarray(c)[..., None], np.asarray(s)[..., None]
+    return np.stack([cx + cc * dx - ss * dy, cy + ss * dx + cc * dy], -1)
+
+
+def line_arc_starts(starts: np.ndarray, ends: np.ndarray, line_ids: np.ndarray) -> np.ndarray:
+    """Arc length at each segment's start along its polyline (segments of one ``line_id`` in order)."""
+    lengths = np.linalg.norm(ends - starts, axis=-1)
+    cumulative = np.cumsum(lengths) - lengths
+    first_of_line = np.r_[True, line_ids[1:] != line_ids[:-1]]
+    line_offset = np.maximum.accumulate(np.where(first_of_line, cumulative, 0.0))
+    return cumulative - line_offset
+
+
+def dash_pieces(starts: np.ndarray, ends: np.ndarray, arc_start: np.ndarray, paint_m: float,
+                gap_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The painted pieces of dashed segments ``(N, 2)``: a dash every ``paint_m + gap_m`` of arc length."""
+    period = paint_m + gap_m
+    lengths = np.linalg.norm(ends - starts, axis=-1)
+    first_period = np.floor(arc_start / period)
+    last_period = np.floor((arc_start + lengths) / period)
+    counts = (last_period - first_period + 1).astype(np.int64)
+    segment = np.repeat(np.arange(len(starts)), counts)
+    offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    dash_start = (first_period[segment] + offsets) * period
+    lo = np.clip(dash_start - arc_start[segment], 0.0, lengths[segment])
+    hi = np.clip(dash_start + paint_m - arc_start[segment], 0.0, lengths[segment])
+    keep = hi > lo + 1e-6
+    segment, lo, hi = segment[keep], lo[keep], hi[keep]
+    direction = (ends - starts)[segment] / np.maximum(lengths[segment], 1e-9)[:, None]
+    return starts[segment] + direction * lo[:, None], starts[segment] + direction * hi[:, None]
+
+
+def _polylines(image, canvas: BevCanvas, starts, ends, colour, thickness) -> None:
+    if len(starts):
+        pairs = canvas.to_fixed(np.stack([starts, ends], 1))
+        cv2.polylines(image, list(pairs), False, colour, thickness, cv2.LINE_AA, _SHIFT)
+
+
+def draw_lines(image: np.ndarray, canvas: BevCanvas, scene: Scene) -> None:
+    road = scene.road_map
+    valid = np.asarray(road.line_valid)
+    starts, ends = np.asarray(road.line_start_xy_m)[valid], np.asarray(road.line_end_xy_m)[valid]
+    types, ids = np.asarray(road.line_type)[valid], np.asarray(road.line_id)[valid]
+    paint_m, gap_m = canvas.config.dash_m
+    for line_type in (LineType.ROAD_EDGE, LineType.SOLID, LineType.DOUBLE_SOLID, LineType.DASHED, LineType.STOP_LINE):
+        mine = types == line_type
+        if not mine.any():
+            continue
+        a, b = starts[mine], ends[mine]
+        if line_type == LineType.DASHED:
+            a, b = dash_pieces(a, b, line_arc_starts(a, b, ids[mine]), paint_m, gap_m)
+            _polylines(image, canvas, a, b, WHITE, 1)
+        elif line_type == LineType.SOLID:
+            _polylines(image, canvas, a, b, WHITE, 2)
+        elif line_type == LineType.DOUBLE_SOLID:
+            direction = (b - a) / np.maximum(np.linalg.norm(b - a, axis=-1, keepdims=True), 1e-9)
+            normal = np.stack([-direction[:, 1], direction[:, 0]], -1) * max(0.25, 1.2 * canvas.mpp)
+            _polylines(image, canvas, a + normal, b + normal, YELLOW, 1)
+            _polylines(image, canvas, a - normal, b - normal, YELLOW, 1)
+        elif line_type == LineType.ROAD_EDGE:
+            _polylines(image, canvas, a, b, ROAD_EDGE, 3)
+        else:
+            _polylines(image, canvas, a, b, STOP_LINE, 3)
+
+
+def _draw_crosswalk(image, canvas: BevCanvas, polygon: np.ndarray) -> None:
+    """A zebra: the polygon outline and stripes across its long axis."""
+    mask = np.zeros(image.shape[:2], np.uint8)
+    cv2.fillPoly(mask, [canvas.to_fixed(polygon)], 255, cv2.LINE_AA, _SHIFT)
+    centre = polygon.mean(0)
+    edges = np.diff(np.vstack([polygon, polygon[:1]]), axis=0)
+    long_axis = edges[np.argmax(np.linalg.norm(edges, axis=-1))]
+    long_axis = long_axis / max(np.linalg.norm(long_axis), 1e-9)
+    across = np.array([-long_axis[1], long_axis[0]])
+    half = np.abs((polygon - centre) @ long_axis).max()
+    reach = np.abs((polygon - centre) @ across).max()
+    stripes = np.zeros_like(mask)
+    for offset in np.arange(-half, half, 1.0):
+        a = centre + long_axis * (offset + 0.25) - across * reach
+        b = centre + long_axis * (offset + 0.25) + across * reach
+        cv2.line(stripes, tuple(canvas.to_fixed(a)), tuple(canvas.to_fixed(b)), 255,
+                 max(1, int(round(0.5 / canvas.mpp))), cv2.LINE_AA, _SHIFT)
+    alpha = (mask.astype(np.uint16) * stripes // 255).astype(np.float32)[..., None] / 255.0
+    image[:] = (image * (1 - alpha) + np.array(CROSSWALK) * alpha).astype(np.uint8)
+
+
+def _draw_box(image, canvas: BevCanvas, x, y, heading, length, width, colour, *, fill=True) -> None:
+    corners = canvas.to_fixed(box_outline(x, y, heading, length, width))
+    if fill:
+        cv2.fillPoly(image, [corners], colour, cv2.LINE_AA, _SHIFT)
+        outline = tuple(int(c * 0.55) for c in colour)
+    else:
+        outline = colour
+    cv2.polylines(image, [corners], True, outline, 1, cv2.LINE_AA, _SHIFT)
+    nose = np.array([x + 0.5 * length * np.cos(heading), y + 0.5 * length * np.sin(heading)])
+    cv2.line(image, tuple(canvas.to_fixed(np.array([x, y]))), tuple(canvas.to_fixed(nose)), outline, 1,
+             cv2.LINE_AA, _SHIFT)
+
+
+def render_bev_base(scene: Scene, config: BevConfig) -> np.ndarray:
+    """The scene's layout without a trajectory: BGR ``(height_px, width_px, 3)`` uint8."""
+    if scene.batch_shape:
+        raise ValueError(f"render_bev_base takes one scene, got batch shape {scene.batch_shape}")
+    canvas = BevCanvas(config)
+    image = np.full((config.height_px, config.width_px, 3), BACKGROUND, np.uint8)
+    road = scene.road_map
+    polygons = [canvas.to_fixed(p[v]) for p, v in zip(np.asarray(road.drivable_xy_m), np.asarray(road.drivable_valid))
+                if v.sum() >= 3]
+    if polygons:
+        cv2.fillPoly(image, polygons, DRIVABLE, cv2.LINE_AA, _SHIFT)
+    for polygon, valid in zip(np.asarray(road.crosswalk_xy_m), np.asarray(road.crosswalk_valid)):
+        if valid.sum() >= 3:
+            _draw_crosswalk(image, canvas, polygon[valid])
+    draw_lines(image, canvas, scene)
+
+    agents, now = scene.agents, scene.current_index
+    present = np.flatnonzero(np.asarray(agents.valid)[:, now])
+    for i in present:
+        colour = AGENT_COLOURS.get(AgentType(int(agents.agent_type[i])), AGENT_COLOURS[AgentType.UNSET])
+        _draw_box(image, canvas, float(agents.x_m[i, now]), float(agents.y_m[i, now]),
+                  float(agents.heading_rad[i, now]), float(agents.length_m[i]), float(agents.width_m[i]), colour)
+    if config.draw_agent_ids:
+        for i in present:
+            col, row = canvas.to_px(np.array([agents.x_m[i, now], agents.y_m[i, now]]))
+            if 0 <= col < config.width_px and 0 <= row < config.height_px:
+                cv2.putText(image, str(int(agents.track_id[i])), (int(col) + 4, int(row) - 4),
+                            cv2.FONT_HERSHEY_SIMPLEX, 0.3, (250, 250, 250), 1, cv2.LINE_AA)
+
+    ego = scene.ego
+    if config.draw_history:
+        valid = np.asarray(ego.valid)
+        history = np.stack([np.asarray(ego.x_m)[valid], np.asarray(ego.y_m)[valid]], -1)
+        if len(history) > 1:
+            cv2.polylines(image, [canvas.to_fixed(history)], False, (150, 150, 150), 1, cv2.LINE_AA, _SHIFT)
+    rear_to_centre = float(ego.rear_axle_to_center_m)
+    _draw_box(image, canvas, rear_to_centre, 0.0, 0.0, float(ego.length_m), float(ego.width_m), EGO)
+    if config.draw_legend:
+        draw_speed_legend(image, max_speed_mps=config.max_speed_mps, top_left_px=(8, 18))
+    return image
+
+
+def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y_m: np.ndarray,
+                        heading_rad: np.ndarray, speed_mps: np.ndarray, *, ego_length_m: float, ego_width_m: float,
+                        rear_axle_to_center_m: float) -> None:
+    """Draw a trajectory ``(F,)`` (rear-axle poses from t0's successor on) in place, coloured by speed.
+
+    The path starts at the ego's rear axle at t0; each piece takes the colour of its mean speed; a dot
+    marks every second and the ego's footprint is outlined at the last pose.
+    """
+    canvas = BevCanvas(config)
+    xy = np.stack([np.r_[0.0, x_m], np.r_[0.0, y_m]], -1)
+    speed = np.r_[speed_mps[:1], speed_mps]
+    colours = speed_colours_bgr(0.5 * (speed[1:] + speed[:-1]), config.max_speed_mps)
+    points = canvas.to_fixed(xy)
+    for k in range(len(points) - 1):
+        cv2.line(image, tuple(points[k]), tuple(points[k + 1]), tuple(int(c) for c in colours[k]),
+                 config.trajectory_thickness_px, cv2.LINE_AA, _SHIFT)
+    dots = speed_colours_bgr(speed, config.max_speed_mps)
+    for k in range(10, len(points), 10):
+        cv2.circle(image, tuple(points[k]), (config.trajectory_thickness_px + 1) * _SCALE,
+                   tuple(int(c) for c in dots[k]), -1, cv2.LINE_AA, _SHIFT)
+    last_heading = float(heading_rad[-1])
+    centre = xy[-1] + rear_axle_to_center_m * np.array([np.cos(last_heading), np.sin(last_heading)])
+    _draw_box(image, canvas, centre[0], centre[1], last_heading, ego_length_m, ego_width_m,
+              tuple(int(c) for c in dots[-1]), fill=False)

@@ -1,0 +1,243 @@
+"""The front view: a camera image with the planned trajectory projected into it.
+
+For scenes with a real image (nuPlan CAM_F0) the trajectory is drawn on that
+image. Procedural scenes get a synthetic view from the same camera model, so
+the picture agrees with the BEV: sky, ground, the drivable area, crosswalks,
+lane markings by type (dashed as painted dashes), and agents as shaded 3-D
+boxes drawn far to near. The trajectory is a ground ribbon of the ego's width
+(or a thick line) in the BEV's speed colours, drawn over the ground and under
+the agents, clipped at the near plane and at the frustum (nothing behind the
+camera reaches the image).
+
+A scene's view is built once (:class:`FrontViewBase`); each sample draws its
+trajectory on a copy (:func:`draw_trajectory_front`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import cv2
+import numpy as np
+
+from drivemrp.render.bev import AGENT_COLOURS, box_outline, dash_pieces, line_arc_starts
+from drivemrp.render.camera_projection import PinholeCamera, clip_and_project_polygons
+from drivemrp.render.render_config import FrontViewConfig
+from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
+from drivemrp.sim.scene import AgentType, LineType, Scene
+
+_SHIFT = 4
+_SCALE = 1 << _SHIFT
+SKY_TOP, SKY_HORIZON = np.array([200, 150, 95]), np.array([235, 215, 190])
+GROUND = (70, 95, 80)
+ASPHALT = (92, 92, 96)
+MARKING = (235, 235, 235)
+YELLOW = (0, 200, 255)
+EDGE = (60, 140, 200)
+STOP = (60, 60, 230)
+_LINE_WIDTH_M = 0.15
+
+
+@dataclasses.dataclass
+class FrontViewBase:
+    """A scene's front view before the trajectory: the ground layer, and agents as a layer with a mask."""
+
+    camera: PinholeCamera
+    ground: np.ndarray                  # (H, W, 3) uint8 BGR
+    agents: np.ndarray | None = None    # (H, W, 3) uint8, drawn over the trajectory where ``agents_mask``
+    agents_mask: np.ndarray | None = None  # (H, W) uint8, 255 where an agent is
+    synthetic: bool = True
+
+
+def _fixed(pixels: np.ndarray) -> np.ndarray:
+    return np.round(np.clip(pixels, -1e5, 1e5) * _SCALE).astype(np.int32)
+
+
+def _ground_quads(starts: np.ndarray, ends: np.ndarray, width_m: float, offset_m: float = 0.0) -> np.ndarray:
+    """Thin ground rectangles ``(N, 4, 3)`` along segments ``(N, 2)``, shifted ``offset_m`` to the left."""
+    direction = ends - starts
+    direction = direction / np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-9)
+    normal = np.stack([-direction[:, 1], direction[:, 0]], -1)
+    a, b = starts + normal * offset_m, ends + normal * offset_m
+    half = normal * width_m / 2
+    quad = np.stack([a - half, b - half, b + half, a + half], 1)
+    return np.concatenate([quad, np.zeros(quad.shape[:2] + (1,))], -1)
+
+
+def _fill(image, camera, planes, polygons_ego: list[np.ndarray], colour) -> None:
+    polygons_cam = [camera.to_camera(p) for p in polygons_ego]
+    projected = [_fixed(p) for _, p in clip_and_project_polygons(camera, polygons_cam, planes) if len(p) >= 3]
+    if projected:
+        cv2.fillPoly(image, projected, colour, cv2.LINE_AA, _SHIFT)
+
+
+@functools.lru_cache(maxsize=8)
+def _sky(height: int, width: int) -> np.ndarray:
+    ramp = np.linspace(0.0, 1.0, height)[:, None]
+    column = (SKY_TOP * (1 - ramp) + SKY_HORIZON * ramp).astype(np.uint8)
+    return np.ascontiguousarray(np.broadcast_to(column[:, None, :], (height, width, 3)))
+
+
+def _on_ground(xy: np.ndarray) -> np.ndarray:
+    return np.concatenate([xy, np.zeros(xy.shape[:-1] + (1,))], -1)
+
+
+def _draw_markings(image, camera, planes, scene: Scene, config: FrontViewConfig) -> None:
+    road = scene.road_map
+    valid = np.asarray(road.line_valid)
+    starts, ends = np.asarray(road.line_start_xy_m, np.float64)[valid], np.asarray(road.line_end_xy_m, np.float64)[valid]
+    types, ids = np.asarray(road.line_type)[valid], np.asarray(road.line_id)[valid]
+    for line_type in (LineType.ROAD_EDGE, LineType.SOLID, LineType.DOUBLE_SOLID, LineType.DASHED, LineType.STOP_LINE):
+        mine = types == line_type
+        if not mine.any():
+            continue
+        a, b = starts[mine], ends[mine]
+        if line_type == LineType.DASHED:
+            a, b = dash_pieces(a, b, line_arc_starts(a, b, ids[mine]), 3.0, 6.0)
+            quads, colour = [_ground_quads(a, b, _LINE_WIDTH_M)], MARKING
+        elif line_type == LineType.SOLID:
+            quads, colour = [_ground_quads(a, b, _LINE_WIDTH_M)], MARKING
+        elif line_type == LineType.DOUBLE_SOLID:
+            quads = [_ground_quads(a, b, _LINE_WIDTH_M, 0.2), _ground_quads(a, b, _LINE_WIDTH_M, -0.2)]
+            colour = YELLOW
+        elif line_type == LineType.ROAD_EDGE:
+            quads, colour = [_ground_quads(a, b, 0.3)], EDGE
+        else:
+            quads, colour = [_ground_quads(a, b, 0.4)], STOP
+        _fill(image, camera, planes, list(np.concatenate(quads)), colour)
+
+
+def _crosswalk_stripes(polygon: np.ndarray) -> list[np.ndarray]:
+    """Zebra stripes (each ``(4, 2)``) across a crosswalk polygon's long axis."""
+    centre = polygon.mean(0)
+    edges = np.diff(np.vstack([polygon, polygon[:1]]), axis=0)
+    long_axis = edges[np.argmax(np.linalg.norm(edges, axis=-1))]
+    long_axis = long_axis / max(np.linalg.norm(long_axis), 1e-9)
+    across = np.array([-long_axis[1], long_axis[0]])
+    half = np.abs((polygon - centre) @ long_axis).max()
+    reach = np.abs((polygon - centre) @ across).max()
+    stripes = []
+    for offset in np.arange(-half, half - 0.4, 1.0):
+        base = centre + long_axis * offset
+        stripes.append(np.array([base - across * reach, base + long_axis * 0.5 - across * reach,
+                                 base + long_axis * 0.5 + across * reach, base + across * reach]))
+    return stripes
+
+
+_BOX_FACES = np.array([[0, 1, 2, 3], [4, 7, 6, 5], [0, 4, 5, 1], [1, 5, 6, 2], [2, 6, 7, 3], [3, 7, 4, 0]])
+
+
+def _box_corners_3d(x, y, heading, length, width, height) -> np.ndarray:
+    """(8, 3): the ground rectangle (counter-clockwise) then the roof."""
+    footprint = box_outline(x, y, heading, length, width)
+    bottom = np.concatenate([footprint, np.zeros((4, 1))], -1)
+    top = np.concatenate([footprint, np.full((4, 1), height)], -1)
+    return np.concatenate([bottom, top])
+
+
+def _draw_agents(camera, planes, scene: Scene, shape) -> tuple[np.ndarray, np.ndarray]:
+    """The agents as shaded boxes on a black layer ``(H, W, 3)`` and their coverage mask ``(H, W)`` uint8."""
+    layer = np.zeros(shape, np.uint8)
+    mask = np.zeros(shape[:2], np.uint8)
+    agents, now = scene.agents, scene.current_index
+    present = np.flatnonzero(np.asarray(agents.valid)[:, now])
+    if not len(present):
+        return layer, mask
+    heights = np.asarray(agents.height_m, np.float64)
+    boxes = []
+    for i in present:
+        height = heights[i] if heights[i] > 0 else 1.5
+        corners = _box_corners_3d(float(agents.x_m[i, now]), float(agents.y_m[i, now]),
+                                  float(agents.heading_rad[i, now]), float(agents.length_m[i]),
+                                  float(agents.width_m[i]), height)
+        boxes.append((i, camera.to_camera(corners)))
+    boxes.sort(key=lambda item: -np.linalg.norm(item[1].mean(0)))        # painter's order: far to near
+    # Towards the light, camera frame (y down): from above, a little from the camera's side.
+    light = np.array([0.3, -0.8, -0.5]) / np.linalg.norm([0.3, -0.8, -0.5])
+    for i, corners in boxes:
+        base_colour = np.array(AGENT_COLOURS.get(AgentType(int(agents.agent_type[i])), AGENT_COLOURS[AgentType.UNSET]),
+                               np.float64)
+        centre = corners.mean(0)
+        faces = []
+        for face in _BOX_FACES:
+            points = corners[face]
+            normal = np.cross(points[1] - points[0], points[2] - points[0])
+            norm = np.linalg.norm(normal)
+            if norm < 1e-9:
+                continue
+            normal /= norm
+            if np.dot(normal, points.mean(0) - centre) < 0:
+                normal = -normal                          # outward
+            if np.dot(normal, points.mean(0)) < 0:        # faces the camera (at the origin)
+                faces.append((points, 0.4 + 0.6 * max(0.0, float(np.dot(normal, light)))))
+        for face_index, pixels in clip_and_project_polygons(camera, [points for points, _ in faces], planes):
+            if len(pixels) >= 3:
+                shade = faces[face_index][1]
+                poly = _fixed(pixels)
+                colour = tuple(int(c) for c in np.clip(base_colour * shade, 0, 255))
+                cv2.fillPoly(layer, [poly], colour, cv2.LINE_AA, _SHIFT)
+                cv2.polylines(layer, [poly], True, tuple(int(c * 0.5) for c in colour), 1, cv2.LINE_AA, _SHIFT)
+                cv2.fillPoly(mask, [poly], 255, cv2.LINE_8, _SHIFT)
+    return layer, mask
+
+
+def render_front_base(scene: Scene, config: FrontViewConfig, image: np.ndarray | None = None) -> FrontViewBase:
+    """The scene's front view before the trajectory.
+
+    ``image`` (BGR, the camera's full resolution or any size of the same aspect) is drawn on when given;
+    otherwise the view is synthesised from the map and the agents. Raises ValueError without a camera.
+    """
+    if not bool(np.asarray(scene.camera.present)):
+        raise ValueError("the scene has no camera")
+    camera = PinholeCamera.from_scene_camera(scene.camera).resized(config.width_px)
+    shape = (camera.height_px, camera.width_px, 3)
+    planes = camera.frustum_planes(config.near_plane_m)
+    if image is not None:
+        ground = cv2.resize(image, (camera.width_px, camera.height_px), interpolation=cv2.INTER_AREA)
+        base = FrontViewBase(camera, ground, synthetic=False)
+    else:
+        ground = _sky(camera.height_px, camera.width_px).copy()
+        far = config.far_m
+        _fill(ground, camera, planes, [_on_ground(np.array([[0.0, -far], [far, -far], [far, far], [0.0, far]]))],
+              GROUND)
+        road = scene.road_map
+        drivable = [_on_ground(p[v].astype(np.float64)) for p, v in
+                    zip(np.asarray(road.drivable_xy_m), np.asarray(road.drivable_valid)) if v.sum() >= 3]
+        _fill(ground, camera, planes, drivable, ASPHALT)
+        stripes = [_on_ground(s) for p, v in zip(np.asarray(road.crosswalk_xy_m, np.float64),
+                                                 np.asarray(road.crosswalk_valid)) if v.sum() >= 3
+                   for s in _crosswalk_stripes(p[v])]
+        _fill(ground, camera, planes, stripes, MARKING)
+        _draw_markings(ground, camera, planes, scene, config)
+        agents, mask = _draw_agents(camera, planes, scene, shape)
+        base = FrontViewBase(camera, ground, agents, mask)
+    if config.draw_legend:
+        draw_speed_legend(base.ground, max_speed_mps=config.max_speed_mps, top_left_px=(8, 18))
+    return base
+
+
+def draw_trajectory_front(base: FrontViewBase, config: FrontViewConfig, x_m: np.ndarray, y_m: np.ndarray,
+                          heading_rad: np.ndarray, speed_mps: np.ndarray, *, ego_width_m: float) -> np.ndarray:
+    """A new image: the base with the trajectory ``(F,)`` (rear-axle poses after t0) projected in."""
+    camera = base.camera
+    planes = camera.frustum_planes(config.near_plane_m)
+    xy = np.stack([np.r_[0.0, x_m], np.r_[0.0, y_m]], -1).astype(np.float64)
+    heading = np.r_[0.0, heading_rad].astype(np.float64)
+    speed = np.r_[speed_mps[:1], speed_mps]
+    colours = speed_colours_bgr(0.5 * (speed[1:] + speed[:-1]), config.max_speed_mps)
+    half = ego_width_m / 2 if config.ribbon else 0.25
+    normal = np.stack([-np.sin(heading), np.cos(heading)], -1) * half
+    left, right = xy + normal, xy - normal
+    quads = np.stack([left[:-1], left[1:], right[1:], right[:-1]], 1)                # (F, 4, 2)
+    quads_cam = camera.to_camera(_on_ground(quads))
+    overlay = base.ground.copy()
+    for k, pixels in clip_and_project_polygons(camera, list(quads_cam), planes):
+        if len(pixels) >= 3:
+            cv2.fillPoly(overlay, [_fixed(pixels)], tuple(int(c) for c in colours[k]), cv2.LINE_AA, _SHIFT)
+    # Outside the ribbon the overlay equals the ground, so one weighted sum over the image blends only the
+    # ribbon (its anti-aliased edges were already blended into the overlay by fillPoly).
+    out = cv2.addWeighted(overlay, config.ribbon_alpha, base.ground, 1.0 - config.ribbon_alpha, 0.0)
+    if base.agents is not None:
+        cv2.copyTo(base.agents, base.agents_mask, out)
+    return out

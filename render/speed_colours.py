@@ -1,0 +1,43 @@
+"""The fixed speed colormap shared by the BEV and the front view, and its legend.
+
+Speed maps linearly onto OpenCV's TURBO colormap over ``[0, max_speed_mps]``
+(blue slow, red fast), the same for every sample of every dataset, so a model
+can read acceleration and braking as a change of colour along the trajectory.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import cv2
+import numpy as np
+
+
+@functools.lru_cache(maxsize=1)
+def _turbo_lut() -> np.ndarray:
+    """(256, 3) uint8 BGR colours of the TURBO colormap."""
+    ramp = np.arange(256, dtype=np.uint8).reshape(-1, 1)
+    return cv2.applyColorMap(ramp, cv2.COLORMAP_TURBO).reshape(256, 3)
+
+
+def speed_colours_bgr(speed_mps: np.ndarray, max_speed_mps: float) -> np.ndarray:
+    """BGR colours ``(..., 3)`` uint8 for speeds ``(...)``; speeds outside the range are clipped."""
+    index = np.clip(np.nan_to_num(np.asarray(speed_mps, np.float64)) / max_speed_mps, 0.0, 1.0) * 255.0
+    return _turbo_lut()[np.round(index).astype(np.int64)]
+
+
+def draw_speed_legend(image: np.ndarray, *, max_speed_mps: float, top_left_px: tuple[int, int],
+                      size_px: tuple[int, int] = (12, 110), ticks: int = 4) -> None:
+    """Draw a vertical colour bar (fast at the top) with tick labels in m/s, in place."""
+    x0, y0 = top_left_px
+    width, height = size_px
+    fractions = np.linspace(1.0, 0.0, height)
+    bar = speed_colours_bgr(fractions * max_speed_mps, max_speed_mps)[:, None, :]
+    image[y0:y0 + height, x0:x0 + width] = np.broadcast_to(bar, (height, width, 3))
+    cv2.rectangle(image, (x0 - 1, y0 - 1), (x0 + width, y0 + height), (230, 230, 230), 1, cv2.LINE_AA)
+    for k in range(ticks + 1):
+        value = max_speed_mps * k / ticks
+        y = int(round(y0 + height - 1 - (height - 1) * k / ticks))
+        cv2.putText(image, f"{value:.0f}", (x0 + width + 3, y + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.33,
+                    (235, 235, 235), 1, cv2.LINE_AA)
+    cv2.putText(image, "m/s", (x0 - 2, y0 - 5), cv2.FONT_HERSHEY_SIMPLEX, 0.33, (235, 235, 235), 1, cv2.LINE_AA)
