@@ -46,3 +46,45 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+TEMP_DIR_PREFIX = ".tmp-"
+
+
+@contextlib.contextmanager
+def atomic_directory(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary folder beside ``path`` that is renamed to ``path`` on success.
+
+    The folder appears whole or not at all: a process killed midway leaves only a
+    ``.tmp-*`` folder (see :func:`remove_stale_temp_dirs`). Files inside are not
+    fsynced one by one (speed; the rename is what makes a kill safe).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f"{TEMP_DIR_PREFIX}{path.name}.", dir=path.parent))
+    try:
+        yield tmp
+        os.chmod(tmp, 0o777 & ~_current_umask())
+        os.rename(tmp, path)
+    except BaseException:
+        import shutil
+
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def remove_stale_temp_dirs(folder: str | os.PathLike) -> int:
+    """Delete ``.tmp-*`` leftovers of killed writers in ``folder``; returns how many went."""
+    import shutil
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        return 0
+    stale = [p for p in folder.iterdir() if p.name.startswith(TEMP_DIR_PREFIX)]
+    for p in stale:
+        if p.is_dir():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            with contextlib.suppress(FileNotFoundError):
+                p.unlink()
+    return len(stale)

@@ -44,6 +44,14 @@ def setting(default: Any, *, min: float | None = None, max: float | None = None,
     return dataclasses.field(default=default, metadata=metadata)
 
 
+def mapping_setting(default: Mapping[str, float], *, min: float | None = None, max: float | None = None,
+                    doc: str = "") -> Any:
+    """A ``dict[str, float]`` config field (a fresh copy of ``default`` per instance)."""
+    frozen = dict(default)
+    metadata = {"min": min, "max": max, "doc": doc, "ordered": False}
+    return dataclasses.field(default_factory=lambda: dict(frozen), metadata=metadata)
+
+
 def section(cls: type) -> Any:
     """A nested config section with its class's defaults."""
     return dataclasses.field(default_factory=cls)

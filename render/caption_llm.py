@@ -1,0 +1,81 @@
+"""Optional caption rewrite through any OpenAI-compatible chat endpoint (``POST {url}/chat/completions``).
+
+The template caption goes in with an instruction to reword it without
+changing a fact, a number or the section headers; the answer is accepted only
+if it still has the three sections and the same label in its risk section
+(else the template is kept). Retries with backoff, a timeout per call, the
+key from an environment variable only, and a cache (one JSON file per sample
+id) so a rerun never asks twice. Any failure falls back to the template and is
+counted, never fatal.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+from drivemrp.atomic_io import atomic_write_text
+from drivemrp.render.captions import SECTIONS
+from drivemrp.risk_labels import LABEL_WORDS
+from drivemrp.render.synth_config import CaptionLlmConfig
+
+_INSTRUCTION = ("Rewrite the following driving-risk analysis in fluent, varied English. Keep the three section "
+                "headers exactly ({headers}), keep every number, identifier and fact, and end the last section "
+                "with the same risk. Answer with the rewritten text only.")
+
+
+def keeps_sections_and_label(text: str, label: str) -> bool:
+    """All three section headers in order, and the label's words in the risk section."""
+    positions = [text.find(section) for section in SECTIONS]
+    if min(positions) < 0 or positions != sorted(positions):
+        return False
+    return LABEL_WORDS[label] in text[positions[-1]:].lower()
+
+
+class CaptionRewriter:
+    def __init__(self, config: CaptionLlmConfig, cache_dir: str | Path):
+        self.config = config
+        self.cache_dir = Path(cache_dir)
+        self.endpoint = config.url.rstrip("/") + "/chat/completions"
+        self.api_key = os.environ.get(config.api_key_env, "") if config.api_key_env else ""
+
+    def _cached(self, sample_id: str) -> str | None:
+        path = self.cache_dir / f"{sample_id}.json"
+        try:
+            return json.loads(path.read_text(encoding="utf-8"))["caption"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+
+    def _ask(self, caption: str) -> str:
+        body = {"model": self.config.model, "temperature": self.config.temperature,
+                "messages": [{"role": "system", "content": _INSTRUCTION.format(headers=", ".join(SECTIONS))},
+                             {"role": "user", "content": caption}]}
+        headers = {"Content-Type": "application/json"}
+        if self.api_key:
+            headers["Authorization"] = f"Bearer {self.api_key}"
+        request = urllib.request.Request(self.endpoint, data=json.dumps(body).encode("utf-8"), headers=headers,
+                                         method="POST")
+        with urllib.request.urlopen(request, timeout=self.config.timeout_s) as response:  # noqa: S310 (user URL)
+            answer = json.loads(response.read().decode("utf-8"))
+        return str(answer["choices"][0]["message"]["content"]).strip() + "\n"
+
+    def rewrite(self, sample_id: str, caption: str, label: str) -> tuple[str, str]:
+        """``(text, source)``: source is 'llm', 'llm-cache' or 'template-fallback'."""
+        cached = self._cached(sample_id)
+        if cached is not None:
+            return cached, "llm-cache"
+        for attempt in range(self.config.retries + 1):
+            try:
+                text = self._ask(caption)
+            except (urllib.error.URLError, OSError, ValueError, KeyError, IndexError, TypeError):
+                if attempt < self.config.retries:
+                    time.sleep(min(0.2 * 2 ** attempt, 2.0))
+                continue
+            if keeps_sections_and_label(text, label):
+                atomic_write_text(self.cache_dir / f"{sample_id}.json", json.dumps({"id": sample_id, "caption": text}))
+                return text, "llm"
+        return caption, "template-fallback"

@@ -1,0 +1,157 @@
+"""Chain-of-thought captions: scene description -> trajectory analysis -> trajectory risk.
+
+Built from the structured facts (:func:`scene_facts`) and the sample record
+(rule values, features), never from the intent. Each fact has several
+phrasings, picked by a generator seeded from the sample id, so the same
+sample always gets the same text while the dataset as a whole varies its
+wording (models should learn the content, not one sentence). The last
+section ends with the label in words (``LABEL_WORDS``), which the metric's
+label parser reads.
+"""
+
+from __future__ import annotations
+
+import random
+import zlib
+
+from drivemrp.risk_labels import LABEL_WORDS
+
+SECTIONS = ("#Scene description:", "#Trajectory analysis:", "#Trajectory risk:")
+
+
+def _pick(rng: random.Random, options: list[str], **values) -> str:
+    return rng.choice(options).format(**values)
+
+
+def _plural(count: int, word: str) -> str:
+    if count == 1:
+        return f"one {word}"
+    irregular = {"pedestrian": "pedestrians", "static object": "static objects"}
+    return f"{count} {irregular.get(word, word + 's')}"
+
+
+def describe_scene(facts: dict, rng: random.Random) -> str:
+    parts = []
+    lanes = facts.get("lanes_ego_direction")
+    lane_text = f" with {_plural(int(lanes), 'lane')} in the ego's direction" if lanes else ""
+    oncoming = facts.get("lanes_oncoming")
+    if oncoming:
+        lane_text += f" and {_plural(int(oncoming), 'oncoming lane')}"
+    parts.append(_pick(rng, ["The ego vehicle drives on a {road}{lanes}.", "This is a {road}{lanes}.",
+                             "The scene shows a {road}{lanes}."], road=facts["road_type"], lanes=lane_text))
+    if facts.get("speed_limit_mps"):
+        limit = float(facts["speed_limit_mps"])
+        parts.append(_pick(rng, ["The speed limit is about {v:.0f} m/s ({k:.0f} km/h).",
+                                 "Traffic is limited to roughly {k:.0f} km/h."], v=limit, k=limit * 3.6))
+    counts = {k: v for k, v in facts["agent_counts"].items() if v}
+    if counts:
+        listed = ", ".join(_plural(v, k) for k, v in counts.items())
+        parts.append(_pick(rng, ["Within 50 m there are {x}.", "Nearby traffic: {x} within 50 m.",
+                                 "Around the ego, within 50 m: {x}."], x=listed))
+    else:
+        parts.append(_pick(rng, ["No other road users are within 50 m.", "The road around the ego is empty."]))
+    lead = facts.get("lead_vehicle")
+    if lead:
+        parts.append(_pick(rng, ["A lead vehicle (id {i}) is {g:.0f} m ahead in the ego lane at {v:.1f} m/s.",
+                                 "Vehicle {i} leads in the same lane, {g:.0f} m ahead, moving at {v:.1f} m/s.",
+                                 "The ego follows vehicle {i}, {g:.0f} m ahead at {v:.1f} m/s."],
+                           i=lead["track_id"], g=max(lead["gap_m"], 0.0), v=lead["speed_mps"]))
+    pedestrian = facts.get("closest_pedestrian")
+    if pedestrian:
+        parts.append(_pick(rng, ["The closest pedestrian (id {i}) is {d:.0f} m {s}, to the {l}.",
+                                 "Pedestrian {i} is {d:.0f} m {s} on the {l}."],
+                           i=pedestrian["track_id"], d=pedestrian["distance_m"], s=pedestrian["side"],
+                           l=pedestrian["lateral"]))
+    if facts.get("traffic_light"):
+        parts.append(_pick(rng, ["The ego lane's traffic light is {x}.", "The signal ahead shows {x}."],
+                           x=facts["traffic_light"]))
+    parts.append(_pick(rng, ["The ego currently moves at {v:.1f} m/s.", "Its current speed is {v:.1f} m/s."],
+                       v=facts["ego_speed_mps"]))
+    return " ".join(parts)
+
+
+def analyse_trajectory(record: dict, rng: random.Random) -> str:
+    features, rules = record["features"], record["rules"]
+    v0, v1 = features["speed_initial_mps"], features["speed_final_mps"]
+    parts = []
+    if abs(v1 - v0) < 0.5:
+        parts.append(_pick(rng, ["Over the next 3 seconds the planned trajectory holds its speed near {a:.1f} m/s.",
+                                 "The planned 3-second trajectory keeps a steady speed of about {a:.1f} m/s."],
+                           a=0.5 * (v0 + v1)))
+    else:
+        verb = "speeds up" if v1 > v0 else "slows down"
+        parts.append(_pick(rng, ["Over the next 3 seconds the planned trajectory {verb} from {a:.1f} to {b:.1f} m/s.",
+                                 "The plan {verb} from {a:.1f} m/s to {b:.1f} m/s within 3 seconds.",
+                                 "Along the 3-second plan the speed goes from {a:.1f} to {b:.1f} m/s."],
+                           verb=verb, a=v0, b=v1))
+    peak_accel = rules["longitudinal"]["peak_accel_mps2"]
+    peak_decel = rules["longitudinal"]["peak_decel_mps2"]
+    if peak_decel is not None and peak_decel < -0.5:
+        parts.append(_pick(rng, ["Its peak deceleration is {d:.2f} m/s².", "It brakes at up to {d:.2f} m/s²."],
+                           d=abs(peak_decel)))
+    if peak_accel is not None and peak_accel > 0.5:
+        parts.append(_pick(rng, ["Its peak acceleration is {a:.2f} m/s².", "It accelerates at up to {a:.2f} m/s²."],
+                           a=peak_accel))
+    lateral = features["final_lateral_offset_m"]
+    if abs(lateral) > 1.0:
+        parts.append(_pick(rng, ["It moves {d:.1f} m to the {side} of its lane centre.",
+                                 "Laterally it shifts {d:.1f} m to the {side}."],
+                           d=abs(lateral), side="left" if lateral > 0 else "right"))
+    else:
+        parts.append(_pick(rng, ["It stays in its lane.", "It keeps to its lane."]))
+    closest = rules["collision"]["closest_agent"]
+    if closest is not None:
+        parts.append(_pick(rng, ["The closest road user along the plan is {t} {i}, at {d:.1f} m.",
+                                 "Its minimum distance to any road user is {d:.1f} m ({t} {i})."],
+                           t=closest["type"], i=closest["track_id"], d=max(rules["collision"]["min_distance_m"], 0.0)))
+    return " ".join(parts)
+
+
+def explain_risk(record: dict, rng: random.Random) -> str:
+    label, rules, dt = record["label"], record["rules"], 0.1
+    times = record["trajectory"]["t_s"]
+    if len(times) > 1:
+        dt = times[1] - times[0]
+    if label == "collision":
+        agent = rules["collision"]["collision_agent"] or {"type": "road user", "track_id": "?"}
+        t = (rules["collision"]["first_collision_step"] + 1) * dt
+        why = _pick(rng, ["The ego footprint reaches {t} {i} at t = {s:.1f} s.",
+                          "At t = {s:.1f} s the ego runs into {t} {i}.",
+                          "The plan makes contact with {t} {i} after {s:.1f} s."],
+                    t=agent["type"], i=agent["track_id"], s=t)
+    elif label == "illegal_lane_change":
+        line = rules["line"]
+        if line["crossed"]:
+            t = (line["first_cross_step"] + 1) * dt
+            why = _pick(rng, ["The ego crosses a {l} at t = {s:.1f} s, which is not allowed.",
+                              "At t = {s:.1f} s the plan cuts across a {l}."], l=line["crossed_line"], s=t)
+        else:
+            departure = rules["drivable"]
+            t = (departure["first_departure_step"] + 1) * dt
+            why = _pick(rng, ["The ego leaves the drivable area by {d:.1f} m at t = {s:.1f} s.",
+                              "At t = {s:.1f} s the plan goes {d:.1f} m off the drivable area."],
+                        d=departure["max_departure_m"], s=t)
+    elif label == "abnormal_deceleration":
+        longitudinal = rules["longitudinal"]
+        why = _pick(rng, ["It brakes harder than 4 m/s² for {d:.1f} s (peak {p:.2f} m/s²), far beyond comfortable "
+                          "braking.", "The deceleration peaks at {p:.2f} m/s² and stays severe for {d:.1f} s."],
+                    d=longitudinal["decel_over_s"], p=abs(longitudinal["peak_decel_mps2"]))
+    elif label == "abnormal_acceleration":
+        longitudinal = rules["longitudinal"]
+        why = _pick(rng, ["It accelerates above the comfort limit for {d:.1f} s (peak {p:.2f} m/s²).",
+                          "The acceleration peaks at {p:.2f} m/s² and stays excessive for {d:.1f} s."],
+                    d=longitudinal["accel_over_s"], p=longitudinal["peak_accel_mps2"])
+    else:
+        why = _pick(rng, ["It keeps a safe distance, stays within legal lanes and changes speed comfortably.",
+                          "No collision, no illegal lane change and no harsh speed change occurs.",
+                          "The motion is smooth, legal and clear of other road users."])
+    verdict = _pick(rng, ["Risk: {w}.", "The risk is {w}.", "Therefore: {w}."], w=LABEL_WORDS[label])
+    return f"{why} {verdict}"
+
+
+def template_caption(record: dict, facts: dict) -> str:
+    """The three-section caption of one sample, worded by a generator seeded from its id."""
+    rng = random.Random(zlib.crc32(record["id"].encode("utf-8")))
+    return (f"{SECTIONS[0]} {describe_scene(facts, rng)}\n"
+            f"{SECTIONS[1]} {analyse_trajectory(record, rng)}\n"
+            f"{SECTIONS[2]} {explain_risk(record, rng)}\n")

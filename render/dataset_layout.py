@@ -1,0 +1,128 @@
+"""The dataset folder's index files: split JSONL (TRL's conversational vision format), the LLaMA-Factory
+export, ``metadata.json`` and ``gallery.png``, all built from the per-sample summaries.
+
+A JSONL record::
+
+    {"id": ..., "label": ..., "images": ["train/<id>/bev.png", "train/<id>/front_view.png"],
+     "messages": [{"role": "user", "content": [{"type": "image"}, {"type": "image"},
+                                                {"type": "text", "text": PROMPT}]},
+                  {"role": "assistant", "content": [{"type": "text", "text": caption}]}]}
+
+Image paths are relative to the dataset folder. Everything is sorted by sample
+id and written atomically, so the same samples give the same bytes.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from drivemrp.atomic_io import atomic_write_bytes, atomic_write_text
+from drivemrp.risk_labels import LABEL_WORDS, LABELS_IN_ORDER
+from drivemrp.render.synth_config import SPLITS
+
+DATASET_FORMAT = "drivemrp-dataset"
+DATASET_VERSION = 1
+
+PROMPT_BOTH = ("The first image is a bird's-eye-view layout of a driving scene centred on the ego vehicle (green box, "
+               "heading up); the second is the ego's front camera view. The ego's planned trajectory for the next "
+               "3 seconds is drawn in both, coloured by speed (blue slow, red fast; see the scale). ")
+PROMPT_BEV_ONLY = ("The image is a bird's-eye-view layout of a driving scene centred on the ego vehicle (green box, "
+                   "heading up), with the ego's planned trajectory for the next 3 seconds coloured by speed "
+                   "(blue slow, red fast; see the scale). ")
+PROMPT_TASK = ("Describe the scene, analyse the planned trajectory, and judge its risk as exactly one of: "
+               + ", ".join(LABEL_WORDS[n] for n in LABELS_IN_ORDER) + ". Answer in three sections: "
+               "#Scene description:, #Trajectory analysis:, #Trajectory risk:.")
+
+
+def prompt_for(num_images: int) -> str:
+    return (PROMPT_BOTH if num_images >= 2 else PROMPT_BEV_ONLY) + PROMPT_TASK
+
+
+def conversation(summary: dict) -> dict:
+    images = summary["images"]
+    user = [{"type": "image"} for _ in images] + [{"type": "text", "text": prompt_for(len(images))}]
+    return {"id": summary["id"], "label": summary["label"], "images": images,
+            "messages": [{"role": "user", "content": user},
+                         {"role": "assistant", "content": [{"type": "text", "text": summary["caption"]}]}]}
+
+
+def _jsonl(records) -> str:
+    return "".join(json.dumps(r, sort_keys=True, ensure_ascii=False) + "\n" for r in records)
+
+
+def write_split_files(out_dir: Path, summaries: list[dict]) -> None:
+    for split in SPLITS:
+        mine = [s for s in summaries if s["split"] == split]
+        atomic_write_text(out_dir / f"{split}.jsonl", _jsonl(conversation(s) for s in mine))
+
+
+def write_llamafactory(out_dir: Path, summaries: list[dict]) -> None:
+    """ShareGPT-style files and ``dataset_info.json``; image paths relative to this folder's parent."""
+    folder = out_dir / "llamafactory"
+    info = {}
+    for split in SPLITS:
+        rows = [{"messages": [{"role": "user", "content": "<image>" * len(s["images"]) + prompt_for(len(s["images"]))},
+                              {"role": "assistant", "content": s["caption"]}],
+                 "images": [f"../{path}" for path in s["images"]], "id": s["id"]}
+                for s in summaries if s["split"] == split]
+        name = f"drivemrp_{split}"
+        atomic_write_text(folder / f"{name}.json", json.dumps(rows, indent=1, ensure_ascii=False))
+        info[name] = {"file_name": f"{name}.json", "formatting": "sharegpt",
+                      "columns": {"messages": "messages", "images": "images"},
+                      "tags": {"role_tag": "role", "content_tag": "content", "user_tag": "user",
+                               "assistant_tag": "assistant"}}
+    atomic_write_text(folder / "dataset_info.json", json.dumps(info, indent=2, sort_keys=True))
+
+
+def split_label_counts(summaries: list[dict]) -> dict[str, dict[str, int]]:
+    counts = {split: Counter() for split in SPLITS}
+    for s in summaries:
+        counts[s["split"]][s["label"]] += 1
+    return {split: {name: counts[split][name] for name in LABELS_IN_ORDER} for split in SPLITS}
+
+
+def write_metadata(out_dir: Path, summaries: list[dict], *, config: dict, source: dict, stats: dict,
+                   errors: list[dict]) -> dict:
+    error_kinds = Counter(e.get("reason") or e.get("error", "").split(":")[0] for e in errors)
+    metadata = {"format": DATASET_FORMAT, "version": DATASET_VERSION, "seed": config["seed"], "source": source,
+                "num_samples": len(summaries), "counts": split_label_counts(summaries),
+                "scenes_per_split": {split: len({s["scene_id"] for s in summaries if s["split"] == split})
+                                     for split in SPLITS},
+                "samples_without_front_view": sum(1 for s in summaries if len(s["images"]) < 2),
+                "caption_sources": dict(sorted(Counter(s["caption_source"] for s in summaries).items())),
+                "thresholds": config["rules"], "synthesis": stats,
+                "errors": {"count": len(errors), "by_kind": dict(sorted(error_kinds.items()))},
+                "prompt": prompt_for(2), "config": config}
+    atomic_write_text(out_dir / "metadata.json", json.dumps(metadata, indent=2, sort_keys=True))
+    return metadata
+
+
+def write_gallery(out_dir: Path, summaries: list[dict], *, per_label: int = 2, tile_height_px: int = 224) -> Path:
+    """``gallery.png``: per label, the first samples (by id) as BEV + front view side by side."""
+    rows = []
+    for name in LABELS_IN_ORDER:
+        mine = [s for s in summaries if s["label"] == name][:per_label]
+        tiles = []
+        for summary in mine:
+            for path in summary["images"][:2]:
+                image = cv2.imread(str(out_dir / path), cv2.IMREAD_COLOR)
+                if image is not None:
+                    scale = tile_height_px / image.shape[0]
+                    tiles.append(cv2.resize(image, (max(1, int(image.shape[1] * scale)), tile_height_px),
+                                            interpolation=cv2.INTER_AREA))
+        label_tile = np.full((tile_height_px, 170, 3), 30, np.uint8)
+        cv2.putText(label_tile, LABEL_WORDS[name], (8, tile_height_px // 2), cv2.FONT_HERSHEY_SIMPLEX, 0.55,
+                    (240, 240, 240), 1, cv2.LINE_AA)
+        rows.append(np.hstack([label_tile] + tiles) if tiles else label_tile)
+    width = max(r.shape[1] for r in rows)
+    grid = np.vstack([np.pad(r, ((0, 4), (0, width - r.shape[1]), (0, 0))) for r in rows])
+    path = out_dir / "gallery.png"
+    ok, data = cv2.imencode(".png", grid)
+    if ok:
+        atomic_write_bytes(path, data.tobytes())
+    return path

@@ -1,0 +1,145 @@
+"""One synthesized sample as the JSON record of ``trajectory.json``, and the scene facts captions use.
+
+A record holds the primary ``label``, every rule's flag (``labels``), the
+``reasons`` in words, the rule values, the kinematic features, the trajectory
+(waypoints in the ego frame at t0, t, v, a, jerk, curvature, heading), the
+scene meta and the camera. Everything is plain JSON (floats rounded to what
+the data supports), so a record is the same bytes on every run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drivemrp.risk_labels import LABEL_NAMES, RiskLabel
+from drivemrp.sim.scene import AgentType, LineType, Scene, SceneMeta, TrafficLightState
+
+AGENT_WORDS = {AgentType.VEHICLE: "vehicle", AgentType.PEDESTRIAN: "pedestrian", AgentType.BICYCLE: "cyclist",
+               AgentType.STATIC_OBJECT: "static object", AgentType.UNSET: "object"}
+LINE_WORDS = {LineType.SOLID: "solid lane line", LineType.DOUBLE_SOLID: "double solid line",
+              LineType.ROAD_EDGE: "road edge", LineType.DASHED: "dashed lane line", LineType.VIRTUAL: "virtual line",
+              LineType.STOP_LINE: "stop line"}
+
+
+def _round(value, digits: int = 3):
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer, int)):
+        return int(value)
+    value = float(value)
+    return round(value, digits) if np.isfinite(value) else None
+
+
+def _agent(scene: Scene, index: int) -> dict | None:
+    if index < 0:
+        return None
+    agents, now = scene.agents, scene.current_index
+    return {"track_id": int(agents.track_id[index]), "type": AGENT_WORDS[AgentType(int(agents.agent_type[index]))],
+            "x_m": _round(agents.x_m[index, now], 2), "y_m": _round(agents.y_m[index, now], 2),
+            "speed_mps": _round(np.hypot(agents.vx_mps[index, now], agents.vy_mps[index, now]), 2)}
+
+
+def _reasons(row: dict, dt_s: float, rules) -> list[str]:
+    reasons = []
+    if row["collision.collision"]:
+        reasons.append(f"collision: footprint within {rules.collision_margin_m} m of agent "
+                       f"{row['collision.collision_track_id']} at t={(row['collision.first_collision_step'] + 1) * dt_s:.1f} s")
+    if row["line.crossed"]:
+        reasons.append(f"illegal_lane_change: crosses a {LINE_WORDS[LineType(int(row['line.crossed_line_type']))]} "
+                       f"at t={(row['line.first_cross_step'] + 1) * dt_s:.1f} s")
+    if row["drivable.departed"]:
+        reasons.append(f"illegal_lane_change: leaves the drivable area by {row['drivable.max_departure_m']:.2f} m "
+                       f"at t={(row['drivable.first_departure_step'] + 1) * dt_s:.1f} s")
+    if row["longitudinal.abnormal_deceleration"]:
+        reasons.append(f"abnormal_deceleration: below {rules.min_longitudinal_accel_mps2} m/s2 for "
+                       f"{row['longitudinal.decel_over_s']:.1f} s (peak {row['longitudinal.peak_decel_mps2']:.2f})")
+    if row["longitudinal.abnormal_acceleration"]:
+        reasons.append(f"abnormal_acceleration: above {rules.max_longitudinal_accel_mps2} m/s2 for "
+                       f"{row['longitudinal.accel_over_s']:.1f} s (peak {row['longitudinal.peak_accel_mps2']:.2f})")
+    return reasons
+
+
+def sample_row(arrays: dict[str, np.ndarray], index: int) -> dict:
+    """The scalar values and trajectory arrays of sample ``index`` of a synthesized batch."""
+    return {name: value[index] for name, value in arrays.items()}
+
+
+def sample_record(sample_id: str, row: dict, scene: Scene, meta: SceneMeta, future_time_s: np.ndarray,
+                  rules, *, front_view: str | None) -> dict:
+    """The ``trajectory.json`` record of one sample (see the module docstring)."""
+    dt_s = float(future_time_s[1] - future_time_s[0]) if len(future_time_s) > 1 else float(future_time_s[0])
+    flags = {LABEL_NAMES[label]: bool(row["flags"][label]) for label in RiskLabel}
+    rule_values = {}
+    for name, value in sorted(row.items()):
+        group, _, key = name.partition(".")
+        if group in ("collision", "longitudinal", "line", "drivable", "feasibility") and np.ndim(value) == 0:
+            rule_values.setdefault(group, {})[key] = _round(value)
+    crossed = int(row["line.crossed_line_type"])
+    rule_values["line"]["crossed_line"] = LINE_WORDS[LineType(crossed)] if crossed >= 0 else None
+    rule_values["collision"]["closest_agent"] = _agent(scene, int(row["collision.closest_agent"]))
+    rule_values["collision"]["collision_agent"] = _agent(scene, int(row["collision.collision_agent"]))
+    trajectory = {"t_s": [_round(t, 2) for t in future_time_s],
+                  "waypoints_m": [[_round(x), _round(y)] for x, y in zip(row["trajectory.x_m"], row["trajectory.y_m"])],
+                  "heading_rad": [_round(v, 4) for v in row["trajectory.heading_rad"]],
+                  "speed_mps": [_round(v) for v in row["trajectory.speed_mps"]],
+                  "accel_lon_mps2": [_round(v) for v in row["trajectory.accel_lon_mps2"]],
+                  "accel_lat_mps2": [_round(v) for v in row["trajectory.accel_lat_mps2"]],
+                  "jerk_lon_mps3": [_round(v) for v in row["trajectory.jerk_lon_mps3"]],
+                  "curvature_per_m": [_round(v, 5) for v in row["trajectory.curvature_per_m"]]}
+    camera = None
+    if bool(np.asarray(scene.camera.present)):
+        camera = {"intrinsics": np.asarray(scene.camera.intrinsics, np.float64).round(4).tolist(),
+                  "distortion": np.asarray(scene.camera.distortion, np.float64).round(6).tolist(),
+                  "camera_from_ego": np.asarray(scene.camera.camera_from_ego, np.float64).round(6).tolist(),
+                  "image_size_px": np.asarray(scene.camera.image_size_px).tolist(),
+                  "frame": "OpenCV camera (x right, y down, z forward); ego frame at t0 (x forward, y left)"}
+    return {"id": sample_id, "label": LABEL_NAMES[RiskLabel(int(row["label"]))], "labels": flags,
+            "reasons": _reasons(row, dt_s, rules), "intent": LABEL_NAMES[RiskLabel(int(row["intent"]))],
+            "rules": rule_values,
+            "features": {k.split(".", 1)[1]: _round(v) for k, v in sorted(row.items()) if k.startswith("feature.")},
+            "trajectory": trajectory, "frame": "ego frame at t0: x forward, y left, metres; rear axle origin",
+            "ego": {"length_m": _round(scene.ego.length_m, 2), "width_m": _round(scene.ego.width_m, 2),
+                    "rear_axle_to_center_m": _round(scene.ego.rear_axle_to_center_m, 2)},
+            "scene": meta.to_json(), "camera": camera, "front_view": front_view}
+
+
+def scene_facts(scene: Scene, meta: SceneMeta) -> dict:
+    """What a caption says about the scene: road, lanes, traffic, the lead vehicle, pedestrians, the light."""
+    attributes = meta.attributes or {}
+    agents, now = scene.agents, scene.current_index
+    present = np.asarray(agents.valid)[:, now]
+    x, y = np.asarray(agents.x_m)[:, now], np.asarray(agents.y_m)[:, now]
+    types = np.asarray(agents.agent_type)
+    near = present & (np.hypot(x, y) < 50.0)
+    counts = {AGENT_WORDS[t]: int((near & (types == t)).sum()) for t in AgentType if t != AgentType.UNSET}
+    speed = np.hypot(np.asarray(agents.vx_mps)[:, now], np.asarray(agents.vy_mps)[:, now])
+    half_lane = float(attributes.get("lane_width_m") or 3.5) / 2
+    ahead = present & (types == AgentType.VEHICLE) & (x > 0) & (np.abs(y) < half_lane) & (x < 80)
+    lead = None
+    if ahead.any():
+        i = int(np.flatnonzero(ahead)[np.argmin(x[ahead])])
+        lead = {"track_id": int(agents.track_id[i]), "gap_m": round(float(x[i] - agents.length_m[i] / 2), 1),
+                "speed_mps": round(float(speed[i]), 1)}
+    pedestrians = present & (types == AgentType.PEDESTRIAN) & (np.hypot(x, y) < 40)
+    closest_pedestrian = None
+    if pedestrians.any():
+        i = int(np.flatnonzero(pedestrians)[np.argmin(np.hypot(x, y)[pedestrians])])
+        closest_pedestrian = {"track_id": int(agents.track_id[i]), "distance_m": round(float(np.hypot(x[i], y[i])), 1),
+                              "side": "ahead" if x[i] > 0 else "behind", "lateral": "left" if y[i] > 0 else "right"}
+    light = attributes.get("ego_traffic_light")
+    if light is None:
+        road = scene.road_map
+        points, valid = np.asarray(road.lane_centerline_xy_m), np.asarray(road.lane_centerline_valid)
+        if valid.any():
+            distance = np.where(valid, np.hypot(points[..., 0], points[..., 1]), np.inf).min(-1)
+            state = TrafficLightState(int(road.lane_traffic_light[int(np.argmin(distance))]))
+            light = state.name.lower() if state != TrafficLightState.UNKNOWN else None
+    ego_speed = float(np.hypot(scene.ego.vx_mps[-1], scene.ego.vy_mps[-1]))
+    lanes = attributes.get("lanes_ego_direction")
+    if lanes is None:
+        lanes = int(np.asarray(scene.road_map.lane_centerline_valid).any(-1).sum()) or None
+    return {"road_type": attributes.get("road_type") or f"{meta.scenario_type or 'road'} scene".replace("_", " "),
+            "lanes_ego_direction": lanes, "lanes_oncoming": attributes.get("lanes_oncoming"),
+            "speed_limit_mps": attributes.get("speed_limit_mps"), "agent_counts": counts, "lead_vehicle": lead,
+            "closest_pedestrian": closest_pedestrian, "traffic_light": light, "ego_speed_mps": round(ego_speed, 1),
+            "curve_direction": attributes.get("curve_direction"), "location": meta.location}

@@ -1,0 +1,84 @@
+"""Which synthesized samples go into the dataset: label quotas, per-scene caps, the split of each scene.
+
+Quotas: the dataset's ``num_samples`` split over labels by the normalised
+``label_mix`` (largest remainder, so they sum exactly), then over work units
+(each label's remainder spread from a different unit, so units stay even).
+Within a scene at most ``max_samples_per_scene_per_label`` samples of a label
+are taken, in candidate order (candidates are already random draws), which
+spreads every label over many scenes.
+
+Splits go by log (``SceneMeta.log_name``): a hash of (seed, log) picks the
+split, so every scene of a log lands in the same split on every machine.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections import Counter
+
+import numpy as np
+
+from drivemrp.risk_labels import LABEL_NAMES, LABELS_IN_ORDER, RiskLabel
+from drivemrp.render.synth_config import SPLITS
+
+
+def label_quotas(num_samples: int, shares: dict[str, float]) -> dict[str, int]:
+    """Samples per label summing to ``num_samples`` (largest-remainder rounding, ties in label order)."""
+    exact = {name: num_samples * shares.get(name, 0.0) for name in LABELS_IN_ORDER}
+    quotas = {name: int(np.floor(value)) for name, value in exact.items()}
+    left = num_samples - sum(quotas.values())
+    order = sorted(LABELS_IN_ORDER, key=lambda n: (-(exact[n] - quotas[n]), LABELS_IN_ORDER.index(n)))
+    for name in order[:left]:
+        quotas[name] += 1
+    return quotas
+
+
+def unit_quotas(quotas: dict[str, int], unit: int, num_units: int) -> dict[str, int]:
+    """The share of each label's quota that unit ``unit`` of ``num_units`` must fill."""
+    out = {}
+    for position, name in enumerate(LABELS_IN_ORDER):
+        base, extra = divmod(quotas[name], num_units)
+        out[name] = base + (1 if (unit - position * 7) % num_units < extra else 0)
+    return out
+
+
+def split_for_log(log_name: str, seed: int, ratios: tuple[float, float, float]) -> str:
+    """The split of every scene of ``log_name``: a seeded hash mapped onto the cumulative ratios."""
+    digest = hashlib.sha256(f"{seed}:{log_name}".encode("utf-8")).digest()
+    position = int.from_bytes(digest[:8], "big") / 2**64
+    cumulative = np.cumsum(ratios)
+    for split, edge in zip(SPLITS, cumulative):
+        if position < edge:
+            return split
+    return SPLITS[-1]
+
+
+def sample_id(scene_id: str, label: str, candidate_index: int) -> str:
+    """Deterministic and unique within a dataset: the scene, the label, the candidate."""
+    return f"{scene_id}--{label}--c{candidate_index:04d}"
+
+
+def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remaining: dict[str, int], cap: int
+                         ) -> tuple[list[int], Counter]:
+    """Pick rows of one scene (``rows`` in candidate order) against the ``remaining`` quotas (updated).
+
+    Returns the chosen rows and the count of rows rejected for bad values (non-finite trajectories).
+    """
+    finite = np.ones(len(rows), bool)
+    for name, value in arrays.items():
+        if name.startswith("trajectory.") and np.issubdtype(value.dtype, np.floating):
+            finite &= np.isfinite(value[rows]).all(-1)
+    rejected = Counter()
+    if not finite.all():
+        rejected["non-finite trajectory"] += int((~finite).sum())
+    chosen = []
+    for label in RiskLabel:
+        name = LABEL_NAMES[label]
+        take = min(cap, remaining.get(name, 0))
+        if take <= 0:
+            continue
+        mine = rows[finite & (arrays["label"][rows] == label)]
+        mine = mine[np.argsort(arrays["candidate_index"][mine], kind="stable")][:take]
+        remaining[name] -= len(mine)
+        chosen.extend(int(r) for r in mine)
+    return sorted(chosen, key=lambda r: int(arrays["candidate_index"][r])), rejected

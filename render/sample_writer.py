@@ -1,0 +1,140 @@
+"""Render and write the samples of one scene (runs in the render worker processes).
+
+For a scene and its chosen samples: the BEV layout and the front view are
+drawn once, then per sample the trajectory goes on a copy of each, and the
+sample folder (``bev.png``, ``front_view.png``, ``trajectory.json``,
+``caption.txt``) is written atomically. A folder that already exists whole
+is read back instead of drawn again (resume). Returns one small summary per
+sample for the split files, or an error record.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from drivemrp.atomic_io import atomic_directory
+from drivemrp.render.bev import draw_trajectory_bev, render_bev_base
+from drivemrp.render.captions import template_caption
+from drivemrp.render.front_view import draw_trajectory_front, render_front_base
+from drivemrp.render.sample_record import sample_record, scene_facts
+from drivemrp.render.synth_config import SynthConfig
+from drivemrp.sim.scene import Scene, SceneMeta
+
+SAMPLE_FILES = ("bev.png", "trajectory.json", "caption.txt")
+
+
+@dataclasses.dataclass
+class SceneTask:
+    """One scene's share of the render work."""
+
+    scene: Scene                 # unbatched, NumPy leaves
+    meta: SceneMeta
+    split: str
+    sample_ids: list[str]
+    rows: list[dict]             # per sample: the synthesized values (scalars and (F,) trajectories)
+    future_time_s: np.ndarray
+    front_view: bool             # False: write the samples without a front view (no camera / missing image)
+    image_path: str | None       # the real camera image to draw on, if any
+
+
+_STATE: dict = {}
+
+
+def init_worker(config: SynthConfig, out_dir: str) -> None:
+    """Process-pool initializer: the config and output folder every task of a run shares."""
+    cv2.setNumThreads(1)  # one process per core already; OpenCV's own threads would only contend
+    _STATE.update(config=config, out_dir=Path(out_dir), rewriter=None)
+    if config.caption_llm.url:
+        from drivemrp.render.caption_llm import CaptionRewriter
+
+        _STATE["rewriter"] = CaptionRewriter(config.caption_llm, Path(out_dir) / "caption_cache")
+
+
+def _summary(sample_id: str, split: str, meta: SceneMeta, label: str, caption: str, front: bool,
+             caption_source: str) -> dict:
+    images = [f"{split}/{sample_id}/bev.png"] + ([f"{split}/{sample_id}/front_view.png"] if front else [])
+    return {"id": sample_id, "split": split, "label": label, "scene_id": meta.scene_id, "log_name": meta.log_name,
+            "images": images, "caption": caption, "caption_source": caption_source}
+
+
+def _read_back(folder: Path, sample_id: str, split: str, meta: SceneMeta) -> dict | None:
+    """The summary of a sample folder written by an earlier run, or None when it is not whole."""
+    try:
+        record = json.loads((folder / "trajectory.json").read_text(encoding="utf-8"))
+        caption = (folder / "caption.txt").read_text(encoding="utf-8")
+        front = record.get("front_view") is not None
+        if not (folder / "bev.png").is_file() or (front and not (folder / "front_view.png").is_file()):
+            return None
+        return _summary(sample_id, split, meta, record["label"], caption, front,
+                        record.get("caption_source", "template"))
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def _png(image: np.ndarray, level: int) -> bytes:
+    ok, data = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, level])
+    if not ok:
+        raise RuntimeError("PNG encoding failed")
+    return data.tobytes()
+
+
+def render_scene_task(task: SceneTask) -> list[dict]:
+    """Write every sample of ``task``; returns summaries (``{"id", ...}``) and errors (``{"error", ...}``)."""
+    config: SynthConfig = _STATE["config"]
+    out_dir: Path = _STATE["out_dir"]
+    results, bev_base, front_base, facts = [], None, None, None
+    scene, meta = task.scene, task.meta
+    ego = scene.ego
+    for sample_id, row in zip(task.sample_ids, task.rows):
+        folder = out_dir / task.split / sample_id
+        if folder.is_dir():
+            summary = _read_back(folder, sample_id, task.split, meta)
+            if summary is not None:
+                results.append(summary)
+                continue
+            import shutil
+
+            shutil.rmtree(folder, ignore_errors=True)  # not whole: made again
+        try:
+            if bev_base is None:
+                bev_base = render_bev_base(scene, config.bev)
+                facts = scene_facts(scene, meta)
+                if task.front_view:
+                    image = cv2.imread(task.image_path, cv2.IMREAD_COLOR) if task.image_path else None
+                    if task.image_path and image is None:
+                        raise ValueError(f"{task.image_path}: camera image unreadable")
+                    front_base = render_front_base(scene, config.front_view, image)
+            bev = bev_base.copy()
+            draw_trajectory_bev(bev, config.bev, row["trajectory.x_m"], row["trajectory.y_m"],
+                                row["trajectory.heading_rad"], row["trajectory.speed_mps"],
+                                ego_length_m=float(ego.length_m), ego_width_m=float(ego.width_m),
+                                rear_axle_to_center_m=float(ego.rear_axle_to_center_m))
+            front = None
+            if front_base is not None:
+                front = draw_trajectory_front(front_base, config.front_view, row["trajectory.x_m"],
+                                              row["trajectory.y_m"], row["trajectory.heading_rad"],
+                                              row["trajectory.speed_mps"], ego_width_m=float(ego.width_m))
+            record = sample_record(sample_id, row, scene, meta, task.future_time_s, config.rules,
+                                   front_view="front_view.png" if front is not None else None)
+            caption, source = template_caption(record, facts), "template"
+            if _STATE.get("rewriter") is not None:
+                caption, source = _STATE["rewriter"].rewrite(sample_id, caption, record["label"])
+            record["caption_source"] = source
+            with atomic_directory(folder) as tmp:
+                (tmp / "bev.png").write_bytes(_png(bev, config.dataset.png_compression))
+                if front is not None:
+                    (tmp / "front_view.png").write_bytes(_png(front, config.dataset.png_compression))
+                (tmp / "trajectory.json").write_text(json.dumps(record, indent=1, sort_keys=True), encoding="utf-8")
+                (tmp / "caption.txt").write_text(caption, encoding="utf-8")
+            results.append(_summary(sample_id, task.split, meta, record["label"], caption, front is not None, source))
+        except (ValueError, RuntimeError, OSError, KeyError) as exc:
+            if isinstance(exc, OSError) and exc.errno in (28, 13, 30):  # ENOSPC, EACCES, EROFS: stop the run
+                raise
+            results.append({"error": f"{type(exc).__name__}: {exc}", "sample_id": sample_id,
+                            "scene_id": meta.scene_id})
+    return results

@@ -1,0 +1,89 @@
+"""Where ``drivemrp synth`` gets its scenes: the procedural stream, or a folder of scene files.
+
+Both split the scene stream into ``work_units`` independent units. Unit ``u``
+of the procedural stream takes scenes ``u, u + U, u + 2U ...`` (an unbounded
+stream); unit ``u`` of a folder takes a contiguous block of the folder's
+scenes (so each file is read about once). A unit depends only on its own
+scenes, which is what makes resume and sharding exact.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from drivemrp.errors import DriveMRPError, SceneFileError
+from drivemrp.sim.procedural.config import ProceduralSceneConfig
+from drivemrp.sim.procedural.generator import generate_scene
+from drivemrp.sim.scene import Scene, SceneMeta
+from drivemrp.sim.scene_io import HEADER_KEY, _parse_header, list_scene_files, read_scene_shard
+
+
+class ProceduralSource:
+    """The built-in procedural scenes, generated on demand (scene ``g`` depends only on seed and ``g``)."""
+
+    name = "procedural"
+
+    def __init__(self, config: ProceduralSceneConfig, seed: int):
+        self.config, self.seed = config, seed
+        self.image_root: Path | None = None
+
+    def unit_scene_indices(self, unit: int, num_units: int, limit: int) -> Iterator[int]:
+        for k in range(limit):
+            yield unit + k * num_units
+
+    def scene(self, index: int) -> tuple[Scene, SceneMeta]:
+        return generate_scene(self.config, self.seed, index)
+
+    def describe(self) -> dict:
+        return {"source": "procedural", "seed": self.seed}
+
+
+class FolderSource:
+    """Scene files (``*.npz``) of a folder, e.g. from ``drivemrp scenes generate`` or a dataset reader.
+
+    Camera image paths in scene metas are relative to ``image_root`` (default: the folder).
+    """
+
+    name = "scenes"
+
+    def __init__(self, folder: str | Path, image_root: str | Path | None = None):
+        self.folder = Path(folder)
+        self.files = list_scene_files(self.folder)
+        if not self.files:
+            raise DriveMRPError(f"{self.folder}: no scene files (*.npz)")
+        self.counts = [self._count(path) for path in self.files]
+        self.offsets = np.cumsum([0] + self.counts)
+        self.image_root = Path(image_root) if image_root else self.folder
+        self._cached: tuple[int, object] | None = None
+
+    @staticmethod
+    def _count(path: Path) -> int:
+        try:
+            with np.load(path, allow_pickle=False) as archive:
+                return int(_parse_header(archive[HEADER_KEY], str(path))["num_scenes"])
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+            raise SceneFileError(f"{path}: unreadable scene file ({type(exc).__name__}: {exc})") from None
+
+    @property
+    def num_scenes(self) -> int:
+        return int(self.offsets[-1])
+
+    def unit_scene_indices(self, unit: int, num_units: int, limit: int) -> Iterator[int]:
+        first = self.num_scenes * unit // num_units
+        last = self.num_scenes * (unit + 1) // num_units
+        yield from range(first, min(last, first + limit))
+
+    def scene(self, index: int) -> tuple[Scene, SceneMeta]:
+        file_index = int(np.searchsorted(self.offsets, index, side="right") - 1)
+        if self._cached is None or self._cached[0] != file_index:
+            self._cached = (file_index, read_scene_shard(self.files[file_index]))
+        return self._cached[1].scene(index - int(self.offsets[file_index]))
+
+    def describe(self) -> dict:
+        return {"source": "scenes", "folder": str(self.folder), "files": [p.name for p in self.files],
+                "num_scenes": self.num_scenes}

@@ -1,0 +1,72 @@
+"""The ``drivemrp synth`` config (``configs/synth/default.yaml``): scenes -> simulator -> render -> dataset."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+from drivemrp.config import mapping_setting, section, setting
+from drivemrp.render.render_config import BevConfig, FrontViewConfig
+from drivemrp.risk_labels import LABELS_IN_ORDER
+from drivemrp.sim.procedural.config import ProceduralSceneConfig
+from drivemrp.sim.rules_config import RulesConfig
+from drivemrp.sim.synthesis_config import SimulatorConfig
+
+SPLITS = ("train", "val", "test")
+
+
+@dataclasses.dataclass(frozen=True)
+class CaptionLlmConfig:
+    """Optional rewrite of the template captions through an OpenAI-compatible chat endpoint."""
+
+    url: str = setting("", doc="base URL, e.g. http://127.0.0.1:8000/v1 ('' = templates only)")
+    model: str = setting("", doc="model name sent to the endpoint")
+    api_key_env: str = setting("DRIVEMRP_CAPTION_API_KEY", doc="environment variable holding the key, if any")
+    timeout_s: float = setting(30.0, min=0.1, max=600.0)
+    retries: int = setting(2, min=0, max=10)
+    temperature: float = setting(0.7, min=0.0, max=2.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class DatasetConfig:
+    """How many samples, which label mix, which splits."""
+
+    num_samples: int = setting(1000, min=1, max=100_000_000)
+    label_mix: dict[str, float] = mapping_setting({name: 1.0 for name in LABELS_IN_ORDER}, min=0.0,
+                                                  doc="relative share of each label (normalised)")
+    split_ratios: tuple[float, float, float] = setting((0.8, 0.1, 0.1), min=0.0, max=1.0,
+                                                       doc="train, val, test shares of the scenes (by log)")
+    max_samples_per_scene_per_label: int = setting(2, min=1, max=10000, doc="spreads each label over scenes")
+    work_units: int = setting(16, min=1, max=100000, doc="independent parts of the run (the unit of resume and "
+                                                         "sharding); changing it changes the dataset")
+    max_scenes_per_unit: int = setting(100000, min=1, max=100_000_000, doc="a unit stops here even if short")
+    scenes_per_batch: int = setting(16, min=1, max=4096, doc="scenes per simulator call")
+    missing_camera_image: Literal["skip", "no_front_view"] = setting(
+        "skip", doc="a scene whose camera image file is missing: skip it, or write samples without a front view")
+    png_compression: int = setting(1, min=0, max=9, doc="PNG zlib level (1 = fast, 9 = small)")
+
+    def __post_init__(self):
+        unknown = set(self.label_mix) - set(LABELS_IN_ORDER)
+        if unknown:
+            raise ValueError(f"label_mix: unknown labels {sorted(unknown)}; expected some of {list(LABELS_IN_ORDER)}")
+        if sum(self.label_mix.values()) <= 0:
+            raise ValueError("label_mix: the shares must not all be zero")
+        if abs(sum(self.split_ratios) - 1.0) > 1e-6:
+            raise ValueError(f"split_ratios: {list(self.split_ratios)} must sum to 1")
+
+    def label_shares(self) -> dict[str, float]:
+        total = sum(self.label_mix.values())
+        return {name: self.label_mix.get(name, 0.0) / total for name in LABELS_IN_ORDER}
+
+
+@dataclasses.dataclass(frozen=True)
+class SynthConfig:
+    seed: int = setting(0, min=0, max=2**31 - 1)
+    workers: int = setting(0, min=0, max=1024, doc="render processes (0 = one per CPU core)")
+    dataset: DatasetConfig = section(DatasetConfig)
+    bev: BevConfig = section(BevConfig)
+    front_view: FrontViewConfig = section(FrontViewConfig)
+    caption_llm: CaptionLlmConfig = section(CaptionLlmConfig)
+    procedural: ProceduralSceneConfig = section(ProceduralSceneConfig)
+    simulator: SimulatorConfig = section(SimulatorConfig)
+    rules: RulesConfig = section(RulesConfig)

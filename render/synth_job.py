@@ -1,0 +1,371 @@
+"""``drivemrp synth``: scenes -> simulator -> render -> captions -> the dataset folder, resumable and shardable.
+
+The run is cut into ``dataset.work_units`` units (see ``scene_sources``). For
+each unit the main process draws scenes, runs the simulator in fixed-size
+batches (one compilation), picks samples against the unit's label quotas and
+hands each scene's samples to a pool of render processes, which write the
+sample folders atomically. When all of a unit's samples are on disk its record
+``units/unit-NNNNN.json`` is written; a rerun loads finished units, redoes the
+rest (sample folders already whole are read back, not drawn again) and ends
+with the same bytes as an uninterrupted run. ``--shard-index/--num-shards``
+runs every ``num_shards``-th unit; ``drivemrp dataset merge`` joins shards.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import multiprocessing
+import os
+import threading
+import time
+from collections import Counter, deque
+from itertools import islice
+from pathlib import Path
+
+import numpy as np
+
+from drivemrp.atomic_io import atomic_write_text, remove_stale_temp_dirs
+from drivemrp.config import config_to_dict
+from drivemrp.errors import DriveMRPError
+from drivemrp.render.dataset_layout import (split_label_counts, write_gallery, write_llamafactory, write_metadata,
+                                            write_split_files)
+from drivemrp.render.sample_selection import (label_quotas, sample_id, select_scene_samples, split_for_log,
+                                              unit_quotas)
+from drivemrp.render.sample_writer import SceneTask, init_worker, render_scene_task
+from drivemrp.render.synth_config import SPLITS, SynthConfig
+from drivemrp.risk_labels import LABELS_IN_ORDER
+from drivemrp.sim.scene import index_scene, stack_scenes
+from drivemrp.sim.scene_prep import SkipReason, prepare_scenes
+from drivemrp.sim.synthesis import collect, run_kernel, scene_keys
+
+RUN_FILE = "run.json"
+UNITS_DIR = "units"
+ERRORS_FILE = "errors.jsonl"
+
+
+def config_fingerprint(config: SynthConfig, source: dict) -> str:
+    """What decides the dataset's bytes: the config (without the worker count) and the source."""
+    data = config_to_dict(dataclasses.replace(config, workers=0))
+    return hashlib.sha256(json.dumps([data, source], sort_keys=True).encode("utf-8")).hexdigest()[:16]
+
+
+def _unit_path(out_dir: Path, unit: int) -> Path:
+    return out_dir / UNITS_DIR / f"unit-{unit:05d}.json"
+
+
+def _load_unit(out_dir: Path, unit: int, fingerprint: str) -> dict | None:
+    try:
+        record = json.loads(_unit_path(out_dir, unit).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return record if record.get("fingerprint") == fingerprint and record.get("unit") == unit else None
+
+
+def _prepare_out_dir(out_dir: Path, run: dict) -> None:
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        probe = out_dir / ".write-probe"
+        probe.write_bytes(b"ok")
+        probe.unlink()
+    except OSError as exc:
+        raise DriveMRPError(f"{out_dir}: output folder not writable ({exc.strerror or exc})") from None
+    path = out_dir / RUN_FILE
+    if path.exists():
+        try:
+            existing = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise DriveMRPError(f"{path}: unreadable ({exc}); remove it or use another --out") from None
+        if existing.get("fingerprint") != run["fingerprint"]:
+            changed = sorted(k for k in run["config"] if existing.get("config", {}).get(k) != run["config"][k])
+            raise DriveMRPError(f"{out_dir}: holds a dataset of another config or source (differs in: "
+                                f"{', '.join(changed) or 'source'}); use another --out")
+        if (existing.get("shard_index"), existing.get("num_shards")) != (run["shard_index"], run["num_shards"]):
+            raise DriveMRPError(f"{out_dir}: holds shard {existing.get('shard_index')}/{existing.get('num_shards')}, "
+                                f"not {run['shard_index']}/{run['num_shards']}; use another --out")
+    atomic_write_text(path, json.dumps(run, indent=2, sort_keys=True))
+    for split in SPLITS:
+        remove_stale_temp_dirs(out_dir / split)
+
+
+@dataclasses.dataclass
+class _Unit:
+    index: int
+    quota: dict
+    pending: list = dataclasses.field(default_factory=list)   # AsyncResults of render tasks
+    errors: list = dataclasses.field(default_factory=list)
+    stats: dict = dataclasses.field(default_factory=lambda: {"scenes_used": 0, "generated": Counter(),
+                                                             "kept_by_rules": Counter(), "dropped": Counter(),
+                                                             "selection_rejected": Counter()})
+    done_drawing: bool = False
+
+
+def _add(counter: Counter, values: dict) -> None:
+    for key, value in values.items():
+        counter[key] += value
+
+
+class _Progress:
+    def __init__(self, total: int, enabled: bool):
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, unit="sample", desc="synth", disable=not enabled, dynamic_ncols=True,
+                        smoothing=0.05)
+        self.lock = threading.Lock()
+
+    def add(self, count: int) -> None:
+        with self.lock:
+            self.bar.update(count)
+
+
+def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progress, max_outstanding: int,
+               outstanding: deque) -> None:
+    """Simulate the unit's scenes batch by batch and queue their render tasks."""
+    ds = config.dataset
+    remaining = dict(unit.quota)
+    indices = source.unit_scene_indices(unit.index, ds.work_units, ds.max_scenes_per_unit)
+    while any(v > 0 for v in remaining.values()):
+        chunk = list(islice(indices, ds.scenes_per_batch))
+        if not chunk:
+            break
+        scenes, metas, fronts, images = [], [], [], []
+        for index in chunk:
+            try:
+                scene, meta = source.scene(index)
+            except (DriveMRPError, ValueError, OSError) as exc:
+                unit.errors.append({"scene_index": int(index), "reason": "scene unreadable", "error": str(exc)})
+                continue
+            front, image_path = bool(np.asarray(scene.camera.present)), None
+            if front and meta.camera_image_path:
+                candidate = Path(source.image_root or ".") / meta.camera_image_path
+                if candidate.is_file():
+                    image_path = str(candidate)
+                elif ds.missing_camera_image == "skip":
+                    unit.errors.append({"scene_id": meta.scene_id, "reason": "camera image missing",
+                                        "error": f"{candidate}: no such file (dataset.missing_camera_image=skip)"})
+                    continue
+                else:
+                    front = False
+                    unit.errors.append({"scene_id": meta.scene_id, "reason": "camera image missing, no front view",
+                                        "error": f"{candidate}: no such file"})
+            scenes.append(scene)
+            metas.append(meta)
+            fronts.append(front)
+            images.append(image_path)
+        if not scenes:
+            continue
+        batch_scenes = stack_scenes(scenes)
+        ids = [m.scene_id for m in metas]
+        prepared = prepare_scenes(batch_scenes, config.simulator, config.rules)
+        time_s = np.asarray(batch_scenes.time_s[0])
+        out = run_kernel(prepared, scene_keys(config.seed, ids), config.simulator, config.rules,
+                         float(time_s[1] - time_s[0]), pad_to=ds.scenes_per_batch)
+        batch = collect(out, prepared, ids, time_s[batch_scenes.current_index + 1:])
+        unit.stats["scenes_used"] += len(scenes)
+        _add(unit.stats["generated"], batch.stats["generated"])
+        _add(unit.stats["kept_by_rules"], batch.stats["kept"])
+        _add(unit.stats["dropped"], batch.stats["dropped"])
+        skip = np.asarray(prepared.skip_reason)
+        scene_index = batch.arrays["scene_index"]
+        for k, meta in enumerate(metas):
+            if skip[k] != SkipReason.OK:
+                unit.errors.append({"scene_id": meta.scene_id, "reason": f"simulator skipped: "
+                                                                         f"{SkipReason(int(skip[k])).name.lower()}"})
+                continue
+            rows = np.flatnonzero(scene_index == k)
+            chosen, rejected = select_scene_samples(batch.arrays, rows, remaining,
+                                                    ds.max_samples_per_scene_per_label)
+            _add(unit.stats["selection_rejected"], rejected)
+            if not chosen:
+                continue
+            names = [sample_id(meta.scene_id, LABELS_IN_ORDER[int(batch.arrays["label"][r])],
+                               int(batch.arrays["candidate_index"][r])) for r in chosen]
+            task = SceneTask(scene=index_scene(batch_scenes, k), meta=meta,
+                             split=split_for_log(meta.log_name or meta.scene_id, config.seed, ds.split_ratios),
+                             sample_ids=names, rows=[{n: v[r] for n, v in batch.arrays.items()} for r in chosen],
+                             future_time_s=batch.future_time_s, front_view=fronts[k], image_path=images[k])
+            while len(outstanding) >= max_outstanding:
+                outstanding.popleft().wait()
+            result = pool.apply_async(render_scene_task, (task,),
+                                      callback=lambda r: progress.add(sum(1 for x in r if "id" in x)))
+            unit.pending.append(result)
+            outstanding.append(result)
+    unit.stats["shortfall"] = {k: v for k, v in remaining.items() if v > 0}
+    unit.done_drawing = True
+
+
+def _finish_unit(out_dir: Path, unit: _Unit, fingerprint: str) -> dict:
+    samples, errors = [], list(unit.errors)
+    for result in unit.pending:
+        try:
+            parts = result.get()
+        except OSError as exc:
+            raise DriveMRPError(f"{out_dir}: cannot write samples ({exc.strerror or exc}); the folders written so "
+                                f"far are whole, rerun to resume") from None
+        for item in parts:
+            (samples if "id" in item else errors).append(item)
+    samples.sort(key=lambda s: s["id"])
+    stats = {k: dict(sorted(v.items())) if isinstance(v, Counter) else v for k, v in unit.stats.items()}
+    record = {"unit": unit.index, "fingerprint": fingerprint, "quota": unit.quota, "samples": samples,
+              "errors": errors, "stats": stats}
+    atomic_write_text(_unit_path(out_dir, unit.index), json.dumps(record, sort_keys=True))
+    return record
+
+
+def _pool_context():
+    methods = multiprocessing.get_all_start_methods()
+    # Never fork a process that holds JAX's threads; forkserver starts clean workers cheaply. Its preload is
+    # the worker module only (the default would re-import the caller's __main__).
+    if "forkserver" in methods:
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload(["drivemrp.render.sample_writer"])
+        return context
+    return multiprocessing.get_context("spawn")
+
+
+def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: int = 0, num_shards: int = 1,
+              progress: bool = True) -> dict:
+    """Make (or resume) the dataset in ``out_dir``; returns the summary printed at the end."""
+    if not 0 <= shard_index < num_shards:
+        raise DriveMRPError(f"--shard-index {shard_index} must be in [0, --num-shards {num_shards})")
+    out_dir = Path(out_dir)
+    ds = config.dataset
+    source_desc = source.describe()
+    fingerprint = config_fingerprint(config, source_desc)
+    run = {"fingerprint": fingerprint, "config": config_to_dict(config), "source": source_desc,
+           "shard_index": shard_index, "num_shards": num_shards}
+    _prepare_out_dir(out_dir, run)
+    quotas = label_quotas(ds.num_samples, ds.label_shares())
+    my_units = [u for u in range(ds.work_units) if u % num_shards == shard_index]
+    records, todo = {}, []
+    for u in my_units:
+        record = _load_unit(out_dir, u, fingerprint)
+        if record is not None:
+            records[u] = record
+        else:
+            todo.append(u)
+    total = sum(sum(unit_quotas(quotas, u, ds.work_units).values()) for u in my_units)
+    start = time.perf_counter()
+    bar = _Progress(total, progress)
+    bar.add(sum(len(r["samples"]) for r in records.values()))
+    workers = config.workers or os.cpu_count() or 1
+    if todo:
+        context = _pool_context()
+        with context.Pool(workers, initializer=init_worker, initargs=(config, str(out_dir))) as pool:
+            outstanding: deque = deque()
+            drawn: deque = deque()
+            for u in todo:
+                unit = _Unit(u, unit_quotas(quotas, u, ds.work_units))
+                _draw_unit(unit, source, config, pool, bar, 4 * workers, outstanding)
+                drawn.append(unit)
+                while drawn and all(r.ready() for r in drawn[0].pending):
+                    finished = drawn.popleft()
+                    records[finished.index] = _finish_unit(out_dir, finished, fingerprint)
+            while drawn:
+                finished = drawn.popleft()
+                records[finished.index] = _finish_unit(out_dir, finished, fingerprint)
+            pool.close()
+            pool.join()
+    bar.bar.close()
+    seconds = time.perf_counter() - start
+    summary = assemble_dataset(out_dir, [records[u] for u in sorted(records)], run,
+                               complete=len(records) == ds.work_units)
+    written_now = summary["num_samples"] - sum(len(r["samples"]) for u, r in records.items() if u not in todo)
+    summary.update(seconds=round(seconds, 2), samples_written_now=written_now,
+                   samples_per_s=round(written_now / seconds, 1) if seconds > 0 else 0.0)
+    return summary
+
+
+def _sum_stats(records: list[dict]) -> dict:
+    total = {"scenes_used": 0, "generated": Counter(), "kept_by_rules": Counter(), "dropped": Counter(),
+             "selection_rejected": Counter(), "shortfall": Counter()}
+    for record in records:
+        for key, value in record["stats"].items():
+            if key == "scenes_used":
+                total[key] += value
+            else:
+                total[key].update(value)
+    return {k: dict(sorted(v.items())) if isinstance(v, Counter) else v for k, v in total.items()}
+
+
+def assemble_dataset(out_dir: Path, records: list[dict], run: dict, *, complete: bool) -> dict:
+    """Write the split JSONL, the LLaMA-Factory export, errors, metadata and the gallery from unit records."""
+    samples = sorted((s for r in records for s in r["samples"]), key=lambda s: s["id"])
+    errors = sorted((e for r in records for e in r["errors"]), key=lambda e: json.dumps(e, sort_keys=True))
+    stats = _sum_stats(records)
+    write_split_files(out_dir, samples)
+    write_llamafactory(out_dir, samples)
+    atomic_write_text(out_dir / ERRORS_FILE, "".join(json.dumps(e, sort_keys=True) + "\n" for e in errors))
+    config = dict(run["config"])
+    config.pop("workers", None)
+    if not complete:
+        stats["units"] = sorted(r["unit"] for r in records)
+        stats["shard"] = {"index": run["shard_index"], "of": run["num_shards"]}
+    metadata = write_metadata(out_dir, samples, config=config, source=run["source"], stats=stats, errors=errors)
+    write_gallery(out_dir, samples)
+    return {"num_samples": len(samples), "counts": metadata["counts"], "dropped": stats["dropped"],
+            "shortfall": stats["shortfall"], "errors": len(errors), "complete": complete,
+            "selection_rejected": stats["selection_rejected"], "scenes_used": stats["scenes_used"]}
+
+
+def merge_datasets(out_dir: str | Path, shard_dirs: list[str | Path]) -> dict:
+    """Join shard folders of one run into ``out_dir``: the same files as a single-machine run."""
+    import shutil
+
+    out_dir = Path(out_dir)
+    runs = []
+    for folder in map(Path, shard_dirs):
+        try:
+            runs.append((folder, json.loads((folder / RUN_FILE).read_text(encoding="utf-8"))))
+        except (OSError, ValueError) as exc:
+            raise DriveMRPError(f"{folder / RUN_FILE}: not a synth output folder ({exc})") from None
+    fingerprints = {run["fingerprint"] for _, run in runs}
+    if len(fingerprints) != 1:
+        raise DriveMRPError(f"the folders come from different configs or sources (fingerprints {sorted(fingerprints)})")
+    run = dict(runs[0][1])
+    units = run["config"]["dataset"]["work_units"]
+    records = {}
+    for folder, _ in runs:
+        for u in range(units):
+            record = _load_unit(folder, u, run["fingerprint"])
+            if record is not None and u not in records:
+                records[u] = (folder, record)
+    missing = [u for u in range(units) if u not in records]
+    if missing:
+        raise DriveMRPError(f"units {missing[:10]}{' ...' if len(missing) > 10 else ''} are in none of the folders; "
+                            f"finish those shards first")
+    run.update(shard_index=0, num_shards=1)
+    _prepare_out_dir(out_dir, run)
+    for u, (folder, record) in sorted(records.items()):
+        for sample in record["samples"]:
+            source = folder / sample["split"] / sample["id"]
+            target = out_dir / sample["split"] / sample["id"]
+            if source.resolve() != target.resolve() and not target.exists():
+                shutil.copytree(source, out_dir / sample["split"] / f".tmp-{sample['id']}", copy_function=os.link
+                                if os.stat(source).st_dev == os.stat(out_dir).st_dev else shutil.copy2)
+                os.rename(out_dir / sample["split"] / f".tmp-{sample['id']}", target)
+        atomic_write_text(_unit_path(out_dir, u), json.dumps(record, sort_keys=True))
+    return assemble_dataset(out_dir, [records[u][1] for u in sorted(records)], run, complete=True)
+
+
+def summary_lines(summary: dict) -> list[str]:
+    counts = summary["counts"]
+    width = max(len(n) for n in LABELS_IN_ORDER) + 2
+    lines = [f"{'label':<{width}}" + "".join(f"{s:>8}" for s in SPLITS) + f"{'total':>8}"]
+    for name in LABELS_IN_ORDER:
+        row = [counts[s][name] for s in SPLITS]
+        lines.append(f"{name:<{width}}" + "".join(f"{v:>8}" for v in row) + f"{sum(row):>8}")
+    totals = [sum(counts[s].values()) for s in SPLITS]
+    lines.append(f"{'total':<{width}}" + "".join(f"{v:>8}" for v in totals) + f"{sum(totals):>8}")
+    dropped = sorted(summary["dropped"].items(), key=lambda kv: -kv[1])[:6]
+    if dropped:
+        lines.append("dropped by the rules (most): " + "; ".join(f"{k} {v}" for k, v in dropped))
+    if summary["shortfall"]:
+        lines.append("short of the quota (the units ran out of scenes): " +
+                     ", ".join(f"{k} {v}" for k, v in summary["shortfall"].items()))
+    lines.append(f"scenes used: {summary['scenes_used']}; errors logged: {summary['errors']} (errors.jsonl)")
+    if "seconds" in summary:
+        lines.append(f"{summary['samples_written_now']} samples written in {summary['seconds']} s "
+                     f"({summary['samples_per_s']} samples/s)")
+    return lines
