@@ -148,6 +148,10 @@ def _cmd_config_show(args) -> int:
 
     if args.kind == "scenes":
         return _print_config(_load_scenes_config(args))
+    if args.kind == "synth":
+        from drivemrp.cli_synth import load_synth_config
+
+        return _print_config(load_synth_config(args.config, args.overrides))
     if args.kind == "sim":
         from drivemrp.sim.synthesis_config import SimulatorConfig
 
@@ -327,7 +331,7 @@ def build_parser() -> argparse.ArgumentParser:
     config_show = config_commands.add_parser("show", help="print the resolved config as YAML",
                                              description="Example: drivemrp config show rules "
                                                          "--set collision_margin_m=0.5")
-    config_show.add_argument("kind", choices=["scenes", "rules", "sim"])
+    config_show.add_argument("kind", choices=["scenes", "rules", "sim", "synth"])
     _config_arguments(config_show, None)
     config_show.set_defaults(handler=_cmd_config_show)
 
@@ -356,6 +360,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench_sim.add_argument("--quick", action="store_true", help="two batch sizes, small baselines (< 30 s)")
     bench_sim.add_argument("--json", action="store_true", help="print one JSON object on the last line")
     bench_sim.set_defaults(handler=_cmd_bench_sim)
+
+    from drivemrp import cli_synth
+
+    cli_synth.add_commands(commands, bench_commands, _config_arguments)
     return parser
 
 

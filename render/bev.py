@@ -136,10 +136,8 @@ def draw_lines(image: np.ndarray, canvas: BevCanvas, scene: Scene) -> None:
             _polylines(image, canvas, a, b, STOP_LINE, 3)
 
 
-def _draw_crosswalk(image, canvas: BevCanvas, polygon: np.ndarray) -> None:
-    """A zebra: the polygon outline and stripes across its long axis."""
-    mask = np.zeros(image.shape[:2], np.uint8)
-    cv2.fillPoly(mask, [canvas.to_fixed(polygon)], 255, cv2.LINE_AA, _SHIFT)
+def crosswalk_stripes(polygon: np.ndarray, stripe_m: float = 0.5, period_m: float = 1.0) -> np.ndarray:
+    """Zebra stripes ``(N, 4, 2)`` of a (rectangular) crosswalk polygon ``(V, 2)``, across its long axis."""
     centre = polygon.mean(0)
     edges = np.diff(np.vstack([polygon, polygon[:1]]), axis=0)
     long_axis = edges[np.argmax(np.linalg.norm(edges, axis=-1))]
@@ -147,27 +145,34 @@ def _draw_crosswalk(image, canvas: BevCanvas, polygon: np.ndarray) -> None:
     across = np.array([-long_axis[1], long_axis[0]])
     half = np.abs((polygon - centre) @ long_axis).max()
     reach = np.abs((polygon - centre) @ across).max()
-    stripes = np.zeros_like(mask)
-    for offset in np.arange(-half, half, 1.0):
-        a = centre + long_axis * (offset + 0.25) - across * reach
-        b = centre + long_axis * (offset + 0.25) + across * reach
-        cv2.line(stripes, tuple(canvas.to_fixed(a)), tuple(canvas.to_fixed(b)), 255,
-                 max(1, int(round(0.5 / canvas.mpp))), cv2.LINE_AA, _SHIFT)
-    alpha = (mask.astype(np.uint16) * stripes // 255).astype(np.float32)[..., None] / 255.0
-    image[:] = (image * (1 - alpha) + np.array(CROSSWALK) * alpha).astype(np.uint8)
+    offsets = np.arange(-half, half - stripe_m + 1e-6, period_m)[:, None]
+    base = centre + offsets * long_axis
+    tip = base + stripe_m * long_axis
+    return np.stack([base - reach * across, tip - reach * across, tip + reach * across, base + reach * across], 1)
+
+
+def _draw_boxes(image, canvas: BevCanvas, x, y, heading, length, width, colours, *, fill=True) -> None:
+    """Oriented boxes ``(N,)`` with heading marks; ``colours (N, 3)``; one cv2 call per distinct colour."""
+    corners = canvas.to_fixed(box_outline(x, y, heading, length, width))          # (N, 4, 2)
+    centres = canvas.to_fixed(np.stack([x, y], -1))
+    noses = canvas.to_fixed(np.stack([x + 0.5 * length * np.cos(heading), y + 0.5 * length * np.sin(heading)], -1))
+    colours = np.asarray(colours, np.int64).reshape(-1, 3)
+    for colour in np.unique(colours, axis=0):
+        mine = np.flatnonzero((colours == colour).all(-1))
+        colour = tuple(int(c) for c in colour)
+        outline = tuple(int(c * 0.55) for c in colour) if fill else colour
+        if fill:
+            cv2.fillPoly(image, list(corners[mine]), colour, cv2.LINE_AA, _SHIFT)
+        marks = np.stack([centres[mine], noses[mine]], 1)
+        cv2.polylines(image, list(corners[mine]) + list(marks), True, outline, 1, cv2.LINE_AA, _SHIFT)
 
 
 def _draw_box(image, canvas: BevCanvas, x, y, heading, length, width, colour, *, fill=True) -> None:
-    corners = canvas.to_fixed(box_outline(x, y, heading, length, width))
-    if fill:
-        cv2.fillPoly(image, [corners], colour, cv2.LINE_AA, _SHIFT)
-        outline = tuple(int(c * 0.55) for c in colour)
-    else:
-        outline = colour
-    cv2.polylines(image, [corners], True, outline, 1, cv2.LINE_AA, _SHIFT)
-    nose = np.array([x + 0.5 * length * np.cos(heading), y + 0.5 * length * np.sin(heading)])
-    cv2.line(image, tuple(canvas.to_fixed(np.array([x, y]))), tuple(canvas.to_fixed(nose)), outline, 1,
-             cv2.LINE_AA, _SHIFT)
+    _draw_boxes(image, canvas, np.array([x]), np.array([y]), np.array([heading]), np.array([length]),
+                np.array([width]), [colour], fill=fill)
+
+
+_BACKGROUNDS: dict = {}
 
 
 def render_bev_base(scene: Scene, config: BevConfig) -> np.ndarray:
@@ -175,29 +180,39 @@ def render_bev_base(scene: Scene, config: BevConfig) -> np.ndarray:
     if scene.batch_shape:
         raise ValueError(f"render_bev_base takes one scene, got batch shape {scene.batch_shape}")
     canvas = BevCanvas(config)
-    image = np.full((config.height_px, config.width_px, 3), BACKGROUND, np.uint8)
+    shape = (config.height_px, config.width_px, 3)
+    if shape not in _BACKGROUNDS:
+        _BACKGROUNDS[shape] = np.full(shape, BACKGROUND, np.uint8)
+    image = _BACKGROUNDS[shape].copy()
     road = scene.road_map
     polygons = [canvas.to_fixed(p[v]) for p, v in zip(np.asarray(road.drivable_xy_m), np.asarray(road.drivable_valid))
                 if v.sum() >= 3]
     if polygons:
         cv2.fillPoly(image, polygons, DRIVABLE, cv2.LINE_AA, _SHIFT)
-    for polygon, valid in zip(np.asarray(road.crosswalk_xy_m), np.asarray(road.crosswalk_valid)):
-        if valid.sum() >= 3:
-            _draw_crosswalk(image, canvas, polygon[valid])
+    stripes = [canvas.to_fixed(stripe) for p, v in zip(np.asarray(road.crosswalk_xy_m, np.float64),
+                                                       np.asarray(road.crosswalk_valid)) if v.sum() >= 3
+               for stripe in crosswalk_stripes(p[v])]
+    if stripes:
+        cv2.fillPoly(image, stripes, CROSSWALK, cv2.LINE_AA, _SHIFT)
     draw_lines(image, canvas, scene)
 
     agents, now = scene.agents, scene.current_index
     present = np.flatnonzero(np.asarray(agents.valid)[:, now])
-    for i in present:
-        colour = AGENT_COLOURS.get(AgentType(int(agents.agent_type[i])), AGENT_COLOURS[AgentType.UNSET])
-        _draw_box(image, canvas, float(agents.x_m[i, now]), float(agents.y_m[i, now]),
-                  float(agents.heading_rad[i, now]), float(agents.length_m[i]), float(agents.width_m[i]), colour)
-    if config.draw_agent_ids:
-        for i in present:
-            col, row = canvas.to_px(np.array([agents.x_m[i, now], agents.y_m[i, now]]))
-            if 0 <= col < config.width_px and 0 <= row < config.height_px:
-                cv2.putText(image, str(int(agents.track_id[i])), (int(col) + 4, int(row) - 4),
-                            cv2.FONT_HERSHEY_SIMPLEX, 0.3, (250, 250, 250), 1, cv2.LINE_AA)
+    if len(present):
+        colours = [AGENT_COLOURS.get(AgentType(int(t)), AGENT_COLOURS[AgentType.UNSET])
+                   for t in np.asarray(agents.agent_type)[present]]
+        _draw_boxes(image, canvas, np.asarray(agents.x_m, np.float64)[present, now],
+                    np.asarray(agents.y_m, np.float64)[present, now],
+                    np.asarray(agents.heading_rad, np.float64)[present, now],
+                    np.asarray(agents.length_m, np.float64)[present], np.asarray(agents.width_m, np.float64)[present],
+                    colours)
+    if config.draw_agent_ids and len(present):
+        pixels = canvas.to_px(np.stack([np.asarray(agents.x_m)[present, now], np.asarray(agents.y_m)[present, now]], -1))
+        inside = (pixels[:, 0] >= 0) & (pixels[:, 0] < config.width_px) & (pixels[:, 1] >= 0) & \
+                 (pixels[:, 1] < config.height_px)
+        for (col, row), track_id in zip(pixels[inside], np.asarray(agents.track_id)[present][inside]):
+            cv2.putText(image, str(int(track_id)), (int(col) + 4, int(row) - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.3,
+                        (250, 250, 250), 1, cv2.LINE_AA)
 
     ego = scene.ego
     if config.draw_history:

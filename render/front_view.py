@@ -21,7 +21,7 @@ import functools
 import cv2
 import numpy as np
 
-from drivemrp.render.bev import AGENT_COLOURS, box_outline, dash_pieces, line_arc_starts
+from drivemrp.render.bev import AGENT_COLOURS, box_outline, crosswalk_stripes, dash_pieces, line_arc_starts
 from drivemrp.render.camera_projection import PinholeCamera, clip_and_project_polygons
 from drivemrp.render.render_config import FrontViewConfig
 from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
@@ -108,23 +108,6 @@ def _draw_markings(image, camera, planes, scene: Scene, config: FrontViewConfig)
         _fill(image, camera, planes, list(np.concatenate(quads)), colour)
 
 
-def _crosswalk_stripes(polygon: np.ndarray) -> list[np.ndarray]:
-    """Zebra stripes (each ``(4, 2)``) across a crosswalk polygon's long axis."""
-    centre = polygon.mean(0)
-    edges = np.diff(np.vstack([polygon, polygon[:1]]), axis=0)
-    long_axis = edges[np.argmax(np.linalg.norm(edges, axis=-1))]
-    long_axis = long_axis / max(np.linalg.norm(long_axis), 1e-9)
-    across = np.array([-long_axis[1], long_axis[0]])
-    half = np.abs((polygon - centre) @ long_axis).max()
-    reach = np.abs((polygon - centre) @ across).max()
-    stripes = []
-    for offset in np.arange(-half, half - 0.4, 1.0):
-        base = centre + long_axis * offset
-        stripes.append(np.array([base - across * reach, base + long_axis * 0.5 - across * reach,
-                                 base + long_axis * 0.5 + across * reach, base + across * reach]))
-    return stripes
-
-
 _BOX_FACES = np.array([[0, 1, 2, 3], [4, 7, 6, 5], [0, 4, 5, 1], [1, 5, 6, 2], [2, 6, 7, 3], [3, 7, 4, 0]])
 
 
@@ -207,7 +190,7 @@ def render_front_base(scene: Scene, config: FrontViewConfig, image: np.ndarray |
         _fill(ground, camera, planes, drivable, ASPHALT)
         stripes = [_on_ground(s) for p, v in zip(np.asarray(road.crosswalk_xy_m, np.float64),
                                                  np.asarray(road.crosswalk_valid)) if v.sum() >= 3
-                   for s in _crosswalk_stripes(p[v])]
+                   for s in crosswalk_stripes(p[v])]
         _fill(ground, camera, planes, stripes, MARKING)
         _draw_markings(ground, camera, planes, scene, config)
         agents, mask = _draw_agents(camera, planes, scene, shape)

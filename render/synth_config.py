@@ -10,7 +10,7 @@ from drivemrp.render.render_config import BevConfig, FrontViewConfig
 from drivemrp.risk_labels import LABELS_IN_ORDER
 from drivemrp.sim.procedural.config import ProceduralSceneConfig
 from drivemrp.sim.rules_config import RulesConfig
-from drivemrp.sim.synthesis_config import SimulatorConfig
+from drivemrp.sim.synthesis_config import CategoryConfig, SimulatorConfig
 
 SPLITS = ("train", "val", "test")
 
@@ -61,12 +61,17 @@ class DatasetConfig:
 
 @dataclasses.dataclass(frozen=True)
 class SynthConfig:
-    seed: int = setting(0, min=0, max=2**31 - 1)
+    """Scenes -> simulator -> render -> captions -> dataset. Sections as in the single-stage configs."""
+
+    seed: int = setting(0, min=0, max=2**31 - 1, doc="scenes, candidates, wording and splits all follow it")
     workers: int = setting(0, min=0, max=1024, doc="render processes (0 = one per CPU core)")
     dataset: DatasetConfig = section(DatasetConfig)
     bev: BevConfig = section(BevConfig)
     front_view: FrontViewConfig = section(FrontViewConfig)
     caption_llm: CaptionLlmConfig = section(CaptionLlmConfig)
     procedural: ProceduralSceneConfig = section(ProceduralSceneConfig)
-    simulator: SimulatorConfig = section(SimulatorConfig)
+    # Fewer candidates per scene than `drivemrp simulate` (64): a dataset takes a few samples per scene and
+    # label, so more scenes with fewer candidates each give more variety for the same simulator time.
+    simulator: SimulatorConfig = dataclasses.field(default_factory=lambda: SimulatorConfig(
+        categories=CategoryConfig(candidates_per_category=16)))
     rules: RulesConfig = section(RulesConfig)

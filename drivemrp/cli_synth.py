@@ -1,0 +1,143 @@
+"""The render-stage subcommands: ``synth``, ``dataset merge``, ``bench render`` and ``bench synth``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from drivemrp.errors import DriveMRPError
+
+REPO_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+DEFAULT_SYNTH_CONFIG = REPO_CONFIGS / "synth" / "default.yaml"
+
+
+def load_synth_config(config_path: Path | None, overrides: list[str], *, num_samples: int | None = None,
+                      workers: int | None = None, caption_llm: str | None = None, caption_model: str | None = None):
+    from drivemrp.config import load_config
+    from drivemrp.render.synth_config import SynthConfig
+
+    path = config_path or DEFAULT_SYNTH_CONFIG
+    if path == DEFAULT_SYNTH_CONFIG and not path.exists():
+        path = None
+    extra = []
+    if num_samples is not None:
+        extra.append(f"dataset.num_samples={num_samples}")
+    if workers is not None:
+        extra.append(f"workers={workers}")
+    if caption_llm is not None:
+        extra.append(f"caption_llm.url={caption_llm}")
+    if caption_model is not None:
+        extra.append(f"caption_llm.model={caption_model}")
+    return load_config(SynthConfig, path, list(overrides) + extra)
+
+
+def _source(args, config):
+    from drivemrp.render.scene_sources import FolderSource, ProceduralSource
+
+    kind, *rest = args.source
+    if kind == "procedural" and not rest:
+        return ProceduralSource(config.procedural, config.seed)
+    if kind == "scenes" and len(rest) == 1:
+        return FolderSource(rest[0], image_root=args.image_root)
+    raise DriveMRPError(f"--source {' '.join(args.source)}: expected 'procedural' or 'scenes DIR'")
+
+
+def _cmd_synth(args) -> int:
+    config = load_synth_config(args.config, args.overrides, num_samples=args.num_samples, workers=args.workers,
+                               caption_llm=args.caption_llm, caption_model=args.caption_model)
+    if args.print_config:
+        import yaml
+
+        from drivemrp.config import config_to_dict
+
+        print(yaml.safe_dump(config_to_dict(config), sort_keys=False), end="")
+        return 0
+    from drivemrp.render.synth_job import run_synth, summary_lines
+
+    summary = run_synth(config, args.out, _source(args, config), shard_index=args.shard_index,
+                        num_shards=args.num_shards, progress=not args.no_progress)
+    for line in summary_lines(summary):
+        print(line)
+    where = "" if summary["complete"] else " (one shard: join the shards with 'drivemrp dataset merge')"
+    print(f"dataset: {args.out}{where}; pictures of each label: {Path(args.out) / 'gallery.png'}")
+    return 0
+
+
+def _cmd_dataset_merge(args) -> int:
+    from drivemrp.render.synth_job import merge_datasets, summary_lines
+
+    summary = merge_datasets(args.out, args.shards)
+    for line in summary_lines(summary):
+        print(line)
+    print(f"merged {len(args.shards)} shard folders into {args.out}")
+    return 0
+
+
+def _cmd_bench_render(args) -> int:
+    from drivemrp.render.render_bench import run_render_bench
+
+    return run_render_bench(num_samples=args.num, as_json=args.json)
+
+
+def _cmd_bench_synth(args) -> int:
+    from drivemrp.render.render_bench import run_synth_bench
+
+    config = load_synth_config(args.config, args.overrides, workers=args.workers)
+    return run_synth_bench(config, num_samples=args.num, out_dir=args.out, as_json=args.json)
+
+
+def add_commands(commands, bench_commands, config_arguments) -> None:
+    synth = commands.add_parser(
+        "synth", help="make a training dataset: scenes -> risk synthesis -> BEV + front view + captions",
+        description="The main job. Draws scenes (procedural, or scene files), synthesizes and auto-labels risky "
+                    "and safe trajectories, renders each sample as a BEV layout and a front view with the "
+                    "trajectory coloured by speed, writes chain-of-thought captions and the dataset folder "
+                    "(DESIGN.md): {train,val,test}/<id>/, {split}.jsonl for TRL, llamafactory/, metadata.json, "
+                    "errors.jsonl and gallery.png. Resumable (rerun the same command) and shardable "
+                    "(--shard-index/--num-shards, then 'drivemrp dataset merge'). Example: drivemrp synth "
+                    "--out runs/dataset --num-samples 10000")
+    synth.add_argument("--out", type=Path, required=True, help="dataset folder")
+    synth.add_argument("--source", nargs="+", default=["procedural"], metavar="SOURCE",
+                       help="'procedural' (default) or 'scenes DIR' (a folder of scene files)")
+    synth.add_argument("--image-root", type=Path, default=None,
+                       help="where camera image paths of scene files are relative to (default: the scene folder)")
+    synth.add_argument("--num-samples", type=int, default=None, help="dataset size (config dataset.num_samples)")
+    synth.add_argument("--workers", type=int, default=None, help="render processes (default: one per core)")
+    synth.add_argument("--caption-llm", default=None, metavar="URL",
+                       help="rewrite captions through this OpenAI-compatible endpoint (key from the environment "
+                            "variable named by caption_llm.api_key_env)")
+    synth.add_argument("--caption-model", default=None, help="model name for --caption-llm")
+    synth.add_argument("--shard-index", type=int, default=0, help="this machine's share of the work units")
+    synth.add_argument("--num-shards", type=int, default=1, help="machines sharing the run")
+    synth.add_argument("--no-progress", action="store_true")
+    synth.add_argument("--print-config", action="store_true", help="print the resolved config and exit")
+    config_arguments(synth, DEFAULT_SYNTH_CONFIG)
+    synth.set_defaults(handler=_cmd_synth)
+
+    dataset = commands.add_parser("dataset", help="work with dataset folders")
+    dataset_commands = dataset.add_subparsers(dest="dataset_command", metavar="ACTION", required=True)
+    merge = dataset_commands.add_parser(
+        "merge", help="join the shard folders of one synth run",
+        description="Sample folders are hard-linked where possible. The result is the same as one machine's run. "
+                    "Example: drivemrp dataset merge --out runs/dataset runs/shard-0 runs/shard-1")
+    merge.add_argument("shards", type=Path, nargs="+", help="shard output folders")
+    merge.add_argument("--out", type=Path, required=True)
+    merge.set_defaults(handler=_cmd_dataset_merge)
+
+    bench_render = bench_commands.add_parser(
+        "render", help="BEV images/s and front views/s, vs the same BEV drawn with matplotlib",
+        description="Example: drivemrp bench render --num 200 --json")
+    bench_render.add_argument("--num", type=int, default=200, help="samples to draw")
+    bench_render.add_argument("--json", action="store_true", help="print one JSON object on the last line")
+    bench_render.set_defaults(handler=_cmd_bench_render)
+    bench_synth = bench_commands.add_parser(
+        "synth", help="whole samples/s end to end (both PNGs, JSON, caption on disk)",
+        description="Runs 'synth' from procedural scenes into a temporary folder, and the baseline in the same "
+                    "run: the same samples rendered in one process with no overlap of simulation and drawing. "
+                    "Example: drivemrp bench synth --num 2000 --json")
+    bench_synth.add_argument("--num", type=int, default=2000)
+    bench_synth.add_argument("--workers", type=int, default=None)
+    bench_synth.add_argument("--out", type=Path, default=None, help="keep the dataset here (default: temporary)")
+    bench_synth.add_argument("--json", action="store_true")
+    config_arguments(bench_synth, DEFAULT_SYNTH_CONFIG)
+    bench_synth.set_defaults(handler=_cmd_bench_synth)

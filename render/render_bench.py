@@ -1,0 +1,175 @@
+"""``drivemrp bench render`` and ``bench synth``: drawing and end-to-end dataset throughput, with baselines.
+
+render: BEV images/s (the whole layout and trajectory per image; and per
+sample when the scene's layout is drawn once, as the dataset writer does),
+front views/s the same two ways, against the same BEV drawn with matplotlib.
+Target (issue 4): the OpenCV BEV >= 20x the matplotlib one.
+
+synth: the ``synth`` job from procedural scenes into a temporary folder, all
+render workers, everything on disk; the baseline in the same run is the same
+job with a single render process. Target: >= 100 samples/s on 2 cores.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import tempfile
+import time
+
+import numpy as np
+
+from drivemrp.machine import describe_machine
+
+TARGET_BEV_SPEEDUP = 20.0
+TARGET_SAMPLES_PER_S = 100.0
+
+
+def _bench_samples(num_samples: int):
+    """Scenes and synthesized rows to draw: ``[(scene, row), ...]`` of length ``num_samples``."""
+    from drivemrp.sim.procedural.config import ProceduralSceneConfig
+    from drivemrp.sim.procedural.generator import generate_scene
+    from drivemrp.sim.rules_config import RulesConfig
+    from drivemrp.sim.scene import index_scene, stack_scenes
+    from drivemrp.sim.synthesis import synthesize
+    from drivemrp.sim.synthesis_config import CategoryConfig, SimulatorConfig
+
+    pairs = [generate_scene(ProceduralSceneConfig(), 7, i) for i in range(8)]
+    scenes = stack_scenes([p[0] for p in pairs])
+    batch = synthesize(scenes, SimulatorConfig(categories=CategoryConfig(candidates_per_category=8)), RulesConfig(),
+                       seed=7, scene_ids=[p[1].scene_id for p in pairs])
+    rows = np.arange(len(batch))[np.argsort(batch.arrays["scene_index"], kind="stable")]
+    picked = rows[np.linspace(0, len(rows) - 1, num_samples).astype(int)]
+    per_scene = [index_scene(scenes, k) for k in range(len(pairs))]   # one object per scene: the cache key
+    return [(per_scene[int(batch.arrays["scene_index"][r])], {k: v[r] for k, v in batch.arrays.items()})
+            for r in picked]
+
+
+def _rate(count: int, seconds: float) -> float:
+    return count / seconds if seconds > 0 else float("inf")
+
+
+def run_render_bench(*, num_samples: int, as_json: bool) -> int:
+    import cv2
+
+    from drivemrp.render.bev import draw_trajectory_bev, render_bev_base
+    from drivemrp.render.front_view import draw_trajectory_front, render_front_base
+    from drivemrp.render.matplotlib_bev import render_bev_matplotlib
+    from drivemrp.render.render_config import BevConfig, FrontViewConfig
+
+    cv2.setNumThreads(1)
+    bev_config, front_config = BevConfig(), FrontViewConfig()
+    samples = _bench_samples(num_samples)
+
+    def traj(row):
+        return row["trajectory.x_m"], row["trajectory.y_m"], row["trajectory.heading_rad"], row["trajectory.speed_mps"]
+
+    def bev_full(scene, row):
+        image = render_bev_base(scene, bev_config)
+        x, y, h, v = traj(row)
+        draw_trajectory_bev(image, bev_config, x, y, h, v, ego_length_m=float(scene.ego.length_m),
+                            ego_width_m=float(scene.ego.width_m),
+                            rear_axle_to_center_m=float(scene.ego.rear_axle_to_center_m))
+        return image
+
+    bev_full(*samples[0])
+    start = time.perf_counter()
+    for scene, row in samples:
+        bev_full(scene, row)
+    bev_full_s = time.perf_counter() - start
+
+    start = time.perf_counter()
+    cache = {}
+    for scene, row in samples:
+        key = id(scene)
+        if key not in cache:
+            cache = {key: render_bev_base(scene, bev_config)}
+        image = cache[key].copy()
+        x, y, h, v = traj(row)
+        draw_trajectory_bev(image, bev_config, x, y, h, v, ego_length_m=float(scene.ego.length_m),
+                            ego_width_m=float(scene.ego.width_m),
+                            rear_axle_to_center_m=float(scene.ego.rear_axle_to_center_m))
+    bev_cached_s = time.perf_counter() - start
+
+    start = time.perf_counter()
+    for scene, row in samples:
+        x, y, h, v = traj(row)
+        draw_trajectory_front(render_front_base(scene, front_config), front_config, x, y, h, v,
+                              ego_width_m=float(scene.ego.width_m))
+    front_full_s = time.perf_counter() - start
+    start = time.perf_counter()
+    cache = {}
+    for scene, row in samples:
+        key = id(scene)
+        if key not in cache:
+            cache = {key: render_front_base(scene, front_config)}
+        x, y, h, v = traj(row)
+        draw_trajectory_front(cache[key], front_config, x, y, h, v, ego_width_m=float(scene.ego.width_m))
+    front_cached_s = time.perf_counter() - start
+
+    baseline_samples = samples[: max(10, num_samples // 10)]
+    render_bev_matplotlib(baseline_samples[0][0], bev_config, *traj(baseline_samples[0][1])[:2],
+                          baseline_samples[0][1]["trajectory.speed_mps"])
+    start = time.perf_counter()
+    for scene, row in baseline_samples:
+        render_bev_matplotlib(scene, bev_config, row["trajectory.x_m"], row["trajectory.y_m"],
+                              row["trajectory.speed_mps"])
+    matplotlib_s = time.perf_counter() - start
+
+    machine = describe_machine()
+    bev_rate, mpl_rate = _rate(len(samples), bev_full_s), _rate(len(baseline_samples), matplotlib_s)
+    result = {"benchmark": "render", "machine": machine, "num_samples": len(samples),
+              "bev_size_px": [bev_config.width_px, bev_config.height_px],
+              "bev_images_per_s": round(bev_rate, 1),
+              "bev_images_per_s_layout_cached": round(_rate(len(samples), bev_cached_s), 1),
+              "front_views_per_s": round(_rate(len(samples), front_full_s), 1),
+              "front_views_per_s_layout_cached": round(_rate(len(samples), front_cached_s), 1),
+              "baseline_matplotlib_bev_images_per_s": round(mpl_rate, 2),
+              "bev_speedup_vs_matplotlib": round(bev_rate / mpl_rate, 1),
+              "target_bev_speedup": TARGET_BEV_SPEEDUP}
+    print(f"machine: {machine['cpu']}, {machine['cores']} cores, Python {machine['python']}; one process")
+    print(f"BEV (OpenCV, {bev_config.width_px}x{bev_config.height_px}): {bev_rate:8.1f} images/s whole, "
+          f"{result['bev_images_per_s_layout_cached']:8.1f} images/s with the scene layout drawn once")
+    print(f"front view ({front_config.width_px} px wide): {result['front_views_per_s']:8.1f} views/s whole, "
+          f"{result['front_views_per_s_layout_cached']:8.1f} views/s with the scene view drawn once")
+    print(f"baseline BEV (matplotlib Agg): {mpl_rate:8.2f} images/s -> OpenCV is "
+          f"{result['bev_speedup_vs_matplotlib']:.1f}x faster (target {TARGET_BEV_SPEEDUP:.0f}x)")
+    if as_json:
+        print(json.dumps(result))
+    return 0
+
+
+def run_synth_bench(config, *, num_samples: int, out_dir, as_json: bool) -> int:
+    from drivemrp.render.scene_sources import ProceduralSource
+    from drivemrp.render.synth_job import run_synth
+
+    machine = describe_machine()
+    config = dataclasses.replace(config, dataset=dataclasses.replace(config.dataset, num_samples=num_samples))
+    workers = config.workers or machine["cores"] or 1
+    baseline_config = dataclasses.replace(config, workers=1,
+                                          dataset=dataclasses.replace(config.dataset,
+                                                                      num_samples=max(100, num_samples // 4)))
+    results = {}
+    with tempfile.TemporaryDirectory(prefix="drivemrp-bench-synth-") as folder:
+        for name, cfg in (("baseline", baseline_config), ("synth", config)):
+            target = (out_dir if (out_dir and name == "synth") else f"{folder}/{name}")
+            start = time.perf_counter()
+            summary = run_synth(cfg, target, ProceduralSource(cfg.procedural, cfg.seed), progress=False)
+            seconds = time.perf_counter() - start
+            results[name] = {"samples": summary["samples_written_now"], "seconds": round(seconds, 2),
+                             "samples_per_s": round(_rate(summary["samples_written_now"], seconds), 1)}
+    rate, baseline_rate = results["synth"]["samples_per_s"], results["baseline"]["samples_per_s"]
+    result = {"benchmark": "synth", "machine": machine, "render_workers": workers, "synth": results["synth"],
+              "baseline_one_render_process": results["baseline"], "speedup_vs_baseline": round(rate / baseline_rate, 2),
+              "target_samples_per_s": TARGET_SAMPLES_PER_S, "ratio_to_target": round(rate / TARGET_SAMPLES_PER_S, 2),
+              "seconds_for_10k_samples_estimate": round(10000 / rate, 1)}
+    print(f"machine: {machine['cpu']}, {machine['cores']} cores, Python {machine['python']}")
+    print(f"baseline, one render process: {baseline_rate:8.1f} samples/s "
+          f"({results['baseline']['samples']} samples in {results['baseline']['seconds']} s)")
+    print(f"synth, {workers} render processes: {rate:8.1f} samples/s ({results['synth']['samples']} samples in "
+          f"{results['synth']['seconds']} s, start-up and compilation included)")
+    print(f"speedup vs baseline: {result['speedup_vs_baseline']:.2f}x; vs the {TARGET_SAMPLES_PER_S:.0f} samples/s "
+          f"target: {result['ratio_to_target']:.2f}x")
+    if as_json:
+        print(json.dumps(result))
+    return 0
