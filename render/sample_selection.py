@@ -2,7 +2,7 @@
 
 Quotas: the dataset's ``num_samples`` split over labels by the normalised
 ``label_mix`` (largest remainder, so they sum exactly), then over work units
-(each label's remainder spread from a different unit, so units stay even).
+(the labels' remainders dealt round the units in turn, so unit totals differ by at most one).
 Within a scene at most ``max_samples_per_scene_per_label`` samples of a label
 are taken, in candidate order (candidates are already random draws), which
 spreads every label over many scenes.
@@ -35,10 +35,12 @@ def label_quotas(num_samples: int, shares: dict[str, float]) -> dict[str, int]:
 
 def unit_quotas(quotas: dict[str, int], unit: int, num_units: int) -> dict[str, int]:
     """The share of each label's quota that unit ``unit`` of ``num_units`` must fill."""
-    out = {}
-    for position, name in enumerate(LABELS_IN_ORDER):
+    out, offset = {}, 0
+    for name in LABELS_IN_ORDER:
         base, extra = divmod(quotas[name], num_units)
-        out[name] = base + (1 if (unit - position * 7) % num_units < extra else 0)
+        # The remainders go round the units one after another, so unit totals differ by at most one.
+        out[name] = base + (1 if (unit - offset) % num_units < extra else 0)
+        offset += extra
     return out
 
 

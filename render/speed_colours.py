@@ -28,9 +28,15 @@ def speed_colours_bgr(speed_mps: np.ndarray, max_speed_mps: float) -> np.ndarray
 
 def draw_speed_legend(image: np.ndarray, *, max_speed_mps: float, top_left_px: tuple[int, int],
                       size_px: tuple[int, int] = (12, 110), ticks: int = 4) -> None:
-    """Draw a vertical colour bar (fast at the top) with tick labels in m/s, in place."""
+    """Draw a vertical colour bar (fast at the top) with tick labels in m/s, in place.
+
+    The bar shrinks to fit small images (at most 40% of the height); below 24 px it is left out.
+    """
     x0, y0 = top_left_px
     width, height = size_px
+    height = min(height, int(0.4 * image.shape[0]), image.shape[0] - y0 - 2)
+    if height < 24 or x0 + width + 20 > image.shape[1]:
+        return
     fractions = np.linspace(1.0, 0.0, height)
     bar = speed_colours_bgr(fractions * max_speed_mps, max_speed_mps)[:, None, :]
     image[y0:y0 + height, x0:x0 + width] = np.broadcast_to(bar, (height, width, 3))

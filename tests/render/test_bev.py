@@ -1,0 +1,73 @@
+import numpy as np
+
+from drivemrp.render.bev import BevCanvas, dash_pieces, draw_trajectory_bev, line_arc_starts, render_bev_base
+from drivemrp.render.render_config import BevConfig
+from drivemrp.render.speed_colours import speed_colours_bgr
+from tests.render.scene_builders import straight_road_scene
+
+CONFIG = BevConfig(width_px=256, height_px=256, metres_per_pixel=0.25, draw_legend=False, draw_agent_ids=False,
+                   draw_history=False)
+
+
+def _column_profile(image, canvas, y_m, xs_m):
+    pixels = np.round(canvas.to_px(np.stack([xs_m, np.full_like(xs_m, y_m)], -1))).astype(int)
+    return image[pixels[:, 1], pixels[:, 0]].astype(int).sum(-1)
+
+
+def test_dashed_line_pixels_alternate_and_solid_line_pixels_do_not():
+    scene = straight_road_scene()
+    image = render_bev_base(scene, CONFIG)
+    canvas = BevCanvas(CONFIG)
+    xs = np.arange(2.0, 40.0, 0.25)
+    dashed = _column_profile(image, canvas, 1.75, xs) > 400
+    solid = _column_profile(image, canvas, -1.75, xs) > 400
+    assert solid.all()
+    # 3 m paint, 6 m gap: about a third painted, and several separate dashes along 38 m.
+    assert 0.2 < dashed.mean() < 0.5
+    assert np.count_nonzero(np.diff(dashed.astype(int)) == 1) >= 3
+
+
+def test_dash_pieces_follow_the_arc_length_across_segments():
+    starts = np.array([[0.0, 0.0], [4.0, 0.0]])
+    ends = np.array([[4.0, 0.0], [20.0, 0.0]])
+    a, b = dash_pieces(starts, ends, line_arc_starts(starts, ends, np.array([0, 0])), 3.0, 6.0)
+    painted = np.sort(np.stack([a[:, 0], b[:, 0]], -1), 0)
+    # Dashes at [0, 3], [9, 12], [18, 20]: the pattern does not restart at the second segment.
+    assert np.allclose(painted, [[0, 3], [9, 12], [18, 20]])
+
+
+def test_trajectory_colour_follows_speed_and_drawing_is_deterministic():
+    scene = straight_road_scene()
+    t = np.arange(1, 31) * 0.1
+    speed = 2.0 + 8.0 * t                                  # 2.8 -> 26 m/s
+    x = 2.0 * t + 4.0 * t ** 2
+    kwargs = dict(ego_length_m=4.8, ego_width_m=2.0, rear_axle_to_center_m=1.4)
+    image = render_bev_base(scene, CONFIG)
+    first = image.copy()
+    draw_trajectory_bev(first, CONFIG, x, np.zeros(30), np.zeros(30), speed, **kwargs)
+    second = image.copy()
+    draw_trajectory_bev(second, CONFIG, x, np.zeros(30), np.zeros(30), speed, **kwargs)
+    assert np.array_equal(first, second)
+    canvas = BevCanvas(CONFIG)
+    early = first[tuple(np.round(canvas.to_px(np.array([x[2], 0.0]))).astype(int)[::-1])].astype(int)
+    late = first[tuple(np.round(canvas.to_px(np.array([x[26], 0.0]))).astype(int)[::-1])].astype(int)
+    expect_early = speed_colours_bgr(speed[2], CONFIG.max_speed_mps).astype(int)
+    expect_late = speed_colours_bgr(speed[26], CONFIG.max_speed_mps).astype(int)
+    assert np.abs(early - expect_early).max() < 40 and np.abs(late - expect_late).max() < 40
+    assert np.abs(expect_early - expect_late).max() > 100   # slow and fast look different
+
+
+def test_agents_and_ego_are_drawn_in_their_colours():
+    scene = straight_road_scene(with_agent=True)
+    image = render_bev_base(scene, CONFIG)
+    canvas = BevCanvas(CONFIG)
+    col, row = np.round(canvas.to_px(np.array([20.0, 0.4]))).astype(int)
+    assert tuple(image[row, col]) == (230, 160, 60)      # the vehicle's fill
+    col, row = np.round(canvas.to_px(np.array([1.0, 0.4]))).astype(int)
+    assert tuple(image[row, col]) == (90, 220, 90)       # the ego's fill
+
+
+def test_speed_colours_are_clipped_and_monotone_in_hue_endpoints():
+    colours = speed_colours_bgr(np.array([-5.0, 0.0, 30.0, 99.0, np.nan]), 30.0)
+    assert np.array_equal(colours[0], colours[1]) and np.array_equal(colours[2], colours[3])
+    assert colours[1][0] > colours[1][2] and colours[2][2] > colours[2][0]   # blue slow, red fast

@@ -1,0 +1,132 @@
+import json
+
+import cv2
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from drivemrp.render.camera_projection import PinholeCamera, clip_and_project_polygons, clip_polygon
+from drivemrp.render.front_view import draw_trajectory_front, render_front_base
+from drivemrp.render.render_config import FrontViewConfig
+from tests.conftest import SHARED_DATA
+from tests.render.scene_builders import level_camera_from_ego, straight_road_scene
+
+WAYMO = SHARED_DATA / "waymo_front_camera" / "front_camera_frame.json"
+
+
+def _waymo_camera(frame: dict) -> PinholeCamera:
+    camera = frame["camera"]
+    f_u, f_v, c_u, c_v, k1, k2, p1, p2, k3 = camera["intrinsic"]
+    intrinsics = np.array([[f_u, 0.0, c_u], [0.0, f_v, c_v], [0.0, 0.0, 1.0]])
+    # Waymo's camera frame is x forward, y left, z up; ours is OpenCV's (x right, y down, z forward).
+    opencv_from_waymo = np.eye(4)
+    opencv_from_waymo[:3, :3] = [[0, -1, 0], [0, 0, -1], [1, 0, 0]]
+    camera_from_ego = opencv_from_waymo @ np.linalg.inv(np.array(camera["extrinsic_camera_to_vehicle"]))
+    return PinholeCamera(intrinsics, np.array([k1, k2, p1, p2, k3]), camera_from_ego, camera["width"],
+                         camera["height"])
+
+
+def _box_corners(box: dict) -> np.ndarray:
+    c, s = np.cos(box["heading"]), np.sin(box["heading"])
+    corners = []
+    for dx in (-0.5, 0.5):
+        for dy in (-0.5, 0.5):
+            for dz in (-0.5, 0.5):
+                lx, ly = dx * box["length"], dy * box["width"]
+                corners.append([box["center_x"] + c * lx - s * ly, box["center_y"] + s * lx + c * ly,
+                                box["center_z"] + dz * box["height"]])
+    return np.array(corners)
+
+
+@pytest.mark.skipif(not WAYMO.exists(), reason="../shared/data/real/waymo_front_camera is absent")
+def test_waymo_laser_labels_project_onto_waymos_own_2d_boxes():
+    frame = json.loads(WAYMO.read_text())
+    camera = _waymo_camera(frame)
+    labels = {label["id"]: label["box"] for label in frame["laser_labels"]}
+    errors = []
+    for projected in frame["projected_lidar_labels_front"]:
+        pixels, in_front = camera.project_ego_points(_box_corners(labels[projected["id"].removesuffix("_FRONT")]))
+        assert in_front.all()
+        size = [camera.width_px, camera.height_px]
+        low, high = np.clip(pixels.min(0), 0, size), np.clip(pixels.max(0), 0, size)
+        box = projected["box"]
+        errors.append([(low[0] + high[0]) / 2 - box["center_x"], (low[1] + high[1]) / 2 - box["center_y"],
+                       high[0] - low[0] - box["length"], high[1] - low[1] - box["width"]])
+    errors = np.abs(np.array(errors))
+    assert len(errors) >= 10
+    assert np.median(errors) <= 1.0, np.median(errors, 0)
+
+
+def test_zero_distortion_shortcut_matches_opencv():
+    camera = PinholeCamera(np.array([[800.0, 0, 640], [0, 790.0, 360], [0, 0, 1]]), np.zeros(5), np.eye(4), 1280, 720)
+    points = np.random.default_rng(0).uniform([-5, -3, 1], [5, 3, 60], (50, 3))
+    expected, _ = cv2.projectPoints(points, np.zeros(3), np.zeros(3), camera.intrinsics, np.zeros(5))
+    assert np.allclose(camera.project_camera_points(points), expected.reshape(-1, 2), atol=1e-6)
+
+
+def test_resized_camera_scales_pixels():
+    camera = PinholeCamera(np.array([[800.0, 0, 639.5], [0, 800.0, 359.5], [0, 0, 1]]), np.zeros(5), np.eye(4),
+                           1280, 720)
+    small = camera.resized(640)
+    assert (small.width_px, small.height_px) == (640, 360)
+    point = np.array([[1.0, 0.5, 10.0]])
+    big_px, small_px = camera.project_camera_points(point), small.project_camera_points(point)
+    assert np.allclose((big_px + 0.5) / 2 - 0.5, small_px)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-10, 10), st.floats(-10, 10)), min_size=3, max_size=8),
+       st.floats(-1, 1), st.floats(-1, 1), st.floats(-5, 5))
+def test_clipping_by_a_half_plane_matches_shapely(points, a, b, offset):
+    polygon = shapely.Polygon(points).convex_hull
+    if polygon.geom_type != "Polygon" or polygon.area < 1e-3 or abs(a) + abs(b) < 1e-2:
+        return
+    ring = np.array(polygon.exterior.coords)[:-1]
+    clipped = clip_polygon(np.c_[ring, np.ones(len(ring))], np.array([[a, b, 0.0, offset]]))
+    # The half-plane a x + b y + offset >= 0 as a huge shapely polygon.
+    normal = np.array([a, b]) / np.hypot(a, b)
+    foot = -offset * np.array([a, b]) / (a * a + b * b)
+    along = np.array([-normal[1], normal[0]]) * 1e3
+    half_plane = shapely.Polygon([foot - along, foot + along, foot + along + normal * 1e3, foot - along + normal * 1e3])
+    expected = polygon.intersection(half_plane).area
+    got = shapely.Polygon(clipped[:, :2]).area if len(clipped) >= 3 else 0.0
+    assert got == pytest.approx(expected, abs=1e-6 + 1e-6 * polygon.area)
+
+
+def test_geometry_behind_the_camera_produces_no_pixels():
+    scene = straight_road_scene(camera_from_ego=level_camera_from_ego())
+    config = FrontViewConfig(width_px=640, draw_legend=False)
+    base = render_front_base(scene, config)
+    t = np.arange(1, 31) * 0.1
+    backwards = -5.0 - 5.0 * t                      # all poses behind the rear axle, behind the camera
+    image = draw_trajectory_front(base, config, backwards, np.zeros(30), np.zeros(30), np.full(30, 5.0),
+                                  ego_width_m=2.0)
+    assert np.array_equal(image, base.ground)
+    forward = draw_trajectory_front(base, config, 10.0 * t, np.zeros(30), np.zeros(30), np.full(30, 10.0),
+                                    ego_width_m=2.0)
+    changed = np.abs(forward.astype(int) - base.ground.astype(int)).sum(-1) > 30
+    assert changed.sum() > 1000
+    rows = np.flatnonzero(changed.any(1))
+    assert rows.min() > base.camera.intrinsics[1, 2]     # on the ground: below the horizon of a level camera
+
+
+def test_polygons_straddling_the_near_plane_are_clipped_not_wrapped():
+    camera = PinholeCamera(np.array([[500.0, 0, 320], [0, 500.0, 180], [0, 0, 1]]), np.zeros(5), np.eye(4), 640, 360)
+    planes = camera.frustum_planes(0.5)
+    quad = np.array([[-1.0, 1.5, -5.0], [1.0, 1.5, -5.0], [1.0, 1.5, 20.0], [-1.0, 1.5, 20.0]])  # ground, z -5..20
+    ((index, pixels),) = clip_and_project_polygons(camera, [quad], planes)
+    assert index == 0 and np.isfinite(pixels).all()
+    assert pixels[:, 1].max() <= 180 + 500 * 1.5 / 0.5 + 1e-6     # nothing from behind the near plane
+    assert clip_and_project_polygons(camera, [quad - [0, 0, 30.0]], planes) == []
+
+
+def test_front_view_agent_box_sits_where_its_corners_project():
+    scene = straight_road_scene(with_agent=True, camera_from_ego=level_camera_from_ego())
+    config = FrontViewConfig(width_px=640, draw_legend=False)
+    base = render_front_base(scene, config)
+    assert base.agents_mask.any()
+    rows, cols = np.nonzero(base.agents_mask)
+    pixels, _ = base.camera.project_ego_points(np.array([[17.75, 0.95, 0.0], [17.75, -0.95, 1.6]]))
+    assert abs(cols.min() - pixels[:, 0].min()) < 3 and abs(cols.max() - pixels[:, 0].max()) < 3

@@ -1,0 +1,125 @@
+import http.server
+import json
+import threading
+
+import numpy as np
+import pytest
+
+from drivemrp.eval.label_parser import parse_risk_label
+from drivemrp.render.caption_llm import CaptionRewriter, keeps_sections_and_label
+from drivemrp.render.captions import SECTIONS, template_caption
+from drivemrp.render.sample_record import sample_record, scene_facts
+from drivemrp.render.synth_config import CaptionLlmConfig
+from drivemrp.risk_labels import LABELS_IN_ORDER
+from drivemrp.sim.rules_config import RulesConfig
+from drivemrp.sim.scene import index_scene, stack_scenes
+from drivemrp.sim.synthesis import synthesize
+from drivemrp.sim.synthesis_config import CategoryConfig, SimulatorConfig
+
+
+@pytest.fixture(scope="module")
+def records(procedural_scenes):
+    pairs = procedural_scenes[:6]
+    scenes = stack_scenes([s for s, _ in pairs])
+    batch = synthesize(scenes, SimulatorConfig(categories=CategoryConfig(candidates_per_category=8)), RulesConfig(),
+                       seed=3, scene_ids=[m.scene_id for _, m in pairs])
+    out = []
+    for row in range(len(batch)):
+        k = int(batch.arrays["scene_index"][row])
+        scene, meta = index_scene(scenes, k), pairs[k][1]
+        values = {name: value[row] for name, value in batch.arrays.items()}
+        record = sample_record(f"{meta.scene_id}-{row}", values, scene, meta, batch.future_time_s, RulesConfig(),
+                               front_view="front_view.png")
+        out.append((record, scene_facts(scene, meta)))
+    return out
+
+
+def test_every_label_gets_three_sections_and_a_parsable_consistent_risk(records):
+    seen = set()
+    for record, facts in records:
+        caption = template_caption(record, facts)
+        positions = [caption.index(section) for section in SECTIONS]
+        assert positions == sorted(positions)
+        assert parse_risk_label(caption) == record["label"], caption
+        seen.add(record["label"])
+    assert seen == set(LABELS_IN_ORDER)
+
+
+def test_captions_quote_the_numbers_of_the_record(records):
+    for record, facts in records[:40]:
+        caption = template_caption(record, facts)
+        assert f"{record['features']['speed_initial_mps']:.1f}" in caption
+        if record["label"] == "collision":
+            assert str(record["rules"]["collision"]["collision_agent"]["track_id"]) in caption.split(SECTIONS[2])[1]
+
+
+def test_wording_varies_by_id_and_is_deterministic(records):
+    record, facts = records[0]
+    texts = {template_caption({**record, "id": f"sample-{k}"}, facts) for k in range(30)}
+    assert len(texts) >= 5
+    assert template_caption(record, facts) == template_caption(record, facts)
+
+
+class _ChatServer(http.server.BaseHTTPRequestHandler):
+    calls: list = []
+    answer: str = ""
+
+    def do_POST(self):  # noqa: N802 (http.server API)
+        body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
+        type(self).calls.append((self.path, body, self.headers.get("Authorization")))
+        reply = {"choices": [{"message": {"role": "assistant", "content": type(self).answer}}]}
+        data = json.dumps(reply).encode()
+        self.send_response(200)
+        self.send_header("Content-Type", "application/json")
+        self.send_header("Content-Length", str(len(data)))
+        self.end_headers()
+        self.wfile.write(data)
+
+    def log_message(self, *args):
+        pass
+
+
+@pytest.fixture
+def chat_server():
+    _ChatServer.calls = []
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), _ChatServer)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    yield server, _ChatServer
+    server.shutdown()
+
+
+def test_rewrite_through_an_openai_compatible_endpoint_with_cache(chat_server, tmp_path, monkeypatch):
+    server, handler = chat_server
+    handler.answer = ("#Scene description: A calm road.\n#Trajectory analysis: It brakes hard.\n"
+                      "#Trajectory risk: Hard braking. Risk: abnormal deceleration.")
+    monkeypatch.setenv("TEST_CAPTION_KEY", "secret-123")
+    config = CaptionLlmConfig(url=f"http://127.0.0.1:{server.server_port}/v1", model="m", api_key_env="TEST_CAPTION_KEY",
+                              retries=0, timeout_s=5)
+    rewriter = CaptionRewriter(config, tmp_path / "cache")
+    text, source = rewriter.rewrite("s1", "template", "abnormal_deceleration")
+    assert source == "llm" and "Hard braking" in text
+    path, body, auth = handler.calls[0]
+    assert path == "/v1/chat/completions" and body["model"] == "m" and auth == "Bearer secret-123"
+    assert body["messages"][1]["content"] == "template"
+    again, source = rewriter.rewrite("s1", "template", "abnormal_deceleration")
+    assert source == "llm-cache" and again == text and len(handler.calls) == 1
+
+
+def test_rewrite_falls_back_when_the_answer_loses_the_label_or_the_endpoint_is_down(chat_server, tmp_path):
+    server, handler = chat_server
+    handler.answer = "#Scene description: x\n#Trajectory analysis: y\n#Trajectory risk: collision."
+    config = CaptionLlmConfig(url=f"http://127.0.0.1:{server.server_port}/v1", retries=1, timeout_s=5)
+    text, source = CaptionRewriter(config, tmp_path / "a").rewrite("s1", "template", "no_risk")
+    assert (text, source) == ("template", "template-fallback") and len(handler.calls) == 2  # retried once
+    down = CaptionLlmConfig(url="http://127.0.0.1:9/v1", retries=1, timeout_s=1)
+    assert CaptionRewriter(down, tmp_path / "b").rewrite("s2", "template", "no_risk") == ("template",
+                                                                                          "template-fallback")
+
+
+def test_section_check():
+    good = "#Scene description: a\n#Trajectory analysis: b\n#Trajectory risk: Risk: collision."
+    assert keeps_sections_and_label(good, "collision")
+    assert not keeps_sections_and_label(good, "no_risk")
+    assert not keeps_sections_and_label(good.replace("#Trajectory analysis:", ""), "collision")
+    assert np.all([keeps_sections_and_label(good.replace("collision", "illegal lane change"), "illegal_lane_change")])

@@ -1,0 +1,254 @@
+import hashlib
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drivemrp.config import load_config
+from drivemrp.errors import ConfigError, DriveMRPError
+from drivemrp.render.sample_selection import label_quotas, select_scene_samples, split_for_log, unit_quotas
+from drivemrp.render.scene_sources import FolderSource, ProceduralSource
+from drivemrp.render.synth_config import SPLITS, SynthConfig
+from drivemrp.render.synth_job import merge_datasets, run_synth
+from drivemrp.risk_labels import LABELS_IN_ORDER
+from tests.conftest import REPO_ROOT
+
+SMALL = ["dataset.num_samples=30", "dataset.work_units=3", "dataset.scenes_per_batch=4",
+         "simulator.categories.candidates_per_category=6", "bev.width_px=128", "bev.height_px=128",
+         "front_view.width_px=160", "workers=2"]
+
+
+def small_config(*extra):
+    return load_config(SynthConfig, None, SMALL + list(extra))
+
+
+def tree_digest(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reference")
+    config = small_config()
+    summary = run_synth(config, out, ProceduralSource(config.procedural, config.seed), progress=False)
+    return out, summary
+
+
+def test_dataset_layout_counts_and_splits(reference):
+    out, summary = reference
+    assert summary["num_samples"] == 30 and summary["complete"]
+    metadata = json.loads((out / "metadata.json").read_text())
+    totals = {name: sum(metadata["counts"][s][name] for s in SPLITS) for name in LABELS_IN_ORDER}
+    assert totals == {name: 6 for name in LABELS_IN_ORDER}         # the balanced mix, exactly
+    scenes_by_split = {}
+    for split in SPLITS:
+        lines = (out / f"{split}.jsonl").read_text().splitlines()
+        for line in lines:
+            record = json.loads(line)
+            folder = out / split / record["id"]
+            assert sorted(p.name for p in folder.iterdir()) == ["bev.png", "caption.txt", "front_view.png",
+                                                                "trajectory.json"]
+            trajectory = json.loads((folder / "trajectory.json").read_text())
+            assert trajectory["label"] == record["label"] and trajectory["labels"][record["label"]]
+            assert len(trajectory["trajectory"]["waypoints_m"]) == 30
+            assert record["messages"][1]["content"][0]["text"] == (folder / "caption.txt").read_text()
+            scenes_by_split.setdefault(trajectory["scene"]["log_name"], set()).add(split)
+    assert all(len(splits) == 1 for splits in scenes_by_split.values())  # no scene in two splits
+    assert (out / "gallery.png").stat().st_size > 1000
+    assert not list(out.rglob(".tmp-*"))
+
+
+def test_jsonl_loads_with_datasets_and_image_paths_resolve(reference):
+    from datasets import load_dataset
+
+    out, _ = reference
+    files = {s: str(out / f"{s}.jsonl") for s in SPLITS if (out / f"{s}.jsonl").stat().st_size}
+    data = load_dataset("json", data_files=files)
+    assert sum(len(d) for d in data.values()) == 30
+    for split in data:
+        for row in data[split]:
+            assert len(row["images"]) == 2 and all((out / p).is_file() for p in row["images"])
+            assert [c["type"] for c in row["messages"][0]["content"]] == ["image", "image", "text"]
+            assert row["messages"][1]["role"] == "assistant"
+
+
+def test_llamafactory_export(reference):
+    out, _ = reference
+    folder = out / "llamafactory"
+    info = json.loads((folder / "dataset_info.json").read_text())
+    rows = [row for name in info for row in json.loads((folder / info[name]["file_name"]).read_text())]
+    assert len(rows) == 30
+    for row in rows:
+        assert row["messages"][0]["content"].count("<image>") == len(row["images"])
+        assert all((folder / p).resolve().is_file() for p in row["images"])
+
+
+def test_the_eval_stage_reads_the_dataset(reference):
+    from drivemrp.eval.dataset_split import read_split
+
+    out, _ = reference
+    split = next(s for s in SPLITS if (out / f"{s}.jsonl").stat().st_size)
+    references = read_split(out, split)
+    assert len(references) == len((out / f"{split}.jsonl").read_text().splitlines())
+
+
+def test_rerun_resumes_and_changes_nothing(reference, tmp_path):
+    out, _ = reference
+    before = tree_digest(out)
+    config = small_config()
+    summary = run_synth(config, out, ProceduralSource(config.procedural, config.seed), progress=False)
+    assert summary["samples_written_now"] == 0
+    assert tree_digest(out) == before
+
+
+def test_shards_merge_into_the_single_run(reference, tmp_path):
+    out, _ = reference
+    config = small_config()
+    for index in range(2):
+        run_synth(config, tmp_path / f"shard-{index}", ProceduralSource(config.procedural, config.seed),
+                  shard_index=index, num_shards=2, progress=False)
+    merged = tmp_path / "merged"
+    merge_datasets(merged, [tmp_path / "shard-0", tmp_path / "shard-1"])
+    assert tree_digest(merged) == tree_digest(out)
+    with pytest.raises(DriveMRPError, match="units"):
+        merge_datasets(tmp_path / "partial", [tmp_path / "shard-0"])
+
+
+def _synth_command(out: Path) -> list[str]:
+    args = [sys.executable, "-m", "drivemrp.cli", "synth", "--out", str(out), "--no-progress"]
+    for item in SMALL:
+        args += ["--set", item]
+    return args
+
+
+def test_sigkill_at_random_moments_then_resume_gives_the_same_files(reference, tmp_path):
+    out, _ = reference
+    target = tmp_path / "killed"
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    rng = random.Random(11)
+    for _ in range(3):
+        process = subprocess.Popen(_synth_command(target), cwd=REPO_ROOT, env=env, stdout=subprocess.DEVNULL,
+                                   stderr=subprocess.DEVNULL, start_new_session=True)
+        time.sleep(rng.uniform(2.0, 7.0))
+        os.killpg(process.pid, signal.SIGKILL)       # the job and its render workers, mid-write
+        process.wait()
+        for split in SPLITS:
+            for folder in (target / split).glob("*") if (target / split).exists() else []:
+                if not folder.name.startswith(".tmp-"):
+                    assert {"bev.png", "caption.txt", "trajectory.json", "front_view.png"} <= \
+                        {p.name for p in folder.iterdir()}, folder
+    finished = subprocess.run(_synth_command(target), cwd=REPO_ROOT, env=env, capture_output=True, text=True)
+    assert finished.returncode == 0, finished.stderr
+    assert tree_digest(target) == tree_digest(out)
+
+
+def test_label_quotas_and_unit_quotas_add_up():
+    shares = {"no_risk": 0.5, "collision": 0.3, "abnormal_acceleration": 0.2}
+    quotas = label_quotas(101, shares)
+    assert sum(quotas.values()) == 101 and quotas["abnormal_deceleration"] == 0
+    units = [unit_quotas(quotas, u, 7) for u in range(7)]
+    assert {name: sum(u[name] for u in units) for name in quotas} == quotas
+    assert max(sum(u.values()) for u in units) - min(sum(u.values()) for u in units) <= 1
+
+
+def test_splits_by_log_are_deterministic_and_follow_the_ratios():
+    splits = [split_for_log(f"log-{i}", 0, (0.8, 0.1, 0.1)) for i in range(20000)]
+    assert splits == [split_for_log(f"log-{i}", 0, (0.8, 0.1, 0.1)) for i in range(20000)]
+    shares = {s: splits.count(s) / len(splits) for s in SPLITS}
+    assert abs(shares["train"] - 0.8) < 0.01 and abs(shares["test"] - 0.1) < 0.01
+
+
+def test_non_finite_trajectories_are_rejected_not_written():
+    arrays = {"label": np.array([0, 0, 1]), "candidate_index": np.array([0, 1, 2]),
+              "trajectory.x_m": np.array([[0.0, np.nan], [0.0, 1.0], [0.0, 1.0]])}
+    remaining = {"no_risk": 5, "collision": 5}
+    chosen, rejected = select_scene_samples(arrays, np.arange(3), remaining, cap=2)
+    assert chosen == [1, 2] and rejected == {"non-finite trajectory": 1}
+    assert remaining == {"no_risk": 4, "collision": 4}
+
+
+def test_unwritable_output_and_bad_config_are_clear_errors(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    config = small_config()
+    with pytest.raises(DriveMRPError, match="not writable"):
+        run_synth(config, blocker / "dataset", ProceduralSource(config.procedural, 0), progress=False)
+    with pytest.raises(ConfigError, match="dataset.*split_ratios.*sum to 1"):
+        small_config("dataset.split_ratios=[0.5, 0.5, 0.5]")
+    with pytest.raises(ConfigError, match="label_mix"):
+        small_config("dataset.label_mix={crash: 1.0}")
+    with pytest.raises(DriveMRPError, match="another config"):
+        out = tmp_path / "a"
+        run_synth(small_config("dataset.num_samples=3", "dataset.work_units=1"), out,
+                  ProceduralSource(config.procedural, 0), progress=False)
+        run_synth(small_config("dataset.num_samples=4", "dataset.work_units=1"), out,
+                  ProceduralSource(config.procedural, 0), progress=False)
+
+
+def _scene_folder_with_images(folder: Path, procedural_scenes, *, missing: set[int]):
+    import dataclasses
+
+    import cv2
+
+    from drivemrp.sim.scene import stack_scenes
+    from drivemrp.sim.scene_io import write_scene_shard
+
+    pairs = procedural_scenes[:4]
+    metas = []
+    for k, (_, meta) in enumerate(pairs):
+        image_path = f"images/{meta.scene_id}.jpg"
+        if k not in missing:
+            (folder / "images").mkdir(parents=True, exist_ok=True)
+            cv2.imwrite(str(folder / image_path), np.full((1080, 1920, 3), 90, np.uint8))
+        metas.append(dataclasses.replace(meta, camera_image_path=image_path, source="test"))
+    write_scene_shard(folder / "scenes-00000.npz", stack_scenes([s for s, _ in pairs]), metas)
+
+
+def test_missing_camera_images_skip_or_write_without_front_view(tmp_path, procedural_scenes):
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    _scene_folder_with_images(folder, procedural_scenes, missing={0, 1, 2, 3})
+    extra = ["dataset.num_samples=5", "dataset.work_units=1"]
+    summary = run_synth(small_config(*extra), tmp_path / "skip", FolderSource(folder), progress=False)
+    assert summary["num_samples"] == 0
+    errors = [json.loads(line) for line in (tmp_path / "skip" / "errors.jsonl").read_text().splitlines()]
+    assert len(errors) == 4 and all(e["reason"] == "camera image missing" for e in errors)
+    summary = run_synth(small_config(*extra, "dataset.missing_camera_image=no_front_view"), tmp_path / "nofront",
+                        FolderSource(folder), progress=False)
+    assert summary["num_samples"] == 5
+    metadata = json.loads((tmp_path / "nofront" / "metadata.json").read_text())
+    assert metadata["samples_without_front_view"] == 5
+    record = json.loads((tmp_path / "nofront" / "train.jsonl").read_text().splitlines()[0]) if \
+        (tmp_path / "nofront" / "train.jsonl").stat().st_size else None
+    if record:
+        assert len(record["images"]) == 1 and [c["type"] for c in record["messages"][0]["content"]] == ["image", "text"]
+
+
+def test_real_camera_images_are_drawn_on(tmp_path, procedural_scenes):
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    _scene_folder_with_images(folder, procedural_scenes, missing=set())
+    out = tmp_path / "real"
+    run_synth(small_config("dataset.num_samples=5", "dataset.work_units=1"), out, FolderSource(folder),
+              progress=False)
+    import cv2
+
+    front = cv2.imread(str(next(out.rglob("front_view.png"))))
+    # The flat grey photo (90) shows through wherever the ribbon is not: no synthetic sky or road.
+    assert (np.abs(front.astype(int) - 90).max(-1) <= 2).mean() > 0.5
+
+
+def test_unreachable_caption_endpoint_falls_back_and_is_counted(tmp_path):
+    config = small_config("dataset.num_samples=4", "dataset.work_units=1", "caption_llm.url=http://127.0.0.1:9/v1",
+                          "caption_llm.retries=0", "caption_llm.timeout_s=1")
+    run_synth(config, tmp_path / "ds", ProceduralSource(config.procedural, 0), progress=False)
+    metadata = json.loads((tmp_path / "ds" / "metadata.json").read_text())
+    assert metadata["caption_sources"] == {"template-fallback": 4}
