@@ -207,7 +207,8 @@ def render_bev_base(scene: Scene, config: BevConfig) -> np.ndarray:
                     np.asarray(agents.length_m, np.float64)[present], np.asarray(agents.width_m, np.float64)[present],
                     colours)
     if config.draw_agent_ids and len(present):
-        pixels = canvas.to_px(np.stack([np.asarray(agents.x_m)[present, now], np.asarray(agents.y_m)[present, now]], -1))
+        xy_now = np.stack([np.asarray(agents.x_m)[present, now], np.asarray(agents.y_m)[present, now]], -1)
+        pixels = canvas.to_px(xy_now)
         inside = (pixels[:, 0] >= 0) & (pixels[:, 0] < config.width_px) & (pixels[:, 1] >= 0) & \
                  (pixels[:, 1] < config.height_px)
         for (col, row), track_id in zip(pixels[inside], np.asarray(agents.track_id)[present][inside]):

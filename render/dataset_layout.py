@@ -102,11 +102,24 @@ def write_metadata(out_dir: Path, summaries: list[dict], *, config: dict, source
     return metadata
 
 
-def write_gallery(out_dir: Path, summaries: list[dict], *, per_label: int = 2, tile_height_px: int = 224) -> Path:
-    """``gallery.png``: per label, the first samples (by id) as BEV + front view side by side."""
-    rows = []
+def _gallery_picks(summaries: list[dict], per_label: int) -> dict[str, list[dict]]:
+    """Per label, samples from scenes not shown yet (spread over the id order), so the rows differ."""
+    shown, picks = set(), {}
     for name in LABELS_IN_ORDER:
-        mine = [s for s in summaries if s["label"] == name][:per_label]
+        mine = [s for s in summaries if s["label"] == name]
+        step = max(1, len(mine) // (4 * per_label))
+        fresh = [s for s in mine[::step] if s["scene_id"] not in shown] or mine
+        picks[name] = fresh[:per_label]
+        shown.update(s["scene_id"] for s in picks[name])
+    return picks
+
+
+def write_gallery(out_dir: Path, summaries: list[dict], *, per_label: int = 2, tile_height_px: int = 224) -> Path:
+    """``gallery.png``: per label, a few samples of different scenes as BEV + front view side by side."""
+    rows = []
+    picks = _gallery_picks(summaries, per_label)
+    for name in LABELS_IN_ORDER:
+        mine = picks[name]
         tiles = []
         for summary in mine:
             for path in summary["images"][:2]:
@@ -115,9 +128,10 @@ def write_gallery(out_dir: Path, summaries: list[dict], *, per_label: int = 2, t
                     scale = tile_height_px / image.shape[0]
                     tiles.append(cv2.resize(image, (max(1, int(image.shape[1] * scale)), tile_height_px),
                                             interpolation=cv2.INTER_AREA))
-        label_tile = np.full((tile_height_px, 170, 3), 30, np.uint8)
-        cv2.putText(label_tile, LABEL_WORDS[name], (8, tile_height_px // 2), cv2.FONT_HERSHEY_SIMPLEX, 0.55,
-                    (240, 240, 240), 1, cv2.LINE_AA)
+        label_tile = np.full((tile_height_px, 150, 3), 30, np.uint8)
+        for line_number, word in enumerate(LABEL_WORDS[name].split()):
+            cv2.putText(label_tile, word, (8, tile_height_px // 2 + 24 * line_number), cv2.FONT_HERSHEY_SIMPLEX,
+                        0.6, (240, 240, 240), 1, cv2.LINE_AA)
         rows.append(np.hstack([label_tile] + tiles) if tiles else label_tile)
     width = max(r.shape[1] for r in rows)
     grid = np.vstack([np.pad(r, ((0, 4), (0, width - r.shape[1]), (0, 0))) for r in rows])

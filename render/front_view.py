@@ -86,7 +86,8 @@ def _on_ground(xy: np.ndarray) -> np.ndarray:
 def _draw_markings(image, camera, planes, scene: Scene, config: FrontViewConfig) -> None:
     road = scene.road_map
     valid = np.asarray(road.line_valid)
-    starts, ends = np.asarray(road.line_start_xy_m, np.float64)[valid], np.asarray(road.line_end_xy_m, np.float64)[valid]
+    starts = np.asarray(road.line_start_xy_m, np.float64)[valid]
+    ends = np.asarray(road.line_end_xy_m, np.float64)[valid]
     types, ids = np.asarray(road.line_type)[valid], np.asarray(road.line_id)[valid]
     for line_type in (LineType.ROAD_EDGE, LineType.SOLID, LineType.DOUBLE_SOLID, LineType.DASHED, LineType.STOP_LINE):
         mine = types == line_type
@@ -201,8 +202,13 @@ def render_front_base(scene: Scene, config: FrontViewConfig, image: np.ndarray |
 
 
 def draw_trajectory_front(base: FrontViewBase, config: FrontViewConfig, x_m: np.ndarray, y_m: np.ndarray,
-                          heading_rad: np.ndarray, speed_mps: np.ndarray, *, ego_width_m: float) -> np.ndarray:
-    """A new image: the base with the trajectory ``(F,)`` (rear-axle poses after t0) projected in."""
+                          heading_rad: np.ndarray, speed_mps: np.ndarray, *, ego_width_m: float,
+                          ego_length_m: float | None = None, rear_axle_to_center_m: float = 0.0) -> np.ndarray:
+    """A new image: the base with the trajectory ``(F,)`` (rear-axle poses after t0) projected in.
+
+    With ``ego_length_m`` the ego's footprint at the last pose is drawn too (as in the BEV), so that a short
+    plan, e.g. braking to a stop, still shows where the ego ends up beyond the bonnet.
+    """
     camera = base.camera
     planes = camera.frustum_planes(config.near_plane_m)
     xy = np.stack([np.r_[0.0, x_m], np.r_[0.0, y_m]], -1).astype(np.float64)
@@ -213,6 +219,11 @@ def draw_trajectory_front(base: FrontViewBase, config: FrontViewConfig, x_m: np.
     normal = np.stack([-np.sin(heading), np.cos(heading)], -1) * half
     left, right = xy + normal, xy - normal
     quads = np.stack([left[:-1], left[1:], right[1:], right[:-1]], 1)                # (F, 4, 2)
+    if ego_length_m is not None:
+        centre = xy[-1] + rear_axle_to_center_m * np.array([np.cos(heading[-1]), np.sin(heading[-1])])
+        footprint = box_outline(centre[0], centre[1], heading[-1], ego_length_m, ego_width_m)
+        quads = np.concatenate([quads, footprint[None]])
+        colours = np.concatenate([colours, colours[-1:]])
     quads_cam = camera.to_camera(_on_ground(quads))
     overlay = base.ground.copy()
     for k, pixels in clip_and_project_polygons(camera, list(quads_cam), planes):

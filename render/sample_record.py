@@ -42,8 +42,9 @@ def _agent(scene: Scene, index: int) -> dict | None:
 def _reasons(row: dict, dt_s: float, rules) -> list[str]:
     reasons = []
     if row["collision.collision"]:
+        first_s = (row["collision.first_collision_step"] + 1) * dt_s
         reasons.append(f"collision: footprint within {rules.collision_margin_m} m of agent "
-                       f"{row['collision.collision_track_id']} at t={(row['collision.first_collision_step'] + 1) * dt_s:.1f} s")
+                       f"{row['collision.collision_track_id']} at t={first_s:.1f} s")
     if row["line.crossed"]:
         reasons.append(f"illegal_lane_change: crosses a {LINE_WORDS[LineType(int(row['line.crossed_line_type']))]} "
                        f"at t={(row['line.first_cross_step'] + 1) * dt_s:.1f} s")

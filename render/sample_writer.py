@@ -118,7 +118,9 @@ def render_scene_task(task: SceneTask) -> list[dict]:
             if front_base is not None:
                 front = draw_trajectory_front(front_base, config.front_view, row["trajectory.x_m"],
                                               row["trajectory.y_m"], row["trajectory.heading_rad"],
-                                              row["trajectory.speed_mps"], ego_width_m=float(ego.width_m))
+                                              row["trajectory.speed_mps"], ego_width_m=float(ego.width_m),
+                                              ego_length_m=float(ego.length_m),
+                                              rear_axle_to_center_m=float(ego.rear_axle_to_center_m))
             record = sample_record(sample_id, row, scene, meta, task.future_time_s, config.rules,
                                    front_view="front_view.png" if front is not None else None)
             caption, source = template_caption(record, facts), "template"

@@ -29,7 +29,7 @@ import numpy as np
 from drivemrp.atomic_io import atomic_write_text, remove_stale_temp_dirs
 from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError
-from drivemrp.render.dataset_layout import (split_label_counts, write_gallery, write_llamafactory, write_metadata,
+from drivemrp.render.dataset_layout import (write_gallery, write_llamafactory, write_metadata,
                                             write_split_files)
 from drivemrp.render.sample_selection import (label_quotas, sample_id, select_scene_samples, split_for_log,
                                               unit_quotas)

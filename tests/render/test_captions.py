@@ -94,8 +94,8 @@ def test_rewrite_through_an_openai_compatible_endpoint_with_cache(chat_server, t
     handler.answer = ("#Scene description: A calm road.\n#Trajectory analysis: It brakes hard.\n"
                       "#Trajectory risk: Hard braking. Risk: abnormal deceleration.")
     monkeypatch.setenv("TEST_CAPTION_KEY", "secret-123")
-    config = CaptionLlmConfig(url=f"http://127.0.0.1:{server.server_port}/v1", model="m", api_key_env="TEST_CAPTION_KEY",
-                              retries=0, timeout_s=5)
+    config = CaptionLlmConfig(url=f"http://127.0.0.1:{server.server_port}/v1", model="m",
+                              api_key_env="TEST_CAPTION_KEY", retries=0, timeout_s=5)
     rewriter = CaptionRewriter(config, tmp_path / "cache")
     text, source = rewriter.rewrite("s1", "template", "abnormal_deceleration")
     assert source == "llm" and "Hard braking" in text
