@@ -252,3 +252,41 @@ def test_unreachable_caption_endpoint_falls_back_and_is_counted(tmp_path):
     run_synth(config, tmp_path / "ds", ProceduralSource(config.procedural, 0), progress=False)
     metadata = json.loads((tmp_path / "ds" / "metadata.json").read_text())
     assert metadata["caption_sources"] == {"template-fallback": 4}
+
+
+def test_a_full_disk_stops_the_worker_and_leaves_no_partial_folder(tmp_path, procedural_scenes, monkeypatch):
+    import contextlib
+    import errno
+
+    from drivemrp.render import sample_writer
+    from drivemrp.sim.scene import index_scene, stack_scenes
+    from drivemrp.sim.synthesis import synthesize
+
+    config = small_config()
+    scene, meta = procedural_scenes[0]
+    batch = synthesize(stack_scenes([scene]), config.simulator, config.rules, seed=0, scene_ids=[meta.scene_id])
+    rows = [{name: value[r] for name, value in batch.arrays.items()} for r in range(2)]
+    task = sample_writer.SceneTask(scene=index_scene(stack_scenes([scene]), 0), meta=meta, split="train",
+                                   sample_ids=["a", "b"], rows=rows, future_time_s=batch.future_time_s,
+                                   front_view=True, image_path=None)
+    sample_writer.init_worker(config, str(tmp_path))
+
+    @contextlib.contextmanager
+    def full_disk(path):
+        tmp = path.parent / ".tmp-x"
+        tmp.mkdir(parents=True)
+        try:
+            yield tmp
+            raise OSError(errno.ENOSPC, "No space left on device")
+        finally:
+            import shutil
+
+            shutil.rmtree(tmp)
+
+    monkeypatch.setattr(sample_writer, "atomic_directory", full_disk)
+    with pytest.raises(OSError, match="No space"):
+        sample_writer.render_scene_task(task)
+    assert list((tmp_path / "train").iterdir()) == []
+    monkeypatch.undo()
+    results = sample_writer.render_scene_task(task)          # space again: the same task writes both samples
+    assert [r["id"] for r in results] == ["a", "b"]
