@@ -20,3 +20,16 @@ def cpu_model() -> str:
 def describe_machine() -> dict:
     return {"cpu": cpu_model(), "cores": os.cpu_count(), "python": platform.python_version(),
             "platform": platform.platform()}
+
+
+def print_bench_report(result: dict, lines: list[str], *, as_json: bool, note: str = "") -> int:
+    """Print the machine, the figure lines and, with ``as_json``, ``result`` as one JSON line; exit code 0."""
+    import json
+
+    machine = result["machine"]
+    print(f"machine: {machine['cpu']}, {machine['cores']} cores, Python {machine['python']}{note}")
+    for line in lines:
+        print(line)
+    if as_json:
+        print(json.dumps(result))
+    return 0

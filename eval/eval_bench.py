@@ -5,7 +5,6 @@ Target (issue 7): 2,000 samples in <= 60 s on 2 cores, BERTScore batched with th
 
 from __future__ import annotations
 
-import json
 import tempfile
 import time
 from pathlib import Path
@@ -16,7 +15,7 @@ from drivemrp.eval.baselines import write_predictions
 from drivemrp.eval.report import evaluate
 from drivemrp.eval.synthetic_split import caption_for, write_synthetic_split
 from drivemrp.eval.text_metrics import bertscore_f1
-from drivemrp.machine import describe_machine
+from drivemrp.machine import describe_machine, print_bench_report
 
 
 def run_eval_bench(*, num_samples: int, as_json: bool) -> int:
@@ -51,11 +50,8 @@ def run_eval_bench(*, num_samples: int, as_json: bool) -> int:
               "bertscore_batched_ms_per_sample": round(1000 * batched_per_sample, 2),
               "speedup_batched_bertscore": round(unbatched_per_sample / batched_per_sample, 1),
               "accuracy": round(report["methods"]["preds"]["accuracy"], 2)}
-    print(f"machine: {machine['cpu']}, {machine['cores']} cores")
-    print(f"every metric (ROUGE, BERTScore, risk), report and plots for {num_samples} samples: {seconds:.1f} s "
-          f"({result['samples_per_s']:.0f} samples/s; target: 2,000 in 60 s)")
-    print(f"BERTScore per sample: batched {result['bertscore_batched_ms_per_sample']} ms vs one at a time "
-          f"{result['bertscore_unbatched_ms_per_sample']} ms ({result['speedup_batched_bertscore']}x)")
-    if as_json:
-        print(json.dumps(result))
-    return 0
+    return print_bench_report(result, [
+        f"every metric (ROUGE, BERTScore, risk), report and plots for {num_samples} samples: {seconds:.1f} s "
+        f"({result['samples_per_s']:.0f} samples/s; target: 2,000 in 60 s)",
+        f"BERTScore per sample: batched {result['bertscore_batched_ms_per_sample']} ms vs one at a time "
+        f"{result['bertscore_unbatched_ms_per_sample']} ms ({result['speedup_batched_bertscore']}x)"], as_json=as_json)

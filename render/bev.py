@@ -189,11 +189,10 @@ def render_bev_base(scene: Scene, config: BevConfig) -> np.ndarray:
                 if v.sum() >= 3]
     if polygons:
         cv2.fillPoly(image, polygons, DRIVABLE, cv2.LINE_AA, _SHIFT)
-    stripes = [canvas.to_fixed(stripe) for p, v in zip(np.asarray(road.crosswalk_xy_m, np.float64),
-                                                       np.asarray(road.crosswalk_valid)) if v.sum() >= 3
-               for stripe in crosswalk_stripes(p[v])]
+    stripes = [crosswalk_stripes(p[v]) for p, v in zip(np.asarray(road.crosswalk_xy_m, np.float64),
+                                                       np.asarray(road.crosswalk_valid)) if v.sum() >= 3]
     if stripes:
-        cv2.fillPoly(image, stripes, CROSSWALK, cv2.LINE_AA, _SHIFT)
+        cv2.fillPoly(image, list(canvas.to_fixed(np.concatenate(stripes))), CROSSWALK, cv2.LINE_AA, _SHIFT)
     draw_lines(image, canvas, scene)
 
     agents, now = scene.agents, scene.current_index

@@ -21,7 +21,8 @@ import functools
 import cv2
 import numpy as np
 
-from drivemrp.render.bev import AGENT_COLOURS, box_outline, crosswalk_stripes, dash_pieces, line_arc_starts
+from drivemrp.render.bev import (AGENT_COLOURS, ROAD_EDGE, STOP_LINE, WHITE, YELLOW, box_outline, crosswalk_stripes,
+                                 dash_pieces, line_arc_starts)
 from drivemrp.render.camera_projection import PinholeCamera, clip_and_project_polygons
 from drivemrp.render.render_config import FrontViewConfig
 from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
@@ -32,10 +33,7 @@ _SCALE = 1 << _SHIFT
 SKY_TOP, SKY_HORIZON = np.array([200, 150, 95]), np.array([235, 215, 190])
 GROUND = (70, 95, 80)
 ASPHALT = (92, 92, 96)
-MARKING = (235, 235, 235)
-YELLOW = (0, 200, 255)
-EDGE = (60, 140, 200)
-STOP = (60, 60, 230)
+MARKING, EDGE, STOP = WHITE, ROAD_EDGE, STOP_LINE   # the BEV's paint colours
 _LINE_WIDTH_M = 0.15
 
 

@@ -13,13 +13,12 @@ job with a single render process. Target: >= 100 samples/s on 2 cores.
 from __future__ import annotations
 
 import dataclasses
-import json
 import tempfile
 import time
 
 import numpy as np
 
-from drivemrp.machine import describe_machine
+from drivemrp.machine import describe_machine, print_bench_report
 
 TARGET_BEV_SPEEDUP = 20.0
 TARGET_SAMPLES_PER_S = 100.0
@@ -72,40 +71,34 @@ def run_render_bench(*, num_samples: int, as_json: bool) -> int:
                             rear_axle_to_center_m=float(scene.ego.rear_axle_to_center_m))
         return image
 
-    bev_full(*samples[0])
-    start = time.perf_counter()
-    for scene, row in samples:
-        bev_full(scene, row)
-    bev_full_s = time.perf_counter() - start
-
-    start = time.perf_counter()
-    cache = {}
-    for scene, row in samples:
-        key = id(scene)
-        if key not in cache:
-            cache = {key: render_bev_base(scene, bev_config)}
-        image = cache[key].copy()
+    def bev_draw(base, scene, row):
+        image = base.copy()
         x, y, h, v = traj(row)
         draw_trajectory_bev(image, bev_config, x, y, h, v, ego_length_m=float(scene.ego.length_m),
                             ego_width_m=float(scene.ego.width_m),
                             rear_axle_to_center_m=float(scene.ego.rear_axle_to_center_m))
-    bev_cached_s = time.perf_counter() - start
+        return image
 
-    start = time.perf_counter()
-    for scene, row in samples:
+    def front_draw(base, scene, row):
         x, y, h, v = traj(row)
-        draw_trajectory_front(render_front_base(scene, front_config), front_config, x, y, h, v,
-                              ego_width_m=float(scene.ego.width_m))
-    front_full_s = time.perf_counter() - start
-    start = time.perf_counter()
-    cache = {}
-    for scene, row in samples:
-        key = id(scene)
-        if key not in cache:
-            cache = {key: render_front_base(scene, front_config)}
-        x, y, h, v = traj(row)
-        draw_trajectory_front(cache[key], front_config, x, y, h, v, ego_width_m=float(scene.ego.width_m))
-    front_cached_s = time.perf_counter() - start
+        return draw_trajectory_front(base, front_config, x, y, h, v, ego_width_m=float(scene.ego.width_m),
+                                     ego_length_m=float(scene.ego.length_m),
+                                     rear_axle_to_center_m=float(scene.ego.rear_axle_to_center_m))
+
+    def timed(make_base, draw, *, cache_per_scene: bool) -> float:
+        """Seconds to draw every sample; the scene's base is drawn once per scene or once per sample."""
+        draw(make_base(samples[0][0]), *samples[0])      # warm-up outside the timing
+        start, cached = time.perf_counter(), {}
+        for scene, row in samples:
+            if not cache_per_scene or id(scene) not in cached:
+                cached = {id(scene): make_base(scene)}
+            draw(cached[id(scene)], scene, row)
+        return time.perf_counter() - start
+
+    bev_full_s = timed(lambda s: render_bev_base(s, bev_config), bev_draw, cache_per_scene=False)
+    bev_cached_s = timed(lambda s: render_bev_base(s, bev_config), bev_draw, cache_per_scene=True)
+    front_full_s = timed(lambda s: render_front_base(s, front_config), front_draw, cache_per_scene=False)
+    front_cached_s = timed(lambda s: render_front_base(s, front_config), front_draw, cache_per_scene=True)
 
     baseline_samples = samples[: max(10, num_samples // 10)]
     render_bev_matplotlib(baseline_samples[0][0], bev_config, *traj(baseline_samples[0][1])[:2],
@@ -127,16 +120,14 @@ def run_render_bench(*, num_samples: int, as_json: bool) -> int:
               "baseline_matplotlib_bev_images_per_s": round(mpl_rate, 2),
               "bev_speedup_vs_matplotlib": round(bev_rate / mpl_rate, 1),
               "target_bev_speedup": TARGET_BEV_SPEEDUP}
-    print(f"machine: {machine['cpu']}, {machine['cores']} cores, Python {machine['python']}; one process")
-    print(f"BEV (OpenCV, {bev_config.width_px}x{bev_config.height_px}): {bev_rate:8.1f} images/s whole, "
-          f"{result['bev_images_per_s_layout_cached']:8.1f} images/s with the scene layout drawn once")
-    print(f"front view ({front_config.width_px} px wide): {result['front_views_per_s']:8.1f} views/s whole, "
-          f"{result['front_views_per_s_layout_cached']:8.1f} views/s with the scene view drawn once")
-    print(f"baseline BEV (matplotlib Agg): {mpl_rate:8.2f} images/s -> OpenCV is "
-          f"{result['bev_speedup_vs_matplotlib']:.1f}x faster (target {TARGET_BEV_SPEEDUP:.0f}x)")
-    if as_json:
-        print(json.dumps(result))
-    return 0
+    return print_bench_report(result, [
+        f"BEV (OpenCV, {bev_config.width_px}x{bev_config.height_px}): {bev_rate:8.1f} images/s whole, "
+        f"{result['bev_images_per_s_layout_cached']:8.1f} images/s with the scene layout drawn once",
+        f"front view ({front_config.width_px} px wide): {result['front_views_per_s']:8.1f} views/s whole, "
+        f"{result['front_views_per_s_layout_cached']:8.1f} views/s with the scene view drawn once",
+        f"baseline BEV (matplotlib Agg): {mpl_rate:8.2f} images/s -> OpenCV is "
+        f"{result['bev_speedup_vs_matplotlib']:.1f}x faster (target {TARGET_BEV_SPEEDUP:.0f}x)"],
+        as_json=as_json, note="; one process")
 
 
 def run_synth_bench(config, *, num_samples: int, out_dir, as_json: bool) -> int:
@@ -163,13 +154,10 @@ def run_synth_bench(config, *, num_samples: int, out_dir, as_json: bool) -> int:
               "baseline_one_render_process": results["baseline"], "speedup_vs_baseline": round(rate / baseline_rate, 2),
               "target_samples_per_s": TARGET_SAMPLES_PER_S, "ratio_to_target": round(rate / TARGET_SAMPLES_PER_S, 2),
               "seconds_for_10k_samples_estimate": round(10000 / rate, 1)}
-    print(f"machine: {machine['cpu']}, {machine['cores']} cores, Python {machine['python']}")
-    print(f"baseline, one render process: {baseline_rate:8.1f} samples/s "
-          f"({results['baseline']['samples']} samples in {results['baseline']['seconds']} s)")
-    print(f"synth, {workers} render processes: {rate:8.1f} samples/s ({results['synth']['samples']} samples in "
-          f"{results['synth']['seconds']} s, start-up and compilation included)")
-    print(f"speedup vs baseline: {result['speedup_vs_baseline']:.2f}x; vs the {TARGET_SAMPLES_PER_S:.0f} samples/s "
-          f"target: {result['ratio_to_target']:.2f}x")
-    if as_json:
-        print(json.dumps(result))
-    return 0
+    return print_bench_report(result, [
+        f"baseline, one render process: {baseline_rate:8.1f} samples/s "
+        f"({results['baseline']['samples']} samples in {results['baseline']['seconds']} s)",
+        f"synth, {workers} render processes: {rate:8.1f} samples/s ({results['synth']['samples']} samples in "
+        f"{results['synth']['seconds']} s, start-up and compilation included)",
+        f"speedup vs baseline: {result['speedup_vs_baseline']:.2f}x; vs the {TARGET_SAMPLES_PER_S:.0f} samples/s "
+        f"target: {result['ratio_to_target']:.2f}x"], as_json=as_json)

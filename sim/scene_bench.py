@@ -7,14 +7,13 @@ files on disk, atomic writes). Target (issue 2): >= 200 scenes/s on 2 cores.
 
 from __future__ import annotations
 
-import json
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from drivemrp.machine import describe_machine
+from drivemrp.machine import describe_machine, print_bench_report
 from drivemrp.sim.procedural.config import ProceduralSceneConfig
 from drivemrp.sim.procedural.generator import generate_scene
 from drivemrp.sim.scene_generation_job import generate_scene_files
@@ -49,12 +48,9 @@ def run_scene_bench(config: ProceduralSceneConfig, *, num_scenes: int, workers: 
         "bytes_per_scene": int(size_bytes / max(summary.scenes_written, 1)),
         "numpy": np.__version__,
     }
-    print(f"machine: {machine['cpu']}, {machine['cores']} cores, Python {machine['python']}")
-    print(f"baseline, one process, generate + validate: {baseline_rate:8.1f} scenes/s ({baseline_count} scenes)")
-    print(f"scenes generate job, {result['workers']} workers, files on disk: {job_rate:8.1f} scenes/s "
-          f"({num_scenes} scenes, {result['bytes_per_scene'] / 1024:.0f} KiB per scene)")
-    print(f"speedup vs one process: {result['speedup_vs_one_process']:.2f}x; "
-          f"vs the {TARGET_SCENES_PER_S:.0f} scenes/s target: {result['ratio_to_target']:.2f}x")
-    if as_json:
-        print(json.dumps(result))
-    return 0
+    return print_bench_report(result, [
+        f"baseline, one process, generate + validate: {baseline_rate:8.1f} scenes/s ({baseline_count} scenes)",
+        f"scenes generate job, {result['workers']} workers, files on disk: {job_rate:8.1f} scenes/s "
+        f"({num_scenes} scenes, {result['bytes_per_scene'] / 1024:.0f} KiB per scene)",
+        f"speedup vs one process: {result['speedup_vs_one_process']:.2f}x; "
+        f"vs the {TARGET_SCENES_PER_S:.0f} scenes/s target: {result['ratio_to_target']:.2f}x"], as_json=as_json)
