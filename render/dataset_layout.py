@@ -22,25 +22,16 @@ import cv2
 import numpy as np
 
 from drivemrp.atomic_io import atomic_write_bytes, atomic_write_text
+from drivemrp.prompts import risk_prompt
 from drivemrp.risk_labels import LABEL_WORDS, LABELS_IN_ORDER
 from drivemrp.render.synth_config import SPLITS
 
 DATASET_FORMAT = "drivemrp-dataset"
 DATASET_VERSION = 1
 
-PROMPT_BOTH = ("The first image is a bird's-eye-view layout of a driving scene centred on the ego vehicle (green box, "
-               "heading up); the second is the ego's front camera view. The ego's planned trajectory for the next "
-               "3 seconds is drawn in both, coloured by speed (blue slow, red fast; see the scale). ")
-PROMPT_BEV_ONLY = ("The image is a bird's-eye-view layout of a driving scene centred on the ego vehicle (green box, "
-                   "heading up), with the ego's planned trajectory for the next 3 seconds coloured by speed "
-                   "(blue slow, red fast; see the scale). ")
-PROMPT_TASK = ("Describe the scene, analyse the planned trajectory, and judge its risk as exactly one of: "
-               + ", ".join(LABEL_WORDS[n] for n in LABELS_IN_ORDER) + ". Answer in three sections: "
-               "#Scene description:, #Trajectory analysis:, #Trajectory risk:.")
-
-
 def prompt_for(num_images: int) -> str:
-    return (PROMPT_BOTH if num_images >= 2 else PROMPT_BEV_ONLY) + PROMPT_TASK
+    """The dataset's prompt: BEV and front view, or the BEV alone where a sample has no front view."""
+    return risk_prompt(bev=True, front_view=num_images >= 2)
 
 
 def conversation(summary: dict) -> dict:

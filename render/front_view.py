@@ -199,6 +199,14 @@ def render_front_base(scene: Scene, config: FrontViewConfig, image: np.ndarray |
     return base
 
 
+def compose_front_base(base: FrontViewBase) -> np.ndarray:
+    """The scene's front view without a trajectory: the ground with the agents over it."""
+    out = base.ground.copy()
+    if base.agents is not None:
+        cv2.copyTo(base.agents, base.agents_mask, out)
+    return out
+
+
 def draw_trajectory_front(base: FrontViewBase, config: FrontViewConfig, x_m: np.ndarray, y_m: np.ndarray,
                           heading_rad: np.ndarray, speed_mps: np.ndarray, *, ego_width_m: float,
                           ego_length_m: float | None = None, rear_axle_to_center_m: float = 0.0) -> np.ndarray:

@@ -20,7 +20,7 @@ import numpy as np
 from drivemrp.atomic_io import atomic_directory
 from drivemrp.render.bev import draw_trajectory_bev, render_bev_base
 from drivemrp.render.captions import template_caption
-from drivemrp.render.front_view import draw_trajectory_front, render_front_base
+from drivemrp.render.front_view import compose_front_base, draw_trajectory_front, render_front_base
 from drivemrp.render.sample_record import sample_record, scene_facts
 from drivemrp.render.synth_config import SynthConfig
 from drivemrp.sim.scene import Scene, SceneMeta
@@ -133,6 +133,11 @@ def render_scene_task(task: SceneTask) -> list[dict]:
                     (tmp / "front_view.png").write_bytes(_png(front, config.dataset.png_compression))
                 (tmp / "trajectory.json").write_text(json.dumps(record, indent=1, sort_keys=True), encoding="utf-8")
                 (tmp / "caption.txt").write_text(caption, encoding="utf-8")
+                if config.dataset.write_plain_images:
+                    (tmp / "bev_plain.png").write_bytes(_png(bev_base, config.dataset.png_compression))
+                    if front is not None:
+                        (tmp / "front_view_plain.png").write_bytes(
+                            _png(compose_front_base(front_base), config.dataset.png_compression))
             results.append(_summary(sample_id, task.split, meta, record["label"], caption, front is not None, source))
         except (ValueError, RuntimeError, OSError, KeyError) as exc:
             if isinstance(exc, OSError) and exc.errno in (28, 13, 30):  # ENOSPC, EACCES, EROFS: stop the run

@@ -13,6 +13,7 @@ dataset:  # How many samples, which label mix, which splits.
   scenes_per_batch: 16  # scenes per simulator call; [1, 4096]
   missing_camera_image: skip  # a scene whose camera image file is missing: skip it, or write samples without a front view
   png_compression: 1  # PNG zlib level (1 = fast, 9 = small); [0, 9]
+  write_plain_images: false  # also bev_plain.png / front_view_plain.png without the trajectory (for training on numeric waypoints instead of the drawing)
 bev:  # The top-down layout: ego-frame, heading up, the ego low in the picture so the horizon fits ahead.
   width_px: 448  # [64, 4096]
   height_px: 448  # [64, 4096]

@@ -1,0 +1,39 @@
+"""The user prompt of the dataset and of training / prediction (no stage imports: render and vlm share it).
+
+The wording is ours. It says what the images show, asks for the three
+sections and one of the five risks. For the "VLM reads coordinates"
+ablation the trajectory is written as waypoints instead of being drawn.
+"""
+
+from __future__ import annotations
+
+from drivemrp.risk_labels import LABEL_WORDS, LABELS_IN_ORDER
+
+_BEV = ("a bird's-eye-view layout of a driving scene centred on the ego vehicle (green box, heading up)")
+_FRONT = "the ego's front camera view"
+_DRAWN = ("The ego's planned trajectory for the next 3 seconds is drawn in {where}, coloured by speed (blue slow, "
+          "red fast; see the scale). ")
+TASK = ("Describe the scene, analyse the planned trajectory, and judge its risk as exactly one of: "
+        + ", ".join(LABEL_WORDS[n] for n in LABELS_IN_ORDER) + ". Answer in three sections: "
+        "#Scene description:, #Trajectory analysis:, #Trajectory risk:.")
+
+
+def risk_prompt(*, bev: bool = True, front_view: bool = True, waypoints_text: str | None = None) -> str:
+    """The prompt for the given images; ``waypoints_text`` replaces the drawn trajectory by numbers."""
+    if bev and front_view:
+        images = f"The first image is {_BEV}; the second is {_FRONT}. "
+        where = "both"
+    elif bev:
+        images = f"The image is {_BEV}. "
+        where = "it"
+    elif front_view:
+        images = f"The image is {_FRONT}. "
+        where = "it"
+    else:
+        images, where = "", ""
+    if waypoints_text is not None:
+        trajectory = ("The ego's planned trajectory for the next 3 seconds, as (t s, x m forward, y m left, speed "
+                      f"m/s) in the ego frame: {waypoints_text}. ")
+    else:
+        trajectory = _DRAWN.format(where=where) if where else ""
+    return images + trajectory + TASK

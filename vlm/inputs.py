@@ -1,0 +1,107 @@
+"""The dataset folder -> ``datasets.Dataset`` rows for training and prediction.
+
+A row: ``id``, ``label``, ``images`` (the image files, decoded lazily by
+``datasets.Image``) and ``messages`` (user: one ``{"type": "image"}`` per
+image, then the prompt; assistant: the caption, for training). The input
+switches are the paper's ablations: the BEV on/off, the front view on/off,
+and the trajectory as the drawing in the images or as numeric waypoints in
+the prompt (then the images are the trajectory-free ``*_plain.png`` that
+``synth --set dataset.write_plain_images=true`` writes).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Literal
+
+from drivemrp.config import setting
+from drivemrp.errors import DriveMRPError
+from drivemrp.prompts import risk_prompt
+
+
+@dataclasses.dataclass(frozen=True)
+class InputConfig:
+    bev: bool = setting(True, doc="give the model the BEV layout")
+    front_view: bool = setting(True, doc="give the model the front view")
+    trajectory: Literal["drawing", "waypoints"] = setting(
+        "drawing", doc="the trajectory drawn in the images, or as numbers in the prompt (trajectory-free images)")
+    waypoint_every: int = setting(5, min=1, max=30, doc="waypoints mode: every n-th of the 30 poses (5 = 0.5 s)")
+
+    def __post_init__(self):
+        if not (self.bev or self.front_view or self.trajectory == "waypoints"):
+            raise ValueError("bev and front_view are both off and the trajectory is drawn: the model would see "
+                             "no trajectory at all")
+
+
+def _waypoints_text(folder: Path, every: int) -> str:
+    try:
+        record = json.loads((folder / "trajectory.json").read_text(encoding="utf-8"))
+        trajectory = record["trajectory"]
+        points = zip(trajectory["t_s"], trajectory["waypoints_m"], trajectory["speed_mps"])
+    except (OSError, ValueError, KeyError) as exc:
+        raise DriveMRPError(f"{folder / 'trajectory.json'}: cannot read the waypoints ({exc})") from None
+    rows = [f"({t:.1f}, {xy[0]:.1f}, {xy[1]:.1f}, {v:.1f})" for k, (t, xy, v) in enumerate(points)
+            if (k + 1) % every == 0]
+    return ", ".join(rows)
+
+
+def _pick_images(data_dir: Path, images: list[str], inputs: InputConfig, where: str) -> tuple[list[str], bool]:
+    """The image paths to feed and whether a front view is among them."""
+    bev = [p for p in images if p.endswith("bev.png")]
+    front = [p for p in images if p.endswith("front_view.png")]
+    chosen = (bev if inputs.bev else []) + (front if inputs.front_view else [])
+    if inputs.trajectory == "waypoints":
+        chosen = [p.replace(".png", "_plain.png") for p in chosen]
+    for path in chosen:
+        if not (data_dir / path).is_file():
+            hint = (" (trajectory-free images: make the dataset with 'drivemrp synth --set "
+                    "dataset.write_plain_images=true')" if path.endswith("_plain.png") else "")
+            raise DriveMRPError(f"{where}: image {path} not found under {data_dir}{hint}")
+    return [str(data_dir / p) for p in chosen], bool(front and inputs.front_view)
+
+
+def read_split_rows(data_dir: str | Path, split: str, inputs: InputConfig, *, with_answer: bool = True,
+                    max_samples: int | None = None) -> list[dict]:
+    """Plain dict rows of ``<data_dir>/<split>.jsonl`` (see the module docstring)."""
+    data_dir = Path(data_dir)
+    if not data_dir.is_dir():
+        raise DriveMRPError(f"{data_dir}: dataset folder not found (make one with 'drivemrp synth')")
+    path = data_dir / f"{split}.jsonl"
+    if not path.is_file():
+        raise DriveMRPError(f"{path}: split file not found")
+    rows = []
+    with path.open(encoding="utf-8") as handle:
+        for number, line in enumerate(handle, 1):
+            if max_samples is not None and len(rows) >= max_samples:
+                break
+            where = f"{path}:{number}"
+            try:
+                record = json.loads(line)
+                sample_id, images, messages = record["id"], record["images"], record["messages"]
+                caption = messages[1]["content"][0]["text"]
+            except (ValueError, KeyError, IndexError, TypeError) as exc:
+                raise DriveMRPError(f"{where}: not a DriveMRP dataset record ({type(exc).__name__}: {exc})") from None
+            chosen, has_front = _pick_images(data_dir, images, inputs, where)
+            waypoints = (_waypoints_text(data_dir / split / sample_id, inputs.waypoint_every)
+                         if inputs.trajectory == "waypoints" else None)
+            prompt = risk_prompt(bev=inputs.bev, front_view=has_front, waypoints_text=waypoints)
+            user = [{"type": "image"} for _ in chosen] + [{"type": "text", "text": prompt}]
+            conversation = [{"role": "user", "content": user}]
+            if with_answer:
+                conversation.append({"role": "assistant", "content": [{"type": "text", "text": caption}]})
+            rows.append({"id": sample_id, "label": record.get("label"), "images": chosen, "messages": conversation})
+    return rows
+
+
+def load_split_dataset(data_dir: str | Path, split: str, inputs: InputConfig, *, with_answer: bool = True,
+                       max_samples: int | None = None):
+    """``datasets.Dataset`` of a split, images decoded lazily."""
+    import datasets
+
+    rows = read_split_rows(data_dir, split, inputs, with_answer=with_answer, max_samples=max_samples)
+    if not rows:
+        raise DriveMRPError(f"{Path(data_dir) / (split + '.jsonl')}: the split is empty")
+    dataset = datasets.Dataset.from_list(rows)
+    return dataset.cast_column("images", datasets.Sequence(datasets.Image()))

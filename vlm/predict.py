@@ -1,0 +1,118 @@
+"""``drivemrp predict``: batched greedy generation over a dataset split into a predictions JSONL.
+
+Left-padded batches, ``max_new_tokens`` configurable, greedy by default.
+Resumable: ids already in the output file are skipped and new records are
+appended (one JSON object per line, flushed per batch). A record:
+``{"id", "text", "model", "adapter"}`` (the metric reads ``id`` and ``text``).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from drivemrp.errors import DriveMRPError
+from drivemrp.vlm.inputs import InputConfig, read_split_rows
+from drivemrp.vlm.processors import load_model, load_processor
+
+
+def _done_ids(path: Path) -> set[str]:
+    done = set()
+    if path.is_file():
+        with path.open(encoding="utf-8") as handle:
+            for line in handle:
+                try:
+                    done.add(json.loads(line)["id"])
+                except (ValueError, KeyError, TypeError):
+                    continue  # a torn last line from a killed run: that sample is predicted again
+    return done
+
+
+def check_adapter_matches(adapter: str, model) -> None:
+    """Refuse an adapter trained for another base: its target modules or shapes would not fit."""
+    config_path = Path(adapter) / "adapter_config.json"
+    if not config_path.is_file():
+        raise DriveMRPError(f"{adapter}: no adapter_config.json; expected a PEFT adapter folder (train/adapter)")
+    config = json.loads(config_path.read_text(encoding="utf-8"))
+    base = config.get("base_model_name_or_path")
+    own = getattr(model.config, "_name_or_path", "")
+    kinds = {getattr(model.config, "model_type", None)}
+    if base and own and Path(base).name != Path(own).name:
+        base_config = Path(base) / "config.json"
+        if base_config.is_file():
+            base_type = json.loads(base_config.read_text(encoding="utf-8")).get("model_type")
+            if base_type not in kinds:
+                raise DriveMRPError(f"{adapter}: trained for {base} ({base_type}), not for {own} "
+                                    f"({model.config.model_type})")
+
+
+def attach_adapter(model, adapter: str):
+    from peft import PeftModel
+
+    check_adapter_matches(adapter, model)
+    try:
+        return PeftModel.from_pretrained(model, adapter)
+    except (RuntimeError, ValueError, KeyError) as exc:
+        raise DriveMRPError(f"{adapter}: does not fit the base model ({type(exc).__name__}: "
+                            f"{str(exc).splitlines()[0][:300]})") from None
+
+
+def generate_texts(model, processor, rows: list[dict], *, max_new_tokens: int, do_sample: bool = False) -> list[str]:
+    """Answers for a batch of prompt rows (``messages`` without the answer, ``images`` as paths)."""
+    import torch
+    from PIL import Image
+
+    texts = [processor.apply_chat_template(row["messages"], tokenize=False, add_generation_prompt=True)
+             for row in rows]
+    images = [[Image.open(p).convert("RGB") for p in row["images"]] for row in rows]
+    kwargs = {"images": images} if any(images) else {}
+    batch = processor(text=texts, padding=True, return_tensors="pt", **kwargs).to(model.device)
+    with torch.inference_mode():
+        output = model.generate(**batch, max_new_tokens=max_new_tokens, do_sample=do_sample,
+                                pad_token_id=processor.tokenizer.pad_token_id)
+    new_tokens = output[:, batch["input_ids"].shape[1]:]
+    return [t.strip() for t in processor.batch_decode(new_tokens, skip_special_tokens=True)]
+
+
+def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Path, *, adapter: str | None = None,
+                  inputs: InputConfig = InputConfig(), batch_size: int = 8, max_new_tokens: int = 256,
+                  dtype: str = "fp32", max_samples: int | None = None, progress: bool = True) -> dict:
+    """Predict every sample of the split not yet in ``out_path``; returns counts and samples/s."""
+    rows = read_split_rows(data_dir, split, inputs, with_answer=False, max_samples=max_samples)
+    out_path = Path(out_path)
+    done = _done_ids(out_path)
+    todo = [row for row in rows if row["id"] not in done]
+    processor = load_processor(model_path, padding_side="left")
+    model, notes = load_model(model_path, dtype=dtype)
+    if adapter:
+        model = attach_adapter(model, adapter)
+    model.eval()
+    from tqdm import tqdm
+
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    with out_path.open("a", encoding="utf-8") as handle, tqdm(total=len(todo), unit="sample", desc="predict",
+                                                              disable=not progress) as bar:
+        for first in range(0, len(todo), batch_size):
+            chunk = todo[first:first + batch_size]
+            answers = generate_texts(model, processor, chunk, max_new_tokens=max_new_tokens)
+            for row, text in zip(chunk, answers, strict=True):
+                handle.write(json.dumps({"id": row["id"], "text": text, "model": model_path, "adapter": adapter},
+                                        ensure_ascii=False) + "\n")
+            handle.flush()
+            bar.update(len(chunk))
+    seconds = time.perf_counter() - start
+    return {"predicted": len(todo), "already_done": len(rows) - len(todo), "total": len(rows),
+            "seconds": round(seconds, 2), "samples_per_s": round(len(todo) / seconds, 2) if seconds > 0 else 0.0,
+            "fallbacks": notes, "out": str(out_path)}
+
+
+def merge_adapter(model_path: str, adapter: str, out_dir: str | Path, *, dtype: str = "fp32") -> Path:
+    """Fold the LoRA into the base weights and save a plain model + processor (``drivemrp vlm merge``)."""
+    model, _ = load_model(model_path, dtype=dtype)
+    merged = attach_adapter(model, adapter).merge_and_unload()
+    out_dir = Path(out_dir)
+    merged.save_pretrained(out_dir)
+    load_processor(model_path).save_pretrained(out_dir)
+    return out_dir

@@ -1,0 +1,142 @@
+"""Processors and models from a folder or hub id, with the fixes this stack needs and clear errors.
+
+Without torchvision, ``Qwen2_5_VLProcessor`` cannot be built or reloaded (it
+insists on a video processor) and ``AutoProcessor`` then silently returns
+only the tokenizer, which makes TRL treat the model as text-only. We register
+an image-only subclass for Qwen2.5-VL configs in that case, before any
+``AutoProcessor`` call; with torchvision present nothing is changed.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+import json
+import logging
+from pathlib import Path
+
+from drivemrp.errors import DriveMRPError
+
+log = logging.getLogger(__name__)
+_REGISTERED = False
+
+
+@functools.lru_cache(maxsize=1)
+def image_only_qwen_processor_class():
+    """Qwen2.5-VL's processor class without the video processor (built lazily: transformers is heavy)."""
+    from transformers.models.qwen2_5_vl.processing_qwen2_5_vl import Qwen2_5_VLProcessor
+
+    class ImageOnlyQwen2_5_VLProcessor(Qwen2_5_VLProcessor):
+        """Qwen2.5-VL's processor without the video processor (images only)."""
+
+        attributes = ["image_processor", "tokenizer"]
+
+        def __init__(self, image_processor=None, tokenizer=None, chat_template=None, **kwargs):
+            kwargs.pop("video_processor", None)
+            super().__init__(image_processor=image_processor, tokenizer=tokenizer, video_processor=None,
+                             chat_template=chat_template, **kwargs)
+
+    return ImageOnlyQwen2_5_VLProcessor
+
+
+def register_processors() -> None:
+    """Register the image-only Qwen2.5-VL processor where torchvision is missing (idempotent)."""
+    global _REGISTERED
+    if _REGISTERED:
+        return
+    _REGISTERED = True
+    if importlib.util.find_spec("torchvision") is not None:
+        return
+    from transformers import AutoProcessor, Qwen2_5_VLConfig
+
+    cls = image_only_qwen_processor_class()
+    AutoProcessor.register(Qwen2_5_VLConfig, cls, exist_ok=True)
+
+
+def _model_type(path: str) -> str | None:
+    config = Path(path) / "config.json"
+    if config.is_file():
+        try:
+            return json.loads(config.read_text(encoding="utf-8")).get("model_type")
+        except (OSError, ValueError):
+            raise DriveMRPError(f"{config}: unreadable model config") from None
+    return None
+
+
+def check_model_source(path: str) -> None:
+    """A local folder must exist and hold a config.json; anything else is taken as a hub id."""
+    local = Path(path)
+    if local.exists() or path.startswith((".", "/", "~")) or path.count("/") > 1:
+        if not local.is_dir():
+            raise DriveMRPError(f"{path}: model folder not found")
+        if not (local / "config.json").is_file():
+            raise DriveMRPError(f"{path}: no config.json; expected a Hugging Face model folder "
+                                f"(make a tiny one with 'drivemrp vlm tiny')")
+
+
+def load_processor(path: str, *, padding_side: str | None = None):
+    """The model's processor; it must have an image processor and a chat template."""
+    register_processors()
+    check_model_source(path)
+    from transformers import AutoProcessor
+
+    try:
+        processor = AutoProcessor.from_pretrained(path)
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise DriveMRPError(f"{path}: cannot load a processor ({type(exc).__name__}: {exc})") from None
+    if not hasattr(processor, "image_processor"):
+        raise DriveMRPError(f"{path}: has a tokenizer but no image processor (processor_config.json / "
+                            f"preprocessor_config.json); a vision-language model needs both")
+    if not getattr(processor, "chat_template", None) and not getattr(processor.tokenizer, "chat_template", None):
+        raise DriveMRPError(f"{path}: no chat template (chat_template.jinja); set one before training")
+    if padding_side is not None:
+        processor.tokenizer.padding_side = padding_side
+    return processor
+
+
+def resolve_precision(dtype: str, attention: str) -> tuple[object, str, list[str]]:
+    """``(torch dtype, attention implementation, fallback notes)`` for what this machine supports."""
+    import torch
+
+    notes = []
+    if dtype == "bf16":
+        if torch.cuda.is_available() and not torch.cuda.is_bf16_supported():
+            notes.append("bf16 requested but this GPU does not support it: using fp16")
+            torch_dtype = torch.float16
+        elif not torch.cuda.is_available():
+            notes.append("bf16 requested on a CPU machine: using fp32 (bf16 matmuls on CPU are slow and lossy)")
+            torch_dtype = torch.float32
+        else:
+            torch_dtype = torch.bfloat16
+    elif dtype == "fp16":
+        torch_dtype = torch.float16 if torch.cuda.is_available() else torch.float32
+        if not torch.cuda.is_available():
+            notes.append("fp16 requested on a CPU machine: using fp32")
+    else:
+        torch_dtype = torch.float32
+    if attention == "flash_attention_2" and (importlib.util.find_spec("flash_attn") is None
+                                             or not torch.cuda.is_available()):
+        notes.append("flash_attention_2 requested but flash-attn (or a GPU) is not available: using sdpa")
+        attention = "sdpa"
+    return torch_dtype, attention, notes
+
+
+def load_model(path: str, *, dtype: str = "fp32", attention: str = "sdpa"):
+    """Any ``AutoModelForImageTextToText``; returns ``(model, notes)`` where notes list the fallbacks used."""
+    check_model_source(path)
+    from transformers import AutoModelForImageTextToText
+
+    torch_dtype, attention, notes = resolve_precision(dtype, attention)
+    for note in notes:
+        log.warning(note)
+    try:
+        model = AutoModelForImageTextToText.from_pretrained(path, dtype=torch_dtype, attn_implementation=attention)
+    except ValueError as exc:
+        kind = _model_type(path)
+        if kind and ("Unrecognized" in str(exc) or "not supported" in str(exc) or kind in str(exc)):
+            raise DriveMRPError(f"{path}: architecture '{kind}' is not an image-text-to-text model this "
+                                f"transformers knows ({exc})") from None
+        raise DriveMRPError(f"{path}: cannot load the model ({exc})") from None
+    except (OSError, KeyError) as exc:
+        raise DriveMRPError(f"{path}: cannot load the model ({type(exc).__name__}: {exc})") from None
+    return model, notes

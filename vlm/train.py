@@ -1,0 +1,149 @@
+"""SFT of a VLM on the dataset with TRL's ``SFTTrainer`` and a PEFT LoRA; runs under ``accelerate launch``.
+
+    drivemrp train --config configs/train/tiny_cpu.yaml
+    accelerate launch --config_file configs/accelerate/multi_gpu_ddp.yaml -m drivemrp.vlm.train \\
+        --config configs/train/qwen2_5_vl_7b_lora.yaml
+
+Loss on the assistant answer only (``assistant_only_loss`` with the chat
+template's generation markers; a template without them is refused rather
+than silently training on the prompt and the image tokens). The vision tower
+is frozen (LoRA targets match the language model only). Eval loss on the val
+split, checkpoints every ``save_steps`` with resume, TensorBoard logs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+from pathlib import Path
+
+from drivemrp.config import config_to_dict, load_config
+from drivemrp.errors import DriveMRPError
+from drivemrp.vlm.inputs import load_split_dataset
+from drivemrp.vlm.processors import load_model, load_processor
+from drivemrp.vlm.train_config import TrainConfig
+
+log = logging.getLogger(__name__)
+
+
+def _has_generation_markers(processor) -> bool:
+    template = getattr(processor, "chat_template", None) or getattr(processor.tokenizer, "chat_template", "") or ""
+    if "{% generation %}" in template or "{%- generation %}" in template:
+        return True
+    # TRL swaps in its training copy (with markers) for the official templates it ships.
+    import importlib.resources
+
+    import trl
+
+    folder = importlib.resources.files(trl) / "chat_templates"
+    return any(template == (folder / name).read_text(encoding="utf-8")
+               for name in ("qwen2_5_vl.jinja", "qwen3_vl.jinja", "idefics3.jinja", "smolvlm.jinja",
+                            "llava_next.jinja")
+               if (folder / name.replace(".jinja", "_training.jinja")).is_file())
+
+
+def last_checkpoint(output_dir: Path) -> str | None:
+    checkpoints = sorted(output_dir.glob("checkpoint-*"), key=lambda p: int(p.name.split("-")[-1])
+                         if p.name.split("-")[-1].isdigit() else -1)
+    return str(checkpoints[-1]) if checkpoints else None
+
+
+def build_trainer(config: TrainConfig, *, use_cpu: bool | None = None, callbacks=None):
+    """The ``SFTTrainer`` for ``config`` (model, processor, data, LoRA), not yet trained."""
+    import torch
+    from peft import LoraConfig
+    from trl import SFTConfig, SFTTrainer
+
+    processor = load_processor(config.model)
+    if config.image_max_pixels:
+        image_processor = processor.image_processor
+        if hasattr(image_processor, "max_pixels"):
+            image_processor.max_pixels = config.image_max_pixels
+            image_processor.size = {**(image_processor.size or {}), "longest_edge": config.image_max_pixels}
+    if not _has_generation_markers(processor):
+        raise DriveMRPError(f"{config.model}: the chat template has no {{% generation %}} markers, so the loss "
+                            f"cannot be limited to the answer; add them (see TRL's *_training.jinja templates)")
+    model, notes = load_model(config.model, dtype=config.dtype, attention=config.attention)
+    train = load_split_dataset(config.data, config.train_split, config.inputs,
+                               max_samples=config.max_train_samples or None)
+    evaluation = None
+    if config.eval_split:
+        path = Path(config.data) / f"{config.eval_split}.jsonl"
+        if path.is_file() and path.stat().st_size:
+            evaluation = load_split_dataset(config.data, config.eval_split, config.inputs,
+                                            max_samples=config.max_eval_samples or None)
+        else:
+            log.warning("%s is empty or missing: training without evaluation", path)
+    cpu = (not torch.cuda.is_available()) if use_cpu is None else use_cpu
+    optim = config.optim
+    args = SFTConfig(
+        output_dir=config.output_dir, seed=config.seed, use_cpu=cpu,
+        learning_rate=optim.learning_rate, lr_scheduler_type=optim.scheduler, warmup_steps=optim.warmup_ratio,  # < 1: a ratio
+        weight_decay=optim.weight_decay, num_train_epochs=optim.epochs, max_steps=optim.max_steps,
+        per_device_train_batch_size=optim.batch_size, per_device_eval_batch_size=optim.batch_size,
+        gradient_accumulation_steps=optim.gradient_accumulation, max_grad_norm=optim.max_grad_norm,
+        optim="adamw_torch", bf16=model.dtype == torch.bfloat16, fp16=model.dtype == torch.float16,
+        gradient_checkpointing=config.gradient_checkpointing,
+        eval_strategy="steps" if evaluation is not None else "no", eval_steps=config.eval_steps,
+        save_strategy="steps", save_steps=config.save_steps, save_total_limit=config.save_total_limit,
+        logging_steps=config.logging_steps, report_to=[] if config.report_to == "none" else [config.report_to],
+        assistant_only_loss=True, max_length=None, dataloader_num_workers=config.dataloader_workers,
+        remove_unused_columns=False, disable_tqdm=False)
+    lora = LoraConfig(r=config.lora.r, lora_alpha=config.lora.alpha, lora_dropout=config.lora.dropout,
+                      target_modules=config.lora.target_modules, task_type="CAUSAL_LM")
+    trainer = SFTTrainer(model=model, args=args, train_dataset=train, eval_dataset=evaluation,
+                         processing_class=processor, peft_config=lora, callbacks=callbacks)
+    trainer.drivemrp_notes = notes
+    return trainer
+
+
+def train(config: TrainConfig, *, use_cpu: bool | None = None, callbacks=None) -> dict:
+    """Train, save the adapter and the processor in ``output_dir``; returns the summary written there."""
+    output_dir = Path(config.output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    trainer = build_trainer(config, use_cpu=use_cpu, callbacks=callbacks)
+    resume = last_checkpoint(output_dir) if config.resume else None
+    result = trainer.train(resume_from_checkpoint=resume)
+    trainer.save_model(str(output_dir / "adapter"))
+    summary = {"model": config.model, "adapter": str(output_dir / "adapter"), "resumed_from": resume,
+               "train_loss": result.training_loss, "global_step": trainer.state.global_step,
+               "log_history": trainer.state.log_history, "fallbacks": trainer.drivemrp_notes,
+               "config": config_to_dict(config)}
+    if trainer.is_world_process_zero():
+        trainer.processing_class.save_pretrained(str(output_dir / "adapter"))
+        (output_dir / "train_summary.json").write_text(json.dumps(summary, indent=2, default=str), encoding="utf-8")
+    return summary
+
+
+def load_train_config(path: str | None, overrides: list[str]) -> TrainConfig:
+    return load_config(TrainConfig, path, overrides)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m drivemrp.vlm.train",
+                                     description="SFT + LoRA of a VLM on a DriveMRP dataset (accelerate-ready).")
+    parser.add_argument("--config", type=Path, default=None)
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        config = load_train_config(args.config, args.overrides)
+        world = int(os.environ.get("WORLD_SIZE", "1"))
+        if world > 1:
+            import torch
+
+            torch.set_num_threads(max(1, (os.cpu_count() or 1) // world))
+        summary = train(config)
+    except DriveMRPError as exc:
+        print(f"drivemrp: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"adapter: {summary['adapter']}; final train loss {summary['train_loss']:.4f} after "
+          f"{summary['global_step']} steps")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

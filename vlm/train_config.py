@@ -1,0 +1,62 @@
+"""The training config (``configs/train/*.yaml``): model, data, inputs, LoRA, optimisation, precision."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+from drivemrp.config import section, setting
+from drivemrp.vlm.inputs import InputConfig
+
+# LoRA on the language model's linear layers only: the vision tower also has gate/up/down projections.
+LANGUAGE_MODEL_LINEARS = r".*language_model.*\.(q_proj|k_proj|v_proj|o_proj|gate_proj|up_proj|down_proj)"
+
+
+@dataclasses.dataclass(frozen=True)
+class LoraSettings:
+    r: int = setting(16, min=1, max=1024, doc="LoRA rank")
+    alpha: int = setting(32, min=1, max=4096)
+    dropout: float = setting(0.05, min=0.0, max=0.9)
+    target_modules: str = setting(LANGUAGE_MODEL_LINEARS, doc="regex of the modules that get adapters")
+
+
+@dataclasses.dataclass(frozen=True)
+class OptimSettings:
+    learning_rate: float = setting(1e-4, min=1e-8, max=1.0)
+    scheduler: Literal["cosine", "linear", "constant", "constant_with_warmup"] = setting("cosine")
+    warmup_ratio: float = setting(0.03, min=0.0, max=0.5)
+    weight_decay: float = setting(0.0, min=0.0, max=1.0)
+    epochs: float = setting(1.0, min=0.01, max=1000.0)
+    max_steps: int = setting(-1, min=-1, max=10_000_000, doc="-1: train for `epochs`")
+    batch_size: int = setting(1, min=1, max=4096, doc="per device")
+    gradient_accumulation: int = setting(1, min=1, max=4096)
+    max_grad_norm: float = setting(1.0, min=0.0, max=1000.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """``drivemrp train`` / ``accelerate launch -m drivemrp.vlm.train``."""
+
+    model: str = setting("Qwen/Qwen2.5-VL-7B-Instruct", doc="local folder or hub id of the base model")
+    data: str = setting("runs/dataset", doc="the dataset folder (drivemrp synth)")
+    output_dir: str = setting("runs/train", doc="checkpoints, the adapter, TensorBoard logs")
+    train_split: str = setting("train")
+    eval_split: str = setting("val", doc="'' = no evaluation")
+    max_train_samples: int = setting(0, min=0, max=100_000_000, doc="0 = all")
+    max_eval_samples: int = setting(0, min=0, max=100_000_000, doc="0 = all")
+    inputs: InputConfig = section(InputConfig)
+    lora: LoraSettings = section(LoraSettings)
+    optim: OptimSettings = section(OptimSettings)
+    dtype: Literal["bf16", "fp16", "fp32"] = setting("bf16", doc="falls back (and says so) where unsupported")
+    attention: Literal["sdpa", "flash_attention_2", "eager"] = setting("sdpa", doc="flash_attention_2 falls "
+                                                                               "back to sdpa where not installed")
+    gradient_checkpointing: bool = setting(False)
+    image_max_pixels: int = setting(0, min=0, max=100_000_000, doc="cap per image for the processor (0 = its own)")
+    eval_steps: int = setting(200, min=1, max=10_000_000)
+    save_steps: int = setting(200, min=1, max=10_000_000)
+    save_total_limit: int = setting(3, min=1, max=1000)
+    logging_steps: int = setting(10, min=1, max=10_000_000)
+    report_to: Literal["tensorboard", "none"] = setting("tensorboard")
+    resume: bool = setting(True, doc="continue from the last checkpoint in output_dir if there is one")
+    seed: int = setting(0, min=0, max=2**31 - 1)
+    dataloader_workers: int = setting(0, min=0, max=64)
