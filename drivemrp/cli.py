@@ -361,9 +361,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench_sim.add_argument("--json", action="store_true", help="print one JSON object on the last line")
     bench_sim.set_defaults(handler=_cmd_bench_sim)
 
-    from drivemrp import cli_synth
+    from drivemrp import cli_synth, cli_vlm
 
     cli_synth.add_commands(commands, bench_commands, _config_arguments)
+    cli_vlm.add_commands(commands, bench_commands, _config_arguments)
     return parser
 
 

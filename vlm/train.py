@@ -86,7 +86,7 @@ def build_trainer(config: TrainConfig, *, use_cpu: bool | None = None, callbacks
         per_device_train_batch_size=optim.batch_size, per_device_eval_batch_size=optim.batch_size,
         gradient_accumulation_steps=optim.gradient_accumulation, max_grad_norm=optim.max_grad_norm,
         optim="adamw_torch", bf16=model.dtype == torch.bfloat16, fp16=model.dtype == torch.float16,
-        gradient_checkpointing=config.gradient_checkpointing,
+        activation_checkpointing=config.gradient_checkpointing,
         eval_strategy="steps" if evaluation is not None else "no", eval_steps=config.eval_steps,
         save_strategy="steps", save_steps=config.save_steps, save_total_limit=config.save_total_limit,
         logging_steps=config.logging_steps, report_to=[] if config.report_to == "none" else [config.report_to],
