@@ -1,16 +1,26 @@
 #!/usr/bin/env bash
 # The main job on the built-in default: no nuPlan, no model download.
-# Builds a dataset from procedural scenes (risk synthesis -> BEV + front view -> captions -> the dataset
-# folder with gallery.png), then scores the rule-based baseline on its test split with the DriveMRP metric.
-# Training lands with the VLM stage.
-# Usage: scripts/quickstart.sh [OUT_DIR] [NUM_SAMPLES]
+# sim -> render: a dataset from procedural scenes (risk synthesis, BEV + front view, captions, gallery.png);
+# vlm: a tiny random Qwen2.5-VL built offline, LoRA-trained on it for a minute, predicting the test split;
+# eval: the DriveMRP metric for the tiny model and the rule-based baseline.
+# Every step resumes: a rerun finishes what is missing. Usage: scripts/quickstart.sh [OUT_DIR] [NUM_SAMPLES]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-runs/quickstart}"
 num="${2:-1000}"
 bash scripts/setup_env.sh all
 export JAX_PLATFORMS="${JAX_PLATFORMS:-cpu}"
-.venv/bin/drivemrp synth --config configs/synth/default.yaml --out "$out/dataset" --num-samples "$num"
-.venv/bin/drivemrp baseline rules --data "$out/dataset" --split test --out "$out/rules_test.jsonl"
-.venv/bin/drivemrp eval --pred "$out/rules_test.jsonl" --data "$out/dataset" --split test --out "$out/report"
-echo "done: dataset in $out/dataset (see $out/dataset/gallery.png), metric report in $out/report/report.md"
+dm=.venv/bin/drivemrp
+$dm synth --config configs/synth/default.yaml --out "$out/dataset" --num-samples "$num"
+if [ ! -f "$out/tiny-qwen2_5_vl/config.json" ]; then
+  $dm vlm tiny --arch qwen2_5_vl --data "$out/dataset" --out "$out/tiny-qwen2_5_vl"
+fi
+$dm train --config configs/train/tiny_cpu.yaml --set model="$out/tiny-qwen2_5_vl" --set data="$out/dataset" \
+  --set output_dir="$out/train"
+mkdir -p "$out/preds"
+$dm predict --model "$out/tiny-qwen2_5_vl" --adapter "$out/train/adapter" --data "$out/dataset" --split test \
+  --out "$out/preds/tiny_qwen2_5_vl.jsonl" --max-new-tokens 200
+$dm baseline rules --data "$out/dataset" --split test --out "$out/preds/rules.jsonl"
+$dm eval --pred "$out/preds/tiny_qwen2_5_vl.jsonl" --pred "$out/preds/rules.jsonl" --data "$out/dataset" \
+  --split test --out "$out/report"
+echo "done: dataset $out/dataset (see gallery.png), adapter $out/train/adapter, report $out/report/report.md"
