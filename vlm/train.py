@@ -81,7 +81,8 @@ def build_trainer(config: TrainConfig, *, use_cpu: bool | None = None, callbacks
     optim = config.optim
     args = SFTConfig(
         output_dir=config.output_dir, seed=config.seed, use_cpu=cpu,
-        learning_rate=optim.learning_rate, lr_scheduler_type=optim.scheduler, warmup_steps=optim.warmup_ratio,  # < 1: a ratio
+        learning_rate=optim.learning_rate, lr_scheduler_type=optim.scheduler,
+        warmup_steps=optim.warmup_ratio,  # a float below 1 is a ratio of the total steps
         weight_decay=optim.weight_decay, num_train_epochs=optim.epochs, max_steps=optim.max_steps,
         per_device_train_batch_size=optim.batch_size, per_device_eval_batch_size=optim.batch_size,
         gradient_accumulation_steps=optim.gradient_accumulation, max_grad_norm=optim.max_grad_norm,

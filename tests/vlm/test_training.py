@@ -41,7 +41,8 @@ def test_tiny_qwen_loss_falls_and_adapter_predictions_match_the_merged_model(tin
     merged_out = tmp_path / "merged.jsonl"
     predict_split(str(merged), str(dataset_dir), "test", merged_out, batch_size=3, max_new_tokens=24, progress=False)
     by_id = {r["id"]: r["text"] for r in records}
-    assert all(by_id[json.loads(line)["id"]] == json.loads(line)["text"] for line in merged_out.read_text().splitlines())
+    merged_records = [json.loads(line) for line in merged_out.read_text().splitlines()]
+    assert all(by_id[r["id"]] == r["text"] for r in merged_records)
 
 
 def test_resume_continues_from_the_last_checkpoint(tiny_models, dataset_dir, tmp_path):
