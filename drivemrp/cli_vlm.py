@@ -49,6 +49,16 @@ def _cmd_predict(args) -> int:
 
 
 def _cmd_bench_train(args) -> int:
+    if args.full_size:
+        from drivemrp.machine import describe_machine, print_bench_report
+        from drivemrp.vlm.full_size_bench import run_full_size_bench
+
+        figures = [run_full_size_bench(batch_size=b, steps=args.steps) for b in args.batch_sizes]
+        result = {"benchmark": "train-full-size", "machine": describe_machine(), "per_batch_size": figures}
+        lines = [f"{f['model']} on {f['gpu']}: batch {f['batch_size']} x {f['tokens_per_sample']} tokens: "
+                 f"{f['tokens_per_s']} tokens/s, {f['seconds_per_step']} s/step, peak {f['peak_memory_gib']} GiB"
+                 for f in figures]
+        return print_bench_report(result, lines, as_json=args.json)
     from drivemrp.vlm.train_bench import run_train_bench
 
     return run_train_bench(batch_sizes=args.batch_sizes, steps=args.steps, as_json=args.json)
@@ -111,5 +121,7 @@ def add_commands(commands, bench_commands, config_arguments) -> None:
         description="Example: drivemrp bench train --json")
     bench_train.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 2, 4])
     bench_train.add_argument("--steps", type=int, default=10, help="timed steps per batch size")
+    bench_train.add_argument("--full-size", action="store_true",
+                             help="one GPU: a random model at Qwen2.5-VL-7B's dimensions, bf16, LoRA r=64")
     bench_train.add_argument("--json", action="store_true")
     bench_train.set_defaults(handler=_cmd_bench_train)

@@ -29,3 +29,15 @@ def test_accelerate_configs_are_read_by_accelerate(path):
     assert str(config.distributed_type).split(".")[-1] in {"NO", "MULTI_GPU", "FSDP", "DEEPSPEED"}
     if path.name == "cpu_ddp_2proc.yaml":
         assert config.use_cpu and config.num_processes == 2
+
+
+def test_full_size_config_has_qwen2_5_vl_7b_parameter_count():
+    import torch
+    from transformers import Qwen2_5_VLForConditionalGeneration
+
+    from drivemrp.vlm.full_size_bench import qwen2_5_vl_7b_config
+
+    with torch.device("meta"):
+        model = Qwen2_5_VLForConditionalGeneration(qwen2_5_vl_7b_config())
+    billions = sum(p.numel() for p in model.parameters()) / 1e9
+    assert 8.2 < billions < 8.4, billions        # Qwen2.5-VL-7B-Instruct: 8.29 B parameters
