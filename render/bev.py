@@ -109,19 +109,29 @@ def _polylines(image, canvas: BevCanvas, starts, ends, colour, thickness) -> Non
         cv2.polylines(image, list(pairs), False, colour, thickness, cv2.LINE_AA, _SHIFT)
 
 
-def draw_lines(image: np.ndarray, canvas: BevCanvas, scene: Scene) -> None:
+PAINT_ORDER = (LineType.ROAD_EDGE, LineType.SOLID, LineType.DOUBLE_SOLID, LineType.DASHED, LineType.STOP_LINE)
+
+
+def painted_lines(scene: Scene, dash_m: tuple[float, float]):
+    """Yield ``(line_type, starts (N, 2), ends (N, 2))`` per painted type, dashed lines cut into their dashes."""
     road = scene.road_map
     valid = np.asarray(road.line_valid)
-    starts, ends = np.asarray(road.line_start_xy_m)[valid], np.asarray(road.line_end_xy_m)[valid]
+    starts = np.asarray(road.line_start_xy_m, np.float64)[valid]
+    ends = np.asarray(road.line_end_xy_m, np.float64)[valid]
     types, ids = np.asarray(road.line_type)[valid], np.asarray(road.line_id)[valid]
-    paint_m, gap_m = canvas.config.dash_m
-    for line_type in (LineType.ROAD_EDGE, LineType.SOLID, LineType.DOUBLE_SOLID, LineType.DASHED, LineType.STOP_LINE):
+    for line_type in PAINT_ORDER:
         mine = types == line_type
         if not mine.any():
             continue
         a, b = starts[mine], ends[mine]
         if line_type == LineType.DASHED:
-            a, b = dash_pieces(a, b, line_arc_starts(a, b, ids[mine]), paint_m, gap_m)
+            a, b = dash_pieces(a, b, line_arc_starts(a, b, ids[mine]), *dash_m)
+        yield line_type, a, b
+
+
+def draw_lines(image: np.ndarray, canvas: BevCanvas, scene: Scene) -> None:
+    for line_type, a, b in painted_lines(scene, canvas.config.dash_m):
+        if line_type == LineType.DASHED:
             _polylines(image, canvas, a, b, WHITE, 1)
         elif line_type == LineType.SOLID:
             _polylines(image, canvas, a, b, WHITE, 2)

@@ -22,9 +22,9 @@ import cv2
 import numpy as np
 
 from drivemrp.render.bev import (AGENT_COLOURS, ROAD_EDGE, STOP_LINE, WHITE, YELLOW, box_outline, crosswalk_stripes,
-                                 dash_pieces, line_arc_starts)
+                                 painted_lines)
 from drivemrp.render.camera_projection import PinholeCamera, clip_and_project_polygons
-from drivemrp.render.render_config import FrontViewConfig
+from drivemrp.render.render_config import DASH_M, FrontViewConfig
 from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
 from drivemrp.sim.scene import AgentType, LineType, Scene
 
@@ -81,21 +81,9 @@ def _on_ground(xy: np.ndarray) -> np.ndarray:
     return np.concatenate([xy, np.zeros(xy.shape[:-1] + (1,))], -1)
 
 
-def _draw_markings(image, camera, planes, scene: Scene, config: FrontViewConfig) -> None:
-    road = scene.road_map
-    valid = np.asarray(road.line_valid)
-    starts = np.asarray(road.line_start_xy_m, np.float64)[valid]
-    ends = np.asarray(road.line_end_xy_m, np.float64)[valid]
-    types, ids = np.asarray(road.line_type)[valid], np.asarray(road.line_id)[valid]
-    for line_type in (LineType.ROAD_EDGE, LineType.SOLID, LineType.DOUBLE_SOLID, LineType.DASHED, LineType.STOP_LINE):
-        mine = types == line_type
-        if not mine.any():
-            continue
-        a, b = starts[mine], ends[mine]
-        if line_type == LineType.DASHED:
-            a, b = dash_pieces(a, b, line_arc_starts(a, b, ids[mine]), 3.0, 6.0)
-            quads, colour = [_ground_quads(a, b, _LINE_WIDTH_M)], MARKING
-        elif line_type == LineType.SOLID:
+def _draw_markings(image, camera, planes, scene: Scene) -> None:
+    for line_type, a, b in painted_lines(scene, DASH_M):
+        if line_type in (LineType.DASHED, LineType.SOLID):
             quads, colour = [_ground_quads(a, b, _LINE_WIDTH_M)], MARKING
         elif line_type == LineType.DOUBLE_SOLID:
             quads = [_ground_quads(a, b, _LINE_WIDTH_M, 0.2), _ground_quads(a, b, _LINE_WIDTH_M, -0.2)]
@@ -191,7 +179,7 @@ def render_front_base(scene: Scene, config: FrontViewConfig, image: np.ndarray |
                                                  np.asarray(road.crosswalk_valid)) if v.sum() >= 3
                    for s in crosswalk_stripes(p[v])]
         _fill(ground, camera, planes, stripes, MARKING)
-        _draw_markings(ground, camera, planes, scene, config)
+        _draw_markings(ground, camera, planes, scene)
         agents, mask = _draw_agents(camera, planes, scene, shape)
         base = FrontViewBase(camera, ground, agents, mask)
     if config.draw_legend:

@@ -6,6 +6,8 @@ import dataclasses
 
 from drivemrp.config import setting
 
+DASH_M = (3.0, 6.0)  # dashed lane lines: 3 m of paint, 6 m of gap (the BEV's default; the front view's)
+
 
 @dataclasses.dataclass(frozen=True)
 class BevConfig:
@@ -20,7 +22,7 @@ class BevConfig:
     draw_agent_ids: bool = setting(True)
     draw_legend: bool = setting(True)
     trajectory_thickness_px: int = setting(3, min=1, max=32)
-    dash_m: tuple[float, float] = setting((3.0, 6.0), min=0.1, max=100.0, doc="dashed lines: paint, gap")
+    dash_m: tuple[float, float] = setting(DASH_M, min=0.1, max=100.0, doc="dashed lines: paint, gap")
 
 
 @dataclasses.dataclass(frozen=True)
