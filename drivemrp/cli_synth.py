@@ -51,7 +51,8 @@ def _cmd_synth(args) -> int:
 
         print(yaml.safe_dump(config_to_dict(config), sort_keys=False), end="")
         return 0
-    from drivemrp.render.synth_job import run_synth, summary_lines
+    from drivemrp.render.dataset_assembly import summary_lines
+    from drivemrp.render.synth_job import run_synth
 
     summary = run_synth(config, args.out, _source(args, config), shard_index=args.shard_index,
                         num_shards=args.num_shards, progress=not args.no_progress)
@@ -63,7 +64,7 @@ def _cmd_synth(args) -> int:
 
 
 def _cmd_dataset_merge(args) -> int:
-    from drivemrp.render.synth_job import merge_datasets, summary_lines
+    from drivemrp.render.dataset_assembly import merge_datasets, summary_lines
 
     summary = merge_datasets(args.out, args.shards)
     for line in summary_lines(summary):

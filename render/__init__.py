@@ -1,1 +1,1 @@
-"""The render stage (OpenCV): scene previews now; BEV layouts, front views, captions and the dataset writer next."""
+"""The render stage (OpenCV; runs the simulator): BEV layouts, front views, captions, the dataset writer (synth)."""

@@ -26,67 +26,24 @@ from pathlib import Path
 
 import numpy as np
 
-from drivemrp.atomic_io import atomic_write_text, remove_stale_temp_dirs
+from drivemrp.atomic_io import atomic_write_text
 from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError
-from drivemrp.render.dataset_layout import (write_gallery, write_llamafactory, write_metadata,
-                                            write_split_files)
+from drivemrp.render.dataset_assembly import assemble_dataset
+from drivemrp.render.run_folder import load_unit, prepare_out_dir, unit_path
 from drivemrp.render.sample_selection import (label_quotas, sample_id, select_scene_samples, split_for_log,
                                               unit_quotas)
 from drivemrp.render.sample_writer import SceneTask, init_worker, render_scene_task
-from drivemrp.render.synth_config import SPLITS, SynthConfig
+from drivemrp.render.synth_config import SynthConfig
 from drivemrp.risk_labels import LABELS_IN_ORDER
 from drivemrp.sim.scene import index_scene, stack_scenes
 from drivemrp.sim.scene_prep import SkipReason, prepare_scenes
 from drivemrp.sim.synthesis import collect, run_kernel, scene_keys
 
-RUN_FILE = "run.json"
-UNITS_DIR = "units"
-ERRORS_FILE = "errors.jsonl"
-
-
 def config_fingerprint(config: SynthConfig, source: dict) -> str:
     """What decides the dataset's bytes: the config (without the worker count) and the source."""
     data = config_to_dict(dataclasses.replace(config, workers=0))
     return hashlib.sha256(json.dumps([data, source], sort_keys=True).encode("utf-8")).hexdigest()[:16]
-
-
-def _unit_path(out_dir: Path, unit: int) -> Path:
-    return out_dir / UNITS_DIR / f"unit-{unit:05d}.json"
-
-
-def _load_unit(out_dir: Path, unit: int, fingerprint: str) -> dict | None:
-    try:
-        record = json.loads(_unit_path(out_dir, unit).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    return record if record.get("fingerprint") == fingerprint and record.get("unit") == unit else None
-
-
-def _prepare_out_dir(out_dir: Path, run: dict) -> None:
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        probe = out_dir / ".write-probe"
-        probe.write_bytes(b"ok")
-        probe.unlink()
-    except OSError as exc:
-        raise DriveMRPError(f"{out_dir}: output folder not writable ({exc.strerror or exc})") from None
-    path = out_dir / RUN_FILE
-    if path.exists():
-        try:
-            existing = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise DriveMRPError(f"{path}: unreadable ({exc}); remove it or use another --out") from None
-        if existing.get("fingerprint") != run["fingerprint"]:
-            changed = sorted(k for k in run["config"] if existing.get("config", {}).get(k) != run["config"][k])
-            raise DriveMRPError(f"{out_dir}: holds a dataset of another config or source (differs in: "
-                                f"{', '.join(changed) or 'source'}); use another --out")
-        if (existing.get("shard_index"), existing.get("num_shards")) != (run["shard_index"], run["num_shards"]):
-            raise DriveMRPError(f"{out_dir}: holds shard {existing.get('shard_index')}/{existing.get('num_shards')}, "
-                                f"not {run['shard_index']}/{run['num_shards']}; use another --out")
-    atomic_write_text(path, json.dumps(run, indent=2, sort_keys=True))
-    for split in SPLITS:
-        remove_stale_temp_dirs(out_dir / split)
 
 
 @dataclasses.dataclass
@@ -209,7 +166,7 @@ def _finish_unit(out_dir: Path, unit: _Unit, fingerprint: str) -> dict:
     stats = {k: dict(sorted(v.items())) if isinstance(v, Counter) else v for k, v in unit.stats.items()}
     record = {"unit": unit.index, "fingerprint": fingerprint, "quota": unit.quota, "samples": samples,
               "errors": errors, "stats": stats}
-    atomic_write_text(_unit_path(out_dir, unit.index), json.dumps(record, sort_keys=True))
+    atomic_write_text(unit_path(out_dir, unit.index), json.dumps(record, sort_keys=True))
     return record
 
 
@@ -235,12 +192,12 @@ def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: 
     fingerprint = config_fingerprint(config, source_desc)
     run = {"fingerprint": fingerprint, "config": config_to_dict(config), "source": source_desc,
            "shard_index": shard_index, "num_shards": num_shards}
-    _prepare_out_dir(out_dir, run)
+    prepare_out_dir(out_dir, run)
     quotas = label_quotas(ds.num_samples, ds.label_shares())
     my_units = [u for u in range(ds.work_units) if u % num_shards == shard_index]
     records, todo = {}, []
     for u in my_units:
-        record = _load_unit(out_dir, u, fingerprint)
+        record = load_unit(out_dir, u, fingerprint)
         if record is not None:
             records[u] = record
         else:
@@ -277,95 +234,3 @@ def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: 
     return summary
 
 
-def _sum_stats(records: list[dict]) -> dict:
-    total = {"scenes_used": 0, "generated": Counter(), "kept_by_rules": Counter(), "dropped": Counter(),
-             "selection_rejected": Counter(), "shortfall": Counter()}
-    for record in records:
-        for key, value in record["stats"].items():
-            if key == "scenes_used":
-                total[key] += value
-            else:
-                total[key].update(value)
-    return {k: dict(sorted(v.items())) if isinstance(v, Counter) else v for k, v in total.items()}
-
-
-def assemble_dataset(out_dir: Path, records: list[dict], run: dict, *, complete: bool) -> dict:
-    """Write the split JSONL, the LLaMA-Factory export, errors, metadata and the gallery from unit records."""
-    samples = sorted((s for r in records for s in r["samples"]), key=lambda s: s["id"])
-    errors = sorted((e for r in records for e in r["errors"]), key=lambda e: json.dumps(e, sort_keys=True))
-    stats = _sum_stats(records)
-    write_split_files(out_dir, samples)
-    write_llamafactory(out_dir, samples)
-    atomic_write_text(out_dir / ERRORS_FILE, "".join(json.dumps(e, sort_keys=True) + "\n" for e in errors))
-    config = dict(run["config"])
-    config.pop("workers", None)
-    if not complete:
-        stats["units"] = sorted(r["unit"] for r in records)
-        stats["shard"] = {"index": run["shard_index"], "of": run["num_shards"]}
-    metadata = write_metadata(out_dir, samples, config=config, source=run["source"], stats=stats, errors=errors)
-    write_gallery(out_dir, samples)
-    return {"num_samples": len(samples), "counts": metadata["counts"], "dropped": stats["dropped"],
-            "shortfall": stats["shortfall"], "errors": len(errors), "complete": complete,
-            "selection_rejected": stats["selection_rejected"], "scenes_used": stats["scenes_used"]}
-
-
-def merge_datasets(out_dir: str | Path, shard_dirs: list[str | Path]) -> dict:
-    """Join shard folders of one run into ``out_dir``: the same files as a single-machine run."""
-    import shutil
-
-    out_dir = Path(out_dir)
-    runs = []
-    for folder in map(Path, shard_dirs):
-        try:
-            runs.append((folder, json.loads((folder / RUN_FILE).read_text(encoding="utf-8"))))
-        except (OSError, ValueError) as exc:
-            raise DriveMRPError(f"{folder / RUN_FILE}: not a synth output folder ({exc})") from None
-    fingerprints = {run["fingerprint"] for _, run in runs}
-    if len(fingerprints) != 1:
-        raise DriveMRPError(f"the folders come from different configs or sources (fingerprints {sorted(fingerprints)})")
-    run = dict(runs[0][1])
-    units = run["config"]["dataset"]["work_units"]
-    records = {}
-    for folder, _ in runs:
-        for u in range(units):
-            record = _load_unit(folder, u, run["fingerprint"])
-            if record is not None and u not in records:
-                records[u] = (folder, record)
-    missing = [u for u in range(units) if u not in records]
-    if missing:
-        raise DriveMRPError(f"units {missing[:10]}{' ...' if len(missing) > 10 else ''} are in none of the folders; "
-                            f"finish those shards first")
-    run.update(shard_index=0, num_shards=1)
-    _prepare_out_dir(out_dir, run)
-    for u, (folder, record) in sorted(records.items()):
-        for sample in record["samples"]:
-            source = folder / sample["split"] / sample["id"]
-            target = out_dir / sample["split"] / sample["id"]
-            if source.resolve() != target.resolve() and not target.exists():
-                shutil.copytree(source, out_dir / sample["split"] / f".tmp-{sample['id']}", copy_function=os.link
-                                if os.stat(source).st_dev == os.stat(out_dir).st_dev else shutil.copy2)
-                os.rename(out_dir / sample["split"] / f".tmp-{sample['id']}", target)
-        atomic_write_text(_unit_path(out_dir, u), json.dumps(record, sort_keys=True))
-    return assemble_dataset(out_dir, [records[u][1] for u in sorted(records)], run, complete=True)
-
-
-def summary_lines(summary: dict) -> list[str]:
-    counts = summary["counts"]
-    width = max(len(n) for n in LABELS_IN_ORDER) + 2
-    lines = [f"{'label':<{width}}" + "".join(f"{s:>8}" for s in SPLITS) + f"{'total':>8}"]
-    for name in LABELS_IN_ORDER:
-        row = [counts[s][name] for s in SPLITS]
-        lines.append(f"{name:<{width}}" + "".join(f"{v:>8}" for v in row) + f"{sum(row):>8}")
-    totals = [sum(counts[s].values()) for s in SPLITS]
-    lines.append(f"{'total':<{width}}" + "".join(f"{v:>8}" for v in totals) + f"{sum(totals):>8}")
-    dropped = sorted(summary["dropped"].items(), key=lambda kv: -kv[1])[:6]
-    if dropped:
-        lines.append("dropped by the rules (most): " + "; ".join(f"{k} {v}" for k, v in dropped))
-    if summary["shortfall"]:
-        lines.append("short of the quota (the units ran out of scenes): " +
-                     ", ".join(f"{k} {v}" for k, v in summary["shortfall"].items()))
-    lines.append(f"scenes used: {summary['scenes_used']}; errors logged: {summary['errors']} (errors.jsonl)")
-    if "seconds" in summary:
-        lines.append(f"{summary['samples_written_now']} samples written in {summary['seconds']} s "
-                     f"({summary['samples_per_s']} samples/s)")
-    return lines

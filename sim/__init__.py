@@ -1,1 +1,1 @@
-"""The simulator stage (JAX, never torch): scenes, scene files, procedural scenes and, next, synthesis kernels."""
+"""The simulator stage (JAX, never torch): scenes and scene files, procedural scenes, the batched risk synthesis."""

@@ -1,1 +1,1 @@
-"""The VLM stage (torch, never JAX): dataset inputs, SFT training, batched prediction (to come)."""
+"""The VLM stage (torch, never JAX): dataset inputs, tiny offline models, SFT + LoRA training, batched prediction."""

@@ -16,7 +16,8 @@ from drivemrp.errors import ConfigError, DriveMRPError
 from drivemrp.render.sample_selection import label_quotas, select_scene_samples, split_for_log, unit_quotas
 from drivemrp.render.scene_sources import FolderSource, ProceduralSource
 from drivemrp.render.synth_config import SPLITS, SynthConfig
-from drivemrp.render.synth_job import merge_datasets, run_synth
+from drivemrp.render.dataset_assembly import merge_datasets
+from drivemrp.render.synth_job import run_synth
 from drivemrp.risk_labels import LABELS_IN_ORDER
 from tests.conftest import REPO_ROOT
 

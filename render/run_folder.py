@@ -1,0 +1,56 @@
+"""A synth output folder's bookkeeping: ``run.json`` (what made it) and the per-unit records in ``units/``.
+
+A folder belongs to one config, one source and one shard; a rerun with
+anything else is refused before any work. Leftover ``.tmp-*`` sample folders
+of a killed run are removed when a run starts.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from drivemrp.atomic_io import atomic_write_text, remove_stale_temp_dirs
+from drivemrp.errors import DriveMRPError
+from drivemrp.render.synth_config import SPLITS
+
+RUN_FILE = "run.json"
+UNITS_DIR = "units"
+
+
+def unit_path(out_dir: Path, unit: int) -> Path:
+    return out_dir / UNITS_DIR / f"unit-{unit:05d}.json"
+
+
+def load_unit(out_dir: Path, unit: int, fingerprint: str) -> dict | None:
+    try:
+        record = json.loads(unit_path(out_dir, unit).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return record if record.get("fingerprint") == fingerprint and record.get("unit") == unit else None
+
+
+def prepare_out_dir(out_dir: Path, run: dict) -> None:
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        probe = out_dir / ".write-probe"
+        probe.write_bytes(b"ok")
+        probe.unlink()
+    except OSError as exc:
+        raise DriveMRPError(f"{out_dir}: output folder not writable ({exc.strerror or exc})") from None
+    path = out_dir / RUN_FILE
+    if path.exists():
+        try:
+            existing = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise DriveMRPError(f"{path}: unreadable ({exc}); remove it or use another --out") from None
+        if existing.get("fingerprint") != run["fingerprint"]:
+            changed = sorted(k for k in run["config"] if existing.get("config", {}).get(k) != run["config"][k])
+            raise DriveMRPError(f"{out_dir}: holds a dataset of another config or source (differs in: "
+                                f"{', '.join(changed) or 'source'}); use another --out")
+        if (existing.get("shard_index"), existing.get("num_shards")) != (run["shard_index"], run["num_shards"]):
+            raise DriveMRPError(f"{out_dir}: holds shard {existing.get('shard_index')}/{existing.get('num_shards')}, "
+                                f"not {run['shard_index']}/{run['num_shards']}; use another --out")
+    atomic_write_text(path, json.dumps(run, indent=2, sort_keys=True))
+    for split in SPLITS:
+        remove_stale_temp_dirs(out_dir / split)
