@@ -282,6 +282,9 @@ def build_parser() -> argparse.ArgumentParser:
                                       description="Example: drivemrp scenes stats runs/scenes")
     stats.add_argument("paths", type=Path, nargs="+", help="scene files or folders")
     stats.set_defaults(handler=_cmd_scenes_stats)
+    from drivemrp import cli_export
+
+    cli_export.add_export_command(scene_commands, _config_arguments)
 
     simulate = commands.add_parser(
         "simulate", help="synthesize and auto-label risk trajectories for scene files",

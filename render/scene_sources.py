@@ -46,7 +46,8 @@ class ProceduralSource:
 class FolderSource:
     """Scene files (``*.npz``) of a folder, e.g. from ``drivemrp scenes generate`` or a dataset reader.
 
-    Camera image paths in scene metas are relative to ``image_root`` (default: the folder).
+    Camera image paths in scene metas are relative to ``image_root`` (default: the ``image_root`` that the
+    folder's ``manifest.json`` names, as ``scenes export`` writes it, else the folder).
     """
 
     name = "scenes"
@@ -58,8 +59,16 @@ class FolderSource:
             raise DriveMRPError(f"{self.folder}: no scene files (*.npz)")
         self.counts = [self._count(path) for path in self.files]
         self.offsets = np.cumsum([0] + self.counts)
-        self.image_root = Path(image_root) if image_root else self.folder
+        self.image_root = Path(image_root) if image_root else self._manifest_image_root() or self.folder
         self._cached: tuple[int, object] | None = None
+
+    def _manifest_image_root(self) -> Path | None:
+        """The image root an exporter recorded (e.g. nuPlan's sensor_blobs), if any."""
+        try:
+            root = json.loads((self.folder / "manifest.json").read_text(encoding="utf-8")).get("image_root")
+        except (OSError, ValueError, AttributeError):
+            return None
+        return Path(root) if root else None
 
     @staticmethod
     def _count(path: Path) -> int:

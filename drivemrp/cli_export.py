@@ -1,0 +1,55 @@
+"""``drivemrp scenes export``: real datasets on disk -> scene files (nuPlan today)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+REPO_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+DEFAULT_NUPLAN_CONFIG = REPO_CONFIGS / "scenes" / "nuplan.yaml"
+EXIT_SOMETHING_SKIPPED = 3
+
+
+def _cmd_export(args) -> int:
+    from drivemrp.config import load_config
+    from drivemrp.errors import DriveMRPError
+    from drivemrp.sim.nuplan.export_config import NuPlanExportConfig
+    from drivemrp.sim.nuplan.export_job import export_nuplan, summary_lines
+
+    if args.source != "nuplan":
+        raise DriveMRPError(f"--source {args.source}: not available yet (nuplan is)")
+    path = args.config or DEFAULT_NUPLAN_CONFIG
+    config = load_config(NuPlanExportConfig, None if (path == DEFAULT_NUPLAN_CONFIG and not path.exists()) else path,
+                         args.overrides)
+    data_root = args.data_root or os.environ.get("NUPLAN_DATA_ROOT")
+    maps_root = args.maps_root or os.environ.get("NUPLAN_MAPS_ROOT")
+    if not data_root or not maps_root:
+        raise DriveMRPError("give --data-root and --maps-root (or set NUPLAN_DATA_ROOT / NUPLAN_MAPS_ROOT)")
+    summary = export_nuplan(data_root, maps_root, args.out, config, workers=args.workers,
+                            progress=not args.no_progress)
+    for line in summary_lines(summary):
+        print(line)
+    skipped = summary["failed"] or summary["skipped_scenes"] or summary["by_status"].get("empty")
+    if skipped:
+        print(f"something was skipped (see {Path(args.out) / 'errors.jsonl'} and export_summary.json): exit code "
+              f"{EXIT_SOMETHING_SKIPPED}")
+    return EXIT_SOMETHING_SKIPPED if skipped else 0
+
+
+def add_export_command(scene_commands, config_arguments) -> None:
+    export = scene_commands.add_parser(
+        "export", help="turn a real dataset on disk (nuPlan log DBs + GeoPackage maps) into scene files",
+        description="One scene every anchor_every_s seconds of each log with 2 s of history and 3 s of agent "
+                    "futures, the map within map_radius_m, the CAM_F0 camera and its image path, all in the ego "
+                    "frame at t0. Parallel over logs, resumable (finished logs are kept), one bad log is logged "
+                    "and skipped; exit code 3 when anything was skipped. Example: drivemrp scenes export --source "
+                    "nuplan --data-root /data/sets/nuplan --maps-root /data/sets/nuplan/maps --out runs/nuplan-scenes "
+                    "--set locations=[las_vegas] --set require_camera=true")
+    export.add_argument("--source", choices=["nuplan", "av2"], required=True)
+    export.add_argument("--data-root", default=None, help="nuPlan: the data root (default: $NUPLAN_DATA_ROOT)")
+    export.add_argument("--maps-root", default=None, help="nuPlan: the maps root (default: $NUPLAN_MAPS_ROOT)")
+    export.add_argument("--out", type=Path, required=True, help="folder of scene files")
+    export.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    export.add_argument("--no-progress", action="store_true")
+    config_arguments(export, DEFAULT_NUPLAN_CONFIG)
+    export.set_defaults(handler=_cmd_export)

@@ -1,0 +1,190 @@
+"""``drivemrp scenes export --source nuplan``: log DBs + maps -> one scene file per log, parallel and resumable.
+
+Logs go to worker processes (each keeps the maps it has indexed); a log's
+scene file ``<log_name>.npz`` is written atomically, so a rerun skips the
+logs already done. A log that cannot be read is logged to ``errors.jsonl``
+with its reason and skipped; the summary counts scenes per location and
+scenario type and the skipped scenes and logs by reason.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import time
+from collections import Counter
+from pathlib import Path
+
+from drivemrp.atomic_io import atomic_write_text
+from drivemrp.config import config_to_dict
+from drivemrp.errors import DriveMRPError
+from drivemrp.sim.nuplan.export_config import NuPlanExportConfig
+
+_MAPS: dict = {}
+
+
+def find_logs(data_root: Path, config: NuPlanExportConfig) -> list[Path]:
+    if not data_root.is_dir():
+        raise DriveMRPError(f"{data_root}: nuPlan data root not found (set --data-root or NUPLAN_DATA_ROOT)")
+    logs = sorted(data_root.rglob("*.db"))
+    if config.logs:
+        logs = [p for p in logs if p.stem in set(config.logs)]
+    if not logs:
+        raise DriveMRPError(f"{data_root}: no log DBs (*.db) found" + (" matching --set logs" if config.logs else ""))
+    return logs
+
+
+def find_map(maps_root: Path, map_name: str) -> Path:
+    """``<maps_root>/<map_name>/<version>/map.gpkg``; the version from ``nuplan-maps-v1.0.json`` when present."""
+    index = maps_root / "nuplan-maps-v1.0.json"
+    if index.is_file():
+        try:
+            version = json.loads(index.read_text(encoding="utf-8"))[map_name]["version"]
+            return maps_root / map_name / version / "map.gpkg"
+        except (ValueError, KeyError, TypeError):
+            pass
+    candidates = sorted((maps_root / map_name).glob("*/map.gpkg"))
+    if not candidates:
+        raise DriveMRPError(f"{maps_root}: no map for '{map_name}' (expected {map_name}/<version>/map.gpkg)")
+    return candidates[-1]
+
+
+def _map_for(path: Path, config: NuPlanExportConfig) -> tuple[object, float]:
+    from drivemrp.sim.nuplan.map_layers import NuPlanMap
+    from drivemrp.sim.scene import LineType
+
+    key = str(path)
+    if key not in _MAPS:
+        start = time.perf_counter()
+        types = {int(k): LineType(int(v)) for k, v in config.boundary_types.items()}
+        _MAPS[key] = (NuPlanMap(path, types), time.perf_counter() - start)
+        return _MAPS[key]
+    return _MAPS[key][0], 0.0
+
+
+def export_log(path: Path, maps_root: Path, out_dir: Path, config: NuPlanExportConfig) -> dict:
+    """Export one log; never raises for bad data (the result says what happened)."""
+    from drivemrp.sim.nuplan.log_db import LogDB
+    from drivemrp.sim.nuplan.scene_builder import LogCamera, anchor_indices, build_scene
+    from drivemrp.sim.scene import scene_from_flat, stack_scenes
+    from drivemrp.sim.scene_io import write_scene_shard
+
+    target = out_dir / f"{path.stem}.npz"
+    result = {"log": path.stem, "status": "written", "scenes": 0, "locations": {}, "types": {}, "skipped": {},
+              "map_build_s": 0.0, "export_s": 0.0}
+    if target.is_file():
+        result["status"] = "kept"
+        return result
+    try:
+        with LogDB(path) as db:
+            log_row = db.log_row()
+            if config.locations and log_row["location"] not in config.locations:
+                result["status"] = "filtered"
+                return result
+            nmap, build_s = _map_for(find_map(maps_root, str(log_row["map_version"])), config)
+            result["map_build_s"] = round(build_s, 3)
+            start = time.perf_counter()
+            sweeps = db.ego_sweeps()
+            tags = db.scenario_types()
+            camera = LogCamera(db, config.camera_channel)
+            scenes, metas, skipped = [], [], Counter()
+            for anchor in anchor_indices(sweeps["t"], config, tags, sweeps["token"]):
+                flat, meta = build_scene(db, sweeps, anchor, nmap, camera, log_row, config, tags)
+                if config.require_camera and meta.camera_image_path is None:
+                    skipped["no camera image within 50 ms"] += 1
+                    continue
+                scene = scene_from_flat(flat)
+                try:
+                    scene.validate(source=f"{path}:{meta.scene_id}")
+                except DriveMRPError as exc:
+                    skipped[f"invalid scene: {str(exc).split(': ', 1)[-1][:80]}"] += 1
+                    continue
+                scenes.append(scene)
+                metas.append(meta)
+            result["skipped"] = dict(skipped)
+            if not scenes:
+                result["status"] = "empty"
+                return result
+            write_scene_shard(target, stack_scenes(scenes), metas)
+            result["export_s"] = round(time.perf_counter() - start, 3)
+            result["scenes"] = len(scenes)
+            result["locations"] = dict(Counter(m.location for m in metas))
+            result["types"] = dict(Counter(m.scenario_type for m in metas))
+    except DriveMRPError as exc:
+        result.update(status="failed", error=str(exc))
+    return result
+
+
+def _context():
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload(["drivemrp.sim.nuplan.export_job"])
+        return context
+    return multiprocessing.get_context("spawn")
+
+
+def export_nuplan(data_root: str | Path, maps_root: str | Path, out_dir: str | Path, config: NuPlanExportConfig,
+                  *, workers: int | None = None, progress: bool = True) -> dict:
+    data_root, maps_root, out_dir = Path(data_root), Path(maps_root), Path(out_dir)
+    if not maps_root.is_dir():
+        raise DriveMRPError(f"{maps_root}: nuPlan maps root not found (set --maps-root or NUPLAN_MAPS_ROOT)")
+    logs = find_logs(data_root, config)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DriveMRPError(f"{out_dir}: cannot create the output folder ({exc.strerror or exc})") from None
+    sensor_root = next((p for p in (data_root / "nuplan-v1.1" / "sensor_blobs", data_root / "sensor_blobs")
+                        if p.is_dir()), data_root)
+    atomic_write_text(out_dir / "manifest.json", json.dumps({
+        "format": "drivemrp-scene-folder", "source": "nuplan", "data_root": str(data_root.resolve()),
+        "maps_root": str(maps_root.resolve()), "image_root": str(sensor_root.resolve()), "config": config_to_dict(config)}, indent=2))
+    from tqdm import tqdm
+
+    workers = max(1, min(workers or os.cpu_count() or 1, len(logs)))
+    start = time.perf_counter()
+    results = []
+    with tqdm(total=len(logs), unit="log", desc="export", disable=not progress, dynamic_ncols=True) as bar:
+        if workers == 1:
+            for path in logs:
+                results.append(export_log(path, maps_root, out_dir, config))
+                bar.update(1)
+        else:
+            with _context().Pool(workers) as pool:
+                jobs = [pool.apply_async(export_log, (p, maps_root, out_dir, config)) for p in logs]
+                for job in jobs:
+                    results.append(job.get())
+                    bar.update(1)
+    failed = [r for r in results if r["status"] == "failed"]
+    if failed:
+        with (out_dir / "errors.jsonl").open("a", encoding="utf-8") as handle:
+            for r in failed:
+                handle.write(json.dumps({"log": r["log"], "error": r["error"]}) + "\n")
+    summary = {"logs": len(logs), "by_status": dict(Counter(r["status"] for r in results)),
+               "scenes": sum(r["scenes"] for r in results), "locations": Counter(), "types": Counter(),
+               "skipped_scenes": Counter(), "failed": [{"log": r["log"], "error": r["error"]} for r in failed],
+               "map_build_s": round(sum(r["map_build_s"] for r in results), 3),
+               "export_s": round(sum(r["export_s"] for r in results), 3),
+               "seconds": round(time.perf_counter() - start, 2)}
+    for r in results:
+        summary["locations"].update(r["locations"])
+        summary["types"].update(r["types"])
+        summary["skipped_scenes"].update(r["skipped"])
+    summary = {k: dict(v) if isinstance(v, Counter) else v for k, v in summary.items()}
+    atomic_write_text(out_dir / "export_summary.json", json.dumps(summary, indent=2, sort_keys=True))
+    return summary
+
+
+def summary_lines(summary: dict) -> list[str]:
+    lines = [f"logs: {summary['logs']} ({', '.join(f'{k} {v}' for k, v in sorted(summary['by_status'].items()))}); "
+             f"scenes written: {summary['scenes']} in {summary['seconds']} s"]
+    if summary["locations"]:
+        lines.append("scenes per location: " + ", ".join(f"{k} {v}" for k, v in sorted(summary["locations"].items())))
+    if summary["types"]:
+        top = sorted(summary["types"].items(), key=lambda kv: -kv[1])[:10]
+        lines.append("scenes per scenario type: " + ", ".join(f"{k} {v}" for k, v in top))
+    if summary["skipped_scenes"]:
+        lines.append("scenes skipped: " + "; ".join(f"{k} {v}" for k, v in summary["skipped_scenes"].items()))
+    for failure in summary["failed"][:10]:
+        lines.append(f"log skipped: {failure['log']}: {failure['error']}")
+    return lines

@@ -1,0 +1,167 @@
+"""nuPlan log + map -> scenes: anchors on a 0.1 s grid, ego and agents in the ego frame at t0, map, camera.
+
+The log's sweeps are 20 Hz; each scene samples the 0.1 s grid around its
+anchor (2 s of history, 3 s of future by default) with the nearest sweep
+within ``step_tolerance_s`` (a missing sweep leaves that step invalid; nothing
+is invented). Ego poses are the rear axle (as nuPlan stores them); its
+velocities and accelerations, stored in the ego frame of their own time, are
+rotated into the t0 frame. Agents are ``lidar_box`` rows by ``track_token``:
+positions, yaws and (global) velocities into the t0 frame; vehicles,
+pedestrians and bicycles keep their type, cones / barriers / signs / generic
+objects become static objects.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drivemrp.errors import DriveMRPError
+from drivemrp.sim.geometry import wrap_angle
+from drivemrp.sim.nuplan.calibration import load_calibration_blob, quaternion_yaw, sensor_to_ego
+from drivemrp.sim.nuplan.export_config import NuPlanExportConfig
+from drivemrp.sim.nuplan.log_db import LogDB
+from drivemrp.sim.nuplan.map_layers import NuPlanMap
+from drivemrp.sim.scene import AgentType, SceneMeta, empty_scene
+
+# The nuPlan ego, a Chrysler Pacifica (devkit vehicle_parameters.py).
+PACIFICA = {"length_m": 5.176, "width_m": 2.297, "rear_axle_to_center_m": 1.461, "height_m": 1.777}
+CATEGORY_TYPES = {"vehicle": AgentType.VEHICLE, "pedestrian": AgentType.PEDESTRIAN, "bicycle": AgentType.BICYCLE,
+                  "traffic_cone": AgentType.STATIC_OBJECT, "barrier": AgentType.STATIC_OBJECT,
+                  "czone_sign": AgentType.STATIC_OBJECT, "generic_object": AgentType.STATIC_OBJECT}
+
+
+def _rotate(vx, vy, angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return c * vx - s * vy, s * vx + c * vy
+
+
+class LogCamera:
+    """CAM_F0 calibration (camera_from_ego) and its image timestamps, read once per log."""
+
+    def __init__(self, db: LogDB, channel: str):
+        row = db.camera(channel)
+        self.present = row is not None
+        if not self.present:
+            return
+        where = f"{db.path}: camera.{{}} ({channel})"
+        translation = load_calibration_blob(row["translation"], where.format("translation"))
+        rotation = load_calibration_blob(row["rotation"], where.format("rotation"))
+        self.intrinsics = load_calibration_blob(row["intrinsic"], where.format("intrinsic")).reshape(3, 3)
+        distortion = load_calibration_blob(row["distortion"], where.format("distortion")).reshape(-1)
+        self.distortion = np.zeros(5)
+        self.distortion[:min(5, len(distortion))] = distortion[:5]
+        # The devkit's camera.trans_matrix is camera -> ego; the scene stores ego -> camera.
+        self.camera_from_ego = np.linalg.inv(sensor_to_ego(translation, rotation))
+        self.size = np.array([int(round(float(row["width"]))), int(round(float(row["height"])))])
+        self.image_times, self.image_files = db.images(row["token"])
+
+    def image_near(self, timestamp_us: int, tolerance_us: int = 50_000) -> str | None:
+        if not self.present or not len(self.image_times):
+            return None
+        k = int(np.argmin(np.abs(self.image_times - timestamp_us)))
+        return self.image_files[k] if abs(int(self.image_times[k]) - timestamp_us) <= tolerance_us else None
+
+
+def anchor_indices(times_us: np.ndarray, config: NuPlanExportConfig, tags: dict, tokens: list[bytes]) -> list[int]:
+    """Sweep indices to anchor scenes at: enough history and future, every ``anchor_every_s``, type filter."""
+    limits = config.limits
+    first = times_us[0] + limits.num_history_steps * limits.dt_s * 1e6
+    last = times_us[-1] - limits.num_future_steps * limits.dt_s * 1e6
+    chosen, next_time = [], -np.inf
+    for index, t in enumerate(times_us):
+        if t < first - config.step_tolerance_s * 1e6 or t > last + config.step_tolerance_s * 1e6 or t < next_time:
+            continue
+        if config.scenario_types and tags.get(tokens[index]) not in config.scenario_types:
+            continue
+        chosen.append(index)
+        next_time = t + config.anchor_every_s * 1e6 - config.step_tolerance_s * 1e6
+    return chosen
+
+
+def build_scene(db: LogDB, sweeps: dict, anchor: int, nmap: NuPlanMap, camera: LogCamera, log_row,
+                config: NuPlanExportConfig, tags: dict) -> tuple[dict, SceneMeta]:
+    """Flat scene arrays and the meta of the scene anchored at sweep ``anchor``."""
+    limits = config.limits
+    flat = empty_scene(limits)
+    offsets = np.arange(-limits.num_history_steps, limits.num_future_steps + 1)
+    t0 = sweeps["t"][anchor]
+    targets = t0 + offsets * limits.dt_s * 1e6
+    nearest = np.clip(np.searchsorted(sweeps["t"], targets), 1, len(sweeps["t"]) - 1)
+    nearest = np.where(np.abs(sweeps["t"][nearest - 1] - targets) <= np.abs(sweeps["t"][nearest] - targets),
+                       nearest - 1, nearest)
+    step_valid = np.abs(sweeps["t"][nearest] - targets) <= config.step_tolerance_s * 1e6
+    flat["time_s"][:] = offsets * limits.dt_s
+
+    yaw = quaternion_yaw(sweeps["qw"], sweeps["qx"], sweeps["qy"], sweeps["qz"])
+    yaw0, origin = float(yaw[anchor]), np.array([sweeps["x"][anchor], sweeps["y"][anchor]])
+    hist = nearest[:limits.num_history_with_current]
+    dx, dy = sweeps["x"][hist] - origin[0], sweeps["y"][hist] - origin[1]
+    flat["ego.x_m"][:], flat["ego.y_m"][:] = _rotate(dx, dy, -yaw0)
+    flat["ego.heading_rad"][:] = wrap_angle(yaw[hist] - yaw0)
+    relative = yaw[hist] - yaw0   # the ego-frame vectors of step k are rotated into the t0 frame
+    flat["ego.vx_mps"][:], flat["ego.vy_mps"][:] = _rotate(sweeps["vx"][hist], sweeps["vy"][hist], relative)
+    flat["ego.ax_mps2"][:], flat["ego.ay_mps2"][:] = _rotate(sweeps["ax"][hist], sweeps["ay"][hist], relative)
+    flat["ego.valid"][:] = step_valid[:limits.num_history_with_current]
+    flat["ego.x_m"][-1] = flat["ego.y_m"][-1] = flat["ego.heading_rad"][-1] = 0.0
+    for key in ("length_m", "width_m", "rear_axle_to_center_m"):
+        flat[f"ego.{key}"][...] = PACIFICA[key]
+
+    track_ids = _fill_agents(db, sweeps, nearest, step_valid, origin, yaw0, limits, flat)
+    token = sweeps["token"][anchor]
+    facts = nmap.scene_map(origin, yaw0, limits, config.map_radius_m, db.traffic_lights(token), flat)
+    image = camera.image_near(int(t0)) if camera.present else None
+    if camera.present:
+        flat["camera.present"][...] = True
+        flat["camera.intrinsics"][:] = camera.intrinsics
+        flat["camera.distortion"][:] = camera.distortion
+        flat["camera.camera_from_ego"][:] = camera.camera_from_ego
+        flat["camera.image_size_px"][:] = camera.size
+    road_type = "intersection" if facts.pop("in_intersection") else "road"
+    log_name = db.path.stem
+    meta = SceneMeta(scene_id=f"nuplan-{log_name}-{int(t0)}", source="nuplan", log_name=log_name,
+                     scene_token=token.hex(), timestamp_us=int(t0), location=str(log_row["location"]),
+                     scenario_type=tags.get(token, "unknown"), camera_image_path=image,
+                     attributes={"road_type": f"{road_type} in {log_row['location']}".replace("_", " "),
+                                 "map_version": str(log_row["map_version"]), "track_tokens": track_ids, **facts})
+    return flat, meta
+
+
+def _fill_agents(db, sweeps, nearest, step_valid, origin, yaw0, limits, flat) -> list[str]:
+    steps = {sweeps["token"][s]: k for k, s in enumerate(nearest) if step_valid[k]}
+    rows = db.boxes(list(steps))
+    tracks: dict[bytes, list] = {}
+    for row in rows:
+        tracks.setdefault(row["track"], []).append(row)
+    current = limits.num_history_steps
+    scored = []
+    for track, boxes in tracks.items():
+        at_now = [b for b in boxes if steps[b["sweep"]] == current]
+        reference = at_now[0] if at_now else boxes[0]
+        distance = np.hypot(reference["x"] - origin[0], reference["y"] - origin[1])
+        scored.append((0 if at_now else 1, distance, track))
+    scored.sort()
+    chosen = scored[:limits.max_agents]
+    for slot, (_, _, track) in enumerate(chosen):
+        boxes = tracks[track]
+        category = boxes[0]["category"]
+        if category not in CATEGORY_TYPES:
+            raise DriveMRPError(f"{db.path}: category.name {category!r} is not a nuPlan category "
+                                f"(expected one of {', '.join(CATEGORY_TYPES)})")
+        for box in boxes:
+            k = steps[box["sweep"]]
+            values = [box[key] for key in ("x", "y", "yaw", "vx", "vy")]
+            if not np.isfinite(np.array(values, dtype=np.float64)).all():
+                continue  # a NaN box stays invalid at that step
+            x, y = _rotate(box["x"] - origin[0], box["y"] - origin[1], -yaw0)
+            vx, vy = _rotate(box["vx"], box["vy"], -yaw0)
+            flat["agents.x_m"][slot, k], flat["agents.y_m"][slot, k] = x, y
+            flat["agents.heading_rad"][slot, k] = wrap_angle(box["yaw"] - yaw0)
+            flat["agents.vx_mps"][slot, k], flat["agents.vy_mps"][slot, k] = vx, vy
+            flat["agents.valid"][slot, k] = True
+        reference = next((b for b in boxes if steps[b["sweep"]] == current), boxes[0])
+        flat["agents.length_m"][slot] = reference["length"]
+        flat["agents.width_m"][slot] = reference["width"]
+        flat["agents.height_m"][slot] = reference["height"]
+        flat["agents.agent_type"][slot] = CATEGORY_TYPES[category]
+        flat["agents.track_id"][slot] = slot + 1
+    return [track.hex() for _, _, track in chosen]
