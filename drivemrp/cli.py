@@ -368,6 +368,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     cli_synth.add_commands(commands, bench_commands, _config_arguments)
     cli_vlm.add_commands(commands, bench_commands, _config_arguments)
+    cli_export.add_export_bench(bench_commands)
     return parser
 
 

@@ -36,6 +36,21 @@ def _cmd_export(args) -> int:
     return EXIT_SOMETHING_SKIPPED if skipped else 0
 
 
+def _cmd_bench_export(args) -> int:
+    from drivemrp.sim.nuplan.export_bench import run_export_bench
+
+    return run_export_bench(as_json=args.json)
+
+
+def add_export_bench(bench_commands) -> None:
+    bench = bench_commands.add_parser(
+        "export", help="nuPlan scene export scenes/s per core from a warm log, vs brute-force map queries",
+        description="On a synthetic log in nuPlan's format (60 s, 33 tracked objects) and a 1,501-road map. "
+                    "Example: drivemrp bench export --json")
+    bench.add_argument("--json", action="store_true")
+    bench.set_defaults(handler=_cmd_bench_export)
+
+
 def add_export_command(scene_commands, config_arguments) -> None:
     export = scene_commands.add_parser(
         "export", help="turn a real dataset on disk (nuPlan log DBs + GeoPackage maps) into scene files",

@@ -66,7 +66,7 @@ def _map_for(path: Path, config: NuPlanExportConfig) -> tuple[object, float]:
 def export_log(path: Path, maps_root: Path, out_dir: Path, config: NuPlanExportConfig) -> dict:
     """Export one log; never raises for bad data (the result says what happened)."""
     from drivemrp.sim.nuplan.log_db import LogDB
-    from drivemrp.sim.nuplan.scene_builder import LogCamera, anchor_indices, build_scene
+    from drivemrp.sim.nuplan.scene_builder import LogCamera, anchor_indices, build_scene, check_categories
     from drivemrp.sim.scene import scene_from_flat, stack_scenes
     from drivemrp.sim.scene_io import write_scene_shard
 
@@ -88,9 +88,11 @@ def export_log(path: Path, maps_root: Path, out_dir: Path, config: NuPlanExportC
             sweeps = db.ego_sweeps()
             tags = db.scenario_types()
             camera = LogCamera(db, config.camera_channel)
+            boxes = db.all_boxes(sweeps["token"])
+            track_types = check_categories(db, boxes)
             scenes, metas, skipped = [], [], Counter()
             for anchor in anchor_indices(sweeps["t"], config, tags, sweeps["token"]):
-                flat, meta = build_scene(db, sweeps, anchor, nmap, camera, log_row, config, tags)
+                flat, meta = build_scene(db, sweeps, boxes, track_types, anchor, nmap, camera, log_row, config, tags)
                 if config.require_camera and meta.camera_image_path is None:
                     skipped["no camera image within 50 ms"] += 1
                     continue
@@ -136,9 +138,10 @@ def export_nuplan(data_root: str | Path, maps_root: str | Path, out_dir: str | P
         raise DriveMRPError(f"{out_dir}: cannot create the output folder ({exc.strerror or exc})") from None
     sensor_root = next((p for p in (data_root / "nuplan-v1.1" / "sensor_blobs", data_root / "sensor_blobs")
                         if p.is_dir()), data_root)
-    atomic_write_text(out_dir / "manifest.json", json.dumps({
-        "format": "drivemrp-scene-folder", "source": "nuplan", "data_root": str(data_root.resolve()),
-        "maps_root": str(maps_root.resolve()), "image_root": str(sensor_root.resolve()), "config": config_to_dict(config)}, indent=2))
+    manifest = {"format": "drivemrp-scene-folder", "source": "nuplan", "data_root": str(data_root.resolve()),
+                "maps_root": str(maps_root.resolve()), "image_root": str(sensor_root.resolve()),
+                "config": config_to_dict(config)}
+    atomic_write_text(out_dir / "manifest.json", json.dumps(manifest, indent=2))
     from tqdm import tqdm
 
     workers = max(1, min(workers or os.cpu_count() or 1, len(logs)))

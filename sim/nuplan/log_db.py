@@ -105,16 +105,34 @@ class LogDB:
             out[key] = values
         return out
 
-    def boxes(self, sweep_tokens: list[bytes]) -> list[sqlite3.Row]:
-        """``lidar_box`` rows of the given sweeps with their category name and track size."""
-        if not sweep_tokens:
-            return []
-        marks = ",".join("?" * len(sweep_tokens))
-        return self.query(
+    def all_boxes(self, sweep_tokens: list[bytes]) -> dict[str, np.ndarray]:
+        """Every ``lidar_box`` of the log's sweeps as arrays sorted by sweep index (one query per log).
+
+        Keys: sweep (index into ``sweep_tokens``), track (index into ``tracks``), x, y, yaw, vx, vy, length,
+        width, height (float64) and category (names, per track in ``track_categories``); plus ``tracks``.
+        """
+        index = {tok: i for i, tok in enumerate(sweep_tokens)}
+        rows = self.query(
             "SELECT lb.lidar_pc_token AS sweep, lb.track_token AS track, lb.x, lb.y, lb.yaw, lb.vx, lb.vy, "
             "lb.length, lb.width, lb.height, c.name AS category FROM lidar_box lb "
-            "JOIN track t ON t.token = lb.track_token JOIN category c ON c.token = t.category_token "
-            f"WHERE lb.lidar_pc_token IN ({marks})", tuple(sweep_tokens), table="lidar_box")
+            "JOIN track t ON t.token = lb.track_token JOIN category c ON c.token = t.category_token",
+            table="lidar_box")
+        rows = [r for r in rows if r["sweep"] in index]
+        tracks, categories, track_index = [], [], {}
+        for row in rows:
+            if row["track"] not in track_index:
+                track_index[row["track"]] = len(tracks)
+                tracks.append(row["track"])
+                categories.append(row["category"])
+        out = {"sweep": np.array([index[r["sweep"]] for r in rows], dtype=np.int64),
+               "track": np.array([track_index[r["track"]] for r in rows], dtype=np.int64),
+               "tracks": tracks, "track_categories": categories}
+        for key in ("x", "y", "yaw", "vx", "vy", "length", "width", "height"):
+            out[key] = np.array([np.nan if r[key] is None else r[key] for r in rows], dtype=np.float64)
+        order = np.argsort(out["sweep"], kind="stable")
+        for key in ("sweep", "track", "x", "y", "yaw", "vx", "vy", "length", "width", "height"):
+            out[key] = out[key][order]
+        return out
 
     def traffic_lights(self, sweep_token: bytes) -> dict[int, str]:
         rows = self.query("SELECT lane_connector_id, status FROM traffic_light_status WHERE lidar_pc_token = ?",

@@ -30,7 +30,7 @@ LIGHT_STATES = {"green": TrafficLightState.GREEN, "yellow": TrafficLightState.YE
 class NuPlanMap:
     """One ``map.gpkg``; build once per map and reuse for every scene of its logs."""
 
-    def __init__(self, path: str | Path, boundary_types: dict[int, LineType]):
+    def __init__(self, path: str | Path, boundary_types: dict[int, LineType], *, use_index: bool = True):
         import pyogrio
         import shapely
 
@@ -45,6 +45,7 @@ class NuPlanMap:
         if missing:
             raise DriveMRPError(f"{self.path}: map layer(s) {', '.join(missing)} missing")
         self.boundary_types = boundary_types
+        self.use_index = use_index  # False: brute-force queries (the bench's baseline)
         self.crs = self._projected_crs()
         self.layers = layers
         baselines = self._read("baseline_paths", ("lane_fid", "lane_connector_fid"))
@@ -129,6 +130,14 @@ class NuPlanMap:
 
     # --- per scene -------------------------------------------------------------------------------
 
+    def _near(self, name: str, geometry) -> np.ndarray:
+        """Indices of the layer's geometries that intersect ``geometry`` (STRtree, or brute force)."""
+        import shapely
+
+        if self.use_index:
+            return np.sort(self.trees[name].query(geometry, predicate="intersects"))
+        return np.flatnonzero(shapely.intersects(self.trees[name].geometries, geometry))
+
     def scene_map(self, origin_xy: np.ndarray, yaw: float, limits: SceneLimits, radius_m: float,
                   lights: dict[int, str], flat: dict[str, np.ndarray]) -> dict:
         """Fill the ``road_map.*`` arrays of ``flat`` (ego frame at t0); returns facts for the scene meta."""
@@ -146,13 +155,13 @@ class NuPlanMap:
         self._fill_lines(circle, to_ego, limits, flat)
         self._fill_polygons(circle, to_ego, limits, flat)
         ego_point = shapely.Point(*origin_xy)
-        facts["in_intersection"] = bool(len(self.trees["intersections"].query(ego_point, predicate="intersects")))
+        facts["in_intersection"] = bool(len(self._near("intersections", ego_point)))
         return facts
 
     def _fill_lanes(self, circle, to_ego, limits, lights, flat, origin_xy) -> dict:
         import shapely
 
-        candidates = self.trees["baselines"].query(circle, predicate="intersects")
+        candidates = self._near("baselines", circle)
         pieces = []
         for index in candidates:
             clipped = to_ego(shapely.intersection(self.baselines[index], circle))
@@ -201,7 +210,7 @@ class NuPlanMap:
         import shapely
 
         segments, types, ids = [], [], []
-        for line_id, index in enumerate(self.trees["boundaries"].query(circle, predicate="intersects")):
+        for line_id, index in enumerate(self._near("boundaries", circle)):
             pieces = self._segments(to_ego(shapely.intersection(self.boundaries[index], circle)))
             segments.append(pieces)
             types.append(np.full(len(pieces), int(self.boundary_types.get(int(self.boundary_type[index]),
@@ -233,8 +242,7 @@ class NuPlanMap:
             ring = _fit_ring(polygon, limits.polygon_vertices)
             flat["road_map.drivable_xy_m"][slot, :len(ring)] = ring
             flat["road_map.drivable_valid"][slot, :len(ring)] = True
-        crosswalks = [to_ego(self.crosswalks[i]) for i in self.trees["crosswalks"].query(circle,
-                                                                                          predicate="intersects")]
+        crosswalks = [to_ego(self.crosswalks[i]) for i in self._near("crosswalks", circle)]
         crosswalks.sort(key=lambda p: p.distance(shapely.Point(0, 0)))
         for slot, polygon in enumerate(crosswalks[:limits.max_crosswalks]):
             ring = _fit_ring(polygon, limits.crosswalk_vertices)

@@ -78,9 +78,9 @@ def anchor_indices(times_us: np.ndarray, config: NuPlanExportConfig, tags: dict,
     return chosen
 
 
-def build_scene(db: LogDB, sweeps: dict, anchor: int, nmap: NuPlanMap, camera: LogCamera, log_row,
-                config: NuPlanExportConfig, tags: dict) -> tuple[dict, SceneMeta]:
-    """Flat scene arrays and the meta of the scene anchored at sweep ``anchor``."""
+def build_scene(db: LogDB, sweeps: dict, boxes: dict, track_types: np.ndarray, anchor: int, nmap: NuPlanMap,
+                camera: LogCamera, log_row, config: NuPlanExportConfig, tags: dict) -> tuple[dict, SceneMeta]:
+    """Flat scene arrays and the meta of the scene anchored at sweep ``anchor`` (``boxes``: ``all_boxes``)."""
     limits = config.limits
     flat = empty_scene(limits)
     offsets = np.arange(-limits.num_history_steps, limits.num_future_steps + 1)
@@ -106,7 +106,7 @@ def build_scene(db: LogDB, sweeps: dict, anchor: int, nmap: NuPlanMap, camera: L
     for key in ("length_m", "width_m", "rear_axle_to_center_m"):
         flat[f"ego.{key}"][...] = PACIFICA[key]
 
-    track_ids = _fill_agents(db, sweeps, nearest, step_valid, origin, yaw0, limits, flat)
+    track_ids = _fill_agents(boxes, track_types, nearest, step_valid, origin, yaw0, limits, flat)
     token = sweeps["token"][anchor]
     facts = nmap.scene_map(origin, yaw0, limits, config.map_radius_m, db.traffic_lights(token), flat)
     image = camera.image_near(int(t0)) if camera.present else None
@@ -126,42 +126,59 @@ def build_scene(db: LogDB, sweeps: dict, anchor: int, nmap: NuPlanMap, camera: L
     return flat, meta
 
 
-def _fill_agents(db, sweeps, nearest, step_valid, origin, yaw0, limits, flat) -> list[str]:
-    steps = {sweeps["token"][s]: k for k, s in enumerate(nearest) if step_valid[k]}
-    rows = db.boxes(list(steps))
-    tracks: dict[bytes, list] = {}
-    for row in rows:
-        tracks.setdefault(row["track"], []).append(row)
-    current = limits.num_history_steps
-    scored = []
-    for track, boxes in tracks.items():
-        at_now = [b for b in boxes if steps[b["sweep"]] == current]
-        reference = at_now[0] if at_now else boxes[0]
-        distance = np.hypot(reference["x"] - origin[0], reference["y"] - origin[1])
-        scored.append((0 if at_now else 1, distance, track))
-    scored.sort()
-    chosen = scored[:limits.max_agents]
-    for slot, (_, _, track) in enumerate(chosen):
-        boxes = tracks[track]
-        category = boxes[0]["category"]
-        if category not in CATEGORY_TYPES:
-            raise DriveMRPError(f"{db.path}: category.name {category!r} is not a nuPlan category "
+def check_categories(db: LogDB, boxes: dict) -> np.ndarray:
+    """AgentType per track of ``boxes``; an unknown category name is an error naming it."""
+    types = []
+    for name in boxes["track_categories"]:
+        if name not in CATEGORY_TYPES:
+            raise DriveMRPError(f"{db.path}: category.name {name!r} is not a nuPlan category "
                                 f"(expected one of {', '.join(CATEGORY_TYPES)})")
-        for box in boxes:
-            k = steps[box["sweep"]]
-            values = [box[key] for key in ("x", "y", "yaw", "vx", "vy")]
-            if not np.isfinite(np.array(values, dtype=np.float64)).all():
-                continue  # a NaN box stays invalid at that step
-            x, y = _rotate(box["x"] - origin[0], box["y"] - origin[1], -yaw0)
-            vx, vy = _rotate(box["vx"], box["vy"], -yaw0)
-            flat["agents.x_m"][slot, k], flat["agents.y_m"][slot, k] = x, y
-            flat["agents.heading_rad"][slot, k] = wrap_angle(box["yaw"] - yaw0)
-            flat["agents.vx_mps"][slot, k], flat["agents.vy_mps"][slot, k] = vx, vy
-            flat["agents.valid"][slot, k] = True
-        reference = next((b for b in boxes if steps[b["sweep"]] == current), boxes[0])
-        flat["agents.length_m"][slot] = reference["length"]
-        flat["agents.width_m"][slot] = reference["width"]
-        flat["agents.height_m"][slot] = reference["height"]
-        flat["agents.agent_type"][slot] = CATEGORY_TYPES[category]
-        flat["agents.track_id"][slot] = slot + 1
-    return [track.hex() for _, _, track in chosen]
+        types.append(int(CATEGORY_TYPES[name]))
+    return np.array(types, dtype=np.int32)
+
+
+def _fill_agents(boxes, track_types, nearest, step_valid, origin, yaw0, limits, flat) -> list[str]:
+    """Vectorised over the boxes of the scene's window: no Python loop over boxes or steps."""
+    step_of_sweep = np.full(int(nearest.max()) + 1, -1, np.int64)
+    step_of_sweep[nearest[step_valid]] = np.flatnonzero(step_valid)
+    lo, hi = np.searchsorted(boxes["sweep"], [int(nearest.min()), int(nearest.max()) + 1])
+    window = slice(lo, hi)
+    step = step_of_sweep[boxes["sweep"][window]]
+    take = step >= 0
+    if not take.any():
+        return []
+    b = {key: boxes[key][window][take] for key in ("track", "x", "y", "yaw", "vx", "vy", "length", "width",
+                                                   "height")}
+    step = step[take]
+    tracks, inverse = np.unique(b["track"], return_inverse=True)
+    current = limits.num_history_steps
+    now = step == current
+    # The reference box of a track: the one at t0 if it exists, else its first one in the window.
+    reference = np.full(len(tracks), -1, np.int64)
+    reference[inverse[now]] = np.flatnonzero(now)
+    first = np.full(len(tracks), len(step), np.int64)
+    np.minimum.at(first, inverse, np.arange(len(step)))
+    absent = reference < 0
+    reference = np.where(absent, first, reference)
+    distance = np.hypot(b["x"][reference] - origin[0], b["y"][reference] - origin[1])
+    chosen = np.lexsort((distance, absent))[:limits.max_agents]
+    slot_of_track = np.full(len(tracks), -1, np.int64)
+    slot_of_track[chosen] = np.arange(len(chosen))
+    slot = slot_of_track[inverse]
+    finite = np.isfinite(np.stack([b[k] for k in ("x", "y", "yaw", "vx", "vy")])).all(0)
+    keep = (slot >= 0) & finite                 # a NaN box stays invalid at its step
+    s, k = slot[keep], step[keep]
+    x, y = _rotate(b["x"][keep] - origin[0], b["y"][keep] - origin[1], -yaw0)
+    vx, vy = _rotate(b["vx"][keep], b["vy"][keep], -yaw0)
+    flat["agents.x_m"][s, k], flat["agents.y_m"][s, k] = x, y
+    flat["agents.heading_rad"][s, k] = wrap_angle(b["yaw"][keep] - yaw0)
+    flat["agents.vx_mps"][s, k], flat["agents.vy_mps"][s, k] = vx, vy
+    flat["agents.valid"][s, k] = True
+    ref = reference[chosen]
+    n = len(chosen)
+    flat["agents.length_m"][:n] = b["length"][ref]
+    flat["agents.width_m"][:n] = b["width"][ref]
+    flat["agents.height_m"][:n] = b["height"][ref]
+    flat["agents.agent_type"][:n] = track_types[tracks[chosen]]
+    flat["agents.track_id"][:n] = np.arange(1, n + 1)
+    return [boxes["tracks"][int(t)].hex() for t in tracks[chosen]]

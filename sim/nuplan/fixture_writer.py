@@ -1,5 +1,6 @@
-"""A small nuPlan log DB (the 12 tables, BLOB tokens, pickled calibration) and a GeoPackage map written the
-way nuPlan's are (lon/lat geometries, a `meta` layer naming the UTM CRS), with known ground truth.
+"""Writes a small nuPlan log DB (the 12 tables, BLOB tokens, pickled calibration) and a GeoPackage map the
+way nuPlan's are (lon/lat geometries, a `meta` layer naming the UTM CRS), with known ground truth: for the
+tests (nuPlan itself cannot be downloaded here) and ``drivemrp bench export``.
 
 The road: two lanes side by side heading 30 degrees north of east in UTM 11N, a lane connector into a third
 lane, boundaries of types 0 (dashed, between the lanes), 2 (solid, outer) and 3 (unknown), a crosswalk at
@@ -98,7 +99,9 @@ def lead_s(t_s: float) -> float:
     return EGO_START_S + LEAD_GAP_M + 1.461 + LEAD_SPEED * t_s  # box centre; the gap is from the ego rear axle
 
 
-def write_log_db(path: Path, *, sensor_root: Path | None = None, location: str = "las_vegas") -> Path:
+def write_log_db(path: Path, *, sensor_root: Path | None = None, location: str = "las_vegas", sweeps: int = SWEEPS,
+                 extra_vehicles: int = 0) -> Path:
+    """The log; ``extra_vehicles`` more vehicles drive the left lane (dense traffic, for the bench)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     connection = sqlite3.connect(path)
     connection.executescript(DDL)
@@ -113,20 +116,22 @@ def write_log_db(path: Path, *, sensor_root: Path | None = None, location: str =
         connection.execute("INSERT INTO category VALUES (?,?,?)", (token(3, k), name, name))
     tracks = {"lead": (token(4, 0), "vehicle", 4.6, 1.9, 1.6), "walker": (token(4, 1), "pedestrian", 0.6, 0.6, 1.7),
               "cone": (token(4, 2), "traffic_cone", 0.4, 0.4, 0.8)}
+    for n in range(extra_vehicles):
+        tracks[f"extra{n}"] = (token(4, 10 + n), "vehicle", 4.5, 1.9, 1.5)
     for key, (tok, category, length, width, height) in tracks.items():
         connection.execute("INSERT INTO track VALUES (?,?,?,?,?)", (tok, token(3, categories[category]), width,
                                                                      length, height))
     for k in range(4):
         connection.execute("INSERT INTO scene VALUES (?,?,?,?,?)", (token(5, k), log, f"scene-{k:04d}", None, "1 2"))
     quaternion = (np.cos(HEADING / 2), 0.0, 0.0, np.sin(HEADING / 2))
-    for i in range(SWEEPS):
+    for i in range(sweeps):
         t_s = i * 0.05
         xy = road_point(EGO_START_S + EGO_SPEED * t_s)
         connection.execute("INSERT INTO ego_pose VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
                            (token(6, i), log, T0_US + i * 50_000 + 3, xy[0], xy[1], 0.0, *quaternion, EGO_SPEED, 0.0,
                             0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 32611))
         connection.execute("INSERT INTO lidar_pc VALUES (?,?,?,?,?,?,?,?)",
-                           (token(7, i), token(7, i + 1) if i + 1 < SWEEPS else None, token(7, i - 1) if i else None,
+                           (token(7, i), token(7, i + 1) if i + 1 < sweeps else None, token(7, i - 1) if i else None,
                             token(6, i), token(2, 0), token(5, i // 100), f"{LOG_NAME}/MergedPointCloud/{i:016x}.pcd",
                             T0_US + i * 50_000))
         boxes = [("walker", road_point(150.0, -LANE_WIDTH / 2 - 2.5), 0.0, (0.0, 0.0)),
@@ -134,10 +139,14 @@ def write_log_db(path: Path, *, sensor_root: Path | None = None, location: str =
         if i not in MISSING_LEAD_SWEEPS:
             velocity = LEAD_SPEED * np.array([np.cos(HEADING), np.sin(HEADING)])
             boxes.append(("lead", road_point(lead_s(t_s)), HEADING, tuple(velocity)))
+        for n in range(extra_vehicles):
+            speed = 6.0 + n % 7
+            velocity = speed * np.array([np.cos(HEADING), np.sin(HEADING)])
+            boxes.append((f"extra{n}", road_point(8.0 * n + speed * t_s, LANE_WIDTH), HEADING, tuple(velocity)))
         for n, (key, centre, yaw, (vx, vy)) in enumerate(boxes):
             tok, _, length, width, height = tracks[key]
             connection.execute("INSERT INTO lidar_box VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
-                               (token(8, i * 10 + n), token(7, i), tok, None, None, centre[0], centre[1], 0.5, width,
+                               (token(8, i * 1000 + n), token(7, i), tok, None, None, centre[0], centre[1], 0.5, width,
                                 length, height, vx, vy, 0.0, yaw, 0.9))
         connection.execute("INSERT INTO traffic_light_status VALUES (?,?,?,?)", (token(9, i), token(7, i), 10, "red"))
     connection.execute("INSERT INTO scenario_tag VALUES (?,?,?,?)",
@@ -147,7 +156,7 @@ def write_log_db(path: Path, *, sensor_root: Path | None = None, location: str =
                        (camera, log, "CAM_F0", "front", _devkit_pickle("Translation", CAMERA_TRANSLATION),
                         _devkit_pickle("Rotation", camera_rotation_wxyz()), _devkit_pickle("CameraIntrinsic", INTRINSICS),
                         pickle.dumps(np.array(DISTORTION)), 1920.0, 1080.0))
-    for k in range(SWEEPS // 2):
+    for k in range(sweeps // 2):
         name = f"{LOG_NAME}/CAM_F0/{k:016x}.jpg"
         connection.execute("INSERT INTO image VALUES (?,?,?,?,?,?,?)",
                            (token(12, k), None, None, token(6, 2 * k), camera, name, T0_US + k * 100_000 + 10_000))
@@ -177,7 +186,9 @@ def _write_layer(path: Path, layer: str, geometries, fields: dict, geometry_type
           geometry_type=geometry_type, append=not first)
 
 
-def write_map(maps_root: Path, *, projected_crs: str = EPSG, skip_layers: tuple[str, ...] = ()) -> Path:
+def write_map(maps_root: Path, *, projected_crs: str = EPSG, skip_layers: tuple[str, ...] = (),
+              parallel_roads: int = 0) -> Path:
+    """The map; ``parallel_roads`` more two-lane roads every 25 m to the right (a bigger index, for the bench)."""
     import shapely
 
     folder = maps_root / "us-nv-las-vegas-strip" / "9.15.1915"
@@ -224,6 +235,24 @@ def write_map(maps_root: Path, *, projected_crs: str = EPSG, skip_layers: tuple[
         ("walkways", [strip(0, 300, -LANE_WIDTH / 2 - 4, -LANE_WIDTH / 2 - 1)], {"creator_id": np.array([0])},
          "Polygon"),
     ]
+    for k in range(1, parallel_roads + 1):
+        offset = -25.0 * k
+        by_name = {layer[0]: layer for layer in layers}
+        for name, extra_geometries in (("baseline_paths", [line(0, 500, offset), line(0, 500, offset + LANE_WIDTH)]),
+                                       ("boundaries", [line(0, 500, offset - LANE_WIDTH / 2),
+                                                       line(0, 500, offset + LANE_WIDTH / 2),
+                                                       line(0, 500, offset + 1.5 * LANE_WIDTH)]),
+                                       ("road_segments", [strip(0, 500, offset - LANE_WIDTH / 2,
+                                                                offset + 1.5 * LANE_WIDTH)])):
+            _, geometries, fields, geometry_type = by_name[name]
+            geometries.extend(extra_geometries)
+            for field, values in list(fields.items()):
+                fill = {"lane_fid": np.nan, "lane_connector_fid": np.nan, "boundary_type_fid": 0}.get(field, values[0])
+                if name == "boundaries":
+                    fills = [2, 0, 2]
+                else:
+                    fills = [fill] * len(extra_geometries)
+                fields[field] = np.concatenate([values, np.array(fills, dtype=values.dtype)])
     first = True
     for name, geometries, fields, geometry_type in layers:
         if name in skip_layers:
@@ -233,10 +262,12 @@ def write_map(maps_root: Path, *, projected_crs: str = EPSG, skip_layers: tuple[
     return path
 
 
-def write_dataset(root: Path) -> tuple[Path, Path]:
+def write_dataset(root: Path, *, sweeps: int = SWEEPS, extra_vehicles: int = 0, parallel_roads: int = 0,
+                  images: bool = True) -> tuple[Path, Path]:
     """``(data_root, maps_root)`` with one log and its map, laid out as nuPlan's are."""
     data_root, maps_root = root / "data", root / "maps"
     write_log_db(data_root / "nuplan-v1.1" / "splits" / "mini" / f"{LOG_NAME}.db",
-                 sensor_root=data_root / "nuplan-v1.1" / "sensor_blobs")
-    write_map(maps_root)
+                 sensor_root=data_root / "nuplan-v1.1" / "sensor_blobs" if images else None, sweeps=sweeps,
+                 extra_vehicles=extra_vehicles)
+    write_map(maps_root, parallel_roads=parallel_roads)
     return data_root, maps_root
