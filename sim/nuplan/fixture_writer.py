@@ -154,7 +154,8 @@ def write_log_db(path: Path, *, sensor_root: Path | None = None, location: str =
     camera = token(11, 0)
     connection.execute("INSERT INTO camera VALUES (?,?,?,?,?,?,?,?,?,?)",
                        (camera, log, "CAM_F0", "front", _devkit_pickle("Translation", CAMERA_TRANSLATION),
-                        _devkit_pickle("Rotation", camera_rotation_wxyz()), _devkit_pickle("CameraIntrinsic", INTRINSICS),
+                        _devkit_pickle("Rotation", camera_rotation_wxyz()),
+                        _devkit_pickle("CameraIntrinsic", INTRINSICS),
                         pickle.dumps(np.array(DISTORTION)), 1920.0, 1080.0))
     for k in range(sweeps // 2):
         name = f"{LOG_NAME}/CAM_F0/{k:016x}.jpg"
