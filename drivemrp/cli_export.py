@@ -6,27 +6,34 @@ import os
 from pathlib import Path
 
 REPO_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
-DEFAULT_NUPLAN_CONFIG = REPO_CONFIGS / "scenes" / "nuplan.yaml"
+DEFAULT_EXPORT_CONFIG = REPO_CONFIGS / "scenes" / "export.yaml"
 EXIT_SOMETHING_SKIPPED = 3
 
 
 def _cmd_export(args) -> int:
     from drivemrp.config import load_config
     from drivemrp.errors import DriveMRPError
-    from drivemrp.sim.nuplan.export_config import NuPlanExportConfig
-    from drivemrp.sim.nuplan.export_job import export_nuplan, summary_lines
+    from drivemrp.sim.export_config import SceneExportConfig
+    from drivemrp.sim.export_summary import summary_lines
 
-    if args.source != "nuplan":
-        raise DriveMRPError(f"--source {args.source}: not available yet (nuplan is)")
-    path = args.config or DEFAULT_NUPLAN_CONFIG
-    config = load_config(NuPlanExportConfig, None if (path == DEFAULT_NUPLAN_CONFIG and not path.exists()) else path,
+    path = args.config or DEFAULT_EXPORT_CONFIG
+    config = load_config(SceneExportConfig, None if (path == DEFAULT_EXPORT_CONFIG and not path.exists()) else path,
                          args.overrides)
-    data_root = args.data_root or os.environ.get("NUPLAN_DATA_ROOT")
-    maps_root = args.maps_root or os.environ.get("NUPLAN_MAPS_ROOT")
-    if not data_root or not maps_root:
-        raise DriveMRPError("give --data-root and --maps-root (or set NUPLAN_DATA_ROOT / NUPLAN_MAPS_ROOT)")
-    summary = export_nuplan(data_root, maps_root, args.out, config, workers=args.workers,
-                            progress=not args.no_progress)
+    if args.source == "av2":
+        from drivemrp.sim.av2.export import export_av2
+
+        if not args.data_root:
+            raise DriveMRPError("--source av2 needs --data-root (a folder of AV2 log folders)")
+        summary = export_av2(args.data_root, args.out, config, progress=not args.no_progress)
+    else:
+        from drivemrp.sim.nuplan.export_job import export_nuplan
+
+        data_root = args.data_root or os.environ.get("NUPLAN_DATA_ROOT")
+        maps_root = args.maps_root or os.environ.get("NUPLAN_MAPS_ROOT")
+        if not data_root or not maps_root:
+            raise DriveMRPError("give --data-root and --maps-root (or set NUPLAN_DATA_ROOT / NUPLAN_MAPS_ROOT)")
+        summary = export_nuplan(data_root, maps_root, args.out, config, workers=args.workers,
+                                progress=not args.no_progress)
     for line in summary_lines(summary):
         print(line)
     skipped = summary["failed"] or summary["skipped_scenes"] or summary["by_status"].get("empty")
@@ -53,7 +60,7 @@ def add_export_bench(bench_commands) -> None:
 
 def add_export_command(scene_commands, config_arguments) -> None:
     export = scene_commands.add_parser(
-        "export", help="turn a real dataset on disk (nuPlan log DBs + GeoPackage maps) into scene files",
+        "export", help="turn a real dataset on disk (nuPlan log DBs + GeoPackage maps, AV2 logs) into scene files",
         description="One scene every anchor_every_s seconds of each log with 2 s of history and 3 s of agent "
                     "futures, the map within map_radius_m, the CAM_F0 camera and its image path, all in the ego "
                     "frame at t0. Parallel over logs, resumable (finished logs are kept), one bad log is logged "
@@ -61,10 +68,11 @@ def add_export_command(scene_commands, config_arguments) -> None:
                     "nuplan --data-root /data/sets/nuplan --maps-root /data/sets/nuplan/maps --out runs/nuplan-scenes "
                     "--set locations=[las_vegas] --set require_camera=true")
     export.add_argument("--source", choices=["nuplan", "av2"], required=True)
-    export.add_argument("--data-root", default=None, help="nuPlan: the data root (default: $NUPLAN_DATA_ROOT)")
+    export.add_argument("--data-root", default=None, help="nuPlan: the data root (default: $NUPLAN_DATA_ROOT); "
+                                                          "av2: a folder of log folders")
     export.add_argument("--maps-root", default=None, help="nuPlan: the maps root (default: $NUPLAN_MAPS_ROOT)")
     export.add_argument("--out", type=Path, required=True, help="folder of scene files")
     export.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     export.add_argument("--no-progress", action="store_true")
-    config_arguments(export, DEFAULT_NUPLAN_CONFIG)
+    config_arguments(export, DEFAULT_EXPORT_CONFIG)
     export.set_defaults(handler=_cmd_export)

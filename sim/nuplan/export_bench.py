@@ -22,11 +22,11 @@ TARGET_SCENES_PER_S_PER_CORE = 50.0
 def run_export_bench(*, as_json: bool) -> int:
     from drivemrp.sim.nuplan import export_job
     from drivemrp.sim.nuplan import fixture_writer as fx
-    from drivemrp.sim.nuplan.export_config import NuPlanExportConfig
+    from drivemrp.sim.export_config import SceneExportConfig
     from drivemrp.sim.nuplan.map_layers import NuPlanMap
     from drivemrp.sim.scene import LineType
 
-    config = NuPlanExportConfig(anchor_every_s=0.1)
+    config = SceneExportConfig(anchor_every_s=0.1)
     types = {int(k): LineType(int(v)) for k, v in config.boundary_types.items()}
     figures = {}
     with tempfile.TemporaryDirectory(prefix="drivemrp-bench-export-") as folder:

@@ -19,12 +19,13 @@ from pathlib import Path
 from drivemrp.atomic_io import atomic_write_text
 from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError
-from drivemrp.sim.nuplan.export_config import NuPlanExportConfig
+from drivemrp.sim.export_config import SceneExportConfig
+from drivemrp.sim.export_summary import summarize_export
 
 _MAPS: dict = {}
 
 
-def find_logs(data_root: Path, config: NuPlanExportConfig) -> list[Path]:
+def find_logs(data_root: Path, config: SceneExportConfig) -> list[Path]:
     if not data_root.is_dir():
         raise DriveMRPError(f"{data_root}: nuPlan data root not found (set --data-root or NUPLAN_DATA_ROOT)")
     logs = sorted(data_root.rglob("*.db"))
@@ -50,7 +51,7 @@ def find_map(maps_root: Path, map_name: str) -> Path:
     return candidates[-1]
 
 
-def _map_for(path: Path, config: NuPlanExportConfig) -> tuple[object, float]:
+def _map_for(path: Path, config: SceneExportConfig) -> tuple[object, float]:
     from drivemrp.sim.nuplan.map_layers import NuPlanMap
     from drivemrp.sim.scene import LineType
 
@@ -63,7 +64,7 @@ def _map_for(path: Path, config: NuPlanExportConfig) -> tuple[object, float]:
     return _MAPS[key][0], 0.0
 
 
-def export_log(path: Path, maps_root: Path, out_dir: Path, config: NuPlanExportConfig) -> dict:
+def export_log(path: Path, maps_root: Path, out_dir: Path, config: SceneExportConfig) -> dict:
     """Export one log; never raises for bad data (the result says what happened)."""
     from drivemrp.sim.nuplan.log_db import LogDB
     from drivemrp.sim.nuplan.scene_builder import LogCamera, anchor_indices, build_scene, check_categories
@@ -126,7 +127,7 @@ def _context():
     return multiprocessing.get_context("spawn")
 
 
-def export_nuplan(data_root: str | Path, maps_root: str | Path, out_dir: str | Path, config: NuPlanExportConfig,
+def export_nuplan(data_root: str | Path, maps_root: str | Path, out_dir: str | Path, config: SceneExportConfig,
                   *, workers: int | None = None, progress: bool = True) -> dict:
     data_root, maps_root, out_dir = Path(data_root), Path(maps_root), Path(out_dir)
     if not maps_root.is_dir():
@@ -158,36 +159,4 @@ def export_nuplan(data_root: str | Path, maps_root: str | Path, out_dir: str | P
                 for job in jobs:
                     results.append(job.get())
                     bar.update(1)
-    failed = [r for r in results if r["status"] == "failed"]
-    if failed:
-        with (out_dir / "errors.jsonl").open("a", encoding="utf-8") as handle:
-            for r in failed:
-                handle.write(json.dumps({"log": r["log"], "error": r["error"]}) + "\n")
-    summary = {"logs": len(logs), "by_status": dict(Counter(r["status"] for r in results)),
-               "scenes": sum(r["scenes"] for r in results), "locations": Counter(), "types": Counter(),
-               "skipped_scenes": Counter(), "failed": [{"log": r["log"], "error": r["error"]} for r in failed],
-               "map_build_s": round(sum(r["map_build_s"] for r in results), 3),
-               "export_s": round(sum(r["export_s"] for r in results), 3),
-               "seconds": round(time.perf_counter() - start, 2)}
-    for r in results:
-        summary["locations"].update(r["locations"])
-        summary["types"].update(r["types"])
-        summary["skipped_scenes"].update(r["skipped"])
-    summary = {k: dict(v) if isinstance(v, Counter) else v for k, v in summary.items()}
-    atomic_write_text(out_dir / "export_summary.json", json.dumps(summary, indent=2, sort_keys=True))
-    return summary
-
-
-def summary_lines(summary: dict) -> list[str]:
-    lines = [f"logs: {summary['logs']} ({', '.join(f'{k} {v}' for k, v in sorted(summary['by_status'].items()))}); "
-             f"scenes written: {summary['scenes']} in {summary['seconds']} s"]
-    if summary["locations"]:
-        lines.append("scenes per location: " + ", ".join(f"{k} {v}" for k, v in sorted(summary["locations"].items())))
-    if summary["types"]:
-        top = sorted(summary["types"].items(), key=lambda kv: -kv[1])[:10]
-        lines.append("scenes per scenario type: " + ", ".join(f"{k} {v}" for k, v in top))
-    if summary["skipped_scenes"]:
-        lines.append("scenes skipped: " + "; ".join(f"{k} {v}" for k, v in summary["skipped_scenes"].items()))
-    for failure in summary["failed"][:10]:
-        lines.append(f"log skipped: {failure['log']}: {failure['error']}")
-    return lines
+    return summarize_export(results, out_dir, time.perf_counter() - start)

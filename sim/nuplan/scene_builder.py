@@ -18,7 +18,7 @@ import numpy as np
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.geometry import wrap_angle
 from drivemrp.sim.nuplan.calibration import load_calibration_blob, quaternion_yaw, sensor_to_ego
-from drivemrp.sim.nuplan.export_config import NuPlanExportConfig
+from drivemrp.sim.export_config import SceneExportConfig
 from drivemrp.sim.nuplan.log_db import LogDB
 from drivemrp.sim.nuplan.map_layers import NuPlanMap
 from drivemrp.sim.scene import AgentType, SceneMeta, empty_scene
@@ -62,7 +62,7 @@ class LogCamera:
         return self.image_files[k] if abs(int(self.image_times[k]) - timestamp_us) <= tolerance_us else None
 
 
-def anchor_indices(times_us: np.ndarray, config: NuPlanExportConfig, tags: dict, tokens: list[bytes]) -> list[int]:
+def anchor_indices(times_us: np.ndarray, config: SceneExportConfig, tags: dict, tokens: list[bytes]) -> list[int]:
     """Sweep indices to anchor scenes at: enough history and future, every ``anchor_every_s``, type filter."""
     limits = config.limits
     first = times_us[0] + limits.num_history_steps * limits.dt_s * 1e6
@@ -79,7 +79,7 @@ def anchor_indices(times_us: np.ndarray, config: NuPlanExportConfig, tags: dict,
 
 
 def build_scene(db: LogDB, sweeps: dict, boxes: dict, track_types: np.ndarray, anchor: int, nmap: NuPlanMap,
-                camera: LogCamera, log_row, config: NuPlanExportConfig, tags: dict) -> tuple[dict, SceneMeta]:
+                camera: LogCamera, log_row, config: SceneExportConfig, tags: dict) -> tuple[dict, SceneMeta]:
     """Flat scene arrays and the meta of the scene anchored at sweep ``anchor`` (``boxes``: ``all_boxes``)."""
     limits = config.limits
     flat = empty_scene(limits)

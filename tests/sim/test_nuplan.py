@@ -9,7 +9,7 @@ import pytest
 
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.nuplan.calibration import CalibrationPickleError, load_calibration_blob
-from drivemrp.sim.nuplan.export_config import NuPlanExportConfig
+from drivemrp.sim.export_config import SceneExportConfig
 from drivemrp.sim.nuplan.export_job import export_nuplan
 from drivemrp.sim.scene import AgentType, LineType, TrafficLightState
 from drivemrp.sim.scene_io import read_scene_shard
@@ -22,7 +22,7 @@ pytest.importorskip("pyogrio")
 def exported(tmp_path_factory):
     root = tmp_path_factory.mktemp("nuplan")
     data_root, maps_root = fx.write_dataset(root)
-    summary = export_nuplan(data_root, maps_root, root / "scenes", NuPlanExportConfig(), workers=1, progress=False)
+    summary = export_nuplan(data_root, maps_root, root / "scenes", SceneExportConfig(), workers=1, progress=False)
     shard = read_scene_shard(root / "scenes" / f"{fx.LOG_NAME}.npz")
     return root, summary, shard
 
@@ -137,7 +137,7 @@ def test_camera_calibration_and_image(exported):
 
 def test_rerun_keeps_finished_logs(exported):
     root, _, _ = exported
-    summary = export_nuplan(root / "data", root / "maps", root / "scenes", NuPlanExportConfig(), workers=1,
+    summary = export_nuplan(root / "data", root / "maps", root / "scenes", SceneExportConfig(), workers=1,
                             progress=False)
     assert summary["by_status"] == {"kept": 1}
 
@@ -173,7 +173,7 @@ def _broken_copy(tmp_path, mutate):
 ])
 def test_a_bad_log_is_logged_and_skipped(tmp_path, mutate, message):
     data_root, maps_root = _broken_copy(tmp_path, mutate)
-    summary = export_nuplan(data_root, maps_root, tmp_path / "scenes", NuPlanExportConfig(), workers=1,
+    summary = export_nuplan(data_root, maps_root, tmp_path / "scenes", SceneExportConfig(), workers=1,
                             progress=False)
     assert summary["by_status"] == {"failed": 1}
     error = json.loads((tmp_path / "scenes" / "errors.jsonl").read_text().splitlines()[0])
@@ -195,7 +195,7 @@ def test_not_sqlite_missing_layer_and_bad_crs_are_named(tmp_path):
     with pytest.raises(DriveMRPError, match="projectedCoordSystem 'EPSG:999999'"):
         NuPlanMap(path, {})
     with pytest.raises(DriveMRPError, match="data root not found"):
-        export_nuplan(tmp_path / "none", tmp_path / "a", tmp_path / "out", NuPlanExportConfig(), progress=False)
+        export_nuplan(tmp_path / "none", tmp_path / "a", tmp_path / "out", SceneExportConfig(), progress=False)
 
 
 def test_cli_exit_code_says_something_was_skipped(tmp_path, capsys):

@@ -1,4 +1,4 @@
-# drivemrp scenes export --source nuplan: anchors, the map radius, the boundary-type mapping, filters.
+# drivemrp scenes export (nuPlan, AV2): anchors, the map radius, filters; nuPlan's boundary-type mapping.
 # Override a key with --set KEY=VALUE, e.g. --set locations=[las_vegas] --set anchor_every_s=0.5
 limits:  # Padding sizes and the time grid shared by every scene of a run.
   num_history_steps: 20  # steps before t0 (2 s at 0.1 s); [1, 200]

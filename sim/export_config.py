@@ -1,4 +1,8 @@
-"""``drivemrp scenes export --source nuplan`` settings (``configs/scenes/nuplan.yaml``)."""
+"""``drivemrp scenes export`` settings (``configs/scenes/export.yaml``), shared by the nuPlan and AV2 readers.
+
+AV2 reads ``limits``, ``anchor_every_s``, ``map_radius_m``, ``step_tolerance_s``, ``logs`` and
+``require_camera``; ``scenario_types``, ``locations``, ``camera_channel`` and ``boundary_types`` are nuPlan's.
+"""
 
 from __future__ import annotations
 
@@ -11,8 +15,8 @@ LINE_TYPE_NAMES = ("virtual", "dashed", "solid", "double_solid", "road_edge", "s
 
 
 @dataclasses.dataclass(frozen=True)
-class NuPlanExportConfig:
-    """Scenario anchors, the map radius, the boundary-type mapping, filters."""
+class SceneExportConfig:
+    """Scenario anchors, the map radius, filters; nuPlan's boundary-type mapping."""
 
     limits: SceneLimits = section(SceneLimits)
     anchor_every_s: float = setting(1.0, min=0.1, max=600.0, doc="one scene every this many seconds of a log")

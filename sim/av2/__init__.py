@@ -1,0 +1,1 @@
+"""Argoverse 2 sensor / scenario-mining logs (feather files + map JSON) -> scene files."""

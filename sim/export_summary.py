@@ -1,0 +1,48 @@
+"""What a ``scenes export`` run did, from the per-log results: counts, reasons, ``export_summary.json``.
+
+A per-log result: ``{"log", "status" (written | kept | filtered | empty | failed), "scenes", "locations",
+"types", "skipped" (scene reasons), "map_build_s", "export_s", "error" (when failed)}``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from pathlib import Path
+
+from drivemrp.atomic_io import atomic_write_text
+
+
+def summarize_export(results: list[dict], out_dir: Path, seconds: float) -> dict:
+    failed = [r for r in results if r["status"] == "failed"]
+    if failed:
+        with (out_dir / "errors.jsonl").open("a", encoding="utf-8") as handle:
+            for r in failed:
+                handle.write(json.dumps({"log": r["log"], "error": r["error"]}) + "\n")
+    summary = {"logs": len(results), "by_status": dict(Counter(r["status"] for r in results)),
+               "scenes": sum(r["scenes"] for r in results), "locations": Counter(), "types": Counter(),
+               "skipped_scenes": Counter(), "failed": [{"log": r["log"], "error": r["error"]} for r in failed],
+               "map_build_s": round(sum(r.get("map_build_s", 0.0) for r in results), 3),
+               "export_s": round(sum(r.get("export_s", 0.0) for r in results), 3), "seconds": round(seconds, 2)}
+    for r in results:
+        summary["locations"].update(r["locations"])
+        summary["types"].update(r["types"])
+        summary["skipped_scenes"].update(r["skipped"])
+    summary = {k: dict(v) if isinstance(v, Counter) else v for k, v in summary.items()}
+    atomic_write_text(out_dir / "export_summary.json", json.dumps(summary, indent=2, sort_keys=True))
+    return summary
+
+
+def summary_lines(summary: dict) -> list[str]:
+    lines = [f"logs: {summary['logs']} ({', '.join(f'{k} {v}' for k, v in sorted(summary['by_status'].items()))}); "
+             f"scenes written: {summary['scenes']} in {summary['seconds']} s"]
+    if summary["locations"]:
+        lines.append("scenes per location: " + ", ".join(f"{k} {v}" for k, v in sorted(summary["locations"].items())))
+    if summary["types"]:
+        top = sorted(summary["types"].items(), key=lambda kv: -kv[1])[:10]
+        lines.append("scenes per scenario type: " + ", ".join(f"{k} {v}" for k, v in top))
+    if summary["skipped_scenes"]:
+        lines.append("scenes skipped: " + "; ".join(f"{k} {v}" for k, v in summary["skipped_scenes"].items()))
+    for failure in summary["failed"][:10]:
+        lines.append(f"log skipped: {failure['log']}: {failure['error']}")
+    return lines

@@ -1,0 +1,110 @@
+"""The Argoverse 2 reader on the real logs of ../shared/data/real/av2 (skipped when absent)."""
+
+import numpy as np
+import pytest
+
+from drivemrp.sim.export_config import SceneExportConfig
+from drivemrp.sim.scene import AgentType, LineType, SceneLimits, scene_from_flat
+from tests.conftest import SHARED_DATA
+
+AV2 = SHARED_DATA / "av2"
+pytestmark = pytest.mark.skipif(not AV2.is_dir(), reason="../shared/data/real/av2 is absent")
+LOGS = ["sensor_val_7fab2350", "sensor_adcf7d18", "scenario_mining_3b3570b4"]
+
+
+@pytest.fixture(scope="module", params=LOGS)
+def log_scene(request):
+    from drivemrp.sim.av2.log_reader import Av2Log, read_vector_map
+
+    log = Av2Log(AV2 / request.param)
+    vmap = read_vector_map(log.map_path)
+    anchor = log.anchors(SceneLimits(), 1.0)[2]
+    flat, meta = log.build_scene(anchor, vmap, SceneLimits(), 80.0)
+    return log, anchor, scene_from_flat(flat), meta
+
+
+def test_scenes_validate_and_carry_real_lane_marks(log_scene):
+    log, _, scene, meta = log_scene
+    scene.validate(source=str(log.folder))
+    types = set(np.asarray(scene.road_map.line_type)[np.asarray(scene.road_map.line_valid)].tolist())
+    assert LineType.ROAD_EDGE in types and (types & {LineType.SOLID, LineType.DASHED, LineType.DOUBLE_SOLID})
+    assert meta.source == "av2" and meta.location in ("PIT", "MIA")
+    assert np.asarray(scene.road_map.lane_centerline_valid).any(-1).sum() >= 3
+
+
+def test_t0_agents_equal_the_annotations_in_the_ego_frame(log_scene):
+    """At t0 the scene frame is the sweep's ego frame: positions must equal the raw cuboid translations."""
+    log, anchor, scene, meta = log_scene
+    t0 = log.sweeps[anchor]
+    rows = (log.boxes["timestamp_ns"] == t0) & (log.boxes["category"] != "EGO_VEHICLE")
+    raw = {str(u): (x, y) for u, x, y in zip(log.boxes["track_uuid"][rows], log.boxes["tx_m"][rows],
+                                             log.boxes["ty_m"][rows], strict=True)}
+    agents, now = scene.agents, scene.current_index
+    checked = 0
+    for slot, uuid in enumerate(meta.attributes["track_uuids"]):
+        if uuid in raw and bool(agents.valid[slot, now]):
+            assert float(agents.x_m[slot, now]) == pytest.approx(raw[uuid][0], abs=2e-3)
+            assert float(agents.y_m[slot, now]) == pytest.approx(raw[uuid][1], abs=2e-3)
+            checked += 1
+    assert checked >= 10
+    present = np.asarray(agents.valid).any(-1)
+    assert AgentType.VEHICLE in set(np.asarray(agents.agent_type)[present].tolist())
+
+
+def test_ego_motion_is_physical(log_scene):
+    _, _, scene, _ = log_scene
+    ego = scene.ego
+    x, vx = np.asarray(ego.x_m), np.asarray(ego.vx_mps)
+    speed = np.hypot(vx, np.asarray(ego.vy_mps))
+    assert x[-1] == 0.0 and np.all(np.diff(x) >= -0.05)          # never reversing
+    assert speed.max() < 30.0
+    # Speed from the pose stream agrees with the displacement over the history.
+    travelled = float(np.hypot(np.diff(x), np.diff(np.asarray(ego.y_m))).sum())
+    assert travelled == pytest.approx(float(speed[:-1].mean()) * 2.0, abs=1.0 + 0.1 * travelled)
+
+
+def test_camera_projects_a_vehicle_ahead_into_the_image():
+    from drivemrp.render.camera_projection import PinholeCamera
+    from drivemrp.sim.av2.log_reader import Av2Log, read_vector_map
+
+    log = Av2Log(AV2 / "sensor_val_7fab2350")
+    flat, _ = log.build_scene(log.anchors(SceneLimits(), 1.0)[0], read_vector_map(log.map_path), SceneLimits(), 80.0)
+    scene = scene_from_flat(flat)
+    assert bool(scene.camera.present)
+    camera = PinholeCamera.from_scene_camera(scene.camera)
+    agents, now = scene.agents, scene.current_index
+    ahead = (np.asarray(agents.valid)[:, now] & (np.asarray(agents.x_m)[:, now] > 5)
+             & (np.abs(np.asarray(agents.y_m)[:, now]) < np.asarray(agents.x_m)[:, now] * 0.3))
+    assert ahead.any()
+    points = np.stack([np.asarray(agents.x_m)[ahead, now], np.asarray(agents.y_m)[ahead, now],
+                       np.full(ahead.sum(), 1.0)], -1)
+    pixels, front = camera.project_ego_points(points)
+    assert front.all()
+    inside = (pixels[:, 0] >= 0) & (pixels[:, 0] < camera.width_px) & (pixels[:, 1] >= 0) & \
+             (pixels[:, 1] < camera.height_px)
+    assert inside.all()
+
+
+def test_export_cli_writes_every_log(tmp_path, capsys):
+    from drivemrp.cli import main
+    from drivemrp.sim.scene_io import read_scene_shard
+
+    assert main(["scenes", "export", "--source", "av2", "--data-root", str(AV2), "--out", str(tmp_path),
+                 "--no-progress"]) == 0
+    files = sorted(tmp_path.glob("*.npz"))
+    assert len(files) == 3 and sum(len(read_scene_shard(f)) for f in files) >= 30
+    assert "written 3" in capsys.readouterr().out
+
+
+def test_bad_logs_are_named(tmp_path):
+    from drivemrp.errors import DriveMRPError
+    from drivemrp.sim.av2.export import export_av2
+    from drivemrp.sim.av2.log_reader import Av2Log
+
+    with pytest.raises(DriveMRPError, match="AV2 log folder not found"):
+        Av2Log(tmp_path / "missing")
+    broken = tmp_path / "root" / "log1"
+    broken.mkdir(parents=True)
+    (broken / "city_SE3_egovehicle.feather").write_text("not feather")
+    summary = export_av2(tmp_path / "root", tmp_path / "out", SceneExportConfig(), progress=False)
+    assert summary["by_status"] == {"failed": 1} and "annotations.feather" in summary["failed"][0]["error"]
