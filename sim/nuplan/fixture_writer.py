@@ -122,7 +122,8 @@ def write_log_db(path: Path, *, sensor_root: Path | None = None, location: str =
         connection.execute("INSERT INTO track VALUES (?,?,?,?,?)", (tok, token(3, categories[category]), width,
                                                                      length, height))
     for k in range(4):
-        connection.execute("INSERT INTO scene VALUES (?,?,?,?,?)", (token(5, k), log, f"scene-{k:04d}", None, "1 2"))
+        goal = token(6, min(100 * k + 150, sweeps - 1))    # a future ego pose beyond the scene
+        connection.execute("INSERT INTO scene VALUES (?,?,?,?,?)", (token(5, k), log, f"scene-{k:04d}", goal, "1 2"))
     quaternion = (np.cos(HEADING / 2), 0.0, 0.0, np.sin(HEADING / 2))
     for i in range(sweeps):
         t_s = i * 0.05

@@ -96,6 +96,12 @@ class LogDB:
             (self.merged_lidar_token(),), table="lidar_pc")
         if not rows:
             raise DriveMRPError(f"{self.path}: no lidar_pc rows joined to ego_pose (an empty log)")
+        dangling = self.query(
+            "SELECT lp.ego_pose_token AS t FROM lidar_pc lp LEFT JOIN ego_pose ep ON ep.token = lp.ego_pose_token "
+            "WHERE lp.lidar_token = ? AND ep.token IS NULL LIMIT 1", (self.merged_lidar_token(),), table="lidar_pc")
+        if dangling:
+            raise DriveMRPError(f"{self.path}: lidar_pc.ego_pose_token {dangling[0]['t'].hex()} is an unknown token "
+                                f"(no such ego_pose)")
         out = {"token": [r["token"] for r in rows]}
         for key in ("t", "x", "y", "qw", "qx", "qy", "qz", "vx", "vy", "ax", "ay"):
             values = np.array([r[key] for r in rows], dtype=np.float64)
@@ -118,6 +124,12 @@ class LogDB:
             "JOIN track t ON t.token = lb.track_token JOIN category c ON c.token = t.category_token",
             table="lidar_box")
         rows = [r for r in rows if r["sweep"] in index]
+        dangling = self.query("SELECT lb.track_token AS t FROM lidar_box lb LEFT JOIN track t ON t.token = "
+                              "lb.track_token LEFT JOIN category c ON c.token = t.category_token "
+                              "WHERE t.token IS NULL OR c.token IS NULL LIMIT 1", table="lidar_box")
+        if dangling:
+            raise DriveMRPError(f"{self.path}: lidar_box.track_token {dangling[0]['t'].hex()} is an unknown token "
+                                f"(no such track, or its category is missing)")
         tracks, categories, track_index = [], [], {}
         for row in rows:
             if row["track"] not in track_index:
@@ -143,6 +155,18 @@ class LogDB:
         rows = self.query("SELECT lidar_pc_token, MAX(type) AS type FROM scenario_tag GROUP BY lidar_pc_token",
                           table="scenario_tag")
         return {r["lidar_pc_token"]: r["type"] for r in rows}
+
+    def mission_goal(self, sweep_token: bytes) -> tuple[float, float, float] | None:
+        """The goal pose (x, y, yaw; global) of the sweep's scene, if it has one."""
+        rows = self.query("SELECT ep.x, ep.y, ep.qw, ep.qx, ep.qy, ep.qz FROM lidar_pc lp JOIN scene s ON "
+                          "s.token = lp.scene_token JOIN ego_pose ep ON ep.token = s.goal_ego_pose_token "
+                          "WHERE lp.token = ?", (sweep_token,), table="scene")
+        if not rows:
+            return None
+        r = rows[0]
+        yaw = float(np.arctan2(2.0 * (r["qw"] * r["qz"] + r["qx"] * r["qy"]),
+                               1.0 - 2.0 * (r["qy"] ** 2 + r["qz"] ** 2)))
+        return float(r["x"]), float(r["y"]), yaw
 
     def camera(self, channel: str = "CAM_F0") -> sqlite3.Row | None:
         rows = self.query("SELECT * FROM camera WHERE channel = ?", (channel,), table="camera")

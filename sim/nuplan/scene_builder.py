@@ -117,6 +117,11 @@ def build_scene(db: LogDB, sweeps: dict, boxes: dict, track_types: np.ndarray, a
         flat["camera.camera_from_ego"][:] = camera.camera_from_ego
         flat["camera.image_size_px"][:] = camera.size
     road_type = "intersection" if facts.pop("in_intersection") else "road"
+    goal = db.mission_goal(token)
+    if goal is not None:  # the mission goal in the ego frame at t0 (metres, radians)
+        gx, gy = _rotate(goal[0] - origin[0], goal[1] - origin[1], -yaw0)
+        facts["mission_goal_ego"] = [round(float(gx), 2), round(float(gy), 2),
+                                     round(float(wrap_angle(goal[2] - yaw0)), 4)]
     log_name = db.path.stem
     meta = SceneMeta(scene_id=f"nuplan-{log_name}-{int(t0)}", source="nuplan", log_name=log_name,
                      scene_token=token.hex(), timestamp_us=int(t0), location=str(log_row["location"]),

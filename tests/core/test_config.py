@@ -20,6 +20,9 @@ def test_shipped_yaml_files_match_the_dataclass_defaults():
     assert load_config(ProceduralSceneConfig, SCENES_YAML) == ProceduralSceneConfig()
     assert load_config(RulesConfig, RULES_YAML) == RulesConfig()
     assert load_config(SimulatorConfig, REPO_ROOT / "configs" / "sim.yaml") == SimulatorConfig()
+    from drivemrp.sim.export_config import SceneExportConfig
+
+    assert load_config(SceneExportConfig, REPO_ROOT / "configs" / "scenes" / "export.yaml") == SceneExportConfig()
 
 
 def test_rules_overrides_route_to_the_rules_config():
@@ -120,7 +123,11 @@ def test_every_field_is_documented_or_bounded():
                 yield prefix + field.name, field
     from drivemrp.sim.synthesis_config import SimulatorConfig
 
-    for cls in (ProceduralSceneConfig, RulesConfig, SimulatorConfig):
+    from drivemrp.render.synth_config import SynthConfig
+    from drivemrp.sim.export_config import SceneExportConfig
+    from drivemrp.vlm.train_config import TrainConfig
+
+    for cls in (ProceduralSceneConfig, RulesConfig, SimulatorConfig, SynthConfig, SceneExportConfig, TrainConfig):
         for name, field in leaves(cls):
             if field.type in ("bool", bool):
                 continue

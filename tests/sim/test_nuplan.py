@@ -42,6 +42,8 @@ def test_anchors_every_second_with_history_and_future(exported):
     assert meta.source == "nuplan" and meta.log_name == fx.LOG_NAME and meta.location == "las_vegas"
     assert meta.scenario_type == "following_lane_with_lead"       # the tag on the sweep at 5 s
     assert meta.attributes["lanes_ego_direction"] == 2 and meta.attributes["speed_limit_mps"] == 15.6
+    # The mission goal of the scene holding the 5 s sweep is the ego pose at sweep 250 (12.5 s): 75 m ahead.
+    assert meta.attributes["mission_goal_ego"] == pytest.approx([75.0, 0.0, 0.0], abs=1e-2)
 
 
 def test_ego_history_in_the_ego_frame_at_t0(exported):
@@ -170,6 +172,9 @@ def _broken_copy(tmp_path, mutate):
     (lambda c: c.execute("DELETE FROM lidar_pc"), "empty log"),
     (lambda c: c.execute("UPDATE ego_pose SET x = NULL WHERE rowid = 5"), "ego_pose.x is NaN"),
     (lambda c: c.execute("UPDATE camera SET intrinsic = ?", (pickle.dumps(print),)), "refused class"),
+    (lambda c: c.execute("UPDATE lidar_pc SET ego_pose_token = ? WHERE rowid = 7", (b"12345678",)),
+     "ego_pose_token 3132333435363738 is an unknown token"),
+    (lambda c: c.execute("DELETE FROM track WHERE rowid = 1"), "lidar_box.track_token"),
 ])
 def test_a_bad_log_is_logged_and_skipped(tmp_path, mutate, message):
     data_root, maps_root = _broken_copy(tmp_path, mutate)
