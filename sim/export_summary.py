@@ -1,4 +1,4 @@
-"""What a ``scenes export`` run did, from the per-log results: counts, reasons, ``export_summary.json``.
+"""A log's scene file and what a ``scenes export`` run did: per-log results, counts, ``export_summary.json``.
 
 A per-log result: ``{"log", "status" (written | kept | filtered | empty | failed), "scenes", "locations",
 "types", "skipped" (scene reasons), "map_build_s", "export_s", "error" (when failed)}``.
@@ -46,3 +46,38 @@ def summary_lines(summary: dict) -> list[str]:
     for failure in summary["failed"][:10]:
         lines.append(f"log skipped: {failure['log']}: {failure['error']}")
     return lines
+
+
+def write_log_scenes(target: Path, built, *, require_camera: bool, where: str, result: dict, start_s: float) -> None:
+    """Validate a log's scenes and write them as one scene file; fills ``result`` (see the module docstring).
+
+    ``built`` yields ``(flat arrays, SceneMeta)``; a scene without a camera image (when one is required) or one that
+    fails validation is counted by reason, never written.
+    """
+    import time
+
+    from drivemrp.errors import DriveMRPError
+    from drivemrp.sim.scene import scene_from_flat, stack_scenes
+    from drivemrp.sim.scene_io import write_scene_shard
+
+    scenes, metas, skipped = [], [], Counter()
+    for flat, meta in built:
+        if require_camera and meta.camera_image_path is None:
+            skipped["no camera image at t0"] += 1
+            continue
+        scene = scene_from_flat(flat)
+        try:
+            scene.validate(source=f"{where}:{meta.scene_id}")
+        except DriveMRPError as exc:
+            skipped[f"invalid scene: {str(exc).split(': ', 1)[-1][:80]}"] += 1
+            continue
+        scenes.append(scene)
+        metas.append(meta)
+    result["skipped"] = dict(skipped)
+    if not scenes:
+        result["status"] = "empty"
+        return
+    write_scene_shard(target, stack_scenes(scenes), metas)
+    result.update(scenes=len(scenes), export_s=round(time.perf_counter() - start_s, 3),
+                  locations=dict(Counter(m.location for m in metas)),
+                  types=dict(Counter(m.scenario_type for m in metas)))

@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import json
 import time
-from collections import Counter
 from pathlib import Path
 
 from drivemrp.atomic_io import atomic_write_text
 from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.export_config import SceneExportConfig
-from drivemrp.sim.export_summary import summarize_export
+from drivemrp.sim.export_summary import summarize_export, write_log_scenes
 
 
 def find_av2_logs(data_root: Path, config: SceneExportConfig) -> list[Path]:
@@ -32,8 +31,6 @@ def find_av2_logs(data_root: Path, config: SceneExportConfig) -> list[Path]:
 
 def export_av2_log(folder: Path, out_dir: Path, config: SceneExportConfig, image_prefix: str = "") -> dict:
     from drivemrp.sim.av2.log_reader import Av2Log, read_vector_map
-    from drivemrp.sim.scene import scene_from_flat, stack_scenes
-    from drivemrp.sim.scene_io import write_scene_shard
 
     result = {"log": folder.name, "status": "written", "scenes": 0, "locations": {}, "types": {}, "skipped": {},
               "map_build_s": 0.0, "export_s": 0.0}
@@ -47,29 +44,10 @@ def export_av2_log(folder: Path, out_dir: Path, config: SceneExportConfig, image
         vmap = read_vector_map(log.map_path)
         result["map_build_s"] = round(time.perf_counter() - start, 3)
         start = time.perf_counter()
-        scenes, metas, skipped = [], [], Counter()
-        for anchor in log.anchors(config.limits, config.anchor_every_s):
-            flat, meta = log.build_scene(anchor, vmap, config.limits, config.map_radius_m, config.step_tolerance_s,
-                                         image_prefix)
-            if config.require_camera and meta.camera_image_path is None:
-                skipped["no camera image at t0"] += 1
-                continue
-            scene = scene_from_flat(flat)
-            try:
-                scene.validate(source=f"{folder}:{meta.scene_id}")
-            except DriveMRPError as exc:
-                skipped[f"invalid scene: {str(exc).split(': ', 1)[-1][:80]}"] += 1
-                continue
-            scenes.append(scene)
-            metas.append(meta)
-        result["skipped"] = dict(skipped)
-        if not scenes:
-            result["status"] = "empty"
-            return result
-        write_scene_shard(target, stack_scenes(scenes), metas)
-        result.update(scenes=len(scenes), export_s=round(time.perf_counter() - start, 3),
-                      locations=dict(Counter(m.location for m in metas)), types=dict(Counter(m.scenario_type
-                                                                                             for m in metas)))
+        built = (log.build_scene(anchor, vmap, config.limits, config.map_radius_m, config.step_tolerance_s,
+                                 image_prefix) for anchor in log.anchors(config.limits, config.anchor_every_s))
+        write_log_scenes(target, built, require_camera=config.require_camera, where=str(folder), result=result,
+                         start_s=start)
     except DriveMRPError as exc:
         result.update(status="failed", error=str(exc))
     return result

@@ -13,14 +13,13 @@ import json
 import multiprocessing
 import os
 import time
-from collections import Counter
 from pathlib import Path
 
 from drivemrp.atomic_io import atomic_write_text
 from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.export_config import SceneExportConfig
-from drivemrp.sim.export_summary import summarize_export
+from drivemrp.sim.export_summary import summarize_export, write_log_scenes
 
 _MAPS: dict = {}
 
@@ -68,8 +67,6 @@ def export_log(path: Path, maps_root: Path, out_dir: Path, config: SceneExportCo
     """Export one log; never raises for bad data (the result says what happened)."""
     from drivemrp.sim.nuplan.log_db import LogDB
     from drivemrp.sim.nuplan.scene_builder import LogCamera, anchor_indices, build_scene, check_categories
-    from drivemrp.sim.scene import scene_from_flat, stack_scenes
-    from drivemrp.sim.scene_io import write_scene_shard
 
     target = out_dir / f"{path.stem}.npz"
     result = {"log": path.stem, "status": "written", "scenes": 0, "locations": {}, "types": {}, "skipped": {},
@@ -91,29 +88,10 @@ def export_log(path: Path, maps_root: Path, out_dir: Path, config: SceneExportCo
             camera = LogCamera(db, config.camera_channel)
             boxes = db.all_boxes(sweeps["token"])
             track_types = check_categories(db, boxes)
-            scenes, metas, skipped = [], [], Counter()
-            for anchor in anchor_indices(sweeps["t"], config, tags, sweeps["token"]):
-                flat, meta = build_scene(db, sweeps, boxes, track_types, anchor, nmap, camera, log_row, config, tags)
-                if config.require_camera and meta.camera_image_path is None:
-                    skipped["no camera image within 50 ms"] += 1
-                    continue
-                scene = scene_from_flat(flat)
-                try:
-                    scene.validate(source=f"{path}:{meta.scene_id}")
-                except DriveMRPError as exc:
-                    skipped[f"invalid scene: {str(exc).split(': ', 1)[-1][:80]}"] += 1
-                    continue
-                scenes.append(scene)
-                metas.append(meta)
-            result["skipped"] = dict(skipped)
-            if not scenes:
-                result["status"] = "empty"
-                return result
-            write_scene_shard(target, stack_scenes(scenes), metas)
-            result["export_s"] = round(time.perf_counter() - start, 3)
-            result["scenes"] = len(scenes)
-            result["locations"] = dict(Counter(m.location for m in metas))
-            result["types"] = dict(Counter(m.scenario_type for m in metas))
+            built = (build_scene(db, sweeps, boxes, track_types, anchor, nmap, camera, log_row, config, tags)
+                     for anchor in anchor_indices(sweeps["t"], config, tags, sweeps["token"]))
+            write_log_scenes(target, built, require_camera=config.require_camera, where=str(path), result=result,
+                             start_s=start)
     except DriveMRPError as exc:
         result.update(status="failed", error=str(exc))
     return result
