@@ -96,6 +96,7 @@ def sample_record(sample_id: str, row: dict, scene: Scene, meta: SceneMeta, futu
                   "frame": "OpenCV camera (x right, y down, z forward); ego frame at t0 (x forward, y left)"}
     return {"id": sample_id, "label": LABEL_NAMES[RiskLabel(int(row["label"]))], "labels": flags,
             "reasons": _reasons(row, dt_s, rules), "intent": LABEL_NAMES[RiskLabel(int(row["intent"]))],
+            "logged_future": bool(row.get("logged_future", False)),
             "rules": rule_values,
             "features": {k.split(".", 1)[1]: _round(v) for k, v in sorted(row.items()) if k.startswith("feature.")},
             "trajectory": trajectory, "frame": "ego frame at t0: x forward, y left, metres; rear axle origin",

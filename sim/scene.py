@@ -9,6 +9,7 @@ entries are real. Invalid entries hold zeros and carry no meaning.
 Shape symbols used in docstrings and in ``FIELD_SPECS``:
 
 - ``H``: history steps including t0 (``num_history_steps + 1``; t0 is the last)
+- ``F``: future steps (``num_future_steps``), for the ego's logged future
 - ``T``: all agent steps, history then future (``H + num_future_steps``)
 - ``A``: agent slots; ``L``: lanes; ``P``: points per lane centreline
 - ``S``: line segments; ``G``: drivable polygons; ``V``: vertices per polygon
@@ -88,7 +89,8 @@ class SceneLimits:
 
     def symbol_sizes(self) -> dict[str, int]:
         """The size of every shape symbol (see the module docstring)."""
-        return {"H": self.num_history_with_current, "T": self.num_steps, "A": self.max_agents,
+        return {"H": self.num_history_with_current, "F": self.num_future_steps, "T": self.num_steps,
+                "A": self.max_agents,
                 "L": self.max_lanes, "P": self.lane_points, "S": self.max_line_segments,
                 "G": self.max_drivable_polygons, "V": self.polygon_vertices,
                 "C": self.max_crosswalks, "W": self.crosswalk_vertices}
@@ -101,9 +103,10 @@ FieldSpec = tuple[str, tuple[Any, ...], str | None]
 
 @chex.dataclass(frozen=True, mappable_dataclass=False)
 class EgoHistory:
-    """The ego over the history, t0 last. Pose at the rear axle.
+    """The ego over the history, t0 last, and its logged future where the source has one. Pose at the rear axle.
 
-    Shapes: per-step fields ``(..., H)``; sizes ``(...)``.
+    Shapes: per-step fields ``(..., H)``; ``future_*`` ``(..., F)`` (steps after t0, invalid when the source
+    has no log, e.g. procedural scenes); sizes ``(...)``.
     """
 
     x_m: Any
@@ -117,6 +120,10 @@ class EgoHistory:
     length_m: Any
     width_m: Any
     rear_axle_to_center_m: Any  # box centre = rear axle + this along the heading
+    future_x_m: Any      # the logged future (what the human driver did), t0 frame
+    future_y_m: Any
+    future_heading_rad: Any
+    future_valid: Any    # bool (..., F)
 
     FIELD_SPECS: ClassVar[dict[str, FieldSpec]] = {
         "x_m": ("f", ("H",), "valid"), "y_m": ("f", ("H",), "valid"),
@@ -125,6 +132,8 @@ class EgoHistory:
         "ax_mps2": ("f", ("H",), "valid"), "ay_mps2": ("f", ("H",), "valid"),
         "valid": ("b", ("H",), None),
         "length_m": ("f", (), None), "width_m": ("f", (), None), "rear_axle_to_center_m": ("f", (), None),
+        "future_x_m": ("f", ("F",), "future_valid"), "future_y_m": ("f", ("F",), "future_valid"),
+        "future_heading_rad": ("f", ("F",), "future_valid"), "future_valid": ("b", ("F",), None),
     }
 
 

@@ -23,7 +23,10 @@ from drivemrp.errors import SceneFileError, SceneValidationError
 from drivemrp.sim.scene import Scene, SceneMeta, KIND_DTYPES, iter_field_specs, index_scene, scene_from_flat, scene_to_flat
 
 FORMAT_NAME = "drivemrp-scenes"
-SCENE_SCHEMA_VERSION = 1
+SCENE_SCHEMA_VERSION = 2
+READABLE_SCHEMA_VERSIONS = (1, 2)
+# Version 2 added the ego's logged future; a version-1 file reads with it invalid (zeros, all False).
+_ADDED_IN_VERSION_2 = ("ego.future_x_m", "ego.future_y_m", "ego.future_heading_rad", "ego.future_valid")
 HEADER_KEY = "__header__"
 
 
@@ -91,6 +94,10 @@ def read_scene_shard(path: str | Path, *, validate: bool = True) -> SceneShard:
             header = _parse_header(archive[HEADER_KEY], label)
             flat = {}
             for name, (kind, symbols, _) in iter_field_specs():
+                if name not in names and header["schema_version"] == 1 and name in _ADDED_IN_VERSION_2:
+                    steps = archive["agents.x_m"].shape[-1] - archive["ego.x_m"].shape[-1]
+                    flat[name] = np.zeros((header["num_scenes"], steps), dtype=KIND_DTYPES[kind])
+                    continue
                 if name not in names:
                     raise SceneFileError(f"{label}: missing array '{name}' required by schema "
                                          f"version {SCENE_SCHEMA_VERSION}")
@@ -130,9 +137,9 @@ def _parse_header(raw: np.ndarray, label: str) -> dict:
         raise SceneFileError(f"{label}: header format is {header.get('format') if isinstance(header, dict) else None!r}, "
                              f"expected '{FORMAT_NAME}'")
     version = header.get("schema_version")
-    if version != SCENE_SCHEMA_VERSION:
-        raise SceneFileError(f"{label}: scene schema version {version!r}, this DriveMRP reads version "
-                             f"{SCENE_SCHEMA_VERSION}; re-export the scenes with this version")
+    if version not in READABLE_SCHEMA_VERSIONS:
+        raise SceneFileError(f"{label}: scene schema version {version!r}, this DriveMRP reads versions "
+                             f"{', '.join(map(str, READABLE_SCHEMA_VERSIONS))}; re-export the scenes with this version")
     num = header.get("num_scenes")
     if not isinstance(num, int) or num < 1 or not isinstance(header.get("scenes"), list) or len(header["scenes"]) != num:
         raise SceneFileError(f"{label}: header 'num_scenes' / 'scenes' inconsistent")

@@ -63,6 +63,9 @@ class PreparedScenes:
     illegal_line_d: Any       # (B, 2) nearest illegal line left / right ahead (nan if none)
     illegal_line_type: Any    # (B, 2)
     drivable_distance: Any    # (B, HR, WR) metres outside the drivable area (0 inside)
+    logged_ok: Any            # (B,) bool: the ego's logged future is valid over the whole horizon
+    logged_s: Any             # (B, 3) its Frenet s, s', s'' at the horizon
+    logged_d: Any             # (B, 3) its d, d', d'' at the horizon
 
 
 LINE_TYPE_NAMES = {t.name.lower(): t for t in LineType}
@@ -205,6 +208,17 @@ def _prepare_one(scene: Scene, config: SimulatorConfig, illegal: np.ndarray) -> 
     centres = np.stack([agents.x_m[:, current + 1:], agents.y_m[:, current + 1:]], -1)
     agent_s, agent_d = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, np.nan_to_num(centres))
     out["agent_sd"] = np.stack([agent_s, agent_d], -1)
+    future_valid = np.asarray(ego.future_valid)
+    if future_valid.size >= 3 and future_valid.all():
+        # The logged future's end state on the reference, by differences of its last three poses.
+        logged = np.stack([np.asarray(ego.future_x_m, np.float64), np.asarray(ego.future_y_m, np.float64)], -1)
+        logged_s, logged_d = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, logged[-3:])
+        dt = float(scene.time_s[-1] - scene.time_s[-2])
+        out["logged_ok"] = True
+        out["logged_s"] = [logged_s[-1], (logged_s[-1] - logged_s[-2]) / dt,
+                           (logged_s[-1] - 2 * logged_s[-2] + logged_s[-3]) / dt ** 2]
+        out["logged_d"] = [logged_d[-1], (logged_d[-1] - logged_d[-2]) / dt,
+                           (logged_d[-1] - 2 * logged_d[-2] + logged_d[-3]) / dt ** 2]
     return out
 
 
@@ -233,6 +247,8 @@ def prepare_scenes(scenes: Scene, config: SimulatorConfig, rules: RulesConfig) -
         "illegal_line_d": np.full((B, 2), np.nan, np.float32), "illegal_line_type": np.zeros((B, 2), np.int32),
         "drivable_distance": np.zeros((B, HR, WR), np.float32),
         "agent_sd": np.zeros((B, A, F, 2), np.float32),
+        "logged_ok": np.zeros(B, bool), "logged_s": np.zeros((B, 3), np.float32),
+        "logged_d": np.zeros((B, 3), np.float32),
     }
     for b in range(B):
         scene = index_scene(scenes, b)

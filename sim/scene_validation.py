@@ -61,6 +61,8 @@ def validate_scene(scene: Scene, source: str | None = None) -> None:
     H, T = sizes["H"], sizes["T"]
     if T <= H:
         fail("agents.x_m", f"{T} time steps but the ego history alone has {H}: no future steps")
+    if sizes.get("F", T - H) != T - H:
+        fail("ego.future_x_m", f"{sizes['F']} future steps, expected {T - H} (the agents' steps after t0)")
 
     # Finite where valid.
     for name, _, (kind, symbols, mask_name) in iter_field_arrays(scene):

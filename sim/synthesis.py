@@ -83,6 +83,7 @@ def _scene_kernel(p: PreparedScenes, key, *, config: SimulatorConfig, rules: Rul
                 "distance_travelled_m": s[0][:, -1] - s[0][:, 0]}
     return {"intent": targets["intent"], "target_ok": targets["target_ok"] & p.ok,
             "target_agent": targets["target_agent"], "target_time_s": targets["target_time_s"],
+            "logged_future": targets["logged_future"],
             "label": label, "flags": flags, "feasible": feasibility["feasible"],
             "infeasible_reason": feasibility["reason"],
             **{f"collision.{k}": v for k, v in collision.items()},

@@ -6,7 +6,9 @@ from the ego's t0 state. The category is only the intent; the label comes
 from the rules. Draws are seeded by the scene's key.
 
 - ``no_risk``: a comfortable speed profile; lane keeping, or a lane change
-  across a dashed line to the adjacent lane centre.
+  across a dashed line to the adjacent lane centre; and, where the scene
+  carries the ego's logged future (real logs), that future as the first
+  candidate (a quintic per axis to its end state).
 - ``collision``: an agent (lead, cut-in, adjacent, crossing, pedestrian) and a
   hazard time t*, drawn jointly among the pairs the ego can reach; the ego's
   box centre meets the agent's future box centre at t*.
@@ -42,7 +44,7 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
     """Candidates of one (unbatched) prepared scene ``p``.
 
     Returns dict of (5K, ...) arrays: s_coeffs (6), s_duration, d_coeffs (6), d_duration,
-    intent (RiskLabel), target_ok, target_agent (-1), target_time_s.
+    intent (RiskLabel), target_ok, target_agent (-1), target_time_s, logged_future (bool).
     """
     K = config.candidates_per_category
     s0, d0 = p.ego_s0, p.ego_d0
@@ -73,6 +75,14 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
                "s_duration": jnp.full(shape, horizon_s),
                "d_coeffs": _lateral(d0, d_dot0, d_target, d_duration), "d_duration": d_duration,
                "target_ok": jnp.ones(shape, bool)}
+    # The logged future (where the source has one) takes the first no_risk slot: a quintic per axis from the
+    # t0 state to the logged end state. The rules still decide its label.
+    logged = (jnp.arange(K) == 0) & p.logged_ok
+    logged_s = quintic_coefficients(s0, v0, a0, p.logged_s[0], p.logged_s[1], p.logged_s[2], horizon_s)
+    logged_d = quintic_coefficients(d0, d_dot0, 0.0, p.logged_d[0], p.logged_d[1], p.logged_d[2], horizon_s)
+    no_risk["s_coeffs"] = jnp.where(logged[:, None], logged_s, no_risk["s_coeffs"])
+    no_risk["d_coeffs"] = jnp.where(logged[:, None], logged_d, no_risk["d_coeffs"])
+    no_risk["d_duration"] = jnp.where(logged, horizon_s, no_risk["d_duration"])
 
     # collision: (agent, step) pairs the ego can reach, drawn jointly.
     agent_s, agent_d = p.agent_sd[..., 0], p.agent_sd[..., 1]                       # (A, F)
@@ -149,4 +159,6 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
                                            else collision["target_agent"].astype(jnp.int32) for c in CATEGORY_ORDER])
     out["target_time_s"] = jnp.concatenate([jnp.full(shape, -1.0) if c != RiskLabel.COLLISION
                                             else collision["target_time_s"] for c in CATEGORY_ORDER])
+    out["logged_future"] = jnp.concatenate([logged if c == RiskLabel.NO_RISK else jnp.zeros(shape, bool)
+                                            for c in CATEGORY_ORDER])
     return out

@@ -227,6 +227,11 @@ class Av2Log:
         flat["ego.ax_mps2"][:], flat["ego.ay_mps2"][:] = c * ax - s * ay, s * ax + c * ay
         flat["ego.valid"][:] = step_valid[hist]
         flat["ego.x_m"][-1] = flat["ego.y_m"][-1] = flat["ego.heading_rad"][-1] = 0.0
+        future = slice(limits.num_history_with_current, None)   # the logged future: what the driver did
+        fx, fy = x[future] - origin[0], y[future] - origin[1]
+        flat["ego.future_x_m"][:], flat["ego.future_y_m"][:] = c * fx - s * fy, s * fx + c * fy
+        flat["ego.future_heading_rad"][:] = wrap_angle(yaw[future] - yaw0)
+        flat["ego.future_valid"][:] = step_valid[future]
         for key, value in AV2_EGO.items():
             flat[f"ego.{key}"][...] = value
         tracks = self._fill_agents(grid_t, step_valid, x, y, yaw, origin, yaw0, limits, flat)

@@ -103,6 +103,11 @@ def build_scene(db: LogDB, sweeps: dict, boxes: dict, track_types: np.ndarray, a
     flat["ego.ax_mps2"][:], flat["ego.ay_mps2"][:] = _rotate(sweeps["ax"][hist], sweeps["ay"][hist], relative)
     flat["ego.valid"][:] = step_valid[:limits.num_history_with_current]
     flat["ego.x_m"][-1] = flat["ego.y_m"][-1] = flat["ego.heading_rad"][-1] = 0.0
+    future = nearest[limits.num_history_with_current:]      # the logged future: what the driver did
+    fx, fy = sweeps["x"][future] - origin[0], sweeps["y"][future] - origin[1]
+    flat["ego.future_x_m"][:], flat["ego.future_y_m"][:] = _rotate(fx, fy, -yaw0)
+    flat["ego.future_heading_rad"][:] = wrap_angle(yaw[future] - yaw0)
+    flat["ego.future_valid"][:] = step_valid[limits.num_history_with_current:]
     for key in ("length_m", "width_m", "rear_axle_to_center_m"):
         flat[f"ego.{key}"][...] = PACIFICA[key]
 

@@ -108,3 +108,14 @@ def test_bad_logs_are_named(tmp_path):
     (broken / "city_SE3_egovehicle.feather").write_text("not feather")
     summary = export_av2(tmp_path / "root", tmp_path / "out", SceneExportConfig(), progress=False)
     assert summary["by_status"] == {"failed": 1} and "annotations.feather" in summary["failed"][0]["error"]
+
+
+def test_logged_future_continues_the_history(log_scene):
+    _, _, scene, _ = log_scene
+    ego = scene.ego
+    assert np.asarray(ego.future_valid).all()
+    future_x = np.asarray(ego.future_x_m)
+    speed0 = float(np.hypot(np.asarray(ego.vx_mps)[-1], np.asarray(ego.vy_mps)[-1]))
+    # The first future step is about one step of travel at the t0 speed (AV2 poses, 0.1 s).
+    assert future_x[0] == pytest.approx(speed0 * 0.1, abs=0.15)
+    assert np.all(np.diff(np.r_[0.0, future_x]) >= -0.05)

@@ -210,3 +210,53 @@ def test_cli_exit_code_says_something_was_skipped(tmp_path, capsys):
     code = main(["scenes", "export", "--source", "nuplan", "--data-root", str(data_root), "--maps-root",
                  str(maps_root), "--out", str(tmp_path / "scenes"), "--no-progress"])
     assert code == 3 and "log skipped" in capsys.readouterr().out
+
+
+def test_logged_future_is_stored_and_becomes_the_first_no_risk_candidate(exported):
+    from drivemrp.sim.rules_config import RulesConfig
+    from drivemrp.sim.scene import stack_scenes
+    from drivemrp.sim.scene_prep import prepare_scenes
+    from drivemrp.sim.synthesis import run_kernel, scene_keys
+    from drivemrp.sim.synthesis_config import CategoryConfig, SimulatorConfig
+
+    _, _, shard = exported
+    scene, meta = _scene_at(shard, 2.0)
+    ego = scene.ego
+    t = np.asarray(scene.time_s)[21:]
+    assert np.asarray(ego.future_valid).all()
+    assert np.allclose(np.asarray(ego.future_x_m), fx.EGO_SPEED * t, atol=1e-3)
+    assert np.allclose(np.asarray(ego.future_y_m), 0.0, atol=1e-3)
+    config = SimulatorConfig(categories=CategoryConfig(candidates_per_category=4))
+    rules = RulesConfig()
+    prepared = prepare_scenes(stack_scenes([scene]), config, rules)
+    assert bool(prepared.logged_ok[0])
+    out = run_kernel(prepared, scene_keys(0, [meta.scene_id]), config, rules, 0.1)
+    assert out["logged_future"][0].tolist() == [True] + [False] * 19   # the first no_risk slot only
+    # The quintic reaches the logged end state: 30 m ahead after 3 s, still at 10 m/s, in the lane.
+    assert out["trajectory.x_m"][0, 0, -1] == pytest.approx(30.0, abs=0.05)
+    assert out["trajectory.speed_mps"][0, 0, -1] == pytest.approx(fx.EGO_SPEED, abs=0.05)
+    assert abs(out["trajectory.y_m"][0, 0, -1]) < 0.05
+    assert out["label"][0, 0] == 0                                # the logged drive here is safe: no risk
+
+
+def test_version_1_scene_files_still_read_with_no_logged_future(exported, tmp_path):
+    import io
+    import zipfile
+
+    from drivemrp.sim.scene_io import HEADER_KEY
+
+    root, _, _ = exported
+    source = root / "scenes" / f"{fx.LOG_NAME}.npz"
+    with np.load(source, allow_pickle=False) as archive:
+        arrays = {name: archive[name] for name in archive.files if not name.startswith("ego.future_")}
+    header = json.loads(arrays[HEADER_KEY].tobytes().decode())
+    header["schema_version"] = 1
+    arrays[HEADER_KEY] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    old = tmp_path / "old.npz"
+    old.write_bytes(buffer.getvalue())
+    assert zipfile.is_zipfile(old)
+    shard = read_scene_shard(old)
+    assert len(shard) == 15 and not np.asarray(shard.scenes.ego.future_valid).any()
+    assert np.asarray(shard.scenes.ego.future_x_m).shape == (15, 30)
