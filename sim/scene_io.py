@@ -138,8 +138,9 @@ def _parse_header(raw: np.ndarray, label: str) -> dict:
                              f"expected '{FORMAT_NAME}'")
     version = header.get("schema_version")
     if version not in READABLE_SCHEMA_VERSIONS:
-        raise SceneFileError(f"{label}: scene schema version {version!r}, this DriveMRP reads versions "
-                             f"{', '.join(map(str, READABLE_SCHEMA_VERSIONS))}; re-export the scenes with this version")
+        readable = ", ".join(map(str, READABLE_SCHEMA_VERSIONS))
+        raise SceneFileError(f"{label}: scene schema version {version!r}, this DriveMRP reads versions {readable}; "
+                             f"re-export the scenes with this version")
     num = header.get("num_scenes")
     if not isinstance(num, int) or num < 1 or not isinstance(header.get("scenes"), list) or len(header["scenes"]) != num:
         raise SceneFileError(f"{label}: header 'num_scenes' / 'scenes' inconsistent")
