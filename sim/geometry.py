@@ -150,3 +150,16 @@ def segments_cross(p0, p1, q0, q1, xp=np):
     side_p0, side_p1 = cross(q0, q1, p0), cross(q0, q1, p1)
     side_q0, side_q1 = cross(p0, p1, q0), cross(p0, p1, q1)
     return (side_p0 * side_p1 < 0) & (side_q0 * side_q1 < 0)
+
+
+def quaternion_to_matrix(wxyz) -> np.ndarray:
+    """Rotation matrix (3, 3) of a quaternion (w, x, y, z) (normalised first)."""
+    w, x, y, z = np.asarray(wxyz, np.float64) / np.linalg.norm(wxyz)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def quaternion_yaw(qw, qx, qy, qz, xp=np):
+    """Yaw about +z (CCW from +x) of quaternions (w, x, y, z); arrays broadcast."""
+    return xp.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))

@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from drivemrp.errors import DriveMRPError
-from drivemrp.sim.geometry import wrap_angle
-from drivemrp.sim.nuplan.calibration import quaternion_to_matrix, quaternion_yaw
+from drivemrp.sim.agent_slots import assign_agent_slots, steps_of_boxes
+from drivemrp.sim.geometry import quaternion_to_matrix, quaternion_yaw, rotate_vectors, transform_points, wrap_angle
 from drivemrp.sim.scene import AgentType, LineType, SceneLimits, SceneMeta, empty_scene
 from drivemrp.sim.vector_map import VectorMap, pack_scene_map
 
@@ -147,7 +147,7 @@ class Av2Log:
         self.map_path = maps[0]
         self.city = self.map_path.stem.split("____")[-1].split("_")[0] if "____" in self.map_path.stem else ""
         self.log_id = self.map_path.stem.removeprefix("log_map_archive_").split("____")[0]
-        self.sweeps = np.unique(self.boxes["timestamp_ns"])
+        self.sweeps, self.box_sweep = np.unique(self.boxes["timestamp_ns"], return_inverse=True)
         if not len(self.sweeps):
             raise DriveMRPError(f"{annotations}: no annotations (an empty log)")
         order = np.argsort(self.poses["timestamp_ns"])
@@ -213,28 +213,27 @@ class Av2Log:
         x, y, yaw = self._pose_at(grid_t)
         origin, yaw0 = np.array([x[limits.num_history_steps], y[limits.num_history_steps]]), yaw[
             limits.num_history_steps]
-        c, s = np.cos(-yaw0), np.sin(-yaw0)
         hist = slice(0, limits.num_history_with_current)
-        dx, dy = x[hist] - origin[0], y[hist] - origin[1]
-        flat["ego.x_m"][:], flat["ego.y_m"][:] = c * dx - s * dy, s * dx + c * dy
+        position = transform_points(np.stack([x[hist], y[hist]], -1), origin, yaw0)
+        flat["ego.x_m"][:], flat["ego.y_m"][:] = position[:, 0], position[:, 1]
         flat["ego.heading_rad"][:] = wrap_angle(yaw[hist] - yaw0)
         h = 0.05e9  # central differences of the dense pose stream, in the t0 frame
         xp, yp, _ = self._pose_at(grid_t[hist] + h)
         xm, ym, _ = self._pose_at(grid_t[hist] - h)
-        vx, vy = (xp - xm) / 0.1, (yp - ym) / 0.1
-        flat["ego.vx_mps"][:], flat["ego.vy_mps"][:] = c * vx - s * vy, s * vx + c * vy
-        ax, ay = (xp - 2 * x[hist] + xm) / 0.05 ** 2, (yp - 2 * y[hist] + ym) / 0.05 ** 2
-        flat["ego.ax_mps2"][:], flat["ego.ay_mps2"][:] = c * ax - s * ay, s * ax + c * ay
+        velocity = rotate_vectors(np.stack([xp - xm, yp - ym], -1) / 0.1, -yaw0)
+        accel = rotate_vectors(np.stack([xp - 2 * x[hist] + xm, yp - 2 * y[hist] + ym], -1) / 0.05 ** 2, -yaw0)
+        flat["ego.vx_mps"][:], flat["ego.vy_mps"][:] = velocity[:, 0], velocity[:, 1]
+        flat["ego.ax_mps2"][:], flat["ego.ay_mps2"][:] = accel[:, 0], accel[:, 1]
         flat["ego.valid"][:] = step_valid[hist]
         flat["ego.x_m"][-1] = flat["ego.y_m"][-1] = flat["ego.heading_rad"][-1] = 0.0
         future = slice(limits.num_history_with_current, None)   # the logged future: what the driver did
-        fx, fy = x[future] - origin[0], y[future] - origin[1]
-        flat["ego.future_x_m"][:], flat["ego.future_y_m"][:] = c * fx - s * fy, s * fx + c * fy
+        logged = transform_points(np.stack([x[future], y[future]], -1), origin, yaw0)
+        flat["ego.future_x_m"][:], flat["ego.future_y_m"][:] = logged[:, 0], logged[:, 1]
         flat["ego.future_heading_rad"][:] = wrap_angle(yaw[future] - yaw0)
         flat["ego.future_valid"][:] = step_valid[future]
         for key, value in AV2_EGO.items():
             flat[f"ego.{key}"][...] = value
-        tracks = self._fill_agents(grid_t, step_valid, x, y, yaw, origin, yaw0, limits, flat)
+        tracks = self._fill_agents(nearest, step_valid, x, y, yaw, origin, yaw0, limits, flat)
         facts = pack_scene_map(vmap, origin, float(yaw0), limits, radius_m, {}, flat)
         image = None
         if self.camera is not None:
@@ -253,37 +252,26 @@ class Av2Log:
                                      **facts})
         return flat, meta
 
-    def _fill_agents(self, grid_t, step_valid, ego_x, ego_y, ego_yaw, origin, yaw0, limits, flat) -> list[str]:
+    def _fill_agents(self, nearest, step_valid, ego_x, ego_y, ego_yaw, origin, yaw0, limits, flat) -> list[str]:
+        """``ego_x / ego_y / ego_yaw (T,)``: the ego's city pose at each grid step."""
         b = self.boxes
-        step_of_time = {int(t): k for k, t in enumerate(grid_t) if step_valid[k]}
-        keep = np.array([int(t) in step_of_time for t in b["timestamp_ns"]]) & (b["category"] != EGO_CATEGORY)
+        step = steps_of_boxes(self.box_sweep, nearest, step_valid)
+        keep = (step >= 0) & (b["category"] != EGO_CATEGORY)
         if not keep.any():
             return []
-        step = np.array([step_of_time[int(t)] for t in b["timestamp_ns"][keep]])
+        step = step[keep]
         uuids, inverse = np.unique(b["track_uuid"][keep], return_inverse=True)
         # Box in the ego frame of its sweep -> city -> the t0 ego frame.
-        bx, by = b["tx_m"][keep].astype(np.float64), b["ty_m"][keep].astype(np.float64)
-        byaw = quaternion_yaw(b["qw"][keep], b["qx"][keep], b["qy"][keep], b["qz"][keep])
-        cos_k, sin_k = np.cos(ego_yaw[step]), np.sin(ego_yaw[step])
-        cx, cy = ego_x[step] + cos_k * bx - sin_k * by, ego_y[step] + sin_k * bx + cos_k * by
-        c, s = np.cos(-yaw0), np.sin(-yaw0)
-        ox, oy = c * (cx - origin[0]) - s * (cy - origin[1]), s * (cx - origin[0]) + c * (cy - origin[1])
-        heading = wrap_angle(ego_yaw[step] + byaw - yaw0)
-        current = limits.num_history_steps
-        now = step == current
-        reference = np.full(len(uuids), -1)
-        reference[inverse[now]] = np.flatnonzero(now)
-        first = np.full(len(uuids), len(step))
-        np.minimum.at(first, inverse, np.arange(len(step)))
-        absent = reference < 0
-        reference = np.where(absent, first, reference)
-        chosen = np.lexsort((np.hypot(ox[reference], oy[reference]), absent))[:limits.max_agents]
-        slot_of = np.full(len(uuids), -1)
-        slot_of[chosen] = np.arange(len(chosen))
-        slot = slot_of[inverse]
+        local = np.stack([b["tx_m"][keep], b["ty_m"][keep]], -1).astype(np.float64)
+        city = rotate_vectors(local, ego_yaw[step]) + np.stack([ego_x[step], ego_y[step]], -1)
+        xy = transform_points(city, origin, yaw0)
+        heading = wrap_angle(ego_yaw[step] + quaternion_yaw(b["qw"][keep], b["qx"][keep], b["qy"][keep],
+                                                            b["qz"][keep]) - yaw0)
+        chosen, ref, slot = assign_agent_slots(inverse, step, xy[:, 0], xy[:, 1], limits.num_history_steps,
+                                               limits.max_agents)
         sel = slot >= 0
-        flat["agents.x_m"][slot[sel], step[sel]] = ox[sel]
-        flat["agents.y_m"][slot[sel], step[sel]] = oy[sel]
+        flat["agents.x_m"][slot[sel], step[sel]] = xy[sel, 0]
+        flat["agents.y_m"][slot[sel], step[sel]] = xy[sel, 1]
         flat["agents.heading_rad"][slot[sel], step[sel]] = heading[sel]
         flat["agents.valid"][slot[sel], step[sel]] = True
         # Velocities from position differences on the grid (central inside, one-sided at a track's ends).
@@ -299,7 +287,6 @@ class Av2Log:
                                     np.where(has_next, ahead, np.where(has_prev, behind, 0.0)))
         # A lone observation has no velocity: it is not a usable state and stays invalid.
         flat["agents.valid"][:] = valid & (has_next | has_prev)
-        ref = reference[chosen]
         n = len(chosen)
         categories = b["category"][keep]
         flat["agents.length_m"][:n] = b["length_m"][keep][ref]

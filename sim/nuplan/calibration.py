@@ -15,6 +15,7 @@ import pickle
 import numpy as np
 
 from drivemrp.errors import DriveMRPError
+from drivemrp.sim.geometry import quaternion_to_matrix
 
 _DEVKIT_LISTS = {("nuplan.database.common.data_types", name) for name in ("Translation", "Rotation", "CameraIntrinsic")}
 _NUMPY_ALLOWED = {("numpy", "ndarray"), ("numpy", "dtype"), ("numpy.core.multiarray", "_reconstruct"),
@@ -55,19 +56,6 @@ def load_calibration_blob(blob: bytes, where: str) -> np.ndarray:
         return np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise DriveMRPError(f"{where}: calibration is not numeric ({type(value).__name__})") from None
-
-
-def quaternion_to_matrix(wxyz: np.ndarray) -> np.ndarray:
-    """Rotation matrix (3, 3) of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = np.asarray(wxyz, np.float64) / np.linalg.norm(wxyz)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
-def quaternion_yaw(qw, qx, qy, qz):
-    """Yaw about +z (CCW from +x) of quaternions (w, x, y, z); arrays broadcast."""
-    return np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
 
 
 def sensor_to_ego(translation: np.ndarray, rotation_wxyz: np.ndarray) -> np.ndarray:

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from drivemrp.errors import DriveMRPError
+from drivemrp.sim.geometry import quaternion_yaw
 
 REQUIRED_COLUMNS: dict[str, tuple[str, ...]] = {
     "log": ("token", "vehicle_name", "date", "timestamp", "logfile", "location", "map_version"),
@@ -164,9 +165,7 @@ class LogDB:
         if not rows:
             return None
         r = rows[0]
-        yaw = float(np.arctan2(2.0 * (r["qw"] * r["qz"] + r["qx"] * r["qy"]),
-                               1.0 - 2.0 * (r["qy"] ** 2 + r["qz"] ** 2)))
-        return float(r["x"]), float(r["y"]), yaw
+        return float(r["x"]), float(r["y"]), float(quaternion_yaw(r["qw"], r["qx"], r["qy"], r["qz"]))
 
     def camera(self, channel: str = "CAM_F0") -> sqlite3.Row | None:
         rows = self.query("SELECT * FROM camera WHERE channel = ?", (channel,), table="camera")

@@ -16,8 +16,9 @@ from __future__ import annotations
 import numpy as np
 
 from drivemrp.errors import DriveMRPError
-from drivemrp.sim.geometry import wrap_angle
-from drivemrp.sim.nuplan.calibration import load_calibration_blob, quaternion_yaw, sensor_to_ego
+from drivemrp.sim.agent_slots import assign_agent_slots, steps_of_boxes
+from drivemrp.sim.geometry import quaternion_yaw, rotate_vectors, transform_points, wrap_angle
+from drivemrp.sim.nuplan.calibration import load_calibration_blob, sensor_to_ego
 from drivemrp.sim.export_config import SceneExportConfig
 from drivemrp.sim.nuplan.log_db import LogDB
 from drivemrp.sim.nuplan.map_layers import NuPlanMap
@@ -28,11 +29,6 @@ PACIFICA = {"length_m": 5.176, "width_m": 2.297, "rear_axle_to_center_m": 1.461,
 CATEGORY_TYPES = {"vehicle": AgentType.VEHICLE, "pedestrian": AgentType.PEDESTRIAN, "bicycle": AgentType.BICYCLE,
                   "traffic_cone": AgentType.STATIC_OBJECT, "barrier": AgentType.STATIC_OBJECT,
                   "czone_sign": AgentType.STATIC_OBJECT, "generic_object": AgentType.STATIC_OBJECT}
-
-
-def _rotate(vx, vy, angle):
-    c, s = np.cos(angle), np.sin(angle)
-    return c * vx - s * vy, s * vx + c * vy
 
 
 class LogCamera:
@@ -95,17 +91,19 @@ def build_scene(db: LogDB, sweeps: dict, boxes: dict, track_types: np.ndarray, a
     yaw = quaternion_yaw(sweeps["qw"], sweeps["qx"], sweeps["qy"], sweeps["qz"])
     yaw0, origin = float(yaw[anchor]), np.array([sweeps["x"][anchor], sweeps["y"][anchor]])
     hist = nearest[:limits.num_history_with_current]
-    dx, dy = sweeps["x"][hist] - origin[0], sweeps["y"][hist] - origin[1]
-    flat["ego.x_m"][:], flat["ego.y_m"][:] = _rotate(dx, dy, -yaw0)
+    position = transform_points(np.stack([sweeps["x"][hist], sweeps["y"][hist]], -1), origin, yaw0)
+    flat["ego.x_m"][:], flat["ego.y_m"][:] = position[:, 0], position[:, 1]
     flat["ego.heading_rad"][:] = wrap_angle(yaw[hist] - yaw0)
     relative = yaw[hist] - yaw0   # the ego-frame vectors of step k are rotated into the t0 frame
-    flat["ego.vx_mps"][:], flat["ego.vy_mps"][:] = _rotate(sweeps["vx"][hist], sweeps["vy"][hist], relative)
-    flat["ego.ax_mps2"][:], flat["ego.ay_mps2"][:] = _rotate(sweeps["ax"][hist], sweeps["ay"][hist], relative)
+    velocity = rotate_vectors(np.stack([sweeps["vx"][hist], sweeps["vy"][hist]], -1), relative)
+    accel = rotate_vectors(np.stack([sweeps["ax"][hist], sweeps["ay"][hist]], -1), relative)
+    flat["ego.vx_mps"][:], flat["ego.vy_mps"][:] = velocity[:, 0], velocity[:, 1]
+    flat["ego.ax_mps2"][:], flat["ego.ay_mps2"][:] = accel[:, 0], accel[:, 1]
     flat["ego.valid"][:] = step_valid[:limits.num_history_with_current]
     flat["ego.x_m"][-1] = flat["ego.y_m"][-1] = flat["ego.heading_rad"][-1] = 0.0
     future = nearest[limits.num_history_with_current:]      # the logged future: what the driver did
-    fx, fy = sweeps["x"][future] - origin[0], sweeps["y"][future] - origin[1]
-    flat["ego.future_x_m"][:], flat["ego.future_y_m"][:] = _rotate(fx, fy, -yaw0)
+    logged = transform_points(np.stack([sweeps["x"][future], sweeps["y"][future]], -1), origin, yaw0)
+    flat["ego.future_x_m"][:], flat["ego.future_y_m"][:] = logged[:, 0], logged[:, 1]
     flat["ego.future_heading_rad"][:] = wrap_angle(yaw[future] - yaw0)
     flat["ego.future_valid"][:] = step_valid[limits.num_history_with_current:]
     for key in ("length_m", "width_m", "rear_axle_to_center_m"):
@@ -124,7 +122,7 @@ def build_scene(db: LogDB, sweeps: dict, boxes: dict, track_types: np.ndarray, a
     road_type = "intersection" if facts.pop("in_intersection") else "road"
     goal = db.mission_goal(token)
     if goal is not None:  # the mission goal in the ego frame at t0 (metres, radians)
-        gx, gy = _rotate(goal[0] - origin[0], goal[1] - origin[1], -yaw0)
+        gx, gy = transform_points(np.array(goal[:2]), origin, yaw0)
         facts["mission_goal_ego"] = [round(float(gx), 2), round(float(gy), 2),
                                      round(float(wrap_angle(goal[2] - yaw0)), 4)]
     log_name = db.path.stem
@@ -149,11 +147,9 @@ def check_categories(db: LogDB, boxes: dict) -> np.ndarray:
 
 def _fill_agents(boxes, track_types, nearest, step_valid, origin, yaw0, limits, flat) -> list[str]:
     """Vectorised over the boxes of the scene's window: no Python loop over boxes or steps."""
-    step_of_sweep = np.full(int(nearest.max()) + 1, -1, np.int64)
-    step_of_sweep[nearest[step_valid]] = np.flatnonzero(step_valid)
     lo, hi = np.searchsorted(boxes["sweep"], [int(nearest.min()), int(nearest.max()) + 1])
-    window = slice(lo, hi)
-    step = step_of_sweep[boxes["sweep"][window]]
+    window = slice(lo, hi)                                     # boxes are sorted by sweep
+    step = steps_of_boxes(boxes["sweep"][window], nearest, step_valid)
     take = step >= 0
     if not take.any():
         return []
@@ -161,34 +157,21 @@ def _fill_agents(boxes, track_types, nearest, step_valid, origin, yaw0, limits, 
                                                    "height")}
     step = step[take]
     tracks, inverse = np.unique(b["track"], return_inverse=True)
-    current = limits.num_history_steps
-    now = step == current
-    # The reference box of a track: the one at t0 if it exists, else its first one in the window.
-    reference = np.full(len(tracks), -1, np.int64)
-    reference[inverse[now]] = np.flatnonzero(now)
-    first = np.full(len(tracks), len(step), np.int64)
-    np.minimum.at(first, inverse, np.arange(len(step)))
-    absent = reference < 0
-    reference = np.where(absent, first, reference)
-    distance = np.hypot(b["x"][reference] - origin[0], b["y"][reference] - origin[1])
-    chosen = np.lexsort((distance, absent))[:limits.max_agents]
-    slot_of_track = np.full(len(tracks), -1, np.int64)
-    slot_of_track[chosen] = np.arange(len(chosen))
-    slot = slot_of_track[inverse]
+    xy = transform_points(np.stack([b["x"], b["y"]], -1), origin, yaw0)
+    velocity = rotate_vectors(np.stack([b["vx"], b["vy"]], -1), -yaw0)
+    chosen, reference, slot = assign_agent_slots(inverse, step, np.nan_to_num(xy[:, 0]), np.nan_to_num(xy[:, 1]),
+                                                 limits.num_history_steps, limits.max_agents)
     finite = np.isfinite(np.stack([b[k] for k in ("x", "y", "yaw", "vx", "vy")])).all(0)
     keep = (slot >= 0) & finite                 # a NaN box stays invalid at its step
     s, k = slot[keep], step[keep]
-    x, y = _rotate(b["x"][keep] - origin[0], b["y"][keep] - origin[1], -yaw0)
-    vx, vy = _rotate(b["vx"][keep], b["vy"][keep], -yaw0)
-    flat["agents.x_m"][s, k], flat["agents.y_m"][s, k] = x, y
+    flat["agents.x_m"][s, k], flat["agents.y_m"][s, k] = xy[keep, 0], xy[keep, 1]
     flat["agents.heading_rad"][s, k] = wrap_angle(b["yaw"][keep] - yaw0)
-    flat["agents.vx_mps"][s, k], flat["agents.vy_mps"][s, k] = vx, vy
+    flat["agents.vx_mps"][s, k], flat["agents.vy_mps"][s, k] = velocity[keep, 0], velocity[keep, 1]
     flat["agents.valid"][s, k] = True
-    ref = reference[chosen]
     n = len(chosen)
-    flat["agents.length_m"][:n] = b["length"][ref]
-    flat["agents.width_m"][:n] = b["width"][ref]
-    flat["agents.height_m"][:n] = b["height"][ref]
+    flat["agents.length_m"][:n] = b["length"][reference]
+    flat["agents.width_m"][:n] = b["width"][reference]
+    flat["agents.height_m"][:n] = b["height"][reference]
     flat["agents.agent_type"][:n] = track_types[tracks[chosen]]
     flat["agents.track_id"][:n] = np.arange(1, n + 1)
     return [boxes["tracks"][int(t)].hex() for t in tracks[chosen]]
