@@ -7,31 +7,17 @@ import argparse
 import sys
 from pathlib import Path
 
+from drivemrp.cli_common import REPO_CONFIGS, config_arguments, config_file
 from drivemrp.errors import DriveMRPError
 
-REPO_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 DEFAULT_SCENES_CONFIG = REPO_CONFIGS / "scenes" / "procedural.yaml"
-
-
-def _config_arguments(parser: argparse.ArgumentParser, default: Path | None) -> None:
-    shown = default.relative_to(REPO_CONFIGS.parent) if default else "built-in defaults"
-    parser.add_argument("--config", type=Path, default=default, help=f"YAML config file (default: {shown})")
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                        help="override one config key, e.g. --set layout.lanes_ego_direction=[2,3]; repeatable")
-
-
-def _config_file(path: Path | None, default: Path) -> Path | None:
-    """The config file to read: ``path``, else ``default``; None (the built-in defaults) when that is the
-    repository's default file and it is absent, as in an installed, non-editable copy."""
-    path = path or default
-    return None if path == default and not path.exists() else path
 
 
 def _load_scenes_config(args):
     from drivemrp.config import load_config
     from drivemrp.sim.procedural.config import ProceduralSceneConfig
 
-    return load_config(ProceduralSceneConfig, _config_file(args.config, DEFAULT_SCENES_CONFIG), args.overrides)
+    return load_config(ProceduralSceneConfig, config_file(args.config, DEFAULT_SCENES_CONFIG), args.overrides)
 
 
 def _cmd_scenes_generate(args) -> int:
@@ -155,11 +141,11 @@ def _cmd_config_show(args) -> int:
     if args.kind == "sim":
         from drivemrp.sim.synthesis_config import SimulatorConfig
 
-        return _print_config(load_config(SimulatorConfig, _config_file(args.config, REPO_CONFIGS / "sim.yaml"),
+        return _print_config(load_config(SimulatorConfig, config_file(args.config, REPO_CONFIGS / "sim.yaml"),
                                          args.overrides))
     from drivemrp.sim.rules_config import RulesConfig
 
-    return _print_config(load_config(RulesConfig, _config_file(args.config, REPO_CONFIGS / "rules.yaml"),
+    return _print_config(load_config(RulesConfig, config_file(args.config, REPO_CONFIGS / "rules.yaml"),
                                      args.overrides))
 
 
@@ -174,8 +160,8 @@ def _cmd_simulate(args) -> int:
     from drivemrp.sim.simulate_job import simulate_folder, summary_lines
     from drivemrp.sim.synthesis_config import load_simulator_configs
 
-    config, rules = load_simulator_configs(_config_file(args.config, REPO_CONFIGS / "sim.yaml"),
-                                           _config_file(args.rules, REPO_CONFIGS / "rules.yaml"), args.overrides)
+    config, rules = load_simulator_configs(config_file(args.config, REPO_CONFIGS / "sim.yaml"),
+                                           config_file(args.rules, REPO_CONFIGS / "rules.yaml"), args.overrides)
     devices = None
     if args.all_devices:
         import jax
@@ -252,7 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
     generate.add_argument("--num-shards", type=int, default=1, help="machines sharing the run")
     generate.add_argument("--no-progress", action="store_true", help="no progress bar")
     generate.add_argument("--print-config", action="store_true", help="print the resolved config and exit")
-    _config_arguments(generate, DEFAULT_SCENES_CONFIG)
+    config_arguments(generate, DEFAULT_SCENES_CONFIG)
     generate.set_defaults(handler=_cmd_scenes_generate)
 
     show = scene_commands.add_parser("show", help="draw a top-down preview PNG of one scene",
@@ -284,7 +270,7 @@ def build_parser() -> argparse.ArgumentParser:
     stats.set_defaults(handler=_cmd_scenes_stats)
     from drivemrp import cli_export
 
-    cli_export.add_export_command(scene_commands, _config_arguments)
+    cli_export.add_export_command(scene_commands)
 
     simulate = commands.add_parser(
         "simulate", help="synthesize and auto-label risk trajectories for scene files",
@@ -300,7 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--all-devices", action="store_true", help="shard the scene axis over every local device")
     simulate.add_argument("--no-progress", action="store_true")
     simulate.add_argument("--rules", type=Path, default=REPO_CONFIGS / "rules.yaml", help="rule thresholds")
-    _config_arguments(simulate, REPO_CONFIGS / "sim.yaml")
+    config_arguments(simulate, REPO_CONFIGS / "sim.yaml")
     simulate.set_defaults(handler=_cmd_simulate)
 
     evaluate = commands.add_parser(
@@ -335,7 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
                                              description="Example: drivemrp config show rules "
                                                          "--set collision_margin_m=0.5")
     config_show.add_argument("kind", choices=["scenes", "rules", "sim", "synth"])
-    _config_arguments(config_show, None)
+    config_arguments(config_show, None)
     config_show.set_defaults(handler=_cmd_config_show)
 
     bench = commands.add_parser("bench", help="measure throughput against a baseline in the same run")
@@ -347,7 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench_scenes.add_argument("--num", type=int, default=2000, help="scenes per measurement")
     bench_scenes.add_argument("--workers", type=int, default=None)
     bench_scenes.add_argument("--json", action="store_true", help="print one JSON object on the last line")
-    _config_arguments(bench_scenes, DEFAULT_SCENES_CONFIG)
+    config_arguments(bench_scenes, DEFAULT_SCENES_CONFIG)
     bench_scenes.set_defaults(handler=_cmd_bench_scenes)
     bench_eval = bench_commands.add_parser(
         "eval", help="every metric for N samples, vs unbatched BERTScore",
@@ -366,8 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from drivemrp import cli_synth, cli_vlm
 
-    cli_synth.add_commands(commands, bench_commands, _config_arguments)
-    cli_vlm.add_commands(commands, bench_commands, _config_arguments)
+    cli_synth.add_commands(commands, bench_commands)
+    cli_vlm.add_commands(commands, bench_commands)
     cli_export.add_export_bench(bench_commands)
     return parser
 

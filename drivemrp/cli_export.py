@@ -1,11 +1,12 @@
-"""``drivemrp scenes export``: real datasets on disk -> scene files (nuPlan today)."""
+"""``drivemrp scenes export``: real datasets on disk (nuPlan, Argoverse 2) -> scene files, and ``bench export``."""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
-REPO_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+from drivemrp.cli_common import REPO_CONFIGS, config_arguments, config_file
+
 DEFAULT_EXPORT_CONFIG = REPO_CONFIGS / "scenes" / "export.yaml"
 EXIT_SOMETHING_SKIPPED = 3
 
@@ -16,9 +17,7 @@ def _cmd_export(args) -> int:
     from drivemrp.sim.export_config import SceneExportConfig
     from drivemrp.sim.export_summary import summary_lines
 
-    path = args.config or DEFAULT_EXPORT_CONFIG
-    config = load_config(SceneExportConfig, None if (path == DEFAULT_EXPORT_CONFIG and not path.exists()) else path,
-                         args.overrides)
+    config = load_config(SceneExportConfig, config_file(args.config, DEFAULT_EXPORT_CONFIG), args.overrides)
     if args.source == "av2":
         from drivemrp.sim.av2.export import export_av2
 
@@ -58,7 +57,7 @@ def add_export_bench(bench_commands) -> None:
     bench.set_defaults(handler=_cmd_bench_export)
 
 
-def add_export_command(scene_commands, config_arguments) -> None:
+def add_export_command(scene_commands) -> None:
     export = scene_commands.add_parser(
         "export", help="turn a real dataset on disk (nuPlan log DBs + GeoPackage maps, AV2 logs) into scene files",
         description="One scene every anchor_every_s seconds of each log with 2 s of history and 3 s of agent "

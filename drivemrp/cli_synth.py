@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from drivemrp.cli_common import REPO_CONFIGS, config_arguments, config_file
 from drivemrp.errors import DriveMRPError
 
-REPO_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 DEFAULT_SYNTH_CONFIG = REPO_CONFIGS / "synth" / "default.yaml"
 
 
@@ -15,9 +15,7 @@ def load_synth_config(config_path: Path | None, overrides: list[str], *, num_sam
     from drivemrp.config import load_config
     from drivemrp.render.synth_config import SynthConfig
 
-    path = config_path or DEFAULT_SYNTH_CONFIG
-    if path == DEFAULT_SYNTH_CONFIG and not path.exists():
-        path = None
+    path = config_file(config_path, DEFAULT_SYNTH_CONFIG)
     extra = []
     if num_samples is not None:
         extra.append(f"dataset.num_samples={num_samples}")
@@ -86,7 +84,7 @@ def _cmd_bench_synth(args) -> int:
     return run_synth_bench(config, num_samples=args.num, out_dir=args.out, as_json=args.json)
 
 
-def add_commands(commands, bench_commands, config_arguments) -> None:
+def add_commands(commands, bench_commands) -> None:
     synth = commands.add_parser(
         "synth", help="make a training dataset: scenes -> risk synthesis -> BEV + front view + captions",
         description="The main job. Draws scenes (procedural, or scene files), synthesizes and auto-labels risky "

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-REPO_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+from drivemrp.cli_common import REPO_CONFIGS, config_arguments, config_file
+
 DEFAULT_TRAIN_CONFIG = REPO_CONFIGS / "train" / "tiny_cpu.yaml"
 
 
@@ -27,7 +28,7 @@ def _cmd_vlm_merge(args) -> int:
 def _cmd_train(args) -> int:
     from drivemrp.vlm.train import load_train_config, train
 
-    config = load_train_config(str(args.config) if args.config else None, args.overrides)
+    config = load_train_config(config_file(args.config, DEFAULT_TRAIN_CONFIG), args.overrides)
     summary = train(config)
     print(f"adapter: {summary['adapter']}; train loss {summary['train_loss']:.4f} after {summary['global_step']} "
           f"steps" + (f"; fallbacks: {'; '.join(summary['fallbacks'])}" if summary["fallbacks"] else ""))
@@ -64,7 +65,7 @@ def _cmd_bench_train(args) -> int:
     return run_train_bench(batch_sizes=args.batch_sizes, steps=args.steps, as_json=args.json)
 
 
-def add_commands(commands, bench_commands, config_arguments) -> None:
+def add_commands(commands, bench_commands) -> None:
     vlm = commands.add_parser("vlm", help="models for training: tiny offline models, adapter merging")
     vlm_commands = vlm.add_subparsers(dest="vlm_command", metavar="ACTION", required=True)
     tiny = vlm_commands.add_parser(

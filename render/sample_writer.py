@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 from pathlib import Path
 
 import cv2
@@ -97,8 +98,6 @@ def render_scene_task(task: SceneTask) -> list[dict]:
             if summary is not None:
                 results.append(summary)
                 continue
-            import shutil
-
             shutil.rmtree(folder, ignore_errors=True)  # not whole: made again
         try:
             if bev_base is None:

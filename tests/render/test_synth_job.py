@@ -227,9 +227,9 @@ def test_missing_camera_images_skip_or_write_without_front_view(tmp_path, proced
     assert summary["num_samples"] == 5
     metadata = json.loads((tmp_path / "nofront" / "metadata.json").read_text())
     assert metadata["samples_without_front_view"] == 5
-    record = json.loads((tmp_path / "nofront" / "train.jsonl").read_text().splitlines()[0]) if \
-        (tmp_path / "nofront" / "train.jsonl").stat().st_size else None
-    if record:
+    lines = [line for split in SPLITS for line in (tmp_path / "nofront" / f"{split}.jsonl").read_text().splitlines()]
+    assert len(lines) == 5
+    for record in map(json.loads, lines):
         assert len(record["images"]) == 1 and [c["type"] for c in record["messages"][0]["content"]] == ["image", "text"]
 
 
