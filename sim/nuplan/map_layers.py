@@ -46,42 +46,37 @@ class NuPlanMap:
             raise DriveMRPError(f"{self.path}: map layer(s) {', '.join(missing)} missing")
         self.crs = self._projected_crs()
         self.layers = layers
+
+        def fids(values):  # nullable integer columns read as float: NULL -> -1
+            return np.nan_to_num(np.asarray(values, np.float64), nan=-1).astype(np.int64)
+
         baselines = self._read("baseline_paths", ("lane_fid", "lane_connector_fid"))
-        self.baselines = baselines["geometry"]
-        self.baseline_lane = np.nan_to_num(baselines["lane_fid"].astype(np.float64), nan=-1).astype(np.int64)
-        self.baseline_connector = np.nan_to_num(baselines["lane_connector_fid"].astype(np.float64),
-                                                nan=-1).astype(np.int64)
+        lane, connector = fids(baselines["lane_fid"]), fids(baselines["lane_connector_fid"])
         lanes = self._read("lanes_polygons", ("lane_group_fid", "speed_limit_mps"), fid_field="lane_fid")
-        self.lane_speed = dict(zip(lanes["fid"], np.nan_to_num(lanes["speed_limit_mps"].astype(np.float64)),
-                                   strict=True))
-        self.lane_group = dict(zip(lanes["fid"], lanes["lane_group_fid"].astype(np.int64), strict=True))
-        self.lane_polygon = dict(zip(lanes["fid"], lanes["geometry"], strict=True))
+        lane_row = {int(f): k for k, f in enumerate(lanes["fid"])}
+        lane_speed = np.nan_to_num(np.asarray(lanes["speed_limit_mps"], np.float64))
         connectors = self._read("lane_connectors", ("speed_limit_mps",), optional=True)
-        self.connector_speed = dict(zip(connectors["fid"], np.nan_to_num(
-            connectors.get("speed_limit_mps", np.zeros(0)).astype(np.float64)), strict=True))
+        connector_speed = dict(zip(connectors["fid"].tolist(), np.nan_to_num(
+            np.asarray(connectors["speed_limit_mps"], np.float64)).tolist(), strict=True))
+        rows = [lane_row.get(int(f), -1) for f in lane]
+        # A lane's speed limit and group come from its polygon, its width from polygon area / centreline length;
+        # a connector has its own speed limit and no polygon width (3.5 m).
+        speed = np.array([lane_speed[r] if r >= 0 else connector_speed.get(int(c), 0.0)
+                          for r, c in zip(rows, connector, strict=True)])
+        width = np.array([lanes["geometry"][r].area / max(line.length, 1e-3) if r >= 0 else 3.5
+                          for r, line in zip(rows, baselines["geometry"], strict=True)])
+        group = np.array([int(lanes["lane_group_fid"][r]) if r >= 0 else -1 for r in rows], dtype=np.int64)
         boundaries = self._read("boundaries", ("boundary_type_fid",))
-        self.boundaries = boundaries["geometry"]
-        self.boundary_type = np.nan_to_num(boundaries["boundary_type_fid"].astype(np.float64), nan=-1).astype(int)
-        crosswalks = self._read("crosswalks", (), optional=True)
-        self.crosswalks = crosswalks["geometry"]
-        intersections = self._read("intersections", (), optional=True)
-        self.intersections = intersections["geometry"]
+        types = [int(boundary_types.get(int(t), LineType.VIRTUAL)) for t in fids(boundaries["boundary_type_fid"])]
         drivable = [self._read(name, (), optional=True)["geometry"] for name in DRIVABLE_LAYERS]
-        self.drivable = shapely.make_valid(shapely.union_all(np.concatenate(drivable))) if any(
-            len(d) for d in drivable) else shapely.Polygon()
-        lane_index = self.baseline_lane
-        speed = np.array([self.lane_speed.get(int(lane), 0.0) if lane >= 0 else self.connector_speed.get(int(c), 0.0)
-                          for lane, c in zip(lane_index, self.baseline_connector, strict=True)])
-        width = np.array([self.lane_polygon[int(lane)].area / max(line.length, 1e-3) if int(lane) in self.lane_polygon
-                          else 3.5 for lane, line in zip(lane_index, self.baselines, strict=True)])
-        group = np.array([self.lane_group.get(int(lane), -1) for lane in lane_index], dtype=np.int64)
         self.vector = VectorMap(
-            centerlines=self.baselines, lane_speed_limit_mps=speed, lane_width_m=width,
-            lane_light_key=self.baseline_connector, lane_group=group, boundaries=self.boundaries,
-            boundary_types=np.array([int(boundary_types.get(int(t), LineType.VIRTUAL)) for t in self.boundary_type],
-                                    dtype=np.int64),
-            drivable=self.drivable, crosswalks=self.crosswalks, intersections=self.intersections,
-            use_index=use_index)
+            centerlines=baselines["geometry"], lane_speed_limit_mps=speed, lane_width_m=width,
+            lane_light_key=connector, lane_group=group, boundaries=boundaries["geometry"],
+            boundary_types=np.array(types, dtype=np.int64),
+            drivable=(shapely.make_valid(shapely.union_all(np.concatenate(drivable))) if any(len(d) for d in drivable)
+                      else shapely.Polygon()),
+            crosswalks=self._read("crosswalks", (), optional=True)["geometry"],
+            intersections=self._read("intersections", (), optional=True)["geometry"], use_index=use_index)
 
     def _projected_crs(self) -> str:
         from pyogrio.raw import read
