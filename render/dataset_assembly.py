@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from collections import Counter
 from pathlib import Path
 
-from drivemrp.atomic_io import atomic_write_text
+from drivemrp.atomic_io import atomic_directory, atomic_write_text
 from drivemrp.errors import DriveMRPError
 from drivemrp.render.dataset_layout import write_gallery, write_llamafactory, write_metadata, write_split_files
 from drivemrp.render.run_folder import RUN_FILE, load_unit, prepare_out_dir, unit_path
@@ -56,8 +57,6 @@ def assemble_dataset(out_dir: Path, records: list[dict], run: dict, *, complete:
 
 def merge_datasets(out_dir: str | Path, shard_dirs: list[str | Path]) -> dict:
     """Join shard folders of one run into ``out_dir``: the same files as a single-machine run."""
-    import shutil
-
     out_dir = Path(out_dir)
     runs = []
     for folder in map(Path, shard_dirs):
@@ -82,14 +81,17 @@ def merge_datasets(out_dir: str | Path, shard_dirs: list[str | Path]) -> dict:
                             f"finish those shards first")
     run.update(shard_index=0, num_shards=1)
     prepare_out_dir(out_dir, run)
+    same_device = {}
     for u, (folder, record) in sorted(records.items()):
+        # Hard links where the shard sits on the same file system, copies elsewhere; each folder whole or absent.
+        link = same_device.setdefault(folder, os.stat(folder).st_dev == os.stat(out_dir).st_dev)
         for sample in record["samples"]:
             source = folder / sample["split"] / sample["id"]
             target = out_dir / sample["split"] / sample["id"]
             if source.resolve() != target.resolve() and not target.exists():
-                shutil.copytree(source, out_dir / sample["split"] / f".tmp-{sample['id']}", copy_function=os.link
-                                if os.stat(source).st_dev == os.stat(out_dir).st_dev else shutil.copy2)
-                os.rename(out_dir / sample["split"] / f".tmp-{sample['id']}", target)
+                with atomic_directory(target) as tmp:
+                    for item in source.iterdir():
+                        (os.link if link else shutil.copy2)(item, tmp / item.name)
         atomic_write_text(unit_path(out_dir, u), json.dumps(record, sort_keys=True))
     return assemble_dataset(out_dir, [records[u][1] for u in sorted(records)], run, complete=True)
 
