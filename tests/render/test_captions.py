@@ -2,7 +2,6 @@ import http.server
 import json
 import threading
 
-import numpy as np
 import pytest
 
 from drivemrp.eval.label_parser import parse_risk_label
@@ -122,4 +121,4 @@ def test_section_check():
     assert keeps_sections_and_label(good, "collision")
     assert not keeps_sections_and_label(good, "no_risk")
     assert not keeps_sections_and_label(good.replace("#Trajectory analysis:", ""), "collision")
-    assert np.all([keeps_sections_and_label(good.replace("collision", "illegal lane change"), "illegal_lane_change")])
+    assert keeps_sections_and_label(good.replace("collision", "illegal lane change"), "illegal_lane_change")
