@@ -83,7 +83,10 @@ def project_to_path(path_xy: np.ndarray, path_heading: np.ndarray, step_m: float
 
 
 def path_lookup(path_xy, path_heading, path_curvature, step_m: float, s):
-    """Position (..., 2), heading, curvature and d(curvature)/ds at arc lengths ``s`` (...), JAX."""
+    """Position x and y, heading, curvature and d(curvature)/ds at arc lengths ``s``: five arrays (...), JAX.
+
+    x and y come apart (no trailing axis of 2) so that the long axes stay innermost for the compiler.
+    """
     count = path_heading.shape[-1]
     u = s / step_m
     index = jnp.clip(jnp.floor(u), 0, count - 2).astype(jnp.int32)
@@ -98,12 +101,15 @@ def path_lookup(path_xy, path_heading, path_curvature, step_m: float, s):
     # Inside a cell the heading is linear in s; the midpoint rule integrates it to second order, so the
     # position's derivative agrees with the interpolated heading. Beyond either end: straight on.
     chord = h0 + (h1 - h0) * inside_frac / 2
-    position = at(path_xy, 0) + (step_m * frac)[..., None] * jnp.stack([jnp.cos(chord), jnp.sin(chord)], -1)
+    along = step_m * frac
+    path_x, path_y = jnp.asarray(path_xy)[:, 0], jnp.asarray(path_xy)[:, 1]
+    x = at(path_x, 0) + along * jnp.cos(chord)
+    y = at(path_y, 0) + along * jnp.sin(chord)
     k0, k1 = at(path_curvature, 0), at(path_curvature, 1)
     inside = (u >= 0) & (u <= count - 1)
     curvature = jnp.where(inside, k0 + (k1 - k0) * inside_frac, 0.0)
     curvature_rate = jnp.where(inside, (k1 - k0) / step_m, 0.0)
-    return position, heading, curvature, curvature_rate
+    return x, y, heading, curvature, curvature_rate
 
 
 def frenet_to_cartesian(path_xy, path_heading, path_curvature, step_m: float, s, d):
@@ -117,8 +123,7 @@ def frenet_to_cartesian(path_xy, path_heading, path_curvature, step_m: float, s,
     """
     s0, s1, s2, s3 = s
     d0, d1, d2, d3 = d
-    position, theta, kappa, kappa_rate = path_lookup(path_xy, path_heading, path_curvature, step_m, s0)
-    point = position + d0[..., None] * jnp.stack([-jnp.sin(theta), jnp.cos(theta)], -1)
+    path_x, path_y, theta, kappa, kappa_rate = path_lookup(path_xy, path_heading, path_curvature, step_m, s0)
     kappa_dot = kappa_rate * s1
     kappa_ddot = kappa_rate * s2
     A = s1 * (1 - kappa * d0)
@@ -144,7 +149,7 @@ def frenet_to_cartesian(path_xy, path_heading, path_curvature, step_m: float, s,
     curvature = jnp.where(moving, (A * C - d1 * B) / safe ** 3, 0.0)
     # d(accel_lon)/dt: the jerk along the direction of travel plus the turn of that direction.
     jerk_lon = jerk_t * ut + jerk_n * un + accel_lat * curvature * speed
-    return {"x_m": point[..., 0], "y_m": point[..., 1], "heading_rad": heading, "speed_mps": speed,
+    return {"x_m": path_x - d0 * jnp.sin(theta), "y_m": path_y + d0 * jnp.cos(theta), "heading_rad": heading, "speed_mps": speed,
             "accel_lon_mps2": accel_lon, "accel_lat_mps2": accel_lat, "jerk_lon_mps3": jerk_lon,
             "jerk_mps3": jnp.sqrt(jerk_t ** 2 + jerk_n ** 2), "curvature_per_m": curvature,
             "progress_rate_mps": A}

@@ -27,11 +27,15 @@ def box_corners(x, y, heading, length, width, xp=np):
     Args: arrays broadcastable to a common shape (...).
     Returns: (..., 4, 2).
     """
-    x, y, heading, length, width = (xp.asarray(v)[..., None] for v in (x, y, heading, length, width))
+    return corners_from_cos_sin(x, y, xp.cos(heading), xp.sin(heading), length, width, xp=xp)
+
+
+def corners_from_cos_sin(x, y, cos_heading, sin_heading, length, width, xp=np):
+    """:func:`box_corners` from the heading's cos and sin (when the caller already has them)."""
+    x, y, c, s, length, width = (xp.asarray(v)[..., None] for v in (x, y, cos_heading, sin_heading, length, width))
     # Shape: (4,) local corner signs: front-left, rear-left, rear-right, front-right.
     local_x = length / 2 * xp.asarray([1.0, -1.0, -1.0, 1.0])
     local_y = width / 2 * xp.asarray([1.0, 1.0, -1.0, -1.0])
-    c, s = xp.cos(heading), xp.sin(heading)
     corner_x = x + c * local_x - s * local_y
     corner_y = y + s * local_x + c * local_y
     return xp.stack([corner_x, corner_y], axis=-1)
@@ -101,20 +105,30 @@ def box_distance(box_a, box_b, xp=np):
 def box_distance_and_overlap(box_a, box_b, xp=np, cos_sin_a=None, cos_sin_b=None):
     """Exact Euclidean distance between oriented boxes ``(..., 5)`` (0 where they overlap), and
     whether they overlap with positive area. ``cos_sin_a/b``: the boxes' heading cos and sin, when the
-    caller already has them (they dominate the cost of a pair).
+    caller already has them. See :func:`box_distance_and_overlap_parts` for the method.
+    """
+    ca, sa = cos_sin_a if cos_sin_a is not None else (xp.cos(box_a[..., 2]), xp.sin(box_a[..., 2]))
+    cb, sb = cos_sin_b if cos_sin_b is not None else (xp.cos(box_b[..., 2]), xp.sin(box_b[..., 2]))
+    return box_distance_and_overlap_parts((box_a[..., 0], box_a[..., 1], ca, sa, box_a[..., 3] / 2, box_a[..., 4] / 2),
+                                          (box_b[..., 0], box_b[..., 1], cb, sb, box_b[..., 3] / 2, box_b[..., 4] / 2),
+                                          xp=xp)
+
+
+def box_distance_and_overlap_parts(parts_a, parts_b, xp=np):
+    """:func:`box_distance_and_overlap` on boxes given as separate arrays
+    ``(x, y, cos heading, sin heading, half length, half width)``, each broadcastable (...).
 
     Between disjoint convex polygons the closest pair always includes a vertex
     of one of them, so the distance is the least of the 8 vertex-to-box
     distances, each taken in the other box's frame. Overlap is the
     separating-axis test written with projected half-extents (strict: touching
-    boxes do not overlap). Two cos/sin pairs per box pair, no corner arrays: this
-    is the hot loop of the collision rule.
+    boxes do not overlap). Separate arrays rather than a trailing axis of 5 keep
+    the long axes innermost, where the compiler vectorises (this is the hot loop
+    of the collision rule).
     """
-    ca, sa = cos_sin_a if cos_sin_a is not None else (xp.cos(box_a[..., 2]), xp.sin(box_a[..., 2]))
-    cb, sb = cos_sin_b if cos_sin_b is not None else (xp.cos(box_b[..., 2]), xp.sin(box_b[..., 2]))
-    hla, hwa = box_a[..., 3] / 2, box_a[..., 4] / 2
-    hlb, hwb = box_b[..., 3] / 2, box_b[..., 4] / 2
-    dx, dy = box_b[..., 0] - box_a[..., 0], box_b[..., 1] - box_a[..., 1]
+    xa, ya, ca, sa, hla, hwa = parts_a
+    xb, yb, cb, sb, hlb, hwb = parts_b
+    dx, dy = xb - xa, yb - ya
     cr, sr = ca * cb + sa * sb, ca * sb - sa * cb          # cos, sin of (heading_b - heading_a)
     bx, by = ca * dx + sa * dy, -sa * dx + ca * dy         # b's centre in a's frame
     ax, ay = -(cb * dx + sb * dy), sb * dx - cb * dy       # a's centre in b's frame

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from drivemrp.sim.frenet import frenet_to_cartesian
-from drivemrp.sim.geometry import box_corners
+from drivemrp.sim.geometry import corners_from_cos_sin
 from drivemrp.sim.polynomials import evaluate
 from drivemrp.sim.rules.collision import check_collisions
 from drivemrp.sim.rules.drivable_area import check_drivable_area
@@ -40,8 +40,12 @@ TRAJECTORY_FIELDS = ("x_m", "y_m", "heading_rad", "speed_mps", "accel_lon_mps2",
                      "jerk_lon_mps3", "curvature_per_m")
 
 
-def _scene_kernel(p: PreparedScenes, key, *, config: SimulatorConfig, rules: RulesConfig, dt_s: float):
-    """All candidates of one scene: targets -> trajectories -> rules -> labels. Arrays (5K, ...)."""
+def _scene_trajectories(p: PreparedScenes, key, *, config: SimulatorConfig):
+    """Stage 1 for one scene: targets -> Frenet polynomials -> Cartesian kinematics and footprints.
+
+    Returns dict: the target fields (5K,), ``s`` / ``d`` (5K, F + 1) position and lateral offset,
+    ``kin.*`` (5K, F + 1) kinematics with the heading's cos / sin and the footprint centre.
+    """
     horizon = p.future_time[-1]
     step_m = config.reference.step_m
     targets = estimate_targets(p, key, config=config.categories, step_m=step_m, horizon_s=horizon)
@@ -50,21 +54,34 @@ def _scene_kernel(p: PreparedScenes, key, *, config: SimulatorConfig, rules: Rul
     d = evaluate(targets["d_coeffs"], targets["d_duration"], times)
     kin = frenet_to_cartesian(p.ref_xy, p.ref_heading, p.ref_curvature, step_m, s, d)  # each (C, F + 1)
     heading = kin["heading_rad"]
-    centre_x = kin["x_m"] + p.ego_rear_to_center * jnp.cos(heading)
-    centre_y = kin["y_m"] + p.ego_rear_to_center * jnp.sin(heading)
+    kin["cos_heading"], kin["sin_heading"] = jnp.cos(heading), jnp.sin(heading)
+    kin["centre_x_m"] = kin["x_m"] + p.ego_rear_to_center * kin["cos_heading"]
+    kin["centre_y_m"] = kin["y_m"] + p.ego_rear_to_center * kin["sin_heading"]
+    return {**{k: targets[k] for k in ("intent", "target_ok", "target_agent", "target_time_s", "logged_future")},
+            "s": s[0], "d": d[0], **{f"kin.{k}": v for k, v in kin.items()}}
+
+
+def _scene_rules(p: PreparedScenes, stage1: dict, *, config: SimulatorConfig, rules: RulesConfig, dt_s: float):
+    """Stage 2 for one scene: every rule, the labels and the features of stage 1's candidates (5K, ...)."""
+    kin = {k.removeprefix("kin."): v for k, v in stage1.items() if k.startswith("kin.")}
+    s, d = stage1["s"], stage1["d"]
+    heading = kin["heading_rad"]
+    # Corners from the stored cos / sin: a few multiply-adds that fuse into each rule reading them.
+    corners = corners_from_cos_sin(kin["centre_x_m"], kin["centre_y_m"], kin["cos_heading"], kin["sin_heading"],
+                                   p.ego_length, p.ego_width, xp=jnp)                   # (C, F + 1, 4, 2)
     length = jnp.broadcast_to(p.ego_length, heading.shape)
     width = jnp.broadcast_to(p.ego_width, heading.shape)
-    ego_box = jnp.stack([centre_x, centre_y, heading, length, width], -1)             # (C, F + 1, 5)
-    corners = box_corners(centre_x, centre_y, heading, length, width, xp=jnp)         # (C, F + 1, 4, 2)
+    ego_box = jnp.stack([kin["centre_x_m"], kin["centre_y_m"], heading, length, width], -1)  # (C, F + 1, 5)
     future = {name: value[:, 1:] for name, value in kin.items()}
 
     collision = check_collisions(ego_box[:, 1:], p.agent_box, p.agent_valid, margin_m=rules.collision_margin_m,
-                                 top_k=config.collision_top_k_agents, report_saturation=True)
+                                 top_k=config.collision_top_k_agents, report_saturation=True,
+                                 ego_cos_sin=(future["cos_heading"], future["sin_heading"]))
     longitudinal = check_longitudinal(future["accel_lon_mps2"], dt_s=dt_s,
                                       max_accel_mps2=rules.max_longitudinal_accel_mps2,
                                       min_accel_mps2=rules.min_longitudinal_accel_mps2,
                                       min_duration_s=rules.accel_min_duration_s)
-    crossing = check_line_crossings(corners, s[0], p.bin_segments, p.bin_types, bin_m=config.map_index.line_bin_m)
+    crossing = check_line_crossings(corners, s, p.bin_segments, p.bin_types, bin_m=config.map_index.line_bin_m)
     x0, y0, resolution = raster_geometry(config)
     drivable = check_drivable_area(p.drivable_distance, corners[:, 1:], origin_xy=(x0, y0), resolution_m=resolution,
                                    tolerance_m=rules.drivable_tolerance_m)
@@ -78,12 +95,12 @@ def _scene_kernel(p: PreparedScenes, key, *, config: SimulatorConfig, rules: Rul
     label = primary_label(flags)
     speed = kin["speed_mps"]
     features = {"speed_initial_mps": speed[:, 0], "speed_min_mps": speed.min(-1), "speed_max_mps": speed.max(-1),
-                "speed_final_mps": speed[:, -1], "max_lateral_offset_m": jnp.abs(d[0] - p.ego_d0).max(-1),
-                "final_lateral_offset_m": d[0][:, -1] - p.ego_d0, "heading_change_rad": heading[:, -1] - heading[:, 0],
-                "distance_travelled_m": s[0][:, -1] - s[0][:, 0]}
-    return {"intent": targets["intent"], "target_ok": targets["target_ok"] & p.ok,
-            "target_agent": targets["target_agent"], "target_time_s": targets["target_time_s"],
-            "logged_future": targets["logged_future"],
+                "speed_final_mps": speed[:, -1], "max_lateral_offset_m": jnp.abs(d - p.ego_d0).max(-1),
+                "final_lateral_offset_m": d[:, -1] - p.ego_d0, "heading_change_rad": heading[:, -1] - heading[:, 0],
+                "distance_travelled_m": s[:, -1] - s[:, 0]}
+    return {"intent": stage1["intent"], "target_ok": stage1["target_ok"] & p.ok,
+            "target_agent": stage1["target_agent"], "target_time_s": stage1["target_time_s"],
+            "logged_future": stage1["logged_future"],
             "label": label, "flags": flags, "feasible": feasibility["feasible"],
             "infeasible_reason": feasibility["reason"],
             **{f"collision.{k}": v for k, v in collision.items()},
@@ -95,18 +112,28 @@ def _scene_kernel(p: PreparedScenes, key, *, config: SimulatorConfig, rules: Rul
             **{f"trajectory.{k}": future[k] for k in TRAJECTORY_FIELDS}}
 
 
+def _scene_kernel(p: PreparedScenes, key, *, config: SimulatorConfig, rules: RulesConfig, dt_s: float):
+    """All candidates of one scene: targets -> trajectories -> rules -> labels. Arrays (5K, ...)."""
+    return _scene_rules(p, _scene_trajectories(p, key, config=config), config=config, rules=rules, dt_s=dt_s)
+
+
 _SCENES_PER_GROUP = 2
 
 
 @functools.lru_cache(maxsize=16)
 def compiled_kernel(config: SimulatorConfig, rules: RulesConfig, dt_s: float):
     """The jitted batch kernel: (PreparedScenes (B,), keys (B, 2)) -> dict of (B, 5K, ...) arrays."""
-    kernel = functools.partial(_scene_kernel, config=config, rules=rules, dt_s=dt_s)
+    trajectories = functools.partial(_scene_trajectories, config=config)
+    check = functools.partial(_scene_rules, config=config, rules=rules, dt_s=dt_s)
 
     def batch_kernel(prepared, keys):
         # Scenes go through in small vmapped groups: the working set of one group stays in cache, which
-        # is faster on CPU than one vmap over the whole batch (same results).
-        return jax.lax.map(lambda item: kernel(*item), (prepared, keys), batch_size=_SCENES_PER_GROUP)
+        # is faster on CPU than one vmap over the whole batch (same results). The two stages are two
+        # loops: a loop's output is materialised, so the rules read the trajectories from memory instead
+        # of each rule re-deriving the Frenet mapping inside its own fusion (XLA on CPU would, and the
+        # optimization barrier does not stop it there).
+        stage1 = jax.lax.map(lambda item: trajectories(*item), (prepared, keys), batch_size=_SCENES_PER_GROUP)
+        return jax.lax.map(lambda item: check(*item), (prepared, stage1), batch_size=_SCENES_PER_GROUP)
 
     return jax.jit(batch_kernel)
 

@@ -32,8 +32,16 @@ CATEGORY_ORDER = (RiskLabel.NO_RISK, RiskLabel.COLLISION, RiskLabel.ABNORMAL_ACC
                   RiskLabel.ABNORMAL_DECELERATION, RiskLabel.ILLEGAL_LANE_CHANGE)
 
 
-def _uniform(key, shape, bounds):
-    return jax.random.uniform(key, shape, minval=bounds[0], maxval=bounds[1])
+# One uniform draw per candidate for each of these, all from a single PRNG call: on CPU each separate
+# jax.random call is its own threefry loop, and seventeen of them cost more than the whole trajectory maths.
+_DRAWS = ("comfort_accel", "lane_change", "lane_change_side", "lane_change_duration", "lane_keep_duration",
+          "collision_pair", "hit_along", "hit_across", "speedup_accel", "speedup_duration", "speedup_lane_keep",
+          "braking_decel", "braking_duration", "illegal_side", "beyond_line", "illegal_duration", "illegal_speed")
+
+
+def _scaled(unit, bounds):
+    """Uniform [0, 1) draws mapped onto [bounds[0], bounds[1])."""
+    return bounds[0] + unit * (bounds[1] - bounds[0])
 
 
 def _lateral(d0, d_dot0, d_target, duration):
@@ -49,27 +57,27 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
     K = config.candidates_per_category
     s0, d0 = p.ego_s0, p.ego_d0
     v0, a0, d_dot0 = p.ego_s_dot0, p.ego_s_ddot0, p.ego_d_dot0
-    keys = jax.random.split(key, 24)
+    draw = dict(zip(_DRAWS, jax.random.uniform(key, (len(_DRAWS), K))))
     shape = (K,)
     zeros = jnp.zeros(shape)
 
-    def keep_lane(k):
+    def keep_lane(unit):
         """Back to the lane centre; returns (coefficients, duration)."""
-        duration = _uniform(k, shape, config.lane_keep_duration_s)
+        duration = _scaled(unit, config.lane_keep_duration_s)
         return _lateral(d0, d_dot0, zeros, duration), duration
 
     # no_risk: comfortable speed, lane keeping or a legal (dashed) lane change.
-    mean_accel = _uniform(keys[0], shape, config.comfort_accel_mps2)
+    mean_accel = _scaled(draw["comfort_accel"], config.comfort_accel_mps2)
     v_target = jnp.clip(v0 + mean_accel * horizon_s, 0.0, config.max_speed_mps)
-    change = jax.random.uniform(keys[1], shape) < config.legal_lane_change_probability
-    side = jax.random.bernoulli(keys[2], 0.5, shape).astype(jnp.int32)   # 0 left, 1 right
+    change = draw["lane_change"] < config.legal_lane_change_probability
+    side = (draw["lane_change_side"] < 0.5).astype(jnp.int32)   # 0 left, 1 right
     side_type = p.side_line_type[side]
     dashed = (side_type == LineType.DASHED) & jnp.isfinite(p.side_line_d[side])
     change = change & dashed
     sign = jnp.where(side == 0, 1.0, -1.0)
     d_target = jnp.where(change, sign * p.lane_width, 0.0)
-    d_duration = jnp.where(change, _uniform(keys[3], shape, config.lane_change_duration_s),
-                           _uniform(keys[4], shape, config.lane_keep_duration_s))
+    d_duration = jnp.where(change, _scaled(draw["lane_change_duration"], config.lane_change_duration_s),
+                           _scaled(draw["lane_keep_duration"], config.lane_keep_duration_s))
     v_target = jnp.where(change, jnp.maximum(v_target, config.min_lateral_move_speed_mps), v_target)
     no_risk = {"s_coeffs": quartic_coefficients(s0, v0, a0, v_target, 0.0, horizon_s),
                "s_duration": jnp.full(shape, horizon_s),
@@ -96,14 +104,14 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
                  & (final_speed >= 0.0) & (final_speed <= config.max_speed_mps))
     # Uniform over the reachable pairs by inverse CDF (a Gumbel draw per pair and candidate costs far more).
     cdf = jnp.cumsum(reachable.reshape(-1).astype(jnp.float32))
-    pick = jnp.searchsorted(cdf, jax.random.uniform(keys[5], shape) * jnp.maximum(cdf[-1], 1.0), side="right")
+    pick = jnp.searchsorted(cdf, draw["collision_pair"] * jnp.maximum(cdf[-1], 1.0), side="right")
     pick = jnp.clip(pick, 0, cdf.shape[0] - 1)
     num_steps = t.shape[0]
     agent, step = pick // num_steps, pick % num_steps
     hazard_time = t[step]
     box = p.agent_box[agent, step]                                                   # (K, 5)
-    s_hit = agent_s[agent, step] - p.ego_rear_to_center + _uniform(keys[6], shape, (-0.25, 0.25)) * box[:, 3]
-    d_hit = agent_d[agent, step] + _uniform(keys[7], shape, (-0.25, 0.25)) * box[:, 4]
+    s_hit = agent_s[agent, step] - p.ego_rear_to_center + _scaled(draw["hit_along"], (-0.25, 0.25)) * box[:, 3]
+    d_hit = agent_d[agent, step] + _scaled(draw["hit_across"], (-0.25, 0.25)) * box[:, 4]
     v_hit = jnp.clip(2 * (s_hit - s0) / hazard_time - v0, 0.0, config.max_speed_mps)
     collision = {"s_coeffs": quintic_coefficients(s0, v0, a0, s_hit, v_hit, 0.0, hazard_time),
                  "s_duration": hazard_time,
@@ -112,17 +120,17 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
                  "target_agent": agent, "target_time_s": hazard_time}
 
     # abnormal_acceleration: speed up hard for a while.
-    accel = _uniform(keys[8], shape, config.speedup_accel_mps2)
-    duration = _uniform(keys[9], shape, config.speedup_duration_s)
+    accel = _scaled(draw["speedup_accel"], config.speedup_accel_mps2)
+    duration = _scaled(draw["speedup_duration"], config.speedup_duration_s)
     v_up = jnp.minimum(v0 + accel * duration, config.max_speed_mps)
-    lateral, lateral_duration = keep_lane(keys[10])
+    lateral, lateral_duration = keep_lane(draw["speedup_lane_keep"])
     speed_up = {"s_coeffs": quartic_coefficients(s0, v0, a0, v_up, 0.0, duration), "s_duration": duration,
                 "d_coeffs": lateral, "d_duration": lateral_duration,
                 "target_ok": v_up > v0 + 1.0}
 
     # abnormal_deceleration: brake hard, to a stop or a large speed drop.
-    decel = _uniform(keys[11], shape, config.braking_decel_mps2)
-    duration = _uniform(keys[12], shape, config.braking_duration_s)
+    decel = _scaled(draw["braking_decel"], config.braking_decel_mps2)
+    duration = _scaled(draw["braking_duration"], config.braking_duration_s)
     v_down = jnp.maximum(v0 - decel * duration, 0.0)
     duration = jnp.where(v_down <= 0.0, jnp.maximum(v0 / decel, 0.3), duration)
     # Hold the lane offset (just damp any drift) and finish before the ego slows right down: lateral
@@ -134,14 +142,14 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
                "target_ok": jnp.broadcast_to(v0 >= config.min_braking_speed_mps, shape)}
 
     # illegal_lane_change: past the nearest illegal line on one side (the other if that side has none).
-    side = jax.random.bernoulli(keys[14], 0.5, shape).astype(jnp.int32)
+    side = (draw["illegal_side"] < 0.5).astype(jnp.int32)
     has = jnp.isfinite(p.illegal_line_d)                                             # (2,)
     side = jnp.where(has[side], side, 1 - side)
     line_d = p.illegal_line_d[side]
     sign = jnp.where(side == 0, 1.0, -1.0)
-    d_target = line_d + sign * _uniform(keys[15], shape, config.beyond_line_m)
-    d_duration = _uniform(keys[16], shape, config.lane_change_duration_s)
-    v_keep = jnp.maximum(v0 + _uniform(keys[17], shape, (-0.3, 0.3)) * horizon_s, config.min_lateral_move_speed_mps)
+    d_target = line_d + sign * _scaled(draw["beyond_line"], config.beyond_line_m)
+    d_duration = _scaled(draw["illegal_duration"], config.lane_change_duration_s)
+    v_keep = jnp.maximum(v0 + _scaled(draw["illegal_speed"], (-0.3, 0.3)) * horizon_s, config.min_lateral_move_speed_mps)
     lane_change = {"s_coeffs": quartic_coefficients(s0, v0, a0, v_keep, 0.0, horizon_s),
                    "s_duration": jnp.full(shape, horizon_s),
                    "d_coeffs": _lateral(d0, d_dot0, jnp.nan_to_num(d_target), d_duration), "d_duration": d_duration,

@@ -22,49 +22,61 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-from drivemrp.sim.geometry import box_distance_and_overlap
+from drivemrp.sim.geometry import box_distance_and_overlap_parts
 
 _FAR_M = 1e6
 
 
 def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 8,
-                     report_saturation: bool = True):
+                     report_saturation: bool = True, ego_cos_sin=None):
     """Args:
       ego_box: (C, F, 5) ego footprint (centre x, y, heading, length, width) per candidate and step.
       agent_box: (A, F, 5); agent_valid: (A, F).
+      ego_cos_sin: the ego headings' (cos, sin), each (C, F), when the caller has them.
     Returns dict of (C,): collision (bool), min_distance_m, closest_agent (index, -1 none),
       first_collision_step (-1 none), collision_agent (index, -1 none) and, with ``report_saturation``,
       prefilter_saturated (candidates whose verdict the pre-filter cannot vouch for).
     """
     num_steps = ego_box.shape[1]
+    num_agents = agent_box.shape[0]
+    # Box fields as separate arrays: the long axes (steps, agents) stay innermost, where XLA vectorises;
+    # a trailing axis of 5 fields would not.
+    ego_x, ego_y, ego_heading = ego_box[..., 0], ego_box[..., 1], ego_box[..., 2]             # (C, F)
+    agent_x, agent_y, agent_heading = agent_box[..., 0], agent_box[..., 1], agent_box[..., 2]  # (A, F)
     # Pre-filter on window centres every `window` steps: within half a window of a centre, the
     # distance can shrink by at most both boxes' largest per-step motion times the offset.
-    centres = jnp.arange(min(window // 2, num_steps - 1), num_steps, window)
+    centres = np.arange(min(window // 2, num_steps - 1), num_steps, window)
     reach_steps = float(window // 2)
-    ego_move = jnp.sqrt((jnp.diff(ego_box[..., :2], axis=1) ** 2).sum(-1)).max(-1, initial=0.0)    # (C,)
-    agent_step = jnp.sqrt((jnp.diff(agent_box[..., :2], axis=1) ** 2).sum(-1))
-    agent_move = jnp.where(agent_valid[:, 1:] & agent_valid[:, :-1], agent_step, 0.0).max(-1, initial=0.0)
-    ego_c, agent_c = ego_box[:, centres], agent_box[:, centres]                                  # (C, W, 5), (A, W, 5)
-    # Shape: (C, A, W) centre distances; bounding radii are half diagonals.
-    delta = ego_c[:, None, :, :2] - agent_c[None, :, :, :2]
-    centre = jnp.sqrt((delta ** 2).sum(-1))
-    radius_ego = 0.5 * jnp.hypot(ego_c[..., 3], ego_c[..., 4])                                  # (C, W)
-    radius_agent = 0.5 * jnp.hypot(agent_c[..., 3], agent_c[..., 4])                            # (A, W)
-    bound = (centre - radius_ego[:, None, :] - radius_agent[None]
-             - reach_steps * (ego_move[:, None, None] + agent_move[None, :, None]))
-    bound = jnp.where(agent_valid[None, :, centres], bound, _FAR_M)
-    # Shape: (C, A) -> the k agents with the smallest bound over time.
-    k = min(top_k, agent_box.shape[0])
-    agent_bound = bound.min(-1)                                              # (C, A)
-    _, nearest = jax.lax.top_k(-agent_bound, k)                              # (C, k)
-    boxes = jnp.asarray(agent_box).at[nearest].get(mode="promise_in_bounds")             # (C, k, F, 5)
-    valid = jnp.asarray(agent_valid).at[nearest].get(mode="promise_in_bounds")           # (C, k, F)
-    ego_cs = (jnp.cos(ego_box[..., 2])[:, None], jnp.sin(ego_box[..., 2])[:, None])          # (C, 1, F)
-    agent_cos, agent_sin = jnp.cos(agent_box[..., 2]), jnp.sin(agent_box[..., 2])             # (A, F)
-    exact, overlap = box_distance_and_overlap(ego_box[:, None], boxes, xp=jnp, cos_sin_a=ego_cs,
-                                              cos_sin_b=(agent_cos.at[nearest].get(mode="promise_in_bounds"),
-                                                         agent_sin.at[nearest].get(mode="promise_in_bounds")))  # (C, k, F)
+    ego_move = jnp.sqrt(jnp.diff(ego_x, axis=1) ** 2 + jnp.diff(ego_y, axis=1) ** 2).max(-1, initial=0.0)  # (C,)
+    agent_step = jnp.sqrt(jnp.diff(agent_x, axis=1) ** 2 + jnp.diff(agent_y, axis=1) ** 2)
+    agent_move = jnp.where(agent_valid[:, 1:] & agent_valid[:, :-1], agent_step, 0.0).max(-1, initial=0.0)  # (A,)
+    radius_ego = 0.5 * jnp.hypot(ego_box[:, centres, 3], ego_box[:, centres, 4])              # (C, W)
+    radius_agent = 0.5 * jnp.hypot(agent_box[:, centres, 3], agent_box[:, centres, 4])        # (A, W)
+    # Shape: (C, W, A), agents innermost. The ego's own reach is subtracted after the min over
+    # windows (it does not depend on the window); invalid pairs stay near _FAR_M either way.
+    dx = ego_x[:, centres, None] - agent_x[:, centres].T[None]
+    dy = ego_y[:, centres, None] - agent_y[:, centres].T[None]
+    agent_slack = (radius_agent + reach_steps * agent_move[:, None]).T                        # (W, A)
+    bound = jnp.sqrt(dx * dx + dy * dy) - radius_ego[..., None] - agent_slack[None]
+    bound = jnp.where(agent_valid[:, centres].T[None], bound, _FAR_M)
+    agent_bound = bound.min(1) - reach_steps * ego_move[:, None]                             # (C, A)
+    # Shape: (C, k) -> the k agents with the smallest bound over time.
+    k = min(top_k, num_agents)
+    _, nearest = jax.lax.top_k(-agent_bound, k)
+
+    def pick(field):  # (A, F) -> (C, k, F)
+        return jnp.asarray(field).at[nearest].get(mode="promise_in_bounds")
+
+    ego_cos, ego_sin = ego_cos_sin if ego_cos_sin is not None else (jnp.cos(ego_heading), jnp.sin(ego_heading))
+    ego_parts = (ego_x, ego_y, ego_cos, ego_sin, ego_box[..., 3] / 2, ego_box[..., 4] / 2)
+    agent_parts = (agent_x, agent_y, jnp.cos(agent_heading), jnp.sin(agent_heading),
+                   agent_box[..., 3] / 2, agent_box[..., 4] / 2)
+    ego_parts = tuple(v[:, None] for v in ego_parts)                                          # (C, 1, F)
+    agent_parts = tuple(pick(v) for v in agent_parts)                                         # (C, k, F)
+    valid = pick(agent_valid)
+    exact, overlap = box_distance_and_overlap_parts(ego_parts, agent_parts, xp=jnp)          # (C, k, F)
     exact = jnp.where(valid, exact, _FAR_M)
     hit = ((exact < margin_m) | overlap) & valid
     # Integer min-reductions instead of argmax/gathers over (C, k, F): the first hit step per checked

@@ -8,16 +8,24 @@ as nuPlan's (``a > 2.40`` and ``a < -4.05``).
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 
 
 def run_lengths(mask):
-    """For each position, the length of the run of True ending there (0 where False); last axis."""
+    """For each position, the length of the run of True ending there (0 where False); last axis.
+
+    The index of the last False at or before each position is a running maximum, computed by
+    doubling (log2(n) shifted maxima of the whole array): on CPU this is several times faster than
+    ``lax.cummax``, which XLA lowers to a windowed reduction of quadratic cost.
+    """
     steps = jnp.arange(mask.shape[-1])
-    last_false = jax.lax.cummax(jnp.where(mask, -1, steps), axis=mask.ndim - 1)
-    run = jnp.where(mask, steps - last_false, 0)
-    return run
+    last_false = jnp.where(mask, -1, steps)
+    shift = 1
+    while shift < mask.shape[-1]:
+        shifted = jnp.pad(last_false[..., :-shift], [(0, 0)] * (mask.ndim - 1) + [(shift, 0)], constant_values=-1)
+        last_false = jnp.maximum(last_false, shifted)
+        shift *= 2
+    return jnp.where(mask, steps - last_false, 0)
 
 
 def sustained(mask, min_samples: int):
