@@ -149,7 +149,8 @@ def frenet_to_cartesian(path_xy, path_heading, path_curvature, step_m: float, s,
     curvature = jnp.where(moving, (A * C - d1 * B) / safe ** 3, 0.0)
     # d(accel_lon)/dt: the jerk along the direction of travel plus the turn of that direction.
     jerk_lon = jerk_t * ut + jerk_n * un + accel_lat * curvature * speed
-    return {"x_m": path_x - d0 * jnp.sin(theta), "y_m": path_y + d0 * jnp.cos(theta), "heading_rad": heading, "speed_mps": speed,
+    return {"x_m": path_x - d0 * jnp.sin(theta), "y_m": path_y + d0 * jnp.cos(theta),
+            "heading_rad": heading, "speed_mps": speed,
             "accel_lon_mps2": accel_lon, "accel_lat_mps2": accel_lat, "jerk_lon_mps3": jerk_lon,
             "jerk_mps3": jnp.sqrt(jerk_t ** 2 + jerk_n ** 2), "curvature_per_m": curvature,
             "progress_rate_mps": A}

@@ -2,8 +2,9 @@
 
 For every scene, K candidates per category are estimated, solved as Frenet
 polynomials, mapped to Cartesian kinematics and checked against every rule in
-one compiled call (``jit`` of a ``vmap`` over scenes; candidates, agents and
-time are array axes, never Python loops). A candidate is kept where its
+one compiled call (``jit`` of two stages, trajectories then rules, each a loop
+over small ``vmap``-ed groups of scenes; candidates, agents and time are array
+axes, never Python loops). A candidate is kept where its
 intended category is the primary label the rules find and it is feasible;
 everything else is counted by reason.
 

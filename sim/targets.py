@@ -149,7 +149,8 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
     sign = jnp.where(side == 0, 1.0, -1.0)
     d_target = line_d + sign * _scaled(draw["beyond_line"], config.beyond_line_m)
     d_duration = _scaled(draw["illegal_duration"], config.lane_change_duration_s)
-    v_keep = jnp.maximum(v0 + _scaled(draw["illegal_speed"], (-0.3, 0.3)) * horizon_s, config.min_lateral_move_speed_mps)
+    v_keep = jnp.maximum(v0 + _scaled(draw["illegal_speed"], (-0.3, 0.3)) * horizon_s,
+                         config.min_lateral_move_speed_mps)
     lane_change = {"s_coeffs": quartic_coefficients(s0, v0, a0, v_keep, 0.0, horizon_s),
                    "s_duration": jnp.full(shape, horizon_s),
                    "d_coeffs": _lateral(d0, d_dot0, jnp.nan_to_num(d_target), d_duration), "d_duration": d_duration,

@@ -70,11 +70,10 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
         return jnp.asarray(field).at[nearest].get(mode="promise_in_bounds")
 
     ego_cos, ego_sin = ego_cos_sin if ego_cos_sin is not None else (jnp.cos(ego_heading), jnp.sin(ego_heading))
-    ego_parts = (ego_x, ego_y, ego_cos, ego_sin, ego_box[..., 3] / 2, ego_box[..., 4] / 2)
-    agent_parts = (agent_x, agent_y, jnp.cos(agent_heading), jnp.sin(agent_heading),
-                   agent_box[..., 3] / 2, agent_box[..., 4] / 2)
-    ego_parts = tuple(v[:, None] for v in ego_parts)                                          # (C, 1, F)
-    agent_parts = tuple(pick(v) for v in agent_parts)                                         # (C, k, F)
+    ego_parts = tuple(v[:, None] for v in (ego_x, ego_y, ego_cos, ego_sin,
+                                           ego_box[..., 3] / 2, ego_box[..., 4] / 2))         # (C, 1, F)
+    agent_parts = tuple(pick(v) for v in (agent_x, agent_y, jnp.cos(agent_heading), jnp.sin(agent_heading),
+                                          agent_box[..., 3] / 2, agent_box[..., 4] / 2))       # (C, k, F)
     valid = pick(agent_valid)
     exact, overlap = box_distance_and_overlap_parts(ego_parts, agent_parts, xp=jnp)          # (C, k, F)
     exact = jnp.where(valid, exact, _FAR_M)

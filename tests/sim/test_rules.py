@@ -7,13 +7,15 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from drivemrp.sim.geometry import box_corners
 from drivemrp.sim.rules.collision import check_collisions
 from drivemrp.sim.rules.drivable_area import check_drivable_area
 from drivemrp.sim.rules.labels import RiskLabel, label_flags, primary_label
 from drivemrp.sim.rules.lane_crossing import bin_segment_table, check_line_crossings
-from drivemrp.sim.rules.longitudinal import check_longitudinal
+from drivemrp.sim.rules.longitudinal import check_longitudinal, run_lengths
 from drivemrp.sim.scene_prep import _drivable_raster, raster_geometry
 from drivemrp.sim.synthesis_config import SimulatorConfig
 
@@ -100,6 +102,21 @@ def test_longitudinal_rules_on_hand_made_profiles(values, expect_accel, expect_d
     if expect_accel:
         assert int(out["accel_start_step"][0]) == 3
         assert float(out["accel_over_s"][0]) == pytest.approx(0.1 * len(values))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.lists(st.booleans(), min_size=1, max_size=70), min_size=1, max_size=4).filter(
+    lambda rows: len({len(r) for r in rows}) == 1))
+def test_run_lengths_by_doubling_equal_a_plain_count(rows):
+    """Any length (powers of two and not), runs at the start, the end, everywhere or nowhere."""
+    mask = np.asarray(rows, bool)
+    expected = np.zeros(mask.shape, int)
+    for row, flags in enumerate(mask):
+        run = 0
+        for step, flag in enumerate(flags):
+            run = run + 1 if flag else 0
+            expected[row, step] = run
+    np.testing.assert_array_equal(np.asarray(run_lengths(jnp.asarray(mask))), expected)
 
 
 @pytest.mark.parametrize("batch", [(), (3,), (3, 4)])
