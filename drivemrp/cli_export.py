@@ -22,8 +22,8 @@ def _cmd_export(args) -> int:
         from drivemrp.sim.av2.export import export_av2
 
         if not args.data_root:
-            raise DriveMRPError("--source av2 needs --data-root (a folder of AV2 log folders)")
-        summary = export_av2(args.data_root, args.out, config, progress=not args.no_progress)
+            raise DriveMRPError("--source av2 needs --data-root (a folder of AV2 log or scenario folders)")
+        summary = export_av2(args.data_root, args.out, config, workers=args.workers, progress=not args.no_progress)
     else:
         from drivemrp.sim.nuplan.export_job import export_nuplan
 
@@ -59,7 +59,8 @@ def add_export_bench(bench_commands) -> None:
 
 def add_export_command(scene_commands) -> None:
     export = scene_commands.add_parser(
-        "export", help="turn a real dataset on disk (nuPlan log DBs + GeoPackage maps, AV2 logs) into scene files",
+        "export", help="turn a real dataset on disk (nuPlan log DBs + GeoPackage maps, AV2 sensor logs or "
+                       "motion-forecasting scenarios) into scene files",
         description="One scene every anchor_every_s seconds of each log with 2 s of history and 3 s of agent "
                     "futures, the map within map_radius_m, the CAM_F0 camera and its image path, all in the ego "
                     "frame at t0. Parallel over logs, resumable (finished logs are kept), one bad log is logged "
@@ -68,7 +69,8 @@ def add_export_command(scene_commands) -> None:
                     "--set locations=[las_vegas] --set require_camera=true")
     export.add_argument("--source", choices=["nuplan", "av2"], required=True)
     export.add_argument("--data-root", default=None, help="nuPlan: the data root (default: $NUPLAN_DATA_ROOT); "
-                                                          "av2: a folder of log folders")
+                                                          "av2: a folder of sensor / scenario-mining log folders "
+                                                          "and motion-forecasting scenario folders")
     export.add_argument("--maps-root", default=None, help="nuPlan: the maps root (default: $NUPLAN_MAPS_ROOT)")
     export.add_argument("--out", type=Path, required=True, help="folder of scene files")
     export.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")

@@ -10,8 +10,6 @@ scenario type and the skipped scenes and logs by reason.
 from __future__ import annotations
 
 import json
-import multiprocessing
-import os
 import time
 from pathlib import Path
 
@@ -19,6 +17,7 @@ from drivemrp.atomic_io import atomic_write_text
 from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.export_config import SceneExportConfig
+from drivemrp.sim.export_runner import run_over_logs
 from drivemrp.sim.export_summary import summarize_export, write_log_scenes
 
 _MAPS: dict = {}
@@ -97,14 +96,6 @@ def export_log(path: Path, maps_root: Path, out_dir: Path, config: SceneExportCo
     return result
 
 
-def _context():
-    if "forkserver" in multiprocessing.get_all_start_methods():
-        context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(["drivemrp.sim.nuplan.export_job"])
-        return context
-    return multiprocessing.get_context("spawn")
-
-
 def export_nuplan(data_root: str | Path, maps_root: str | Path, out_dir: str | Path, config: SceneExportConfig,
                   *, workers: int | None = None, progress: bool = True) -> dict:
     data_root, maps_root, out_dir = Path(data_root), Path(maps_root), Path(out_dir)
@@ -121,20 +112,7 @@ def export_nuplan(data_root: str | Path, maps_root: str | Path, out_dir: str | P
                 "maps_root": str(maps_root.resolve()), "image_root": str(sensor_root.resolve()),
                 "config": config_to_dict(config)}
     atomic_write_text(out_dir / "manifest.json", json.dumps(manifest, indent=2))
-    from tqdm import tqdm
-
-    workers = max(1, min(workers or os.cpu_count() or 1, len(logs)))
     start = time.perf_counter()
-    results = []
-    with tqdm(total=len(logs), unit="log", desc="export", disable=not progress, dynamic_ncols=True) as bar:
-        if workers == 1:
-            for path in logs:
-                results.append(export_log(path, maps_root, out_dir, config))
-                bar.update(1)
-        else:
-            with _context().Pool(workers) as pool:
-                jobs = [pool.apply_async(export_log, (p, maps_root, out_dir, config)) for p in logs]
-                for job in jobs:
-                    results.append(job.get())
-                    bar.update(1)
+    results = run_over_logs(export_log, [(path, maps_root, out_dir, config) for path in logs], workers=workers,
+                            progress=progress)
     return summarize_export(results, out_dir, time.perf_counter() - start)

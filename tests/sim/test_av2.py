@@ -91,9 +91,10 @@ def test_export_cli_writes_every_log(tmp_path, capsys):
 
     assert main(["scenes", "export", "--source", "av2", "--data-root", str(AV2), "--out", str(tmp_path),
                  "--no-progress"]) == 0
-    files = sorted(tmp_path.glob("*.npz"))
-    assert len(files) == 3 and sum(len(read_scene_shard(f)) for f in files) >= 30
-    assert "written 3" in capsys.readouterr().out
+    files = sorted(tmp_path.glob("*.npz"))  # 3 sensor / scenario-mining logs + 1 forecasting scenario
+    assert len(files) == 4 and sum(len(read_scene_shard(f)) for f in files) >= 30
+    assert "forecasting_0a1e6f0a.npz" in {f.name for f in files}
+    assert "written 4" in capsys.readouterr().out
 
 
 def test_bad_logs_are_named(tmp_path):
