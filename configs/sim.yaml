@@ -7,6 +7,9 @@ reference:  # The ego lane as the Frenet reference line.
   min_ahead_m: 30.0  # a shorter lane ahead of the ego skips the scene; [1.0, 500.0]
   max_lateral_offset_m: 3.0  # ego to its lane centre, at most; [0.1, 20.0]
   max_heading_offset_rad: 0.8  # ego heading vs its lane, at most; [0.05, 3.2]
+  join_distance_m: 1.0  # a lane starting this close to the end of the ego's continues it; [0.0, 10.0]
+  max_join_turn_rad: 0.8  # and turning at most this much where they meet; [0.0, 3.2]
+  smoothing_tolerance_m: 0.05  # smoothing spline residual per centreline point (0 = off); [0.0, 1.0]
 map_index:  # Per-scene map indexes: the drivable-area distance raster and the line-segment bins.
   drivable_resolution_m: 0.2  # raster cell size; [0.02, 2.0]
   drivable_x_range_m: [-20.0, 150.0]  # raster extent, ego frame

@@ -16,6 +16,7 @@ import numpy as np
 
 from drivemrp.errors import SceneValidationError
 from drivemrp.sim.frenet import build_reference_path, project_to_path
+from drivemrp.sim.reference_polyline import lane_with_neighbours, smooth_polyline
 from drivemrp.sim.rules.lane_crossing import bin_segment_table
 from drivemrp.sim.rules_config import RulesConfig
 from drivemrp.sim.scene import LineType, Scene, index_scene
@@ -64,8 +65,8 @@ class PreparedScenes:
     illegal_line_type: Any    # (B, 2)
     drivable_distance: Any    # (B, HR, WR) metres outside the drivable area (0 inside)
     logged_ok: Any            # (B,) bool: the ego's logged future is valid over the whole horizon
-    logged_s: Any             # (B, 3) its Frenet s, s', s'' at the horizon
-    logged_d: Any             # (B, 3) its d, d', d'' at the horizon
+    logged_s: Any             # (B, 3) coefficients c3, c4, c5 of s(t) fitted to it (c0..c2: the t0 state)
+    logged_d: Any             # (B, 3) the same for d(t)
 
 
 LINE_TYPE_NAMES = {t.name.lower(): t for t in LineType}
@@ -129,11 +130,22 @@ def _prepare_one(scene: Scene, config: SimulatorConfig, illegal: np.ndarray) -> 
     if lane is None:
         out["skip_reason"] = SkipReason.NO_EGO_LANE
         return out
-    lane_xy = np.asarray(road.lane_centerline_xy_m[lane], np.float64)
-    lane_valid = np.asarray(road.lane_centerline_valid[lane])
+    # The ego's lane continued through the lanes before and after it (toward the logged end where there is
+    # one), smoothed: see reference_polyline.py.
+    all_xy, all_valid = np.asarray(road.lane_centerline_xy_m, np.float64), np.asarray(road.lane_centerline_valid)
+    lanes = [all_xy[k][all_valid[k]] for k in range(len(all_xy))]
+    future_valid = np.asarray(ego.future_valid)
+    goal = None
+    if future_valid.any():
+        last = int(np.flatnonzero(future_valid)[-1])
+        goal = np.array([float(ego.future_x_m[last]), float(ego.future_y_m[last])])
+    chained = lane_with_neighbours(lanes, lane, join_m=ref_cfg.join_distance_m, max_turn_rad=ref_cfg.max_join_turn_rad,
+                                   ahead_m=ref_cfg.num_points * ref_cfg.step_m + ref_cfg.behind_m,
+                                   behind_m=ref_cfg.behind_m, goal_xy=goal)
+    lane_xy = smooth_polyline(chained, tolerance_m=ref_cfg.smoothing_tolerance_m, spacing_m=ref_cfg.step_m)
+    lane_valid = np.ones(len(lane_xy), bool)
     # Where the ego stands along its lane.
-    points = lane_xy[lane_valid]
-    lane_length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+    lane_length = float(np.linalg.norm(np.diff(lane_xy, axis=0), axis=1).sum())
     xy_full, heading_full, _, _ = build_reference_path(
         lane_xy, lane_valid, start_s_m=0.0, step_m=ref_cfg.step_m,
         num_points=int(np.ceil(lane_length / ref_cfg.step_m)) + 2)
@@ -208,17 +220,19 @@ def _prepare_one(scene: Scene, config: SimulatorConfig, illegal: np.ndarray) -> 
     centres = np.stack([agents.x_m[:, current + 1:], agents.y_m[:, current + 1:]], -1)
     agent_s, agent_d = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, np.nan_to_num(centres))
     out["agent_sd"] = np.stack([agent_s, agent_d], -1)
-    future_valid = np.asarray(ego.future_valid)
     if future_valid.size >= 3 and future_valid.all():
-        # The logged future's end state on the reference, by differences of its last three poses.
+        # The logged future as a quintic per Frenet axis that starts from the t0 state (c0..c2 fixed) and
+        # follows every logged sample in the least-squares sense (c3..c5 fitted): it keeps the shape of the
+        # drive (a stop, a swerve), not only where it ends.
         logged = np.stack([np.asarray(ego.future_x_m, np.float64), np.asarray(ego.future_y_m, np.float64)], -1)
-        logged_s, logged_d = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, logged[-3:])
-        dt = float(scene.time_s[-1] - scene.time_s[-2])
+        logged_s, logged_d = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, logged)
+        t = np.asarray(scene.time_s, np.float64)[scene.current_index + 1:]
+        basis = np.stack([t ** 3, t ** 4, t ** 5], -1)                                   # (F, 3)
+        start_s = out["ego_s0"] + out["ego_s_dot0"] * t + out["ego_s_ddot0"] / 2 * t ** 2
+        start_d = out["ego_d0"] + out["ego_d_dot0"] * t
         out["logged_ok"] = True
-        out["logged_s"] = [logged_s[-1], (logged_s[-1] - logged_s[-2]) / dt,
-                           (logged_s[-1] - 2 * logged_s[-2] + logged_s[-3]) / dt ** 2]
-        out["logged_d"] = [logged_d[-1], (logged_d[-1] - logged_d[-2]) / dt,
-                           (logged_d[-1] - 2 * logged_d[-2] + logged_d[-3]) / dt ** 2]
+        out["logged_s"] = np.linalg.lstsq(basis, logged_s - start_s, rcond=None)[0]
+        out["logged_d"] = np.linalg.lstsq(basis, logged_d - start_d, rcond=None)[0]
     return out
 
 

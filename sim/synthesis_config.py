@@ -20,6 +20,11 @@ class ReferenceConfig:
     min_ahead_m: float = setting(30.0, min=1.0, max=500.0, doc="a shorter lane ahead of the ego skips the scene")
     max_lateral_offset_m: float = setting(3.0, min=0.1, max=20.0, doc="ego to its lane centre, at most")
     max_heading_offset_rad: float = setting(0.8, min=0.05, max=3.2, doc="ego heading vs its lane, at most")
+    join_distance_m: float = setting(1.0, min=0.0, max=10.0,
+                                     doc="a lane starting this close to the end of the ego's continues it")
+    max_join_turn_rad: float = setting(0.8, min=0.0, max=3.2, doc="and turning at most this much where they meet")
+    smoothing_tolerance_m: float = setting(0.05, min=0.0, max=1.0,
+                                           doc="smoothing spline residual per centreline point (0 = off)")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -8,7 +8,7 @@ from the rules. Draws are seeded by the scene's key.
 - ``no_risk``: a comfortable speed profile; lane keeping, or a lane change
   across a dashed line to the adjacent lane centre; and, where the scene
   carries the ego's logged future (real logs), that future as the first
-  candidate (a quintic per axis to its end state).
+  candidate (a quintic per axis from the t0 state, fitted to the logged samples).
 - ``collision``: an agent (lead, cut-in, adjacent, crossing, pedestrian) and a
   hazard time t*, drawn jointly among the pairs the ego can reach; the ego's
   box centre meets the agent's future box centre at t*.
@@ -83,11 +83,11 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
                "s_duration": jnp.full(shape, horizon_s),
                "d_coeffs": _lateral(d0, d_dot0, d_target, d_duration), "d_duration": d_duration,
                "target_ok": jnp.ones(shape, bool)}
-    # The logged future (where the source has one) takes the first no_risk slot: a quintic per axis from the
-    # t0 state to the logged end state. The rules still decide its label.
+    # The logged future (where the source has one) takes the first no_risk slot: per axis a quintic from
+    # the t0 state whose higher coefficients scene_prep fitted to the logged samples. The rules still decide.
     logged = (jnp.arange(K) == 0) & p.logged_ok
-    logged_s = quintic_coefficients(s0, v0, a0, p.logged_s[0], p.logged_s[1], p.logged_s[2], horizon_s)
-    logged_d = quintic_coefficients(d0, d_dot0, 0.0, p.logged_d[0], p.logged_d[1], p.logged_d[2], horizon_s)
+    logged_s = jnp.concatenate([jnp.stack([s0, v0, a0 / 2]), p.logged_s])
+    logged_d = jnp.concatenate([jnp.stack([d0, d_dot0, jnp.zeros_like(d0)]), p.logged_d])
     no_risk["s_coeffs"] = jnp.where(logged[:, None], logged_s, no_risk["s_coeffs"])
     no_risk["d_coeffs"] = jnp.where(logged[:, None], logged_d, no_risk["d_coeffs"])
     no_risk["d_duration"] = jnp.where(logged, horizon_s, no_risk["d_duration"])

@@ -113,7 +113,17 @@ def test_synthesis_runs_on_forecasting_scenes_with_the_logged_future(scenario):
     scenes = [scene_from_flat(sc.build_scene(a, vmap, SceneLimits(), 80.0)[0]) for a in sc.anchors(SceneLimits(), 1.0)]
     config = load_config(SimulatorConfig, None, ["categories.candidates_per_category=8"])
     batch = synthesize(stack_scenes(scenes), config, RulesConfig(), seed=0)
-    assert batch.stats["generated"]["no_risk"] > 0 and len(batch) > 0
+    # AV2 lane segments are short: the ego's lane continued through its successors reaches the horizon.
+    assert batch.stats["scenes_skipped"] == {}, batch.stats
+    logged = batch.arrays["logged_future"]
+    assert logged.sum() >= len(scenes) // 2, batch.stats    # the driver's own future, kept as no risk
+    assert (batch.arrays["label"][logged] == 0).all()
+    # The kept logged candidates follow the logged drive, not only its end point.
+    for row in np.flatnonzero(logged):
+        scene = scenes[batch.arrays["scene_index"][row]]
+        error = np.hypot(batch.arrays["trajectory.x_m"][row] - np.asarray(scene.ego.future_x_m),
+                         batch.arrays["trajectory.y_m"][row] - np.asarray(scene.ego.future_y_m))
+        assert error.max() < 0.25
 
 
 def test_bad_scenarios_are_named(tmp_path):
