@@ -82,7 +82,8 @@ def test_a_lane_cut_into_pieces_prepares_like_the_whole_lane():
     from drivemrp.sim.synthesis_config import SimulatorConfig
 
     config, rules = SimulatorConfig(), RulesConfig()
-    scene, _ = generate_scene(load_config(ProceduralSceneConfig, None, ["layout.weights={straight: 1.0, curve: 0.0, intersection: 0.0, merge: 0.0}"]), 7, 0)
+    straight_roads = ["layout.weights={straight: 1.0, curve: 0.0, intersection: 0.0, merge: 0.0}"]
+    scene, _ = generate_scene(load_config(ProceduralSceneConfig, None, straight_roads), 7, 0)
     whole = prepare_scenes(stack_scenes([scene]), config, rules)
     assert bool(whole.ok[0])
     road = jax.tree_util.tree_map(np.asarray, scene.road_map)
