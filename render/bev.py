@@ -20,7 +20,7 @@ import numpy as np
 
 from drivemrp.render.render_config import BevConfig
 from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
-from drivemrp.sim.scene import AgentType, LineType, Scene
+from drivemrp.sim.scene import AgentType, LineType, Scene, drivable_rings
 
 _SHIFT = 4  # fixed-point fractional bits for cv2 drawing
 _SCALE = 1 << _SHIFT
@@ -195,10 +195,10 @@ def render_bev_base(scene: Scene, config: BevConfig) -> np.ndarray:
         _BACKGROUNDS[shape] = np.full(shape, BACKGROUND, np.uint8)
     image = _BACKGROUNDS[shape].copy()
     road = scene.road_map
-    polygons = [canvas.to_fixed(p[v]) for p, v in zip(np.asarray(road.drivable_xy_m), np.asarray(road.drivable_valid))
-                if v.sum() >= 3]
-    if polygons:
-        cv2.fillPoly(image, polygons, DRIVABLE, cv2.LINE_AA, _SHIFT)
+    outer, holes = drivable_rings(road)
+    for rings, colour in ((outer, DRIVABLE), (holes, BACKGROUND)):  # holes are cut back out of the road
+        if rings:
+            cv2.fillPoly(image, [canvas.to_fixed(ring) for ring in rings], colour, cv2.LINE_AA, _SHIFT)
     stripes = [crosswalk_stripes(p[v]) for p, v in zip(np.asarray(road.crosswalk_xy_m, np.float64),
                                                        np.asarray(road.crosswalk_valid)) if v.sum() >= 3]
     if stripes:

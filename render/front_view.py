@@ -26,7 +26,7 @@ from drivemrp.render.bev import (AGENT_COLOURS, ROAD_EDGE, STOP_LINE, WHITE, YEL
 from drivemrp.render.camera_projection import PinholeCamera, clip_and_project_polygons
 from drivemrp.render.render_config import DASH_M, FrontViewConfig
 from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
-from drivemrp.sim.scene import AgentType, LineType, Scene
+from drivemrp.sim.scene import AgentType, LineType, Scene, drivable_rings
 
 _SHIFT = 4
 _SCALE = 1 << _SHIFT
@@ -172,9 +172,9 @@ def render_front_base(scene: Scene, config: FrontViewConfig, image: np.ndarray |
         _fill(ground, camera, planes, [_on_ground(np.array([[0.0, -far], [far, -far], [far, far], [0.0, far]]))],
               GROUND)
         road = scene.road_map
-        drivable = [_on_ground(p[v].astype(np.float64)) for p, v in
-                    zip(np.asarray(road.drivable_xy_m), np.asarray(road.drivable_valid)) if v.sum() >= 3]
-        _fill(ground, camera, planes, drivable, ASPHALT)
+        outer, holes = drivable_rings(road)
+        _fill(ground, camera, planes, [_on_ground(r.astype(np.float64)) for r in outer], ASPHALT)
+        _fill(ground, camera, planes, [_on_ground(r.astype(np.float64)) for r in holes], GROUND)
         stripes = [_on_ground(s) for p, v in zip(np.asarray(road.crosswalk_xy_m, np.float64),
                                                  np.asarray(road.crosswalk_valid)) if v.sum() >= 3
                    for s in crosswalk_stripes(p[v])]

@@ -11,7 +11,7 @@ import numpy as np
 
 from drivemrp.render.bev import BevCanvas, box_outline, dash_pieces, line_arc_starts
 from drivemrp.render.render_config import BevConfig
-from drivemrp.sim.scene import LineType, Scene
+from drivemrp.sim.scene import LineType, Scene, drivable_rings
 
 
 def render_bev_matplotlib(scene: Scene, config: BevConfig, x_m, y_m, speed_mps) -> np.ndarray:
@@ -30,9 +30,11 @@ def render_bev_matplotlib(scene: Scene, config: BevConfig, x_m, y_m, speed_mps) 
     axes.set_ylim(config.height_px, 0)
     axes.axis("off")
     road = scene.road_map
-    polygons = [canvas.to_px(p[v]) for p, v in zip(np.asarray(road.drivable_xy_m), np.asarray(road.drivable_valid))
-                if v.sum() >= 3]
-    axes.add_collection(PolyCollection(polygons, facecolors=(0.32, 0.32, 0.32), edgecolors="none"))
+    outer, holes = drivable_rings(road)
+    axes.add_collection(PolyCollection([canvas.to_px(r) for r in outer], facecolors=(0.32, 0.32, 0.32),
+                                       edgecolors="none"))
+    axes.add_collection(PolyCollection([canvas.to_px(r) for r in holes], facecolors=(0.11, 0.11, 0.11),
+                                       edgecolors="none"))
     crosswalks = [canvas.to_px(p[v]) for p, v in zip(np.asarray(road.crosswalk_xy_m), np.asarray(road.crosswalk_valid))
                   if v.sum() >= 3]
     axes.add_collection(PolyCollection(crosswalks, facecolors="none", edgecolors=(0.63, 0.63, 0.63), hatch="|||"))

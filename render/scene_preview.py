@@ -12,7 +12,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from drivemrp.sim.scene import AgentType, LineType, Scene, SceneMeta
+from drivemrp.sim.scene import AgentType, LineType, Scene, SceneMeta, drivable_rings
 
 # BGR colours.
 _BACKGROUND = (32, 32, 32)
@@ -57,9 +57,9 @@ def render_scene_preview(scene: Scene, meta: SceneMeta | None = None, *, size_px
     canvas = _Canvas(size_px, metres_per_pixel, forward_offset_m)
     road = scene.road_map
     shift = 4
-    for polygon, valid in zip(np.asarray(road.drivable_xy_m), np.asarray(road.drivable_valid)):
-        if valid.sum() >= 3:
-            cv2.fillPoly(canvas.image, [canvas.px(polygon[valid])], _DRIVABLE, cv2.LINE_AA, shift)
+    outer, holes = drivable_rings(road)
+    for ring, colour in [(r, _DRIVABLE) for r in outer] + [(r, _BACKGROUND) for r in holes]:
+        cv2.fillPoly(canvas.image, [canvas.px(ring)], colour, cv2.LINE_AA, shift)
     for polygon, valid in zip(np.asarray(road.crosswalk_xy_m), np.asarray(road.crosswalk_valid)):
         if valid.sum() >= 3:
             _hatch(canvas, polygon[valid])

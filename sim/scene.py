@@ -173,8 +173,10 @@ class RoadMap:
 
     Shapes: lanes ``(..., L, P, 2)`` / ``(..., L)``; segments ``(..., S, 2)`` / ``(..., S)``;
     drivable polygons ``(..., G, V, 2)``; crosswalks ``(..., C, W, 2)``.
-    The drivable area is the union of the valid polygons; a polygon's vertices
-    are its valid entries in order (implicitly closed, no holes).
+    The drivable area is the union of the valid polygons not marked
+    ``drivable_is_hole`` minus the union of those marked (islands, medians,
+    city blocks enclosed by roads); a polygon's vertices are its valid entries
+    in order (implicitly closed). :func:`drivable_rings` splits them.
     """
 
     lane_centerline_xy_m: Any   # (..., L, P, 2) driving direction = point order
@@ -189,6 +191,7 @@ class RoadMap:
     line_valid: Any             # (..., S)
     drivable_xy_m: Any          # (..., G, V, 2)
     drivable_valid: Any         # (..., G, V)
+    drivable_is_hole: Any       # (..., G) bool: the polygon is cut out of the drivable area
     crosswalk_xy_m: Any         # (..., C, W, 2)
     crosswalk_valid: Any        # (..., C, W)
 
@@ -205,6 +208,7 @@ class RoadMap:
         "line_valid": ("b", ("S",), None),
         "drivable_xy_m": ("f", ("G", "V", 2), "drivable_valid"),
         "drivable_valid": ("b", ("G", "V"), None),
+        "drivable_is_hole": ("b", ("G",), None),
         "crosswalk_xy_m": ("f", ("C", "W", 2), "crosswalk_valid"),
         "crosswalk_valid": ("b", ("C", "W"), None),
     }
@@ -348,6 +352,17 @@ def concatenate_scenes(batches: list[Scene]) -> Scene:
     if not batches:
         raise ValueError("concatenate_scenes needs at least one batch")
     return jax.tree_util.tree_map(lambda *leaves: np.concatenate(leaves), *batches)
+
+
+def drivable_rings(road: RoadMap) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The drivable area of one (unbatched) road map as ``(outer rings, hole rings)``, each ring ``(n, 2)``
+    with n >= 3: the area is the union of the outer rings minus the union of the holes."""
+    outer, holes = [], []
+    for polygon, valid, hole in zip(np.asarray(road.drivable_xy_m), np.asarray(road.drivable_valid),
+                                    np.asarray(road.drivable_is_hole)):
+        if valid.sum() >= 3:
+            (holes if hole else outer).append(polygon[valid])
+    return outer, holes
 
 
 def index_scene(batch: Scene, index: int | slice) -> Scene:

@@ -23,10 +23,12 @@ from drivemrp.errors import SceneFileError, SceneValidationError
 from drivemrp.sim.scene import Scene, SceneMeta, KIND_DTYPES, iter_field_specs, index_scene, scene_from_flat, scene_to_flat
 
 FORMAT_NAME = "drivemrp-scenes"
-SCENE_SCHEMA_VERSION = 2
-READABLE_SCHEMA_VERSIONS = (1, 2)
-# Version 2 added the ego's logged future; a version-1 file reads with it invalid (zeros, all False).
-_ADDED_IN_VERSION_2 = ("ego.future_x_m", "ego.future_y_m", "ego.future_heading_rad", "ego.future_valid")
+SCENE_SCHEMA_VERSION = 3
+READABLE_SCHEMA_VERSIONS = (1, 2, 3)
+# Arrays added by later versions (name -> the version that added it), read from older files as zeros
+# (all False): version 2 added the ego's logged future, version 3 the drivable-area holes.
+_ADDED_LATER = {"ego.future_x_m": 2, "ego.future_y_m": 2, "ego.future_heading_rad": 2, "ego.future_valid": 2,
+                "road_map.drivable_is_hole": 3}
 HEADER_KEY = "__header__"
 
 
@@ -82,6 +84,14 @@ def npz_bytes(arrays: dict[str, np.ndarray], *, compress: bool = True) -> bytes:
     return buffer.getvalue()
 
 
+def _older_file_shape(archive, name: str) -> tuple[int, ...]:
+    """The shape of an array a file of an older schema version lacks (see ``_ADDED_LATER``)."""
+    if name.startswith("ego.future_"):
+        steps = archive["agents.x_m"].shape[-1] - archive["ego.x_m"].shape[-1]
+        return archive["ego.x_m"].shape[:1] + (steps,)
+    return archive["road_map.drivable_valid"].shape[:2]
+
+
 def read_scene_shard(path: str | Path, *, validate: bool = True) -> SceneShard:
     """Read a scene file; every problem is a one-line :class:`SceneFileError` naming the file."""
     path = Path(path)
@@ -94,9 +104,8 @@ def read_scene_shard(path: str | Path, *, validate: bool = True) -> SceneShard:
             header = _parse_header(archive[HEADER_KEY], label)
             flat = {}
             for name, (kind, symbols, _) in iter_field_specs():
-                if name not in names and header["schema_version"] == 1 and name in _ADDED_IN_VERSION_2:
-                    steps = archive["agents.x_m"].shape[-1] - archive["ego.x_m"].shape[-1]
-                    flat[name] = np.zeros((header["num_scenes"], steps), dtype=KIND_DTYPES[kind])
+                if name not in names and header["schema_version"] < _ADDED_LATER.get(name, 0):
+                    flat[name] = np.zeros(_older_file_shape(archive, name), dtype=KIND_DTYPES[kind])
                     continue
                 if name not in names:
                     raise SceneFileError(f"{label}: missing array '{name}' required by schema "

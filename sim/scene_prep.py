@@ -19,7 +19,7 @@ from drivemrp.sim.frenet import build_reference_path, project_to_path
 from drivemrp.sim.reference_polyline import lane_with_neighbours, smooth_polyline
 from drivemrp.sim.rules.lane_crossing import bin_segment_table
 from drivemrp.sim.rules_config import RulesConfig
-from drivemrp.sim.scene import LineType, Scene, index_scene
+from drivemrp.sim.scene import LineType, Scene, drivable_rings, index_scene
 from drivemrp.sim.synthesis_config import SimulatorConfig
 
 
@@ -105,14 +105,16 @@ def _drivable_raster(road, config: SimulatorConfig) -> np.ndarray:
     (x0, x1), (y0, y1) = index.drivable_x_range_m, index.drivable_y_range_m
     width, height = int(round((x1 - x0) / res)), int(round((y1 - y0) / res))
     mask = np.zeros((height, width), dtype=np.uint8)
-    polygons = []
-    for polygon, valid in zip(np.asarray(road.drivable_xy_m), np.asarray(road.drivable_valid)):
-        if valid.sum() >= 3:
-            pixels = (polygon[valid] - [x0, y0]) / res - 0.5  # cell centres at integer pixel coordinates
-            polygons.append(np.round(pixels * 16).astype(np.int32))
-    if polygons:
-        for polygon in polygons:
-            cv2.fillPoly(mask, [polygon], 1, lineType=cv2.LINE_8, shift=4)
+    outer, holes = drivable_rings(road)
+
+    def fixed_point(ring):  # cell centres at integer pixel coordinates, 4 fractional bits
+        return np.round(((ring - [x0, y0]) / res - 0.5) * 16).astype(np.int32)
+
+    for ring in outer:
+        cv2.fillPoly(mask, [fixed_point(ring)], 1, lineType=cv2.LINE_8, shift=4)
+    for ring in holes:  # cut out, but their edge cells stay inside, as the outlines' edge cells are
+        cv2.fillPoly(mask, [fixed_point(ring)], 0, lineType=cv2.LINE_8, shift=4)
+        cv2.polylines(mask, [fixed_point(ring)], True, 1, lineType=cv2.LINE_8, shift=4)
     if not mask.any():
         return np.full((height, width), 1e3, dtype=np.float32)
     distance = cv2.distanceTransform((1 - mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)

@@ -27,7 +27,7 @@ from drivemrp.sim.geometry import box_corners, box_distance, segments_cross
 from drivemrp.sim.procedural.config import ProceduralSceneConfig
 from drivemrp.sim.procedural.generator import generate_scene
 from drivemrp.sim.rules_config import RulesConfig
-from drivemrp.sim.scene import LineType, stack_scenes
+from drivemrp.sim.scene import LineType, drivable_rings, stack_scenes
 from drivemrp.sim.scene_prep import prepare_scenes, raster_geometry
 from drivemrp.sim.synthesis import compiled_kernel, scene_keys
 from drivemrp.sim.synthesis_config import SimulatorConfig
@@ -100,8 +100,9 @@ def _shapely_rules(scenes, prepared, out, scene: int, rows: np.ndarray, rules: R
     illegal = np.isin(road.line_type, [LineType.SOLID, LineType.DOUBLE_SOLID, LineType.ROAD_EDGE]) & road.line_valid
     lines = shapely.STRtree(shapely.linestrings(np.stack([road.line_start_xy_m[illegal],
                                                           road.line_end_xy_m[illegal]], 1)))
-    drivable = shapely.union_all([shapely.Polygon(p[v]) for p, v in zip(road.drivable_xy_m, road.drivable_valid)
-                                  if v.sum() >= 3])
+    outer, holes = drivable_rings(road)
+    drivable = shapely.difference(shapely.union_all([shapely.Polygon(r) for r in outer]),
+                                  shapely.union_all([shapely.Polygon(r) for r in holes]))
     agents = np.asarray(prepared.agent_box[scene])
     valid = np.asarray(prepared.agent_valid[scene])
     agent_polygons = [shapely.polygons(box_corners(*np.moveaxis(agents[valid[:, f], f], -1, 0)))

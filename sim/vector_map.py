@@ -8,8 +8,9 @@ a radius of the ego, moves it into the ego frame at t0 and fills the scene
 format's ``road_map.*`` arrays: lanes nearest first, resampled to the fixed
 point count; boundary polylines as typed segments plus the drivable area's
 outline as road edges (nearest first up to the segment budget); the
-drivable area as exterior rings (holes are not represented) simplified to
-the vertex budget; crosswalks.
+drivable area as its exterior rings (largest first) and then its holes
+(nearest first) up to the polygon budget, each simplified to the vertex
+budget; crosswalks.
 """
 
 from __future__ import annotations
@@ -151,10 +152,16 @@ def _fill_polygons(vmap, circle, to_ego, limits, flat) -> None:
     area = to_ego(shapely.intersection(vmap.drivable, circle))
     polygons = sorted((p for p in getattr(area, "geoms", [area]) if p.geom_type == "Polygon" and p.area > 1.0),
                       key=lambda p: -p.area)[:limits.max_drivable_polygons]
-    for slot, polygon in enumerate(polygons):
+    # Holes (islands, medians, blocks between roads) nearest the ego first, in the slots the outlines leave.
+    origin = shapely.Point(0.0, 0.0)
+    holes = sorted((shapely.Polygon(ring) for p in polygons for ring in p.interiors),
+                   key=lambda h: h.exterior.distance(origin))
+    holes = [h for h in holes if h.area > 1.0][:limits.max_drivable_polygons - len(polygons)]
+    for slot, polygon in enumerate(polygons + holes):
         ring = fit_ring(polygon, limits.polygon_vertices)
         flat["road_map.drivable_xy_m"][slot, :len(ring)] = ring
         flat["road_map.drivable_valid"][slot, :len(ring)] = True
+        flat["road_map.drivable_is_hole"][slot] = slot >= len(polygons)
     crosswalks = [to_ego(vmap.crosswalks[i]) for i in vmap.near("crosswalks", circle)]
     crosswalks.sort(key=lambda p: p.distance(shapely.Point(0, 0)))
     for slot, polygon in enumerate(crosswalks[:limits.max_crosswalks]):
@@ -164,7 +171,8 @@ def _fill_polygons(vmap, circle, to_ego, limits, flat) -> None:
 
 
 def fit_ring(polygon, max_vertices: int) -> np.ndarray:
-    """The exterior ring (without the closing point), simplified until it has at most ``max_vertices``."""
+    """The exterior ring (without the closing point), simplified until it has at most ``max_vertices``
+    (holes are packed as polygons of their own, see ``_fill_polygons``)."""
     import shapely
 
     tolerance = 0.05

@@ -32,6 +32,40 @@ def test_scenes_validate_and_carry_real_lane_marks(log_scene):
     assert np.asarray(scene.road_map.lane_centerline_valid).any(-1).sum() >= 3
 
 
+def test_drivable_holes_are_cut_out_like_the_map(log_scene):
+    """City blocks enclosed by roads are holes of the AV2 drivable area: packed as holes, off the road."""
+    import shapely
+
+    from drivemrp.sim.av2.log_reader import read_vector_map
+    from drivemrp.sim.scene import drivable_rings
+    from drivemrp.sim.synthesis_config import SimulatorConfig
+
+    log, anchor, scene, _ = log_scene
+    outer, holes = drivable_rings(scene.road_map)
+    assert outer
+    if not holes:
+        pytest.skip(f"no hole within the map radius of {log.folder.name}")
+    packed = shapely.difference(shapely.union_all([shapely.Polygon(r) for r in outer]),
+                                shapely.union_all([shapely.Polygon(r) for r in holes]))
+    inside_hole = shapely.Polygon(holes[0]).representative_point()
+    assert not packed.contains(inside_hole)
+    # The same point in the city frame is off the map's own drivable area.
+    vmap = read_vector_map(log.map_path)
+    x, y, yaw = log._pose_at(np.array([log.sweeps[anchor]]))
+    c, s = np.cos(yaw[0]), np.sin(yaw[0])
+    city = shapely.Point(x[0] + c * inside_hole.x - s * inside_hole.y, y[0] + s * inside_hole.x + c * inside_hole.y)
+    assert not vmap.drivable.contains(city)
+    # The simulator's raster agrees: the point is off the drivable area.
+    from drivemrp.sim.scene_prep import _drivable_raster, raster_geometry
+
+    config = SimulatorConfig()
+    raster = _drivable_raster(scene.road_map, config)
+    x0, y0, res = raster_geometry(config)
+    col, row = int((inside_hole.x - x0) / res), int((inside_hole.y - y0) / res)
+    if 0 <= row < raster.shape[0] and 0 <= col < raster.shape[1]:
+        assert raster[row, col] > 0
+
+
 def test_t0_agents_equal_the_annotations_in_the_ego_frame(log_scene):
     """At t0 the scene frame is the sweep's ego frame: positions must equal the raw cuboid translations."""
     log, anchor, scene, meta = log_scene

@@ -165,22 +165,33 @@ def _star(rng, centre, count=12):
     return centre + np.stack([radius * np.cos(angle), radius * np.sin(angle)], -1)
 
 
-def test_drivable_area_agrees_with_shapely_outside_the_raster_band():
+@pytest.mark.parametrize("with_hole", [False, True])
+def test_drivable_area_agrees_with_shapely_outside_the_raster_band(with_hole):
     rng = np.random.default_rng(4)
     config = SimulatorConfig()
-    polygons = [_star(rng, np.array([30.0, 0.0])), _star(rng, np.array([70.0, 10.0]))]
+    if with_hole:  # a road area around an island: the island is a hole cut out of the outline
+        polygons = [np.array([[5.0, -30.0], [100.0, -30.0], [100.0, 30.0], [5.0, 30.0]]),
+                    _star(rng, np.array([50.0, 0.0]))]
+        hole = np.array([False, True, False, False])
+    else:
+        polygons = [_star(rng, np.array([30.0, 0.0])), _star(rng, np.array([70.0, 10.0]))]
+        hole = np.zeros(4, bool)
     G, V = 4, 16
     xy = np.zeros((G, V, 2), np.float32)
     valid = np.zeros((G, V), bool)
     for g, polygon in enumerate(polygons):
         xy[g, :len(polygon)], valid[g, :len(polygon)] = polygon, True
-    raster = _drivable_raster(types.SimpleNamespace(drivable_xy_m=xy, drivable_valid=valid), config)
+    raster = _drivable_raster(types.SimpleNamespace(drivable_xy_m=xy, drivable_valid=valid, drivable_is_hole=hole),
+                              config)
     points = np.stack([rng.uniform(-10, 110, 20000), rng.uniform(-40, 40, 20000)], -1).astype(np.float32)
     x0, y0, resolution = raster_geometry(config)
     corners = points.reshape(-1, 1, 1, 2)
     out = check_drivable_area(jnp.asarray(raster), jnp.asarray(corners), origin_xy=(x0, y0), resolution_m=resolution,
                               tolerance_m=0.3)
-    union = shapely.union_all([shapely.Polygon(p) for p in polygons])
+    if with_hole:
+        union = shapely.difference(shapely.Polygon(polygons[0]), shapely.Polygon(polygons[1]))
+    else:
+        union = shapely.union_all([shapely.Polygon(p) for p in polygons])
     distance = shapely.distance(union, shapely.points(points))
     ours = np.asarray(out["max_departure_m"])
     band = resolution  # documented raster error: about half a cell, tested at one cell

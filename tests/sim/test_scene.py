@@ -158,6 +158,27 @@ def test_other_schema_version_is_refused(tmp_path, one_scene):
         read_scene_shard(path)
 
 
+def test_version_2_files_read_with_no_drivable_holes(tmp_path, one_scene):
+    import json
+
+    from drivemrp.sim.scene_io import HEADER_KEY
+
+    path = _write_one(tmp_path / "s.npz", one_scene)
+    with np.load(path) as archive:
+        arrays = {name: archive[name] for name in archive.files if name != "road_map.drivable_is_hole"}
+    header = json.loads(arrays[HEADER_KEY].tobytes())
+    header["schema_version"] = 2
+    arrays[HEADER_KEY] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+    path.write_bytes(npz_bytes(arrays))
+    holes = np.asarray(read_scene_shard(path).scenes.road_map.drivable_is_hole)
+    assert holes.shape == (1, np.asarray(one_scene[0].road_map.drivable_valid).shape[0]) and not holes.any()
+    header["schema_version"] = 3  # a version-3 file must carry it
+    arrays[HEADER_KEY] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+    path.write_bytes(npz_bytes(arrays))
+    with pytest.raises(SceneFileError, match="missing array 'road_map.drivable_is_hole'"):
+        read_scene_shard(path)
+
+
 def test_file_with_invalid_scene_is_refused_naming_the_file(tmp_path, one_scene):
     scene, meta = one_scene
     bad = _edit(scene, "ego.heading_rad", lambda a: a.__setitem__(0, 3 * math.pi))

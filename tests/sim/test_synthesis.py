@@ -14,7 +14,7 @@ from drivemrp.config import load_config
 from drivemrp.sim.geometry import box_corners
 from drivemrp.sim.rules.labels import RiskLabel
 from drivemrp.sim.rules_config import RulesConfig
-from drivemrp.sim.scene import LineType, index_scene, scene_from_flat, scene_to_flat, stack_scenes
+from drivemrp.sim.scene import LineType, drivable_rings, index_scene, scene_from_flat, scene_to_flat, stack_scenes
 from drivemrp.sim.scene_prep import SkipReason
 from drivemrp.sim.synth_io import read_synth_batch, write_synth_batch
 from drivemrp.sim.synthesis import synthesize
@@ -81,8 +81,9 @@ def _recheck(scene, batch, index, rules):
     start = box_corners(r2c, 0.0, 0.0, float(scene.ego.length_m), float(scene.ego.width_m))[None]  # t0 footprint
     paths = shapely.linestrings(np.moveaxis(np.concatenate([start, corners]), 1, 0))
     crossed = bool(shapely.intersects(paths[:, None], lines[None]).any()) if len(lines) else False
-    polygons = [shapely.Polygon(p[v]) for p, v in zip(road.drivable_xy_m, road.drivable_valid) if v.sum() >= 3]
-    union = shapely.union_all(polygons)
+    outer, holes = drivable_rings(road)
+    union = shapely.difference(shapely.union_all([shapely.Polygon(r) for r in outer]),
+                                  shapely.union_all([shapely.Polygon(r) for r in holes]))
     departure = float(shapely.distance(union, shapely.points(corners.reshape(-1, 2))).max())
     return {"collision": collided, "abnormal_acceleration": sustained(accel > rules.max_longitudinal_accel_mps2),
             "abnormal_deceleration": sustained(accel < rules.min_longitudinal_accel_mps2),
