@@ -20,7 +20,8 @@ import numpy as np
 
 from drivemrp.atomic_io import atomic_write_bytes
 from drivemrp.errors import SceneFileError, SceneValidationError
-from drivemrp.sim.scene import Scene, SceneMeta, KIND_DTYPES, iter_field_specs, index_scene, scene_from_flat, scene_to_flat
+from drivemrp.sim.scene import (KIND_DTYPES, Scene, SceneMeta, index_scene, iter_field_specs, scene_from_flat,
+                                scene_to_flat)
 
 FORMAT_NAME = "drivemrp-scenes"
 SCENE_SCHEMA_VERSION = 3
@@ -143,15 +144,16 @@ def _parse_header(raw: np.ndarray, label: str) -> dict:
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise SceneFileError(f"{label}: corrupt header ({exc})") from None
     if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
-        raise SceneFileError(f"{label}: header format is {header.get('format') if isinstance(header, dict) else None!r}, "
-                             f"expected '{FORMAT_NAME}'")
+        found = header.get("format") if isinstance(header, dict) else None
+        raise SceneFileError(f"{label}: header format is {found!r}, expected '{FORMAT_NAME}'")
     version = header.get("schema_version")
     if version not in READABLE_SCHEMA_VERSIONS:
         readable = ", ".join(map(str, READABLE_SCHEMA_VERSIONS))
-        raise SceneFileError(f"{label}: scene schema version {version!r}, this DriveMRP reads versions {readable}; "
-                             f"re-export the scenes with this version")
+        raise SceneFileError(f"{label}: scene schema version {version!r}, this DriveMRP reads versions "
+                             f"{readable}; re-export the scenes with this version")
     num = header.get("num_scenes")
-    if not isinstance(num, int) or num < 1 or not isinstance(header.get("scenes"), list) or len(header["scenes"]) != num:
+    scenes = header.get("scenes")
+    if not isinstance(num, int) or num < 1 or not isinstance(scenes, list) or len(scenes) != num:
         raise SceneFileError(f"{label}: header 'num_scenes' / 'scenes' inconsistent")
     return header
 
