@@ -23,7 +23,7 @@ import numpy as np
 
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.agent_slots import assign_agent_slots
-from drivemrp.sim.av2.log_reader import AV2_EGO
+from drivemrp.sim.av2.log_reader import AV2_EGO, read_columns
 from drivemrp.sim.geometry import rotate_vectors, transform_points, wrap_angle
 from drivemrp.sim.scene import AgentType, SceneLimits, SceneMeta, empty_scene
 from drivemrp.sim.vector_map import VectorMap, pack_scene_map
@@ -83,16 +83,7 @@ class Av2ForecastScenario:
 
     @staticmethod
     def _read(path: Path) -> dict[str, np.ndarray]:
-        import pyarrow.parquet as parquet
-
-        try:
-            table = parquet.read_table(path)
-        except Exception as exc:  # pyarrow raises ArrowInvalid and friends
-            raise DriveMRPError(f"{path}: not a readable parquet file ({exc})") from None
-        missing = [c for c in COLUMNS if c not in table.column_names]
-        if missing:
-            raise DriveMRPError(f"{path}: missing column(s) {', '.join(missing)}")
-        rows = {c: table.column(c).to_numpy(zero_copy_only=False) for c in COLUMNS}
+        rows = read_columns(path, COLUMNS)
         if not len(rows["timestep"]):
             raise DriveMRPError(f"{path}: no rows (an empty scenario)")
         timestep = rows["timestep"]

@@ -52,15 +52,22 @@ def lane_mark_type(mark: str) -> LineType:
     return LineType.VIRTUAL
 
 
-def _feather(path: Path, columns: tuple[str, ...]) -> dict[str, np.ndarray]:
-    import pyarrow.feather as feather
-
+def read_columns(path: Path, columns: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Named columns of an Arrow file (``.feather`` or ``.parquet``) as NumPy arrays; named errors."""
     if not path.is_file():
         raise DriveMRPError(f"{path}: file not found")
+    kind = "parquet" if path.suffix == ".parquet" else "feather"
     try:
-        table = feather.read_table(path)
+        if kind == "parquet":
+            import pyarrow.parquet as parquet
+
+            table = parquet.read_table(path)
+        else:
+            import pyarrow.feather as feather
+
+            table = feather.read_table(path)
     except Exception as exc:  # pyarrow raises ArrowInvalid and friends
-        raise DriveMRPError(f"{path}: not a readable feather file ({exc})") from None
+        raise DriveMRPError(f"{path}: not a readable {kind} file ({exc})") from None
     missing = [c for c in columns if c not in table.column_names]
     if missing:
         raise DriveMRPError(f"{path}: missing column(s) {', '.join(missing)}")
@@ -137,9 +144,9 @@ class Av2Log:
             raise DriveMRPError(f"{self.folder}: AV2 log folder not found")
         annotations = next((self.folder / n for n in ("annotations.feather", "annotations_with_ego.feather")
                             if (self.folder / n).is_file()), self.folder / "annotations.feather")
-        self.boxes = _feather(annotations, ("timestamp_ns", "track_uuid", "category", "length_m", "width_m",
+        self.boxes = read_columns(annotations, ("timestamp_ns", "track_uuid", "category", "length_m", "width_m",
                                             "height_m", "qw", "qx", "qy", "qz", "tx_m", "ty_m"))
-        self.poses = _feather(self.folder / "city_SE3_egovehicle.feather",
+        self.poses = read_columns(self.folder / "city_SE3_egovehicle.feather",
                               ("timestamp_ns", "qw", "qx", "qy", "qz", "tx_m", "ty_m"))
         maps = sorted((self.folder / "map").glob("log_map_archive_*.json"))
         if not maps:
@@ -161,9 +168,9 @@ class Av2Log:
         intrinsics_path = self.folder / "calibration" / "intrinsics.feather"
         if not intrinsics_path.is_file():
             return None
-        intrinsics = _feather(intrinsics_path, ("sensor_name", "fx_px", "fy_px", "cx_px", "cy_px", "k1", "k2", "k3",
+        intrinsics = read_columns(intrinsics_path, ("sensor_name", "fx_px", "fy_px", "cx_px", "cy_px", "k1", "k2", "k3",
                                                 "width_px", "height_px"))
-        poses = _feather(self.folder / "calibration" / "egovehicle_SE3_sensor.feather",
+        poses = read_columns(self.folder / "calibration" / "egovehicle_SE3_sensor.feather",
                          ("sensor_name", "qw", "qx", "qy", "qz", "tx_m", "ty_m", "tz_m"))
         name = "ring_front_center"
         if name not in list(intrinsics["sensor_name"]) or name not in list(poses["sensor_name"]):
