@@ -16,6 +16,7 @@ import numpy as np
 
 from drivemrp.errors import SceneValidationError
 from drivemrp.sim.frenet import build_reference_path, project_to_path
+from drivemrp.sim.logged_future import fit_logged_future, stop_time_s
 from drivemrp.sim.reference_polyline import lane_with_neighbours, smooth_polyline
 from drivemrp.sim.rules.lane_crossing import bin_segment_table
 from drivemrp.sim.rules_config import RulesConfig
@@ -67,6 +68,7 @@ class PreparedScenes:
     logged_ok: Any            # (B,) bool: the ego's logged future is valid over the whole horizon
     logged_s: Any             # (B, 3) coefficients c3, c4, c5 of s(t) fitted to it (c0..c2: the t0 state)
     logged_d: Any             # (B, 3) the same for d(t)
+    logged_duration: Any      # (B,) both hold after this time (its stop, else the horizon)
 
 
 LINE_TYPE_NAMES = {t.name.lower(): t for t in LineType}
@@ -223,18 +225,15 @@ def _prepare_one(scene: Scene, config: SimulatorConfig, illegal: np.ndarray) -> 
     agent_s, agent_d = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, np.nan_to_num(centres))
     out["agent_sd"] = np.stack([agent_s, agent_d], -1)
     if future_valid.size >= 3 and future_valid.all():
-        # The logged future as a quintic per Frenet axis that starts from the t0 state (c0..c2 fixed) and
-        # follows every logged sample in the least-squares sense (c3..c5 fitted): it keeps the shape of the
-        # drive (a stop, a swerve), not only where it ends.
-        logged = np.stack([np.asarray(ego.future_x_m, np.float64), np.asarray(ego.future_y_m, np.float64)], -1)
-        logged_s, logged_d = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, logged)
+        # The logged future as the first no_risk candidate: see logged_future.py.
+        x, y = np.asarray(ego.future_x_m, np.float64), np.asarray(ego.future_y_m, np.float64)
+        logged_s, logged_d = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, np.stack([x, y], -1))
         t = np.asarray(scene.time_s, np.float64)[scene.current_index + 1:]
-        basis = np.stack([t ** 3, t ** 4, t ** 5], -1)                                   # (F, 3)
-        start_s = out["ego_s0"] + out["ego_s_dot0"] * t + out["ego_s_ddot0"] / 2 * t ** 2
-        start_d = out["ego_d0"] + out["ego_d_dot0"] * t
+        stop = stop_time_s(t, x, y, config.categories.logged_stop_speed_mps)
+        out["logged_s"], out["logged_d"], out["logged_duration"] = fit_logged_future(
+            t, logged_s, logged_d, s0=out["ego_s0"], s_dot0=out["ego_s_dot0"], s_ddot0=out["ego_s_ddot0"],
+            d0=out["ego_d0"], d_dot0=out["ego_d_dot0"], stop_s=stop)
         out["logged_ok"] = True
-        out["logged_s"] = np.linalg.lstsq(basis, logged_s - start_s, rcond=None)[0]
-        out["logged_d"] = np.linalg.lstsq(basis, logged_d - start_d, rcond=None)[0]
     return out
 
 
@@ -264,7 +263,7 @@ def prepare_scenes(scenes: Scene, config: SimulatorConfig, rules: RulesConfig) -
         "drivable_distance": np.zeros((B, HR, WR), np.float32),
         "agent_sd": np.zeros((B, A, F, 2), np.float32),
         "logged_ok": np.zeros(B, bool), "logged_s": np.zeros((B, 3), np.float32),
-        "logged_d": np.zeros((B, 3), np.float32),
+        "logged_d": np.zeros((B, 3), np.float32), "logged_duration": np.ones(B, np.float32),
     }
     for b in range(B):
         scene = index_scene(scenes, b)

@@ -84,13 +84,14 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
                "d_coeffs": _lateral(d0, d_dot0, d_target, d_duration), "d_duration": d_duration,
                "target_ok": jnp.ones(shape, bool)}
     # The logged future (where the source has one) takes the first no_risk slot: per axis a quintic from
-    # the t0 state whose higher coefficients scene_prep fitted to the logged samples. The rules still decide.
+    # the t0 state whose higher coefficients scene_prep fitted to the log (logged_future.py). The rules decide.
     logged = (jnp.arange(K) == 0) & p.logged_ok
     logged_s = jnp.concatenate([jnp.stack([s0, v0, a0 / 2]), p.logged_s])
     logged_d = jnp.concatenate([jnp.stack([d0, d_dot0, jnp.zeros_like(d0)]), p.logged_d])
     no_risk["s_coeffs"] = jnp.where(logged[:, None], logged_s, no_risk["s_coeffs"])
     no_risk["d_coeffs"] = jnp.where(logged[:, None], logged_d, no_risk["d_coeffs"])
-    no_risk["d_duration"] = jnp.where(logged, horizon_s, no_risk["d_duration"])
+    no_risk["s_duration"] = jnp.where(logged, p.logged_duration, no_risk["s_duration"])
+    no_risk["d_duration"] = jnp.where(logged, p.logged_duration, no_risk["d_duration"])
 
     # collision: (agent, step) pairs the ego can reach, drawn jointly.
     agent_s, agent_d = p.agent_sd[..., 0], p.agent_sd[..., 1]                       # (A, F)
