@@ -67,6 +67,8 @@ class CategoryConfig:
                                                 doc="lane changes from slower speeds first speed up to this")
     logged_stop_speed_mps: float = setting(0.3, min=0.0, max=5.0,
                                            doc="a logged future that stays below this speed stands still")
+    lateral_curvature_budget_per_m: float = setting(0.15, min=0.01, max=2.0,
+                                                    doc="lateral moves are sized for path curvature under this")
 
 
 @dataclasses.dataclass(frozen=True)

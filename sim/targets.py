@@ -6,7 +6,9 @@ from the ego's t0 state. The category is only the intent; the label comes
 from the rules. Draws are seeded by the scene's key.
 
 - ``no_risk``: a comfortable speed profile; lane keeping, or a lane change
-  across a dashed line to the adjacent lane centre; and, where the scene
+  across a dashed line to the adjacent lane centre (lateral moves are sized so
+  that the path bends less than ``lateral_curvature_budget_per_m`` at the
+  ego's speed: a slow ego keeps most of its offset); and, where the scene
   carries the ego's logged future (real logs), that future as the first
   candidate (a quintic per axis from the t0 state, fitted to the logged samples).
 - ``collision``: an agent (lead, cut-in, adjacent, crossing, pedestrian) and a
@@ -48,6 +50,19 @@ def _lateral(d0, d_dot0, d_target, duration):
     return quintic_coefficients(d0, d_dot0, 0.0, d_target, 0.0, 0.0, duration)
 
 
+# The 0 -> 1 quintic with zero end rates, 10u^3 - 15u^4 + 6u^5 (u = t / T), has |d''(u)| at most 5.77: a
+# lateral shift D over a distance L driven bends the path by about 5.77 D / L^2 at its sharpest.
+_QUINTIC_PEAK_BEND = 5.77
+
+
+def _lateral_room(v_start, v_end, duration, budget_per_m):
+    """The largest lateral shift over ``duration`` (speed going from v_start to v_end) whose path curvature
+    stays within ``budget_per_m``, reckoned at the slower of the two speeds (the bend is sharpest where the
+    ego is slowest). A slow ego has little room: at a crawl it cannot move sideways."""
+    distance = jnp.maximum(jnp.minimum(v_start, v_end), 0.0) * duration
+    return budget_per_m * distance ** 2 / _QUINTIC_PEAK_BEND
+
+
 def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s: float):
     """Candidates of one (unbatched) prepared scene ``p``.
 
@@ -59,26 +74,35 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
     v0, a0, d_dot0 = p.ego_s_dot0, p.ego_s_ddot0, p.ego_d_dot0
     draw = dict(zip(_DRAWS, jax.random.uniform(key, (len(_DRAWS), K))))
     shape = (K,)
-    zeros = jnp.zeros(shape)
 
-    def keep_lane(unit):
-        """Back to the lane centre; returns (coefficients, duration)."""
+    budget = config.lateral_curvature_budget_per_m
+
+    def toward_centre(v_end, duration):
+        """Back to the lane centre as far as the speed allows (all the way unless the ego is slow)."""
+        room = _lateral_room(v0, v0 + (v_end - v0) * jnp.minimum(duration / horizon_s, 1.0), duration, budget)
+        return d0 - jnp.clip(d0, -room, room)
+
+    def keep_lane(unit, v_end):
+        """Lane keeping; returns (coefficients, duration)."""
         duration = _scaled(unit, config.lane_keep_duration_s)
-        return _lateral(d0, d_dot0, zeros, duration), duration
+        return _lateral(d0, d_dot0, toward_centre(v_end, duration), duration), duration
 
-    # no_risk: comfortable speed, lane keeping or a legal (dashed) lane change.
+    # no_risk: comfortable speed, lane keeping or a legal (dashed) lane change where the speed gives it room.
     mean_accel = _scaled(draw["comfort_accel"], config.comfort_accel_mps2)
-    v_target = jnp.clip(v0 + mean_accel * horizon_s, 0.0, config.max_speed_mps)
-    change = draw["lane_change"] < config.legal_lane_change_probability
+    v_comfort = jnp.clip(v0 + mean_accel * horizon_s, 0.0, config.max_speed_mps)
     side = (draw["lane_change_side"] < 0.5).astype(jnp.int32)   # 0 left, 1 right
     side_type = p.side_line_type[side]
     dashed = (side_type == LineType.DASHED) & jnp.isfinite(p.side_line_d[side])
-    change = change & dashed
     sign = jnp.where(side == 0, 1.0, -1.0)
-    d_target = jnp.where(change, sign * p.lane_width, 0.0)
-    d_duration = jnp.where(change, _scaled(draw["lane_change_duration"], config.lane_change_duration_s),
-                           _scaled(draw["lane_keep_duration"], config.lane_keep_duration_s))
-    v_target = jnp.where(change, jnp.maximum(v_target, config.min_lateral_move_speed_mps), v_target)
+    change_duration = _scaled(draw["lane_change_duration"], config.lane_change_duration_s)
+    v_change = jnp.maximum(v_comfort, config.min_lateral_move_speed_mps)
+    change_room = _lateral_room(v0, v0 + (v_change - v0) * change_duration / horizon_s, change_duration, budget)
+    change = ((draw["lane_change"] < config.legal_lane_change_probability) & dashed
+              & (jnp.abs(sign * p.lane_width - d0) <= change_room))
+    v_target = jnp.where(change, v_change, v_comfort)
+    keep_duration = _scaled(draw["lane_keep_duration"], config.lane_keep_duration_s)
+    d_duration = jnp.where(change, change_duration, keep_duration)
+    d_target = jnp.where(change, sign * p.lane_width, toward_centre(v_target, keep_duration))
     no_risk = {"s_coeffs": quartic_coefficients(s0, v0, a0, v_target, 0.0, horizon_s),
                "s_duration": jnp.full(shape, horizon_s),
                "d_coeffs": _lateral(d0, d_dot0, d_target, d_duration), "d_duration": d_duration,
@@ -124,7 +148,7 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
     accel = _scaled(draw["speedup_accel"], config.speedup_accel_mps2)
     duration = _scaled(draw["speedup_duration"], config.speedup_duration_s)
     v_up = jnp.minimum(v0 + accel * duration, config.max_speed_mps)
-    lateral, lateral_duration = keep_lane(draw["speedup_lane_keep"])
+    lateral, lateral_duration = keep_lane(draw["speedup_lane_keep"], v_up)
     speed_up = {"s_coeffs": quartic_coefficients(s0, v0, a0, v_up, 0.0, duration), "s_duration": duration,
                 "d_coeffs": lateral, "d_duration": lateral_duration,
                 "target_ok": v_up > v0 + 1.0}

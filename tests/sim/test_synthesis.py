@@ -204,3 +204,32 @@ def test_bad_scenes_are_skipped_with_a_counted_reason(procedural_scenes):
     assert not (batch.arrays["label"][no_agents] == RiskLabel.COLLISION).any()
     assert batch.stats["dropped"]["collision: no reachable target"] >= CONFIG.categories.candidates_per_category
     assert SkipReason.OK == 0
+
+
+@pytest.mark.parametrize("speed_mps", [0.8, 12.0])
+def test_lateral_moves_are_sized_to_the_speed(procedural_scenes, speed_mps):
+    """Off the lane centre, a slow ego keeps most of its offset (a car at a crawl cannot move sideways),
+    a fast one returns to the centre; the curvature budget holds either way."""
+    from drivemrp.sim.scene_prep import prepare_scenes
+    from drivemrp.sim.synthesis import run_kernel, scene_keys
+    from drivemrp.sim.targets import CATEGORY_ORDER
+
+    config = load_config(SimulatorConfig, None, ["categories.candidates_per_category=16",
+                                                 "categories.legal_lane_change_probability=0.0"])
+    prepared = prepare_scenes(stack_scenes([procedural_scenes[0][0]]), config, RULES)
+    assert bool(prepared.ok[0])
+    offset = 0.6
+    prepared = prepared.replace(ego_s_dot0=np.full(1, speed_mps, np.float32), ego_s_ddot0=np.zeros(1, np.float32),
+                                ego_d0=np.asarray(prepared.ego_d0) + offset, ego_d_dot0=np.zeros(1, np.float32))
+    out = run_kernel(prepared, scene_keys(0, ["s"]), config, RULES, 0.1)
+    K = 16
+    no_risk = slice(CATEGORY_ORDER.index(RiskLabel.NO_RISK) * K, (CATEGORY_ORDER.index(RiskLabel.NO_RISK) + 1) * K)
+    final = np.abs(out["feature.final_lateral_offset_m"][0, no_risk] + float(prepared.ego_d0[0]))  # |d| at the end
+    if speed_mps < 1.0:
+        assert final.min() > 0.5 * offset
+    else:
+        assert final.max() < 0.05
+    curvature = np.abs(out["trajectory.curvature_per_m"][0, no_risk])
+    speed = out["trajectory.speed_mps"][0, no_risk]
+    assert curvature[speed > 0.5].max() <= 2 * config.categories.lateral_curvature_budget_per_m
+    assert np.asarray(out["feasible"][0, no_risk]).all()
