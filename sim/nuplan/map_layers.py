@@ -9,7 +9,9 @@ The result is a ``VectorMap`` (``drivemrp.sim.vector_map``): baseline paths
 configurable, default 0 dashed, 2 solid, anything else virtual), the
 drivable area as the devkit defines it (road segments, intersections,
 generic drivable areas, car parks) together with the lane and connector
-polygons, crosswalks and intersections.
+polygons, crosswalks and intersections. Stop polygons (``stop_polygons``,
+thin areas across a lane) become stop lines: the long midline of each
+polygon's minimum rotated rectangle, typed ``STOP_LINE``.
 """
 
 from __future__ import annotations
@@ -25,6 +27,23 @@ from drivemrp.sim.vector_map import VectorMap, pack_scene_map
 REQUIRED_LAYERS = ("meta", "baseline_paths", "lanes_polygons", "boundaries")
 DRIVABLE_LAYERS = ("road_segments", "intersections", "generic_drivable_areas", "carpark_areas", "lanes_polygons",
                    "gen_lane_connectors_scaled_width_polygons")
+
+
+def stop_line(polygon):
+    """The stop line of a stop polygon: the segment joining the midpoints of its minimum rotated rectangle's
+    two short sides (None for an empty or degenerate polygon)."""
+    import shapely
+
+    if polygon is None or polygon.is_empty or polygon.area <= 0:
+        return None
+    corners = np.asarray(shapely.minimum_rotated_rectangle(polygon).exterior.coords)[:4]
+    if len(corners) < 4:
+        return None
+    edges = np.roll(corners, -1, axis=0) - corners
+    short = int(np.argmin(np.hypot(edges[:2, 0], edges[:2, 1])))   # sides 0 / 2 or 1 / 3 are the short pair
+    mid_a = corners[short] + edges[short] / 2
+    mid_b = corners[short + 2] + edges[short + 2] / 2
+    return shapely.LineString([mid_a, mid_b])
 
 
 class NuPlanMap:
@@ -68,11 +87,14 @@ class NuPlanMap:
         group = np.array([int(lanes["lane_group_fid"][r]) if r >= 0 else -1 for r in rows], dtype=np.int64)
         boundaries = self._read("boundaries", ("boundary_type_fid",))
         types = [int(boundary_types.get(int(t), LineType.VIRTUAL)) for t in fids(boundaries["boundary_type_fid"])]
+        stop_lines = [line for line in map(stop_line, self._read("stop_polygons", (), optional=True)["geometry"])
+                      if line is not None]
         drivable = [self._read(name, (), optional=True)["geometry"] for name in DRIVABLE_LAYERS]
         self.vector = VectorMap(
             centerlines=baselines["geometry"], lane_speed_limit_mps=speed, lane_width_m=width,
-            lane_light_key=connector, lane_group=group, boundaries=boundaries["geometry"],
-            boundary_types=np.array(types, dtype=np.int64),
+            lane_light_key=connector, lane_group=group,
+            boundaries=np.concatenate([boundaries["geometry"], np.array(stop_lines, dtype=object)]),
+            boundary_types=np.array(types + [int(LineType.STOP_LINE)] * len(stop_lines), dtype=np.int64),
             drivable=(shapely.make_valid(shapely.union_all(np.concatenate(drivable))) if any(len(d) for d in drivable)
                       else shapely.Polygon()),
             crosswalks=self._read("crosswalks", (), optional=True)["geometry"],

@@ -121,6 +121,22 @@ def test_lane_connector_carries_its_traffic_light(exported):
     assert virtual.any()                                     # boundary_type_fid 3 (unknown) -> virtual
 
 
+def test_stop_polygons_become_stop_lines_across_the_lane(exported):
+    from drivemrp.sim.nuplan.map_layers import NuPlanMap
+    from drivemrp.sim.scene import SceneLimits, empty_scene
+
+    root, _, _ = exported
+    nmap = NuPlanMap(root / "maps" / "us-nv-las-vegas-strip" / "9.15.1915" / "map.gpkg",
+                     {0: LineType.DASHED, 2: LineType.SOLID})
+    flat = empty_scene(SceneLimits())
+    nmap.scene_map(fx.road_point(280.0), fx.HEADING, SceneLimits(), 60.0, {}, flat)
+    stop = flat["road_map.line_valid"] & (flat["road_map.line_type"] == LineType.STOP_LINE)
+    assert stop.sum() == 1                 # the fixture's stop polygon spans s = 297..299 across lane 1
+    start, end = flat["road_map.line_start_xy_m"][stop][0], flat["road_map.line_end_xy_m"][stop][0]
+    assert start[0] == pytest.approx(18.0, abs=0.05) and end[0] == pytest.approx(18.0, abs=0.05)
+    assert sorted([start[1], end[1]]) == pytest.approx([-fx.LANE_WIDTH / 2, fx.LANE_WIDTH / 2], abs=0.05)
+
+
 def test_camera_calibration_and_image(exported):
     root, _, shard = exported
     scene, meta = _scene_at(shard, 8.0)
