@@ -35,4 +35,5 @@ categories:  # How candidates of each risk category are drawn (the intent; label
   min_lateral_move_speed_mps: 3.0  # lane changes from slower speeds first speed up to this; [0.0, 50.0]
   logged_stop_speed_mps: 0.3  # a logged future that stays below this speed stands still; [0.0, 5.0]
   lateral_curvature_budget_per_m: 0.15  # lateral moves are sized for path curvature under this; [0.01, 2.0]
+  crawl_speed_mps: 1.0  # slower egos keep their heading in no-risk lane keeping (no steering back); [0.0, 10.0]
 collision_top_k_agents: 4  # agents per candidate checked exactly after the distance pre-filter; [1, 1024]

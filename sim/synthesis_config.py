@@ -69,6 +69,8 @@ class CategoryConfig:
                                            doc="a logged future that stays below this speed stands still")
     lateral_curvature_budget_per_m: float = setting(0.15, min=0.01, max=2.0,
                                                     doc="lateral moves are sized for path curvature under this")
+    crawl_speed_mps: float = setting(1.0, min=0.0, max=10.0,
+                                     doc="slower egos keep their heading in no-risk lane keeping (no steering back)")
 
 
 @dataclasses.dataclass(frozen=True)

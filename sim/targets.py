@@ -8,7 +8,8 @@ from the rules. Draws are seeded by the scene's key.
 - ``no_risk``: a comfortable speed profile; lane keeping, or a lane change
   across a dashed line to the adjacent lane centre (lateral moves are sized so
   that the path bends less than ``lateral_curvature_budget_per_m`` at the
-  ego's speed: a slow ego keeps most of its offset); and, where the scene
+  ego's speed; at a crawl or when stopping the ego keeps its heading, and a
+  stop holds once at rest); and, where the scene
   carries the ego's logged future (real logs), that future as the first
   candidate (a quintic per axis from the t0 state, fitted to the logged samples).
 - ``collision``: an agent (lead, cut-in, adjacent, crossing, pedestrian) and a
@@ -103,10 +104,23 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
     keep_duration = _scaled(draw["lane_keep_duration"], config.lane_keep_duration_s)
     d_duration = jnp.where(change, change_duration, keep_duration)
     d_target = jnp.where(change, sign * p.lane_width, toward_centre(v_target, keep_duration))
-    no_risk = {"s_coeffs": quartic_coefficients(s0, v0, a0, v_target, 0.0, horizon_s),
-               "s_duration": jnp.full(shape, horizon_s),
-               "d_coeffs": _lateral(d0, d_dot0, d_target, d_duration), "d_duration": d_duration,
-               "target_ok": jnp.ones(shape, bool)}
+    # A comfortable stop (the drawn speed would fall below zero) ends when the drawn deceleration brings the
+    # ego to rest, sooner if its own t0 deceleration would (a quartic stretched to the horizon dips into
+    # reversing), and then holds: standing still is a no-risk motion too.
+    stop_s = jnp.minimum(v0 / jnp.maximum(-mean_accel, 1e-3),
+                         jnp.where(a0 < 0, 2 * v0 / jnp.maximum(-a0, 1e-3), horizon_s))
+    stopping = ~change & (v0 + mean_accel * horizon_s <= 0.0)
+    s_duration = jnp.where(stopping, jnp.clip(stop_s, 0.3, horizon_s), horizon_s)
+    s_coeffs = quartic_coefficients(s0, v0, a0, v_target, 0.0, s_duration)
+    d_coeffs = _lateral(d0, d_dot0, d_target, d_duration)
+    # At a crawl, or coming to rest, there is no room to steer back: the ego keeps its heading, d rising with s
+    # at the t0 rate (d(t) = d0 + slope (s(t) - s0) is a polynomial of the same degree: no sideways slide).
+    crawl = ~change & ((v0 < config.crawl_speed_mps) | stopping)
+    slope = jnp.where(v0 > 1e-3, d_dot0 / jnp.maximum(v0, 1e-3), 0.0)
+    hold = slope * s_coeffs + jnp.zeros(6).at[0].set(1.0) * (d0 - slope * s0)
+    no_risk = {"s_coeffs": s_coeffs, "s_duration": s_duration,
+               "d_coeffs": jnp.where(crawl[:, None], hold, d_coeffs),
+               "d_duration": jnp.where(crawl, s_duration, d_duration), "target_ok": jnp.ones(shape, bool)}
     # The logged future (where the source has one) takes the first no_risk slot: per axis a quintic from
     # the t0 state whose higher coefficients scene_prep fitted to the log (logged_future.py). The rules decide.
     logged = (jnp.arange(K) == 0) & p.logged_ok

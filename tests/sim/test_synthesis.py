@@ -233,3 +233,29 @@ def test_lateral_moves_are_sized_to_the_speed(procedural_scenes, speed_mps):
     speed = out["trajectory.speed_mps"][0, no_risk]
     assert curvature[speed > 0.5].max() <= 2 * config.categories.lateral_curvature_budget_per_m
     assert np.asarray(out["feasible"][0, no_risk]).all()
+
+
+def test_no_risk_at_a_crawl_keeps_its_heading_and_comes_to_rest_without_reversing(procedural_scenes):
+    """A slow ego slightly askew to its lane: every no-risk candidate is feasible (no sideways slide, no
+    reversing), drives straight along its heading, and the stopping ones stand still at the end."""
+    from drivemrp.sim.scene_prep import prepare_scenes
+    from drivemrp.sim.synthesis import run_kernel, scene_keys
+    from drivemrp.sim.targets import CATEGORY_ORDER
+
+    K = 32
+    config = load_config(SimulatorConfig, None, [f"categories.candidates_per_category={K}",
+                                                 "categories.legal_lane_change_probability=0.0"])
+    prepared = prepare_scenes(stack_scenes([procedural_scenes[0][0]]), config, RULES)
+    heading_offset = 0.05
+    prepared = prepared.replace(ego_s_dot0=np.full(1, 0.6, np.float32), ego_s_ddot0=np.full(1, -0.4, np.float32),
+                                ego_d_dot0=np.full(1, 0.6 * np.tan(heading_offset), np.float32))
+    out = run_kernel(prepared, scene_keys(3, ["s"]), config, RULES, 0.1)
+    rows = slice(CATEGORY_ORDER.index(RiskLabel.NO_RISK) * K, (CATEGORY_ORDER.index(RiskLabel.NO_RISK) + 1) * K)
+    assert np.asarray(out["feasible"][0, rows]).all(), np.asarray(out["infeasible_reason"][0, rows])
+    speed = out["trajectory.speed_mps"][0, rows]
+    stopped = speed[:, -1] < 1e-3
+    assert stopped.any() and (~stopped).any()          # comfortable stops and gentle pull-aways both drawn
+    assert np.abs(np.diff(speed[stopped][:, -5:], axis=-1)).max() < 1e-6   # at rest, and staying there
+    heading = out["trajectory.heading_rad"][0, rows]
+    moving = speed > 0.05
+    assert np.abs(heading[moving] - heading_offset).max() < 0.02   # straight on along its own heading
