@@ -64,46 +64,48 @@ def _lateral_room(v_start, v_end, duration, budget_per_m):
     return budget_per_m * distance ** 2 / _QUINTIC_PEAK_BEND
 
 
-def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s: float):
-    """Candidates of one (unbatched) prepared scene ``p``.
+class _Start:
+    """The ego's t0 state on the reference and the scene's draws, shared by every category's sampler."""
 
-    Returns dict of (5K, ...) arrays: s_coeffs (6), s_duration, d_coeffs (6), d_duration,
-    intent (RiskLabel), target_ok, target_agent (-1), target_time_s, logged_future (bool).
-    """
-    K = config.candidates_per_category
-    s0, d0 = p.ego_s0, p.ego_d0
-    v0, a0, d_dot0 = p.ego_s_dot0, p.ego_s_ddot0, p.ego_d_dot0
-    draw = dict(zip(_DRAWS, jax.random.uniform(key, (len(_DRAWS), K))))
-    shape = (K,)
+    def __init__(self, p, draw: dict, config: CategoryConfig, horizon_s: float, count: int):
+        self.p, self.draw, self.config, self.horizon_s, self.shape = p, draw, config, horizon_s, (count,)
+        self.s0, self.d0 = p.ego_s0, p.ego_d0
+        self.v0, self.a0, self.d_dot0 = p.ego_s_dot0, p.ego_s_ddot0, p.ego_d_dot0
 
-    budget = config.lateral_curvature_budget_per_m
+    def scaled(self, name: str, bounds):
+        return _scaled(self.draw[name], bounds)
 
-    def toward_centre(v_end, duration):
+    def toward_centre(self, v_end, duration):
         """Back to the lane centre as far as the speed allows (all the way unless the ego is slow)."""
-        room = _lateral_room(v0, v0 + (v_end - v0) * jnp.minimum(duration / horizon_s, 1.0), duration, budget)
-        return d0 - jnp.clip(d0, -room, room)
+        v0 = self.v0
+        room = _lateral_room(v0, v0 + (v_end - v0) * jnp.minimum(duration / self.horizon_s, 1.0), duration,
+                             self.config.lateral_curvature_budget_per_m)
+        return self.d0 - jnp.clip(self.d0, -room, room)
 
-    def keep_lane(unit, v_end):
-        """Lane keeping; returns (coefficients, duration)."""
-        duration = _scaled(unit, config.lane_keep_duration_s)
-        return _lateral(d0, d_dot0, toward_centre(v_end, duration), duration), duration
+    def lateral(self, d_target, duration):
+        return _lateral(self.d0, self.d_dot0, d_target, duration)
 
-    # no_risk: comfortable speed, lane keeping or a legal (dashed) lane change where the speed gives it room.
-    mean_accel = _scaled(draw["comfort_accel"], config.comfort_accel_mps2)
+
+def _no_risk(e: _Start) -> dict:
+    """A comfortable speed, lane keeping or a legal (dashed) lane change where the speed gives it room; the
+    logged future in the first slot where the scene has one."""
+    p, config, horizon_s = e.p, e.config, e.horizon_s
+    s0, d0, v0, a0, d_dot0 = e.s0, e.d0, e.v0, e.a0, e.d_dot0
+    mean_accel = e.scaled("comfort_accel", config.comfort_accel_mps2)
     v_comfort = jnp.clip(v0 + mean_accel * horizon_s, 0.0, config.max_speed_mps)
-    side = (draw["lane_change_side"] < 0.5).astype(jnp.int32)   # 0 left, 1 right
-    side_type = p.side_line_type[side]
-    dashed = (side_type == LineType.DASHED) & jnp.isfinite(p.side_line_d[side])
+    side = (e.draw["lane_change_side"] < 0.5).astype(jnp.int32)   # 0 left, 1 right
+    dashed = (p.side_line_type[side] == LineType.DASHED) & jnp.isfinite(p.side_line_d[side])
     sign = jnp.where(side == 0, 1.0, -1.0)
-    change_duration = _scaled(draw["lane_change_duration"], config.lane_change_duration_s)
+    change_duration = e.scaled("lane_change_duration", config.lane_change_duration_s)
     v_change = jnp.maximum(v_comfort, config.min_lateral_move_speed_mps)
-    change_room = _lateral_room(v0, v0 + (v_change - v0) * change_duration / horizon_s, change_duration, budget)
-    change = ((draw["lane_change"] < config.legal_lane_change_probability) & dashed
+    change_room = _lateral_room(v0, v0 + (v_change - v0) * change_duration / horizon_s, change_duration,
+                                config.lateral_curvature_budget_per_m)
+    change = ((e.draw["lane_change"] < config.legal_lane_change_probability) & dashed
               & (jnp.abs(sign * p.lane_width - d0) <= change_room))
     v_target = jnp.where(change, v_change, v_comfort)
-    keep_duration = _scaled(draw["lane_keep_duration"], config.lane_keep_duration_s)
+    keep_duration = e.scaled("lane_keep_duration", config.lane_keep_duration_s)
     d_duration = jnp.where(change, change_duration, keep_duration)
-    d_target = jnp.where(change, sign * p.lane_width, toward_centre(v_target, keep_duration))
+    d_target = jnp.where(change, sign * p.lane_width, e.toward_centre(v_target, keep_duration))
     # A comfortable stop (the drawn speed would fall below zero) ends when the drawn deceleration brings the
     # ego to rest, sooner if its own t0 deceleration would (a quartic stretched to the horizon dips into
     # reversing), and then holds: standing still is a no-risk motion too.
@@ -112,26 +114,30 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
     stopping = ~change & (v0 + mean_accel * horizon_s <= 0.0)
     s_duration = jnp.where(stopping, jnp.clip(stop_s, 0.3, horizon_s), horizon_s)
     s_coeffs = quartic_coefficients(s0, v0, a0, v_target, 0.0, s_duration)
-    d_coeffs = _lateral(d0, d_dot0, d_target, d_duration)
+    d_coeffs = e.lateral(d_target, d_duration)
     # At a crawl, or coming to rest, there is no room to steer back: the ego keeps its heading, d rising with s
     # at the t0 rate (d(t) = d0 + slope (s(t) - s0) is a polynomial of the same degree: no sideways slide).
     crawl = ~change & ((v0 < config.crawl_speed_mps) | stopping)
     slope = jnp.where(v0 > 1e-3, d_dot0 / jnp.maximum(v0, 1e-3), 0.0)
     hold = slope * s_coeffs + jnp.zeros(6).at[0].set(1.0) * (d0 - slope * s0)
-    no_risk = {"s_coeffs": s_coeffs, "s_duration": s_duration,
-               "d_coeffs": jnp.where(crawl[:, None], hold, d_coeffs),
-               "d_duration": jnp.where(crawl, s_duration, d_duration), "target_ok": jnp.ones(shape, bool)}
-    # The logged future (where the source has one) takes the first no_risk slot: per axis a quintic from
-    # the t0 state whose higher coefficients scene_prep fitted to the log (logged_future.py). The rules decide.
-    logged = (jnp.arange(K) == 0) & p.logged_ok
+    d_coeffs = jnp.where(crawl[:, None], hold, d_coeffs)
+    d_duration = jnp.where(crawl, s_duration, d_duration)
+    # The logged future (where the source has one) takes the first slot: per axis a quintic from the t0
+    # state whose higher coefficients scene_prep fitted to the log (logged_future.py). The rules decide.
+    logged = (jnp.arange(e.shape[0]) == 0) & p.logged_ok
     logged_s = jnp.concatenate([jnp.stack([s0, v0, a0 / 2]), p.logged_s])
     logged_d = jnp.concatenate([jnp.stack([d0, d_dot0, jnp.zeros_like(d0)]), p.logged_d])
-    no_risk["s_coeffs"] = jnp.where(logged[:, None], logged_s, no_risk["s_coeffs"])
-    no_risk["d_coeffs"] = jnp.where(logged[:, None], logged_d, no_risk["d_coeffs"])
-    no_risk["s_duration"] = jnp.where(logged, p.logged_duration, no_risk["s_duration"])
-    no_risk["d_duration"] = jnp.where(logged, p.logged_duration, no_risk["d_duration"])
+    return {"s_coeffs": jnp.where(logged[:, None], logged_s, s_coeffs),
+            "s_duration": jnp.where(logged, p.logged_duration, s_duration),
+            "d_coeffs": jnp.where(logged[:, None], logged_d, d_coeffs),
+            "d_duration": jnp.where(logged, p.logged_duration, d_duration),
+            "target_ok": jnp.ones(e.shape, bool), "logged_future": logged}
 
-    # collision: (agent, step) pairs the ego can reach, drawn jointly.
+
+def _collision(e: _Start) -> dict:
+    """An (agent, step) pair the ego can reach, drawn jointly; the ego's box centre meets the agent's at t*."""
+    p, config = e.p, e.config
+    s0, v0, a0 = e.s0, e.v0, e.a0
     agent_s, agent_d = p.agent_sd[..., 0], p.agent_sd[..., 1]                       # (A, F)
     t = p.future_time                                                                # (F,)
     gap = agent_s - s0 - p.ego_rear_to_center                                        # (A, F)
@@ -143,70 +149,86 @@ def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s
                  & (final_speed >= 0.0) & (final_speed <= config.max_speed_mps))
     # Uniform over the reachable pairs by inverse CDF (a Gumbel draw per pair and candidate costs far more).
     cdf = jnp.cumsum(reachable.reshape(-1).astype(jnp.float32))
-    pick = jnp.searchsorted(cdf, draw["collision_pair"] * jnp.maximum(cdf[-1], 1.0), side="right")
+    pick = jnp.searchsorted(cdf, e.draw["collision_pair"] * jnp.maximum(cdf[-1], 1.0), side="right")
     pick = jnp.clip(pick, 0, cdf.shape[0] - 1)
     num_steps = t.shape[0]
     agent, step = pick // num_steps, pick % num_steps
     hazard_time = t[step]
     box = p.agent_box[agent, step]                                                   # (K, 5)
-    s_hit = agent_s[agent, step] - p.ego_rear_to_center + _scaled(draw["hit_along"], (-0.25, 0.25)) * box[:, 3]
-    d_hit = agent_d[agent, step] + _scaled(draw["hit_across"], (-0.25, 0.25)) * box[:, 4]
+    s_hit = agent_s[agent, step] - p.ego_rear_to_center + e.scaled("hit_along", (-0.25, 0.25)) * box[:, 3]
+    d_hit = agent_d[agent, step] + e.scaled("hit_across", (-0.25, 0.25)) * box[:, 4]
     v_hit = jnp.clip(2 * (s_hit - s0) / hazard_time - v0, 0.0, config.max_speed_mps)
-    collision = {"s_coeffs": quintic_coefficients(s0, v0, a0, s_hit, v_hit, 0.0, hazard_time),
-                 "s_duration": hazard_time,
-                 "d_coeffs": _lateral(d0, d_dot0, d_hit, hazard_time), "d_duration": hazard_time,
-                 "target_ok": jnp.broadcast_to(reachable.any(), shape) & reachable[agent, step],
-                 "target_agent": agent, "target_time_s": hazard_time}
+    return {"s_coeffs": quintic_coefficients(s0, v0, a0, s_hit, v_hit, 0.0, hazard_time),
+            "s_duration": hazard_time, "d_coeffs": e.lateral(d_hit, hazard_time), "d_duration": hazard_time,
+            "target_ok": jnp.broadcast_to(reachable.any(), e.shape) & reachable[agent, step],
+            "target_agent": agent.astype(jnp.int32), "target_time_s": hazard_time}
 
-    # abnormal_acceleration: speed up hard for a while.
-    accel = _scaled(draw["speedup_accel"], config.speedup_accel_mps2)
-    duration = _scaled(draw["speedup_duration"], config.speedup_duration_s)
+
+def _speed_up(e: _Start) -> dict:
+    """Abnormal acceleration: speed up hard for a while, keeping the lane."""
+    config, v0 = e.config, e.v0
+    accel = e.scaled("speedup_accel", config.speedup_accel_mps2)
+    duration = e.scaled("speedup_duration", config.speedup_duration_s)
     v_up = jnp.minimum(v0 + accel * duration, config.max_speed_mps)
-    lateral, lateral_duration = keep_lane(draw["speedup_lane_keep"], v_up)
-    speed_up = {"s_coeffs": quartic_coefficients(s0, v0, a0, v_up, 0.0, duration), "s_duration": duration,
-                "d_coeffs": lateral, "d_duration": lateral_duration,
-                "target_ok": v_up > v0 + 1.0}
+    lateral_duration = e.scaled("speedup_lane_keep", config.lane_keep_duration_s)
+    return {"s_coeffs": quartic_coefficients(e.s0, v0, e.a0, v_up, 0.0, duration), "s_duration": duration,
+            "d_coeffs": e.lateral(e.toward_centre(v_up, lateral_duration), lateral_duration),
+            "d_duration": lateral_duration, "target_ok": v_up > v0 + 1.0}
 
-    # abnormal_deceleration: brake hard, to a stop or a large speed drop.
-    decel = _scaled(draw["braking_decel"], config.braking_decel_mps2)
-    duration = _scaled(draw["braking_duration"], config.braking_duration_s)
+
+def _braking(e: _Start) -> dict:
+    """Abnormal deceleration: brake hard, to a stop or a large speed drop."""
+    config, v0 = e.config, e.v0
+    decel = e.scaled("braking_decel", config.braking_decel_mps2)
+    duration = e.scaled("braking_duration", config.braking_duration_s)
     v_down = jnp.maximum(v0 - decel * duration, 0.0)
     duration = jnp.where(v_down <= 0.0, jnp.maximum(v0 / decel, 0.3), duration)
     # Hold the lane offset (just damp any drift) and finish before the ego slows right down: lateral
     # motion at a crawl is a sideways slide (curvature without bound), not braking.
-    lateral_duration = jnp.clip(0.6 * duration, 0.5, horizon_s)
-    lateral = _lateral(d0, d_dot0, d0 + 0.3 * d_dot0, lateral_duration)
-    braking = {"s_coeffs": quartic_coefficients(s0, v0, a0, v_down, 0.0, duration), "s_duration": duration,
-               "d_coeffs": lateral, "d_duration": lateral_duration,
-               "target_ok": jnp.broadcast_to(v0 >= config.min_braking_speed_mps, shape)}
+    lateral_duration = jnp.clip(0.6 * duration, 0.5, e.horizon_s)
+    return {"s_coeffs": quartic_coefficients(e.s0, v0, e.a0, v_down, 0.0, duration), "s_duration": duration,
+            "d_coeffs": e.lateral(e.d0 + 0.3 * e.d_dot0, lateral_duration), "d_duration": lateral_duration,
+            "target_ok": jnp.broadcast_to(v0 >= config.min_braking_speed_mps, e.shape)}
 
-    # illegal_lane_change: past the nearest illegal line on one side (the other if that side has none).
-    side = (draw["illegal_side"] < 0.5).astype(jnp.int32)
+
+def _illegal_lane_change(e: _Start) -> dict:
+    """Past the nearest illegal line on one side (the other if that side has none)."""
+    p, config, horizon_s = e.p, e.config, e.horizon_s
+    side = (e.draw["illegal_side"] < 0.5).astype(jnp.int32)
     has = jnp.isfinite(p.illegal_line_d)                                             # (2,)
     side = jnp.where(has[side], side, 1 - side)
-    line_d = p.illegal_line_d[side]
     sign = jnp.where(side == 0, 1.0, -1.0)
-    d_target = line_d + sign * _scaled(draw["beyond_line"], config.beyond_line_m)
-    d_duration = _scaled(draw["illegal_duration"], config.lane_change_duration_s)
-    v_keep = jnp.maximum(v0 + _scaled(draw["illegal_speed"], (-0.3, 0.3)) * horizon_s,
+    d_target = p.illegal_line_d[side] + sign * e.scaled("beyond_line", config.beyond_line_m)
+    d_duration = e.scaled("illegal_duration", config.lane_change_duration_s)
+    v_keep = jnp.maximum(e.v0 + e.scaled("illegal_speed", (-0.3, 0.3)) * horizon_s,
                          config.min_lateral_move_speed_mps)
-    lane_change = {"s_coeffs": quartic_coefficients(s0, v0, a0, v_keep, 0.0, horizon_s),
-                   "s_duration": jnp.full(shape, horizon_s),
-                   "d_coeffs": _lateral(d0, d_dot0, jnp.nan_to_num(d_target), d_duration), "d_duration": d_duration,
-                   "target_ok": has[side]}
+    return {"s_coeffs": quartic_coefficients(e.s0, e.v0, e.a0, v_keep, 0.0, horizon_s),
+            "s_duration": jnp.full(e.shape, horizon_s),
+            "d_coeffs": e.lateral(jnp.nan_to_num(d_target), d_duration), "d_duration": d_duration,
+            "target_ok": has[side]}
 
-    by_category = {RiskLabel.NO_RISK: no_risk, RiskLabel.COLLISION: collision,
-                   RiskLabel.ABNORMAL_ACCELERATION: speed_up, RiskLabel.ABNORMAL_DECELERATION: braking,
-                   RiskLabel.ILLEGAL_LANE_CHANGE: lane_change}
+
+_SAMPLERS = {RiskLabel.NO_RISK: _no_risk, RiskLabel.COLLISION: _collision,
+             RiskLabel.ABNORMAL_ACCELERATION: _speed_up, RiskLabel.ABNORMAL_DECELERATION: _braking,
+             RiskLabel.ILLEGAL_LANE_CHANGE: _illegal_lane_change}
+
+
+def estimate_targets(p, key, *, config: CategoryConfig, step_m: float, horizon_s: float):
+    """Candidates of one (unbatched) prepared scene ``p``.
+
+    Returns dict of (5K, ...) arrays: s_coeffs (6), s_duration, d_coeffs (6), d_duration,
+    intent (RiskLabel), target_ok, target_agent (-1), target_time_s, logged_future (bool).
+    """
+    K = config.candidates_per_category
+    start = _Start(p, dict(zip(_DRAWS, jax.random.uniform(key, (len(_DRAWS), K)))), config, horizon_s, K)
+    by_category = {category: _SAMPLERS[category](start) for category in CATEGORY_ORDER}
     out = {}
     for name in ("s_coeffs", "s_duration", "d_coeffs", "d_duration", "target_ok"):
         out[name] = jnp.concatenate([jnp.broadcast_to(by_category[c][name], by_category[c][name].shape)
                                      for c in CATEGORY_ORDER])
-    out["intent"] = jnp.concatenate([jnp.full(shape, int(c), jnp.int32) for c in CATEGORY_ORDER])
-    out["target_agent"] = jnp.concatenate([jnp.full(shape, -1, jnp.int32) if c != RiskLabel.COLLISION
-                                           else collision["target_agent"].astype(jnp.int32) for c in CATEGORY_ORDER])
-    out["target_time_s"] = jnp.concatenate([jnp.full(shape, -1.0) if c != RiskLabel.COLLISION
-                                            else collision["target_time_s"] for c in CATEGORY_ORDER])
-    out["logged_future"] = jnp.concatenate([logged if c == RiskLabel.NO_RISK else jnp.zeros(shape, bool)
-                                            for c in CATEGORY_ORDER])
+    out["intent"] = jnp.concatenate([jnp.full((K,), int(c), jnp.int32) for c in CATEGORY_ORDER])
+    for name, fill, dtype in (("target_agent", -1, jnp.int32), ("target_time_s", -1.0, jnp.float32),
+                              ("logged_future", False, bool)):
+        out[name] = jnp.concatenate([by_category[c].get(name, jnp.full((K,), fill, dtype)).astype(dtype)
+                                     for c in CATEGORY_ORDER])
     return out
