@@ -63,21 +63,18 @@ def run_render_bench(*, num_samples: int, as_json: bool) -> int:
     def traj(row):
         return row["trajectory.x_m"], row["trajectory.y_m"], row["trajectory.heading_rad"], row["trajectory.speed_mps"]
 
-    def bev_full(scene, row):
-        image = render_bev_base(scene, bev_config)
+    def bev_trajectory(image, scene, row):  # draws in place on ``image``
         x, y, h, v = traj(row)
         draw_trajectory_bev(image, bev_config, x, y, h, v, ego_length_m=float(scene.ego.length_m),
                             ego_width_m=float(scene.ego.width_m),
                             rear_axle_to_center_m=float(scene.ego.rear_axle_to_center_m))
         return image
 
+    def bev_full(scene, row):
+        return bev_trajectory(render_bev_base(scene, bev_config), scene, row)
+
     def bev_draw(base, scene, row):
-        image = base.copy()
-        x, y, h, v = traj(row)
-        draw_trajectory_bev(image, bev_config, x, y, h, v, ego_length_m=float(scene.ego.length_m),
-                            ego_width_m=float(scene.ego.width_m),
-                            rear_axle_to_center_m=float(scene.ego.rear_axle_to_center_m))
-        return image
+        return bev_trajectory(base.copy(), scene, row)
 
     def front_draw(base, scene, row):
         x, y, h, v = traj(row)
