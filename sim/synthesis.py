@@ -42,7 +42,7 @@ TRAJECTORY_FIELDS = ("x_m", "y_m", "heading_rad", "speed_mps", "accel_lon_mps2",
 
 
 def _scene_trajectories(p: PreparedScenes, key, *, config: SimulatorConfig):
-    """Stage 1 for one scene: targets -> Frenet polynomials -> Cartesian kinematics and footprints.
+    """Stage 1 for one scene: targets -> Frenet polynomials -> Cartesian kinematics and footprint centres.
 
     Returns dict: the target fields (5K,), ``s`` / ``d`` (5K, F + 1) position and lateral offset,
     ``kin.*`` (5K, F + 1) kinematics with the heading's cos / sin and the footprint centre.
