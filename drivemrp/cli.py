@@ -15,7 +15,7 @@ DEFAULT_SCENES_CONFIG = REPO_CONFIGS / "scenes" / "procedural.yaml"
 
 def _load_scenes_config(args):
     from drivemrp.config import load_config
-    from drivemrp.sim.procedural.config import ProceduralSceneConfig
+    from drivemrp.sim.sources.procedural.config import ProceduralSceneConfig
 
     return load_config(ProceduralSceneConfig, config_file(args.config, DEFAULT_SCENES_CONFIG), args.overrides)
 
@@ -24,7 +24,7 @@ def _cmd_scenes_generate(args) -> int:
     config = _load_scenes_config(args)
     if args.print_config:
         return _print_config(config)
-    from drivemrp.sim.scene_generation_job import generate_scene_files
+    from drivemrp.sim.sources.procedural.generation_job import generate_scene_files
 
     summary = generate_scene_files(config, num_scenes=args.num, seed=args.seed, out_dir=args.out,
                                    workers=args.workers, shard_index=args.shard_index, num_shards=args.num_shards,
@@ -48,7 +48,7 @@ def _print_config(config) -> int:
 
 def _cmd_scenes_show(args) -> int:
     from drivemrp.render.scene_preview import render_scene_preview
-    from drivemrp.sim.scene_io import read_scene_shard
+    from drivemrp.sim.scene.files import read_scene_shard
 
     shard = read_scene_shard(args.file)
     scene, meta = shard.scene(args.index)
@@ -75,7 +75,7 @@ def _write_png(path: Path, image) -> None:
 
 def _cmd_scenes_gallery(args) -> int:
     from drivemrp.render.scene_preview import render_gallery
-    from drivemrp.sim.scene_io import read_scene_shard
+    from drivemrp.sim.scene.files import read_scene_shard
 
     picked: dict[str, list] = {}
     for path in _scene_paths(args.paths):
@@ -91,7 +91,7 @@ def _cmd_scenes_gallery(args) -> int:
 
 
 def _scene_paths(paths: list[Path]) -> list[Path]:
-    from drivemrp.sim.scene_io import list_scene_files
+    from drivemrp.sim.scene.files import list_scene_files
 
     files: list[Path] = []
     for path in paths:
@@ -102,7 +102,7 @@ def _scene_paths(paths: list[Path]) -> list[Path]:
 
 
 def _cmd_scenes_validate(args) -> int:
-    from drivemrp.sim.scene_io import read_scene_shard
+    from drivemrp.sim.scene.files import read_scene_shard
 
     total = 0
     bad = 0
@@ -117,9 +117,9 @@ def _cmd_scenes_validate(args) -> int:
 
 
 def _cmd_scenes_stats(args) -> int:
-    from drivemrp.sim.scene import concatenate_scenes
-    from drivemrp.sim.scene_io import read_scene_shard
-    from drivemrp.sim.scene_stats import folder_stats
+    from drivemrp.sim.scene.model import concatenate_scenes
+    from drivemrp.sim.scene.files import read_scene_shard
+    from drivemrp.sim.scene.stats import folder_stats
 
     shards = [read_scene_shard(path) for path in _scene_paths(args.paths)]
     batch = concatenate_scenes([shard.scenes for shard in shards])
@@ -139,26 +139,26 @@ def _cmd_config_show(args) -> int:
 
         return _print_config(load_synth_config(args.config, args.overrides))
     if args.kind == "sim":
-        from drivemrp.sim.synthesis_config import SimulatorConfig
+        from drivemrp.sim.synthesis.config import SimulatorConfig
 
         return _print_config(load_config(SimulatorConfig, config_file(args.config, REPO_CONFIGS / "sim.yaml"),
                                          args.overrides))
-    from drivemrp.sim.rules_config import RulesConfig
+    from drivemrp.sim.rules.config import RulesConfig
 
     return _print_config(load_config(RulesConfig, config_file(args.config, REPO_CONFIGS / "rules.yaml"),
                                      args.overrides))
 
 
 def _cmd_bench_scenes(args) -> int:
-    from drivemrp.sim.scene_bench import run_scene_bench
+    from drivemrp.sim.sources.procedural.bench import run_scene_bench
 
     return run_scene_bench(_load_scenes_config(args), num_scenes=args.num, workers=args.workers,
                            as_json=args.json)
 
 
 def _cmd_simulate(args) -> int:
-    from drivemrp.sim.simulate_job import simulate_folder, summary_lines
-    from drivemrp.sim.synthesis_config import load_simulator_configs
+    from drivemrp.sim.synthesis.simulate_job import simulate_folder, summary_lines
+    from drivemrp.sim.synthesis.config import load_simulator_configs
 
     config, rules = load_simulator_configs(config_file(args.config, REPO_CONFIGS / "sim.yaml"),
                                            config_file(args.rules, REPO_CONFIGS / "rules.yaml"), args.overrides)
@@ -207,7 +207,7 @@ def _cmd_bench_eval(args) -> int:
 
 
 def _cmd_bench_sim(args) -> int:
-    from drivemrp.sim.sim_bench import run_sim_bench
+    from drivemrp.sim.synthesis.bench import run_sim_bench
 
     return run_sim_bench(quick=args.quick, as_json=args.json)
 

@@ -14,18 +14,18 @@ EXIT_SOMETHING_SKIPPED = 3
 def _cmd_export(args) -> int:
     from drivemrp.config import load_config
     from drivemrp.errors import DriveMRPError
-    from drivemrp.sim.export_config import SceneExportConfig
-    from drivemrp.sim.export_summary import summary_lines
+    from drivemrp.sim.sources.export_config import SceneExportConfig
+    from drivemrp.sim.sources.export_summary import summary_lines
 
     config = load_config(SceneExportConfig, config_file(args.config, DEFAULT_EXPORT_CONFIG), args.overrides)
     if args.source == "av2":
-        from drivemrp.sim.av2.export import export_av2
+        from drivemrp.sim.sources.av2.export import export_av2
 
         if not args.data_root:
             raise DriveMRPError("--source av2 needs --data-root (a folder of AV2 log or scenario folders)")
         summary = export_av2(args.data_root, args.out, config, workers=args.workers, progress=not args.no_progress)
     else:
-        from drivemrp.sim.nuplan.export_job import export_nuplan
+        from drivemrp.sim.sources.nuplan.export_job import export_nuplan
 
         data_root = args.data_root or os.environ.get("NUPLAN_DATA_ROOT")
         maps_root = args.maps_root or os.environ.get("NUPLAN_MAPS_ROOT")
@@ -43,7 +43,7 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_bench_export(args) -> int:
-    from drivemrp.sim.nuplan.export_bench import run_export_bench
+    from drivemrp.sim.sources.nuplan.export_bench import run_export_bench
 
     return run_export_bench(as_json=args.json)
 

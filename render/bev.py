@@ -20,7 +20,7 @@ import numpy as np
 
 from drivemrp.render.render_config import BevConfig
 from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
-from drivemrp.sim.scene import AgentType, LineType, Scene, drivable_rings
+from drivemrp.sim.scene.model import AgentType, LineType, Scene, drivable_rings
 
 _SHIFT = 4  # fixed-point fractional bits for cv2 drawing
 _SCALE = 1 << _SHIFT

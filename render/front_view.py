@@ -26,7 +26,7 @@ from drivemrp.render.bev import (AGENT_COLOURS, ROAD_EDGE, STOP_LINE, WHITE, YEL
 from drivemrp.render.camera_projection import PinholeCamera, clip_and_project_polygons
 from drivemrp.render.render_config import DASH_M, FrontViewConfig
 from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
-from drivemrp.sim.scene import AgentType, LineType, Scene, drivable_rings
+from drivemrp.sim.scene.model import AgentType, LineType, Scene, drivable_rings
 
 _SHIFT = 4
 _SCALE = 1 << _SHIFT

@@ -11,7 +11,7 @@ import numpy as np
 
 from drivemrp.render.bev import BevCanvas, box_outline, dash_pieces, line_arc_starts
 from drivemrp.render.render_config import BevConfig
-from drivemrp.sim.scene import LineType, Scene, drivable_rings
+from drivemrp.sim.scene.model import LineType, Scene, drivable_rings
 
 
 def render_bev_matplotlib(scene: Scene, config: BevConfig, x_m, y_m, speed_mps) -> np.ndarray:

@@ -26,12 +26,12 @@ TARGET_SAMPLES_PER_S = 100.0
 
 def _bench_samples(num_samples: int):
     """Scenes and synthesized rows to draw: ``[(scene, row), ...]`` of length ``num_samples``."""
-    from drivemrp.sim.procedural.config import ProceduralSceneConfig
-    from drivemrp.sim.procedural.generator import generate_scene
-    from drivemrp.sim.rules_config import RulesConfig
-    from drivemrp.sim.scene import index_scene, stack_scenes
-    from drivemrp.sim.synthesis import synthesize
-    from drivemrp.sim.synthesis_config import CategoryConfig, SimulatorConfig
+    from drivemrp.sim.sources.procedural.config import ProceduralSceneConfig
+    from drivemrp.sim.sources.procedural.generator import generate_scene
+    from drivemrp.sim.rules.config import RulesConfig
+    from drivemrp.sim.scene.model import index_scene, stack_scenes
+    from drivemrp.sim.synthesis.kernel import synthesize
+    from drivemrp.sim.synthesis.config import CategoryConfig, SimulatorConfig
 
     pairs = [generate_scene(ProceduralSceneConfig(), 7, i) for i in range(8)]
     scenes = stack_scenes([p[0] for p in pairs])

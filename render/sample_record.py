@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from drivemrp.risk_labels import LABEL_NAMES, RiskLabel
-from drivemrp.sim.scene import AgentType, LineType, Scene, SceneMeta, TrafficLightState
+from drivemrp.sim.scene.model import AgentType, LineType, Scene, SceneMeta, TrafficLightState
 
 AGENT_WORDS = {AgentType.VEHICLE: "vehicle", AgentType.PEDESTRIAN: "pedestrian", AgentType.BICYCLE: "cyclist",
                AgentType.STATIC_OBJECT: "static object", AgentType.UNSET: "object"}

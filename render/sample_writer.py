@@ -24,7 +24,7 @@ from drivemrp.render.captions import template_caption
 from drivemrp.render.front_view import compose_front_base, draw_trajectory_front, render_front_base
 from drivemrp.render.sample_record import sample_record, scene_facts
 from drivemrp.render.synth_config import SynthConfig
-from drivemrp.sim.scene import Scene, SceneMeta
+from drivemrp.sim.scene.model import Scene, SceneMeta
 
 SAMPLE_FILES = ("bev.png", "trajectory.json", "caption.txt")
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from drivemrp.sim.scene import AgentType, LineType, Scene, SceneMeta, drivable_rings
+from drivemrp.sim.scene.model import AgentType, LineType, Scene, SceneMeta, drivable_rings
 
 # BGR colours.
 _BACKGROUND = (32, 32, 32)

@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from drivemrp.errors import DriveMRPError, SceneFileError
-from drivemrp.sim.procedural.config import ProceduralSceneConfig
-from drivemrp.sim.procedural.generator import generate_scene
-from drivemrp.sim.scene import Scene, SceneMeta
-from drivemrp.sim.scene_io import HEADER_KEY, _parse_header, list_scene_files, read_scene_shard
+from drivemrp.sim.sources.procedural.config import ProceduralSceneConfig
+from drivemrp.sim.sources.procedural.generator import generate_scene
+from drivemrp.sim.scene.model import Scene, SceneMeta
+from drivemrp.sim.scene.files import HEADER_KEY, _parse_header, list_scene_files, read_scene_shard
 
 
 class ProceduralSource:

@@ -8,9 +8,9 @@ from typing import Literal
 from drivemrp.config import mapping_setting, section, setting
 from drivemrp.render.render_config import BevConfig, FrontViewConfig
 from drivemrp.risk_labels import LABELS_IN_ORDER
-from drivemrp.sim.procedural.config import ProceduralSceneConfig
-from drivemrp.sim.rules_config import RulesConfig
-from drivemrp.sim.synthesis_config import CategoryConfig, SimulatorConfig
+from drivemrp.sim.sources.procedural.config import ProceduralSceneConfig
+from drivemrp.sim.rules.config import RulesConfig
+from drivemrp.sim.synthesis.config import CategoryConfig, SimulatorConfig
 
 SPLITS = ("train", "val", "test")
 

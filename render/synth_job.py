@@ -36,9 +36,9 @@ from drivemrp.render.sample_selection import (label_quotas, sample_id, select_sc
 from drivemrp.render.sample_writer import SceneTask, init_worker, render_scene_task
 from drivemrp.render.synth_config import SynthConfig
 from drivemrp.risk_labels import LABELS_IN_ORDER
-from drivemrp.sim.scene import index_scene, stack_scenes
-from drivemrp.sim.scene_prep import SkipReason, prepare_scenes
-from drivemrp.sim.synthesis import collect, run_kernel, scene_keys
+from drivemrp.sim.scene.model import index_scene, stack_scenes
+from drivemrp.sim.synthesis.prepare import SkipReason, prepare_scenes
+from drivemrp.sim.synthesis.kernel import collect, run_kernel, scene_keys
 
 def config_fingerprint(config: SynthConfig, source: dict) -> str:
     """What decides the dataset's bytes: the config (without the worker count) and the source."""

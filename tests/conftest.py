@@ -15,7 +15,7 @@ SHARED_DATA = REPO_ROOT.parent / "shared" / "data" / "real"
 
 @pytest.fixture(scope="session")
 def scene_config():
-    from drivemrp.sim.procedural.config import ProceduralSceneConfig
+    from drivemrp.sim.sources.procedural.config import ProceduralSceneConfig
 
     return ProceduralSceneConfig()
 
@@ -23,7 +23,7 @@ def scene_config():
 @pytest.fixture(scope="session")
 def procedural_scenes(scene_config):
     """300 scenes of stream 7 with their metas (generated once per test session)."""
-    from drivemrp.sim.procedural.generator import generate_scene
+    from drivemrp.sim.sources.procedural.generator import generate_scene
 
     return [generate_scene(scene_config, 7, index) for index in range(300)]
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from drivemrp.risk_labels import LABEL_NAMES, PRIORITY, RiskLabel
+from drivemrp.risk_labels import PRIORITY, RiskLabel
 
-__all__ = ["LABEL_NAMES", "PRIORITY", "RiskLabel", "label_flags", "primary_label"]
+__all__ = ["label_flags", "primary_label"]
 
 
 def label_flags(collision, illegal_lane_change, abnormal_deceleration, abnormal_acceleration):

@@ -6,8 +6,8 @@ import yaml
 
 from drivemrp.config import config_from_dict, config_to_dict, load_config
 from drivemrp.errors import ConfigError
-from drivemrp.sim.procedural.config import ProceduralSceneConfig
-from drivemrp.sim.rules_config import RulesConfig
+from drivemrp.sim.sources.procedural.config import ProceduralSceneConfig
+from drivemrp.sim.rules.config import RulesConfig
 from tests.conftest import REPO_ROOT
 
 SCENES_YAML = REPO_ROOT / "configs" / "scenes" / "procedural.yaml"
@@ -15,18 +15,18 @@ RULES_YAML = REPO_ROOT / "configs" / "rules.yaml"
 
 
 def test_shipped_yaml_files_match_the_dataclass_defaults():
-    from drivemrp.sim.synthesis_config import SimulatorConfig
+    from drivemrp.sim.synthesis.config import SimulatorConfig
 
     assert load_config(ProceduralSceneConfig, SCENES_YAML) == ProceduralSceneConfig()
     assert load_config(RulesConfig, RULES_YAML) == RulesConfig()
     assert load_config(SimulatorConfig, REPO_ROOT / "configs" / "sim.yaml") == SimulatorConfig()
-    from drivemrp.sim.export_config import SceneExportConfig
+    from drivemrp.sim.sources.export_config import SceneExportConfig
 
     assert load_config(SceneExportConfig, REPO_ROOT / "configs" / "scenes" / "export.yaml") == SceneExportConfig()
 
 
 def test_rules_overrides_route_to_the_rules_config():
-    from drivemrp.sim.synthesis_config import load_simulator_configs
+    from drivemrp.sim.synthesis.config import load_simulator_configs
 
     sim, rules = load_simulator_configs(None, RULES_YAML, ["rules.collision_margin_m=0.5",
                                                            "categories.candidates_per_category=3"])
@@ -121,10 +121,10 @@ def test_every_field_is_documented_or_bounded():
                 yield from leaves(hints[field.name], prefix + field.name + ".")
             else:
                 yield prefix + field.name, field
-    from drivemrp.sim.synthesis_config import SimulatorConfig
+    from drivemrp.sim.synthesis.config import SimulatorConfig
 
     from drivemrp.render.synth_config import SynthConfig
-    from drivemrp.sim.export_config import SceneExportConfig
+    from drivemrp.sim.sources.export_config import SceneExportConfig
     from drivemrp.vlm.train_config import TrainConfig
 
     for cls in (ProceduralSceneConfig, RulesConfig, SimulatorConfig, SynthConfig, SceneExportConfig, TrainConfig):

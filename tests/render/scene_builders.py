@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drivemrp.sim.scene import LineType, SceneLimits, empty_scene, scene_from_flat
+from drivemrp.sim.scene.model import LineType, SceneLimits, empty_scene, scene_from_flat
 
 def straight_road_scene(*, with_agent: bool = False, camera_from_ego: np.ndarray | None = None):
     """Ego at the origin heading +x; a dashed line at y=+1.75 and a solid one at y=-1.75 from x=-20 to 100 m."""

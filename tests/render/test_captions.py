@@ -10,10 +10,10 @@ from drivemrp.render.captions import SECTIONS, template_caption
 from drivemrp.render.sample_record import sample_record, scene_facts
 from drivemrp.render.synth_config import CaptionLlmConfig
 from drivemrp.risk_labels import LABELS_IN_ORDER
-from drivemrp.sim.rules_config import RulesConfig
-from drivemrp.sim.scene import index_scene, stack_scenes
-from drivemrp.sim.synthesis import synthesize
-from drivemrp.sim.synthesis_config import CategoryConfig, SimulatorConfig
+from drivemrp.sim.rules.config import RulesConfig
+from drivemrp.sim.scene.model import index_scene, stack_scenes
+from drivemrp.sim.synthesis.kernel import synthesize
+from drivemrp.sim.synthesis.config import CategoryConfig, SimulatorConfig
 
 
 @pytest.fixture(scope="module")

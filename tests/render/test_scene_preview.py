@@ -19,7 +19,7 @@ def test_preview_draws_road_agents_and_the_ego(one_scene):
 def test_preview_refuses_a_batch(procedural_scenes):
     import pytest
 
-    from drivemrp.sim.scene import stack_scenes
+    from drivemrp.sim.scene.model import stack_scenes
 
     with pytest.raises(ValueError, match="one scene"):
         render_scene_preview(stack_scenes([s for s, _ in procedural_scenes[:2]]))

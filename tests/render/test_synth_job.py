@@ -199,8 +199,8 @@ def _scene_folder_with_images(folder: Path, procedural_scenes, *, missing: set[i
 
     import cv2
 
-    from drivemrp.sim.scene import stack_scenes
-    from drivemrp.sim.scene_io import write_scene_shard
+    from drivemrp.sim.scene.model import stack_scenes
+    from drivemrp.sim.scene.files import write_scene_shard
 
     pairs = procedural_scenes[:4]
     metas = []
@@ -260,8 +260,8 @@ def test_a_full_disk_stops_the_worker_and_leaves_no_partial_folder(tmp_path, pro
     import errno
 
     from drivemrp.render import sample_writer
-    from drivemrp.sim.scene import index_scene, stack_scenes
-    from drivemrp.sim.synthesis import synthesize
+    from drivemrp.sim.scene.model import index_scene, stack_scenes
+    from drivemrp.sim.synthesis.kernel import synthesize
 
     config = small_config()
     scene, meta = procedural_scenes[0]

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from drivemrp.sim.export_config import SceneExportConfig
-from drivemrp.sim.scene import AgentType, LineType, SceneLimits, scene_from_flat
+from drivemrp.sim.sources.export_config import SceneExportConfig
+from drivemrp.sim.scene.model import AgentType, LineType, SceneLimits, scene_from_flat
 from tests.conftest import SHARED_DATA
 
 AV2 = SHARED_DATA / "av2"
@@ -14,7 +14,7 @@ LOGS = ["sensor_val_7fab2350", "sensor_adcf7d18", "scenario_mining_3b3570b4"]
 
 @pytest.fixture(scope="module", params=LOGS)
 def log_scene(request):
-    from drivemrp.sim.av2.log_reader import Av2Log, read_vector_map
+    from drivemrp.sim.sources.av2.log_reader import Av2Log, read_vector_map
 
     log = Av2Log(AV2 / request.param)
     vmap = read_vector_map(log.map_path)
@@ -36,9 +36,9 @@ def test_drivable_holes_are_cut_out_like_the_map(log_scene):
     """City blocks enclosed by roads are holes of the AV2 drivable area: packed as holes, off the road."""
     import shapely
 
-    from drivemrp.sim.av2.log_reader import read_vector_map
-    from drivemrp.sim.scene import drivable_rings
-    from drivemrp.sim.synthesis_config import SimulatorConfig
+    from drivemrp.sim.sources.av2.log_reader import read_vector_map
+    from drivemrp.sim.scene.model import drivable_rings
+    from drivemrp.sim.synthesis.config import SimulatorConfig
 
     log, anchor, scene, _ = log_scene
     outer, holes = drivable_rings(scene.road_map)
@@ -56,7 +56,7 @@ def test_drivable_holes_are_cut_out_like_the_map(log_scene):
     city = shapely.Point(x[0] + c * inside_hole.x - s * inside_hole.y, y[0] + s * inside_hole.x + c * inside_hole.y)
     assert not vmap.drivable.contains(city)
     # The simulator's raster agrees: the point is off the drivable area.
-    from drivemrp.sim.scene_prep import _drivable_raster, raster_geometry
+    from drivemrp.sim.synthesis.prepare import _drivable_raster, raster_geometry
 
     config = SimulatorConfig()
     raster = _drivable_raster(scene.road_map, config)
@@ -99,7 +99,7 @@ def test_ego_motion_is_physical(log_scene):
 
 def test_camera_projects_a_vehicle_ahead_into_the_image():
     from drivemrp.render.camera_projection import PinholeCamera
-    from drivemrp.sim.av2.log_reader import Av2Log, read_vector_map
+    from drivemrp.sim.sources.av2.log_reader import Av2Log, read_vector_map
 
     log = Av2Log(AV2 / "sensor_val_7fab2350")
     flat, _ = log.build_scene(log.anchors(SceneLimits(), 1.0)[0], read_vector_map(log.map_path), SceneLimits(), 80.0)
@@ -121,7 +121,7 @@ def test_camera_projects_a_vehicle_ahead_into_the_image():
 
 def test_export_cli_writes_every_log(tmp_path, capsys):
     from drivemrp.cli import main
-    from drivemrp.sim.scene_io import read_scene_shard
+    from drivemrp.sim.scene.files import read_scene_shard
 
     assert main(["scenes", "export", "--source", "av2", "--data-root", str(AV2), "--out", str(tmp_path),
                  "--no-progress"]) == 0
@@ -133,8 +133,8 @@ def test_export_cli_writes_every_log(tmp_path, capsys):
 
 def test_bad_logs_are_named(tmp_path):
     from drivemrp.errors import DriveMRPError
-    from drivemrp.sim.av2.export import export_av2
-    from drivemrp.sim.av2.log_reader import Av2Log
+    from drivemrp.sim.sources.av2.export import export_av2
+    from drivemrp.sim.sources.av2.log_reader import Av2Log
 
     with pytest.raises(DriveMRPError, match="AV2 log folder not found"):
         Av2Log(tmp_path / "missing")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from drivemrp.errors import DriveMRPError
-from drivemrp.sim.scene import AgentType, SceneLimits, scene_from_flat
+from drivemrp.sim.scene.model import AgentType, SceneLimits, scene_from_flat
 from tests.conftest import SHARED_DATA
 
 FOLDER = SHARED_DATA / "av2" / "forecasting_0a1e6f0a"
@@ -21,8 +21,8 @@ def _raw():
 
 @pytest.fixture(scope="module")
 def scenario():
-    from drivemrp.sim.av2.forecasting import Av2ForecastScenario
-    from drivemrp.sim.av2.log_reader import read_vector_map
+    from drivemrp.sim.sources.av2.forecasting import Av2ForecastScenario
+    from drivemrp.sim.sources.av2.log_reader import read_vector_map
 
     sc = Av2ForecastScenario(FOLDER)
     return sc, read_vector_map(sc.map_path)
@@ -104,10 +104,10 @@ def test_history_and_logged_future_follow_the_av_track(built):
 
 def test_synthesis_runs_on_forecasting_scenes_with_the_logged_future(scenario):
     from drivemrp.config import load_config
-    from drivemrp.sim.rules_config import RulesConfig
-    from drivemrp.sim.scene import stack_scenes
-    from drivemrp.sim.synthesis import synthesize
-    from drivemrp.sim.synthesis_config import SimulatorConfig
+    from drivemrp.sim.rules.config import RulesConfig
+    from drivemrp.sim.scene.model import stack_scenes
+    from drivemrp.sim.synthesis.kernel import synthesize
+    from drivemrp.sim.synthesis.config import SimulatorConfig
 
     sc, vmap = scenario
     scenes = [scene_from_flat(sc.build_scene(a, vmap, SceneLimits(), 80.0)[0]) for a in sc.anchors(SceneLimits(), 1.0)]
@@ -130,7 +130,7 @@ def test_bad_scenarios_are_named(tmp_path):
     import pyarrow as pa
     import pyarrow.parquet as parquet
 
-    from drivemrp.sim.av2.forecasting import Av2ForecastScenario
+    from drivemrp.sim.sources.av2.forecasting import Av2ForecastScenario
 
     with pytest.raises(DriveMRPError, match="no scenario_"):
         Av2ForecastScenario(tmp_path)

@@ -2,8 +2,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from drivemrp.sim.frenet import build_reference_path, frenet_to_cartesian, project_to_path
-from drivemrp.sim.polynomials import evaluate, quintic_coefficients
+from drivemrp.sim.synthesis.frenet import build_reference_path, frenet_to_cartesian, project_to_path
+from drivemrp.sim.synthesis.polynomials import evaluate, quintic_coefficients
 
 
 def _arc_lane(radius=60.0, length=120.0, points=40):

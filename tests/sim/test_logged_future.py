@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from drivemrp.sim.logged_future import fit_logged_future, stop_time_s
-from drivemrp.sim.polynomials import evaluate
+from drivemrp.sim.synthesis.logged_future import fit_logged_future, stop_time_s
+from drivemrp.sim.synthesis.polynomials import evaluate
 
 T = np.arange(1, 31) * 0.1
 

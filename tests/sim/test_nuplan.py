@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from drivemrp.errors import DriveMRPError
-from drivemrp.sim.nuplan.calibration import CalibrationPickleError, load_calibration_blob
-from drivemrp.sim.export_config import SceneExportConfig
-from drivemrp.sim.nuplan.export_job import export_nuplan
-from drivemrp.sim.scene import AgentType, LineType, TrafficLightState
-from drivemrp.sim.scene_io import read_scene_shard
-from drivemrp.sim.nuplan import fixture_writer as fx
+from drivemrp.sim.sources.nuplan.calibration import CalibrationPickleError, load_calibration_blob
+from drivemrp.sim.sources.export_config import SceneExportConfig
+from drivemrp.sim.sources.nuplan.export_job import export_nuplan
+from drivemrp.sim.scene.model import AgentType, LineType, TrafficLightState
+from drivemrp.sim.scene.files import read_scene_shard
+from drivemrp.sim.sources.nuplan import fixture_writer as fx
 
 pytest.importorskip("pyogrio")
 
@@ -105,8 +105,8 @@ def test_map_lines_lanes_crosswalk_and_drivable_area(exported):
 
 
 def test_lane_connector_carries_its_traffic_light(exported):
-    from drivemrp.sim.nuplan.map_layers import NuPlanMap
-    from drivemrp.sim.scene import SceneLimits, empty_scene
+    from drivemrp.sim.sources.nuplan.map_layers import NuPlanMap
+    from drivemrp.sim.scene.model import SceneLimits, empty_scene
 
     root, _, _ = exported
     nmap = NuPlanMap(root / "maps" / "us-nv-las-vegas-strip" / "9.15.1915" / "map.gpkg",
@@ -122,8 +122,8 @@ def test_lane_connector_carries_its_traffic_light(exported):
 
 
 def test_stop_polygons_become_stop_lines_across_the_lane(exported):
-    from drivemrp.sim.nuplan.map_layers import NuPlanMap
-    from drivemrp.sim.scene import SceneLimits, empty_scene
+    from drivemrp.sim.sources.nuplan.map_layers import NuPlanMap
+    from drivemrp.sim.scene.model import SceneLimits, empty_scene
 
     root, _, _ = exported
     nmap = NuPlanMap(root / "maps" / "us-nv-las-vegas-strip" / "9.15.1915" / "map.gpkg",
@@ -202,8 +202,8 @@ def test_a_bad_log_is_logged_and_skipped(tmp_path, mutate, message):
 
 
 def test_not_sqlite_missing_layer_and_bad_crs_are_named(tmp_path):
-    from drivemrp.sim.nuplan.log_db import LogDB
-    from drivemrp.sim.nuplan.map_layers import NuPlanMap
+    from drivemrp.sim.sources.nuplan.log_db import LogDB
+    from drivemrp.sim.sources.nuplan.map_layers import NuPlanMap
 
     fake = tmp_path / "fake.db"
     fake.write_text("not a database")
@@ -229,11 +229,11 @@ def test_cli_exit_code_says_something_was_skipped(tmp_path, capsys):
 
 
 def test_logged_future_is_stored_and_becomes_the_first_no_risk_candidate(exported):
-    from drivemrp.sim.rules_config import RulesConfig
-    from drivemrp.sim.scene import stack_scenes
-    from drivemrp.sim.scene_prep import prepare_scenes
-    from drivemrp.sim.synthesis import run_kernel, scene_keys
-    from drivemrp.sim.synthesis_config import CategoryConfig, SimulatorConfig
+    from drivemrp.sim.rules.config import RulesConfig
+    from drivemrp.sim.scene.model import stack_scenes
+    from drivemrp.sim.synthesis.prepare import prepare_scenes
+    from drivemrp.sim.synthesis.kernel import run_kernel, scene_keys
+    from drivemrp.sim.synthesis.config import CategoryConfig, SimulatorConfig
 
     _, _, shard = exported
     scene, meta = _scene_at(shard, 2.0)
@@ -259,7 +259,7 @@ def test_version_1_scene_files_still_read_with_no_logged_future(exported, tmp_pa
     import io
     import zipfile
 
-    from drivemrp.sim.scene_io import HEADER_KEY
+    from drivemrp.sim.scene.files import HEADER_KEY
 
     root, _, _ = exported
     source = root / "scenes" / f"{fx.LOG_NAME}.npz"

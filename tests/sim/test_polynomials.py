@@ -3,7 +3,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from drivemrp.sim.polynomials import evaluate, quartic_coefficients, quintic_coefficients
+from drivemrp.sim.synthesis.polynomials import evaluate, quartic_coefficients, quintic_coefficients
 
 
 

@@ -3,10 +3,10 @@ import numpy as np
 import shapely
 
 from drivemrp.sim.geometry import box_corners
-from drivemrp.sim.procedural.generator import generate_scene
-from drivemrp.sim.scene import AgentType, LineType, scene_to_flat
-from drivemrp.sim.scene_stats import folder_stats
-from drivemrp.sim.scene import stack_scenes
+from drivemrp.sim.sources.procedural.generator import generate_scene
+from drivemrp.sim.scene.model import AgentType, LineType, scene_to_flat
+from drivemrp.sim.scene.stats import folder_stats
+from drivemrp.sim.scene.model import stack_scenes
 
 
 def _same(a, b) -> bool:
@@ -153,7 +153,7 @@ def test_scenes_are_diverse(procedural_scenes):
 
 def test_padding_follows_the_limits(scene_config):
     from drivemrp.config import load_config
-    from drivemrp.sim.procedural.config import ProceduralSceneConfig
+    from drivemrp.sim.sources.procedural.config import ProceduralSceneConfig
 
     small = load_config(ProceduralSceneConfig, None, ["limits.max_agents=8", "limits.max_line_segments=64",
                                                       "limits.num_future_steps=10"])

@@ -13,11 +13,12 @@ from hypothesis import strategies as st
 from drivemrp.sim.geometry import box_corners
 from drivemrp.sim.rules.collision import check_collisions
 from drivemrp.sim.rules.drivable_area import check_drivable_area
-from drivemrp.sim.rules.labels import RiskLabel, label_flags, primary_label
+from drivemrp.risk_labels import RiskLabel
+from drivemrp.sim.rules.labels import label_flags, primary_label
 from drivemrp.sim.rules.lane_crossing import bin_segment_table, check_line_crossings
 from drivemrp.sim.rules.longitudinal import check_longitudinal, run_lengths
-from drivemrp.sim.scene_prep import _drivable_raster, raster_geometry
-from drivemrp.sim.synthesis_config import SimulatorConfig
+from drivemrp.sim.synthesis.prepare import _drivable_raster, raster_geometry
+from drivemrp.sim.synthesis.config import SimulatorConfig
 
 
 def _boxes(rng, shape, spread):

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from drivemrp.errors import SceneFileError, SceneValidationError
-from drivemrp.sim.scene import Scene, concatenate_scenes, index_scene, scene_from_flat, scene_to_flat, stack_scenes
-from drivemrp.sim.scene_io import SCENE_SCHEMA_VERSION, npz_bytes, read_scene_shard, write_scene_shard
+from drivemrp.sim.scene.model import Scene, concatenate_scenes, index_scene, scene_from_flat, scene_to_flat, stack_scenes
+from drivemrp.sim.scene.files import SCENE_SCHEMA_VERSION, npz_bytes, read_scene_shard, write_scene_shard
 
 
 def _edit(scene: Scene, name: str, change) -> Scene:
@@ -145,7 +145,7 @@ def test_not_a_scene_file(tmp_path):
 def test_other_schema_version_is_refused(tmp_path, one_scene):
     import json
 
-    from drivemrp.sim.scene_io import HEADER_KEY
+    from drivemrp.sim.scene.files import HEADER_KEY
 
     path = _write_one(tmp_path / "s.npz", one_scene)
     with np.load(path) as archive:
@@ -161,7 +161,7 @@ def test_other_schema_version_is_refused(tmp_path, one_scene):
 def test_version_2_files_read_with_no_drivable_holes(tmp_path, one_scene):
     import json
 
-    from drivemrp.sim.scene_io import HEADER_KEY
+    from drivemrp.sim.scene.files import HEADER_KEY
 
     path = _write_one(tmp_path / "s.npz", one_scene)
     with np.load(path) as archive:

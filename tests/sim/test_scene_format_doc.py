@@ -1,6 +1,6 @@
 """The format document must describe every field the code reads and writes."""
 
-from drivemrp.sim.scene import SUBSTRUCTS, Scene
+from drivemrp.sim.scene.model import SUBSTRUCTS, Scene
 from tests.conftest import REPO_ROOT
 
 

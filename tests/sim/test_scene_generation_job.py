@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from drivemrp.cli import main
-from drivemrp.sim.scene_io import list_scene_files, read_scene_shard
+from drivemrp.sim.scene.files import list_scene_files, read_scene_shard
 
 
 def _generate(out, *extra):
@@ -132,8 +132,8 @@ def test_config_show_applies_overrides(capsys):
 
 
 def test_a_failing_scene_is_logged_and_skipped(tmp_path, monkeypatch):
-    from drivemrp.sim import scene_generation_job
-    from drivemrp.sim.procedural import generator
+    from drivemrp.sim.sources.procedural import generation_job as scene_generation_job
+    from drivemrp.sim.sources.procedural import generator
 
     real = generator.generate_scene
 
@@ -152,7 +152,7 @@ def test_a_failing_scene_is_logged_and_skipped(tmp_path, monkeypatch):
 
 
 def test_simulate_writes_resumable_synth_files(tmp_path, capsys):
-    from drivemrp.sim.synth_io import read_synth_batch
+    from drivemrp.sim.synthesis.batch_files import read_synth_batch
 
     assert main(["scenes", "generate", "--num", "6", "--seed", "2", "--out", str(tmp_path / "scenes"),
                  "--no-progress", "--set", "scenes_per_file=3"]) == 0

@@ -12,13 +12,13 @@ import shapely
 
 from drivemrp.config import load_config
 from drivemrp.sim.geometry import box_corners
-from drivemrp.sim.rules.labels import RiskLabel
-from drivemrp.sim.rules_config import RulesConfig
-from drivemrp.sim.scene import LineType, drivable_rings, index_scene, scene_from_flat, scene_to_flat, stack_scenes
-from drivemrp.sim.scene_prep import SkipReason
-from drivemrp.sim.synth_io import read_synth_batch, write_synth_batch
-from drivemrp.sim.synthesis import synthesize
-from drivemrp.sim.synthesis_config import SimulatorConfig
+from drivemrp.risk_labels import RiskLabel
+from drivemrp.sim.rules.config import RulesConfig
+from drivemrp.sim.scene.model import LineType, drivable_rings, index_scene, scene_from_flat, scene_to_flat, stack_scenes
+from drivemrp.sim.synthesis.prepare import SkipReason
+from drivemrp.sim.synthesis.batch_files import read_synth_batch, write_synth_batch
+from drivemrp.sim.synthesis.kernel import synthesize
+from drivemrp.sim.synthesis.config import SimulatorConfig
 
 CONFIG = load_config(SimulatorConfig, None, ["categories.candidates_per_category=6"])
 RULES = RulesConfig()
@@ -142,8 +142,8 @@ def test_a_scene_does_not_depend_on_its_batch(synthesized):
 
 
 def test_jit_and_eager_give_the_same_answers(procedural_scenes):
-    from drivemrp.sim.scene_prep import prepare_scenes
-    from drivemrp.sim.synthesis import _scene_kernel, compiled_kernel, scene_keys
+    from drivemrp.sim.synthesis.prepare import prepare_scenes
+    from drivemrp.sim.synthesis.kernel import _scene_kernel, compiled_kernel, scene_keys
 
     small = load_config(SimulatorConfig, None, ["categories.candidates_per_category=2"])
     scenes = stack_scenes([scene for scene, _ in procedural_scenes[:2]])
@@ -162,12 +162,12 @@ def test_sharded_over_two_host_devices_gives_the_same_answers(tmp_path):
     script = """
 import numpy as np, jax
 from drivemrp.config import load_config
-from drivemrp.sim.procedural.config import ProceduralSceneConfig
-from drivemrp.sim.procedural.generator import generate_scene
-from drivemrp.sim.rules_config import RulesConfig
-from drivemrp.sim.scene import stack_scenes
-from drivemrp.sim.synthesis import synthesize
-from drivemrp.sim.synthesis_config import SimulatorConfig
+from drivemrp.sim.sources.procedural.config import ProceduralSceneConfig
+from drivemrp.sim.sources.procedural.generator import generate_scene
+from drivemrp.sim.rules.config import RulesConfig
+from drivemrp.sim.scene.model import stack_scenes
+from drivemrp.sim.synthesis.kernel import synthesize
+from drivemrp.sim.synthesis.config import SimulatorConfig
 assert len(jax.devices()) == 2
 config = load_config(SimulatorConfig, None, ["categories.candidates_per_category=4"])
 items = [generate_scene(ProceduralSceneConfig(), 9, i) for i in range(5)]
@@ -210,9 +210,9 @@ def test_bad_scenes_are_skipped_with_a_counted_reason(procedural_scenes):
 def test_lateral_moves_are_sized_to_the_speed(procedural_scenes, speed_mps):
     """Off the lane centre, a slow ego keeps most of its offset (a car at a crawl cannot move sideways),
     a fast one returns to the centre; the curvature budget holds either way."""
-    from drivemrp.sim.scene_prep import prepare_scenes
-    from drivemrp.sim.synthesis import run_kernel, scene_keys
-    from drivemrp.sim.targets import CATEGORY_ORDER
+    from drivemrp.sim.synthesis.prepare import prepare_scenes
+    from drivemrp.sim.synthesis.kernel import run_kernel, scene_keys
+    from drivemrp.sim.synthesis.targets import CATEGORY_ORDER
 
     config = load_config(SimulatorConfig, None, ["categories.candidates_per_category=16",
                                                  "categories.legal_lane_change_probability=0.0"])
@@ -238,9 +238,9 @@ def test_lateral_moves_are_sized_to_the_speed(procedural_scenes, speed_mps):
 def test_no_risk_at_a_crawl_keeps_its_heading_and_comes_to_rest_without_reversing(procedural_scenes):
     """A slow ego slightly askew to its lane: every no-risk candidate is feasible (no sideways slide, no
     reversing), drives straight along its heading, and the stopping ones stand still at the end."""
-    from drivemrp.sim.scene_prep import prepare_scenes
-    from drivemrp.sim.synthesis import run_kernel, scene_keys
-    from drivemrp.sim.targets import CATEGORY_ORDER
+    from drivemrp.sim.synthesis.prepare import prepare_scenes
+    from drivemrp.sim.synthesis.kernel import run_kernel, scene_keys
+    from drivemrp.sim.synthesis.targets import CATEGORY_ORDER
 
     K = 32
     config = load_config(SimulatorConfig, None, [f"categories.candidates_per_category={K}",

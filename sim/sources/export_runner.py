@@ -1,0 +1,41 @@
+"""Run a per-log export function over many logs: one process per core, a progress bar, results in log order.
+
+Shared by the nuPlan and AV2 exporters. ``export_one(*args)`` must be a module-level
+function (it is pickled to the workers) that returns the per-log result dict of
+:mod:`drivemrp.sim.sources.export_summary` and never raises for a bad log.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from typing import Callable, Sequence
+
+
+def _context(preload_module: str):
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload([preload_module])  # workers start with the reader already imported
+        return context
+    return multiprocessing.get_context("spawn")
+
+
+def run_over_logs(export_one: Callable[..., dict], jobs: Sequence[tuple], *, workers: int | None,
+                  progress: bool) -> list[dict]:
+    """``export_one(*job)`` for every job; ``workers`` processes (default one per core, 1 = in this process)."""
+    from tqdm import tqdm
+
+    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    results = []
+    with tqdm(total=len(jobs), unit="log", desc="export", disable=not progress, dynamic_ncols=True) as bar:
+        if workers == 1:
+            for job in jobs:
+                results.append(export_one(*job))
+                bar.update(1)
+        else:
+            with _context(export_one.__module__).Pool(workers) as pool:
+                pending = [pool.apply_async(export_one, job) for job in jobs]
+                for item in pending:
+                    results.append(item.get())
+                    bar.update(1)
+    return results

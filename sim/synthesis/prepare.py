@@ -1,0 +1,307 @@
+"""Per-scene preparation for synthesis (host side, NumPy + OpenCV): the reference line, the ego's
+Frenet state, agent future boxes, typed line segments with an arc-length bin index, and the
+drivable-area distance raster.
+
+A scene that cannot be synthesized on is marked with a skip reason, never guessed at.
+"""
+
+from __future__ import annotations
+
+import enum
+from typing import Any
+
+import chex
+import cv2
+import numpy as np
+
+from drivemrp.errors import SceneValidationError
+from drivemrp.sim.synthesis.frenet import build_reference_path, project_to_path
+from drivemrp.sim.synthesis.logged_future import fit_logged_future, stop_time_s
+from drivemrp.sim.synthesis.reference_line import lane_with_neighbours, smooth_polyline
+from drivemrp.sim.rules.lane_crossing import bin_segment_table
+from drivemrp.sim.rules.config import RulesConfig
+from drivemrp.sim.scene.model import LineType, Scene, drivable_rings, index_scene
+from drivemrp.sim.synthesis.config import SimulatorConfig
+
+
+class SkipReason(enum.IntEnum):
+    OK = 0
+    INVALID_SCENE = 1          # fails validate(): NaN in a valid entry, bad shapes, ...
+    NO_EGO_LANE = 2            # no lane near the ego and aligned with it
+    REFERENCE_TOO_SHORT = 3    # the ego lane ends too soon ahead
+
+
+@chex.dataclass(frozen=True, mappable_dataclass=False)
+class PreparedScenes:
+    """Synthesis inputs, batch ``(B,)``. ``F`` future steps, ``R`` reference samples, ``S`` segments,
+    ``NB`` bins of ``M`` segment slots, raster ``(HR, WR)``."""
+
+    ok: Any                   # (B,) bool
+    skip_reason: Any          # (B,) int32 SkipReason
+    ref_xy: Any               # (B, R, 2)
+    ref_heading: Any          # (B, R)
+    ref_curvature: Any        # (B, R)
+    ego_s0: Any               # (B,) rear axle on the reference
+    ego_d0: Any
+    ego_s_dot0: Any
+    ego_d_dot0: Any
+    ego_s_ddot0: Any
+    ego_speed0: Any
+    ego_length: Any
+    ego_width: Any
+    ego_rear_to_center: Any
+    lane_width: Any           # (B,) ego lane
+    future_time: Any          # (B, F) s after t0
+    agent_box: Any            # (B, A, F, 5) x, y, heading, length, width
+    agent_valid: Any          # (B, A, F)
+    agent_sd: Any             # (B, A, F, 2) box centres in Frenet coordinates of the reference
+    agent_type: Any           # (B, A)
+    agent_track_id: Any       # (B, A)
+    seg_bins: Any             # (B, NB, M) indices of the illegal segments the footprint may reach, -1 empty
+    bin_segments: Any         # (B, NB, M, 4) their (x0, y0, x1, y1); empty slots far away
+    bin_types: Any            # (B, NB, M) their LineType, -1 empty
+    side_line_d: Any          # (B, 2) nearest line left / right of the ego, lateral offset (nan if none)
+    side_line_type: Any       # (B, 2)
+    illegal_line_d: Any       # (B, 2) nearest illegal line left / right ahead (nan if none)
+    illegal_line_type: Any    # (B, 2)
+    drivable_distance: Any    # (B, HR, WR) metres outside the drivable area (0 inside)
+    logged_ok: Any            # (B,) bool: the ego's logged future is valid over the whole horizon
+    logged_s: Any             # (B, 3) coefficients c3, c4, c5 of s(t) fitted to it (c0..c2: the t0 state)
+    logged_d: Any             # (B, 3) the same for d(t)
+    logged_duration: Any      # (B,) both hold after this time (its stop, else the horizon)
+
+
+LINE_TYPE_NAMES = {t.name.lower(): t for t in LineType}
+
+
+def illegal_type_mask(rules: RulesConfig) -> np.ndarray:
+    mask = np.zeros(len(LineType), dtype=bool)
+    for name in rules.illegal_line_types:
+        mask[LINE_TYPE_NAMES[name]] = True
+    return mask
+
+
+def _choose_ego_lane(road, config: SimulatorConfig) -> int | None:
+    xy, valid = np.asarray(road.lane_centerline_xy_m, np.float64), np.asarray(road.lane_centerline_valid)
+    best, best_distance = None, np.inf
+    for lane in np.flatnonzero(valid.sum(-1) >= 2):
+        points = xy[lane][valid[lane]]
+        start, end = points[:-1], points[1:]
+        direction = end - start
+        length_sq = np.maximum((direction ** 2).sum(-1), 1e-12)
+        t = np.clip((-(start * direction).sum(-1)) / length_sq, 0.0, 1.0)
+        nearest = start + t[:, None] * direction
+        distance = np.hypot(nearest[:, 0], nearest[:, 1])
+        k = int(np.argmin(distance))
+        heading = np.arctan2(direction[k, 1], direction[k, 0])
+        if distance[k] <= config.reference.max_lateral_offset_m and \
+                abs(heading) <= config.reference.max_heading_offset_rad and distance[k] < best_distance:
+            best, best_distance = int(lane), float(distance[k])
+    return best
+
+
+def _drivable_raster(road, config: SimulatorConfig) -> np.ndarray:
+    """Distance (m) from each cell centre to the drivable area; 0 inside. Rows run along y, columns along x."""
+    index = config.map_index
+    res = index.drivable_resolution_m
+    (x0, x1), (y0, y1) = index.drivable_x_range_m, index.drivable_y_range_m
+    width, height = int(round((x1 - x0) / res)), int(round((y1 - y0) / res))
+    mask = np.zeros((height, width), dtype=np.uint8)
+    outer, holes = drivable_rings(road)
+
+    def fixed_point(ring):  # cell centres at integer pixel coordinates, 4 fractional bits
+        return np.round(((ring - [x0, y0]) / res - 0.5) * 16).astype(np.int32)
+
+    for ring in outer:
+        cv2.fillPoly(mask, [fixed_point(ring)], 1, lineType=cv2.LINE_8, shift=4)
+    for ring in holes:  # cut out, but their edge cells stay inside, as the outlines' edge cells are
+        cv2.fillPoly(mask, [fixed_point(ring)], 0, lineType=cv2.LINE_8, shift=4)
+        cv2.polylines(mask, [fixed_point(ring)], True, 1, lineType=cv2.LINE_8, shift=4)
+    if not mask.any():
+        return np.full((height, width), 1e3, dtype=np.float32)
+    distance = cv2.distanceTransform((1 - mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    # Distance to the nearest inside cell centre. fillPoly also marks the cells the edge passes through,
+    # which offsets the half-cell overstatement: measured against shapely, mean error ~0, |error| < 1 cell.
+    return np.where(mask > 0, 0.0, distance * res).astype(np.float32)
+
+
+def _prepare_one(scene: Scene, config: SimulatorConfig, illegal: np.ndarray) -> dict:
+    ref_cfg = config.reference
+    road, ego, agents = scene.road_map, scene.ego, scene.agents
+    out: dict = {"skip_reason": SkipReason.OK}
+    lane = _choose_ego_lane(road, config)
+    R = ref_cfg.num_points
+    if lane is None:
+        out["skip_reason"] = SkipReason.NO_EGO_LANE
+        return out
+    # The ego's lane continued through the lanes before and after it (toward the logged end where there is
+    # one), smoothed: see reference_polyline.py.
+    all_xy, all_valid = np.asarray(road.lane_centerline_xy_m, np.float64), np.asarray(road.lane_centerline_valid)
+    lanes = [all_xy[k][all_valid[k]] for k in range(len(all_xy))]
+    future_valid = np.asarray(ego.future_valid)
+    goal = None
+    if future_valid.any():
+        last = int(np.flatnonzero(future_valid)[-1])
+        goal = np.array([float(ego.future_x_m[last]), float(ego.future_y_m[last])])
+    chained = lane_with_neighbours(lanes, lane, join_m=ref_cfg.join_distance_m, max_turn_rad=ref_cfg.max_join_turn_rad,
+                                   ahead_m=ref_cfg.num_points * ref_cfg.step_m + ref_cfg.behind_m,
+                                   behind_m=ref_cfg.behind_m, goal_xy=goal)
+    lane_xy = smooth_polyline(chained, tolerance_m=ref_cfg.smoothing_tolerance_m, spacing_m=ref_cfg.step_m)
+    lane_valid = np.ones(len(lane_xy), bool)
+    # Where the ego stands along its lane.
+    lane_length = float(np.linalg.norm(np.diff(lane_xy, axis=0), axis=1).sum())
+    xy_full, heading_full, _, _ = build_reference_path(
+        lane_xy, lane_valid, start_s_m=0.0, step_m=ref_cfg.step_m,
+        num_points=int(np.ceil(lane_length / ref_cfg.step_m)) + 2)
+    ego_s_on_lane, _ = project_to_path(xy_full, heading_full, ref_cfg.step_m, np.zeros(2))
+    if lane_length - ego_s_on_lane < ref_cfg.min_ahead_m:
+        out["skip_reason"] = SkipReason.REFERENCE_TOO_SHORT
+        return out
+    start = max(0.0, float(ego_s_on_lane) - ref_cfg.behind_m)
+    ref_xy, ref_heading, ref_curvature, _ = build_reference_path(lane_xy, lane_valid, start_s_m=start,
+                                                                 step_m=ref_cfg.step_m, num_points=R)
+    s0, d0 = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, np.zeros(2))
+    s0, d0 = float(s0), float(d0)
+    k = int(np.clip(round(s0 / ref_cfg.step_m), 0, R - 1))
+    speed = float(np.hypot(ego.vx_mps[-1], ego.vy_mps[-1]))
+    relative_heading = float(ego.heading_rad[-1] - ref_heading[k])
+    stretch = 1.0 - ref_curvature[k] * d0
+    accel_lon = float(ego.ax_mps2[-1])  # heading is 0 at t0: x is the longitudinal axis
+    out.update(ref_xy=ref_xy, ref_heading=ref_heading, ref_curvature=ref_curvature, ego_s0=s0, ego_d0=d0,
+               ego_s_dot0=speed * np.cos(relative_heading) / stretch, ego_d_dot0=speed * np.sin(relative_heading),
+               ego_s_ddot0=accel_lon, ego_speed0=speed, lane_width=float(road.lane_width_m[lane]))
+
+    # Line segments: Frenet s-range of each, then per-bin lists of the illegal ones (nearest first).
+    starts, ends = np.asarray(road.line_start_xy_m, np.float64), np.asarray(road.line_end_xy_m, np.float64)
+    types, valid = np.asarray(road.line_type), np.asarray(road.line_valid)
+    probe = np.stack([starts, (starts + ends) / 2, ends], axis=1)  # (S, 3, 2)
+    s_probe, d_probe = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, probe)
+    is_illegal = valid & illegal[types] & (np.abs(d_probe).min(-1) <= config.map_index.line_lateral_reach_m)
+    bin_m = config.map_index.line_bin_m
+    num_bins = int(np.ceil(R * ref_cfg.step_m / bin_m))
+    M = config.map_index.segments_per_bin
+    # A bin is looked up by the rear axle's s; the footprint reaches from the rear overhang to the front
+    # bumper, and one step of motion at most 4.5 m further.
+    reach_back = float(ego.length_m) / 2 - float(ego.rear_axle_to_center_m) + 1.0
+    reach_front = float(ego.length_m) / 2 + float(ego.rear_axle_to_center_m) + 5.5
+    seg_lo, seg_hi = s_probe.min(-1), s_probe.max(-1)
+    bins = np.full((num_bins, M), -1, dtype=np.int32)
+    candidates = np.flatnonzero(is_illegal)
+    lateral = np.abs(d_probe).min(-1)
+    for b in range(num_bins):
+        lo, hi = b * bin_m - reach_back, (b + 1) * bin_m + reach_front
+        members = candidates[(seg_hi[candidates] >= lo) & (seg_lo[candidates] <= hi)]
+        if len(members) > M:
+            members = members[np.argsort(lateral[members], kind="stable")[:M]]
+        bins[b, :len(members)] = members
+    out["seg_bins"] = bins
+
+    # Lines beside the ego (for legal lane changes) and the nearest illegal ones ahead on each side.
+    mid_s, mid_d = s_probe[:, 1], d_probe[:, 1]
+    beside = valid & (seg_lo <= s0 + 2.0) & (seg_hi >= s0 - 2.0) & (types != LineType.STOP_LINE)
+    ahead = is_illegal & (mid_s >= s0 - 5.0) & (mid_s <= s0 + 40.0)
+    side_d = np.full(2, np.nan)
+    side_type = np.zeros(2, dtype=np.int32)
+    illegal_d = np.full(2, np.nan)
+    illegal_kind = np.zeros(2, dtype=np.int32)
+    # d at the ego's s, interpolated along each segment's projection.
+    frac = np.clip((s0 - s_probe[:, 0]) / np.where(np.abs(s_probe[:, 2] - s_probe[:, 0]) > 1e-6,
+                                                   s_probe[:, 2] - s_probe[:, 0], 1.0), 0.0, 1.0)
+    d_at_ego = d_probe[:, 0] + frac * (d_probe[:, 2] - d_probe[:, 0])
+    for side, sign in ((0, 1.0), (1, -1.0)):
+        mask = beside & (sign * (d_at_ego - d0) > 0.3)
+        if mask.any():
+            k_line = np.flatnonzero(mask)[np.argmin(np.abs(d_at_ego[mask] - d0))]
+            side_d[side], side_type[side] = d_at_ego[k_line], types[k_line]
+        mask = ahead & (sign * (mid_d - d0) > 0.3)
+        if mask.any():
+            k_line = np.flatnonzero(mask)[np.argmin(np.abs(mid_d[mask] - d0))]
+            illegal_d[side], illegal_kind[side] = mid_d[k_line], types[k_line]
+    out.update(side_line_d=side_d, side_line_type=side_type, illegal_line_d=illegal_d,
+               illegal_line_type=illegal_kind)
+    out["drivable_distance"] = _drivable_raster(road, config)
+    current = scene.current_index
+    centres = np.stack([agents.x_m[:, current + 1:], agents.y_m[:, current + 1:]], -1)
+    agent_s, agent_d = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, np.nan_to_num(centres))
+    out["agent_sd"] = np.stack([agent_s, agent_d], -1)
+    if future_valid.size >= 3 and future_valid.all():
+        # The logged future as the first no_risk candidate: see logged_future.py.
+        x, y = np.asarray(ego.future_x_m, np.float64), np.asarray(ego.future_y_m, np.float64)
+        logged_s, logged_d = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, np.stack([x, y], -1))
+        t = np.asarray(scene.time_s, np.float64)[scene.current_index + 1:]
+        stop = stop_time_s(t, x, y, config.categories.logged_stop_speed_mps)
+        out["logged_s"], out["logged_d"], out["logged_duration"] = fit_logged_future(
+            t, logged_s, logged_d, s0=out["ego_s0"], s_dot0=out["ego_s_dot0"], s_ddot0=out["ego_s_ddot0"],
+            d0=out["ego_d0"], d_dot0=out["ego_d_dot0"], stop_s=stop)
+        out["logged_ok"] = True
+    return out
+
+
+def prepare_scenes(scenes: Scene, config: SimulatorConfig, rules: RulesConfig) -> PreparedScenes:
+    """Prepare a batch of scenes (batch shape ``(B,)``) for :func:`drivemrp.sim.synthesis.kernel.synthesize`."""
+    (B,) = scenes.batch_shape
+    illegal = illegal_type_mask(rules)
+    current = scenes.current_index
+    time_s = np.asarray(scenes.time_s)
+    R = config.reference.num_points
+    index = config.map_index
+    HR = int(round((index.drivable_y_range_m[1] - index.drivable_y_range_m[0]) / index.drivable_resolution_m))
+    WR = int(round((index.drivable_x_range_m[1] - index.drivable_x_range_m[0]) / index.drivable_resolution_m))
+    NB = int(np.ceil(R * config.reference.step_m / index.line_bin_m))
+    agents = scenes.agents
+    A = agents.x_m.shape[1]
+    F = agents.x_m.shape[2] - current - 1
+    fields: dict[str, np.ndarray] = {
+        "ok": np.zeros(B, bool), "skip_reason": np.zeros(B, np.int32),
+        "ref_xy": np.zeros((B, R, 2), np.float32), "ref_heading": np.zeros((B, R), np.float32),
+        "ref_curvature": np.zeros((B, R), np.float32),
+        **{name: np.zeros(B, np.float32) for name in ("ego_s0", "ego_d0", "ego_s_dot0", "ego_d_dot0", "ego_s_ddot0",
+                                                       "ego_speed0", "lane_width")},
+        "seg_bins": np.full((B, NB, index.segments_per_bin), -1, np.int32),
+        "side_line_d": np.full((B, 2), np.nan, np.float32), "side_line_type": np.zeros((B, 2), np.int32),
+        "illegal_line_d": np.full((B, 2), np.nan, np.float32), "illegal_line_type": np.zeros((B, 2), np.int32),
+        "drivable_distance": np.zeros((B, HR, WR), np.float32),
+        "agent_sd": np.zeros((B, A, F, 2), np.float32),
+        "logged_ok": np.zeros(B, bool), "logged_s": np.zeros((B, 3), np.float32),
+        "logged_d": np.zeros((B, 3), np.float32), "logged_duration": np.ones(B, np.float32),
+    }
+    for b in range(B):
+        scene = index_scene(scenes, b)
+        try:
+            scene.validate()
+        except SceneValidationError:
+            fields["skip_reason"][b] = SkipReason.INVALID_SCENE
+            continue
+        prepared = _prepare_one(scene, config, illegal)
+        fields["skip_reason"][b] = prepared.pop("skip_reason")
+        if fields["skip_reason"][b] != SkipReason.OK:
+            continue
+        fields["ok"][b] = True
+        for name, value in prepared.items():
+            fields[name][b] = value
+    future = slice(current + 1, None)
+    agent_box = np.stack([agents.x_m[:, :, future], agents.y_m[:, :, future], agents.heading_rad[:, :, future],
+                          np.broadcast_to(agents.length_m[:, :, None], (B, A, F)),
+                          np.broadcast_to(agents.width_m[:, :, None], (B, A, F))], axis=-1).astype(np.float32)
+    agent_valid = np.asarray(agents.valid[:, :, future]) & fields["ok"][:, None, None]
+    agent_box = np.where(agent_valid[..., None], np.nan_to_num(agent_box), 0.0)
+    starts = np.nan_to_num(np.asarray(scenes.road_map.line_start_xy_m, np.float32))
+    ends = np.nan_to_num(np.asarray(scenes.road_map.line_end_xy_m, np.float32))
+    types = np.asarray(scenes.road_map.line_type)
+    tables = [bin_segment_table(starts[b], ends[b], types[b], fields["seg_bins"][b]) for b in range(B)]
+    return PreparedScenes(
+        **fields,
+        bin_segments=np.stack([t[0] for t in tables]), bin_types=np.stack([t[1] for t in tables]),
+        ego_length=np.asarray(scenes.ego.length_m, np.float32), ego_width=np.asarray(scenes.ego.width_m, np.float32),
+        ego_rear_to_center=np.asarray(scenes.ego.rear_axle_to_center_m, np.float32),
+        future_time=np.asarray(time_s[:, future], np.float32),
+        agent_box=agent_box, agent_valid=agent_valid,
+        agent_type=np.asarray(agents.agent_type), agent_track_id=np.asarray(agents.track_id))
+
+
+def raster_geometry(config: SimulatorConfig) -> tuple[float, float, float]:
+    """(x origin, y origin, resolution) of the drivable raster: cell (row i, col j) centre is
+    (x0 + (j + 0.5) res, y0 + (i + 0.5) res)."""
+    index = config.map_index
+    return index.drivable_x_range_m[0], index.drivable_y_range_m[0], index.drivable_resolution_m
+
