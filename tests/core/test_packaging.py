@@ -1,0 +1,54 @@
+"""The installed wheel holds every subpackage (a hand-kept list in pyproject.toml once left out sim.av2)."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import tomllib
+import zipfile
+from pathlib import Path
+
+from tests.conftest import REPO_ROOT
+
+STAGE_FOLDERS = {"drivemrp": "drivemrp", "drivemrp.sim": "sim", "drivemrp.render": "render",
+                 "drivemrp.vlm": "vlm", "drivemrp.eval": "eval"}
+
+
+def _packages_on_disk() -> set[str]:
+    found = set()
+    for package, folder in STAGE_FOLDERS.items():
+        for init in (REPO_ROOT / folder).rglob("__init__.py"):
+            relative = init.parent.relative_to(REPO_ROOT / folder)
+            found.add(".".join([package, *relative.parts]))
+    return found
+
+
+def test_pyproject_lists_every_package_folder():
+    project = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())
+    listed = set(project["tool"]["setuptools"]["packages"])
+    assert listed == _packages_on_disk()
+    assert project["tool"]["setuptools"]["package-dir"] == STAGE_FOLDERS
+
+
+def test_built_wheel_imports_every_subpackage(tmp_path):
+    # Build from a copy: setuptools reuses an in-tree build/ folder, whose stale files would hide a missing package.
+    source = tmp_path / "source"
+    shutil.copytree(REPO_ROOT, source, ignore=shutil.ignore_patterns(".git", ".venv", "build", "runs", "*.egg-info",
+                                                                     "__pycache__", ".pytest_cache", ".hypothesis"))
+    wheels = tmp_path / "wheels"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "--quiet",
+                    "-w", str(wheels), str(source)], check=True, capture_output=True, cwd=tmp_path)
+    (wheel,) = wheels.glob("drivemrp-*.whl")
+    packages = _packages_on_disk()
+    with zipfile.ZipFile(wheel) as archive:
+        names = set(archive.namelist())
+        archive.extractall(tmp_path / "site")
+    for package in packages:
+        assert package.replace(".", "/") + "/__init__.py" in names, package
+    # Import from the unpacked wheel only: the repository is not on the path (cwd elsewhere, -I isolates).
+    script = ("import importlib, sys; sys.path.insert(0, sys.argv[1]); "
+              "[importlib.import_module(p) for p in sys.argv[2:]]; "
+              "import drivemrp; assert drivemrp.__file__.startswith(sys.argv[1]), drivemrp.__file__")
+    subprocess.run([sys.executable, "-I", "-c", script, str(tmp_path / "site"), *sorted(packages)], check=True,
+                   cwd=tmp_path)
