@@ -104,16 +104,29 @@ def _scene_paths(paths: list[Path]) -> list[Path]:
 def _cmd_scenes_validate(args) -> int:
     from drivemrp.sim.scene.files import read_scene_shard
 
-    total = 0
-    bad = 0
-    for path in _scene_paths(args.paths):
+    from drivemrp.sim.scene.files import scene_ids_of_files
+
+    total, bad, bad_scenes = 0, 0, 0
+    paths = _scene_paths(args.paths)
+    try:
+        scene_ids_of_files(paths)
+    except DriveMRPError as exc:
+        bad += 1
+        print(f"invalid: {exc}", file=sys.stderr)
+    for path in paths:
         try:
-            total += len(read_scene_shard(path))
+            shard = read_scene_shard(path)
         except DriveMRPError as exc:
             bad += 1
             print(f"invalid: {exc}", file=sys.stderr)
-    print(f"{total} valid scenes; {bad} invalid files")
-    return 1 if bad else 0
+            continue
+        total += len(shard)
+        for entry in shard.skipped:
+            bad_scenes += 1
+            print(f"invalid: {path}: scene {entry['index']} ({entry['scene_id']!r}): {entry['reason']}",
+                  file=sys.stderr)
+    print(f"{total} valid scenes; {bad_scenes} invalid scenes; {bad} invalid files")
+    return 1 if bad or bad_scenes else 0
 
 
 def _cmd_scenes_stats(args) -> int:

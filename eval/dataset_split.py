@@ -12,6 +12,8 @@ import dataclasses
 import json
 from pathlib import Path
 
+from drivemrp.dataset_format import (BEV_IMAGE, CAPTION_FILE, FRONT_VIEW_IMAGE, TRAJECTORY_FILE, iter_jsonl_records,
+                                     sample_folder, split_index_path)
 from drivemrp.errors import DriveMRPError
 from drivemrp.risk_labels import LABELS_IN_ORDER
 
@@ -26,33 +28,33 @@ class ReferenceSample:
 
     @property
     def images(self) -> list[Path]:
-        return [path for path in (self.folder / "bev.png", self.folder / "front_view.png") if path.exists()]
+        return [path for path in (self.folder / BEV_IMAGE, self.folder / FRONT_VIEW_IMAGE) if path.exists()]
 
 
 def read_split(data_dir: str | Path, split: str) -> list[ReferenceSample]:
     data_dir = Path(data_dir)
-    index = data_dir / f"{split}.jsonl"
+    try:
+        index = split_index_path(data_dir, split)
+    except ValueError as exc:
+        raise DriveMRPError(f"{data_dir}: {exc}") from None
     if not index.is_file():
         raise DriveMRPError(f"{index}: split index not found (expected one JSON object per sample with an 'id')")
     samples = []
-    for number, line in enumerate(index.read_text(encoding="utf-8").splitlines(), start=1):
-        if not line.strip():
-            continue
+    for number, record in iter_jsonl_records(index):
+        if "id" not in record:
+            raise DriveMRPError(f"{index}:{number}: expected a JSON object with an 'id'")
+        sample_id = record["id"]
+        folder = sample_folder(data_dir, split, sample_id, where=f"{index}:{number}")
         try:
-            sample_id = json.loads(line)["id"]
-        except (json.JSONDecodeError, KeyError, TypeError):
-            raise DriveMRPError(f"{index}:{number}: expected a JSON object with an 'id'") from None
-        folder = data_dir / split / str(sample_id)
-        try:
-            caption = (folder / "caption.txt").read_text(encoding="utf-8")
-            trajectory = json.loads((folder / "trajectory.json").read_text(encoding="utf-8"))
+            caption = (folder / CAPTION_FILE).read_text(encoding="utf-8")
+            trajectory = json.loads((folder / TRAJECTORY_FILE).read_text(encoding="utf-8"))
         except FileNotFoundError as exc:
             raise DriveMRPError(f"{exc.filename}: missing for sample '{sample_id}' listed in {index}") from None
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise DriveMRPError(f"{folder / 'trajectory.json'}: unreadable ({exc})") from None
+            raise DriveMRPError(f"{folder / TRAJECTORY_FILE}: unreadable ({exc})") from None
         label = trajectory.get("label")
         if label not in LABELS_IN_ORDER:
-            raise DriveMRPError(f"{folder / 'trajectory.json'}: field 'label' is {label!r}, expected one of "
+            raise DriveMRPError(f"{folder / TRAJECTORY_FILE}: field 'label' is {label!r}, expected one of "
                                 f"{', '.join(LABELS_IN_ORDER)}")
         samples.append(ReferenceSample(str(sample_id), caption, label, dict(trajectory.get("labels") or {}), folder))
     if not samples:

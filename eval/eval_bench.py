@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drivemrp.dataset_format import CAPTION_FILE
 from drivemrp.eval.baselines import write_predictions
 from drivemrp.eval.report import evaluate
 from drivemrp.eval.synthetic_split import caption_for, write_synthetic_split
@@ -34,7 +35,7 @@ def run_eval_bench(*, num_samples: int, as_json: bool) -> int:
         seconds = time.perf_counter() - start
         subset = records[:50]
         texts = [r["text"] for r in subset]
-        refs = [(Path(folder) / "test" / r["id"] / "caption.txt").read_text() for r in subset]
+        refs = [(Path(folder) / "test" / r["id"] / CAPTION_FILE).read_text() for r in subset]
         start = time.perf_counter()
         for prediction, reference in zip(texts, refs):
             bertscore_f1([prediction], [reference], batch_size=1)

@@ -105,30 +105,54 @@ def _markdown(report: dict, samples: list[ReferenceSample], out_dir: Path) -> st
              "Motion Risk Prediction: Accuracy | Recall | F1 |",
              "|---|---|---|---|---|---|---|---|"]
     for name, m in report["methods"].items():
-        lines.append(f"| {name} | {_fmt(m['rouge1'])} | {_fmt(m['rouge2'])} | {_fmt(m['rougeL'])} | "
+        lines.append(f"| {_md_text(name)} | {_fmt(m['rouge1'])} | {_fmt(m['rouge2'])} | {_fmt(m['rougeL'])} | "
                      f"{_fmt(m['bertscore'])} | {_fmt(m['accuracy'])} | {_fmt(m['macro_recall'])} | "
                      f"{_fmt(m['macro_f1'])} |")
     lines += ["", "All figures x100. Recall and F1 are macro averages over the five labels; an unparseable "
               "answer counts as wrong.", ""]
     for name, m in report["methods"].items():
-        lines += [f"## {name}", "", f"Predictions: `{m['file']}`" + (f" (model `{m['model']}`)" if m["model"] else ""),
+        lines += [f"## {_md_text(name)}", "", f"Predictions: {_md_code(m['file'])}"
+                  + (f" (model {_md_code(m['model'])})" if m["model"] else ""),
                   f"Unparseable answers: {m['unparsed']}", "", "| label | precision | recall | F1 | support |",
                   "|---|---|---|---|---|"]
         for label, c in m["per_class"].items():
             lines.append(f"| {label} | {c['precision']:.2f} | {c['recall']:.2f} | {c['f1']:.2f} | {c['support']} |")
-        lines += ["", f"![confusion matrix](confusion_{name}.png)", ""]
+        lines += ["", f"![confusion matrix]({_md_link(f'confusion_{name}.png')})", ""]
         worst = sorted(m["per_sample"], key=lambda r: (r["predicted"] == r["label"], r["rougeL"]))[:WORST_SAMPLES]
         lines += ["Worst samples (wrong label first, then lowest ROUGE-L):", ""]
         for row in worst:
             sample = by_id[row["id"]]
-            images = " ".join(f"![{p.name}]({os.path.relpath(p, out_dir)})" for p in sample.images)
-            lines.append(f"- `{row['id']}`: true {row['label']}, predicted {row['predicted'] or 'unparsed'}, "
+            images = " ".join(f"![{_md_text(p.name)}]({_md_link(os.path.relpath(p, out_dir))})" for p in sample.images)
+            lines.append(f"- {_md_code(row['id'])}: true {row['label']}, predicted {row['predicted'] or 'unparsed'}, "
                          f"ROUGE-L {100 * row['rougeL']:.1f} {images}")
         if m["problems"]:
-            lines += ["", "Problems found in the predictions:", ""] + [f"- {p}" for p in m["problems"]]
+            lines += ["", "Problems found in the predictions:", ""] + [f"- {_md_text(p)}" for p in m["problems"]]
         lines.append("")
     lines += ["![per-class F1](per_class_f1.png)", ""]
     return "\n".join(lines)
+
+
+_MARKDOWN_SPECIALS = set("\\`*_{}[]()<>#+-.!|~")
+
+
+def _md_text(text: object) -> str:
+    """Text from files (ids, model names, problems) as literal Markdown: every special character escaped, so a
+    crafted id cannot become a link or an image (a remote image would be fetched when the report is viewed)."""
+    flat = " ".join(str(text).split())
+    return "".join("\\" + c if c in _MARKDOWN_SPECIALS else c for c in flat)
+
+
+def _md_code(text: object) -> str:
+    """A code span that no backtick inside ``text`` can close early."""
+    flat = " ".join(str(text).split())
+    longest = max((len(run) for run in re.findall("`+", flat)), default=0)
+    fence = "`" * (longest + 1)
+    return f"{fence} {flat} {fence}" if longest else f"`{flat}`"
+
+
+def _md_link(path: str) -> str:
+    """A link target that may hold spaces (CommonMark's <...> form); < > and newlines cannot occur in it."""
+    return "<" + path.replace("<", "%3C").replace(">", "%3E").replace("\n", "%0A") + ">"
 
 
 def _plots(report: dict, out_dir: Path) -> None:

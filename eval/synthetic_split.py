@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drivemrp.dataset_format import CAPTION_FILE, TRAJECTORY_FILE, split_index_path
 from drivemrp.risk_labels import LABEL_WORDS, LABELS_IN_ORDER
 
 _ROADS = ["a straight two-way road with three lanes", "a curved one-way road with two lanes",
@@ -38,11 +39,11 @@ def write_synthetic_split(data_dir: str | Path, split: str, count: int, *, seed:
         sample_id = f"{split}-{i:06d}"
         folder = data_dir / split / sample_id
         folder.mkdir(parents=True, exist_ok=True)
-        (folder / "caption.txt").write_text(caption_for(label, rng), encoding="utf-8")
+        (folder / CAPTION_FILE).write_text(caption_for(label, rng), encoding="utf-8")
         flags = {name: name == label for name in LABELS_IN_ORDER}
-        (folder / "trajectory.json").write_text(json.dumps({"label": label, "labels": flags}), encoding="utf-8")
+        (folder / TRAJECTORY_FILE).write_text(json.dumps({"label": label, "labels": flags}), encoding="utf-8")
         rows.append((sample_id, label))
-    with (data_dir / f"{split}.jsonl").open("w", encoding="utf-8") as handle:
+    with split_index_path(data_dir, split).open("w", encoding="utf-8") as handle:
         for sample_id, _ in rows:
             handle.write(json.dumps({"id": sample_id}) + "\n")
     return rows

@@ -21,6 +21,7 @@ from pathlib import Path
 from drivemrp.atomic_io import atomic_write_text
 from drivemrp.render.captions import SECTIONS
 from drivemrp.risk_labels import LABEL_WORDS
+from drivemrp.safe_paths import check_safe_name
 from drivemrp.render.synth_config import CaptionLlmConfig
 
 _INSTRUCTION = ("Rewrite the following driving-risk analysis in fluent, varied English. Keep the three section "
@@ -43,8 +44,11 @@ class CaptionRewriter:
         self.endpoint = config.url.rstrip("/") + "/chat/completions"
         self.api_key = os.environ.get(config.api_key_env, "") if config.api_key_env else ""
 
+    def _cache_path(self, sample_id: str) -> Path:
+        return self.cache_dir / f"{check_safe_name(sample_id, what='sample id', where=str(self.cache_dir))}.json"
+
     def _cached(self, sample_id: str) -> str | None:
-        path = self.cache_dir / f"{sample_id}.json"
+        path = self._cache_path(sample_id)
         try:
             return json.loads(path.read_text(encoding="utf-8"))["caption"]
         except (OSError, ValueError, KeyError, TypeError):
@@ -76,6 +80,6 @@ class CaptionRewriter:
                     time.sleep(min(0.2 * 2 ** attempt, 2.0))
                 continue
             if keeps_sections_and_label(text, label):
-                atomic_write_text(self.cache_dir / f"{sample_id}.json", json.dumps({"id": sample_id, "caption": text}))
+                atomic_write_text(self._cache_path(sample_id), json.dumps({"id": sample_id, "caption": text}))
                 return text, "llm"
         return caption, "template-fallback"

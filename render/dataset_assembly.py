@@ -17,7 +17,7 @@ from drivemrp.atomic_io import atomic_directory, atomic_write_text
 from drivemrp.errors import DriveMRPError
 from drivemrp.render.dataset_layout import write_gallery, write_llamafactory, write_metadata, write_split_files
 from drivemrp.render.run_folder import RUN_FILE, load_unit, prepare_out_dir, unit_path
-from drivemrp.render.synth_config import SPLITS
+from drivemrp.dataset_format import SPLITS
 from drivemrp.risk_labels import LABELS_IN_ORDER
 
 ERRORS_FILE = "errors.jsonl"

@@ -24,7 +24,7 @@ import numpy as np
 from drivemrp.atomic_io import atomic_write_bytes, atomic_write_text
 from drivemrp.prompts import risk_prompt
 from drivemrp.risk_labels import LABEL_WORDS, LABELS_IN_ORDER
-from drivemrp.render.synth_config import SPLITS
+from drivemrp.dataset_format import GALLERY_IMAGE, LLAMAFACTORY_FOLDER, METADATA_FILE, SPLITS, split_index_path
 
 DATASET_FORMAT = "drivemrp-dataset"
 DATASET_VERSION = 1
@@ -49,12 +49,12 @@ def _jsonl(records) -> str:
 def write_split_files(out_dir: Path, summaries: list[dict]) -> None:
     for split in SPLITS:
         mine = [s for s in summaries if s["split"] == split]
-        atomic_write_text(out_dir / f"{split}.jsonl", _jsonl(conversation(s) for s in mine))
+        atomic_write_text(split_index_path(out_dir, split), _jsonl(conversation(s) for s in mine))
 
 
 def write_llamafactory(out_dir: Path, summaries: list[dict]) -> None:
     """ShareGPT-style files and ``dataset_info.json``; image paths relative to this folder's parent."""
-    folder = out_dir / "llamafactory"
+    folder = out_dir / LLAMAFACTORY_FOLDER
     info = {}
     for split in SPLITS:
         rows = [{"messages": [{"role": "user", "content": "<image>" * len(s["images"]) + prompt_for(len(s["images"]))},
@@ -89,7 +89,7 @@ def write_metadata(out_dir: Path, summaries: list[dict], *, config: dict, source
                 "thresholds": config["rules"], "synthesis": stats,
                 "errors": {"count": len(errors), "by_kind": dict(sorted(error_kinds.items()))},
                 "prompt": prompt_for(2), "config": config}
-    atomic_write_text(out_dir / "metadata.json", json.dumps(metadata, indent=2, sort_keys=True))
+    atomic_write_text(out_dir / METADATA_FILE, json.dumps(metadata, indent=2, sort_keys=True))
     return metadata
 
 
@@ -126,7 +126,7 @@ def write_gallery(out_dir: Path, summaries: list[dict], *, per_label: int = 2, t
         rows.append(np.hstack([label_tile] + tiles) if tiles else label_tile)
     width = max(r.shape[1] for r in rows)
     grid = np.vstack([np.pad(r, ((0, 4), (0, width - r.shape[1]), (0, 0))) for r in rows])
-    path = out_dir / "gallery.png"
+    path = out_dir / GALLERY_IMAGE
     ok, data = cv2.imencode(".png", grid)
     if ok:
         atomic_write_bytes(path, data.tobytes())

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from drivemrp.atomic_io import atomic_write_text, remove_stale_temp_dirs
 from drivemrp.errors import DriveMRPError
-from drivemrp.render.synth_config import SPLITS
+from drivemrp.dataset_format import SPLITS
 
 RUN_FILE = "run.json"
 UNITS_DIR = "units"

@@ -19,7 +19,7 @@ from collections import Counter
 import numpy as np
 
 from drivemrp.risk_labels import LABEL_NAMES, LABELS_IN_ORDER, RiskLabel
-from drivemrp.render.synth_config import SPLITS
+from drivemrp.dataset_format import SPLITS
 
 
 def label_quotas(num_samples: int, shares: dict[str, float]) -> dict[str, int]:

@@ -25,8 +25,9 @@ from drivemrp.render.front_view import compose_front_base, draw_trajectory_front
 from drivemrp.render.sample_record import sample_record, scene_facts
 from drivemrp.render.synth_config import SynthConfig
 from drivemrp.sim.scene.model import Scene, SceneMeta
+from drivemrp.dataset_format import (BEV_IMAGE, CAPTION_FILE, FRONT_VIEW_IMAGE, TRAJECTORY_FILE, plain_image_name,
+                                     sample_folder, sample_image_paths)
 
-SAMPLE_FILES = ("bev.png", "trajectory.json", "caption.txt")
 
 
 @dataclasses.dataclass
@@ -58,7 +59,7 @@ def init_worker(config: SynthConfig, out_dir: str) -> None:
 
 def _summary(sample_id: str, split: str, meta: SceneMeta, label: str, caption: str, front: bool,
              caption_source: str) -> dict:
-    images = [f"{split}/{sample_id}/bev.png"] + ([f"{split}/{sample_id}/front_view.png"] if front else [])
+    images = sample_image_paths(split, sample_id, front)
     return {"id": sample_id, "split": split, "label": label, "scene_id": meta.scene_id, "log_name": meta.log_name,
             "images": images, "caption": caption, "caption_source": caption_source}
 
@@ -66,10 +67,10 @@ def _summary(sample_id: str, split: str, meta: SceneMeta, label: str, caption: s
 def _read_back(folder: Path, sample_id: str, split: str, meta: SceneMeta) -> dict | None:
     """The summary of a sample folder written by an earlier run, or None when it is not whole."""
     try:
-        record = json.loads((folder / "trajectory.json").read_text(encoding="utf-8"))
-        caption = (folder / "caption.txt").read_text(encoding="utf-8")
+        record = json.loads((folder / TRAJECTORY_FILE).read_text(encoding="utf-8"))
+        caption = (folder / CAPTION_FILE).read_text(encoding="utf-8")
         front = record.get("front_view") is not None
-        if not (folder / "bev.png").is_file() or (front and not (folder / "front_view.png").is_file()):
+        if not (folder / BEV_IMAGE).is_file() or (front and not (folder / FRONT_VIEW_IMAGE).is_file()):
             return None
         return _summary(sample_id, split, meta, record["label"], caption, front,
                         record.get("caption_source", "template"))
@@ -92,7 +93,7 @@ def render_scene_task(task: SceneTask) -> list[dict]:
     scene, meta = task.scene, task.meta
     ego = scene.ego
     for sample_id, row in zip(task.sample_ids, task.rows):
-        folder = out_dir / task.split / sample_id
+        folder = sample_folder(out_dir, task.split, sample_id, where=f"scene {meta.scene_id}")
         if folder.is_dir():
             summary = _read_back(folder, sample_id, task.split, meta)
             if summary is not None:
@@ -121,21 +122,21 @@ def render_scene_task(task: SceneTask) -> list[dict]:
                                               ego_length_m=float(ego.length_m),
                                               rear_axle_to_center_m=float(ego.rear_axle_to_center_m))
             record = sample_record(sample_id, row, scene, meta, task.future_time_s, config.rules,
-                                   front_view="front_view.png" if front is not None else None)
+                                   front_view=FRONT_VIEW_IMAGE if front is not None else None)
             caption, source = template_caption(record, facts), "template"
             if _STATE.get("rewriter") is not None:
                 caption, source = _STATE["rewriter"].rewrite(sample_id, caption, record["label"])
             record["caption_source"] = source
             with atomic_directory(folder) as tmp:
-                (tmp / "bev.png").write_bytes(_png(bev, config.dataset.png_compression))
+                (tmp / BEV_IMAGE).write_bytes(_png(bev, config.dataset.png_compression))
                 if front is not None:
-                    (tmp / "front_view.png").write_bytes(_png(front, config.dataset.png_compression))
-                (tmp / "trajectory.json").write_text(json.dumps(record, indent=1, sort_keys=True), encoding="utf-8")
-                (tmp / "caption.txt").write_text(caption, encoding="utf-8")
+                    (tmp / FRONT_VIEW_IMAGE).write_bytes(_png(front, config.dataset.png_compression))
+                (tmp / TRAJECTORY_FILE).write_text(json.dumps(record, indent=1, sort_keys=True), encoding="utf-8")
+                (tmp / CAPTION_FILE).write_text(caption, encoding="utf-8")
                 if config.dataset.write_plain_images:
-                    (tmp / "bev_plain.png").write_bytes(_png(bev_base, config.dataset.png_compression))
+                    (tmp / plain_image_name(BEV_IMAGE)).write_bytes(_png(bev_base, config.dataset.png_compression))
                     if front is not None:
-                        (tmp / "front_view_plain.png").write_bytes(
+                        (tmp / plain_image_name(FRONT_VIEW_IMAGE)).write_bytes(
                             _png(compose_front_base(front_base), config.dataset.png_compression))
             results.append(_summary(sample_id, task.split, meta, record["label"], caption, front is not None, source))
         except (ValueError, RuntimeError, OSError, KeyError) as exc:

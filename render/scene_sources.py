@@ -10,17 +10,16 @@ scenes, which is what makes resume and sharding exact.
 from __future__ import annotations
 
 import json
-import zipfile
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
-from drivemrp.errors import DriveMRPError, SceneFileError
+from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.procedural.config import ProceduralSceneConfig
 from drivemrp.sim.sources.procedural.generator import generate_scene
 from drivemrp.sim.scene.model import Scene, SceneMeta
-from drivemrp.sim.scene.files import HEADER_KEY, _parse_header, list_scene_files, read_scene_shard
+from drivemrp.sim.scene.files import list_scene_files, read_scene_shard, scene_ids_of_files
 
 
 class ProceduralSource:
@@ -57,7 +56,7 @@ class FolderSource:
         self.files = list_scene_files(self.folder)
         if not self.files:
             raise DriveMRPError(f"{self.folder}: no scene files (*.npz)")
-        self.counts = [self._count(path) for path in self.files]
+        self.counts = [len(ids) for ids in scene_ids_of_files(self.files)]  # refuses ids shared by two files
         self.offsets = np.cumsum([0] + self.counts)
         self.image_root = Path(image_root) if image_root else self._manifest_image_root() or self.folder
         self._cached: tuple[int, object] | None = None
@@ -69,14 +68,6 @@ class FolderSource:
         except (OSError, ValueError, AttributeError):
             return None
         return Path(root) if root else None
-
-    @staticmethod
-    def _count(path: Path) -> int:
-        try:
-            with np.load(path, allow_pickle=False) as archive:
-                return int(_parse_header(archive[HEADER_KEY], str(path))["num_scenes"])
-        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
-            raise SceneFileError(f"{path}: unreadable scene file ({type(exc).__name__}: {exc})") from None
 
     @property
     def num_scenes(self) -> int:
@@ -91,7 +82,7 @@ class FolderSource:
         file_index = int(np.searchsorted(self.offsets, index, side="right") - 1)
         if self._cached is None or self._cached[0] != file_index:
             self._cached = (file_index, read_scene_shard(self.files[file_index]))
-        return self._cached[1].scene(index - int(self.offsets[file_index]))
+        return self._cached[1].scene_at_file_index(index - int(self.offsets[file_index]))
 
     def describe(self) -> dict:
         return {"source": "scenes", "folder": str(self.folder), "files": [p.name for p in self.files],

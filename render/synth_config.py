@@ -12,7 +12,6 @@ from drivemrp.sim.sources.procedural.config import ProceduralSceneConfig
 from drivemrp.sim.rules.config import RulesConfig
 from drivemrp.sim.synthesis.config import CategoryConfig, SimulatorConfig
 
-SPLITS = ("train", "val", "test")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -29,6 +29,8 @@ import numpy as np
 from drivemrp.atomic_io import atomic_write_text
 from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError
+from drivemrp.safe_paths import UnsafePathError, resolve_inside
+from drivemrp.sim.scene.files import SceneSkippedError
 from drivemrp.render.dataset_assembly import assemble_dataset
 from drivemrp.render.run_folder import load_unit, prepare_out_dir, unit_path
 from drivemrp.render.sample_selection import (label_quotas, sample_id, select_scene_samples, split_for_log,
@@ -90,12 +92,21 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
         for index in chunk:
             try:
                 scene, meta = source.scene(index)
+            except SceneSkippedError as exc:
+                unit.errors.append({"scene_index": int(index), "reason": "scene invalid", "error": str(exc)})
+                continue
             except (DriveMRPError, ValueError, OSError) as exc:
                 unit.errors.append({"scene_index": int(index), "reason": "scene unreadable", "error": str(exc)})
                 continue
             front, image_path = bool(np.asarray(scene.camera.present)), None
             if front and meta.camera_image_path:
-                candidate = Path(source.image_root or ".") / meta.camera_image_path
+                root = Path(source.image_root or ".")
+                try:  # the scene file's path may not leave the image root
+                    candidate = resolve_inside(root, meta.camera_image_path, what="camera_image_path",
+                                               where=f"scene {meta.scene_id}")
+                except UnsafePathError as exc:
+                    unit.errors.append({"scene_id": meta.scene_id, "reason": "scene invalid", "error": str(exc)})
+                    continue
                 if candidate.is_file():
                     image_path = str(candidate)
                 elif ds.missing_camera_image == "skip":

@@ -17,6 +17,8 @@ from pathlib import Path
 from typing import Literal
 
 from drivemrp.config import setting
+from drivemrp.dataset_format import (BEV_IMAGE, FRONT_VIEW_IMAGE, TRAJECTORY_FILE, dataset_file, iter_jsonl_records,
+                                     plain_image_name, sample_folder, split_index_path)
 from drivemrp.errors import DriveMRPError
 from drivemrp.prompts import risk_prompt
 
@@ -37,11 +39,11 @@ class InputConfig:
 
 def _waypoints_text(folder: Path, every: int) -> str:
     try:
-        record = json.loads((folder / "trajectory.json").read_text(encoding="utf-8"))
+        record = json.loads((folder / TRAJECTORY_FILE).read_text(encoding="utf-8"))
         trajectory = record["trajectory"]
         points = zip(trajectory["t_s"], trajectory["waypoints_m"], trajectory["speed_mps"])
     except (OSError, ValueError, KeyError) as exc:
-        raise DriveMRPError(f"{folder / 'trajectory.json'}: cannot read the waypoints ({exc})") from None
+        raise DriveMRPError(f"{folder / TRAJECTORY_FILE}: cannot read the waypoints ({exc})") from None
     rows = [f"({t:.1f}, {xy[0]:.1f}, {xy[1]:.1f}, {v:.1f})" for k, (t, xy, v) in enumerate(points)
             if (k + 1) % every == 0]
     return ", ".join(rows)
@@ -49,17 +51,24 @@ def _waypoints_text(folder: Path, every: int) -> str:
 
 def _pick_images(data_dir: Path, images: list[str], inputs: InputConfig, where: str) -> tuple[list[str], bool]:
     """The image paths to feed and whether a front view is among them."""
-    bev = [p for p in images if p.endswith("bev.png")]
-    front = [p for p in images if p.endswith("front_view.png")]
+    if not isinstance(images, list) or not all(isinstance(p, str) for p in images):
+        raise DriveMRPError(f"{where}: 'images' must be a list of paths relative to {data_dir}")
+    bev = [p for p in images if p.endswith("/" + BEV_IMAGE)]
+    front = [p for p in images if p.endswith("/" + FRONT_VIEW_IMAGE)]
     chosen = (bev if inputs.bev else []) + (front if inputs.front_view else [])
     if inputs.trajectory == "waypoints":
-        chosen = [p.replace(".png", "_plain.png") for p in chosen]
+        chosen = [p.removesuffix(name) + plain_image_name(name) for p in chosen
+                  for name in (BEV_IMAGE, FRONT_VIEW_IMAGE) if p.endswith("/" + name)]
+    resolved = []
     for path in chosen:
-        if not (data_dir / path).is_file():
+        # Absolute paths and ../ are refused: a split file may only point at images of its own dataset.
+        full = dataset_file(data_dir, path, what="image", where=where)
+        if not full.is_file():
             hint = (" (trajectory-free images: make the dataset with 'drivemrp synth --set "
-                    "dataset.write_plain_images=true')" if path.endswith("_plain.png") else "")
+                    "dataset.write_plain_images=true')" if inputs.trajectory == "waypoints" else "")
             raise DriveMRPError(f"{where}: image {path} not found under {data_dir}{hint}")
-    return [str(data_dir / p) for p in chosen], bool(front and inputs.front_view)
+        resolved.append(str(full))
+    return resolved, bool(front and inputs.front_view)
 
 
 def read_split_rows(data_dir: str | Path, split: str, inputs: InputConfig, *, with_answer: bool = True,
@@ -68,30 +77,31 @@ def read_split_rows(data_dir: str | Path, split: str, inputs: InputConfig, *, wi
     data_dir = Path(data_dir)
     if not data_dir.is_dir():
         raise DriveMRPError(f"{data_dir}: dataset folder not found (make one with 'drivemrp synth')")
-    path = data_dir / f"{split}.jsonl"
+    try:
+        path = split_index_path(data_dir, split)
+    except ValueError as exc:
+        raise DriveMRPError(f"{data_dir}: {exc}") from None
     if not path.is_file():
         raise DriveMRPError(f"{path}: split file not found")
     rows = []
-    with path.open(encoding="utf-8") as handle:
-        for number, line in enumerate(handle, 1):
-            if max_samples is not None and len(rows) >= max_samples:
-                break
-            where = f"{path}:{number}"
-            try:
-                record = json.loads(line)
-                sample_id, images, messages = record["id"], record["images"], record["messages"]
-                caption = messages[1]["content"][0]["text"]
-            except (ValueError, KeyError, IndexError, TypeError) as exc:
-                raise DriveMRPError(f"{where}: not a DriveMRP dataset record ({type(exc).__name__}: {exc})") from None
-            chosen, has_front = _pick_images(data_dir, images, inputs, where)
-            waypoints = (_waypoints_text(data_dir / split / sample_id, inputs.waypoint_every)
-                         if inputs.trajectory == "waypoints" else None)
-            prompt = risk_prompt(bev=inputs.bev, front_view=has_front, waypoints_text=waypoints)
-            user = [{"type": "image"} for _ in chosen] + [{"type": "text", "text": prompt}]
-            conversation = [{"role": "user", "content": user}]
-            if with_answer:
-                conversation.append({"role": "assistant", "content": [{"type": "text", "text": caption}]})
-            rows.append({"id": sample_id, "label": record.get("label"), "images": chosen, "messages": conversation})
+    for number, record in iter_jsonl_records(path):
+        if max_samples is not None and len(rows) >= max_samples:
+            break
+        where = f"{path}:{number}"
+        try:
+            sample_id, images, messages = record["id"], record["images"], record["messages"]
+            caption = messages[1]["content"][0]["text"]
+        except (ValueError, KeyError, IndexError, TypeError) as exc:
+            raise DriveMRPError(f"{where}: not a DriveMRP dataset record ({type(exc).__name__}: {exc})") from None
+        folder = sample_folder(data_dir, split, sample_id, where=where)
+        chosen, has_front = _pick_images(data_dir, images, inputs, where)
+        waypoints = (_waypoints_text(folder, inputs.waypoint_every) if inputs.trajectory == "waypoints" else None)
+        prompt = risk_prompt(bev=inputs.bev, front_view=has_front, waypoints_text=waypoints)
+        user = [{"type": "image"} for _ in chosen] + [{"type": "text", "text": prompt}]
+        conversation = [{"role": "user", "content": user}]
+        if with_answer:
+            conversation.append({"role": "assistant", "content": [{"type": "text", "text": caption}]})
+        rows.append({"id": sample_id, "label": record.get("label"), "images": chosen, "messages": conversation})
     return rows
 
 

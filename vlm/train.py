@@ -21,6 +21,7 @@ import sys
 from pathlib import Path
 
 from drivemrp.config import config_to_dict, load_config
+from drivemrp.dataset_format import split_index_path
 from drivemrp.errors import DriveMRPError
 from drivemrp.vlm.inputs import load_split_dataset
 from drivemrp.vlm.processors import load_model, load_processor
@@ -71,7 +72,7 @@ def build_trainer(config: TrainConfig, *, use_cpu: bool | None = None, callbacks
                                max_samples=config.max_train_samples or None)
     evaluation = None
     if config.eval_split:
-        path = Path(config.data) / f"{config.eval_split}.jsonl"
+        path = split_index_path(config.data, config.eval_split)
         if path.is_file() and path.stat().st_size:
             evaluation = load_split_dataset(config.data, config.eval_split, config.inputs,
                                             max_samples=config.max_eval_samples or None)

@@ -20,6 +20,7 @@ import numpy as np
 
 from drivemrp.atomic_io import atomic_write_bytes
 from drivemrp.errors import SceneFileError, SceneValidationError
+from drivemrp.safe_paths import SAFE_NAME_RULE, is_safe_name, is_safe_relative_path
 from drivemrp.sim.scene.model import (KIND_DTYPES, Scene, SceneMeta, index_scene, iter_field_specs, scene_from_flat,
                                 scene_to_flat)
 
@@ -33,21 +34,48 @@ _ADDED_LATER = {"ego.future_x_m": 2, "ego.future_y_m": 2, "ego.future_heading_ra
 HEADER_KEY = "__header__"
 
 
+class SceneSkippedError(SceneFileError):
+    """One scene of a readable file was skipped (its reason is in the message and in ``SceneShard.skipped``)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class SceneShard:
-    """The contents of one scene file: a batch of N scenes and their metas."""
+    """The contents of one scene file: the N sound scenes of it and their metas.
+
+    A scene that breaks the contract (a NaN pose, an unsafe id, a duplicate id ...) is left out and listed in
+    ``skipped`` with its index in the file and the reason; the rest of the file is kept.
+    """
 
     scenes: Scene                 # batch shape (N,)
     metas: tuple[SceneMeta, ...]
     path: str
+    file_indices: tuple[int, ...] = ()   # per kept scene, its index in the file (default: 0..N-1)
+    skipped: tuple[dict, ...] = ()       # {"index", "scene_id", "reason"} per scene left out
 
     def __len__(self) -> int:
         return len(self.metas)
 
+    @property
+    def num_in_file(self) -> int:
+        return len(self.metas) + len(self.skipped)
+
     def scene(self, index: int) -> tuple[Scene, SceneMeta]:
-        if not -len(self) <= index < len(self):
-            raise SceneFileError(f"{self.path}: scene index {index} out of range (the file holds {len(self)})")
+        if not 0 <= index < len(self):
+            raise SceneFileError(f"{self.path}: scene index {index} out of range (the file holds {len(self)} "
+                                 f"sound scenes; indices start at 0)")
         return index_scene(self.scenes, index), self.metas[index]
+
+    def scene_at_file_index(self, file_index: int) -> tuple[Scene, SceneMeta]:
+        """Scene number ``file_index`` as stored in the file; :class:`SceneSkippedError` if it was left out."""
+        indices = self.file_indices or tuple(range(len(self)))
+        if file_index in indices:
+            return self.scene(indices.index(file_index))
+        for entry in self.skipped:
+            if entry["index"] == file_index:
+                raise SceneSkippedError(f"{self.path}: scene {file_index} ({entry['scene_id']!r}) skipped: "
+                                        f"{entry['reason']}")
+        raise SceneFileError(f"{self.path}: scene index {file_index} out of range (the file holds "
+                             f"{self.num_in_file})")
 
 
 def write_scene_shard(path: str | Path, scenes: Scene, metas: Sequence[SceneMeta], *,
@@ -130,12 +158,68 @@ def read_scene_shard(path: str | Path, *, validate: bool = True) -> SceneShard:
     except (TypeError, ValueError) as exc:
         raise SceneFileError(f"{label}: bad scene meta in the header ({exc})") from None
     scenes = scene_from_flat(flat)
+    reasons = meta_problems(metas)
     if validate:
         try:
             scenes.validate(source=label)
-        except SceneValidationError as exc:
-            raise SceneFileError(str(exc)) from None
-    return SceneShard(scenes=scenes, metas=metas, path=label)
+        except SceneValidationError:
+            # One broken scene must not cost the file: validate scene by scene, keep the sound ones.
+            for k in range(len(metas)):
+                if k not in reasons:
+                    try:
+                        index_scene(scenes, k).validate(source=f"{label} scene {k} ({metas[k].scene_id})")
+                    except SceneValidationError as exc:
+                        reasons[k] = f"scene field '{exc.field}': {exc.problem}"
+    if not reasons:
+        return SceneShard(scenes=scenes, metas=metas, path=label, file_indices=tuple(range(len(metas))))
+    keep = [k for k in range(len(metas)) if k not in reasons]
+    first = min(reasons)
+    if not keep:
+        raise SceneFileError(f"{label}: no sound scene in the file (scene {first}, {metas[first].scene_id!r}: "
+                             f"{reasons[first]})")
+    skipped = tuple({"index": k, "scene_id": metas[k].scene_id, "reason": reasons[k]} for k in sorted(reasons))
+    return SceneShard(scenes=index_scene(scenes, np.asarray(keep)), metas=tuple(metas[k] for k in keep),
+                      path=label, file_indices=tuple(keep), skipped=skipped)
+
+
+def meta_problems(metas: Sequence[SceneMeta]) -> dict[int, str]:
+    """Per scene index, why its meta cannot be used: an id that is not a safe name (ids become folder names),
+    an id seen earlier in the same file, a camera image path that is absolute or climbs out with ``..``."""
+    problems: dict[int, str] = {}
+    first_index: dict[str, int] = {}
+    for k, meta in enumerate(metas):
+        if not is_safe_name(meta.scene_id):
+            problems[k] = f"scene_id {meta.scene_id!r} is not a safe name (expected {SAFE_NAME_RULE})"
+        elif meta.scene_id in first_index:
+            problems[k] = f"duplicate scene_id {meta.scene_id!r} (also scene {first_index[meta.scene_id]})"
+        elif meta.camera_image_path is not None and not is_safe_relative_path(meta.camera_image_path):
+            problems[k] = (f"camera_image_path {meta.camera_image_path!r} must be relative to the image root, "
+                           f"without '..'")
+        first_index.setdefault(meta.scene_id, k)
+    return problems
+
+
+def scene_ids_of_files(files: Sequence[Path]) -> list[list[str]]:
+    """The scene ids each file's header lists (no arrays read), refusing an id that two files share: a folder
+    is one id space (sample folders are named after scene ids). Typical cause: two exports of one log."""
+    owner: dict[str, Path] = {}
+    ids_per_file = []
+    for path in files:
+        try:
+            with np.load(path, allow_pickle=False) as archive:
+                if HEADER_KEY not in archive.files:
+                    raise SceneFileError(f"{path}: not a DriveMRP scene file (no '{HEADER_KEY}' entry)")
+                header = _parse_header(archive[HEADER_KEY], str(path))
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise SceneFileError(f"{path}: unreadable scene file ({type(exc).__name__}: {exc})") from None
+        ids = [str(m.get("scene_id")) if isinstance(m, dict) else "" for m in header["scenes"]]
+        for scene_id in dict.fromkeys(ids):
+            if scene_id in owner:
+                raise SceneFileError(f"{path}: scene_id {scene_id!r} is also in {owner[scene_id]}; scene ids must "
+                                     f"be unique across a folder (two exports of the same log in one folder?)")
+            owner[scene_id] = path
+        ids_per_file.append(ids)
+    return ids_per_file
 
 
 def _parse_header(raw: np.ndarray, label: str) -> dict:

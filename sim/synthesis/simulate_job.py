@@ -18,7 +18,7 @@ from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.rules.config import RulesConfig
 from drivemrp.sim.scene.model import index_scene
-from drivemrp.sim.scene.files import list_scene_files, read_scene_shard
+from drivemrp.sim.scene.files import list_scene_files, read_scene_shard, scene_ids_of_files
 from drivemrp.sim.synthesis.batch_files import read_synth_batch, write_synth_batch
 from drivemrp.sim.synthesis.kernel import SynthBatch, synthesize
 from drivemrp.sim.synthesis.config import SimulatorConfig
@@ -62,6 +62,7 @@ def simulate_folder(scene_dir: str | Path, out_dir: str | Path, config: Simulato
     files = list_scene_files(scene_dir)
     if not files:
         raise DriveMRPError(f"{scene_dir}: no scene files (*.npz); make some with 'drivemrp scenes generate'")
+    scene_ids_of_files(files)  # one id space per folder: refuse ids that two files share
     from tqdm import tqdm
 
     all_stats, kept_files, errors = [], 0, []
@@ -83,6 +84,9 @@ def simulate_folder(scene_dir: str | Path, out_dir: str | Path, config: Simulato
                 errors.append({"file": str(path), "error": str(exc)})
                 bar.update(1)
                 continue
+            for entry in shard.skipped:
+                errors.append({"file": str(path), "scene_id": entry["scene_id"], "reason": "scene invalid",
+                               "error": entry["reason"]})
             parts = []
             for first in range(0, len(shard), scenes_per_batch):
                 chunk = slice(first, min(first + scenes_per_batch, len(shard)))
@@ -90,6 +94,10 @@ def simulate_folder(scene_dir: str | Path, out_dir: str | Path, config: Simulato
                 parts.append(synthesize(index_scene(shard.scenes, chunk), config, rules, seed=seed, scene_ids=ids,
                                         devices=devices, pad_to=scenes_per_batch))
             batch = _merge(parts)
+            if shard.skipped:
+                skipped = Counter(batch.stats.get("scenes_skipped", {}))
+                skipped["invalid_scene"] += len(shard.skipped)
+                batch.stats["scenes_skipped"] = dict(skipped)
             write_synth_batch(target, batch, extra_header={"scene_file": path.name, "seed": seed,
                                                            "simulator_config": config_to_dict(config),
                                                            "rules": config_to_dict(rules)})
@@ -100,7 +108,7 @@ def simulate_folder(scene_dir: str | Path, out_dir: str | Path, config: Simulato
             for error in errors:
                 handle.write(json.dumps(error) + "\n")
     stats = _add_stats(all_stats) if all_stats else {"scenes": 0}
-    stats.update(files=len(files), files_kept=kept_files, files_failed=len(errors),
+    stats.update(files=len(files), files_kept=kept_files, files_failed=sum(1 for e in errors if "scene_id" not in e),
                  seconds=round(time.perf_counter() - start, 2))
     atomic_write_text(out_dir / "synth_stats.json", json.dumps(stats, indent=2, sort_keys=True))
     return stats

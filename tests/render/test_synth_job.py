@@ -15,7 +15,8 @@ from drivemrp.config import load_config
 from drivemrp.errors import ConfigError, DriveMRPError
 from drivemrp.render.sample_selection import label_quotas, select_scene_samples, split_for_log, unit_quotas
 from drivemrp.render.scene_sources import FolderSource, ProceduralSource
-from drivemrp.render.synth_config import SPLITS, SynthConfig
+from drivemrp.dataset_format import SPLITS
+from drivemrp.render.synth_config import SynthConfig
 from drivemrp.render.dataset_assembly import merge_datasets
 from drivemrp.render.synth_job import run_synth
 from drivemrp.risk_labels import LABELS_IN_ORDER
