@@ -170,7 +170,7 @@ def _cmd_bench_scenes(args) -> int:
 
 
 def _cmd_simulate(args) -> int:
-    from drivemrp.sim.synthesis.simulate_job import simulate_folder, summary_lines
+    from drivemrp.sim.synthesis.simulate_job import exit_code, simulate_folder, summary_lines
     from drivemrp.sim.synthesis.config import load_simulator_configs
 
     config, rules = load_simulator_configs(config_file(args.config, REPO_CONFIGS / "sim.yaml"),
@@ -184,7 +184,7 @@ def _cmd_simulate(args) -> int:
                             scenes_per_batch=args.scenes_per_batch, devices=devices, progress=not args.no_progress)
     for line in summary_lines(stats):
         print(line)
-    return 0
+    return exit_code(stats)
 
 
 def _cmd_eval(args) -> int:

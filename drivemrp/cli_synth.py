@@ -58,7 +58,7 @@ def _cmd_synth(args) -> int:
         print(line)
     where = "" if summary["complete"] else " (one shard: join the shards with 'drivemrp dataset merge')"
     print(f"dataset: {args.out}{where}; pictures of each label: {Path(args.out) / 'gallery.png'}")
-    return 0
+    return 0 if summary["num_samples"] else 1
 
 
 def _cmd_dataset_merge(args) -> int:

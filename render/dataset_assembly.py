@@ -17,7 +17,7 @@ from drivemrp.atomic_io import atomic_directory, atomic_write_text
 from drivemrp.errors import DriveMRPError
 from drivemrp.render.dataset_layout import write_gallery, write_llamafactory, write_metadata, write_split_files
 from drivemrp.render.run_folder import RUN_FILE, load_unit, prepare_out_dir, unit_path
-from drivemrp.dataset_format import SPLITS
+from drivemrp.dataset_format import SPLITS, sample_folder
 from drivemrp.risk_labels import LABELS_IN_ORDER
 
 ERRORS_FILE = "errors.jsonl"
@@ -52,7 +52,8 @@ def assemble_dataset(out_dir: Path, records: list[dict], run: dict, *, complete:
     write_gallery(out_dir, samples)
     return {"num_samples": len(samples), "counts": metadata["counts"], "dropped": stats["dropped"],
             "shortfall": stats["shortfall"], "errors": len(errors), "complete": complete,
-            "selection_rejected": stats["selection_rejected"], "scenes_used": stats["scenes_used"]}
+            "selection_rejected": stats["selection_rejected"], "scenes_used": stats["scenes_used"],
+            "caption_sources": metadata["caption_sources"]}
 
 
 def merge_datasets(out_dir: str | Path, shard_dirs: list[str | Path]) -> dict:
@@ -86,8 +87,9 @@ def merge_datasets(out_dir: str | Path, shard_dirs: list[str | Path]) -> dict:
         # Hard links where the shard sits on the same file system, copies elsewhere; each folder whole or absent.
         link = same_device.setdefault(folder, os.stat(folder).st_dev == os.stat(out_dir).st_dev)
         for sample in record["samples"]:
-            source = folder / sample["split"] / sample["id"]
-            target = out_dir / sample["split"] / sample["id"]
+            where = str(unit_path(folder, u))
+            source = sample_folder(folder, sample["split"], sample["id"], where=where)
+            target = sample_folder(out_dir, sample["split"], sample["id"], where=where)
             if source.resolve() != target.resolve() and not target.exists():
                 with atomic_directory(target) as tmp:
                     for item in source.iterdir():
@@ -112,6 +114,14 @@ def summary_lines(summary: dict) -> list[str]:
         lines.append("short of the quota (the units ran out of scenes): " +
                      ", ".join(f"{k} {v}" for k, v in summary["shortfall"].items()))
     lines.append(f"scenes used: {summary['scenes_used']}; errors logged: {summary['errors']} (errors.jsonl)")
+    sources = summary.get("caption_sources", {})
+    fallbacks = sources.get("template-fallback", 0)
+    if fallbacks:
+        rewritten = sources.get("llm", 0) + sources.get("llm-cache", 0)
+        lines.append(f"caption LLM: {fallbacks} of {fallbacks + rewritten} captions fell back to the template"
+                     + (" (every one: is the endpoint reachable?)" if not rewritten else ""))
+    if not summary["num_samples"]:
+        lines.append("nothing written: no sample could be made (see errors.jsonl)")
     if "seconds" in summary:
         lines.append(f"{summary['samples_written_now']} samples written in {summary['seconds']} s "
                      f"({summary['samples_per_s']} samples/s)")

@@ -12,7 +12,8 @@ from pathlib import Path
 
 from drivemrp.atomic_io import atomic_write_text, remove_stale_temp_dirs
 from drivemrp.errors import DriveMRPError
-from drivemrp.dataset_format import SPLITS
+from drivemrp.dataset_format import SPLITS, TRAJECTORY_FILE, sample_folder
+from drivemrp.run_contract import describe_keys, differing_keys
 
 RUN_FILE = "run.json"
 UNITS_DIR = "units"
@@ -27,7 +28,22 @@ def load_unit(out_dir: Path, unit: int, fingerprint: str) -> dict | None:
         record = json.loads(unit_path(out_dir, unit).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    return record if record.get("fingerprint") == fingerprint and record.get("unit") == unit else None
+    if record.get("fingerprint") != fingerprint or record.get("unit") != unit:
+        return None
+    return record if unit_is_on_disk(out_dir, record) else None
+
+
+def _decisive(run: dict) -> dict:
+    """What the fingerprint covers: the config without the worker count, and the source."""
+    config = {k: v for k, v in (run.get("config") or {}).items() if k != "workers"}
+    return {"config": config, "source": run.get("source"), "code_version": run.get("code_version")}
+
+
+def unit_is_on_disk(out_dir: Path, record: dict) -> bool:
+    """Every sample folder the unit record lists is still there (one deleted by hand is made again)."""
+    where = str(unit_path(out_dir, record["unit"]))
+    return all((sample_folder(out_dir, s["split"], s["id"], where=where) / TRAJECTORY_FILE).is_file()
+               for s in record["samples"])
 
 
 def prepare_out_dir(out_dir: Path, run: dict) -> None:
@@ -45,9 +61,9 @@ def prepare_out_dir(out_dir: Path, run: dict) -> None:
         except (OSError, ValueError) as exc:
             raise DriveMRPError(f"{path}: unreadable ({exc}); remove it or use another --out") from None
         if existing.get("fingerprint") != run["fingerprint"]:
-            changed = sorted(k for k in run["config"] if existing.get("config", {}).get(k) != run["config"][k])
+            changed = differing_keys(_decisive(existing), _decisive(run))
             raise DriveMRPError(f"{out_dir}: holds a dataset of another config or source (differs in: "
-                                f"{', '.join(changed) or 'source'}); use another --out")
+                                f"{describe_keys(changed) or 'code version'}); use another --out")
         if (existing.get("shard_index"), existing.get("num_shards")) != (run["shard_index"], run["num_shards"]):
             raise DriveMRPError(f"{out_dir}: holds shard {existing.get('shard_index')}/{existing.get('num_shards')}, "
                                 f"not {run['shard_index']}/{run['num_shards']}; use another --out")

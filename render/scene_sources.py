@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from drivemrp.errors import DriveMRPError
+from drivemrp.run_contract import files_digest
 from drivemrp.sim.sources.procedural.config import ProceduralSceneConfig
 from drivemrp.sim.sources.procedural.generator import generate_scene
 from drivemrp.sim.scene.model import Scene, SceneMeta
@@ -60,6 +61,7 @@ class FolderSource:
         self.offsets = np.cumsum([0] + self.counts)
         self.image_root = Path(image_root) if image_root else self._manifest_image_root() or self.folder
         self._cached: tuple[int, object] | None = None
+        self._digests: dict[str, str] | None = None
 
     def _manifest_image_root(self) -> Path | None:
         """The image root an exporter recorded (e.g. nuPlan's sensor_blobs), if any."""
@@ -85,5 +87,7 @@ class FolderSource:
         return self._cached[1].scene_at_file_index(index - int(self.offsets[file_index]))
 
     def describe(self) -> dict:
-        return {"source": "scenes", "folder": str(self.folder), "files": [p.name for p in self.files],
-                "num_scenes": self.num_scenes}
+        # Content digests, not just names: a scene file rewritten in place makes another dataset.
+        if self._digests is None:
+            self._digests = files_digest(self.files)
+        return {"source": "scenes", "folder": str(self.folder), "files": self._digests, "num_scenes": self.num_scenes}

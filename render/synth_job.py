@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drivemrp import __version__
 from drivemrp.atomic_io import atomic_write_text
 from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError
@@ -45,7 +46,7 @@ from drivemrp.sim.synthesis.kernel import collect, run_kernel, scene_keys
 def config_fingerprint(config: SynthConfig, source: dict) -> str:
     """What decides the dataset's bytes: the config (without the worker count) and the source."""
     data = config_to_dict(dataclasses.replace(config, workers=0))
-    return hashlib.sha256(json.dumps([data, source], sort_keys=True).encode("utf-8")).hexdigest()[:16]
+    return hashlib.sha256(json.dumps([data, source, __version__], sort_keys=True).encode("utf-8")).hexdigest()[:16]
 
 
 @dataclasses.dataclass
@@ -202,7 +203,7 @@ def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: 
     source_desc = source.describe()
     fingerprint = config_fingerprint(config, source_desc)
     run = {"fingerprint": fingerprint, "config": config_to_dict(config), "source": source_desc,
-           "shard_index": shard_index, "num_shards": num_shards}
+           "shard_index": shard_index, "num_shards": num_shards, "code_version": __version__}
     prepare_out_dir(out_dir, run)
     quotas = label_quotas(ds.num_samples, ds.label_shares())
     my_units = [u for u in range(ds.work_units) if u % num_shards == shard_index]

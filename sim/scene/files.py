@@ -121,10 +121,17 @@ def _older_file_shape(archive, name: str) -> tuple[int, ...]:
     return archive["road_map.drivable_valid"].shape[:2]
 
 
+def _check_zip(path: Path) -> None:
+    """A scene file is a zip (.npz); anything else gets this message, not NumPy's advice to allow pickles."""
+    if Path(path).is_file() and not zipfile.is_zipfile(path):
+        raise SceneFileError(f"{path}: not a scene file (.npz is a zip archive; this file has no zip header)")
+
+
 def read_scene_shard(path: str | Path, *, validate: bool = True) -> SceneShard:
     """Read a scene file; every problem is a one-line :class:`SceneFileError` naming the file."""
     path = Path(path)
     label = str(path)
+    _check_zip(path)
     try:
         with np.load(path, allow_pickle=False) as archive:
             names = set(archive.files)
@@ -199,18 +206,25 @@ def meta_problems(metas: Sequence[SceneMeta]) -> dict[int, str]:
     return problems
 
 
-def scene_ids_of_files(files: Sequence[Path]) -> list[list[str]]:
+def scene_ids_of_files(files: Sequence[Path], *, skip_unreadable: bool = False) -> list[list[str]]:
     """The scene ids each file's header lists (no arrays read), refusing an id that two files share: a folder
-    is one id space (sample folders are named after scene ids). Typical cause: two exports of one log."""
+    is one id space (sample folders are named after scene ids). Typical cause: two exports of one log.
+    ``skip_unreadable``: a file whose header cannot be read gets no ids (its reader reports it later)."""
     owner: dict[str, Path] = {}
     ids_per_file = []
     for path in files:
         try:
+            _check_zip(path)
             with np.load(path, allow_pickle=False) as archive:
                 if HEADER_KEY not in archive.files:
                     raise SceneFileError(f"{path}: not a DriveMRP scene file (no '{HEADER_KEY}' entry)")
                 header = _parse_header(archive[HEADER_KEY], str(path))
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, SceneFileError) as exc:
+            if skip_unreadable:
+                ids_per_file.append([])
+                continue
+            if isinstance(exc, SceneFileError):
+                raise
             raise SceneFileError(f"{path}: unreadable scene file ({type(exc).__name__}: {exc})") from None
         ids = [str(m.get("scene_id")) if isinstance(m, dict) else "" for m in header["scenes"]]
         for scene_id in dict.fromkeys(ids):

@@ -16,12 +16,16 @@ from pathlib import Path
 from drivemrp.atomic_io import atomic_write_text
 from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError
+from drivemrp.run_contract import claim_run, files_digest
 from drivemrp.sim.rules.config import RulesConfig
 from drivemrp.sim.scene.model import index_scene
 from drivemrp.sim.scene.files import list_scene_files, read_scene_shard, scene_ids_of_files
 from drivemrp.sim.synthesis.batch_files import read_synth_batch, write_synth_batch
 from drivemrp.sim.synthesis.kernel import SynthBatch, synthesize
 from drivemrp.sim.synthesis.config import SimulatorConfig
+
+
+RUN_FILE = "run.json"
 
 
 def _merge(batches: list[SynthBatch]) -> SynthBatch:
@@ -62,7 +66,13 @@ def simulate_folder(scene_dir: str | Path, out_dir: str | Path, config: Simulato
     files = list_scene_files(scene_dir)
     if not files:
         raise DriveMRPError(f"{scene_dir}: no scene files (*.npz); make some with 'drivemrp scenes generate'")
-    scene_ids_of_files(files)  # one id space per folder: refuse ids that two files share
+    scene_ids_of_files(files, skip_unreadable=True)  # one id space per folder: refuse ids that two files share
+    # What decides the outputs: a folder made with other rules, another seed or other scene files is refused.
+    fingerprint = {"job": "simulate", "seed": seed, "scenes_per_batch": scenes_per_batch,
+                   "simulator": config_to_dict(config), "rules": config_to_dict(rules),
+                   "inputs": files_digest(files)}
+    claim_run(out_dir / RUN_FILE, fingerprint, owner=out_dir, what="simulate run",
+              extra={"scene_folder": str(Path(scene_dir).resolve())})
     from tqdm import tqdm
 
     all_stats, kept_files, errors = [], 0, []
@@ -109,15 +119,25 @@ def simulate_folder(scene_dir: str | Path, out_dir: str | Path, config: Simulato
                 handle.write(json.dumps(error) + "\n")
     stats = _add_stats(all_stats) if all_stats else {"scenes": 0}
     stats.update(files=len(files), files_kept=kept_files, files_failed=sum(1 for e in errors if "scene_id" not in e),
+                 scenes_invalid=sum(1 for e in errors if "scene_id" in e),
                  seconds=round(time.perf_counter() - start, 2))
     atomic_write_text(out_dir / "synth_stats.json", json.dumps(stats, indent=2, sort_keys=True))
     return stats
 
 
+def exit_code(stats: dict) -> int:
+    """0: every file simulated; 3: some files or scenes failed (logged); 1: nothing could be simulated."""
+    if not stats.get("scenes"):
+        return 1
+    return 3 if stats.get("files_failed") or stats.get("scenes_invalid") else 0
+
+
 def summary_lines(stats: dict) -> list[str]:
     lines = [f"scenes: {stats.get('scenes', 0)} in {stats.get('files', 0)} files "
-             f"({stats.get('files_kept', 0)} already done, {stats.get('files_failed', 0)} unreadable); "
-             f"{stats.get('seconds', 0)} s"]
+             f"({stats.get('files_kept', 0)} already done, {stats.get('files_failed', 0)} unreadable, "
+             f"{stats.get('scenes_invalid', 0)} invalid scenes skipped); {stats.get('seconds', 0)} s"]
+    if not stats.get("scenes"):
+        lines.append("nothing simulated: no scene could be read (see errors.jsonl)")
     if stats.get("scenes_skipped"):
         lines.append("scenes skipped: " + ", ".join(f"{k} {v}" for k, v in sorted(stats["scenes_skipped"].items())))
     generated, kept = stats.get("generated", {}), stats.get("kept", {})
