@@ -88,3 +88,58 @@ def remove_stale_temp_dirs(folder: str | os.PathLike) -> int:
             with contextlib.suppress(FileNotFoundError):
                 p.unlink()
     return len(stale)
+
+
+def ensure_writable_dir(path: str | os.PathLike, what: str = "output folder") -> bool:
+    """Create ``path`` if needed and prove it writable; returns whether it was created here (so a job that
+    fails early can remove the empty folder it made). Any OS error is a one-line DriveMRPError."""
+    from drivemrp.errors import DriveMRPError
+
+    path = Path(path)
+    created = not path.exists()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / f"{TEMP_DIR_PREFIX}write-probe-{os.getpid()}"
+        probe.write_bytes(b"ok")
+        probe.unlink()
+    except OSError as exc:
+        raise DriveMRPError(f"{path}: {what} not writable ({exc.strerror or exc})") from None
+    return created
+
+
+def remove_if_empty(path: str | os.PathLike) -> None:
+    """Remove a folder this job created if it is still empty (after an early error)."""
+    with contextlib.suppress(OSError):
+        Path(path).rmdir()
+
+
+def drop_torn_tail(path: str | os.PathLike) -> int:
+    """Cut a JSONL file back to its last complete line (a process killed mid-write leaves a torn one, which an
+    append would merge into the next record); returns how many bytes went."""
+    path = Path(path)
+    if not path.is_file():
+        return 0
+    size = path.stat().st_size
+    if size == 0:
+        return 0
+    with path.open("rb+") as handle:
+        handle.seek(max(0, size - 1))
+        if handle.read(1) == b"\n":
+            return 0
+        # Walk back to the last newline; files are appended record by record, so the tail is short.
+        block = 1 << 16
+        end = size
+        keep = 0
+        while end > 0:
+            start = max(0, end - block)
+            handle.seek(start)
+            chunk = handle.read(end - start)
+            cut = chunk.rfind(b"\n")
+            if cut >= 0:
+                keep = start + cut + 1
+                break
+            end = start
+        handle.truncate(keep)
+        handle.flush()
+        os.fsync(handle.fileno())
+    return size - keep

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from drivemrp.atomic_io import atomic_write_text, remove_stale_temp_dirs
+from drivemrp.atomic_io import atomic_write_text, ensure_writable_dir, remove_stale_temp_dirs
 from drivemrp.errors import DriveMRPError
 from drivemrp.dataset_format import SPLITS, TRAJECTORY_FILE, sample_folder
 from drivemrp.run_contract import describe_keys, differing_keys
@@ -47,13 +47,7 @@ def unit_is_on_disk(out_dir: Path, record: dict) -> bool:
 
 
 def prepare_out_dir(out_dir: Path, run: dict) -> None:
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        probe = out_dir / ".write-probe"
-        probe.write_bytes(b"ok")
-        probe.unlink()
-    except OSError as exc:
-        raise DriveMRPError(f"{out_dir}: output folder not writable ({exc.strerror or exc})") from None
+    ensure_writable_dir(out_dir)
     path = out_dir / RUN_FILE
     if path.exists():
         try:

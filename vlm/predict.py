@@ -12,21 +12,57 @@ import json
 import time
 from pathlib import Path
 
+from drivemrp.atomic_io import drop_torn_tail, ensure_writable_dir
+from drivemrp.config import config_to_dict
+from drivemrp.dataset_format import split_index_path
 from drivemrp.errors import DriveMRPError
+from drivemrp.run_contract import claim_run, files_digest
 from drivemrp.vlm.inputs import InputConfig, read_split_rows
 from drivemrp.vlm.processors import load_model, load_processor
 
 
 def _done_ids(path: Path) -> set[str]:
+    """Ids already predicted. A torn last line (a killed run) is cut off first, so its sample is predicted
+    again and the next append starts on a fresh line."""
     done = set()
     if path.is_file():
-        with path.open(encoding="utf-8") as handle:
-            for line in handle:
+        drop_torn_tail(path)
+        with path.open("rb") as handle:
+            for raw in handle:
                 try:
-                    done.add(json.loads(line)["id"])
+                    done.add(json.loads(raw.decode("utf-8"))["id"])
                 except (ValueError, KeyError, TypeError):
-                    continue  # a torn last line from a killed run: that sample is predicted again
+                    continue  # a line someone damaged: that sample is predicted again
     return done
+
+
+def model_identity(model_path: str) -> dict:
+    """What a model folder is: its config and tokenizer contents and its weight files' names and sizes (a
+    hub id without a local folder is its name)."""
+    folder = Path(model_path)
+    if not folder.is_dir():
+        return {"hub_id": model_path}
+    small = [p for p in folder.iterdir() if p.suffix == ".json" and p.is_file()]
+    weights = sorted(p for p in folder.iterdir() if p.suffix in (".safetensors", ".bin") and p.is_file())
+    return {"files": files_digest(small), "weights": {p.name: p.stat().st_size for p in weights}}
+
+
+def prediction_fingerprint(model_path: str, adapter: str | None, data_dir: str, split: str, inputs: InputConfig,
+                           max_new_tokens: int, dtype: str) -> dict:
+    """What decides a predictions file: the model and adapter (by content), the split file, the inputs and the
+    generation settings. The batch size only changes speed and stays out."""
+    adapter_files = {}
+    if adapter:
+        adapter_files = files_digest(p for p in Path(adapter).iterdir() if p.is_file())
+    return {"model": model_path, "model_identity": model_identity(model_path), "adapter": adapter,
+            "adapter_files": adapter_files, "split": split,
+            "split_file": files_digest([split_index_path(data_dir, split)]), "inputs": config_to_dict(inputs),
+            "max_new_tokens": max_new_tokens, "dtype": dtype, "decoding": "greedy"}
+
+
+def run_record_path(out_path: Path) -> Path:
+    """``preds.jsonl`` -> ``preds.jsonl.run.json``: the run record beside a predictions file."""
+    return out_path.with_name(out_path.name + ".run.json")
 
 
 def check_adapter_matches(adapter: str, model) -> None:
@@ -79,8 +115,24 @@ def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Pa
                   inputs: InputConfig = InputConfig(), batch_size: int = 8, max_new_tokens: int = 256,
                   dtype: str = "fp32", max_samples: int | None = None, progress: bool = True) -> dict:
     """Predict every sample of the split not yet in ``out_path``; returns counts and samples/s."""
+    if batch_size < 1:
+        raise DriveMRPError(f"--batch-size {batch_size}: expected an integer >= 1")
+    if max_new_tokens < 1:
+        raise DriveMRPError(f"--max-new-tokens {max_new_tokens}: expected an integer >= 1")
+    if max_samples is not None and max_samples < 1:
+        raise DriveMRPError(f"--max-samples {max_samples}: expected an integer >= 1")
     rows = read_split_rows(data_dir, split, inputs, with_answer=False, max_samples=max_samples)
     out_path = Path(out_path)
+    if out_path.is_dir():
+        raise DriveMRPError(f"{out_path}: is a folder; --out names the predictions file (e.g. preds.jsonl)")
+    ensure_writable_dir(out_path.parent, "predictions folder")
+    if adapter and not Path(adapter).is_dir():
+        raise DriveMRPError(f"{adapter}: adapter folder not found")
+    fingerprint = prediction_fingerprint(model_path, adapter, data_dir, split, inputs, max_new_tokens, dtype)
+    if out_path.exists() and out_path.stat().st_size and not run_record_path(out_path).exists():
+        raise DriveMRPError(f"{out_path}: predictions made without a run record (another tool or an older "
+                            f"version); use another --out or remove it")
+    claim_run(run_record_path(out_path), fingerprint, owner=out_path, what="model, adapter or setting")
     done = _done_ids(out_path)
     todo = [row for row in rows if row["id"] not in done]
     processor = load_processor(model_path, padding_side="left")
@@ -90,7 +142,6 @@ def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Pa
     model.eval()
     from tqdm import tqdm
 
-    out_path.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     with out_path.open("a", encoding="utf-8") as handle, tqdm(total=len(todo), unit="sample", desc="predict",
                                                               disable=not progress) as bar:

@@ -16,9 +16,10 @@ on a random model can move the loss within a few CPU steps.
 from __future__ import annotations
 
 import importlib.resources
-import json
 from pathlib import Path
 
+from drivemrp.atomic_io import ensure_writable_dir
+from drivemrp.dataset_format import iter_jsonl_records
 from drivemrp.errors import DriveMRPError
 from drivemrp.prompts import risk_prompt
 from drivemrp.risk_labels import LABEL_WORDS
@@ -56,15 +57,13 @@ def corpus_from_dataset(data_dir: str | Path | None, limit: int = 2000) -> list[
     if data_dir is None:
         return texts
     for path in sorted(Path(data_dir).glob("*.jsonl")):
-        with path.open(encoding="utf-8") as handle:
-            for line in handle:
-                if len(texts) >= limit:
-                    return texts
-                record = json.loads(line)
-                for message in record.get("messages", []):
-                    for item in message.get("content", []):
-                        if isinstance(item, dict) and item.get("type") == "text":
-                            texts.append(item["text"])
+        for _, record in iter_jsonl_records(path):
+            if len(texts) >= limit:
+                return texts
+            for message in record.get("messages", []):
+                for item in message.get("content", []):
+                    if isinstance(item, dict) and item.get("type") == "text":
+                        texts.append(item["text"])
     return texts
 
 
@@ -168,6 +167,10 @@ def build_tiny_model(arch: str, out_dir: str | Path, *, data_dir: str | Path | N
     if arch not in ARCHITECTURES:
         raise DriveMRPError(f"--arch {arch!r}: expected one of {', '.join(ARCHITECTURES)}")
     out_dir = Path(out_dir)
+    if data_dir is not None and not any(Path(data_dir).glob("*.jsonl")):
+        raise DriveMRPError(f"{data_dir}: no split files (*.jsonl) to train the vocabulary on; make the dataset "
+                            f"with 'drivemrp synth' or leave out --data for the built-in corpus")
+    ensure_writable_dir(out_dir, "model folder")
     texts = corpus_from_dataset(data_dir)
     builder = build_tiny_qwen2_5_vl if arch == "qwen2_5_vl" else build_tiny_llava
     path = builder(out_dir, texts, seed=seed)

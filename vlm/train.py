@@ -20,6 +20,7 @@ import os
 import sys
 from pathlib import Path
 
+from drivemrp.atomic_io import ensure_writable_dir, remove_if_empty
 from drivemrp.config import config_to_dict, load_config
 from drivemrp.dataset_format import split_index_path
 from drivemrp.errors import DriveMRPError
@@ -105,8 +106,13 @@ def build_trainer(config: TrainConfig, *, use_cpu: bool | None = None, callbacks
 def train(config: TrainConfig, *, use_cpu: bool | None = None, callbacks=None) -> dict:
     """Train, save the adapter and the processor in ``output_dir``; returns the summary written there."""
     output_dir = Path(config.output_dir)
-    output_dir.mkdir(parents=True, exist_ok=True)
-    trainer = build_trainer(config, use_cpu=use_cpu, callbacks=callbacks)
+    created = ensure_writable_dir(output_dir, "training output folder")
+    try:
+        trainer = build_trainer(config, use_cpu=use_cpu, callbacks=callbacks)
+    except BaseException:
+        if created:
+            remove_if_empty(output_dir)  # an early error leaves no empty folder behind
+        raise
     resume = last_checkpoint(output_dir) if config.resume else None
     result = trainer.train(resume_from_checkpoint=resume)
     trainer.save_model(str(output_dir / "adapter"))

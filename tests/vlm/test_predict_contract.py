@@ -1,0 +1,91 @@
+"""predict: a torn tail is repaired before appending, another model/adapter is refused, bad arguments and
+unwritable outputs are one-line errors (the CLI returns 2, no traceback)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from drivemrp.errors import DriveMRPError
+
+
+def _predict(model, data, out, **kwargs):
+    from drivemrp.vlm.predict import predict_split
+
+    return predict_split(str(model), str(data), "test", out, batch_size=4, max_new_tokens=6, progress=False,
+                         **kwargs)
+
+
+def test_a_torn_last_line_is_cut_before_the_resume_appends(tiny_models, dataset_dir, tmp_path):
+    out = tmp_path / "preds.jsonl"
+    first = _predict(tiny_models["qwen2_5_vl"], dataset_dir, out)
+    lines = out.read_bytes().splitlines(keepends=True)
+    out.write_bytes(b"".join(lines[:-1]) + lines[-1][: len(lines[-1]) // 2])  # killed mid-write
+    again = _predict(tiny_models["qwen2_5_vl"], dataset_dir, out)
+    assert again["predicted"] == 1
+    records = [json.loads(line) for line in out.read_text().splitlines()]   # every line whole JSON
+    assert sorted(r["id"] for r in records) == sorted({r["id"] for r in records})
+    assert len(records) == first["total"]
+
+
+def test_another_model_or_setting_is_refused_naming_it(tiny_models, dataset_dir, tmp_path):
+    out = tmp_path / "preds.jsonl"
+    _predict(tiny_models["qwen2_5_vl"], dataset_dir, out)
+    with pytest.raises(DriveMRPError, match="differs in: .*model"):
+        _predict(tiny_models["llava"], dataset_dir, out)
+    copy = tmp_path / "same-path-other-weights"
+    shutil.copytree(tiny_models["qwen2_5_vl"], copy)
+    other = tmp_path / "other.jsonl"
+    _predict(copy, dataset_dir, other)
+    config = json.loads((copy / "config.json").read_text())
+    config["initializer_range"] = 0.5
+    (copy / "config.json").write_text(json.dumps(config))
+    with pytest.raises(DriveMRPError, match=r"differs in: model_identity.files.config.json"):
+        _predict(copy, dataset_dir, other)
+    with pytest.raises(DriveMRPError, match="max_new_tokens"):
+        from drivemrp.vlm.predict import predict_split
+
+        predict_split(str(tiny_models["qwen2_5_vl"]), str(dataset_dir), "test", out, max_new_tokens=7,
+                      progress=False)
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "drivemrp.cli", *map(str, args)], capture_output=True, text=True,
+                          timeout=300)
+
+
+@pytest.mark.parametrize("flag, value", [("--batch-size", 0), ("--max-new-tokens", -1)])
+def test_bad_predict_arguments_are_one_line(tiny_models, dataset_dir, tmp_path, flag, value):
+    result = _cli("predict", "--model", tiny_models["qwen2_5_vl"], "--data", dataset_dir, "--out",
+                  tmp_path / "p.jsonl", flag, value)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert f"{flag} {value}: expected an integer >= 1" in result.stderr
+
+
+def test_unwritable_outputs_are_one_line_errors(tiny_models, dataset_dir, tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    runs = [("vlm", "tiny", "--arch", "llava", "--out", blocker / "model"),
+            ("predict", "--model", tiny_models["qwen2_5_vl"], "--data", dataset_dir, "--out", blocker / "p.jsonl"),
+            ("train", "--set", f"model={tiny_models['qwen2_5_vl']}", "--set", f"data={dataset_dir}",
+             "--set", f"output_dir={blocker / 'run'}")]
+    for args in runs:
+        result = _cli(*args)
+        assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+        assert "not writable" in result.stderr
+
+
+def test_vlm_tiny_with_a_missing_dataset_fails(tmp_path):
+    result = _cli("vlm", "tiny", "--arch", "llava", "--out", tmp_path / "m", "--data", tmp_path / "missing")
+    assert result.returncode == 2 and "no split files" in result.stderr and not (tmp_path / "m").exists()
+
+
+def test_train_leaves_no_empty_folder_after_an_early_error(tiny_models, tmp_path):
+    result = _cli("train", "--set", f"model={tiny_models['qwen2_5_vl']}", "--set", f"data={tmp_path / 'missing'}",
+                  "--set", f"output_dir={tmp_path / 'run'}")
+    assert result.returncode == 2 and "dataset folder not found" in result.stderr
+    assert not (tmp_path / "run").exists()
