@@ -142,24 +142,38 @@ def _cmd_scenes_stats(args) -> int:
     return 0
 
 
+# config show KIND: the config class and its default file (module, class name, file under configs/).
+CONFIG_KINDS = {
+    "synth": ("drivemrp.render.synth_config", "SynthConfig", "synth/default.yaml"),
+    "scenes": ("drivemrp.sim.sources.procedural.config", "ProceduralSceneConfig", "scenes/procedural.yaml"),
+    "export": ("drivemrp.sim.sources.export_config", "SceneExportConfig", "scenes/export.yaml"),
+    "sim": ("drivemrp.sim.synthesis.config", "SimulatorConfig", "sim.yaml"),
+    "rules": ("drivemrp.sim.rules.config", "RulesConfig", "rules.yaml"),
+    "render": ("drivemrp.render.render_config", "RenderConfig", "render.yaml"),
+    "train": ("drivemrp.vlm.train_config", "TrainConfig", "train/tiny_cpu.yaml"),
+}
+
+
 def _cmd_config_show(args) -> int:
-    from drivemrp.config import load_config
+    import importlib
 
-    if args.kind == "scenes":
-        return _print_config(_load_scenes_config(args))
-    if args.kind == "synth":
-        from drivemrp.cli_synth import load_synth_config
+    from drivemrp.config import config_to_dict, load_config_with_origins
 
-        return _print_config(load_synth_config(args.config, args.overrides))
-    if args.kind == "sim":
-        from drivemrp.sim.synthesis.config import SimulatorConfig
+    module, name, default = CONFIG_KINDS[args.kind]
+    cls = getattr(importlib.import_module(module), name)
+    config, origins = load_config_with_origins(cls, config_file(args.config, REPO_CONFIGS / default),
+                                               args.overrides)
+    if not args.origins:
+        return _print_config(config)
+    import json
 
-        return _print_config(load_config(SimulatorConfig, config_file(args.config, REPO_CONFIGS / "sim.yaml"),
-                                         args.overrides))
-    from drivemrp.sim.rules.config import RulesConfig
+    from drivemrp.run_contract import flat_items
 
-    return _print_config(load_config(RulesConfig, config_file(args.config, REPO_CONFIGS / "rules.yaml"),
-                                     args.overrides))
+    values = flat_items(config_to_dict(config))
+    width = max(len(key) for key in values) + 2
+    for key, value in values.items():
+        print(f"{key + ':':<{width}}{json.dumps(value):<24}  # {origins.get(key, 'default')}")
+    return 0
 
 
 def _cmd_bench_scenes(args) -> int:
@@ -330,10 +344,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     config = commands.add_parser("config", help="show a resolved config (defaults + file + --set)")
     config_commands = config.add_subparsers(dest="config_command", metavar="ACTION", required=True)
-    config_show = config_commands.add_parser("show", help="print the resolved config as YAML",
-                                             description="Example: drivemrp config show rules "
-                                                         "--set collision_margin_m=0.5")
-    config_show.add_argument("kind", choices=["scenes", "rules", "sim", "synth"])
+    config_show = config_commands.add_parser(
+        "show", help="print the resolved config as YAML (or each value with where it came from)",
+        description="A job's config composes the stage files (rules, sim, procedural scenes, render; see "
+                    "'compose' in configs/synth/default.yaml), then the job file, then --set. Examples: "
+                    "drivemrp config show rules --set collision_margin_m=0.5; drivemrp config show synth --origins")
+    config_show.add_argument("kind", choices=list(CONFIG_KINDS),
+                             help="which config (default file under configs/: " +
+                                  ", ".join(f"{k} {v[2]}" for k, v in CONFIG_KINDS.items()) + ")")
+    config_show.add_argument("--origins", action="store_true",
+                             help="one line per value: dotted key, value, and the file or --set it came from")
     config_arguments(config_show, None)
     config_show.set_defaults(handler=_cmd_config_show)
 
@@ -384,6 +404,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("drivemrp: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `drivemrp config show ... | head`: the reader left, nothing is wrong
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

@@ -10,12 +10,29 @@ Example::
 
     cfg = load_config(ProceduralSceneConfig, "configs/scenes/procedural.yaml",
                       overrides=["layout.lanes_max=4"])
+
+**Composition.** Each setting has one home: a stage file (``configs/rules.yaml``,
+``configs/sim.yaml``, ``configs/scenes/procedural.yaml``, ``configs/render.yaml``).
+A job's config names the stage files its sections come from under ``compose``
+(paths relative to the job file; ``FILE#section`` takes one section of a file)
+and holds only its own settings and deliberate overrides::
+
+    compose:
+      rules: ../rules.yaml
+      bev: ../render.yaml#bev
+    simulator:
+      categories: {candidates_per_category: 16}   # the job's override of ../sim.yaml
+
+Later wins: the dataclass defaults, the composed stage files, the job file, then
+``--set``. :func:`load_config_with_origins` also says where each value came from
+(``drivemrp config show --origins``).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import types
 import typing
 from collections.abc import Mapping, Sequence
@@ -57,8 +74,30 @@ def section(cls: type) -> Any:
     return dataclasses.field(default_factory=cls)
 
 
+class _UniqueKeySafeLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a key given twice in one mapping (YAML itself would keep the last)."""
+
+
+def _construct_unique_mapping(loader: _UniqueKeySafeLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen: dict = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key '{key}' (line {key_node.start_mark.line + 1}; first on line "
+                            f"{seen[key] + 1}); each key once", key_node.start_mark)
+        seen[key] = key_node.start_mark.line
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeySafeLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_unique_mapping)
+
+COMPOSE_KEY = "compose"
+DEFAULT_ORIGIN = "default"
+
+
 def load_yaml_mapping(path: str | Path) -> dict:
-    """Read a YAML file that must hold a mapping (``yaml.safe_load`` only)."""
+    """Read a YAML file that must hold a mapping (safe loading only; duplicate keys are errors)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -67,7 +106,7 @@ def load_yaml_mapping(path: str | Path) -> dict:
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{path}: cannot read config file ({exc})") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_UniqueKeySafeLoader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML ({exc})".replace("\n", " ")) from None
     if data is None:
@@ -78,15 +117,105 @@ def load_yaml_mapping(path: str | Path) -> dict:
 
 
 def load_config(cls: type[C], path: str | Path | None = None, overrides: Sequence[str] = ()) -> C:
-    """Build ``cls`` from defaults, then the YAML file at ``path``, then ``KEY=VALUE`` overrides."""
-    data = load_yaml_mapping(path) if path is not None else {}
-    source = str(path) if path is not None else "<defaults>"
+    """Build ``cls`` from defaults, then the YAML file at ``path`` (with its composed stage files), then
+    ``KEY=VALUE`` overrides."""
+    return load_config_with_origins(cls, path, overrides)[0]
+
+
+def load_config_with_origins(cls: type[C], path: str | Path | None = None,
+                             overrides: Sequence[str] = ()) -> tuple[C, dict[str, str]]:
+    """``(config, {dotted key: where its value came from})`` for every leaf: a stage file, the job file,
+    ``--set KEY=VALUE`` or ``default`` (the dataclass)."""
+    data: dict = {}
     origins: dict[str, str] = {}
+    source = str(path) if path is not None else "<defaults>"
+    if path is not None:
+        data = _compose(cls, Path(path), origins)
     for override in overrides:
         key, value = parse_override(override)
         _set_dotted(cls, data, key, value, f"--set {override}")
+        for leaf in [k for k in origins if k == key or k.startswith(key + ".")]:
+            del origins[leaf]
         origins[key] = f"--set {override}"
-    return config_from_dict(cls, data, source=source, origins=origins)
+    config = config_from_dict(cls, data, source=source, origins=origins)
+    every = {key: origins.get(key) or _origin_of_parent(key, origins) or DEFAULT_ORIGIN
+             for key in _leaf_keys(config_to_dict(config))}
+    return config, every
+
+
+def _origin_of_parent(key: str, origins: Mapping[str, str]) -> str | None:
+    """A mapping-valued setting given whole (``label_mix: {...}``) is the origin of its entries."""
+    parts = key.split(".")
+    for end in range(len(parts) - 1, 0, -1):
+        found = origins.get(".".join(parts[:end]))
+        if found:
+            return found
+    return None
+
+
+def _leaf_keys(tree: Mapping, prefix: str = "") -> list[str]:
+    keys = []
+    for name, value in tree.items():
+        if isinstance(value, Mapping) and value:
+            keys += _leaf_keys(value, f"{prefix}{name}.")
+        else:
+            keys.append(prefix + name)
+    return keys
+
+
+def _compose(cls: type, path: Path, origins: dict[str, str]) -> dict:
+    """The job file's data over its composed stage files; ``origins`` gets each given leaf's file."""
+    data = load_yaml_mapping(path)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    composed = data.pop(COMPOSE_KEY, None) if COMPOSE_KEY not in fields else None
+    merged: dict = {}
+    if composed is not None:
+        if not isinstance(composed, Mapping):
+            raise ConfigError(f"{path}: '{COMPOSE_KEY}' must map section names to stage files, e.g. "
+                              f"rules: ../rules.yaml")
+        hints = typing.get_type_hints(cls)
+        for name, target in composed.items():
+            if name not in fields or not dataclasses.is_dataclass(hints[name]):
+                sections = sorted(n for n in fields if dataclasses.is_dataclass(hints[n]))
+                raise ConfigError(f"{path}: {COMPOSE_KEY}.{name}: not a section of this config (sections: "
+                                  f"{', '.join(sections)})")
+            if not isinstance(target, str) or not target:
+                raise ConfigError(f"{path}: {COMPOSE_KEY}.{name}: expected a stage file path, got {target!r}")
+            file_part, _, section = target.partition("#")
+            stage_path = (path.parent / file_part)
+            stage = load_yaml_mapping(stage_path)
+            if section:
+                if section not in stage or not isinstance(stage[section], Mapping):
+                    raise ConfigError(f"{stage_path}: no section '{section}' (named by {path}: "
+                                      f"{COMPOSE_KEY}.{name})")
+                stage = dict(stage[section])
+            merged[name] = stage
+            label = _display_path(stage_path) + (f"#{section}" if section else "")
+            for leaf in _leaf_keys(stage, f"{name}."):
+                origins[leaf] = label
+    own_label = _display_path(path)
+    for leaf in _leaf_keys(data):
+        origins[leaf] = own_label
+    return _deep_merge(merged, data)
+
+
+def _display_path(path: Path) -> str:
+    """A path as people typed it: relative to the working folder when inside it, normalised (no ``..``)."""
+    resolved = Path(os.path.normpath(path.absolute()))
+    try:
+        return str(resolved.relative_to(Path.cwd()))
+    except ValueError:
+        return str(resolved)
+
+
+def _deep_merge(base: dict, top: Mapping) -> dict:
+    out = dict(base)
+    for key, value in top.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = _deep_merge(dict(out[key]), value)
+        else:
+            out[key] = value
+    return out
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -153,7 +282,10 @@ def config_from_dict(cls: type[C], data: Mapping, *, source: str, prefix: str = 
     try:
         return cls(**values)
     except (ValueError, TypeError) as exc:  # cross-field checks in __post_init__
-        raise ConfigError(f"{source}: section '{prefix.rstrip('.') or '<top>'}': {exc}") from None
+        # Blame an override of this section when there is one: the file may be fine.
+        given = [o for k, o in origins.items() if k.startswith(prefix) and o.startswith("--set")]
+        raise ConfigError(f"{given[-1] if given else source}: section '{prefix.rstrip('.') or '<top>'}': "
+                          f"{exc}") from None
 
 
 def _describe(field_type: Any, metadata: Mapping) -> str:
@@ -166,10 +298,11 @@ def _describe(field_type: Any, metadata: Mapping) -> str:
         bounds = f" in [{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}]"
     if origin is tuple:
         args = typing.get_args(field_type)
-        inner = _describe(args[0], {})
+        plural = {int: "integers", float: "numbers", bool: "booleans (true / false)", str: "strings"}
+        inner = plural.get(args[0]) or f"values ({_describe(args[0], {})})"
         count = "any number of" if (len(args) == 2 and args[1] is Ellipsis) else f"{len(args)}"
         order = " (low <= high)" if metadata.get("ordered") else ""
-        return f"a list of {count} {inner} values{bounds}{order}"
+        return f"a list of {count} {inner}{bounds}{order}"
     if origin is dict:
         return f"a mapping of names to numbers{bounds}"
     names = {int: "an integer", float: "a number", bool: "true or false", str: "a string"}

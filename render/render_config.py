@@ -1,4 +1,4 @@
-"""What the render stage draws and how (``configs/synth/default.yaml``, sections ``bev`` and ``front_view``)."""
+"""What the render stage draws and how (``configs/render.yaml``, sections ``bev`` and ``front_view``)."""
 
 from __future__ import annotations
 
@@ -36,3 +36,11 @@ class FrontViewConfig:
     ribbon_alpha: float = setting(0.75, min=0.0, max=1.0)
     max_speed_mps: float = setting(30.0, min=1.0, max=100.0)
     draw_legend: bool = setting(True)
+
+
+@dataclasses.dataclass(frozen=True)
+class RenderConfig:
+    """The render stage's file (``configs/render.yaml``): both pictures' settings."""
+
+    bev: BevConfig = dataclasses.field(default_factory=BevConfig)
+    front_view: FrontViewConfig = dataclasses.field(default_factory=FrontViewConfig)

@@ -133,3 +133,65 @@ def test_every_field_is_documented_or_bounded():
                 continue
             meta = field.metadata
             assert meta.get("doc") or meta.get("min") is not None or meta.get("max") is not None, name
+
+
+def test_every_stage_file_and_the_synth_composition_equal_the_code_defaults():
+    from drivemrp.config import load_config_with_origins
+    from drivemrp.render.render_config import RenderConfig
+    from drivemrp.render.synth_config import SynthConfig
+
+    assert load_config(RenderConfig, REPO_ROOT / "configs" / "render.yaml") == RenderConfig()
+    config, origins = load_config_with_origins(SynthConfig, REPO_ROOT / "configs" / "synth" / "default.yaml")
+    assert config == SynthConfig()
+    assert origins["rules.collision_margin_m"].endswith("configs/rules.yaml")
+    assert origins["bev.width_px"].endswith("configs/render.yaml#bev")
+    assert origins["simulator.reference.step_m"].endswith("configs/sim.yaml")
+    assert origins["simulator.categories.candidates_per_category"].endswith("configs/synth/default.yaml")
+    assert origins["procedural.limits.dt_s"].endswith("configs/scenes/procedural.yaml")
+
+
+def test_each_threshold_has_one_home_in_the_shipped_configs():
+    """No rule threshold or stage setting is written in a job file: job files compose the stage files."""
+    synth = yaml.safe_load((REPO_ROOT / "configs" / "synth" / "default.yaml").read_text())
+    assert "rules" not in synth and "bev" not in synth and "front_view" not in synth and "procedural" not in synth
+    assert set(synth["simulator"]) == {"categories"} and set(synth["simulator"]["categories"]) == {
+        "candidates_per_category"}
+    texts = {p: p.read_text() for p in (REPO_ROOT / "configs").rglob("*.yaml")}
+    assert [p.name for p, text in texts.items() if "collision_margin_m" in text] == ["rules.yaml"]
+
+
+def test_composed_stage_files_change_the_job_and_errors_name_the_stage_file(tmp_path):
+    from drivemrp.config import load_config_with_origins
+    from drivemrp.render.synth_config import SynthConfig
+
+    (tmp_path / "rules.yaml").write_text("collision_margin_m: 0.7\n")
+    (tmp_path / "job.yaml").write_text("compose:\n  rules: rules.yaml\nseed: 3\n")
+    config, origins = load_config_with_origins(SynthConfig, tmp_path / "job.yaml", ["seed=4"])
+    assert config.rules.collision_margin_m == 0.7 and config.seed == 4 and origins["seed"] == "--set seed=4"
+    assert origins["rules.drivable_tolerance_m"] == "default"
+    (tmp_path / "rules.yaml").write_text("collision_margin_m: -1\n")
+    with pytest.raises(ConfigError, match=r"rules.yaml: key 'rules.collision_margin_m'"):
+        load_config(SynthConfig, tmp_path / "job.yaml")
+    (tmp_path / "job.yaml").write_text("compose:\n  seed: rules.yaml\n")
+    with pytest.raises(ConfigError, match="compose.seed: not a section"):
+        load_config(SynthConfig, tmp_path / "job.yaml")
+
+
+def test_duplicate_yaml_keys_are_refused(tmp_path):
+    path = tmp_path / "dup.yaml"
+    path.write_text("collision_margin_m: 0.3\ndrivable_tolerance_m: 0.2\ncollision_margin_m: 0.9\n")
+    with pytest.raises(ConfigError, match="duplicate key 'collision_margin_m' \\(line 3; first on line 1\\)"):
+        load_config(RulesConfig, path)
+
+
+def test_a_cross_field_error_from_set_blames_the_override_not_the_file():
+    from drivemrp.render.synth_config import SynthConfig
+
+    with pytest.raises(ConfigError, match=r"^--set dataset.split_ratios=\[0.5, 0.1, 0.1\]: section 'dataset'"):
+        load_config(SynthConfig, REPO_ROOT / "configs" / "synth" / "default.yaml",
+                    ["dataset.split_ratios=[0.5, 0.1, 0.1]"])
+
+
+def test_list_values_are_described_in_plain_words():
+    with pytest.raises(ConfigError, match="expected a list of 2 numbers in"):
+        load_config(ProceduralSceneConfig, None, ["layout.lane_width_m=[1, x]"])
