@@ -13,6 +13,23 @@ from pathlib import Path
 from drivemrp.atomic_io import atomic_write_text
 
 
+MANIFEST_FILE = "manifest.json"
+
+
+def claim_export_folder(out_dir: Path, *, source: str, config: dict, inputs: dict, roots: dict,
+                        image_root: Path) -> None:
+    """The run contract of ``scenes export``: ``manifest.json`` records the source, its roots, the config, the
+    code version and a digest per input; a rerun of another is refused naming the keys (the finished logs of
+    this one are kept). ``image_root`` sits beside the fingerprint for ``synth --source scenes``."""
+    from drivemrp import __version__
+    from drivemrp.run_contract import claim_run
+
+    fingerprint = {"source": source, "roots": roots, "config": config, "inputs": inputs, "code_version": __version__}
+    claim_run(out_dir / MANIFEST_FILE, fingerprint, owner=out_dir, what="export",
+              extra={"format": "drivemrp-scene-folder", "source": source, "image_root": str(image_root),
+                     **roots, "config": config})
+
+
 def summarize_export(results: list[dict], out_dir: Path, seconds: float) -> dict:
     failed = [r for r in results if r["status"] == "failed"]
     if failed:

@@ -276,3 +276,24 @@ def test_version_1_scene_files_still_read_with_no_logged_future(exported, tmp_pa
     shard = read_scene_shard(old)
     assert len(shard) == 15 and not np.asarray(shard.scenes.ego.future_valid).any()
     assert np.asarray(shard.scenes.ego.future_x_m).shape == (15, 30)
+
+
+def test_rerun_with_another_config_or_a_changed_log_is_refused_naming_it(exported, tmp_path):
+    import dataclasses
+    import shutil
+
+    from drivemrp.errors import DriveMRPError
+
+    root, _, _ = exported
+    with pytest.raises(DriveMRPError, match=r"made by another export \(differs in: config.anchor_every_s\)"):
+        export_nuplan(root / "data", root / "maps", root / "scenes", dataclasses.replace(SceneExportConfig(),
+                      anchor_every_s=0.5), workers=1, progress=False)
+    data = tmp_path / "data"
+    shutil.copytree(root / "data", data)
+    out = tmp_path / "scenes"
+    export_nuplan(data, root / "maps", out, SceneExportConfig(), workers=1, progress=False)
+    db = next(data.rglob("*.db"))
+    with db.open("ab") as handle:
+        handle.write(b"\0" * 4096)      # the log was replaced by a longer one
+    with pytest.raises(DriveMRPError, match=r"differs in: inputs\."):
+        export_nuplan(data, root / "maps", out, SceneExportConfig(), workers=1, progress=False)

@@ -60,7 +60,7 @@ def test_rerun_with_another_seed_into_the_same_folder_is_refused(tmp_path, capsy
     code = main(["scenes", "generate", "--num", "23", "--seed", "5", "--out", str(tmp_path / "run"),
                  "--no-progress", "--set", "scenes_per_file=5"])
     assert code == 2
-    assert "another run" in capsys.readouterr().err
+    assert "made by another scene generation (differs in: seed)" in capsys.readouterr().err
 
 
 def _cli(*args, cwd=None):

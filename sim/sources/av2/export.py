@@ -10,16 +10,15 @@ logged to ``errors.jsonl`` and skipped; the summary is the same as nuPlan's.
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
-from drivemrp.atomic_io import atomic_write_text
 from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.export_config import SceneExportConfig
 from drivemrp.sim.sources.export_runner import run_over_logs
-from drivemrp.sim.sources.export_summary import summarize_export, write_log_scenes
+from drivemrp.run_contract import sampled_file_digest
+from drivemrp.sim.sources.export_summary import claim_export_folder, summarize_export, write_log_scenes
 
 
 def find_av2_logs(data_root: Path, config: SceneExportConfig) -> list[Path]:
@@ -33,6 +32,13 @@ def find_av2_logs(data_root: Path, config: SceneExportConfig) -> list[Path]:
         raise DriveMRPError(f"{data_root}: no AV2 log folders (with city_SE3_egovehicle.feather or "
                             f"scenario_*.parquet)")
     return logs
+
+
+def _log_digest(folder: Path) -> dict[str, str]:
+    """Digests of a log's table, map and calibration files (not its camera images: thousands of JPEGs that the
+    scene files only name)."""
+    files = [p for p in sorted(folder.rglob("*")) if p.suffix in (".feather", ".parquet", ".json") and p.is_file()]
+    return {str(p.relative_to(folder)): sampled_file_digest(p) for p in files}
 
 
 def export_av2_log(folder: Path, out_dir: Path, config: SceneExportConfig, image_prefix: str = "") -> dict:
@@ -72,9 +78,9 @@ def export_av2(data_root: str | Path, out_dir: str | Path, config: SceneExportCo
     except OSError as exc:
         raise DriveMRPError(f"{out_dir}: cannot create the output folder ({exc.strerror or exc})") from None
     # Camera image paths are written relative to the data root, which is the folder's image root.
-    atomic_write_text(out_dir / "manifest.json", json.dumps({
-        "format": "drivemrp-scene-folder", "source": "av2", "data_root": str(data_root.resolve()),
-        "image_root": str(data_root.resolve()), "config": config_to_dict(config)}, indent=2))
+    claim_export_folder(out_dir, source="av2", config=config_to_dict(config),
+                        inputs={str(folder.relative_to(data_root)): _log_digest(folder) for folder in logs},
+                        roots={"data_root": str(data_root.resolve())}, image_root=data_root.resolve())
     start = time.perf_counter()
     jobs = [(folder, out_dir, config, str(folder.relative_to(data_root))) for folder in logs]
     results = run_over_logs(export_av2_log, jobs, workers=workers, progress=progress)

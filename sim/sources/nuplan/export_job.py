@@ -13,12 +13,12 @@ import json
 import time
 from pathlib import Path
 
-from drivemrp.atomic_io import atomic_write_text
 from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.export_config import SceneExportConfig
 from drivemrp.sim.sources.export_runner import run_over_logs
-from drivemrp.sim.sources.export_summary import summarize_export, write_log_scenes
+from drivemrp.run_contract import sampled_file_digest
+from drivemrp.sim.sources.export_summary import claim_export_folder, summarize_export, write_log_scenes
 
 _MAPS: dict = {}
 
@@ -108,10 +108,11 @@ def export_nuplan(data_root: str | Path, maps_root: str | Path, out_dir: str | P
         raise DriveMRPError(f"{out_dir}: cannot create the output folder ({exc.strerror or exc})") from None
     sensor_root = next((p for p in (data_root / "nuplan-v1.1" / "sensor_blobs", data_root / "sensor_blobs")
                         if p.is_dir()), data_root)
-    manifest = {"format": "drivemrp-scene-folder", "source": "nuplan", "data_root": str(data_root.resolve()),
-                "maps_root": str(maps_root.resolve()), "image_root": str(sensor_root.resolve()),
-                "config": config_to_dict(config)}
-    atomic_write_text(out_dir / "manifest.json", json.dumps(manifest, indent=2))
+    # Log DBs are GBs: a sampled digest (size, head, tail) tells a replaced or grown log from the one exported.
+    claim_export_folder(out_dir, source="nuplan", config=config_to_dict(config),
+                        inputs={str(p.relative_to(data_root)): sampled_file_digest(p) for p in logs},
+                        roots={"data_root": str(data_root.resolve()), "maps_root": str(maps_root.resolve())},
+                        image_root=sensor_root.resolve())
     start = time.perf_counter()
     results = run_over_logs(export_log, [(path, maps_root, out_dir, config) for path in logs], workers=workers,
                             progress=progress)

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from drivemrp.atomic_io import atomic_write_text
+from drivemrp import __version__
+from drivemrp.run_contract import claim_run
 from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError, SceneFileError
 from drivemrp.sim.sources.procedural.config import ProceduralSceneConfig
@@ -67,20 +68,12 @@ def _file_is_complete(path: Path, expected_scenes: int) -> bool:
 
 
 def _write_manifest(out_dir: Path, config: ProceduralSceneConfig, num_scenes: int, seed: int) -> None:
-    manifest = {"format": "drivemrp-scene-folder", "source": "procedural", "seed": seed, "num_scenes": num_scenes,
-                "scenes_per_file": config.scenes_per_file, "config": config_to_dict(config)}
-    path = out_dir / MANIFEST_NAME
-    if path.exists():
-        try:
-            existing = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
-            raise DriveMRPError(f"{path}: unreadable manifest ({exc}); remove it or use another --out") from None
-        if existing != manifest:
-            changed = [key for key in manifest if existing.get(key) != manifest[key]]
-            raise DriveMRPError(f"{path}: this folder holds scenes of another run (differs in: {', '.join(changed)}); "
-                                f"use another --out or remove the folder")
-        return
-    atomic_write_text(path, json.dumps(manifest, indent=2, sort_keys=True))
+    """The run contract (:mod:`drivemrp.run_contract`): scene ``i`` depends on seed, config and code only."""
+    fingerprint = {"source": "procedural", "seed": seed, "num_scenes": num_scenes, "config": config_to_dict(config),
+                   "code_version": __version__}
+    claim_run(out_dir / MANIFEST_NAME, fingerprint, owner=out_dir, what="scene generation",
+              extra={"format": "drivemrp-scene-folder", "source": "procedural", "seed": seed,
+                     "num_scenes": num_scenes, "scenes_per_file": config.scenes_per_file})
 
 
 def _generate_file(task: tuple[ProceduralSceneConfig, int, int, int, str]) -> dict:
