@@ -69,7 +69,7 @@ def merge_datasets(out_dir: str | Path, shard_dirs: list[str | Path]) -> dict:
     if len(fingerprints) != 1:
         raise DriveMRPError(f"the folders come from different configs or sources (fingerprints {sorted(fingerprints)})")
     run = dict(runs[0][1])
-    units = run["config"]["dataset"]["work_units"]
+    units = run.get("work_units", run["config"]["dataset"]["work_units"])
     records = {}
     for folder, _ in runs:
         for u in range(units):
@@ -111,8 +111,9 @@ def summary_lines(summary: dict) -> list[str]:
     if dropped:
         lines.append("dropped by the rules (most): " + "; ".join(f"{k} {v}" for k, v in dropped))
     if summary["shortfall"]:
-        lines.append("short of the quota (the units ran out of scenes): " +
-                     ", ".join(f"{k} {v}" for k, v in summary["shortfall"].items()))
+        lines.append("short of the quota: " + ", ".join(f"{k} {v}" for k, v in summary["shortfall"].items())
+                     + f" (the {summary['scenes_used']} scenes drawn gave no more samples of these labels within "
+                       f"dataset.max_samples_per_scene_per_label; more scenes or a higher cap would)")
     lines.append(f"scenes used: {summary['scenes_used']}; errors logged: {summary['errors']} (errors.jsonl)")
     sources = summary.get("caption_sources", {})
     fallbacks = sources.get("template-fallback", 0)

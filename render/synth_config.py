@@ -38,6 +38,9 @@ class DatasetConfig:
     max_samples_per_scene_per_label: int = setting(2, min=1, max=10000, doc="spreads each label over scenes")
     work_units: int = setting(16, min=1, max=100000, doc="independent parts of the run (the unit of resume and "
                                                          "sharding); changing it changes the dataset")
+    min_scenes_per_unit: int = setting(40, min=1, max=100_000_000,
+                                       doc="a finite scene source gets fewer units, so that each has at least "
+                                           "this many scenes to fill its quota from")
     max_scenes_per_unit: int = setting(100000, min=1, max=100_000_000, doc="a unit stops here even if short")
     scenes_per_batch: int = setting(16, min=1, max=4096, doc="scenes per simulator call")
     missing_camera_image: Literal["skip", "no_front_view"] = setting(

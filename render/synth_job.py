@@ -79,12 +79,23 @@ class _Progress:
             self.bar.update(count)
 
 
+def effective_work_units(config: SynthConfig, source) -> int:
+    """``dataset.work_units``, fewer for a finite source (scene files): each unit gets at least
+    ``dataset.min_scenes_per_unit`` scenes, so that 39 scenes are not cut into 16 units of 2-3 scenes that can
+    never fill their quotas. A function of the config and the source's size only, so resume and sharding hold."""
+    ds = config.dataset
+    num_scenes = getattr(source, "num_scenes", None)
+    if num_scenes is None:
+        return ds.work_units
+    return max(1, min(ds.work_units, num_scenes // ds.min_scenes_per_unit))
+
+
 def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progress, max_outstanding: int,
-               outstanding: deque) -> None:
+               outstanding: deque, num_units: int) -> None:
     """Simulate the unit's scenes batch by batch and queue their render tasks."""
     ds = config.dataset
     remaining = dict(unit.quota)
-    indices = source.unit_scene_indices(unit.index, ds.work_units, ds.max_scenes_per_unit)
+    indices = source.unit_scene_indices(unit.index, num_units, ds.max_scenes_per_unit)
     while any(v > 0 for v in remaining.values()):
         chunk = list(islice(indices, ds.scenes_per_batch))
         if not chunk:
@@ -202,11 +213,13 @@ def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: 
     ds = config.dataset
     source_desc = source.describe()
     fingerprint = config_fingerprint(config, source_desc)
+    num_units = effective_work_units(config, source)
     run = {"fingerprint": fingerprint, "config": config_to_dict(config), "source": source_desc,
-           "shard_index": shard_index, "num_shards": num_shards, "code_version": __version__}
+           "shard_index": shard_index, "num_shards": num_shards, "code_version": __version__,
+           "work_units": num_units}
     prepare_out_dir(out_dir, run)
     quotas = label_quotas(ds.num_samples, ds.label_shares())
-    my_units = [u for u in range(ds.work_units) if u % num_shards == shard_index]
+    my_units = [u for u in range(num_units) if u % num_shards == shard_index]
     records, todo = {}, []
     for u in my_units:
         record = load_unit(out_dir, u, fingerprint)
@@ -214,7 +227,7 @@ def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: 
             records[u] = record
         else:
             todo.append(u)
-    total = sum(sum(unit_quotas(quotas, u, ds.work_units).values()) for u in my_units)
+    total = sum(sum(unit_quotas(quotas, u, num_units).values()) for u in my_units)
     start = time.perf_counter()
     bar = _Progress(total, progress)
     bar.add(sum(len(r["samples"]) for r in records.values()))
@@ -225,8 +238,8 @@ def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: 
             outstanding: deque = deque()
             drawn: deque = deque()
             for u in todo:
-                unit = _Unit(u, unit_quotas(quotas, u, ds.work_units))
-                _draw_unit(unit, source, config, pool, bar, 4 * workers, outstanding)
+                unit = _Unit(u, unit_quotas(quotas, u, num_units))
+                _draw_unit(unit, source, config, pool, bar, 4 * workers, outstanding, num_units)
                 drawn.append(unit)
                 while drawn and all(r.ready() for r in drawn[0].pending):
                     finished = drawn.popleft()
@@ -239,7 +252,7 @@ def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: 
     bar.bar.close()
     seconds = time.perf_counter() - start
     summary = assemble_dataset(out_dir, [records[u] for u in sorted(records)], run,
-                               complete=len(records) == ds.work_units)
+                               complete=len(records) == num_units)
     written_now = summary["num_samples"] - sum(len(r["samples"]) for u, r in records.items() if u not in todo)
     summary.update(seconds=round(seconds, 2), samples_written_now=written_now,
                    samples_per_s=round(written_now / seconds, 1) if seconds > 0 else 0.0)

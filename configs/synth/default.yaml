@@ -16,6 +16,7 @@ dataset:  # How many samples, which label mix, which splits.
   split_ratios: [0.8, 0.1, 0.1]  # train, val, test shares of the scenes (by log); [0.0, 1.0]
   max_samples_per_scene_per_label: 2  # spreads each label over scenes; [1, 10000]
   work_units: 16  # independent parts of the run (the unit of resume and sharding); changing it changes the dataset; [1, 100000]
+  min_scenes_per_unit: 40  # a finite scene source gets fewer units, so that each has at least this many scenes to fill its quota from; [1, 100000000]
   max_scenes_per_unit: 100000  # a unit stops here even if short; [1, 100000000]
   scenes_per_batch: 16  # scenes per simulator call; [1, 4096]
   missing_camera_image: skip  # a scene whose camera image file is missing: skip it, or write samples without a front view

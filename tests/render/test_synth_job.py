@@ -292,3 +292,21 @@ def test_a_full_disk_stops_the_worker_and_leaves_no_partial_folder(tmp_path, pro
     monkeypatch.undo()
     results = sample_writer.render_scene_task(task)          # space again: the same task writes both samples
     assert [r["id"] for r in results] == ["a", "b"]
+
+
+def test_units_are_sized_from_a_small_scene_folder(tmp_path, procedural_scenes):
+    from drivemrp.render.synth_job import effective_work_units
+    from drivemrp.sim.scene.files import write_scene_shard
+    from drivemrp.sim.scene.model import stack_scenes
+
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    pairs = procedural_scenes[:6]
+    write_scene_shard(folder / "s.npz", stack_scenes([s for s, _ in pairs]), [m for _, m in pairs])
+    source = FolderSource(folder)
+    config = small_config("dataset.num_samples=10", "dataset.work_units=16")
+    assert effective_work_units(config, source) == 1
+    assert effective_work_units(small_config("dataset.min_scenes_per_unit=2"), source) == 3
+    assert effective_work_units(config, ProceduralSource(config.procedural, 0)) == 16
+    summary = run_synth(config, tmp_path / "ds", source, progress=False)
+    assert summary["complete"] and summary["num_samples"] >= 8   # 16 units of 0-1 scenes made almost none
