@@ -32,13 +32,17 @@ def claim_export_folder(out_dir: Path, *, source: str, config: dict, inputs: dic
 
 def summarize_export(results: list[dict], out_dir: Path, seconds: float) -> dict:
     failed = [r for r in results if r["status"] == "failed"]
-    if failed:
+    warnings = [{"log": r["log"], "warning": w} for r in results for w in r.get("warnings", [])]
+    if failed or warnings:
         with (out_dir / "errors.jsonl").open("a", encoding="utf-8") as handle:
             for r in failed:
                 handle.write(json.dumps({"log": r["log"], "error": r["error"]}) + "\n")
+            for w in warnings:
+                handle.write(json.dumps(w) + "\n")
     summary = {"logs": len(results), "by_status": dict(Counter(r["status"] for r in results)),
                "scenes": sum(r["scenes"] for r in results), "locations": Counter(), "types": Counter(),
                "skipped_scenes": Counter(), "failed": [{"log": r["log"], "error": r["error"]} for r in failed],
+               "warnings": warnings,
                "map_build_s": round(sum(r.get("map_build_s", 0.0) for r in results), 3),
                "export_s": round(sum(r.get("export_s", 0.0) for r in results), 3), "seconds": round(seconds, 2)}
     for r in results:
@@ -62,6 +66,8 @@ def summary_lines(summary: dict) -> list[str]:
         lines.append("scenes skipped: " + "; ".join(f"{k} {v}" for k, v in summary["skipped_scenes"].items()))
     for failure in summary["failed"][:10]:
         lines.append(f"log skipped: {failure['log']}: {failure['error']}")
+    for warning in summary.get("warnings", [])[:10]:
+        lines.append(f"warning: {warning['log']}: {warning['warning']}")
     return lines
 
 

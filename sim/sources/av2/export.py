@@ -24,7 +24,10 @@ from drivemrp.sim.sources.export_summary import claim_export_folder, summarize_e
 def find_av2_logs(data_root: Path, config: SceneExportConfig) -> list[Path]:
     if not data_root.is_dir():
         raise DriveMRPError(f"{data_root}: AV2 data root not found")
-    logs = sorted({p.parent for p in data_root.rglob("city_SE3_egovehicle.feather")}
+    # A sensor log is found by any of its tables, so that one missing city_SE3_egovehicle.feather is reported
+    # (the log fails with the file's name) instead of the log not being seen at all.
+    logs = sorted({p.parent for name in ("city_SE3_egovehicle.feather", "annotations.feather",
+                                         "annotations_with_ego.feather") for p in data_root.rglob(name)}
                   | {p.parent for p in data_root.rglob("scenario_*.parquet")})
     if config.logs:
         logs = [p for p in logs if p.name in set(config.logs)]
@@ -57,6 +60,7 @@ def export_av2_log(folder: Path, out_dir: Path, config: SceneExportConfig, image
             log, options = Av2ForecastScenario(folder), {}
         else:
             log, options = Av2Log(folder), {"tolerance_s": config.step_tolerance_s, "image_prefix": image_prefix}
+        result["warnings"] = list(getattr(log, "warnings", []))
         vmap = read_vector_map(log.map_path)
         result["map_build_s"] = round(time.perf_counter() - start, 3)
         start = time.perf_counter()

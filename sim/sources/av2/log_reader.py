@@ -12,8 +12,8 @@ the ground, x forward, y left, as in the scene format.
 AV2 stores no velocities: the ego's come from central differences of its
 dense pose stream (+-0.05 s), agents' from differences of their positions on
 the 0.1 s grid (one-sided at the ends of a track, invalid where a track has
-a single step). Lane marks: SOLID_* -> solid, DASHED_* and DOUBLE_DASHED_* ->
-dashed, DOUBLE_SOLID_* -> double solid, SOLID_DASH_* / DASH_SOLID_* -> solid
+a single step). Lane marks (av2-api's ``LaneMarkType`` spelling): SOLID_* -> solid,
+DASHED_* and DOUBLE_DASH_* -> dashed, DOUBLE_SOLID_* -> double solid, SOLID_DASH_* / DASH_SOLID_* -> solid
 (the conservative reading), NONE / UNKNOWN -> virtual.
 """
 
@@ -45,7 +45,7 @@ def lane_mark_type(mark: str) -> LineType:
     mark = (mark or "NONE").upper()
     if mark.startswith("DOUBLE_SOLID"):
         return LineType.DOUBLE_SOLID
-    if mark.startswith(("DASHED", "DOUBLE_DASHED")):
+    if mark.startswith(("DASHED", "DOUBLE_DASH")):  # av2-api spells DOUBLE_DASH_WHITE / DOUBLE_DASH_YELLOW
         return LineType.DASHED
     if mark.startswith(("SOLID", "DASH_SOLID")):
         return LineType.SOLID
@@ -162,11 +162,16 @@ class Av2Log:
         for key in ("qw", "qx", "qy", "qz", "tx_m", "ty_m"):
             if not np.isfinite(self.poses[key].astype(np.float64)).all():
                 raise DriveMRPError(f"{self.folder / 'city_SE3_egovehicle.feather'}: column {key} has NaN/inf")
+        self.warnings: list[str] = []
         self.camera = self._camera()
 
     def _camera(self) -> dict | None:
         intrinsics_path = self.folder / "calibration" / "intrinsics.feather"
         if not intrinsics_path.is_file():
+            images = self.folder / "sensors" / "cameras" / "ring_front_center"
+            if (self.folder / "calibration").is_dir() or images.is_dir():
+                # Calibration expected (a sensor log) but absent: say so rather than drop the camera silently.
+                self.warnings.append(f"{intrinsics_path}: missing; the log's scenes have no front camera")
             return None
         intrinsics = read_columns(intrinsics_path, ("sensor_name", "fx_px", "fy_px", "cx_px", "cy_px", "k1", "k2", "k3",
                                                 "width_px", "height_px"))
