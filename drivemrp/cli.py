@@ -29,6 +29,14 @@ def _cmd_scenes_generate(args) -> int:
     summary = generate_scene_files(config, num_scenes=args.num, seed=args.seed, out_dir=args.out,
                                    workers=args.workers, shard_index=args.shard_index, num_shards=args.num_shards,
                                    progress=not args.no_progress)
+    if not summary.files_written and not summary.files_resumed:
+        from drivemrp.sim.sources.procedural.generation_job import file_scene_ranges
+
+        files = len(file_scene_ranges(args.num, config.scenes_per_file))
+        print(f"shard {args.shard_index} of {args.num_shards} has no scene file to write: {args.num} scenes make "
+              f"{files} file(s) of scenes_per_file={config.scenes_per_file}, and shards take whole files; "
+              f"use --set scenes_per_file={max(1, args.num // args.num_shards)} to spread them over the shards")
+        return 1
     failed = f"; {summary.scenes_failed} failed (see errors.jsonl)" if summary.scenes_failed else ""
     print(f"wrote {summary.scenes_written} scenes in {summary.files_written} files to {args.out} "
           f"({summary.scenes_per_s:.0f} scenes/s); {summary.files_resumed} finished files kept{failed}")
@@ -51,7 +59,7 @@ def _cmd_scenes_show(args) -> int:
     from drivemrp.sim.scene.files import read_scene_shard
 
     shard = read_scene_shard(args.file)
-    scene, meta = shard.scene(args.index)
+    scene, meta = shard.scene_at_file_index(args.index)  # as stored; a negative index is an error
     image = render_scene_preview(scene, meta, size_px=args.size, metres_per_pixel=args.metres_per_pixel)
     out = args.out or Path(args.file).with_suffix(f".{args.index}.png")
     _write_png(out, image)

@@ -171,3 +171,16 @@ def test_simulate_writes_resumable_synth_files(tmp_path, capsys):
     assert "(2 already done" in capsys.readouterr().out
     assert first.read_bytes() == before
     assert main(["simulate", "--scenes", str(tmp_path / "nothing"), "--out", str(tmp_path / "x")]) == 2
+
+
+def test_a_shard_with_no_whole_file_says_so_and_fails(tmp_path, capsys):
+    code = main(["scenes", "generate", "--num", "40", "--out", str(tmp_path / "s"), "--no-progress",
+                 "--shard-index", "2", "--num-shards", "4", "--workers", "1"])
+    assert code == 1 and "use --set scenes_per_file=10" in capsys.readouterr().out
+
+
+def test_scenes_show_refuses_a_negative_index(tmp_path, capsys):
+    assert _generate(tmp_path / "run", "--workers", "1") == 0
+    first = sorted((tmp_path / "run").glob("*.npz"))[0]
+    assert main(["scenes", "show", str(first), "--index", "-1", "--out", str(tmp_path / "p.png")]) == 2
+    assert "out of range" in capsys.readouterr().err and not (tmp_path / "p.png").exists()
