@@ -11,15 +11,24 @@ from drivemrp.risk_labels import LABEL_WORDS, LABELS_IN_ORDER
 
 _BEV = ("a bird's-eye-view layout of a driving scene centred on the ego vehicle (green box, heading up)")
 _FRONT = "the ego's front camera view"
-_DRAWN = ("The ego's planned trajectory for the next 3 seconds is drawn in {where}, coloured by speed (blue slow, "
+_DRAWN = ("The ego's planned trajectory for the next {horizon} is drawn in {where}, coloured by speed (blue slow, "
           "red fast; see the scale). ")
+DEFAULT_HORIZON_S = 3.0  # 30 poses at 0.1 s, the scene format's default grid
+
+
+def horizon_words(horizon_s: float) -> str:
+    """``3.0`` -> ``'3 seconds'``, ``2.5`` -> ``'2.5 seconds'``, ``1.0`` -> ``'1 second'``."""
+    value = f"{horizon_s:.1f}".rstrip("0").rstrip(".")
+    return f"{value} second" + ("" if value == "1" else "s")
 TASK = ("Describe the scene, analyse the planned trajectory, and judge its risk as exactly one of: "
         + ", ".join(LABEL_WORDS[n] for n in LABELS_IN_ORDER) + ". Answer in three sections: "
         "#Scene description:, #Trajectory analysis:, #Trajectory risk:.")
 
 
-def risk_prompt(*, bev: bool = True, front_view: bool = True, waypoints_text: str | None = None) -> str:
-    """The prompt for the given images; ``waypoints_text`` replaces the drawn trajectory by numbers."""
+def risk_prompt(*, bev: bool = True, front_view: bool = True, waypoints_text: str | None = None,
+                horizon_s: float = DEFAULT_HORIZON_S) -> str:
+    """The prompt for the given images; ``waypoints_text`` replaces the drawn trajectory by numbers; the
+    horizon follows the dataset's time grid."""
     if bev and front_view:
         images = f"The first image is {_BEV}; the second is {_FRONT}. "
         where = "both"
@@ -32,8 +41,8 @@ def risk_prompt(*, bev: bool = True, front_view: bool = True, waypoints_text: st
     else:
         images, where = "", ""
     if waypoints_text is not None:
-        trajectory = ("The ego's planned trajectory for the next 3 seconds, as (t s, x m forward, y m left, speed "
-                      f"m/s) in the ego frame: {waypoints_text}. ")
+        trajectory = (f"The ego's planned trajectory for the next {horizon_words(horizon_s)}, as (t s, x m forward, "
+                      f"y m left, speed m/s) in the ego frame: {waypoints_text}. ")
     else:
-        trajectory = _DRAWN.format(where=where) if where else ""
+        trajectory = _DRAWN.format(where=where, horizon=horizon_words(horizon_s)) if where else ""
     return images + trajectory + TASK

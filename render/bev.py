@@ -239,11 +239,12 @@ def render_bev_base(scene: Scene, config: BevConfig) -> np.ndarray:
 
 def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y_m: np.ndarray,
                         heading_rad: np.ndarray, speed_mps: np.ndarray, *, ego_length_m: float, ego_width_m: float,
-                        rear_axle_to_center_m: float) -> None:
+                        rear_axle_to_center_m: float, time_s: np.ndarray | None = None) -> None:
     """Draw a trajectory ``(F,)`` (rear-axle poses from t0's successor on) in place, coloured by speed.
 
     The path starts at the ego's rear axle at t0; each piece takes the colour of its mean speed; a dot
-    marks every second and the ego's footprint is outlined at the last pose.
+    marks every whole second of ``time_s`` (the poses' times after t0; default: a 0.1 s grid) and the ego's
+    footprint is outlined at the last pose.
     """
     canvas = BevCanvas(config)
     xy = np.stack([np.r_[0.0, x_m], np.r_[0.0, y_m]], -1)
@@ -254,7 +255,9 @@ def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y
         cv2.line(image, tuple(points[k]), tuple(points[k + 1]), tuple(int(c) for c in colours[k]),
                  config.trajectory_thickness_px, cv2.LINE_AA, _SHIFT)
     dots = speed_colours_bgr(speed, config.max_speed_mps)
-    for k in range(10, len(points), 10):
+    times = np.r_[0.0, time_s] if time_s is not None else 0.1 * np.arange(len(points))
+    seconds = np.floor(times + 1e-6)
+    for k in np.flatnonzero((seconds[1:] > seconds[:-1]) & (seconds[1:] >= 1)) + 1:  # first pose of each second
         cv2.circle(image, tuple(points[k]), (config.trajectory_thickness_px + 1) * _SCALE,
                    tuple(int(c) for c in dots[k]), -1, cv2.LINE_AA, _SHIFT)
     last_heading = float(heading_rad[-1])

@@ -14,6 +14,7 @@ from __future__ import annotations
 import random
 import zlib
 
+from drivemrp.prompts import DEFAULT_HORIZON_S, horizon_words
 from drivemrp.risk_labels import LABEL_WORDS
 
 SECTIONS = ("#Scene description:", "#Trajectory analysis:", "#Trajectory risk:")
@@ -21,6 +22,24 @@ SECTIONS = ("#Scene description:", "#Trajectory analysis:", "#Trajectory risk:")
 
 def _pick(rng: random.Random, options: list[str], **values) -> str:
     return rng.choice(options).format(**values)
+
+
+def _article(phrase: str) -> str:
+    """``'intersection scene'`` -> ``'an intersection scene'``."""
+    return ("an " if phrase[:1].lower() in "aeiou" else "a ") + phrase
+
+
+def _agent_phrase(agent: dict) -> str:
+    """How the text names an agent: by id where the pictures show it at t0, else as one that enters later
+    (the BEV draws road users at t0 only, so an id the picture lacks would point at nothing)."""
+    if agent.get("visible_at_t0", True):
+        return f"{agent['type']} {agent['track_id']}"
+    return f"{_article(agent['type'])} that enters the scene after t0"
+
+
+def _horizon(record: dict) -> str:
+    times = record["trajectory"]["t_s"]
+    return horizon_words(float(times[-1]) if times else DEFAULT_HORIZON_S)
 
 
 def _plural(count: int, word: str) -> str:
@@ -37,8 +56,8 @@ def describe_scene(facts: dict, rng: random.Random) -> str:
     oncoming = facts.get("lanes_oncoming")
     if oncoming:
         lane_text += f" and {_plural(int(oncoming), 'oncoming lane')}"
-    parts.append(_pick(rng, ["The ego vehicle drives on a {road}{lanes}.", "This is a {road}{lanes}.",
-                             "The scene shows a {road}{lanes}."], road=facts["road_type"], lanes=lane_text))
+    parts.append(_pick(rng, ["The ego vehicle drives on {road}{lanes}.", "This is {road}{lanes}.",
+                             "The scene shows {road}{lanes}."], road=_article(facts["road_type"]), lanes=lane_text))
     if facts.get("speed_limit_mps"):
         limit = float(facts["speed_limit_mps"])
         parts.append(_pick(rng, ["The speed limit is about {v:.0f} m/s ({k:.0f} km/h).",
@@ -65,7 +84,8 @@ def describe_scene(facts: dict, rng: random.Random) -> str:
     if facts.get("traffic_light"):
         parts.append(_pick(rng, ["The ego lane's traffic light is {x}.", "The signal ahead shows {x}."],
                            x=facts["traffic_light"]))
-    parts.append(_pick(rng, ["The ego currently moves at {v:.1f} m/s.", "Its current speed is {v:.1f} m/s."],
+    # Always "the ego": after the pedestrian sentence, "its speed" would read as the pedestrian's.
+    parts.append(_pick(rng, ["The ego currently moves at {v:.1f} m/s.", "The ego's current speed is {v:.1f} m/s."],
                        v=facts["ego_speed_mps"]))
     return " ".join(parts)
 
@@ -74,16 +94,17 @@ def analyse_trajectory(record: dict, rng: random.Random) -> str:
     features, rules = record["features"], record["rules"]
     v0, v1 = features["speed_initial_mps"], features["speed_final_mps"]
     parts = []
+    horizon = _horizon(record)
     if abs(v1 - v0) < 0.5:
-        parts.append(_pick(rng, ["Over the next 3 seconds the planned trajectory holds its speed near {a:.1f} m/s.",
-                                 "The planned 3-second trajectory keeps a steady speed of about {a:.1f} m/s."],
-                           a=0.5 * (v0 + v1)))
+        parts.append(_pick(rng, ["Over the next {h} the planned trajectory holds its speed near {a:.1f} m/s.",
+                                 "The planned trajectory keeps a steady speed of about {a:.1f} m/s for {h}."],
+                           a=0.5 * (v0 + v1), h=horizon))
     else:
         verb = "speeds up" if v1 > v0 else "slows down"
-        parts.append(_pick(rng, ["Over the next 3 seconds the planned trajectory {verb} from {a:.1f} to {b:.1f} m/s.",
-                                 "The plan {verb} from {a:.1f} m/s to {b:.1f} m/s within 3 seconds.",
-                                 "Along the 3-second plan the speed goes from {a:.1f} to {b:.1f} m/s."],
-                           verb=verb, a=v0, b=v1))
+        parts.append(_pick(rng, ["Over the next {h} the planned trajectory {verb} from {a:.1f} to {b:.1f} m/s.",
+                                 "The plan {verb} from {a:.1f} m/s to {b:.1f} m/s within {h}.",
+                                 "Along the plan's {h} the speed goes from {a:.1f} to {b:.1f} m/s."],
+                           verb=verb, a=v0, b=v1, h=horizon))
     peak_accel = rules["longitudinal"]["peak_accel_mps2"]
     peak_decel = rules["longitudinal"]["peak_decel_mps2"]
     if peak_decel is not None and peak_decel < -0.5:
@@ -101,39 +122,36 @@ def analyse_trajectory(record: dict, rng: random.Random) -> str:
         parts.append(_pick(rng, ["It stays in its lane.", "It keeps to its lane."]))
     closest = rules["collision"]["closest_agent"]
     if closest is not None:
-        parts.append(_pick(rng, ["The closest road user along the plan is {t} {i}, at {d:.1f} m.",
-                                 "Its minimum distance to any road user is {d:.1f} m ({t} {i})."],
-                           t=closest["type"], i=closest["track_id"], d=max(rules["collision"]["min_distance_m"], 0.0)))
+        parts.append(_pick(rng, ["The closest road user along the plan is {a}, at {d:.1f} m.",
+                                 "Its minimum distance to any road user is {d:.1f} m ({a})."],
+                           a=_agent_phrase(closest), d=max(rules["collision"]["min_distance_m"], 0.0)))
     return " ".join(parts)
 
 
 def explain_risk(record: dict, rng: random.Random) -> str:
-    label, rules, dt = record["label"], record["rules"], 0.1
-    times = record["trajectory"]["t_s"]
-    if len(times) > 1:
-        dt = times[1] - times[0]
+    label, rules = record["label"], record["rules"]
     if label == "collision":
         agent = rules["collision"]["collision_agent"] or {"type": "road user", "track_id": "?"}
-        t = (rules["collision"]["first_collision_step"] + 1) * dt
-        why = _pick(rng, ["The ego footprint reaches {t} {i} at t = {s:.1f} s.",
-                          "At t = {s:.1f} s the ego runs into {t} {i}.",
-                          "The plan makes contact with {t} {i} after {s:.1f} s."],
-                    t=agent["type"], i=agent["track_id"], s=t)
+        t = rules["collision"]["first_collision_time_s"]
+        why = _pick(rng, ["The ego footprint reaches {a} at t = {s:.1f} s.",
+                          "At t = {s:.1f} s the ego runs into {a}.",
+                          "The plan makes contact with {a} after {s:.1f} s."],
+                    a=_agent_phrase(agent), s=t)
     elif label == "illegal_lane_change":
         line = rules["line"]
         if line["crossed"]:
-            t = (line["first_cross_step"] + 1) * dt
+            t = line["first_cross_time_s"]
             why = _pick(rng, ["The ego crosses a {l} at t = {s:.1f} s, which is not allowed.",
                               "At t = {s:.1f} s the plan cuts across a {l}."], l=line["crossed_line"], s=t)
         else:
             departure = rules["drivable"]
-            t = (departure["first_departure_step"] + 1) * dt
+            t = departure["first_departure_time_s"]
             why = _pick(rng, ["The ego leaves the drivable area by {d:.1f} m at t = {s:.1f} s.",
                               "At t = {s:.1f} s the plan goes {d:.1f} m off the drivable area."],
                         d=departure["max_departure_m"], s=t)
     elif label == "abnormal_deceleration":
         longitudinal = rules["longitudinal"]
-        why = _pick(rng, ["It brakes harder than 4 m/s² for {d:.1f} s (peak {p:.2f} m/s²), far beyond comfortable "
+        why = _pick(rng, ["It brakes beyond the comfort limit for {d:.1f} s (peak {p:.2f} m/s²), far harder than normal "
                           "braking.", "The deceleration peaks at {p:.2f} m/s² and stays severe for {d:.1f} s."],
                     d=longitudinal["decel_over_s"], p=abs(longitudinal["peak_decel_mps2"]))
     elif label == "abnormal_acceleration":

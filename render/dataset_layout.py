@@ -22,21 +22,33 @@ import cv2
 import numpy as np
 
 from drivemrp.atomic_io import atomic_write_bytes, atomic_write_text
-from drivemrp.prompts import risk_prompt
+from drivemrp.prompts import DEFAULT_HORIZON_S, risk_prompt
 from drivemrp.risk_labels import LABEL_WORDS, LABELS_IN_ORDER
 from drivemrp.dataset_format import GALLERY_IMAGE, LLAMAFACTORY_FOLDER, METADATA_FILE, SPLITS, split_index_path
 
 DATASET_FORMAT = "drivemrp-dataset"
 DATASET_VERSION = 1
 
-def prompt_for(num_images: int) -> str:
+def prompt_for(num_images: int, horizon_s: float = DEFAULT_HORIZON_S) -> str:
     """The dataset's prompt: BEV and front view, or the BEV alone where a sample has no front view."""
-    return risk_prompt(bev=True, front_view=num_images >= 2)
+    return risk_prompt(bev=True, front_view=num_images >= 2, horizon_s=horizon_s)
+
+
+def dataset_horizon_s(summaries: list[dict]) -> float:
+    """The trajectories' horizon (every sample of a dataset has the same time grid; mixed grids are refused)."""
+    horizons = {round(float(s.get("horizon_s", DEFAULT_HORIZON_S)), 3) for s in summaries}
+    if len(horizons) > 1:
+        from drivemrp.errors import DriveMRPError
+
+        raise DriveMRPError(f"samples with different horizons {sorted(horizons)} s in one dataset: scene files of "
+                            f"one run must share the time grid (limits.num_future_steps, limits.dt_s)")
+    return horizons.pop() if horizons else DEFAULT_HORIZON_S
 
 
 def conversation(summary: dict) -> dict:
     images = summary["images"]
-    user = [{"type": "image"} for _ in images] + [{"type": "text", "text": prompt_for(len(images))}]
+    prompt = prompt_for(len(images), summary.get("horizon_s", DEFAULT_HORIZON_S))
+    user = [{"type": "image"} for _ in images] + [{"type": "text", "text": prompt}]
     return {"id": summary["id"], "label": summary["label"], "images": images,
             "messages": [{"role": "user", "content": user},
                          {"role": "assistant", "content": [{"type": "text", "text": summary["caption"]}]}]}
@@ -57,7 +69,8 @@ def write_llamafactory(out_dir: Path, summaries: list[dict]) -> None:
     folder = out_dir / LLAMAFACTORY_FOLDER
     info = {}
     for split in SPLITS:
-        rows = [{"messages": [{"role": "user", "content": "<image>" * len(s["images"]) + prompt_for(len(s["images"]))},
+        rows = [{"messages": [{"role": "user", "content": "<image>" * len(s["images"])
+                               + prompt_for(len(s["images"]), s.get("horizon_s", DEFAULT_HORIZON_S))},
                               {"role": "assistant", "content": s["caption"]}],
                  "images": [f"../{path}" for path in s["images"]], "id": s["id"]}
                 for s in summaries if s["split"] == split]
@@ -88,7 +101,8 @@ def write_metadata(out_dir: Path, summaries: list[dict], *, config: dict, source
                 "caption_sources": dict(sorted(Counter(s["caption_source"] for s in summaries).items())),
                 "thresholds": config["rules"], "synthesis": stats,
                 "errors": {"count": len(errors), "by_kind": dict(sorted(error_kinds.items()))},
-                "prompt": prompt_for(2), "config": config}
+                "prompt": prompt_for(2, dataset_horizon_s(summaries)), "horizon_s": dataset_horizon_s(summaries),
+                "config": config}
     atomic_write_text(out_dir / METADATA_FILE, json.dumps(metadata, indent=2, sort_keys=True))
     return metadata
 

@@ -31,26 +31,44 @@ def _round(value, digits: int = 3):
 
 
 def _agent(scene: Scene, index: int) -> dict | None:
+    """An agent as the pictures show it at t0; one that appears only later (not drawn, no t0 state) says so
+    instead of reporting a made-up position of (0, 0) at 0 m/s."""
     if index < 0:
         return None
     agents, now = scene.agents, scene.current_index
-    return {"track_id": int(agents.track_id[index]), "type": AGENT_WORDS[AgentType(int(agents.agent_type[index]))],
-            "x_m": _round(agents.x_m[index, now], 2), "y_m": _round(agents.y_m[index, now], 2),
+    known = {"track_id": int(agents.track_id[index]), "type": AGENT_WORDS[AgentType(int(agents.agent_type[index]))]}
+    if not bool(np.asarray(agents.valid)[index, now]):
+        return {**known, "visible_at_t0": False, "x_m": None, "y_m": None, "speed_mps": None}
+    return {**known, "visible_at_t0": True, "x_m": _round(agents.x_m[index, now], 2),
+            "y_m": _round(agents.y_m[index, now], 2),
             "speed_mps": _round(np.hypot(agents.vx_mps[index, now], agents.vy_mps[index, now]), 2)}
 
 
-def _reasons(row: dict, dt_s: float, rules) -> list[str]:
+def event_time_s(rule: str, step: int, future_time_s: np.ndarray) -> float | None:
+    """The time after t0 of a rule's first event, from its step index. The indices differ by rule: collision
+    and drivable-area steps index the future poses (0 = the first pose after t0); a line crossing's step
+    indexes t0 and the future poses together (the pose where the crossing ends, >= 1)."""
+    step = int(step)
+    if step < 0:
+        return None
+    index = step - 1 if rule == "line" else step
+    return _round(float(future_time_s[index]), 2)
+
+
+def _reasons(row: dict, future_time_s: np.ndarray, rules) -> list[str]:
     reasons = []
     if row["collision.collision"]:
-        first_s = (row["collision.first_collision_step"] + 1) * dt_s
+        first_s = event_time_s("collision", row["collision.first_collision_step"], future_time_s)
         reasons.append(f"collision: footprint within {rules.collision_margin_m} m of agent "
                        f"{row['collision.collision_track_id']} at t={first_s:.1f} s")
     if row["line.crossed"]:
+        first_s = event_time_s("line", row["line.first_cross_step"], future_time_s)
         reasons.append(f"illegal_lane_change: crosses a {LINE_WORDS[LineType(int(row['line.crossed_line_type']))]} "
-                       f"at t={(row['line.first_cross_step'] + 1) * dt_s:.1f} s")
+                       f"at t={first_s:.1f} s")
     if row["drivable.departed"]:
+        first_s = event_time_s("drivable", row["drivable.first_departure_step"], future_time_s)
         reasons.append(f"illegal_lane_change: leaves the drivable area by {row['drivable.max_departure_m']:.2f} m "
-                       f"at t={(row['drivable.first_departure_step'] + 1) * dt_s:.1f} s")
+                       f"at t={first_s:.1f} s")
     if row["longitudinal.abnormal_deceleration"]:
         reasons.append(f"abnormal_deceleration: below {rules.min_longitudinal_accel_mps2} m/s2 for "
                        f"{row['longitudinal.decel_over_s']:.1f} s (peak {row['longitudinal.peak_decel_mps2']:.2f})")
@@ -68,7 +86,6 @@ def sample_row(arrays: dict[str, np.ndarray], index: int) -> dict:
 def sample_record(sample_id: str, row: dict, scene: Scene, meta: SceneMeta, future_time_s: np.ndarray,
                   rules, *, front_view: str | None) -> dict:
     """The ``trajectory.json`` record of one sample (see the module docstring)."""
-    dt_s = float(future_time_s[1] - future_time_s[0]) if len(future_time_s) > 1 else float(future_time_s[0])
     flags = {LABEL_NAMES[label]: bool(row["flags"][label]) for label in RiskLabel}
     rule_values = {}
     for name, value in sorted(row.items()):
@@ -79,6 +96,11 @@ def sample_record(sample_id: str, row: dict, scene: Scene, meta: SceneMeta, futu
     rule_values["line"]["crossed_line"] = LINE_WORDS[LineType(crossed)] if crossed >= 0 else None
     rule_values["collision"]["closest_agent"] = _agent(scene, int(row["collision.closest_agent"]))
     rule_values["collision"]["collision_agent"] = _agent(scene, int(row["collision.collision_agent"]))
+    rule_values["collision"]["first_collision_time_s"] = event_time_s(
+        "collision", row["collision.first_collision_step"], future_time_s)
+    rule_values["line"]["first_cross_time_s"] = event_time_s("line", row["line.first_cross_step"], future_time_s)
+    rule_values["drivable"]["first_departure_time_s"] = event_time_s(
+        "drivable", row["drivable.first_departure_step"], future_time_s)
     trajectory = {"t_s": [_round(t, 2) for t in future_time_s],
                   "waypoints_m": [[_round(x), _round(y)] for x, y in zip(row["trajectory.x_m"], row["trajectory.y_m"])],
                   "heading_rad": [_round(v, 4) for v in row["trajectory.heading_rad"]],
@@ -95,7 +117,7 @@ def sample_record(sample_id: str, row: dict, scene: Scene, meta: SceneMeta, futu
                   "image_size_px": np.asarray(scene.camera.image_size_px).tolist(),
                   "frame": "OpenCV camera (x right, y down, z forward); ego frame at t0 (x forward, y left)"}
     return {"id": sample_id, "label": LABEL_NAMES[RiskLabel(int(row["label"]))], "labels": flags,
-            "reasons": _reasons(row, dt_s, rules), "intent": LABEL_NAMES[RiskLabel(int(row["intent"]))],
+            "reasons": _reasons(row, future_time_s, rules), "intent": LABEL_NAMES[RiskLabel(int(row["intent"]))],
             "logged_future": bool(row.get("logged_future", False)),
             "rules": rule_values,
             "features": {k.split(".", 1)[1]: _round(v) for k, v in sorted(row.items()) if k.startswith("feature.")},

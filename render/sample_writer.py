@@ -58,13 +58,14 @@ def init_worker(config: SynthConfig, out_dir: str) -> None:
 
 
 def _summary(sample_id: str, split: str, meta: SceneMeta, label: str, caption: str, front: bool,
-             caption_source: str) -> dict:
+             caption_source: str, horizon_s: float) -> dict:
     images = sample_image_paths(split, sample_id, front)
     return {"id": sample_id, "split": split, "label": label, "scene_id": meta.scene_id, "log_name": meta.log_name,
-            "images": images, "caption": caption, "caption_source": caption_source}
+            "images": images, "caption": caption, "caption_source": caption_source,
+            "horizon_s": round(float(horizon_s), 3)}
 
 
-def _read_back(folder: Path, sample_id: str, split: str, meta: SceneMeta) -> dict | None:
+def _read_back(folder: Path, sample_id: str, split: str, meta: SceneMeta, horizon_s: float) -> dict | None:
     """The summary of a sample folder written by an earlier run, or None when it is not whole."""
     try:
         record = json.loads((folder / TRAJECTORY_FILE).read_text(encoding="utf-8"))
@@ -73,7 +74,7 @@ def _read_back(folder: Path, sample_id: str, split: str, meta: SceneMeta) -> dic
         if not (folder / BEV_IMAGE).is_file() or (front and not (folder / FRONT_VIEW_IMAGE).is_file()):
             return None
         return _summary(sample_id, split, meta, record["label"], caption, front,
-                        record.get("caption_source", "template"))
+                        record.get("caption_source", "template"), horizon_s)
     except (OSError, ValueError, KeyError):
         return None
 
@@ -95,7 +96,7 @@ def render_scene_task(task: SceneTask) -> list[dict]:
     for sample_id, row in zip(task.sample_ids, task.rows):
         folder = sample_folder(out_dir, task.split, sample_id, where=f"scene {meta.scene_id}")
         if folder.is_dir():
-            summary = _read_back(folder, sample_id, task.split, meta)
+            summary = _read_back(folder, sample_id, task.split, meta, float(task.future_time_s[-1]))
             if summary is not None:
                 results.append(summary)
                 continue
@@ -113,7 +114,7 @@ def render_scene_task(task: SceneTask) -> list[dict]:
             draw_trajectory_bev(bev, config.bev, row["trajectory.x_m"], row["trajectory.y_m"],
                                 row["trajectory.heading_rad"], row["trajectory.speed_mps"],
                                 ego_length_m=float(ego.length_m), ego_width_m=float(ego.width_m),
-                                rear_axle_to_center_m=float(ego.rear_axle_to_center_m))
+                                rear_axle_to_center_m=float(ego.rear_axle_to_center_m), time_s=task.future_time_s)
             front = None
             if front_base is not None:
                 front = draw_trajectory_front(front_base, config.front_view, row["trajectory.x_m"],
@@ -138,7 +139,8 @@ def render_scene_task(task: SceneTask) -> list[dict]:
                     if front is not None:
                         (tmp / plain_image_name(FRONT_VIEW_IMAGE)).write_bytes(
                             _png(compose_front_base(front_base), config.dataset.png_compression))
-            results.append(_summary(sample_id, task.split, meta, record["label"], caption, front is not None, source))
+            results.append(_summary(sample_id, task.split, meta, record["label"], caption, front is not None, source,
+                                    float(task.future_time_s[-1])))
         except (ValueError, RuntimeError, OSError, KeyError) as exc:
             if isinstance(exc, OSError) and exc.errno in (28, 13, 30):  # ENOSPC, EACCES, EROFS: stop the run
                 raise

@@ -17,10 +17,11 @@ from pathlib import Path
 from typing import Literal
 
 from drivemrp.config import setting
-from drivemrp.dataset_format import (BEV_IMAGE, FRONT_VIEW_IMAGE, TRAJECTORY_FILE, dataset_file, iter_jsonl_records,
+from drivemrp.dataset_format import (BEV_IMAGE, FRONT_VIEW_IMAGE, METADATA_FILE, TRAJECTORY_FILE, dataset_file,
+                                     iter_jsonl_records,
                                      plain_image_name, sample_folder, split_index_path)
 from drivemrp.errors import DriveMRPError
-from drivemrp.prompts import risk_prompt
+from drivemrp.prompts import DEFAULT_HORIZON_S, risk_prompt
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,6 +36,15 @@ class InputConfig:
         if not (self.bev or self.front_view or self.trajectory == "waypoints"):
             raise ValueError("bev and front_view are both off and the trajectory is drawn: the model would see "
                              "no trajectory at all")
+
+
+def dataset_horizon_s(data_dir: Path) -> float:
+    """The dataset's trajectory horizon from ``metadata.json`` (datasets made before it was recorded: 3 s)."""
+    try:
+        value = json.loads((data_dir / METADATA_FILE).read_text(encoding="utf-8")).get("horizon_s")
+    except (OSError, ValueError, AttributeError):
+        value = None
+    return float(value) if isinstance(value, (int, float)) and value > 0 else DEFAULT_HORIZON_S
 
 
 def _waypoints_text(folder: Path, every: int) -> str:
@@ -83,6 +93,7 @@ def read_split_rows(data_dir: str | Path, split: str, inputs: InputConfig, *, wi
         raise DriveMRPError(f"{data_dir}: {exc}") from None
     if not path.is_file():
         raise DriveMRPError(f"{path}: split file not found")
+    horizon_s = dataset_horizon_s(data_dir)
     rows = []
     for number, record in iter_jsonl_records(path):
         if max_samples is not None and len(rows) >= max_samples:
@@ -96,7 +107,7 @@ def read_split_rows(data_dir: str | Path, split: str, inputs: InputConfig, *, wi
         folder = sample_folder(data_dir, split, sample_id, where=where)
         chosen, has_front = _pick_images(data_dir, images, inputs, where)
         waypoints = (_waypoints_text(folder, inputs.waypoint_every) if inputs.trajectory == "waypoints" else None)
-        prompt = risk_prompt(bev=inputs.bev, front_view=has_front, waypoints_text=waypoints)
+        prompt = risk_prompt(bev=inputs.bev, front_view=has_front, waypoints_text=waypoints, horizon_s=horizon_s)
         user = [{"type": "image"} for _ in chosen] + [{"type": "text", "text": prompt}]
         conversation = [{"role": "user", "content": user}]
         if with_answer:

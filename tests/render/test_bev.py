@@ -71,3 +71,23 @@ def test_speed_colours_are_clipped_and_monotone_in_hue_endpoints():
     colours = speed_colours_bgr(np.array([-5.0, 0.0, 30.0, 99.0, np.nan]), 30.0)
     assert np.array_equal(colours[0], colours[1]) and np.array_equal(colours[2], colours[3])
     assert colours[1][0] > colours[1][2] and colours[2][2] > colours[2][0]   # blue slow, red fast
+
+
+def test_the_second_marks_follow_the_time_grid():
+    """A dot marks each whole second whatever the step: at 0.25 s, poses 4, 8 and 12 (x = 4, 8, 12 m)."""
+    scene = straight_road_scene()
+    kwargs = dict(ego_length_m=1.0, ego_width_m=1.0, rear_axle_to_center_m=0.0)
+    canvas = BevCanvas(CONFIG)
+    base = render_bev_base(scene, CONFIG)
+    t = np.arange(1, 13) * 0.25
+    drawn = base.copy()
+    draw_trajectory_bev(drawn, CONFIG, 4.0 * t, np.zeros(12), np.zeros(12), np.full(12, 4.0), time_s=t, **kwargs)
+    # Beside the 3 px line, 3 px off its axis, only a dot paints.
+    off_axis = CONFIG.metres_per_pixel * 3
+
+    def painted(x_m):
+        row, col = np.round(canvas.to_px(np.array([x_m, off_axis]))).astype(int)[::-1]
+        return bool(np.abs(drawn[row, col].astype(int) - base[row, col].astype(int)).sum() > 60)
+
+    assert [painted(x) for x in (4.0, 8.0)] == [True, True]
+    assert [painted(x) for x in (2.0, 6.0, 10.0)] == [False, False, False]

@@ -122,3 +122,63 @@ def test_section_check():
     assert not keeps_sections_and_label(good, "no_risk")
     assert not keeps_sections_and_label(good.replace("#Trajectory analysis:", ""), "collision")
     assert keeps_sections_and_label(good.replace("collision", "illegal lane change"), "illegal_lane_change")
+
+
+def test_event_times_are_the_times_of_the_poses_they_name(records):
+    """A line crossing that ends at the last pose reads t = 3.0 s, not 3.1 s; times come from the t grid."""
+    import numpy as np
+
+    from drivemrp.render.sample_record import event_time_s
+
+    future = np.round(np.arange(1, 31) * 0.1, 6)
+    assert event_time_s("line", 30, future) == 3.0      # the crossing index counts t0 as 0
+    assert event_time_s("line", 1, future) == 0.1
+    assert event_time_s("collision", 29, future) == 3.0  # collision steps index the future poses
+    assert event_time_s("drivable", 0, future) == 0.1 and event_time_s("line", -1, future) is None
+    for record, facts in records:
+        line = record["rules"]["line"]
+        if line["crossed"]:
+            ends_at = line["first_cross_step"]      # index into t0 + future poses
+            assert line["first_cross_time_s"] == record["trajectory"]["t_s"][ends_at - 1]
+            if record["label"] == "illegal_lane_change":
+                assert f"t = {line['first_cross_time_s']:.1f} s" in template_caption(record, facts)
+
+
+def test_an_agent_the_pictures_do_not_show_is_not_named_by_id(records):
+    record, facts = next((r, f) for r, f in records if r["label"] == "collision")
+    agent = dict(record["rules"]["collision"]["collision_agent"], visible_at_t0=False, x_m=None)
+    hidden = {**record, "rules": {**record["rules"], "collision": {**record["rules"]["collision"],
+                                                                    "collision_agent": agent}}}
+    risk = template_caption(hidden, facts).split(SECTIONS[2])[1]
+    assert "enters the scene after t0" in risk and str(agent["track_id"]) not in risk
+
+
+def test_the_ego_speed_sentence_names_the_ego_and_articles_fit(records):
+    from drivemrp.render.captions import describe_scene
+
+    import random
+
+    for record, facts in records[:20]:
+        text = describe_scene({**facts, "road_type": "intersection scene"}, random.Random(record["id"]))
+        assert "Its current speed" not in text and " a intersection" not in text
+        assert "an intersection scene" in text
+
+
+def test_locations_have_one_spelling():
+    from drivemrp.sim.sources.locations import location_name
+
+    assert [location_name(x) for x in ("PIT", "austin", "las_vegas", "us-nv-las-vegas-strip", "Palo Alto", "")] == [
+        "pittsburgh", "austin", "las_vegas", "las_vegas", "palo_alto", ""]
+
+
+def test_prompts_and_captions_follow_the_horizon(records, tmp_path):
+    from drivemrp.prompts import horizon_words, risk_prompt
+    from drivemrp.vlm.inputs import dataset_horizon_s
+
+    assert [horizon_words(h) for h in (3.0, 2.5, 1.0)] == ["3 seconds", "2.5 seconds", "1 second"]
+    assert "next 2 seconds" in risk_prompt(horizon_s=2.0) and "3 seconds" not in risk_prompt(horizon_s=2.0)
+    record, facts = records[0]
+    short = {**record, "trajectory": {**record["trajectory"], "t_s": record["trajectory"]["t_s"][:20]}}
+    assert "2 seconds" in template_caption(short, facts) and "3 seconds" not in template_caption(short, facts)
+    (tmp_path / "metadata.json").write_text(json.dumps({"horizon_s": 2.0}))
+    assert dataset_horizon_s(tmp_path) == 2.0 and dataset_horizon_s(tmp_path / "none") == 3.0

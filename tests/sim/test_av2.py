@@ -28,7 +28,7 @@ def test_scenes_validate_and_carry_real_lane_marks(log_scene):
     scene.validate(source=str(log.folder))
     types = set(np.asarray(scene.road_map.line_type)[np.asarray(scene.road_map.line_valid)].tolist())
     assert LineType.ROAD_EDGE in types and (types & {LineType.SOLID, LineType.DASHED, LineType.DOUBLE_SOLID})
-    assert meta.source == "av2" and meta.location in ("PIT", "MIA")
+    assert meta.source == "av2" and meta.location in ("pittsburgh", "miami")
     assert np.asarray(scene.road_map.lane_centerline_valid).any(-1).sum() >= 3
 
 

@@ -23,6 +23,7 @@ import numpy as np
 
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.agent_slots import assign_agent_slots
+from drivemrp.sim.sources.locations import location_name
 from drivemrp.sim.sources.av2.log_reader import AV2_EGO, read_columns
 from drivemrp.sim.geometry import rotate_vectors, transform_points, wrap_angle
 from drivemrp.sim.scene.model import AgentType, SceneLimits, SceneMeta, empty_scene
@@ -149,7 +150,7 @@ class Av2ForecastScenario:
         road = "intersection" if facts.pop("in_intersection") else "road"
         meta = SceneMeta(scene_id=f"av2-{self.scenario_id}-{anchor:03d}", source="av2", log_name=self.scenario_id,
                          scene_token=str(anchor), timestamp_us=int(self.start_ns / 1000 + anchor * STEP_S * 1e6),
-                         location=self.city, scenario_type="unknown", camera_image_path=None,
+                         location=location_name(self.city), scenario_type="unknown", camera_image_path=None,
                          attributes={"road_type": f"{road} in {self.city or 'an AV2 city'}", "track_uuids": tracks,
                                      **facts})
         return flat, meta

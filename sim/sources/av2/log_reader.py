@@ -26,6 +26,7 @@ import numpy as np
 
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.agent_slots import assign_agent_slots, steps_of_boxes
+from drivemrp.sim.sources.locations import location_name
 from drivemrp.sim.geometry import quaternion_to_matrix, quaternion_yaw, rotate_vectors, transform_points, wrap_angle
 from drivemrp.sim.scene.model import AgentType, LineType, SceneLimits, SceneMeta, empty_scene
 from drivemrp.sim.sources.vector_map import VectorMap, pack_scene_map
@@ -258,7 +259,7 @@ class Av2Log:
             image = str(Path(image_prefix) / candidate) if (self.folder / candidate).is_file() else None
         road = "intersection" if facts.pop("in_intersection") else "road"
         meta = SceneMeta(scene_id=f"av2-{self.log_id}-{t0}", source="av2", log_name=self.log_id,
-                         scene_token=str(t0), timestamp_us=t0 // 1000, location=self.city, scenario_type="unknown",
+                         scene_token=str(t0), timestamp_us=t0 // 1000, location=location_name(self.city), scenario_type="unknown",
                          camera_image_path=image,
                          attributes={"road_type": f"{road} in {self.city or 'an AV2 city'}", "track_uuids": tracks,
                                      **facts})

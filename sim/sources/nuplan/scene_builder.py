@@ -17,6 +17,7 @@ import numpy as np
 
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.agent_slots import assign_agent_slots, steps_of_boxes
+from drivemrp.sim.sources.locations import location_name
 from drivemrp.sim.geometry import quaternion_yaw, rotate_vectors, transform_points, wrap_angle
 from drivemrp.sim.sources.nuplan.calibration import load_calibration_blob, sensor_to_ego
 from drivemrp.sim.sources.export_config import SceneExportConfig
@@ -127,7 +128,7 @@ def build_scene(db: LogDB, sweeps: dict, boxes: dict, track_types: np.ndarray, a
                                      round(float(wrap_angle(goal[2] - yaw0)), 4)]
     log_name = db.path.stem
     meta = SceneMeta(scene_id=f"nuplan-{log_name}-{int(t0)}", source="nuplan", log_name=log_name,
-                     scene_token=token.hex(), timestamp_us=int(t0), location=str(log_row["location"]),
+                     scene_token=token.hex(), timestamp_us=int(t0), location=location_name(str(log_row["location"])),
                      scenario_type=tags.get(token, "unknown"), camera_image_path=image,
                      attributes={"road_type": f"{road_type} in {log_row['location']}".replace("_", " "),
                                  "map_version": str(log_row["map_version"]), "track_tokens": track_ids, **facts})
