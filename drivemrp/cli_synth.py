@@ -52,8 +52,13 @@ def _cmd_synth(args) -> int:
     from drivemrp.render.dataset_assembly import summary_lines
     from drivemrp.render.synth_job import run_synth
 
+    devices = None
+    if args.all_devices:
+        import jax
+
+        devices = jax.devices()
     summary = run_synth(config, args.out, _source(args, config), shard_index=args.shard_index,
-                        num_shards=args.num_shards, progress=not args.no_progress)
+                        num_shards=args.num_shards, progress=not args.no_progress, devices=devices)
     for line in summary_lines(summary):
         print(line)
     where = "" if summary["complete"] else " (one shard: join the shards with 'drivemrp dataset merge')"
@@ -108,6 +113,8 @@ def add_commands(commands, bench_commands) -> None:
     synth.add_argument("--shard-index", type=int, default=0, help="this machine's share of the work units")
     synth.add_argument("--num-shards", type=int, default=1, help="machines sharing the run")
     synth.add_argument("--no-progress", action="store_true")
+    synth.add_argument("--all-devices", action="store_true",
+                       help="shard each simulator batch's scene axis over every local JAX device (GPUs)")
     synth.add_argument("--print-config", action="store_true", help="print the resolved config and exit")
     config_arguments(synth, DEFAULT_SYNTH_CONFIG)
     synth.set_defaults(handler=_cmd_synth)

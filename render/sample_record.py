@@ -9,10 +9,13 @@ the data supports), so a record is the same bytes on every run.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from drivemrp.risk_labels import LABEL_NAMES, RiskLabel
 from drivemrp.sim.scene.model import AgentType, LineType, Scene, SceneMeta, TrafficLightState
+from drivemrp.sim.synthesis.sample_values import SynthSample
 
 AGENT_WORDS = {AgentType.VEHICLE: "vehicle", AgentType.PEDESTRIAN: "pedestrian", AgentType.BICYCLE: "cyclist",
                AgentType.STATIC_OBJECT: "static object", AgentType.UNSET: "object"}
@@ -55,60 +58,58 @@ def event_time_s(rule: str, step: int, future_time_s: np.ndarray) -> float | Non
     return _round(float(future_time_s[index]), 2)
 
 
-def _reasons(row: dict, future_time_s: np.ndarray, rules) -> list[str]:
+def _reasons(sample: SynthSample, future_time_s: np.ndarray, rules) -> list[str]:
     reasons = []
-    if row["collision.collision"]:
-        first_s = event_time_s("collision", row["collision.first_collision_step"], future_time_s)
+    collision, line, drivable, longitudinal = sample.collision, sample.line, sample.drivable, sample.longitudinal
+    if collision.collision:
+        first_s = event_time_s("collision", collision.first_collision_step, future_time_s)
         reasons.append(f"collision: footprint within {rules.collision_margin_m} m of agent "
-                       f"{row['collision.collision_track_id']} at t={first_s:.1f} s")
-    if row["line.crossed"]:
-        first_s = event_time_s("line", row["line.first_cross_step"], future_time_s)
-        reasons.append(f"illegal_lane_change: crosses a {LINE_WORDS[LineType(int(row['line.crossed_line_type']))]} "
+                       f"{collision.collision_track_id} at t={first_s:.1f} s")
+    if line.crossed:
+        first_s = event_time_s("line", line.first_cross_step, future_time_s)
+        reasons.append(f"illegal_lane_change: crosses a {LINE_WORDS[LineType(line.crossed_line_type)]} "
                        f"at t={first_s:.1f} s")
-    if row["drivable.departed"]:
-        first_s = event_time_s("drivable", row["drivable.first_departure_step"], future_time_s)
-        reasons.append(f"illegal_lane_change: leaves the drivable area by {row['drivable.max_departure_m']:.2f} m "
+    if drivable.departed:
+        first_s = event_time_s("drivable", drivable.first_departure_step, future_time_s)
+        reasons.append(f"illegal_lane_change: leaves the drivable area by {drivable.max_departure_m:.2f} m "
                        f"at t={first_s:.1f} s")
-    if row["longitudinal.abnormal_deceleration"]:
+    if longitudinal.abnormal_deceleration:
         reasons.append(f"abnormal_deceleration: below {rules.min_longitudinal_accel_mps2} m/s2 for "
-                       f"{row['longitudinal.decel_over_s']:.1f} s (peak {row['longitudinal.peak_decel_mps2']:.2f})")
-    if row["longitudinal.abnormal_acceleration"]:
+                       f"{longitudinal.decel_over_s:.1f} s (peak {longitudinal.peak_decel_mps2:.2f})")
+    if longitudinal.abnormal_acceleration:
         reasons.append(f"abnormal_acceleration: above {rules.max_longitudinal_accel_mps2} m/s2 for "
-                       f"{row['longitudinal.accel_over_s']:.1f} s (peak {row['longitudinal.peak_accel_mps2']:.2f})")
+                       f"{longitudinal.accel_over_s:.1f} s (peak {longitudinal.peak_accel_mps2:.2f})")
     return reasons
 
 
-def sample_row(arrays: dict[str, np.ndarray], index: int) -> dict:
-    """The scalar values and trajectory arrays of sample ``index`` of a synthesized batch."""
-    return {name: value[index] for name, value in arrays.items()}
+def _rounded_values(values) -> dict:
+    return {f.name: _round(getattr(values, f.name)) for f in dataclasses.fields(values)}
 
 
-def sample_record(sample_id: str, row: dict, scene: Scene, meta: SceneMeta, future_time_s: np.ndarray,
+def sample_record(sample_id: str, sample: SynthSample, scene: Scene, meta: SceneMeta, future_time_s: np.ndarray,
                   rules, *, front_view: str | None) -> dict:
     """The ``trajectory.json`` record of one sample (see the module docstring)."""
-    flags = {LABEL_NAMES[label]: bool(row["flags"][label]) for label in RiskLabel}
-    rule_values = {}
-    for name, value in sorted(row.items()):
-        group, _, key = name.partition(".")
-        if group in ("collision", "longitudinal", "line", "drivable", "feasibility") and np.ndim(value) == 0:
-            rule_values.setdefault(group, {})[key] = _round(value)
-    crossed = int(row["line.crossed_line_type"])
+    flags = {LABEL_NAMES[label]: bool(sample.flags[label]) for label in RiskLabel}
+    rule_values = {group: _rounded_values(getattr(sample, group))
+                   for group in ("collision", "longitudinal", "line", "drivable", "feasibility")}
+    crossed = sample.line.crossed_line_type
     rule_values["line"]["crossed_line"] = LINE_WORDS[LineType(crossed)] if crossed >= 0 else None
-    rule_values["collision"]["closest_agent"] = _agent(scene, int(row["collision.closest_agent"]))
-    rule_values["collision"]["collision_agent"] = _agent(scene, int(row["collision.collision_agent"]))
+    rule_values["collision"]["closest_agent"] = _agent(scene, sample.collision.closest_agent)
+    rule_values["collision"]["collision_agent"] = _agent(scene, sample.collision.collision_agent)
     rule_values["collision"]["first_collision_time_s"] = event_time_s(
-        "collision", row["collision.first_collision_step"], future_time_s)
-    rule_values["line"]["first_cross_time_s"] = event_time_s("line", row["line.first_cross_step"], future_time_s)
+        "collision", sample.collision.first_collision_step, future_time_s)
+    rule_values["line"]["first_cross_time_s"] = event_time_s("line", sample.line.first_cross_step, future_time_s)
     rule_values["drivable"]["first_departure_time_s"] = event_time_s(
-        "drivable", row["drivable.first_departure_step"], future_time_s)
+        "drivable", sample.drivable.first_departure_step, future_time_s)
+    path = sample.trajectory
     trajectory = {"t_s": [_round(t, 2) for t in future_time_s],
-                  "waypoints_m": [[_round(x), _round(y)] for x, y in zip(row["trajectory.x_m"], row["trajectory.y_m"])],
-                  "heading_rad": [_round(v, 4) for v in row["trajectory.heading_rad"]],
-                  "speed_mps": [_round(v) for v in row["trajectory.speed_mps"]],
-                  "accel_lon_mps2": [_round(v) for v in row["trajectory.accel_lon_mps2"]],
-                  "accel_lat_mps2": [_round(v) for v in row["trajectory.accel_lat_mps2"]],
-                  "jerk_lon_mps3": [_round(v) for v in row["trajectory.jerk_lon_mps3"]],
-                  "curvature_per_m": [_round(v, 5) for v in row["trajectory.curvature_per_m"]]}
+                  "waypoints_m": [[_round(x), _round(y)] for x, y in zip(path.x_m, path.y_m)],
+                  "heading_rad": [_round(v, 4) for v in path.heading_rad],
+                  "speed_mps": [_round(v) for v in path.speed_mps],
+                  "accel_lon_mps2": [_round(v) for v in path.accel_lon_mps2],
+                  "accel_lat_mps2": [_round(v) for v in path.accel_lat_mps2],
+                  "jerk_lon_mps3": [_round(v) for v in path.jerk_lon_mps3],
+                  "curvature_per_m": [_round(v, 5) for v in path.curvature_per_m]}
     camera = None
     if bool(np.asarray(scene.camera.present)):
         camera = {"intrinsics": np.asarray(scene.camera.intrinsics, np.float64).round(4).tolist(),
@@ -116,11 +117,11 @@ def sample_record(sample_id: str, row: dict, scene: Scene, meta: SceneMeta, futu
                   "camera_from_ego": np.asarray(scene.camera.camera_from_ego, np.float64).round(6).tolist(),
                   "image_size_px": np.asarray(scene.camera.image_size_px).tolist(),
                   "frame": "OpenCV camera (x right, y down, z forward); ego frame at t0 (x forward, y left)"}
-    return {"id": sample_id, "label": LABEL_NAMES[RiskLabel(int(row["label"]))], "labels": flags,
-            "reasons": _reasons(row, future_time_s, rules), "intent": LABEL_NAMES[RiskLabel(int(row["intent"]))],
-            "logged_future": bool(row.get("logged_future", False)),
+    return {"id": sample_id, "label": LABEL_NAMES[RiskLabel(sample.label)], "labels": flags,
+            "reasons": _reasons(sample, future_time_s, rules), "intent": LABEL_NAMES[RiskLabel(sample.intent)],
+            "logged_future": sample.logged_future,
             "rules": rule_values,
-            "features": {k.split(".", 1)[1]: _round(v) for k, v in sorted(row.items()) if k.startswith("feature.")},
+            "features": dict(sorted(_rounded_values(sample.feature).items())),
             "trajectory": trajectory, "frame": "ego frame at t0: x forward, y left, metres; rear axle origin",
             "ego": {"length_m": _round(scene.ego.length_m, 2), "width_m": _round(scene.ego.width_m, 2),
                     "rear_axle_to_center_m": _round(scene.ego.rear_axle_to_center_m, 2)},

@@ -25,6 +25,7 @@ from drivemrp.render.front_view import compose_front_base, draw_trajectory_front
 from drivemrp.render.sample_record import sample_record, scene_facts
 from drivemrp.render.synth_config import SynthConfig
 from drivemrp.sim.scene.model import Scene, SceneMeta
+from drivemrp.sim.synthesis.sample_values import SynthSample
 from drivemrp.dataset_format import (BEV_IMAGE, CAPTION_FILE, FRONT_VIEW_IMAGE, TRAJECTORY_FILE, plain_image_name,
                                      sample_folder, sample_image_paths)
 
@@ -38,7 +39,7 @@ class SceneTask:
     meta: SceneMeta
     split: str
     sample_ids: list[str]
-    rows: list[dict]             # per sample: the synthesized values (scalars and (F,) trajectories)
+    samples: list[SynthSample]   # per sample: the simulator's typed record
     future_time_s: np.ndarray
     front_view: bool             # False: write the samples without a front view (no camera / missing image)
     image_path: str | None       # the real camera image to draw on, if any
@@ -93,7 +94,7 @@ def render_scene_task(task: SceneTask) -> list[dict]:
     results, bev_base, front_base, facts = [], None, None, None
     scene, meta = task.scene, task.meta
     ego = scene.ego
-    for sample_id, row in zip(task.sample_ids, task.rows):
+    for sample_id, sample in zip(task.sample_ids, task.samples):
         folder = sample_folder(out_dir, task.split, sample_id, where=f"scene {meta.scene_id}")
         if folder.is_dir():
             summary = _read_back(folder, sample_id, task.split, meta, float(task.future_time_s[-1]))
@@ -111,18 +112,17 @@ def render_scene_task(task: SceneTask) -> list[dict]:
                         raise ValueError(f"{task.image_path}: camera image unreadable")
                     front_base = render_front_base(scene, config.front_view, image)
             bev = bev_base.copy()
-            draw_trajectory_bev(bev, config.bev, row["trajectory.x_m"], row["trajectory.y_m"],
-                                row["trajectory.heading_rad"], row["trajectory.speed_mps"],
+            path = sample.trajectory
+            draw_trajectory_bev(bev, config.bev, path.x_m, path.y_m, path.heading_rad, path.speed_mps,
                                 ego_length_m=float(ego.length_m), ego_width_m=float(ego.width_m),
                                 rear_axle_to_center_m=float(ego.rear_axle_to_center_m), time_s=task.future_time_s)
             front = None
             if front_base is not None:
-                front = draw_trajectory_front(front_base, config.front_view, row["trajectory.x_m"],
-                                              row["trajectory.y_m"], row["trajectory.heading_rad"],
-                                              row["trajectory.speed_mps"], ego_width_m=float(ego.width_m),
+                front = draw_trajectory_front(front_base, config.front_view, path.x_m, path.y_m, path.heading_rad,
+                                              path.speed_mps, ego_width_m=float(ego.width_m),
                                               ego_length_m=float(ego.length_m),
                                               rear_axle_to_center_m=float(ego.rear_axle_to_center_m))
-            record = sample_record(sample_id, row, scene, meta, task.future_time_s, config.rules,
+            record = sample_record(sample_id, sample, scene, meta, task.future_time_s, config.rules,
                                    front_view=FRONT_VIEW_IMAGE if front is not None else None)
             caption, source = template_caption(record, facts), "template"
             if _STATE.get("rewriter") is not None:

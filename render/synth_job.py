@@ -40,8 +40,7 @@ from drivemrp.render.sample_writer import SceneTask, init_worker, render_scene_t
 from drivemrp.render.synth_config import SynthConfig
 from drivemrp.risk_labels import LABELS_IN_ORDER
 from drivemrp.sim.scene.model import index_scene, stack_scenes
-from drivemrp.sim.synthesis.prepare import SkipReason, prepare_scenes
-from drivemrp.sim.synthesis.kernel import collect, run_kernel, scene_keys
+from drivemrp.sim.synthesis.kernel import synthesize
 
 def config_fingerprint(config: SynthConfig, source: dict) -> str:
     """What decides the dataset's bytes: the config (without the worker count) and the source."""
@@ -91,7 +90,7 @@ def effective_work_units(config: SynthConfig, source) -> int:
 
 
 def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progress, max_outstanding: int,
-               outstanding: deque, num_units: int) -> None:
+               outstanding: deque, num_units: int, devices=None) -> None:
     """Simulate the unit's scenes batch by batch and queue their render tasks."""
     ds = config.dataset
     remaining = dict(unit.quota)
@@ -136,22 +135,18 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
         if not scenes:
             continue
         batch_scenes = stack_scenes(scenes)
-        ids = [m.scene_id for m in metas]
-        prepared = prepare_scenes(batch_scenes, config.simulator, config.rules)
-        time_s = np.asarray(batch_scenes.time_s[0])
-        out = run_kernel(prepared, scene_keys(config.seed, ids), config.simulator, config.rules,
-                         float(time_s[1] - time_s[0]), pad_to=ds.scenes_per_batch)
-        batch = collect(out, prepared, ids, time_s[batch_scenes.current_index + 1:])
+        # The simulator's public entry point, as `drivemrp simulate` calls it (devices: --all-devices).
+        batch = synthesize(batch_scenes, config.simulator, config.rules, seed=config.seed,
+                           scene_ids=[m.scene_id for m in metas], devices=devices, pad_to=ds.scenes_per_batch)
         unit.stats["scenes_used"] += len(scenes)
         _add(unit.stats["generated"], batch.stats["generated"])
         _add(unit.stats["kept_by_rules"], batch.stats["kept"])
         _add(unit.stats["dropped"], batch.stats["dropped"])
-        skip = np.asarray(prepared.skip_reason)
         scene_index = batch.arrays["scene_index"]
         for k, meta in enumerate(metas):
-            if skip[k] != SkipReason.OK:
-                unit.errors.append({"scene_id": meta.scene_id, "reason": f"simulator skipped: "
-                                                                         f"{SkipReason(int(skip[k])).name.lower()}"})
+            if batch.scene_skip_reasons[k] is not None:
+                unit.errors.append({"scene_id": meta.scene_id,
+                                    "reason": f"simulator skipped: {batch.scene_skip_reasons[k]}"})
                 continue
             rows = np.flatnonzero(scene_index == k)
             chosen, rejected = select_scene_samples(batch.arrays, rows, remaining,
@@ -163,7 +158,7 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
                                int(batch.arrays["candidate_index"][r])) for r in chosen]
             task = SceneTask(scene=index_scene(batch_scenes, k), meta=meta,
                              split=split_for_log(meta.log_name or meta.scene_id, config.seed, ds.split_ratios),
-                             sample_ids=names, rows=[{n: v[r] for n, v in batch.arrays.items()} for r in chosen],
+                             sample_ids=names, samples=[batch.sample(r) for r in chosen],
                              future_time_s=batch.future_time_s, front_view=fronts[k], image_path=images[k])
             while len(outstanding) >= max_outstanding:
                 outstanding.popleft().wait()
@@ -205,7 +200,7 @@ def _pool_context():
 
 
 def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: int = 0, num_shards: int = 1,
-              progress: bool = True) -> dict:
+              progress: bool = True, devices=None) -> dict:
     """Make (or resume) the dataset in ``out_dir``; returns the summary printed at the end."""
     if not 0 <= shard_index < num_shards:
         raise DriveMRPError(f"--shard-index {shard_index} must be in [0, --num-shards {num_shards})")
@@ -239,7 +234,7 @@ def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: 
             drawn: deque = deque()
             for u in todo:
                 unit = _Unit(u, unit_quotas(quotas, u, num_units))
-                _draw_unit(unit, source, config, pool, bar, 4 * workers, outstanding, num_units)
+                _draw_unit(unit, source, config, pool, bar, 4 * workers, outstanding, num_units, devices)
                 drawn.append(unit)
                 while drawn and all(r.ready() for r in drawn[0].pending):
                     finished = drawn.popleft()

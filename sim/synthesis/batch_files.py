@@ -19,6 +19,7 @@ from drivemrp.errors import DriveMRPError
 from drivemrp.risk_labels import LABEL_NAMES
 from drivemrp.sim.scene.files import HEADER_KEY, npz_bytes
 from drivemrp.sim.synthesis.kernel import SynthBatch
+from drivemrp.sim.synthesis.sample_values import check_sample_arrays
 
 SYNTH_FORMAT = "drivemrp-synth"
 SYNTH_SCHEMA_VERSION = 1
@@ -48,6 +49,7 @@ def read_synth_batch(path: str | Path) -> tuple[SynthBatch, dict]:
     if header.get("format") != SYNTH_FORMAT or header.get("schema_version") != SYNTH_SCHEMA_VERSION:
         raise DriveMRPError(f"{path}: format {header.get('format')!r} version {header.get('schema_version')!r}, "
                             f"expected {SYNTH_FORMAT!r} version {SYNTH_SCHEMA_VERSION}")
+    check_sample_arrays(arrays, str(path))
     batch = SynthBatch(arrays=arrays, scene_ids=list(header["scene_ids"]),
                        future_time_s=np.asarray(header["future_time_s"], np.float32), stats=header["stats"])
     return batch, header

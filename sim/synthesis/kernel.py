@@ -37,6 +37,7 @@ from drivemrp.sim.scene.model import Scene
 from drivemrp.sim.synthesis.prepare import PreparedScenes, SkipReason, prepare_scenes, raster_geometry
 from drivemrp.sim.synthesis.config import SimulatorConfig
 from drivemrp.sim.synthesis.targets import estimate_targets
+from drivemrp.sim.synthesis.sample_values import SynthSample, check_sample_arrays
 
 TRAJECTORY_FIELDS = ("x_m", "y_m", "heading_rad", "speed_mps", "accel_lon_mps2", "accel_lat_mps2",
                      "jerk_lon_mps3", "curvature_per_m")
@@ -149,9 +150,14 @@ class SynthBatch:
     scene_ids: list[str]
     future_time_s: np.ndarray
     stats: dict
+    scene_skip_reasons: list[str | None] | None = None   # per scene of the call: why it was skipped, None if not
 
     def __len__(self) -> int:
         return len(self.scene_ids)
+
+    def sample(self, index: int) -> SynthSample:
+        """Sample ``index`` as a typed record (see :mod:`drivemrp.sim.synthesis.sample_values`)."""
+        return SynthSample.from_arrays(self.arrays, index)
 
 
 def _shard(prepared: PreparedScenes, keys, devices):
@@ -255,5 +261,9 @@ def collect(out: dict[str, np.ndarray], prepared: PreparedScenes, scene_ids: lis
         arrays[key.replace("_agent", "_track_id")] = np.where(
             agent >= 0, track_ids[arrays["scene_index"], np.maximum(agent, 0)], -1)
     stats = {k: dict(v) if isinstance(v, Counter) else v for k, v in stats.items()}
+    check_sample_arrays(arrays, "the simulator's output")
+    skip = np.asarray(prepared.skip_reason)
     return SynthBatch(arrays=arrays, scene_ids=[scene_ids[i] for i in arrays["scene_index"]],
-                      future_time_s=np.asarray(future_time_s), stats=stats)
+                      future_time_s=np.asarray(future_time_s), stats=stats,
+                      scene_skip_reasons=[None if s == SkipReason.OK else SkipReason(int(s)).name.lower()
+                                          for s in skip])

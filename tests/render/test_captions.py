@@ -26,8 +26,8 @@ def records(procedural_scenes):
     for row in range(len(batch)):
         k = int(batch.arrays["scene_index"][row])
         scene, meta = index_scene(scenes, k), pairs[k][1]
-        values = {name: value[row] for name, value in batch.arrays.items()}
-        record = sample_record(f"{meta.scene_id}-{row}", values, scene, meta, batch.future_time_s, RulesConfig(),
+        record = sample_record(f"{meta.scene_id}-{row}", batch.sample(row), scene, meta, batch.future_time_s,
+                               RulesConfig(),
                                front_view="front_view.png")
         out.append((record, scene_facts(scene, meta)))
     return out

@@ -267,9 +267,9 @@ def test_a_full_disk_stops_the_worker_and_leaves_no_partial_folder(tmp_path, pro
     config = small_config()
     scene, meta = procedural_scenes[0]
     batch = synthesize(stack_scenes([scene]), config.simulator, config.rules, seed=0, scene_ids=[meta.scene_id])
-    rows = [{name: value[r] for name, value in batch.arrays.items()} for r in range(2)]
     task = sample_writer.SceneTask(scene=index_scene(stack_scenes([scene]), 0), meta=meta, split="train",
-                                   sample_ids=["a", "b"], rows=rows, future_time_s=batch.future_time_s,
+                                   sample_ids=["a", "b"], samples=[batch.sample(r) for r in range(2)],
+                                   future_time_s=batch.future_time_s,
                                    front_view=True, image_path=None)
     sample_writer.init_worker(config, str(tmp_path))
 

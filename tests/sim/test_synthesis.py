@@ -259,3 +259,30 @@ def test_no_risk_at_a_crawl_keeps_its_heading_and_comes_to_rest_without_reversin
     heading = out["trajectory.heading_rad"][0, rows]
     moving = speed > 0.05
     assert np.abs(heading[moving] - heading_offset).max() < 0.02   # straight on along its own heading
+
+
+def test_the_sim_to_render_record_is_declared_and_held_to_it(procedural_scenes, tmp_path):
+    import dataclasses
+
+    from drivemrp.errors import DriveMRPError
+    from drivemrp.sim.synthesis.batch_files import read_synth_batch, write_synth_batch
+    from drivemrp.sim.synthesis.sample_values import SynthSample, check_sample_arrays, declared_fields
+
+    pairs = procedural_scenes[:2]
+    batch = synthesize(stack_scenes([s for s, _ in pairs]), SimulatorConfig(), RulesConfig(), seed=0,
+                       scene_ids=[m.scene_id for _, m in pairs])
+    assert set(batch.arrays) == set(declared_fields())
+    sample = batch.sample(0)
+    assert isinstance(sample, SynthSample) and isinstance(sample.collision.collision, bool)
+    assert sample.label == int(batch.arrays["label"][0]) and sample.trajectory.x_m.shape == (30,)
+    assert dataclasses.asdict(sample.line).keys() == {"crossed", "crossed_line_type", "first_cross_step"}
+    assert batch.scene_skip_reasons is not None and len(batch.scene_skip_reasons) == 2
+    broken = dict(batch.arrays)
+    broken.pop("line.first_cross_step")
+    broken["line.first_crossing"] = batch.arrays["line.first_cross_step"]
+    with pytest.raises(DriveMRPError, match=r"missing: \['line.first_cross_step'\].*undeclared: \['line.first_crossing'\]"):
+        check_sample_arrays(broken, "test")
+    path = tmp_path / "synth.npz"
+    write_synth_batch(path, dataclasses.replace(batch, arrays=broken))
+    with pytest.raises(DriveMRPError, match="synth.npz: sample columns differ"):
+        read_synth_batch(path)
