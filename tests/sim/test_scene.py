@@ -136,8 +136,9 @@ def test_not_a_scene_file(tmp_path):
         read_scene_shard(path)
     text = tmp_path / "text.npz"
     text.write_text("hello")
-    with pytest.raises(SceneFileError, match="unreadable"):
+    with pytest.raises(SceneFileError, match="text.npz: not a scene file .*no zip header") as error:
         read_scene_shard(text)
+    assert "pickle" not in str(error.value)  # not NumPy's advice to load pickles
     with pytest.raises(SceneFileError, match="not found"):
         read_scene_shard(tmp_path / "missing.npz")
 
