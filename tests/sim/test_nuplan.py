@@ -297,3 +297,21 @@ def test_rerun_with_another_config_or_a_changed_log_is_refused_naming_it(exporte
         handle.write(b"\0" * 4096)      # the log was replaced by a longer one
     with pytest.raises(DriveMRPError, match=r"differs in: inputs\."):
         export_nuplan(data, root / "maps", out, SceneExportConfig(), workers=1, progress=False)
+
+
+def test_a_sweep_with_several_tags_is_kept_by_any_of_them_and_a_gpkg_map_version_is_read(tmp_path):
+    import dataclasses
+
+    data_root, maps_root = fx.write_dataset(tmp_path)
+    db = next(data_root.rglob("*.db"))
+    with sqlite3.connect(db) as connection:
+        # A second, alphabetically larger tag on the tagged sweep; the map version with its file suffix.
+        connection.execute("INSERT INTO scenario_tag VALUES (?,?,?,?)",
+                           (fx.token(10, 1), fx.token(7, 100), "stationary_in_traffic", None))
+        connection.execute("UPDATE log SET map_version = map_version || '.gpkg'")
+    config = dataclasses.replace(SceneExportConfig(), scenario_types=("following_lane_with_lead",))
+    summary = export_nuplan(data_root, maps_root, tmp_path / "scenes", config, workers=1, progress=False)
+    assert summary["by_status"] == {"written": 1} and summary["scenes"] == 1
+    (meta,) = read_scene_shard(tmp_path / "scenes" / f"{fx.LOG_NAME}.npz").metas
+    assert meta.scenario_type == "following_lane_with_lead"
+    assert meta.attributes["scenario_tags"] == ["following_lane_with_lead", "stationary_in_traffic"]

@@ -35,7 +35,10 @@ def find_logs(data_root: Path, config: SceneExportConfig) -> list[Path]:
 
 
 def find_map(maps_root: Path, map_name: str) -> Path:
-    """``<maps_root>/<map_name>/<version>/map.gpkg``; the version from ``nuplan-maps-v1.0.json`` when present."""
+    """``<maps_root>/<map_name>/<version>/map.gpkg``; the version from ``nuplan-maps-v1.0.json`` when present.
+    Some logs store ``map_version`` with the file suffix (``us-nv-las-vegas-strip.gpkg``); like the devkit,
+    the suffix is dropped."""
+    map_name = map_name.removesuffix(".gpkg")
     index = maps_root / "nuplan-maps-v1.0.json"
     if index.is_file():
         try:

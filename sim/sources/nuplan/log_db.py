@@ -152,10 +152,17 @@ class LogDB:
                           (sweep_token,), table="traffic_light_status")
         return {int(r["lane_connector_id"]): str(r["status"]).lower() for r in rows}
 
-    def scenario_types(self) -> dict[bytes, str]:
-        rows = self.query("SELECT lidar_pc_token, MAX(type) AS type FROM scenario_tag GROUP BY lidar_pc_token",
+    def scenario_types(self) -> dict[bytes, tuple[str, ...]]:
+        """Every scenario tag of each tagged sweep, sorted (a sweep often carries several: the devkit filters
+        on all of them, then picks)."""
+        rows = self.query("SELECT lidar_pc_token, type FROM scenario_tag WHERE type IS NOT NULL ORDER BY type",
                           table="scenario_tag")
-        return {r["lidar_pc_token"]: r["type"] for r in rows}
+        tags: dict[bytes, list[str]] = {}
+        for r in rows:
+            tags.setdefault(r["lidar_pc_token"], [])
+            if r["type"] not in tags[r["lidar_pc_token"]]:
+                tags[r["lidar_pc_token"]].append(str(r["type"]))
+        return {token: tuple(types) for token, types in tags.items()}
 
     def mission_goal(self, sweep_token: bytes) -> tuple[float, float, float] | None:
         """The goal pose (x, y, yaw; global) of the sweep's scene, if it has one."""

@@ -68,11 +68,18 @@ def anchor_indices(times_us: np.ndarray, config: SceneExportConfig, tags: dict, 
     for index, t in enumerate(times_us):
         if t < first - config.step_tolerance_s * 1e6 or t > last + config.step_tolerance_s * 1e6 or t < next_time:
             continue
-        if config.scenario_types and tags.get(tokens[index]) not in config.scenario_types:
+        if config.scenario_types and not set(tags.get(tokens[index], ())) & set(config.scenario_types):
             continue
         chosen.append(index)
         next_time = t + config.anchor_every_s * 1e6 - config.step_tolerance_s * 1e6
     return chosen
+
+
+def scenario_type_of(tags: tuple[str, ...], wanted: tuple[str, ...]) -> str:
+    """The scene's one scenario type: the first (sorted) of its tags that the filter asked for, else its first
+    tag; ``unknown`` when untagged."""
+    matching = [t for t in tags if t in wanted] if wanted else list(tags)
+    return (matching or list(tags) or ["unknown"])[0]
 
 
 def build_scene(db: LogDB, sweeps: dict, boxes: dict, track_types: np.ndarray, anchor: int, nmap: NuPlanMap,
@@ -129,9 +136,11 @@ def build_scene(db: LogDB, sweeps: dict, boxes: dict, track_types: np.ndarray, a
     log_name = db.path.stem
     meta = SceneMeta(scene_id=f"nuplan-{log_name}-{int(t0)}", source="nuplan", log_name=log_name,
                      scene_token=token.hex(), timestamp_us=int(t0), location=location_name(str(log_row["location"])),
-                     scenario_type=tags.get(token, "unknown"), camera_image_path=image,
+                     scenario_type=scenario_type_of(tags.get(token, ()), tuple(config.scenario_types)),
+                     camera_image_path=image,
                      attributes={"road_type": f"{road_type} in {log_row['location']}".replace("_", " "),
-                                 "map_version": str(log_row["map_version"]), "track_tokens": track_ids, **facts})
+                                 "map_version": str(log_row["map_version"]), "track_tokens": track_ids,
+                                 "scenario_tags": list(tags.get(token, ())), **facts})
     return flat, meta
 
 
