@@ -21,3 +21,4 @@ map_radius_m: 80.0  # map elements within this distance of the ego; [10.0, 1000.
 step_tolerance_s: 0.025  # a sweep this close to a 0.1 s grid time fills that step; otherwise it is invalid; [0.001, 0.5]
 camera_channel: CAM_F0  # the camera whose calibration and images the scenes carry
 boundary_types: {'0': 1.0, '2': 2.0}  # boundaries.boundary_type_fid -> LineType value (1 dashed, 2 solid, 3 double solid, 0 virtual); undocumented by the devkit: 0 dashed, 2 solid, others virtual
+stop_line_types: [stop_sign, traffic_light]  # stop_polygons whose stop_polygon_type_fid (devkit StopLineType) becomes a painted stop line; turn stops and crossing areas are not lines on the road

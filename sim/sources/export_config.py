@@ -7,6 +7,7 @@ AV2 reads ``limits``, ``anchor_every_s``, ``map_radius_m``, ``step_tolerance_s``
 from __future__ import annotations
 
 import dataclasses
+from typing import Literal
 
 from drivemrp.config import mapping_setting, section, setting
 from drivemrp.sim.scene.model import SceneLimits
@@ -31,6 +32,12 @@ class SceneExportConfig:
     boundary_types: dict[str, float] = mapping_setting(
         {"0": 1.0, "2": 2.0}, doc="boundaries.boundary_type_fid -> LineType value (1 dashed, 2 solid, 3 double "
                                   "solid, 0 virtual); undocumented by the devkit: 0 dashed, 2 solid, others virtual")
+
+    stop_line_types: tuple[Literal["ped_crossing", "stop_sign", "traffic_light", "turn_stop", "yield", "unknown"],
+                           ...] = setting(("stop_sign", "traffic_light"),
+                                          doc="stop_polygons whose stop_polygon_type_fid (devkit StopLineType) "
+                                              "becomes a painted stop line; turn stops and crossing areas are not "
+                                              "lines on the road")
 
     def __post_init__(self):
         for key, value in self.boundary_types.items():

@@ -116,7 +116,8 @@ def test_lane_connector_carries_its_traffic_light(exported):
     assert facts["in_intersection"]
     lanes = flat["road_map.lane_centerline_valid"].any(-1)
     lights = flat["road_map.lane_traffic_light"][lanes].tolist()
-    assert lights.count(TrafficLightState.RED) == 1 and lanes.sum() == 4   # lanes 1, 2, 3 and the connector
+    # lanes 1, 2, 3 and the connector; the connector and lane 1, which approaches it, show its red
+    assert lights.count(TrafficLightState.RED) == 2 and lanes.sum() == 4
     virtual = flat["road_map.line_type"][flat["road_map.line_valid"]] == LineType.VIRTUAL
     assert virtual.any()                                     # boundary_type_fid 3 (unknown) -> virtual
 
@@ -315,3 +316,44 @@ def test_a_sweep_with_several_tags_is_kept_by_any_of_them_and_a_gpkg_map_version
     (meta,) = read_scene_shard(tmp_path / "scenes" / f"{fx.LOG_NAME}.npz").metas
     assert meta.scenario_type == "following_lane_with_lead"
     assert meta.attributes["scenario_tags"] == ["following_lane_with_lead", "stationary_in_traffic"]
+
+
+def _map(root, **kwargs):
+    from drivemrp.sim.sources.nuplan.map_layers import NuPlanMap
+
+    return NuPlanMap(root / "maps" / "us-nv-las-vegas-strip" / "9.15.1915" / "map.gpkg",
+                     {0: LineType.DASHED, 2: LineType.SOLID}, **kwargs)
+
+
+def test_the_approach_lane_shows_the_light_ahead_and_the_caption_says_it(exported):
+    from drivemrp.render.captions import describe_scene
+    from drivemrp.render.sample_record import scene_facts
+
+    root, _, shard = exported
+    scene, meta = _scene_at(shard, 8.0)          # on lane 1, before the connector with the red light
+    road = scene.road_map
+    points, valid = np.asarray(road.lane_centerline_xy_m), np.asarray(road.lane_centerline_valid)
+    ego_lane = int(np.argmin(np.where(valid, np.hypot(points[..., 0], points[..., 1]), np.inf).min(-1)))
+    assert TrafficLightState(int(road.lane_traffic_light[ego_lane])) == TrafficLightState.RED
+    facts = scene_facts(scene, meta)
+    assert facts["traffic_light"] == "red"
+    import random
+
+    assert "red" in describe_scene(facts, random.Random(0))
+
+
+def test_connector_width_comes_from_its_polygon(exported, monkeypatch):
+    from drivemrp.sim.sources.nuplan import map_layers
+
+    root, _, _ = exported
+    monkeypatch.setattr(map_layers, "FALLBACK_CONNECTOR_WIDTH_M", 9.0)
+    vector = _map(root).vector
+    connector = [k for k, key in enumerate(vector.lane_light_key) if key == 10 and vector.lane_group[k] < 0]
+    assert connector and vector.lane_width_m[connector[0]] == pytest.approx(fx.LANE_WIDTH, abs=0.05)
+
+
+def test_only_the_configured_stop_polygon_types_become_stop_lines(exported):
+    root, _, _ = exported
+    kept = _map(root).vector.boundary_types == LineType.STOP_LINE
+    dropped = _map(root, stop_line_types=("stop_sign",)).vector.boundary_types == LineType.STOP_LINE
+    assert kept.sum() == 1 and dropped.sum() == 0      # the fixture's stop polygon is a traffic-light stop (2)

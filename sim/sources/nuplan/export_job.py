@@ -56,11 +56,12 @@ def _map_for(path: Path, config: SceneExportConfig) -> tuple[object, float]:
     from drivemrp.sim.sources.nuplan.map_layers import NuPlanMap
     from drivemrp.sim.scene.model import LineType
 
-    key = str(path)
+    key = (str(path), tuple(sorted(config.boundary_types.items())), tuple(config.stop_line_types))
     if key not in _MAPS:
         start = time.perf_counter()
         types = {int(k): LineType(int(v)) for k, v in config.boundary_types.items()}
-        _MAPS[key] = (NuPlanMap(path, types), time.perf_counter() - start)
+        _MAPS[key] = (NuPlanMap(path, types, stop_line_types=tuple(config.stop_line_types)),
+                      time.perf_counter() - start)
         return _MAPS[key]
     return _MAPS[key][0], 0.0
 

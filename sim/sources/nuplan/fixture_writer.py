@@ -218,7 +218,9 @@ def write_map(maps_root: Path, *, projected_crs: str = EPSG, skip_layers: tuple[
           "lane_index": np.array([1, 0, 0]), "left_boundary_fid": np.array([21, 22, 24]),
           "right_boundary_fid": np.array([20, 21, 23]), "speed_limit_mps": np.array([15.6, 15.6, np.nan])},
          "Polygon"),
-        ("lane_connectors", [line(300, 320, 0)], {"exit_lane_fid": np.array([1]), "entry_lane_fid": np.array([3]),
+        # The connector's fid is its id everywhere (baseline_paths.lane_connector_fid, traffic_light_status).
+        ("lane_connectors", [line(300, 320, 0)], {"fid": np.array([10]), "exit_lane_fid": np.array([1]),
+                                                  "entry_lane_fid": np.array([3]),
                                                   "speed_limit_mps": np.array([11.0])}, "LineString"),
         ("gen_lane_connectors_scaled_width_polygons", [strip(300, 320, -LANE_WIDTH / 2, LANE_WIDTH / 2)],
          {"lane_connector_fid": np.array([10])}, "Polygon"),
