@@ -5,9 +5,13 @@ Every real-data reader (nuPlan, Argoverse 2) turns its map into a
 the drivable area, crosswalks and intersections, all shapely geometries in
 the dataset's world frame (metres). ``pack_scene_map`` cuts what lies within
 a radius of the ego, moves it into the ego frame at t0 and fills the scene
-format's ``road_map.*`` arrays: lanes nearest first, resampled to the fixed
-point count; boundary polylines as typed segments plus the drivable area's
-outline as road edges (nearest first up to the segment budget); the
+format's ``road_map.*`` arrays: the ego's route first (its lane and the lanes
+that continue it ahead and behind, chained by shared end points), then the
+other lanes nearest first, resampled to the fixed point count; boundary
+polylines simplified (``LINE_SIMPLIFY_M``: straight runs become one segment,
+so the segment budget reaches the map radius instead of ~40 m of densely
+sampled vertices) as typed segments plus the drivable area's outline as road
+edges (nearest first up to the segment budget); the
 drivable area as its exterior rings (largest first) and then its holes
 (nearest first) up to the polygon budget, each simplified to the vertex
 budget; crosswalks.
@@ -23,6 +27,10 @@ from drivemrp.sim.scene.model import LineType, SceneLimits, TrafficLightState
 
 LIGHT_STATES = {"green": TrafficLightState.GREEN, "yellow": TrafficLightState.YELLOW, "red": TrafficLightState.RED}
 _ROAD_EDGE_LINE_ID = 1_000_000
+LINE_SIMPLIFY_M = 0.05          # a boundary vertex within this of the line through its neighbours is dropped
+ROUTE_JOIN_M = 1.0              # a lane whose first point lies this close to another's last point continues it
+ROUTE_MAX_TURN_RAD = 0.8        # ... and turns at most this much where they meet
+ROUTE_MAX_LANES = 12            # route pieces kept ahead of the nearest-first rest
 
 
 @dataclasses.dataclass
@@ -87,6 +95,7 @@ def _fill_lanes(vmap, circle, to_ego, limits, lights, flat) -> dict:
             if part.geom_type == "LineString" and part.length > 1.0:
                 pieces.append((part.distance(shapely.Point(0, 0)), int(index), part))
     pieces.sort(key=lambda item: item[0])
+    pieces = _route_first(pieces)
     ego_lane = None
     for slot, (distance, index, part) in enumerate(pieces[:limits.max_lanes]):
         points = shapely.line_interpolate_point(part, np.linspace(0.0, part.length, limits.lane_points))
@@ -108,6 +117,62 @@ def _fill_lanes(vmap, circle, to_ego, limits, lights, flat) -> dict:
     return facts
 
 
+def _end_heading(line, at_start: bool) -> float:
+    xy = np.asarray(line.coords)
+    a, b = (xy[0], xy[1]) if at_start else (xy[-2], xy[-1])
+    return float(np.arctan2(b[1] - a[1], b[0] - a[0]))
+
+
+def _turn(a: float, b: float) -> float:
+    return float(abs((b - a + np.pi) % (2 * np.pi) - np.pi))
+
+
+def _route_first(pieces: list) -> list:
+    """The pieces (nearest first) reordered so that the ego's route comes first: the nearest piece running the
+    ego's way (heading within 0.8 rad of the ego's at its closest point), then the straightest piece continuing
+    it, and so on ahead, then the same behind. The cap on lanes then cannot drop the lane that continues the
+    ego's path 30 m ahead while keeping parallel lanes beside the ego."""
+    import shapely
+
+    if not pieces:
+        return pieces
+    origin = shapely.Point(0.0, 0.0)
+
+    def heading_at_ego(line) -> float:
+        s = line.project(origin)
+        a = line.interpolate(max(s - 0.5, 0.0))
+        b = line.interpolate(min(s + 0.5, line.length))
+        return float(np.arctan2(b.y - a.y, b.x - a.x))
+
+    start = next((k for k, (distance, _, part) in enumerate(pieces)
+                  if distance < 2.0 and _turn(heading_at_ego(part), 0.0) < ROUTE_MAX_TURN_RAD), None)
+    if start is None:
+        return pieces
+    route = [start]
+    for forward in (True, False):
+        current = start
+        while len(route) < ROUTE_MAX_LANES:
+            line = pieces[current][2]
+            end = np.asarray(line.coords[-1] if forward else line.coords[0])
+            end_heading = _end_heading(line, at_start=not forward)
+            best, best_turn = None, ROUTE_MAX_TURN_RAD
+            for k, (_, _, other) in enumerate(pieces):
+                if k in route:
+                    continue
+                joint = np.asarray(other.coords[0] if forward else other.coords[-1])
+                if np.hypot(*(joint - end)) > ROUTE_JOIN_M:
+                    continue
+                turn = _turn(end_heading, _end_heading(other, at_start=forward))
+                if turn <= best_turn:
+                    best, best_turn = k, turn
+            if best is None:
+                break
+            route.append(best)
+            current = best
+    chosen = set(route)
+    return [pieces[k] for k in route] + [p for k, p in enumerate(pieces) if k not in chosen]
+
+
 def _segments(geometry) -> np.ndarray:
     import shapely
 
@@ -124,12 +189,14 @@ def _fill_lines(vmap, circle, to_ego, limits, flat) -> None:
 
     segments, types, ids = [], [], []
     for index in vmap.near("boundaries", circle):
-        pieces = _segments(to_ego(shapely.intersection(vmap.boundaries[index], circle)))
+        clipped = to_ego(shapely.intersection(vmap.boundaries[index], circle))
+        pieces = _segments(shapely.simplify(clipped, LINE_SIMPLIFY_M, preserve_topology=False))
         segments.append(pieces)
         types.append(np.full(len(pieces), int(vmap.boundary_types[index])))
         ids.append(np.full(len(pieces), int(index)))
     if not vmap.drivable.is_empty:
-        pieces = _segments(to_ego(shapely.intersection(shapely.boundary(vmap.drivable), circle)))
+        edge = to_ego(shapely.intersection(shapely.boundary(vmap.drivable), circle))
+        pieces = _segments(shapely.simplify(edge, LINE_SIMPLIFY_M, preserve_topology=False))
         segments.append(pieces)
         types.append(np.full(len(pieces), int(LineType.ROAD_EDGE)))
         ids.append(np.full(len(pieces), _ROAD_EDGE_LINE_ID))

@@ -89,10 +89,15 @@ def test_map_lines_lanes_crosswalk_and_drivable_area(exported):
     road = scene.road_map
     valid = np.asarray(road.line_valid)
     starts, types = np.asarray(road.line_start_xy_m)[valid], np.asarray(road.line_type)[valid]
-    near = np.abs(starts[:, 0]) < 40
+    ends = np.asarray(road.line_end_xy_m)[valid]
+    beside_ego = (np.minimum(starts[:, 0], ends[:, 0]) <= 0) & (np.maximum(starts[:, 0], ends[:, 0]) >= 0)
     for line_type, y in ((LineType.DASHED, fx.LANE_WIDTH / 2), (LineType.SOLID, -fx.LANE_WIDTH / 2),
                          (LineType.SOLID, 1.5 * fx.LANE_WIDTH)):
-        assert np.any((types == line_type) & near & (np.abs(starts[:, 1] - y) < 1e-2)), (line_type, y)
+        mine = (types == line_type) & (np.abs(starts[:, 1] - y) < 1e-2)
+        assert np.any(mine & beside_ego), (line_type, y)
+        # The map's 31-vertex straight lines are simplified: the segments reach the 80 m map radius both ways.
+        reach = np.concatenate([starts[mine, 0], ends[mine, 0]])
+        assert reach.min() < -79 and reach.max() > 79 and mine.sum() <= 2, (line_type, y)
     assert np.any(types == LineType.ROAD_EDGE)
     lanes = np.asarray(road.lane_centerline_valid).any(-1)
     assert lanes.sum() == 2
