@@ -20,6 +20,7 @@ import numpy as np
 
 from drivemrp.render.render_config import BevConfig
 from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
+from drivemrp.sim.geometry import box_corners
 from drivemrp.sim.scene.model import AgentType, LineType, Scene, drivable_rings
 
 _SHIFT = 4  # fixed-point fractional bits for cv2 drawing
@@ -62,17 +63,6 @@ class BevCanvas:
         c = self.config
         return ((self.ego_row - c.height_px) * self.mpp, self.ego_row * self.mpp,
                 (self.centre_col - c.width_px) * self.mpp, self.centre_col * self.mpp)
-
-
-def box_outline(x, y, heading, length, width) -> np.ndarray:
-    """Corners ``(..., 4, 2)`` of oriented boxes, counter-clockwise from front-left."""
-    c, s = np.cos(heading), np.sin(heading)
-    local = np.array([[0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5], [0.5, -0.5]])
-    dx = local[:, 0] * np.asarray(length)[..., None]
-    dy = local[:, 1] * np.asarray(width)[..., None]
-    cx, cy = np.asarray(x)[..., None], np.asarray(y)[..., None]
-    cc, ss = np.asarray(c)[..., None], np.asarray(s)[..., None]
-    return np.stack([cx + cc * dx - ss * dy, cy + ss * dx + cc * dy], -1)
 
 
 def line_arc_starts(starts: np.ndarray, ends: np.ndarray, line_ids: np.ndarray) -> np.ndarray:
@@ -163,7 +153,7 @@ def crosswalk_stripes(polygon: np.ndarray, stripe_m: float = 0.5, period_m: floa
 
 def _draw_boxes(image, canvas: BevCanvas, x, y, heading, length, width, colours, *, fill=True) -> None:
     """Oriented boxes ``(N,)`` with heading marks; ``colours (N, 3)``; one cv2 call per distinct colour."""
-    corners = canvas.to_fixed(box_outline(x, y, heading, length, width))          # (N, 4, 2)
+    corners = canvas.to_fixed(box_corners(x, y, heading, length, width))          # (N, 4, 2)
     centres = canvas.to_fixed(np.stack([x, y], -1))
     noses = canvas.to_fixed(np.stack([x + 0.5 * length * np.cos(heading), y + 0.5 * length * np.sin(heading)], -1))
     colours = np.asarray(colours, np.int64).reshape(-1, 3)

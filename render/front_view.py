@@ -21,11 +21,12 @@ import functools
 import cv2
 import numpy as np
 
-from drivemrp.render.bev import (AGENT_COLOURS, ROAD_EDGE, STOP_LINE, WHITE, YELLOW, box_outline, crosswalk_stripes,
+from drivemrp.render.bev import (AGENT_COLOURS, ROAD_EDGE, STOP_LINE, WHITE, YELLOW, crosswalk_stripes,
                                  painted_lines)
 from drivemrp.render.camera_projection import PinholeCamera, clip_and_project_polygons
 from drivemrp.render.render_config import DASH_M, FrontViewConfig
 from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
+from drivemrp.sim.geometry import box_corners
 from drivemrp.sim.scene.model import AgentType, LineType, Scene, drivable_rings
 
 _SHIFT = 4
@@ -100,7 +101,7 @@ _BOX_FACES = np.array([[0, 1, 2, 3], [4, 7, 6, 5], [0, 4, 5, 1], [1, 5, 6, 2], [
 
 def _box_corners_3d(x, y, heading, length, width, height) -> np.ndarray:
     """(8, 3): the ground rectangle (counter-clockwise) then the roof."""
-    footprint = box_outline(x, y, heading, length, width)
+    footprint = box_corners(x, y, heading, length, width)
     bottom = np.concatenate([footprint, np.zeros((4, 1))], -1)
     top = np.concatenate([footprint, np.full((4, 1), height)], -1)
     return np.concatenate([bottom, top])
@@ -215,7 +216,7 @@ def draw_trajectory_front(base: FrontViewBase, config: FrontViewConfig, x_m: np.
     quads = np.stack([left[:-1], left[1:], right[1:], right[:-1]], 1)                # (F, 4, 2)
     if ego_length_m is not None:
         centre = xy[-1] + rear_axle_to_center_m * np.array([np.cos(heading[-1]), np.sin(heading[-1])])
-        footprint = box_outline(centre[0], centre[1], heading[-1], ego_length_m, ego_width_m)
+        footprint = box_corners(centre[0], centre[1], heading[-1], ego_length_m, ego_width_m)
         quads = np.concatenate([quads, footprint[None]])
         colours = np.concatenate([colours, colours[-1:]])
     quads_cam = camera.to_camera(_on_ground(quads))

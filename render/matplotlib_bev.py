@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from drivemrp.render.bev import BevCanvas, box_outline, dash_pieces, line_arc_starts
+from drivemrp.render.bev import BevCanvas, dash_pieces, line_arc_starts
 from drivemrp.render.render_config import BevConfig
+from drivemrp.sim.geometry import box_corners
 from drivemrp.sim.scene.model import LineType, Scene, drivable_rings
 
 
@@ -55,7 +56,7 @@ def render_bev_matplotlib(scene: Scene, config: BevConfig, x_m, y_m, speed_mps) 
     agents, now = scene.agents, scene.current_index
     present = np.asarray(agents.valid)[:, now]
     if present.any():
-        boxes = box_outline(np.asarray(agents.x_m)[present, now], np.asarray(agents.y_m)[present, now],
+        boxes = box_corners(np.asarray(agents.x_m)[present, now], np.asarray(agents.y_m)[present, now],
                             np.asarray(agents.heading_rad)[present, now], np.asarray(agents.length_m)[present],
                             np.asarray(agents.width_m)[present])
         axes.add_collection(PolyCollection(list(canvas.to_px(boxes)), facecolors=(0.24, 0.63, 0.9),
@@ -64,7 +65,7 @@ def render_bev_matplotlib(scene: Scene, config: BevConfig, x_m, y_m, speed_mps) 
             col, row = canvas.to_px(np.array([agents.x_m[i, now], agents.y_m[i, now]]))
             axes.text(col + 4, row - 4, str(int(agents.track_id[i])), color="white", fontsize=5)
     ego = scene.ego
-    axes.add_collection(PolyCollection([canvas.to_px(box_outline(float(ego.rear_axle_to_center_m), 0.0, 0.0,
+    axes.add_collection(PolyCollection([canvas.to_px(box_corners(float(ego.rear_axle_to_center_m), 0.0, 0.0,
                                                                  float(ego.length_m), float(ego.width_m)))],
                                        facecolors=(0.35, 0.86, 0.35)))
     path = canvas.to_px(np.stack([np.r_[0.0, x_m], np.r_[0.0, y_m]], -1))

@@ -32,10 +32,10 @@ _FAR_M = 1e6
 def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 8,
                      report_saturation: bool = True, ego_cos_sin=None):
     """Args:
-      ego_box: (C, F, 5) ego footprint (centre x, y, heading, length, width) per candidate and step.
+      ego_box: (N, F, 5) ego footprint (centre x, y, heading, length, width) per candidate and step.
       agent_box: (A, F, 5); agent_valid: (A, F).
-      ego_cos_sin: the ego headings' (cos, sin), each (C, F), when the caller has them.
-    Returns dict of (C,): collision (bool), min_distance_m, closest_agent (index, -1 none),
+      ego_cos_sin: the ego headings' (cos, sin), each (N, F), when the caller has them.
+    Returns dict of (N, ,): collision (bool), min_distance_m, closest_agent (index, -1 none),
       first_collision_step (-1 none), collision_agent (index, -1 none) and, with ``report_saturation``,
       prefilter_saturated (candidates whose verdict the pre-filter cannot vouch for).
     """
@@ -43,51 +43,51 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
     num_agents = agent_box.shape[0]
     # Box fields as separate arrays: the long axes (steps, agents) stay innermost, where XLA vectorises;
     # a trailing axis of 5 fields would not.
-    ego_x, ego_y, ego_heading = ego_box[..., 0], ego_box[..., 1], ego_box[..., 2]             # (C, F)
+    ego_x, ego_y, ego_heading = ego_box[..., 0], ego_box[..., 1], ego_box[..., 2]             # (N, F)
     agent_x, agent_y, agent_heading = agent_box[..., 0], agent_box[..., 1], agent_box[..., 2]  # (A, F)
     # Pre-filter on window centres every `window` steps: within half a window of a centre, the
     # distance can shrink by at most both boxes' largest per-step motion times the offset.
     centres = np.arange(min(window // 2, num_steps - 1), num_steps, window)
     reach_steps = float(window // 2)
-    ego_move = jnp.sqrt(jnp.diff(ego_x, axis=1) ** 2 + jnp.diff(ego_y, axis=1) ** 2).max(-1, initial=0.0)  # (C,)
+    ego_move = jnp.sqrt(jnp.diff(ego_x, axis=1) ** 2 + jnp.diff(ego_y, axis=1) ** 2).max(-1, initial=0.0)  # (N, ,)
     agent_step = jnp.sqrt(jnp.diff(agent_x, axis=1) ** 2 + jnp.diff(agent_y, axis=1) ** 2)
     agent_move = jnp.where(agent_valid[:, 1:] & agent_valid[:, :-1], agent_step, 0.0).max(-1, initial=0.0)  # (A,)
-    radius_ego = 0.5 * jnp.hypot(ego_box[:, centres, 3], ego_box[:, centres, 4])              # (C, W)
-    radius_agent = 0.5 * jnp.hypot(agent_box[:, centres, 3], agent_box[:, centres, 4])        # (A, W)
-    # Shape: (C, W, A), agents innermost. The ego's own reach is subtracted after the min over
+    radius_ego = 0.5 * jnp.hypot(ego_box[:, centres, 3], ego_box[:, centres, 4])              # (N, Nw)
+    radius_agent = 0.5 * jnp.hypot(agent_box[:, centres, 3], agent_box[:, centres, 4])        # (A, Nw)
+    # Shape: (N, Nw, A), agents innermost. The ego's own reach is subtracted after the min over
     # windows (it does not depend on the window); invalid pairs stay near _FAR_M either way.
     dx = ego_x[:, centres, None] - agent_x[:, centres].T[None]
     dy = ego_y[:, centres, None] - agent_y[:, centres].T[None]
-    agent_slack = (radius_agent + reach_steps * agent_move[:, None]).T                        # (W, A)
+    agent_slack = (radius_agent + reach_steps * agent_move[:, None]).T                        # (Nw, A)
     bound = jnp.sqrt(dx * dx + dy * dy) - radius_ego[..., None] - agent_slack[None]
     bound = jnp.where(agent_valid[:, centres].T[None], bound, _FAR_M)
-    agent_bound = bound.min(1) - reach_steps * ego_move[:, None]                             # (C, A)
-    # Shape: (C, k) -> the k agents with the smallest bound over time.
+    agent_bound = bound.min(1) - reach_steps * ego_move[:, None]                             # (N, A)
+    # Shape: (N, k) -> the k agents with the smallest bound over time.
     k = min(top_k, num_agents)
     _, nearest = jax.lax.top_k(-agent_bound, k)
 
-    def pick(field):  # (A, F) -> (C, k, F)
+    def pick(field):  # (A, F) -> (N, k, F)
         return jnp.asarray(field).at[nearest].get(mode="promise_in_bounds")
 
     ego_cos, ego_sin = ego_cos_sin if ego_cos_sin is not None else (jnp.cos(ego_heading), jnp.sin(ego_heading))
     ego_parts = tuple(v[:, None] for v in (ego_x, ego_y, ego_cos, ego_sin,
-                                           ego_box[..., 3] / 2, ego_box[..., 4] / 2))         # (C, 1, F)
+                                           ego_box[..., 3] / 2, ego_box[..., 4] / 2))         # (N, 1, F)
     agent_parts = tuple(pick(v) for v in (agent_x, agent_y, jnp.cos(agent_heading), jnp.sin(agent_heading),
-                                          agent_box[..., 3] / 2, agent_box[..., 4] / 2))       # (C, k, F)
+                                          agent_box[..., 3] / 2, agent_box[..., 4] / 2))       # (N, k, F)
     valid = pick(agent_valid)
-    exact, overlap = box_distance_and_overlap_parts(ego_parts, agent_parts, xp=jnp)          # (C, k, F)
+    exact, overlap = box_distance_and_overlap_parts(ego_parts, agent_parts, xp=jnp)          # (N, k, F)
     exact = jnp.where(valid, exact, _FAR_M)
     hit = ((exact < margin_m) | overlap) & valid
-    # Integer min-reductions instead of argmax/gathers over (C, k, F): the first hit step per checked
+    # Integer min-reductions instead of argmax/gathers over (N, k, F): the first hit step per checked
     # agent, then the earliest over agents (ties: the lower slot).
     steps = jnp.arange(num_steps, dtype=jnp.int32)
-    first_per_agent = jnp.where(hit, steps, num_steps).min(-1)                              # (C, k)
+    first_per_agent = jnp.where(hit, steps, num_steps).min(-1)                              # (N, k)
     slots = jnp.arange(k, dtype=jnp.int32)
-    first_key = (first_per_agent * k + slots).min(-1)                                       # (C,)
+    first_key = (first_per_agent * k + slots).min(-1)                                       # (N, ,)
     first_step = first_key // k
     any_hit = first_step < num_steps
     collision_slot = first_key % k
-    per_agent_min = exact.min(-1)                                                           # (C, k)
+    per_agent_min = exact.min(-1)                                                           # (N, k)
     best = jnp.argmin(per_agent_min, axis=-1)
     min_distance = per_agent_min.min(-1)
     first_step = jnp.where(any_hit, first_step, -1)

@@ -22,8 +22,8 @@ class Infeasible(enum.IntEnum):
 
 def check_feasibility(kinematics: dict, progress_rate_mps, *, max_accel_mps2: float, max_jerk_mps3: float,
                       max_curvature_per_m: float, allow_reversing: bool):
-    """Args: kinematics dict of (C, F) arrays (frenet_to_cartesian); progress_rate_mps (C, F).
-    Returns dict of (C,): feasible, reason (Infeasible), max_abs_accel_mps2, max_jerk_mps3, max_curvature_per_m."""
+    """Args: kinematics dict of (N, F) arrays (frenet_to_cartesian); progress_rate_mps (N, F).
+    Returns dict of (N, ,): feasible, reason (Infeasible), max_abs_accel_mps2, max_jerk_mps3, max_curvature_per_m."""
     total_accel = jnp.hypot(kinematics["accel_lon_mps2"], kinematics["accel_lat_mps2"]).max(-1)
     jerk = kinematics["jerk_mps3"].max(-1)
     curvature = jnp.abs(kinematics["curvature_per_m"]).max(-1)

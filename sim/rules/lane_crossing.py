@@ -33,23 +33,23 @@ def bin_segment_table(seg_start, seg_end, seg_type, seg_bins):
 
 def check_line_crossings(corners, ego_s, bin_segments, bin_types, *, bin_m: float):
     """Args:
-      corners: (C, F + 1, 4, 2) footprint corners at t0 and every future step.
-      ego_s: (C, F + 1) rear-axle arc length on the reference line.
+      corners: (N, F + 1, 4, 2) footprint corners at t0 and every future step.
+      ego_s: (N, F + 1) rear-axle arc length on the reference line.
       bin_segments: (NB, M, 4) segment (x0, y0, x1, y1) per bin slot; bin_types: (NB, M), -1 empty.
-    Returns dict of (C,): crossed (bool), first_cross_step (index of the step the crossing ends at, -1),
+    Returns dict of (N, ,): crossed (bool), first_cross_step (index of the step the crossing ends at, -1),
       crossed_line_type (-1).
     """
     num_bins = bin_segments.shape[0]
-    bin_index = jnp.clip(jnp.floor(ego_s[:, :-1] / bin_m), 0, num_bins - 1).astype(jnp.int32)   # (C, F)
-    segments = jnp.asarray(bin_segments).at[bin_index].get(mode="promise_in_bounds")                   # (C, F, M, 4)
-    q0, q1 = segments[..., None, :, :2], segments[..., None, :, 2:]                          # (C, F, 1, M, 2)
-    p0, p1 = corners[:, :-1, :, None], corners[:, 1:, :, None]                              # (C, F, 4, 1, 2)
-    cross = segments_cross(p0, p1, q0, q1, xp=jnp)                                          # (C, F, 4, M)
-    per_slot = cross.any(axis=2)                                                            # (C, F, M)
+    bin_index = jnp.clip(jnp.floor(ego_s[:, :-1] / bin_m), 0, num_bins - 1).astype(jnp.int32)   # (N, F)
+    segments = jnp.asarray(bin_segments).at[bin_index].get(mode="promise_in_bounds")                   # (N, F, M, 4)
+    q0, q1 = segments[..., None, :, :2], segments[..., None, :, 2:]                          # (N, F, 1, M, 2)
+    p0, p1 = corners[:, :-1, :, None], corners[:, 1:, :, None]                              # (N, F, 4, 1, 2)
+    cross = segments_cross(p0, p1, q0, q1, xp=jnp)                                          # (N, F, 4, M)
+    per_slot = cross.any(axis=2)                                                            # (N, F, M)
     # The first crossing as one integer min-reduction over (step, slot) keys (no argmax / gathers).
     steps, slots = per_slot.shape[1], per_slot.shape[2]
     keys = (jnp.arange(steps, dtype=jnp.int32)[:, None] * slots + jnp.arange(slots, dtype=jnp.int32))
-    first_key = jnp.where(per_slot, keys, steps * slots).min(axis=(1, 2))                    # (C,)
+    first_key = jnp.where(per_slot, keys, steps * slots).min(axis=(1, 2))                    # (N, ,)
     crossed = first_key < steps * slots
     first, slot = jnp.minimum(first_key // slots, steps - 1), first_key % slots
     first_bin = jnp.take_along_axis(bin_index, first[:, None], axis=1)[:, 0]

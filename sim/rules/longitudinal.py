@@ -41,7 +41,7 @@ def sustained(mask, min_samples: int):
 
 def check_longitudinal(accel_lon_mps2, *, dt_s: float, max_accel_mps2: float, min_accel_mps2: float,
                        min_duration_s: float):
-    """Args: accel_lon_mps2 (C, F). Returns dict of (C,) values."""
+    """Args: accel_lon_mps2 (N, F). Returns dict of (N, ,) values."""
     samples = max(1, int(round(min_duration_s / dt_s)))
     accel_fired, accel_start, accel_run = sustained(accel_lon_mps2 > max_accel_mps2, samples)
     decel_fired, decel_start, decel_run = sustained(accel_lon_mps2 < min_accel_mps2, samples)

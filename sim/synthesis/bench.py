@@ -60,16 +60,16 @@ def _numpy_rules(prepared, out, scene: int, rows: np.ndarray, rules: RulesConfig
     r2c, length, width = (float(np.asarray(v)[scene]) for v in (prepared.ego_rear_to_center, prepared.ego_length,
                                                                  prepared.ego_width))
     cx, cy = x + r2c * np.cos(h), y + r2c * np.sin(h)
-    ego = np.stack([cx, cy, h, np.full_like(cx, length), np.full_like(cx, width)], -1)       # (C, F, 5)
+    ego = np.stack([cx, cy, h, np.full_like(cx, length), np.full_like(cx, width)], -1)       # (N, F, 5)
     agents = np.asarray(prepared.agent_box[scene])                                           # (A, F, 5)
     valid = np.asarray(prepared.agent_valid[scene])
-    distance = box_distance(ego[:, None], agents[None])                                       # (C, A, F)
+    distance = box_distance(ego[:, None], agents[None])                                       # (N, A, F)
     collision = ((distance < rules.collision_margin_m) & valid[None]).any((1, 2))
     accel = out["trajectory.accel_lon_mps2"][scene, rows]
     kernel = np.ones(5)
     over = np.apply_along_axis(lambda m: np.convolve(m, kernel, "valid").max() >= 5, 1,
                                (accel > rules.max_longitudinal_accel_mps2).astype(float))
-    corners = box_corners(cx, cy, h, np.full_like(cx, length), np.full_like(cx, width))      # (C, F, 4, 2)
+    corners = box_corners(cx, cy, h, np.full_like(cx, length), np.full_like(cx, width))      # (N, F, 4, 2)
     table = np.asarray(prepared.bin_segments[scene]).reshape(-1, 4)
     table = table[table[:, 0] < 1e5]
     unique = np.unique(table, axis=0)

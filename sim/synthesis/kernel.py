@@ -55,7 +55,7 @@ def _scene_trajectories(p: PreparedScenes, key, *, config: SimulatorConfig):
     times = jnp.concatenate([jnp.zeros(1), p.future_time])                           # (F + 1,)
     s = evaluate(targets["s_coeffs"], targets["s_duration"], times)
     d = evaluate(targets["d_coeffs"], targets["d_duration"], times)
-    kin = frenet_to_cartesian(p.ref_xy, p.ref_heading, p.ref_curvature, step_m, s, d)  # each (C, F + 1)
+    kin = frenet_to_cartesian(p.ref_xy, p.ref_heading, p.ref_curvature, step_m, s, d)  # each (N, F + 1)
     heading = kin["heading_rad"]
     kin["cos_heading"], kin["sin_heading"] = jnp.cos(heading), jnp.sin(heading)
     kin["centre_x_m"] = kin["x_m"] + p.ego_rear_to_center * kin["cos_heading"]
@@ -71,10 +71,10 @@ def _scene_rules(p: PreparedScenes, stage1: dict, *, config: SimulatorConfig, ru
     heading = kin["heading_rad"]
     # Corners from the stored cos / sin: a few multiply-adds that fuse into each rule reading them.
     corners = corners_from_cos_sin(kin["centre_x_m"], kin["centre_y_m"], kin["cos_heading"], kin["sin_heading"],
-                                   p.ego_length, p.ego_width, xp=jnp)                   # (C, F + 1, 4, 2)
+                                   p.ego_length, p.ego_width, xp=jnp)                   # (N, F + 1, 4, 2)
     length = jnp.broadcast_to(p.ego_length, heading.shape)
     width = jnp.broadcast_to(p.ego_width, heading.shape)
-    ego_box = jnp.stack([kin["centre_x_m"], kin["centre_y_m"], heading, length, width], -1)  # (C, F + 1, 5)
+    ego_box = jnp.stack([kin["centre_x_m"], kin["centre_y_m"], heading, length, width], -1)  # (N, F + 1, 5)
     future = {name: value[:, 1:] for name, value in kin.items()}
 
     collision = check_collisions(ego_box[:, 1:], p.agent_box, p.agent_valid, margin_m=rules.collision_margin_m,
