@@ -251,9 +251,13 @@ def test_real_camera_images_are_drawn_on(tmp_path, procedural_scenes):
 def test_unreachable_caption_endpoint_falls_back_and_is_counted(tmp_path):
     config = small_config("dataset.num_samples=4", "dataset.work_units=1", "caption_llm.url=http://127.0.0.1:9/v1",
                           "caption_llm.retries=0", "caption_llm.timeout_s=1")
-    run_synth(config, tmp_path / "ds", ProceduralSource(config.procedural, 0), progress=False)
+    summary = run_synth(config, tmp_path / "ds", ProceduralSource(config.procedural, 0), progress=False)
     metadata = json.loads((tmp_path / "ds" / "metadata.json").read_text())
     assert metadata["caption_sources"] == {"template-fallback": 4}
+    from drivemrp.render.dataset_assembly import summary_lines
+
+    said = [line for line in summary_lines(summary) if line.startswith("caption LLM")]
+    assert said == ["caption LLM: 4 of 4 captions fell back to the template (every one: is the endpoint reachable?)"]
 
 
 def test_a_full_disk_stops_the_worker_and_leaves_no_partial_folder(tmp_path, procedural_scenes, monkeypatch):
