@@ -14,6 +14,7 @@ together. Times for people come from the time grid (``render.sample_record.event
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import get_type_hints
 
 import numpy as np
@@ -118,8 +119,8 @@ class SynthSample:
         """Sample ``index`` of a batch's columns."""
         def build(record_cls, prefix: str):
             values = {}
-            for name, kind in get_type_hints(record_cls).items():
-                if dataclasses.is_dataclass(kind):
+            for name, kind, nested in _fields(record_cls):
+                if nested:
                     values[name] = build(kind, f"{name}.")
                     continue
                 value = arrays[prefix + name][index]
@@ -127,6 +128,12 @@ class SynthSample:
             return record_cls(**values)
 
         return build(cls, "")
+
+
+@functools.cache
+def _fields(record_cls) -> tuple[tuple[str, type, bool], ...]:
+    """(name, type, is a nested record) per field; type hints resolved once per class (they are slow)."""
+    return tuple((name, kind, dataclasses.is_dataclass(kind)) for name, kind in get_type_hints(record_cls).items())
 
 
 def declared_fields() -> dict[str, tuple[type, bool]]:
