@@ -1,7 +1,7 @@
 # Rendering (the render stage): the BEV layout and the front view with the trajectory drawn in.
 # drivemrp synth composes both sections (configs/synth/default.yaml); override with --set bev.KEY=VALUE.
-bev:  # The top-down layout: ego-frame, heading up, the ego low in the picture so the horizon fits ahead.
-  width_px: 448  # [64, 4096]
+bev:  # The top-down layout: ego frame, heading up, fitted to each scene (or a fixed scale and ego place).
+  width_px: 256  # portrait: paths run up the picture, so a narrow frame spends its pixels on the road, not beside it; [64, 4096]
   height_px: 448  # [64, 4096]
   metres_per_pixel: 0.25  # [0.02, 5.0]
   ego_row_fraction: 0.75  # ego rear axle row, from the top; [0.0, 1.0]
@@ -9,13 +9,21 @@ bev:  # The top-down layout: ego-frame, heading up, the ego low in the picture s
   draw_history: true  # the ego's past 2 s as a faded line
   draw_agent_ids: true
   draw_legend: true
-  trajectory_thickness_px: 3  # [1, 32]
+  trajectory_thickness_px: 3  # path width; 3 px at 448 px stays >= 1 px at the 224-448 px a VLM's processor resizes to; [1, 32]
   dash_m: [3.0, 6.0]  # dashed lines: paint, gap; [0.1, 100.0]
+  framing: fit  # fit: per scene, the scale and the ego's place are chosen so that every drawn path, the ego and the lanes beside it fill the frame (never leaving it); fixed: metres_per_pixel and ego_row_fraction as given
+  fit_margin_m: 6.0  # fit: room around the paths ahead, behind and aside; [0.0, 100.0]
+  fit_min_half_width_m: 9.0  # fit: at least this much to each side of the ego (the lanes beside it); [1.0, 200.0]
+  fit_min_length_m: 30.0  # fit: at least this much along the heading; [5.0, 1000.0]
+  fit_metres_per_pixel: [0.06, 0.6]  # fit: the scale stays in this range; [0.01, 5.0]
+  agent_history_s: 2.0  # road users' past over this long: their centre's track and their outline a second back (t0 and before only: nobody knows their future); [0.0, 10.0]
+  agent_velocity_arrow_s: 1.0  # road users' velocity as an arrow this many seconds long; [0.0, 5.0]
+  draw_scale_bar: true  # a metre scale bar (the scale changes with the framing)
 front_view:  # The front camera view: the scene image (or a synthetic one) with the trajectory projected in.
   width_px: 640  # output width; the camera is rescaled to it; [64, 8192]
   near_plane_m: 0.5  # geometry closer to the camera is clipped; [0.01, 10.0]
   far_m: 150.0  # the synthetic view draws the ground this far; [10.0, 2000.0]
   ribbon: true  # the trajectory as a ribbon of the ego's width; else a thick line
-  ribbon_alpha: 0.75  # [0.0, 1.0]
+  ribbon_alpha: 0.6  # over a camera image the marking under the ribbon shows through; synthetic views draw markings over it; [0.0, 1.0]
   max_speed_mps: 30.0  # [1.0, 100.0]
   draw_legend: true

@@ -76,6 +76,26 @@ def _cmd_dataset_merge(args) -> int:
     return 0
 
 
+def _cmd_dataset_audit(args) -> int:
+    import json
+
+    from drivemrp.eval.audit.report import TARGETS, run_audit
+
+    if args.minutes <= 0 or args.size_px < 16:
+        raise DriveMRPError(f"--minutes {args.minutes} / --size-px {args.size_px}: expected minutes > 0 and "
+                            f"a size of at least 16 px")
+    result = run_audit(args.dataset, args.out, minutes=args.minutes, views=tuple(args.views), size_px=args.size_px,
+                       seed=args.seed)
+    for key, value in result["summary"].items():
+        target = TARGETS.get(key)
+        shown = "n/a" if value is None else (f"{value:.3f}" if isinstance(value, float) else value)
+        print(f"{key}: {shown}" + (f"  (target {target[0]} {target[1]})" if target else ""))
+    print(f"report: {result['out']}/audit.md ({result['seconds']} s)")
+    if args.json:
+        print(json.dumps(result["summary"], sort_keys=True))
+    return 0
+
+
 def _cmd_bench_render(args) -> int:
     from drivemrp.render.render_bench import run_render_bench
 
@@ -128,6 +148,22 @@ def add_commands(commands, bench_commands) -> None:
     merge.add_argument("shards", type=Path, nargs="+", help="shard output folders")
     merge.add_argument("--out", type=Path, required=True)
     merge.set_defaults(handler=_cmd_dataset_merge)
+    audit = dataset_commands.add_parser(
+        "audit", help="what a dataset teaches, measured: shortcut and pixel probes, picture and label statistics",
+        description="(a) an ego-motion-only gradient-boosting probe (overall and on no_risk / collision / "
+                    "illegal_lane_change, which need the scene); (b) a small CNN trained from scratch for --minutes "
+                    "on the pictures; (c) BEV background share, path pixels, frame exits, palette separation; "
+                    "(d) flag co-occurrence, sideways collisions, label mix per split. Writes audit.md, audit.json, "
+                    "plots and example sheets. Example: drivemrp dataset audit runs/dataset --minutes 5 --json")
+    audit.add_argument("dataset", type=Path, help="a dataset folder made by 'drivemrp synth'")
+    audit.add_argument("--out", type=Path, default=None, help="report folder (default: DATASET/audit)")
+    audit.add_argument("--minutes", type=float, default=5.0, help="pixel-probe training budget per view (CPU)")
+    audit.add_argument("--views", nargs="+", choices=["bev", "front", "both"], default=["both"],
+                       help="pictures the pixel probe sees (the last one is the headline figure)")
+    audit.add_argument("--size-px", type=int, default=112, help="pixel-probe input size (square)")
+    audit.add_argument("--seed", type=int, default=0)
+    audit.add_argument("--json", action="store_true", help="print the headline figures as one JSON object last")
+    audit.set_defaults(handler=_cmd_dataset_audit)
 
     bench_render = bench_commands.add_parser(
         "render", help="BEV images/s and front views/s, vs the same BEV drawn with matplotlib",

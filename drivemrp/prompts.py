@@ -11,8 +11,8 @@ from drivemrp.risk_labels import LABEL_WORDS, LABELS_IN_ORDER
 
 _BEV = ("a bird's-eye-view layout of a driving scene centred on the ego vehicle (green box, heading up)")
 _FRONT = "the ego's front camera view"
-_DRAWN = ("The ego's planned trajectory for the next {horizon} is drawn in {where}, coloured by speed (blue slow, "
-          "red fast; see the scale). ")
+_DRAWN = ("The ego's planned trajectory for the next {horizon} is drawn in {where}, coloured by speed (purple slow, "
+          "yellow fast; see the scale). ")
 DEFAULT_HORIZON_S = 3.0  # 30 poses at 0.1 s, the scene format's default grid
 
 

@@ -1,13 +1,21 @@
 """The BEV layout (OpenCV): map, agents, ego and the planned trajectory with its speed as colour.
 
-Ego-centred and heading-up: the ego's rear axle sits at the centre column,
-``ego_row_fraction`` down the image, x (forward) pointing up and y (left)
-pointing left. Lines are drawn by type so that they look different: dashed
-white (painted dashes along the line's arc length), solid white, double
-solid yellow (two strokes), road edge thick orange-grey, stop lines red.
-Agents are filled oriented boxes coloured by type with a heading mark and
-their track id. Everything is anti-aliased at sub-pixel precision and
-deterministic (same input, same bytes).
+Heading-up, x (forward) pointing up and y (left) pointing left. With
+``framing: fit`` (the default) each scene's frame is fitted to what it shows:
+the scale and the ego's place are chosen so that every path drawn for the
+scene, the ego and the lanes beside it fill the picture and no path leaves it
+(a scale bar says the scale); ``fixed`` puts the rear axle at the centre
+column, ``ego_row_fraction`` down, at ``metres_per_pixel``.
+
+Colours come from :mod:`drivemrp.render.palette`: nothing but the trajectory
+lies on the speed scale. Lines are told apart by stroke: dashed (painted
+dashes along the line's arc length), solid, double solid (two strokes), road
+edge (thick, lighter), stop line (a thick bar). Road users are filled
+oriented boxes coloured by type with a heading mark, their track id, a
+velocity arrow and their past (the track of their centre and outlines at
+whole seconds back, from t0 and before only: nobody knows their future). The
+ego box is drawn again over the start of the path. Everything is anti-aliased
+at sub-pixel precision and deterministic (same input, same bytes).
 
 A scene's layout is drawn once (:func:`render_bev_base`) and each sample
 draws only its trajectory over a copy (:func:`draw_trajectory_bev`).
@@ -15,9 +23,12 @@ draws only its trajectory over a copy (:func:`draw_trajectory_bev`).
 
 from __future__ import annotations
 
+import dataclasses
+
 import cv2
 import numpy as np
 
+from drivemrp.render import palette
 from drivemrp.render.render_config import BevConfig
 from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
 from drivemrp.sim.geometry import box_corners
@@ -25,28 +36,59 @@ from drivemrp.sim.scene.model import AgentType, LineType, Scene, drivable_rings
 
 _SHIFT = 4  # fixed-point fractional bits for cv2 drawing
 _SCALE = 1 << _SHIFT
-# BGR colours.
-BACKGROUND = (28, 28, 28)
-DRIVABLE = (82, 82, 82)
-CROSSWALK = (160, 160, 160)
-WHITE = (235, 235, 235)
-YELLOW = (0, 200, 255)
-ROAD_EDGE = (60, 140, 200)
-STOP_LINE = (60, 60, 230)
-AGENT_COLOURS = {AgentType.VEHICLE: (230, 160, 60), AgentType.PEDESTRIAN: (60, 220, 250),
-                 AgentType.BICYCLE: (220, 90, 220), AgentType.STATIC_OBJECT: (40, 110, 255),
-                 AgentType.UNSET: (170, 170, 170)}
-EGO = (90, 220, 90)
+BACKGROUND, DRIVABLE, CROSSWALK = palette.BACKGROUND, palette.DRIVABLE, palette.CROSSWALK
+WHITE, ROAD_EDGE, STOP_LINE, EGO = palette.LANE_LINE, palette.ROAD_EDGE, palette.STOP_LINE, palette.EGO
+AGENT_COLOURS = {AgentType.VEHICLE: palette.VEHICLE, AgentType.PEDESTRIAN: palette.PEDESTRIAN,
+                 AgentType.BICYCLE: palette.BICYCLE, AgentType.STATIC_OBJECT: palette.STATIC_OBJECT,
+                 AgentType.UNSET: palette.UNSET_AGENT}
+
+
+@dataclasses.dataclass(frozen=True)
+class BevFrame:
+    """Where the ego-frame origin (the rear axle at t0) sits in the picture, and the scale."""
+
+    metres_per_pixel: float
+    ego_col: float
+    ego_row: float
+
+    def to_json(self) -> dict:
+        return {"metres_per_pixel": round(self.metres_per_pixel, 5),
+                "ego_px": [round(self.ego_col, 2), round(self.ego_row, 2)]}
+
+
+def fixed_frame(config: BevConfig) -> BevFrame:
+    return BevFrame(config.metres_per_pixel, config.width_px / 2.0, config.height_px * config.ego_row_fraction)
+
+
+def fit_frame(config: BevConfig, paths_xy_m: list[np.ndarray], *, ego_length_m: float, ego_width_m: float,
+              rear_axle_to_center_m: float) -> BevFrame:
+    """The frame that holds every path ``(F, 2)``, the ego and its footprint at each path's end, with
+    ``fit_margin_m`` around, at least ``fit_min_half_width_m`` to each side and ``fit_min_length_m`` along; the
+    scale is clipped to ``fit_metres_per_pixel`` (a path longer than the coarsest scale shows could leave it)."""
+    if config.framing == "fixed":
+        return fixed_frame(config)
+    reach = np.hypot(ego_length_m / 2 + rear_axle_to_center_m, ego_width_m / 2)   # rear axle -> farthest corner
+    points = np.vstack([np.zeros((1, 2))] + [np.asarray(p, np.float64).reshape(-1, 2) for p in paths_xy_m])
+    x0, x1 = points[:, 0].min() - reach - config.fit_margin_m, points[:, 0].max() + reach + config.fit_margin_m
+    y0, y1 = points[:, 1].min() - reach - config.fit_margin_m, points[:, 1].max() + reach + config.fit_margin_m
+    y0, y1 = min(y0, -config.fit_min_half_width_m), max(y1, config.fit_min_half_width_m)
+    if x1 - x0 < config.fit_min_length_m:          # short paths: the extra room goes ahead of the ego
+        x1 = x0 + config.fit_min_length_m
+    low, high = config.fit_metres_per_pixel
+    mpp = float(np.clip(max((x1 - x0) / config.height_px, (y1 - y0) / config.width_px), low, high))
+    return BevFrame(mpp, config.width_px / 2.0 + (y0 + y1) / (2 * mpp), config.height_px / 2.0 + (x0 + x1) / (2 * mpp))
 
 
 class BevCanvas:
-    """Ego-frame metres -> pixel coordinates of a BEV image."""
+    """Ego-frame metres -> pixel coordinates of a BEV image (``frame``: default the fixed one)."""
 
-    def __init__(self, config: BevConfig):
+    def __init__(self, config: BevConfig, frame: BevFrame | None = None):
+        frame = frame or fixed_frame(config)
         self.config = config
-        self.mpp = config.metres_per_pixel
-        self.centre_col = config.width_px / 2.0
-        self.ego_row = config.height_px * config.ego_row_fraction
+        self.frame = frame
+        self.mpp = frame.metres_per_pixel
+        self.centre_col = frame.ego_col
+        self.ego_row = frame.ego_row
 
     def to_px(self, xy_m: np.ndarray) -> np.ndarray:
         """Float pixel (col, row) ``(..., 2)`` of ego-frame points ``(..., 2)``."""
@@ -128,12 +170,12 @@ def draw_lines(image: np.ndarray, canvas: BevCanvas, scene: Scene) -> None:
         elif line_type == LineType.DOUBLE_SOLID:
             direction = (b - a) / np.maximum(np.linalg.norm(b - a, axis=-1, keepdims=True), 1e-9)
             normal = np.stack([-direction[:, 1], direction[:, 0]], -1) * max(0.25, 1.2 * canvas.mpp)
-            _polylines(image, canvas, a + normal, b + normal, YELLOW, 1)
-            _polylines(image, canvas, a - normal, b - normal, YELLOW, 1)
+            _polylines(image, canvas, a + normal, b + normal, WHITE, 1)
+            _polylines(image, canvas, a - normal, b - normal, WHITE, 1)
         elif line_type == LineType.ROAD_EDGE:
             _polylines(image, canvas, a, b, ROAD_EDGE, 3)
         else:
-            _polylines(image, canvas, a, b, STOP_LINE, 3)
+            _polylines(image, canvas, a, b, STOP_LINE, 4)
 
 
 def crosswalk_stripes(polygon: np.ndarray, stripe_m: float = 0.5, period_m: float = 1.0) -> np.ndarray:
@@ -175,11 +217,67 @@ def _draw_box(image, canvas: BevCanvas, x, y, heading, length, width, colour, *,
 _BACKGROUNDS: dict = {}
 
 
-def render_bev_base(scene: Scene, config: BevConfig) -> np.ndarray:
-    """The scene's layout without a trajectory: BGR ``(height_px, width_px, 3)`` uint8."""
+def _draw_agent_motion(image, canvas: BevCanvas, scene: Scene, present: np.ndarray, colours) -> None:
+    """Each present road user's past over ``agent_history_s`` (its centre's track and its outline a second
+    back) and a velocity arrow ``agent_velocity_arrow_s`` long: what is known at t0, never the future."""
+    config, agents, now = canvas.config, scene.agents, scene.current_index
+    time_s = np.asarray(scene.time_s, np.float64)
+    valid = np.asarray(agents.valid)
+    x, y = np.asarray(agents.x_m, np.float64), np.asarray(agents.y_m, np.float64)
+    heading = np.asarray(agents.heading_rad, np.float64)
+    past = (time_s[:now + 1] >= -config.agent_history_s - 1e-6)
+    for i, colour in zip(present, colours):
+        colour = tuple(int(c) for c in colour)
+        steps = np.flatnonzero(past & valid[i, :now + 1])
+        if config.agent_history_s > 0 and len(steps) > 1:
+            cv2.polylines(image, [canvas.to_fixed(np.stack([x[i, steps], y[i, steps]], -1))], False, colour, 1,
+                          cv2.LINE_AA, _SHIFT)
+            # One ghost outline, a second back: where it was and how it was turned (more would clutter).
+            seconds_back = [k for k in steps[:-1] if abs(time_s[k] + 1.0) < 1e-3]
+            if seconds_back:
+                corners = canvas.to_fixed(box_corners(x[i, seconds_back], y[i, seconds_back], heading[i, seconds_back],
+                                                      float(agents.length_m[i]), float(agents.width_m[i])))
+                cv2.polylines(image, list(corners), True, colour, 1, cv2.LINE_AA, _SHIFT)
+        speed = float(np.hypot(agents.vx_mps[i, now], agents.vy_mps[i, now]))
+        if config.agent_velocity_arrow_s > 0 and speed > 0.5:
+            tip = np.array([x[i, now] + float(agents.vx_mps[i, now]) * config.agent_velocity_arrow_s,
+                            y[i, now] + float(agents.vy_mps[i, now]) * config.agent_velocity_arrow_s])
+            start, end = canvas.to_px(np.array([x[i, now], y[i, now]])), canvas.to_px(tip)
+            cv2.arrowedLine(image, tuple(int(v) for v in np.round(start)), tuple(int(v) for v in np.round(end)),
+                            colour, 1, cv2.LINE_AA, 0, 0.25)
+
+
+def draw_scale_bar(image: np.ndarray, canvas: BevCanvas) -> None:
+    """A bar of a round length (about a fifth of the width) with its length in metres, bottom left."""
+    height, width = image.shape[:2]
+    target = 0.2 * width * canvas.mpp
+    length = max((v for v in (1, 2, 5, 10, 20, 50, 100, 200) if v <= max(target, 1)), default=1)
+    pixels = int(round(length / canvas.mpp))
+    x0, y0 = 8, height - 10
+    cv2.line(image, (x0, y0), (x0 + pixels, y0), palette.TEXT, 2, cv2.LINE_AA)
+    for end in (x0, x0 + pixels):
+        cv2.line(image, (end, y0 - 4), (end, y0 + 2), palette.TEXT, 1, cv2.LINE_AA)
+    cv2.putText(image, f"{length} m", (x0 + pixels + 4, y0 + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.35, palette.TEXT, 1,
+                cv2.LINE_AA)
+
+
+def draw_type_legend(image: np.ndarray) -> None:
+    """Small swatches naming the road users' and the ego's colours, top right."""
+    width = image.shape[1]
+    if width < 200:
+        return
+    for k, (name, colour) in enumerate(palette.LEGEND.items()):
+        y = 10 + 12 * k
+        cv2.rectangle(image, (width - 72, y - 6), (width - 64, y + 2), colour, -1)
+        cv2.putText(image, name, (width - 60, y + 2), cv2.FONT_HERSHEY_SIMPLEX, 0.3, palette.TEXT, 1, cv2.LINE_AA)
+
+
+def render_bev_base(scene: Scene, config: BevConfig, frame: BevFrame | None = None) -> np.ndarray:
+    """The scene's layout without a trajectory: BGR ``(height_px, width_px, 3)`` uint8 (``frame``: see
+    :func:`fit_frame`; default the fixed frame)."""
     if scene.batch_shape:
         raise ValueError(f"render_bev_base takes one scene, got batch shape {scene.batch_shape}")
-    canvas = BevCanvas(config)
+    canvas = BevCanvas(config, frame)
     shape = (config.height_px, config.width_px, 3)
     if shape not in _BACKGROUNDS:
         _BACKGROUNDS[shape] = np.full(shape, BACKGROUND, np.uint8)
@@ -200,6 +298,7 @@ def render_bev_base(scene: Scene, config: BevConfig) -> np.ndarray:
     if len(present):
         colours = [AGENT_COLOURS.get(AgentType(int(t)), AGENT_COLOURS[AgentType.UNSET])
                    for t in np.asarray(agents.agent_type)[present]]
+        _draw_agent_motion(image, canvas, scene, present, colours)
         _draw_boxes(image, canvas, np.asarray(agents.x_m, np.float64)[present, now],
                     np.asarray(agents.y_m, np.float64)[present, now],
                     np.asarray(agents.heading_rad, np.float64)[present, now],
@@ -224,19 +323,23 @@ def render_bev_base(scene: Scene, config: BevConfig) -> np.ndarray:
     _draw_box(image, canvas, rear_to_centre, 0.0, 0.0, float(ego.length_m), float(ego.width_m), EGO)
     if config.draw_legend:
         draw_speed_legend(image, max_speed_mps=config.max_speed_mps, top_left_px=(8, 18))
+        draw_type_legend(image)
+    if config.draw_scale_bar:
+        draw_scale_bar(image, canvas)
     return image
 
 
 def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y_m: np.ndarray,
                         heading_rad: np.ndarray, speed_mps: np.ndarray, *, ego_length_m: float, ego_width_m: float,
-                        rear_axle_to_center_m: float, time_s: np.ndarray | None = None) -> None:
+                        rear_axle_to_center_m: float, time_s: np.ndarray | None = None,
+                        frame: BevFrame | None = None) -> None:
     """Draw a trajectory ``(F,)`` (rear-axle poses from t0's successor on) in place, coloured by speed.
 
     The path starts at the ego's rear axle at t0; each piece takes the colour of its mean speed; a dot
     marks every whole second of ``time_s`` (the poses' times after t0; default: a 0.1 s grid) and the ego's
-    footprint is outlined at the last pose.
+    footprint is outlined at the last pose; the ego box at t0 is drawn again on top of the path's start.
     """
-    canvas = BevCanvas(config)
+    canvas = BevCanvas(config, frame)
     xy = np.stack([np.r_[0.0, x_m], np.r_[0.0, y_m]], -1)
     speed = np.r_[speed_mps[:1], speed_mps]
     colours = speed_colours_bgr(0.5 * (speed[1:] + speed[:-1]), config.max_speed_mps)
@@ -250,6 +353,8 @@ def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y
     for k in np.flatnonzero((seconds[1:] > seconds[:-1]) & (seconds[1:] >= 1)) + 1:  # first pose of each second
         cv2.circle(image, tuple(points[k]), (config.trajectory_thickness_px + 1) * _SCALE,
                    tuple(int(c) for c in dots[k]), -1, cv2.LINE_AA, _SHIFT)
+    # The ego box at t0 over the path's start (the prompt calls it the green box), then the end footprint.
+    _draw_box(image, canvas, rear_axle_to_center_m, 0.0, 0.0, ego_length_m, ego_width_m, EGO)
     last_heading = float(heading_rad[-1])
     centre = xy[-1] + rear_axle_to_center_m * np.array([np.cos(last_heading), np.sin(last_heading)])
     _draw_box(image, canvas, centre[0], centre[1], last_heading, ego_length_m, ego_width_m,

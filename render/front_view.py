@@ -21,7 +21,8 @@ import functools
 import cv2
 import numpy as np
 
-from drivemrp.render.bev import (AGENT_COLOURS, ROAD_EDGE, STOP_LINE, WHITE, YELLOW, crosswalk_stripes,
+from drivemrp.render import palette
+from drivemrp.render.bev import (AGENT_COLOURS, ROAD_EDGE, STOP_LINE, WHITE, crosswalk_stripes,
                                  painted_lines)
 from drivemrp.render.camera_projection import PinholeCamera, clip_and_project_polygons
 from drivemrp.render.render_config import DASH_M, FrontViewConfig
@@ -31,9 +32,8 @@ from drivemrp.sim.scene.model import AgentType, LineType, Scene, drivable_rings
 
 _SHIFT = 4
 _SCALE = 1 << _SHIFT
-SKY_TOP, SKY_HORIZON = np.array([200, 150, 95]), np.array([235, 215, 190])
-GROUND = (70, 95, 80)
-ASPHALT = (92, 92, 96)
+SKY_TOP, SKY_HORIZON = np.array(palette.SKY_TOP), np.array(palette.SKY_HORIZON)
+GROUND, ASPHALT = palette.GROUND, palette.ASPHALT
 MARKING, EDGE, STOP = WHITE, ROAD_EDGE, STOP_LINE   # the BEV's paint colours
 _LINE_WIDTH_M = 0.15
 
@@ -47,6 +47,8 @@ class FrontViewBase:
     agents: np.ndarray | None = None    # (H, W, 3) uint8, drawn over the trajectory where ``agents_mask``
     agents_mask: np.ndarray | None = None  # (H, W) uint8, 255 where an agent is
     synthetic: bool = True
+    markings: np.ndarray | None = None  # (H, W, 3) lane markings, drawn again over the ribbon where ``markings_mask``
+    markings_mask: np.ndarray | None = None
 
 
 def _fixed(pixels: np.ndarray) -> np.ndarray:
@@ -88,7 +90,7 @@ def _draw_markings(image, camera, planes, scene: Scene) -> None:
             quads, colour = [_ground_quads(a, b, _LINE_WIDTH_M)], MARKING
         elif line_type == LineType.DOUBLE_SOLID:
             quads = [_ground_quads(a, b, _LINE_WIDTH_M, 0.2), _ground_quads(a, b, _LINE_WIDTH_M, -0.2)]
-            colour = YELLOW
+            colour = MARKING
         elif line_type == LineType.ROAD_EDGE:
             quads, colour = [_ground_quads(a, b, 0.3)], EDGE
         else:
@@ -180,9 +182,13 @@ def render_front_base(scene: Scene, config: FrontViewConfig, image: np.ndarray |
                                                  np.asarray(road.crosswalk_valid)) if v.sum() >= 3
                    for s in crosswalk_stripes(p[v])]
         _fill(ground, camera, planes, stripes, MARKING)
-        _draw_markings(ground, camera, planes, scene)
+        # The markings on a layer of their own too: drawn again over the ribbon, so a crossed line stays visible.
+        markings = np.zeros(shape, np.uint8)
+        _draw_markings(markings, camera, planes, scene)
+        markings_mask = (markings.max(-1) > 0).astype(np.uint8) * 255
+        cv2.copyTo(markings, markings_mask, ground)
         agents, mask = _draw_agents(camera, planes, scene, shape)
-        base = FrontViewBase(camera, ground, agents, mask)
+        base = FrontViewBase(camera, ground, agents, mask, markings=markings, markings_mask=markings_mask)
     if config.draw_legend:
         draw_speed_legend(base.ground, max_speed_mps=config.max_speed_mps, top_left_px=(8, 18))
     return base
@@ -227,6 +233,8 @@ def draw_trajectory_front(base: FrontViewBase, config: FrontViewConfig, x_m: np.
     # Outside the ribbon the overlay equals the ground, so one weighted sum over the image blends only the
     # ribbon (its anti-aliased edges were already blended into the overlay by fillPoly).
     out = cv2.addWeighted(overlay, config.ribbon_alpha, base.ground, 1.0 - config.ribbon_alpha, 0.0)
+    if base.markings is not None:
+        cv2.copyTo(base.markings, base.markings_mask, out)
     if base.agents is not None:
         cv2.copyTo(base.agents, base.agents_mask, out)
     return out

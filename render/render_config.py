@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import Literal
 
 from drivemrp.config import setting
 
@@ -11,9 +12,10 @@ DASH_M = (3.0, 6.0)  # dashed lane lines: 3 m of paint, 6 m of gap (the BEV's de
 
 @dataclasses.dataclass(frozen=True)
 class BevConfig:
-    """The top-down layout: ego-frame, heading up, the ego low in the picture so the horizon fits ahead."""
+    """The top-down layout: ego frame, heading up, fitted to each scene (or a fixed scale and ego place)."""
 
-    width_px: int = setting(448, min=64, max=4096)
+    width_px: int = setting(256, min=64, max=4096, doc="portrait: paths run up the picture, so a narrow frame "
+                                                        "spends its pixels on the road, not beside it")
     height_px: int = setting(448, min=64, max=4096)
     metres_per_pixel: float = setting(0.25, min=0.02, max=5.0)
     ego_row_fraction: float = setting(0.75, min=0.0, max=1.0, doc="ego rear axle row, from the top")
@@ -21,8 +23,25 @@ class BevConfig:
     draw_history: bool = setting(True, doc="the ego's past 2 s as a faded line")
     draw_agent_ids: bool = setting(True)
     draw_legend: bool = setting(True)
-    trajectory_thickness_px: int = setting(3, min=1, max=32)
+    trajectory_thickness_px: int = setting(3, min=1, max=32, doc="path width; 3 px at 448 px stays >= 1 px "
+                                                                 "at the 224-448 px a VLM's processor resizes to")
     dash_m: tuple[float, float] = setting(DASH_M, min=0.1, max=100.0, doc="dashed lines: paint, gap")
+    framing: Literal["fit", "fixed"] = setting(
+        "fit", doc="fit: per scene, the scale and the ego's place are chosen so that every drawn path, the ego and "
+                   "the lanes beside it fill the frame (never leaving it); fixed: metres_per_pixel and "
+                   "ego_row_fraction as given")
+    fit_margin_m: float = setting(6.0, min=0.0, max=100.0, doc="fit: room around the paths ahead, behind and aside")
+    fit_min_half_width_m: float = setting(9.0, min=1.0, max=200.0,
+                                          doc="fit: at least this much to each side of the ego (the lanes beside it)")
+    fit_min_length_m: float = setting(30.0, min=5.0, max=1000.0, doc="fit: at least this much along the heading")
+    fit_metres_per_pixel: tuple[float, float] = setting((0.06, 0.6), min=0.01, max=5.0, ordered=True,
+                                                        doc="fit: the scale stays in this range")
+    agent_history_s: float = setting(2.0, min=0.0, max=10.0,
+                                     doc="road users' past over this long: their centre's track and their outline a second back (t0 and before "
+                                         "only: nobody knows their future)")
+    agent_velocity_arrow_s: float = setting(1.0, min=0.0, max=5.0,
+                                            doc="road users' velocity as an arrow this many seconds long")
+    draw_scale_bar: bool = setting(True, doc="a metre scale bar (the scale changes with the framing)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -33,7 +52,8 @@ class FrontViewConfig:
     near_plane_m: float = setting(0.5, min=0.01, max=10.0, doc="geometry closer to the camera is clipped")
     far_m: float = setting(150.0, min=10.0, max=2000.0, doc="the synthetic view draws the ground this far")
     ribbon: bool = setting(True, doc="the trajectory as a ribbon of the ego's width; else a thick line")
-    ribbon_alpha: float = setting(0.75, min=0.0, max=1.0)
+    ribbon_alpha: float = setting(0.6, min=0.0, max=1.0, doc="over a camera image the marking under the ribbon shows "
+                                                             "through; synthetic views draw markings over it")
     max_speed_mps: float = setting(30.0, min=1.0, max=100.0)
     draw_legend: bool = setting(True)
 

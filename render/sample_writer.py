@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from drivemrp.atomic_io import atomic_directory
-from drivemrp.render.bev import draw_trajectory_bev, render_bev_base
+from drivemrp.render.bev import draw_trajectory_bev, fit_frame, render_bev_base
 from drivemrp.render.captions import template_caption
 from drivemrp.render.front_view import compose_front_base, draw_trajectory_front, render_front_base
 from drivemrp.render.sample_record import sample_record, scene_facts
@@ -91,7 +91,7 @@ def render_scene_task(task: SceneTask) -> list[dict]:
     """Write every sample of ``task``; returns summaries (``{"id", ...}``) and errors (``{"error", ...}``)."""
     config: SynthConfig = _STATE["config"]
     out_dir: Path = _STATE["out_dir"]
-    results, bev_base, front_base, facts = [], None, None, None
+    results, bev_base, front_base, facts, frame = [], None, None, None, None
     scene, meta = task.scene, task.meta
     ego = scene.ego
     for sample_id, sample in zip(task.sample_ids, task.samples):
@@ -104,7 +104,12 @@ def render_scene_task(task: SceneTask) -> list[dict]:
             shutil.rmtree(folder, ignore_errors=True)  # not whole: made again
         try:
             if bev_base is None:
-                bev_base = render_bev_base(scene, config.bev)
+                # One frame per scene, fitted to every path drawn for it (so the base is drawn once).
+                frame = fit_frame(config.bev, [np.stack([s.trajectory.x_m, s.trajectory.y_m], -1)
+                                               for s in task.samples],
+                                  ego_length_m=float(ego.length_m), ego_width_m=float(ego.width_m),
+                                  rear_axle_to_center_m=float(ego.rear_axle_to_center_m))
+                bev_base = render_bev_base(scene, config.bev, frame)
                 facts = scene_facts(scene, meta)
                 if task.front_view:
                     image = cv2.imread(task.image_path, cv2.IMREAD_COLOR) if task.image_path else None
@@ -115,7 +120,8 @@ def render_scene_task(task: SceneTask) -> list[dict]:
             path = sample.trajectory
             draw_trajectory_bev(bev, config.bev, path.x_m, path.y_m, path.heading_rad, path.speed_mps,
                                 ego_length_m=float(ego.length_m), ego_width_m=float(ego.width_m),
-                                rear_axle_to_center_m=float(ego.rear_axle_to_center_m), time_s=task.future_time_s)
+                                rear_axle_to_center_m=float(ego.rear_axle_to_center_m), time_s=task.future_time_s,
+                                frame=frame)
             front = None
             if front_base is not None:
                 front = draw_trajectory_front(front_base, config.front_view, path.x_m, path.y_m, path.heading_rad,
@@ -128,6 +134,7 @@ def render_scene_task(task: SceneTask) -> list[dict]:
             if _STATE.get("rewriter") is not None:
                 caption, source = _STATE["rewriter"].rewrite(sample_id, caption, record["label"])
             record["caption_source"] = source
+            record["bev_frame"] = frame.to_json()
             with atomic_directory(folder) as tmp:
                 (tmp / BEV_IMAGE).write_bytes(_png(bev, config.dataset.png_compression))
                 if front is not None:

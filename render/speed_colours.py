@@ -1,8 +1,10 @@
 """The fixed speed colormap shared by the BEV and the front view, and its legend.
 
-Speed maps linearly onto OpenCV's TURBO colormap over ``[0, max_speed_mps]``
-(blue slow, red fast), the same for every sample of every dataset, so a model
-can read acceleration and braking as a change of colour along the trajectory.
+Speed maps linearly onto the upper 80 % of OpenCV's PLASMA colormap over
+``[0, max_speed_mps]`` (purple slow, yellow fast), the same for every sample of
+every dataset, so a model can read acceleration and braking as a change of
+colour along the trajectory. No other element of the pictures uses these
+colours (:mod:`drivemrp.render.palette`).
 """
 
 from __future__ import annotations
@@ -12,18 +14,20 @@ import functools
 import cv2
 import numpy as np
 
+from drivemrp.render.palette import SPEED_SCALE_START
+
 
 @functools.lru_cache(maxsize=1)
-def _turbo_lut() -> np.ndarray:
-    """(256, 3) uint8 BGR colours of the TURBO colormap."""
-    ramp = np.arange(256, dtype=np.uint8).reshape(-1, 1)
-    return cv2.applyColorMap(ramp, cv2.COLORMAP_TURBO).reshape(256, 3)
+def speed_scale_lut() -> np.ndarray:
+    """(256, 3) uint8 BGR colours of the speed scale (slow first)."""
+    ramp = np.round(np.linspace(SPEED_SCALE_START * 255, 255, 256)).astype(np.uint8).reshape(-1, 1)
+    return cv2.applyColorMap(ramp, cv2.COLORMAP_PLASMA).reshape(256, 3)
 
 
 def speed_colours_bgr(speed_mps: np.ndarray, max_speed_mps: float) -> np.ndarray:
     """BGR colours ``(..., 3)`` uint8 for speeds ``(...)``; speeds outside the range are clipped."""
     index = np.clip(np.nan_to_num(np.asarray(speed_mps, np.float64)) / max_speed_mps, 0.0, 1.0) * 255.0
-    return _turbo_lut()[np.round(index).astype(np.int64)]
+    return speed_scale_lut()[np.round(index).astype(np.int64)]
 
 
 def draw_speed_legend(image: np.ndarray, *, max_speed_mps: float, top_left_px: tuple[int, int],

@@ -1,5 +1,6 @@
 import numpy as np
 
+from drivemrp.render import palette
 from drivemrp.render.bev import BevCanvas, dash_pieces, draw_trajectory_bev, line_arc_starts, render_bev_base
 from drivemrp.render.render_config import BevConfig
 from drivemrp.render.speed_colours import speed_colours_bgr
@@ -49,9 +50,10 @@ def test_trajectory_colour_follows_speed_and_drawing_is_deterministic():
     draw_trajectory_bev(second, CONFIG, x, np.zeros(30), np.zeros(30), speed, **kwargs)
     assert np.array_equal(first, second)
     canvas = BevCanvas(CONFIG)
-    early = first[tuple(np.round(canvas.to_px(np.array([x[2], 0.0]))).astype(int)[::-1])].astype(int)
+    # (poses in front of the ego box, which is drawn again over the path's start)
+    early = first[tuple(np.round(canvas.to_px(np.array([x[8], 0.0]))).astype(int)[::-1])].astype(int)
     late = first[tuple(np.round(canvas.to_px(np.array([x[26], 0.0]))).astype(int)[::-1])].astype(int)
-    expect_early = speed_colours_bgr(speed[2], CONFIG.max_speed_mps).astype(int)
+    expect_early = speed_colours_bgr(speed[8], CONFIG.max_speed_mps).astype(int)
     expect_late = speed_colours_bgr(speed[26], CONFIG.max_speed_mps).astype(int)
     assert np.abs(early - expect_early).max() < 40 and np.abs(late - expect_late).max() < 40
     assert np.abs(expect_early - expect_late).max() > 100   # slow and fast look different
@@ -62,15 +64,15 @@ def test_agents_and_ego_are_drawn_in_their_colours():
     image = render_bev_base(scene, CONFIG)
     canvas = BevCanvas(CONFIG)
     col, row = np.round(canvas.to_px(np.array([20.0, 0.4]))).astype(int)
-    assert tuple(image[row, col]) == (230, 160, 60)      # the vehicle's fill
+    assert tuple(image[row, col]) == palette.VEHICLE      # the vehicle's fill
     col, row = np.round(canvas.to_px(np.array([1.0, 0.4]))).astype(int)
-    assert tuple(image[row, col]) == (90, 220, 90)       # the ego's fill
+    assert tuple(image[row, col]) == palette.EGO          # the ego's fill
 
 
 def test_speed_colours_are_clipped_and_monotone_in_hue_endpoints():
     colours = speed_colours_bgr(np.array([-5.0, 0.0, 30.0, 99.0, np.nan]), 30.0)
     assert np.array_equal(colours[0], colours[1]) and np.array_equal(colours[2], colours[3])
-    assert colours[1][0] > colours[1][2] and colours[2][2] > colours[2][0]   # blue slow, red fast
+    assert colours[1][0] > colours[1][2] and colours[2][2] > colours[2][0]   # purple slow, yellow fast
 
 
 def test_the_second_marks_follow_the_time_grid():
@@ -82,8 +84,8 @@ def test_the_second_marks_follow_the_time_grid():
     t = np.arange(1, 13) * 0.25
     drawn = base.copy()
     draw_trajectory_bev(drawn, CONFIG, 4.0 * t, np.zeros(12), np.zeros(12), np.full(12, 4.0), time_s=t, **kwargs)
-    # Beside the 3 px line, 3 px off its axis, only a dot paints.
-    off_axis = CONFIG.metres_per_pixel * 3
+    # Beside the 3 px line (anti-aliased to about 2.5 px off its axis), 3.5 px off it only a 4 px dot paints.
+    off_axis = CONFIG.metres_per_pixel * 3.5
 
     def painted(x_m):
         row, col = np.round(canvas.to_px(np.array([x_m, off_axis]))).astype(int)[::-1]

@@ -14,7 +14,7 @@ def test_shipped_synth_config_is_the_defaults():
 def test_config_show_synth_applies_overrides(capsys):
     assert main(["config", "show", "synth", "--set", "dataset.num_samples=5"]) == 0
     shown = yaml.safe_load(capsys.readouterr().out)
-    assert shown["dataset"]["num_samples"] == 5 and shown["bev"]["width_px"] == 448
+    assert shown["dataset"]["num_samples"] == 5 and shown["bev"]["width_px"] == 256
 
 
 def test_bad_source_and_missing_scene_folder_are_one_line_errors(tmp_path, capsys):

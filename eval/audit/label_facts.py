@@ -1,0 +1,42 @@
+"""Label facts of a dataset: the flag co-occurrence matrix, how often the primary label is the only flag,
+how many collisions move sideways, the label mix per split."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+
+from drivemrp.dataset_format import SPLITS
+from drivemrp.eval.audit.samples import AuditSample
+from drivemrp.risk_labels import LABELS_IN_ORDER
+
+RISKS = tuple(name for name in LABELS_IN_ORDER if name != "no_risk")
+LATERAL_MOVE_M = 1.0   # a collision sample "moves sideways" when its largest lateral offset exceeds this
+
+
+def label_facts(samples: list[AuditSample]) -> dict:
+    # Co-occurrence: rows are the primary label, columns every flag that fired (no_risk samples have none).
+    matrix = np.zeros((len(LABELS_IN_ORDER), len(RISKS)), int)
+    single = Counter()
+    for s in samples:
+        fired = [r for r in RISKS if s.flags.get(r)]
+        row = LABELS_IN_ORDER.index(s.label)
+        for r in fired:
+            matrix[row, RISKS.index(r)] += 1
+        single[s.label] += int(fired == ([] if s.label == "no_risk" else [s.label]))
+    counts = Counter(s.label for s in samples)
+    risky = sum(counts[r] for r in RISKS)
+    collisions = [s for s in samples if s.label == "collision"]
+    lateral = [abs(s.features.get("max_lateral_offset_m", 0.0)) > LATERAL_MOVE_M for s in collisions]
+    return {
+        "counts": {name: counts[name] for name in LABELS_IN_ORDER},
+        "cooccurrence": {"rows_primary": list(LABELS_IN_ORDER), "columns_flag": list(RISKS), "matrix": matrix.tolist()},
+        "single_flag_share_per_label": {name: (single[name] / counts[name] if counts[name] else None)
+                                        for name in LABELS_IN_ORDER},
+        # Over the risky labels: a sample whose primary label is its only flag.
+        "single_flag_share": (sum(single[r] for r in RISKS) / risky) if risky else None,
+        "collision_lateral_share": (sum(lateral) / len(lateral)) if lateral else None,
+        "labels_per_split": {split: {name: sum(1 for s in samples if s.split == split and s.label == name)
+                                     for name in LABELS_IN_ORDER} for split in SPLITS},
+    }

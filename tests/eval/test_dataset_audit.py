@@ -1,0 +1,59 @@
+"""``drivemrp dataset audit`` on a tiny real dataset: its numbers equal a direct computation."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from drivemrp.cli import main
+
+
+@pytest.fixture(scope="module")
+def tiny_dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("audit") / "ds"
+    assert main(["synth", "--out", str(out), "--num-samples", "40", "--no-progress", "--workers", "1",
+                 "--set", "dataset.work_units=2", "--set", "dataset.split_ratios=[0.6, 0.2, 0.2]",
+                 "--set", "simulator.categories.candidates_per_category=6", "--set", "front_view.width_px=160"]) == 0
+    return out
+
+
+def _records(folder):
+    rows = []
+    for split in ("train", "val", "test"):
+        for line in (folder / f"{split}.jsonl").read_text().splitlines():
+            sample_id = json.loads(line)["id"]
+            rows.append((split, sample_id, json.loads((folder / split / sample_id / "trajectory.json").read_text())))
+    return rows
+
+
+def test_audit_numbers_match_a_direct_computation(tiny_dataset, capsys):
+    assert main(["dataset", "audit", str(tiny_dataset), "--minutes", "0.02", "--views", "bev", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    audit = json.loads((tiny_dataset / "audit" / "audit.json").read_text())
+    rows = _records(tiny_dataset)
+    assert summary["num_samples"] == len(rows) == 40
+    # Label facts, recomputed from the records.
+    risky = [r for _, _, r in rows if r["label"] != "no_risk"]
+    single = sum(1 for r in risky if [k for k, v in r["labels"].items() if v and k != "no_risk"] == [r["label"]])
+    assert summary["single_flag_share"] == pytest.approx(single / len(risky))
+    collisions = [r for _, _, r in rows if r["label"] == "collision"]
+    lateral = sum(abs(r["features"]["max_lateral_offset_m"]) > 1.0 for r in collisions) / len(collisions)
+    assert summary["collision_lateral_share"] == pytest.approx(lateral)
+    # Background fraction, recomputed from the PNGs and the palette's background colour.
+    from drivemrp.render.palette import BACKGROUND
+
+    fractions = [float((np.asarray(Image.open(tiny_dataset / s / i / "bev.png").convert("RGB"))
+                        == np.array(BACKGROUND[::-1])).all(-1).mean()) for s, i, _ in rows]
+    assert summary["background_fraction_median"] == pytest.approx(float(np.median(fractions)))
+    # The motion probe's accuracy is an accuracy over the val + test samples.
+    probe = audit["motion_probe"]["all"]
+    assert probe["samples_test"] == sum(1 for s, _, _ in rows if s != "train")
+    assert 0.0 <= summary["ego_motion_probe_accuracy"] <= 1.0
+    assert np.asarray(probe["confusion"]).sum() == probe["samples_test"]
+    assert audit["pixel_probe"]["bev"]["steps"] >= 1
+    for name in ("audit.md", "motion_probe_confusion.png", "flag_cooccurrence.png", "pixel_probe_bev_confusion.png"):
+        assert (tiny_dataset / "audit" / name).stat().st_size > 100, name
+    assert summary["min_palette_delta_e"] >= 20
