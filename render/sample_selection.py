@@ -80,7 +80,10 @@ def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remain
         if take <= 0:
             continue
         mine = rows[finite & (arrays["label"][rows] == label)]
-        mine = mine[np.argsort(arrays["candidate_index"][mine], kind="stable")][:take]
+        # Samples whose primary label is their only flag first (a collision that also speeds up and crosses a
+        # line teaches three things at once), then candidate order.
+        extra_flags = arrays["flags"][mine].sum(-1) - (label != RiskLabel.NO_RISK)
+        mine = mine[np.lexsort((arrays["candidate_index"][mine], extra_flags))][:take]
         remaining[name] -= len(mine)
         chosen.extend(int(r) for r in mine)
     return sorted(chosen, key=lambda r: int(arrays["candidate_index"][r])), rejected

@@ -1,7 +1,8 @@
 """The pixel probe: can a small CNN, trained from scratch for a fixed CPU budget, read the risk off the pictures?
 
-A fixed architecture (four conv-BN-ReLU-pool blocks, 32-64-96-128 channels, global average pooling, a linear
-head) over the BEV, the front view, or both stacked as channels, each resized to ``size_px`` square. Trained
+A fixed architecture (a strided stem, then conv-BN-ReLU-pool blocks of 24-48-96-128 channels, global average
+pooling, a linear head; light enough for a dozen epochs of 5,000 samples in 5 CPU minutes) over the BEV, the
+front view, or both stacked as channels, each resized to ``size_px`` square. Trained
 with AdamW on the train split in a fixed wall-clock budget (epochs of shuffled mini-batches until it runs
 out), scored on val + test: accuracy, macro F1, per-label recall, the confusion matrix (scikit-learn). It is
 a probe of the data, not a model to ship: if it cannot learn a label in minutes, a VLM probably cannot see it.
@@ -36,8 +37,9 @@ def load_pictures(paths_per_view: list[list], size_px: int) -> np.ndarray:
 def _network(in_channels: int, classes: int):
     import torch.nn as nn
 
-    layers, width = [], in_channels
-    for out in (32, 64, 96, 128):
+    layers = [nn.Conv2d(in_channels, 24, 5, stride=2, padding=2, bias=False), nn.BatchNorm2d(24), nn.ReLU(inplace=True)]
+    width = 24
+    for out in (48, 96, 128):
         layers += [nn.Conv2d(width, out, 3, padding=1, bias=False), nn.BatchNorm2d(out), nn.ReLU(inplace=True),
                    nn.MaxPool2d(2)]
         width = out

@@ -36,6 +36,7 @@ traffic:  # Agents and their behaviour.
   lane_change_probability: 0.08  # per vehicle; [0.0, 1.0]
   lane_change_duration_s: [3.0, 5.0]  # [1.0, 10.0]
   lead_vehicle_probability: 0.7  # chance of a lead vehicle in the ego lane within 60 m; [0.0, 1.0]
+  slow_lead_probability: 0.35  # an added lead is slow or stopped (0-45% of the ego's speed); [0.0, 1.0]
   truck_probability: 0.1  # [0.0, 1.0]
   pedestrians: [0, 4]  # [0, 32]
   jaywalker_probability: 0.1  # [0.0, 1.0]

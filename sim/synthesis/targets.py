@@ -12,9 +12,21 @@ from the rules. Draws are seeded by the scene's key.
   stop holds once at rest); and, where the scene
   carries the ego's logged future (real logs), that future as the first
   candidate (a quintic per axis from the t0 state, fitted to the logged samples).
+  A share (``no_risk_twin_share``) are **contrast twins** of the risky motions,
+  so that the ego's motion alone cannot tell the label: a lane change across a
+  *dashed* line with the illegal one's lateral profile (past the line by
+  ``beyond_line_m``), firm braking and brisk acceleration whose peaks stay just
+  inside the thresholds, and a near miss that passes a reachable road user
+  ``near_miss_clearance_m`` clear of its box. The rules decide as for any
+  candidate: a twin that turns out risky is not kept as no risk.
 - ``collision``: an agent (lead, cut-in, adjacent, crossing, pedestrian) and a
   hazard time t*, drawn jointly among the pairs the ego can reach; the ego's
-  box centre meets the agent's future box centre at t*.
+  box centre meets the agent's future box centre at t*. A share
+  (``collision_in_lane_share``) aims only at road users in the ego's path
+  (within ``in_lane_m`` of its lateral offset at t*: a slowing or stopped lead,
+  a crossing pedestrian or cyclist, a cut-in) with a moderate mean
+  acceleration, so that collisions are not all sideways lunges that also
+  speed up and cross lines.
 - ``abnormal_deceleration``: braking at a mean 4.2-5.2 m/s^2 (to a stop or a large speed drop).
 - ``abnormal_acceleration``: speeding up at a mean 2.6-4.2 m/s^2, capped at the maximum speed.
 - ``illegal_lane_change``: a lateral move past the nearest solid / double-solid
@@ -25,6 +37,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from drivemrp.sim.synthesis.polynomials import quartic_coefficients, quintic_coefficients
 from drivemrp.risk_labels import RiskLabel
@@ -39,7 +52,10 @@ CATEGORY_ORDER = (RiskLabel.NO_RISK, RiskLabel.COLLISION, RiskLabel.ABNORMAL_ACC
 # jax.random call is its own threefry loop, and seventeen of them cost more than the whole trajectory maths.
 _DRAWS = ("comfort_accel", "lane_change", "lane_change_side", "lane_change_duration", "lane_keep_duration",
           "collision_pair", "hit_along", "hit_across", "speedup_accel", "speedup_duration", "speedup_lane_keep",
-          "braking_decel", "braking_duration", "illegal_side", "beyond_line", "illegal_duration", "illegal_speed")
+          "braking_decel", "braking_duration", "illegal_side", "beyond_line", "illegal_duration", "illegal_speed",
+          "twin", "twin_kind", "twin_strength", "twin_duration", "twin_side", "twin_pair", "collision_mode")
+# The no-risk twins, by the draw "twin_kind" in equal shares.
+TWIN_KINDS = ("legal_lane_change", "firm_braking", "brisk_acceleration", "near_miss")
 
 
 def _scaled(unit, bounds):
@@ -124,6 +140,13 @@ def _no_risk(e: _Start) -> dict:
     d_duration = jnp.where(crawl, s_duration, d_duration)
     # The logged future (where the source has one) takes the first slot: per axis a quintic from the t0
     # state whose higher coefficients scene_prep fitted to the log (logged_future.py). The rules decide.
+    # A share are contrast twins of the risky motions (a twin that has no target falls back to the comfortable one).
+    twins = _twins(e)
+    twin = (e.draw["twin"] < config.no_risk_twin_share) & twins["target_ok"]
+    s_coeffs = jnp.where(twin[:, None], twins["s_coeffs"], s_coeffs)
+    s_duration = jnp.where(twin, twins["s_duration"], s_duration)
+    d_coeffs = jnp.where(twin[:, None], twins["d_coeffs"], d_coeffs)
+    d_duration = jnp.where(twin, twins["d_duration"], d_duration)
     logged = (jnp.arange(e.shape[0]) == 0) & p.logged_ok
     logged_s = jnp.concatenate([jnp.stack([s0, v0, a0 / 2]), p.logged_s])
     logged_d = jnp.concatenate([jnp.stack([d0, d_dot0, jnp.zeros_like(d0)]), p.logged_d])
@@ -134,10 +157,11 @@ def _no_risk(e: _Start) -> dict:
             "target_ok": jnp.ones(e.shape, bool), "logged_future": logged}
 
 
-def _collision(e: _Start) -> dict:
-    """An (agent, step) pair the ego can reach, drawn jointly; the ego's box centre meets the agent's at t*."""
+def _reachable_pairs(e: _Start):
+    """(A, F) masks of the (agent, step) pairs the ego can reach at t*, and of those in its path with a
+    moderate speed change; the agents' Frenet positions; the future times."""
     p, config = e.p, e.config
-    s0, v0, a0 = e.s0, e.v0, e.a0
+    s0, v0 = e.s0, e.v0
     agent_s, agent_d = p.agent_sd[..., 0], p.agent_sd[..., 1]                       # (A, F)
     t = p.future_time                                                                # (F,)
     gap = agent_s - s0 - p.ego_rear_to_center                                        # (A, F)
@@ -147,12 +171,32 @@ def _collision(e: _Start) -> dict:
                  & (jnp.abs(agent_d) <= config.collision_max_lateral_m) & (gap > 0.5)
                  & (needed_accel > -6.0) & (needed_accel < 4.0)
                  & (final_speed >= 0.0) & (final_speed <= config.max_speed_mps))
-    # Uniform over the reachable pairs by inverse CDF (a Gumbel draw per pair and candidate costs far more).
-    cdf = jnp.cumsum(reachable.reshape(-1).astype(jnp.float32))
-    pick = jnp.searchsorted(cdf, e.draw["collision_pair"] * jnp.maximum(cdf[-1], 1.0), side="right")
-    pick = jnp.clip(pick, 0, cdf.shape[0] - 1)
-    num_steps = t.shape[0]
-    agent, step = pick // num_steps, pick % num_steps
+    low, high = config.moderate_accel_mps2
+    in_path = (reachable & (jnp.abs(agent_d - e.d0) <= config.in_lane_m)
+               & (needed_accel >= low) & (needed_accel <= high))
+    return reachable, in_path, agent_s, agent_d, t
+
+
+def _pick_pairs(mask, unit):
+    """Per candidate, one (agent, step) pair uniformly among ``mask`` ((K, A, F) or (A, F)) by inverse CDF
+    (a Gumbel draw per pair and candidate costs far more); returns agent (K,), step (K,), whether any."""
+    num_steps = mask.shape[-1]
+    flat = jnp.broadcast_to(mask, unit.shape + mask.shape[-2:]).reshape(unit.shape[0], -1)
+    cdf = jnp.cumsum(flat.astype(jnp.float32), axis=-1)
+    pick = jax.vmap(lambda c, u: jnp.searchsorted(c, u * jnp.maximum(c[-1], 1.0), side="right"))(cdf, unit)
+    pick = jnp.clip(pick, 0, flat.shape[-1] - 1)
+    return pick // num_steps, pick % num_steps, cdf[:, -1] > 0
+
+
+def _collision(e: _Start) -> dict:
+    """An (agent, step) pair the ego can reach, drawn jointly; the ego's box centre meets the agent's at t*.
+    A share aims only at road users in the ego's path with a moderate speed change (where there are any)."""
+    p, config = e.p, e.config
+    s0, v0, a0 = e.s0, e.v0, e.a0
+    reachable, in_path, agent_s, agent_d, t = _reachable_pairs(e)
+    aim_in_path = (e.draw["collision_mode"] < config.collision_in_lane_share) & in_path.any()
+    mask = jnp.where(aim_in_path[:, None, None], in_path[None], reachable[None])     # (K, A, F)
+    agent, step, _ = _pick_pairs(mask, e.draw["collision_pair"])
     hazard_time = t[step]
     box = p.agent_box[agent, step]                                                   # (K, 5)
     s_hit = agent_s[agent, step] - p.ego_rear_to_center + e.scaled("hit_along", (-0.25, 0.25)) * box[:, 3]
@@ -162,6 +206,62 @@ def _collision(e: _Start) -> dict:
             "s_duration": hazard_time, "d_coeffs": e.lateral(d_hit, hazard_time), "d_duration": hazard_time,
             "target_ok": jnp.broadcast_to(reachable.any(), e.shape) & reachable[agent, step],
             "target_agent": agent.astype(jnp.int32), "target_time_s": hazard_time}
+
+
+def _twins(e: _Start) -> dict:
+    """No-risk twins of the risky motions (see the module docstring), one kind per candidate."""
+    p, config, horizon_s = e.p, e.config, e.horizon_s
+    s0, v0, a0 = e.s0, e.v0, e.a0
+    weights = [max(float(w), 0.0) for w in config.no_risk_twin_weights]             # in TWIN_KINDS order
+    edges = jnp.asarray(np.cumsum(weights) / max(sum(weights), 1e-9))
+    kind = jnp.minimum(jnp.searchsorted(edges, e.draw["twin_kind"], side="right"), len(TWIN_KINDS) - 1)
+    strength, duration_draw = e.draw["twin_strength"], e.draw["twin_duration"]
+    # Legal lane change with the illegal one's lateral profile: past a dashed line on a side that has one.
+    side = (e.draw["twin_side"] < 0.5).astype(jnp.int32)
+    dashed = (p.side_line_type == LineType.DASHED) & jnp.isfinite(p.side_line_d)       # (2,)
+    side = jnp.where(dashed[side], side, 1 - side)
+    sign = jnp.where(side == 0, 1.0, -1.0)
+    change_d = p.side_line_d[side] + sign * _scaled(strength, config.beyond_line_m)
+    change_duration = _scaled(duration_draw, config.lane_change_duration_s)
+    v_change = jnp.maximum(v0 + (strength - 0.5) * 0.6 * horizon_s, config.min_lateral_move_speed_mps)
+    # Firm braking and brisk acceleration just inside the thresholds.
+    firm = _scaled(strength, config.firm_braking_decel_mps2)
+    brake_duration = _scaled(duration_draw, config.braking_duration_s)
+    v_brake = jnp.maximum(v0 - firm * brake_duration, 0.0)
+    brake_duration = jnp.where(v_brake <= 0.0, jnp.maximum(v0 / firm, 0.3), brake_duration)
+    brisk = _scaled(strength, config.brisk_accel_mps2)
+    accel_duration = _scaled(duration_draw, config.speedup_duration_s)
+    v_brisk = jnp.minimum(v0 + brisk * accel_duration, config.max_speed_mps)
+    # Near miss: reach a road user's place at t*, beside its box by the drawn clearance.
+    reachable, _, agent_s, agent_d, t = _reachable_pairs(e)
+    agent, step, any_pair = _pick_pairs(reachable, e.draw["twin_pair"])
+    box = p.agent_box[agent, step]
+    beside = (box[:, 4] / 2 + p.ego_width / 2 + _scaled(strength, config.near_miss_clearance_m))
+    miss_side = jnp.where(e.draw["twin_side"] < 0.5, 1.0, -1.0)
+    hazard_time = t[step]
+    s_miss = agent_s[agent, step] - p.ego_rear_to_center
+    v_miss = jnp.clip(2 * (s_miss - s0) / hazard_time - v0, 0.0, config.max_speed_mps)
+    lateral_keep = jnp.clip(0.6 * brake_duration, 0.5, horizon_s)
+    options = {
+        "s_coeffs": [quartic_coefficients(s0, v0, a0, v_change, 0.0, horizon_s),
+                     quartic_coefficients(s0, v0, a0, v_brake, 0.0, brake_duration),
+                     quartic_coefficients(s0, v0, a0, v_brisk, 0.0, accel_duration),
+                     quintic_coefficients(s0, v0, a0, s_miss, v_miss, 0.0, hazard_time)],
+        "s_duration": [jnp.full(e.shape, horizon_s), brake_duration, accel_duration, hazard_time],
+        "d_coeffs": [e.lateral(jnp.nan_to_num(change_d), change_duration),
+                     e.lateral(e.d0 + 0.3 * e.d_dot0, lateral_keep),
+                     e.lateral(e.d0, jnp.full(e.shape, horizon_s)),
+                     e.lateral(agent_d[agent, step] + miss_side * beside, hazard_time)],
+        "d_duration": [change_duration, lateral_keep, jnp.full(e.shape, horizon_s), hazard_time],
+        "target_ok": [jnp.broadcast_to(dashed[side], e.shape), jnp.broadcast_to(v0 >= config.min_braking_speed_mps,
+                                                                                  e.shape),
+                      v_brisk > v0 + 1.0, any_pair & reachable[agent, step]],
+    }
+    out = {}
+    for name, values in options.items():
+        stacked = jnp.stack([jnp.broadcast_to(v, values[0].shape) for v in values])     # (4, K, ...)
+        out[name] = jnp.take_along_axis(stacked, kind.reshape((1, -1) + (1,) * (stacked.ndim - 2)), 0)[0]
+    return out
 
 
 def _speed_up(e: _Start) -> dict:

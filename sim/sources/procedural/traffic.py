@@ -126,8 +126,13 @@ def _blocked_ranges(lane: TrafficLane) -> list[tuple[float, float]]:
 
 def _maybe_add_lead(rng, agents, ego: EgoSlot, lane: TrafficLane, ego_u: float, config: TrafficConfig) -> None:
     ahead = [a for a in agents if a.lane == ego.lane and 0 < a.u - ego_u < 60.0]
+    slow = rng.random() < config.slow_lead_probability
     if ahead:
-        min(ahead, key=lambda a: a.u).role = "lead"
+        lead = min(ahead, key=lambda a: a.u)
+        lead.role = "lead"
+        if slow and lead.agent_type == AgentType.VEHICLE:   # the nearest vehicle ahead is slowing or queuing
+            lead.speed = min(lead.speed, ego.speed_mps * float(rng.uniform(0.0, 0.45)))
+            lead.desired_speed = lead.speed
         return
     if rng.random() >= config.lead_vehicle_probability:
         return
@@ -136,8 +141,14 @@ def _maybe_add_lead(rng, agents, ego: EgoSlot, lane: TrafficLane, ego_u: float, 
     centre = ego_u + ego.length_m / 2 + clearance + length / 2 + float(rng.uniform(0.0, 40.0))
     if any(lo - length / 2 < centre < hi + length / 2 for lo, hi in _blocked_ranges(lane)):
         return
-    speed = max(0.0, ego.speed_mps * float(rng.uniform(0.6, 1.1)))
-    desired = max(speed, lane.speed_limit_mps * float(rng.uniform(0.6, 1.0)))
+    if slow:
+        # A slow or stopped lead (a queue, a turning or delivery vehicle): the ego closes on it while keeping its
+        # lane and its speed, the rear-end collision that needs no harsh acceleration.
+        speed = ego.speed_mps * float(rng.uniform(0.0, 0.45))
+        desired = speed
+    else:
+        speed = max(0.0, ego.speed_mps * float(rng.uniform(0.6, 1.1)))
+        desired = max(speed, lane.speed_limit_mps * float(rng.uniform(0.6, 1.0)))
     agents.append(_LaneAgent(ego.lane, centre, speed, desired, length, width, height, AgentType.VEHICLE,
                              role="lead"))
 
