@@ -72,12 +72,12 @@ class CategoryConfig:
     crawl_speed_mps: float = setting(1.0, min=0.0, max=10.0,
                                      doc="slower egos keep their heading in no-risk lane keeping (no steering back)")
     # Contrast sets: no-risk twins with the kinematics of the risky categories, so motion alone cannot decide.
-    no_risk_twin_share: float = setting(0.6, min=0.0, max=1.0,
+    no_risk_twin_share: float = setting(0.9, min=0.0, max=1.0,
                                         doc="no-risk candidates drawn as a twin of a risky motion (the rest: "
                                             "comfortable lane keeping or a comfortable lane change)")
     # A tuple, not a mapping: the config keys the compiled kernel's cache, so it must hash.
     no_risk_twin_weights: tuple[float, float, float, float] = setting(
-        (1.0, 1.0, 1.0, 1.0), min=0.0, max=1000.0,
+        (4.0, 1.0, 1.0, 1.0), min=0.0, max=1000.0,
         doc="relative share of each twin kind: legal lane change, firm braking, brisk acceleration, near miss")
     firm_braking_decel_mps2: tuple[float, float] = setting((1.8, 2.5), min=0.1, max=15.0, ordered=True,
                                                            doc="twin of hard braking: mean deceleration whose 1.5x "
@@ -88,7 +88,7 @@ class CategoryConfig:
     near_miss_clearance_m: tuple[float, float] = setting((0.4, 1.5), min=0.0, max=10.0, ordered=True,
                                                          doc="twin of a collision: pass a reachable road user this "
                                                              "far clear of its box")
-    collision_in_lane_share: float = setting(0.6, min=0.0, max=1.0,
+    collision_in_lane_share: float = setting(0.85, min=0.0, max=1.0,
                                              doc="collision candidates aimed at road users in the ego's path "
                                                  "(rear-ending a lead, a crossing pedestrian or cyclist, a cut-in) "
                                                  "with a moderate speed change, instead of any reachable one")

@@ -300,7 +300,8 @@ def _illegal_lane_change(e: _Start) -> dict:
     sign = jnp.where(side == 0, 1.0, -1.0)
     d_target = p.illegal_line_d[side] + sign * e.scaled("beyond_line", config.beyond_line_m)
     d_duration = e.scaled("illegal_duration", config.lane_change_duration_s)
-    v_keep = jnp.maximum(e.v0 + e.scaled("illegal_speed", (-0.3, 0.3)) * horizon_s,
+    # The speed changes as comfortably as a no-risk candidate's would: a constant speed would give the label away.
+    v_keep = jnp.maximum(e.v0 + e.scaled("illegal_speed", config.comfort_accel_mps2) * horizon_s,
                          config.min_lateral_move_speed_mps)
     return {"s_coeffs": quartic_coefficients(e.s0, e.v0, e.a0, v_keep, 0.0, horizon_s),
             "s_duration": jnp.full(e.shape, horizon_s),

@@ -57,9 +57,9 @@ class TrafficConfig:
                                                         doc="lane speed as a fraction of the limit")
     lane_change_probability: float = setting(0.08, min=0.0, max=1.0, doc="per vehicle")
     lane_change_duration_s: tuple[float, float] = setting((3.0, 5.0), min=1.0, max=10.0, ordered=True)
-    lead_vehicle_probability: float = setting(0.7, min=0.0, max=1.0,
+    lead_vehicle_probability: float = setting(0.9, min=0.0, max=1.0,
                                               doc="chance of a lead vehicle in the ego lane within 60 m")
-    slow_lead_probability: float = setting(0.35, min=0.0, max=1.0,
+    slow_lead_probability: float = setting(0.6, min=0.0, max=1.0,
                                            doc="an added lead is slow or stopped (0-45% of the ego's speed)")
     truck_probability: float = setting(0.1, min=0.0, max=1.0)
     pedestrians: tuple[int, int] = setting((0, 4), min=0, max=32, ordered=True)
