@@ -169,12 +169,24 @@ def test_splits_by_log_are_deterministic_and_follow_the_ratios():
 
 
 def test_non_finite_trajectories_are_rejected_not_written():
-    arrays = {"label": np.array([0, 0, 1]), "candidate_index": np.array([0, 1, 2]),
+    flags = np.zeros((3, 5), bool)
+    flags[2, 1] = True
+    arrays = {"label": np.array([0, 0, 1]), "candidate_index": np.array([0, 1, 2]), "flags": flags,
               "trajectory.x_m": np.array([[0.0, np.nan], [0.0, 1.0], [0.0, 1.0]])}
     remaining = {"no_risk": 5, "collision": 5}
     chosen, rejected = select_scene_samples(arrays, np.arange(3), remaining, cap=2)
     assert chosen == [1, 2] and rejected == {"non-finite trajectory": 1}
     assert remaining == {"no_risk": 4, "collision": 4}
+
+
+def test_samples_whose_label_is_their_only_flag_are_selected_first():
+    flags = np.zeros((3, 5), bool)
+    flags[:, 1] = True                     # three collisions ...
+    flags[0, 2] = flags[1, 4] = True       # ... the first two also speed up / cross a line
+    arrays = {"label": np.array([1, 1, 1]), "candidate_index": np.array([0, 1, 2]), "flags": flags,
+              "trajectory.x_m": np.zeros((3, 2))}
+    chosen, _ = select_scene_samples(arrays, np.arange(3), {"collision": 1}, cap=2)
+    assert chosen == [2]
 
 
 def test_unwritable_output_and_bad_config_are_clear_errors(tmp_path):

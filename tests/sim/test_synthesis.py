@@ -215,7 +215,8 @@ def test_lateral_moves_are_sized_to_the_speed(procedural_scenes, speed_mps):
     from drivemrp.sim.synthesis.targets import CATEGORY_ORDER
 
     config = load_config(SimulatorConfig, None, ["categories.candidates_per_category=16",
-                                                 "categories.legal_lane_change_probability=0.0"])
+                                                 "categories.legal_lane_change_probability=0.0",
+                                                 "categories.no_risk_twin_share=0.0"])   # the comfortable motion
     prepared = prepare_scenes(stack_scenes([procedural_scenes[0][0]]), config, RULES)
     assert bool(prepared.ok[0])
     offset = 0.6
@@ -243,8 +244,10 @@ def test_no_risk_at_a_crawl_keeps_its_heading_and_comes_to_rest_without_reversin
     from drivemrp.sim.synthesis.targets import CATEGORY_ORDER
 
     K = 32
-    config = load_config(SimulatorConfig, None, [f"categories.candidates_per_category={K}",
-                                                 "categories.legal_lane_change_probability=0.0"])
+    config = load_config(SimulatorConfig, None, ["categories.no_risk_twin_share=0.0",   # the comfortable motion
+                                                 f"categories.candidates_per_category={K}",
+                                                 "categories.legal_lane_change_probability=0.0",
+                                                 "categories.no_risk_twin_share=0.0"])   # the comfortable motion
     prepared = prepare_scenes(stack_scenes([procedural_scenes[0][0]]), config, RULES)
     heading_offset = 0.05
     prepared = prepared.replace(ego_s_dot0=np.full(1, 0.6, np.float32), ego_s_ddot0=np.full(1, -0.4, np.float32),
