@@ -219,32 +219,51 @@ _BACKGROUNDS: dict = {}
 
 def _draw_agent_motion(image, canvas: BevCanvas, scene: Scene, present: np.ndarray, colours) -> None:
     """Each present road user's past over ``agent_history_s`` (its centre's track and its outline a second
-    back) and a velocity arrow ``agent_velocity_arrow_s`` long: what is known at t0, never the future."""
+    back) and a velocity arrow ``agent_velocity_arrow_s`` long: what is known at t0, never the future.
+    Batched: one cv2 call per colour and kind of mark (a call per agent was a third of the BEV's time)."""
     config, agents, now = canvas.config, scene.agents, scene.current_index
     time_s = np.asarray(scene.time_s, np.float64)
-    valid = np.asarray(agents.valid)
-    x, y = np.asarray(agents.x_m, np.float64), np.asarray(agents.y_m, np.float64)
-    heading = np.asarray(agents.heading_rad, np.float64)
-    past = (time_s[:now + 1] >= -config.agent_history_s - 1e-6)
-    for i, colour in zip(present, colours):
+    valid = np.asarray(agents.valid)[present, :now + 1]
+    x, y = np.asarray(agents.x_m, np.float64)[present], np.asarray(agents.y_m, np.float64)[present]
+    colours = np.asarray(colours, np.int64).reshape(-1, 3)
+    tracks, ghosts, arrows = [], np.zeros((0, 4, 2), np.int32), np.zeros((0, 5, 2), np.int32)
+    if config.agent_history_s > 0:
+        past = time_s[:now + 1] >= -config.agent_history_s - 1e-6
+        fixed = canvas.to_fixed(np.stack([x[:, :now + 1], y[:, :now + 1]], -1))        # (P, now + 1, 2)
+        tracks = [fixed[k, past & valid[k]] for k in range(len(present))]
+        second = np.flatnonzero(np.isclose(time_s[:now + 1], -1.0))
+        if len(second):
+            k = int(second[0])
+            heading = np.asarray(agents.heading_rad, np.float64)[present, k]
+            ghosts = canvas.to_fixed(box_corners(x[:, k], y[:, k], heading, np.asarray(agents.length_m)[present],
+                                                 np.asarray(agents.width_m)[present]))
+            ghosts = np.where(valid[:, k, None, None], ghosts, 0)
+    if config.agent_velocity_arrow_s > 0:
+        velocity = np.stack([np.asarray(agents.vx_mps, np.float64)[present, now],
+                             np.asarray(agents.vy_mps, np.float64)[present, now]], -1)
+        base = np.stack([x[:, now], y[:, now]], -1)
+        tip = base + velocity * config.agent_velocity_arrow_s
+        back = -velocity / np.maximum(np.linalg.norm(velocity, axis=-1, keepdims=True), 1e-9)
+        side = np.stack([-back[:, 1], back[:, 0]], -1)
+        head = np.minimum(1.2, 0.3 * np.linalg.norm(tip - base, axis=-1, keepdims=True))
+        # shaft and two barbs as one open polyline: barb, tip, barb, tip, base
+        arrows = canvas.to_fixed(np.stack([tip + head * (back + 0.5 * side), tip, tip + head * (back - 0.5 * side),
+                                           tip, base], 1))
+        arrows = np.where((np.linalg.norm(velocity, axis=-1) > 0.5)[:, None, None], arrows, 0)
+    for colour in np.unique(colours, axis=0):
+        mine = np.flatnonzero((colours == colour).all(-1))
         colour = tuple(int(c) for c in colour)
-        steps = np.flatnonzero(past & valid[i, :now + 1])
-        if config.agent_history_s > 0 and len(steps) > 1:
-            cv2.polylines(image, [canvas.to_fixed(np.stack([x[i, steps], y[i, steps]], -1))], False, colour, 1,
-                          cv2.LINE_AA, _SHIFT)
-            # One ghost outline, a second back: where it was and how it was turned (more would clutter).
-            seconds_back = [k for k in steps[:-1] if abs(time_s[k] + 1.0) < 1e-3]
-            if seconds_back:
-                corners = canvas.to_fixed(box_corners(x[i, seconds_back], y[i, seconds_back], heading[i, seconds_back],
-                                                      float(agents.length_m[i]), float(agents.width_m[i])))
-                cv2.polylines(image, list(corners), True, colour, 1, cv2.LINE_AA, _SHIFT)
-        speed = float(np.hypot(agents.vx_mps[i, now], agents.vy_mps[i, now]))
-        if config.agent_velocity_arrow_s > 0 and speed > 0.5:
-            tip = np.array([x[i, now] + float(agents.vx_mps[i, now]) * config.agent_velocity_arrow_s,
-                            y[i, now] + float(agents.vy_mps[i, now]) * config.agent_velocity_arrow_s])
-            start, end = canvas.to_px(np.array([x[i, now], y[i, now]])), canvas.to_px(tip)
-            cv2.arrowedLine(image, tuple(int(v) for v in np.round(start)), tuple(int(v) for v in np.round(end)),
-                            colour, 1, cv2.LINE_AA, 0, 0.25)
+        lines = [tracks[k] for k in mine if len(tracks) and len(tracks[k]) > 1]
+        lines += [ghosts[k] for k in mine if len(ghosts) and ghosts[k].any()]
+        if lines:
+            cv2.polylines(image, lines, False, colour, 1, cv2.LINE_AA, _SHIFT)
+        if len(ghosts):
+            closing = [ghosts[k][[3, 0]] for k in mine if ghosts[k].any()]
+            if closing:
+                cv2.polylines(image, closing, False, colour, 1, cv2.LINE_AA, _SHIFT)
+        heads = [arrows[k] for k in mine if len(arrows) and arrows[k].any()]
+        if heads:
+            cv2.polylines(image, heads, False, colour, 1, cv2.LINE_AA, _SHIFT)
 
 
 def draw_scale_bar(image: np.ndarray, canvas: BevCanvas) -> None:

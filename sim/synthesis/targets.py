@@ -178,14 +178,12 @@ def _reachable_pairs(e: _Start):
 
 
 def _pick_pairs(mask, unit):
-    """Per candidate, one (agent, step) pair uniformly among ``mask`` ((K, A, F) or (A, F)) by inverse CDF
-    (a Gumbel draw per pair and candidate costs far more); returns agent (K,), step (K,), whether any."""
+    """Per candidate, one (agent, step) pair uniformly among ``mask`` (A, F) by inverse CDF (a Gumbel draw per
+    pair and candidate costs far more); returns agent (K,), step (K,), whether there is any."""
     num_steps = mask.shape[-1]
-    flat = jnp.broadcast_to(mask, unit.shape + mask.shape[-2:]).reshape(unit.shape[0], -1)
-    cdf = jnp.cumsum(flat.astype(jnp.float32), axis=-1)
-    pick = jax.vmap(lambda c, u: jnp.searchsorted(c, u * jnp.maximum(c[-1], 1.0), side="right"))(cdf, unit)
-    pick = jnp.clip(pick, 0, flat.shape[-1] - 1)
-    return pick // num_steps, pick % num_steps, cdf[:, -1] > 0
+    cdf = jnp.cumsum(mask.reshape(-1).astype(jnp.float32))
+    pick = jnp.clip(jnp.searchsorted(cdf, unit * jnp.maximum(cdf[-1], 1.0), side="right"), 0, cdf.shape[0] - 1)
+    return pick // num_steps, pick % num_steps, jnp.broadcast_to(cdf[-1] > 0, unit.shape)
 
 
 def _collision(e: _Start) -> dict:
@@ -195,8 +193,11 @@ def _collision(e: _Start) -> dict:
     s0, v0, a0 = e.s0, e.v0, e.a0
     reachable, in_path, agent_s, agent_d, t = _reachable_pairs(e)
     aim_in_path = (e.draw["collision_mode"] < config.collision_in_lane_share) & in_path.any()
-    mask = jnp.where(aim_in_path[:, None, None], in_path[None], reachable[None])     # (K, A, F)
-    agent, step, _ = _pick_pairs(mask, e.draw["collision_pair"])
+    # One CDF per mask (not one per candidate): a candidate takes its pair from the one its mode names.
+    agent_any, step_any, _ = _pick_pairs(reachable, e.draw["collision_pair"])
+    agent_path, step_path, _ = _pick_pairs(in_path, e.draw["collision_pair"])
+    agent = jnp.where(aim_in_path, agent_path, agent_any)
+    step = jnp.where(aim_in_path, step_path, step_any)
     hazard_time = t[step]
     box = p.agent_box[agent, step]                                                   # (K, 5)
     s_hit = agent_s[agent, step] - p.ego_rear_to_center + e.scaled("hit_along", (-0.25, 0.25)) * box[:, 3]
