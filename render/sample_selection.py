@@ -83,7 +83,12 @@ def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remain
         # Samples whose primary label is their only flag first (a collision that also speeds up and crosses a
         # line teaches three things at once), then candidate order.
         extra_flags = arrays["flags"][mine].sum(-1) - (label != RiskLabel.NO_RISK)
-        mine = mine[np.lexsort((arrays["candidate_index"][mine], extra_flags))][:take]
+        # Against the ego-motion shortcut: no-risk samples that move sideways (lane-change twins) and
+        # collisions that stay in lane come first, so neither label is told by its lateral motion alone.
+        sideways = np.abs(arrays["feature.max_lateral_offset_m"][mine]) > 1.0 \
+            if "feature.max_lateral_offset_m" in arrays else np.zeros(len(mine), bool)
+        motion_rank = {RiskLabel.NO_RISK: ~sideways, RiskLabel.COLLISION: sideways}.get(label, np.zeros(len(mine), bool))
+        mine = mine[np.lexsort((arrays["candidate_index"][mine], motion_rank, extra_flags))][:take]
         remaining[name] -= len(mine)
         chosen.extend(int(r) for r in mine)
     return sorted(chosen, key=lambda r: int(arrays["candidate_index"][r])), rejected

@@ -326,3 +326,11 @@ def test_units_are_sized_from_a_small_scene_folder(tmp_path, procedural_scenes):
     assert effective_work_units(config, ProceduralSource(config.procedural, 0)) == 16
     summary = run_synth(config, tmp_path / "ds", source, progress=False)
     assert summary["complete"] and summary["num_samples"] >= 8   # 16 units of 0-1 scenes made almost none
+
+
+def test_no_risk_that_moves_sideways_and_collisions_that_keep_lane_are_selected_first():
+    arrays = {"label": np.array([0, 0, 1, 1]), "candidate_index": np.array([0, 1, 2, 3]),
+              "flags": np.array([[1, 0, 0, 0, 0], [1, 0, 0, 0, 0], [0, 1, 0, 0, 0], [0, 1, 0, 0, 0]], bool),
+              "feature.max_lateral_offset_m": np.array([0.1, 3.0, 3.2, 0.2]), "trajectory.x_m": np.zeros((4, 2))}
+    chosen, _ = select_scene_samples(arrays, np.arange(4), {"no_risk": 1, "collision": 1}, cap=2)
+    assert chosen == [1, 3]
