@@ -103,7 +103,7 @@ def ensure_writable_dir(path: str | os.PathLike, what: str = "output folder") ->
         probe.write_bytes(b"ok")
         probe.unlink()
     except OSError as exc:
-        raise DriveMRPError(f"{path}: {what} not writable ({exc.strerror or exc})") from None
+        raise DriveMRPError(f"{path}: {what} not writable: cannot write there ({exc.strerror or exc})") from None
     return created
 
 

@@ -253,17 +253,11 @@ def _draw_agent_motion(image, canvas: BevCanvas, scene: Scene, present: np.ndarr
     for colour in np.unique(colours, axis=0):
         mine = np.flatnonzero((colours == colour).all(-1))
         colour = tuple(int(c) for c in colour)
-        lines = [tracks[k] for k in mine if len(tracks) and len(tracks[k]) > 1]
-        lines += [ghosts[k] for k in mine if len(ghosts) and ghosts[k].any()]
-        if lines:
-            cv2.polylines(image, lines, False, colour, 1, cv2.LINE_AA, _SHIFT)
-        if len(ghosts):
-            closing = [ghosts[k][[3, 0]] for k in mine if ghosts[k].any()]
-            if closing:
-                cv2.polylines(image, closing, False, colour, 1, cv2.LINE_AA, _SHIFT)
-        heads = [arrows[k] for k in mine if len(arrows) and arrows[k].any()]
-        if heads:
-            cv2.polylines(image, heads, False, colour, 1, cv2.LINE_AA, _SHIFT)
+        for marks, closed in (([tracks[k] for k in mine if len(tracks) and len(tracks[k]) > 1]
+                               + [arrows[k] for k in mine if len(arrows) and arrows[k].any()], False),
+                              ([ghosts[k] for k in mine if len(ghosts) and ghosts[k].any()], True)):
+            if marks:
+                cv2.polylines(image, marks, closed, colour, 1, cv2.LINE_AA, _SHIFT)
 
 
 def draw_scale_bar(image: np.ndarray, canvas: BevCanvas) -> None:
@@ -285,6 +279,8 @@ def draw_type_legend(image: np.ndarray) -> None:
     width = image.shape[1]
     if width < 200:
         return
+    # A backing panel: map lines running under the names would strike them through.
+    cv2.rectangle(image, (width - 75, 2), (width - 2, 8 + 12 * len(palette.LEGEND)), palette.BACKGROUND, -1)
     for k, (name, colour) in enumerate(palette.LEGEND.items()):
         y = 10 + 12 * k
         cv2.rectangle(image, (width - 72, y - 6), (width - 64, y + 2), colour, -1)

@@ -2,7 +2,8 @@
 path is in pixels, how often it leaves the frame, and how far the palette's colours are from the speed scale.
 
 The BEV's frame (scale and where the ego's rear axle sits) comes from each sample's record when it carries one
-(``bev_frame``, written by the renderer that fits the view to the scene), else from the dataset's config.
+(``bev_frame``, written by the renderer that fits the view to the scene, read once with the sample), else from
+the dataset's config.
 """
 
 from __future__ import annotations
@@ -12,19 +13,17 @@ import numpy as np
 from drivemrp.eval.audit.samples import AuditSample
 
 
-def _frame(sample_record: dict | None, bev_config: dict) -> tuple[float, float, float]:
+def _frame(frame: dict | None, bev_config: dict) -> tuple[float, float, float]:
     """(metres per pixel, ego column, ego row)."""
-    frame = (sample_record or {}).get("bev_frame")
     if frame:
         return float(frame["metres_per_pixel"]), float(frame["ego_px"][0]), float(frame["ego_px"][1])
     return (float(bev_config["metres_per_pixel"]), bev_config["width_px"] / 2.0,
             bev_config["height_px"] * bev_config["ego_row_fraction"])
 
 
-def path_pixels(sample: AuditSample, bev_config: dict, width_px: int, height_px: int,
-                record: dict | None = None) -> tuple[float, bool]:
+def path_pixels(sample: AuditSample, bev_config: dict, width_px: int, height_px: int) -> tuple[float, bool]:
     """(path length in pixels from the rear axle at t0, whether any pose lies outside the image)."""
-    mpp, col0, row0 = _frame(record, bev_config)
+    mpp, col0, row0 = _frame(sample.bev_frame, bev_config)
     xy = np.vstack([[0.0, 0.0], sample.waypoints_m])
     cols, rows = col0 - xy[:, 1] / mpp, row0 - xy[:, 0] / mpp
     length = float(np.hypot(np.diff(cols), np.diff(rows)).sum())
@@ -35,11 +34,7 @@ def path_pixels(sample: AuditSample, bev_config: dict, width_px: int, height_px:
 def picture_stats(samples: list[AuditSample], bev_config: dict, *, background_bgr: tuple[int, int, int],
                   max_samples: int = 2000) -> dict:
     """Background fraction, path pixels and frame exits over (up to ``max_samples``, evenly spread) samples."""
-    import json
-
     from PIL import Image
-
-    from drivemrp.dataset_format import TRAJECTORY_FILE
 
     step = max(1, len(samples) // max_samples)
     chosen = samples[::step][:max_samples]
@@ -49,8 +44,7 @@ def picture_stats(samples: list[AuditSample], bev_config: dict, *, background_bg
         with Image.open(sample.bev_path) as image:
             pixels = np.asarray(image.convert("RGB"))
         fractions.append(float((pixels == background_rgb).all(-1).mean()))
-        record = json.loads((sample.folder / TRAJECTORY_FILE).read_text(encoding="utf-8"))
-        length, out = path_pixels(sample, bev_config, pixels.shape[1], pixels.shape[0], record)
+        length, out = path_pixels(sample, bev_config, pixels.shape[1], pixels.shape[0])
         lengths.append(length)
         outside.append(out)
     lengths_by_label: dict[str, list[float]] = {}

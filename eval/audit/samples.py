@@ -29,6 +29,7 @@ class AuditSample:
     waypoints_m: np.ndarray              # (F, 2) ego frame at t0
     speed_mps: np.ndarray                # (F,)
     has_front_view: bool
+    bev_frame: dict | None = None        # the renderer's fitted frame, where the record carries one
 
     @property
     def bev_path(self) -> Path:
@@ -80,7 +81,8 @@ def read_samples(data_dir: str | Path) -> list[AuditSample]:
                                        features={k: float(v) for k, v in (data.get("features") or {}).items()
                                                  if v is not None},
                                        waypoints_m=waypoints, speed_mps=speed,
-                                       has_front_view=data.get("front_view") is not None))
+                                       has_front_view=data.get("front_view") is not None,
+                                       bev_frame=data.get("bev_frame")))
     if not samples:
         raise DriveMRPError(f"{data_dir}: no samples in the split files")
     return samples

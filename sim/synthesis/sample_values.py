@@ -140,8 +140,8 @@ def declared_fields() -> dict[str, tuple[type, bool]]:
     """``{dotted name: (python type, per-step array?)}`` of every column a batch must carry."""
     def walk(record_cls, prefix: str) -> dict:
         out = {}
-        for name, kind in get_type_hints(record_cls).items():
-            if dataclasses.is_dataclass(kind):
+        for name, kind, nested in _fields(record_cls):
+            if nested:
                 out.update(walk(kind, f"{name}."))
             else:
                 out[prefix + name] = (kind, kind is np.ndarray and name != "flags")

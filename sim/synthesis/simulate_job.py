@@ -13,7 +13,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from drivemrp.atomic_io import atomic_write_text
+from drivemrp.atomic_io import atomic_write_text, ensure_writable_dir
 from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError
 from drivemrp.run_contract import claim_run, files_digest
@@ -59,10 +59,7 @@ def simulate_folder(scene_dir: str | Path, out_dir: str | Path, config: Simulato
                     seed: int, scenes_per_batch: int = 32, devices=None, progress: bool = True) -> dict:
     """Synthesize every scene file of ``scene_dir`` into ``out_dir``; returns the summed stats."""
     out_dir = Path(out_dir)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise DriveMRPError(f"{out_dir}: cannot create the output folder ({exc.strerror or exc})") from None
+    ensure_writable_dir(out_dir)
     files = list_scene_files(scene_dir)
     if not files:
         raise DriveMRPError(f"{scene_dir}: no scene files (*.npz); make some with 'drivemrp scenes generate'")

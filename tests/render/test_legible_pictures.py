@@ -27,8 +27,10 @@ def test_no_picture_colour_lies_near_the_speed_scale():
     for name, colour in palette.palette().items():
         delta_e = np.linalg.norm(_lab([colour]) - scale, axis=-1).min()
         assert delta_e >= palette.MIN_DELTA_E, (name, colour, delta_e)
-    # The check can fail: the old vehicle blue and the old yellow centre line sat on the old scale.
-    assert np.linalg.norm(_lab([speed_colours_bgr(np.array([20.0]), 30.0)[0]]) - scale, axis=-1).min() < 1
+    # The check can fail: the old vehicle blue and the old yellow centre line sat on the old (TURBO) scale.
+    turbo = _lab(cv2.applyColorMap(np.arange(256, dtype=np.uint8).reshape(-1, 1), cv2.COLORMAP_TURBO).reshape(-1, 3))
+    for old in ((230, 160, 60), (0, 200, 255)):
+        assert np.linalg.norm(_lab([old]) - turbo, axis=-1).min() < palette.MIN_DELTA_E
 
 
 def _moving_agent_scene():

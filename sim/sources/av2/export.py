@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 from drivemrp.config import config_to_dict
+from drivemrp.atomic_io import ensure_writable_dir
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.export_config import SceneExportConfig
 from drivemrp.sim.sources.export_runner import run_over_logs
@@ -77,10 +78,7 @@ def export_av2(data_root: str | Path, out_dir: str | Path, config: SceneExportCo
                progress: bool = True) -> dict:
     data_root, out_dir = Path(data_root), Path(out_dir)
     logs = find_av2_logs(data_root, config)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise DriveMRPError(f"{out_dir}: cannot create the output folder ({exc.strerror or exc})") from None
+    ensure_writable_dir(out_dir)
     # Camera image paths are written relative to the data root, which is the folder's image root.
     claim_export_folder(out_dir, source="av2", config=config_to_dict(config),
                         inputs={str(folder.relative_to(data_root)): _log_digest(folder) for folder in logs},

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 from drivemrp.config import config_to_dict
+from drivemrp.atomic_io import ensure_writable_dir
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.export_config import SceneExportConfig
 from drivemrp.sim.sources.export_runner import run_over_logs
@@ -106,10 +107,7 @@ def export_nuplan(data_root: str | Path, maps_root: str | Path, out_dir: str | P
     if not maps_root.is_dir():
         raise DriveMRPError(f"{maps_root}: nuPlan maps root not found (set --maps-root or NUPLAN_MAPS_ROOT)")
     logs = find_logs(data_root, config)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise DriveMRPError(f"{out_dir}: cannot create the output folder ({exc.strerror or exc})") from None
+    ensure_writable_dir(out_dir)
     sensor_root = next((p for p in (data_root / "nuplan-v1.1" / "sensor_blobs", data_root / "sensor_blobs")
                         if p.is_dir()), data_root)
     # Log DBs are GBs: a sampled digest (size, head, tail) tells a replaced or grown log from the one exported.

@@ -24,6 +24,7 @@ import numpy as np
 from drivemrp import __version__
 from drivemrp.run_contract import claim_run
 from drivemrp.config import config_to_dict
+from drivemrp.atomic_io import ensure_writable_dir
 from drivemrp.errors import DriveMRPError, SceneFileError
 from drivemrp.sim.sources.procedural.config import ProceduralSceneConfig
 from drivemrp.sim.sources.procedural.generator import generate_scene, scene_id_for
@@ -117,13 +118,7 @@ def generate_scene_files(config: ProceduralSceneConfig, *, num_scenes: int, seed
     if not 0 <= shard_index < num_shards:
         raise DriveMRPError(f"--shard-index {shard_index}: expected 0 <= index < --num-shards ({num_shards})")
     out_dir = Path(out_dir)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        probe = out_dir / f".write-test-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise DriveMRPError(f"{out_dir}: cannot write scene files there ({exc.strerror or exc})") from None
+    ensure_writable_dir(out_dir, "scene folder")
     _write_manifest(out_dir, config, num_scenes, seed)
 
     summary = GenerationSummary()
