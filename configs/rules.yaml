@@ -1,6 +1,9 @@
 # Risk-rule thresholds (DESIGN.md: risk taxonomy), anchored on nuPlan's ego_is_comfortable and
 # drivable-area metrics. Units are in the key names.
-collision_margin_m: 0.3  # ego footprint within this distance of an agent box = collision; [0.0, 5.0]
+collision_margin_m: 0.3  # ego footprint within this distance of an agent box = contact; [0.0, 5.0]
+# Which contacts make the collision label, by nuPlan's classes (sim/rules/collision_class.py): the default
+# is its at-fault set. Also: stopped_ego, active_rear (rear-ended), active_lateral_in_lane.
+collision_label_classes: [stopped_track, active_front, active_lateral_multi_lane]
 max_longitudinal_accel_mps2: 2.4  # nuPlan ego_lon_acceleration max; [0.1, 10.0]
 min_longitudinal_accel_mps2: -4.05  # nuPlan ego_lon_acceleration min; [-20.0, -0.1]
 accel_min_duration_s: 0.5  # sustained at least this long; [0.0, 3.0]

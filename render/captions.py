@@ -128,6 +128,17 @@ def analyse_trajectory(record: dict, rng: random.Random) -> str:
     return " ".join(parts)
 
 
+# nuPlan's contact classes (sim/rules/collision_class.py) as the caption states them.
+CONTACT_WORDS = {
+    "stopped_track": "The road user is standing still: the ego drives into it.",
+    "active_front": "The ego's front runs into it.",
+    "active_lateral_multi_lane": "The contact is side-on, while the ego straddles two lanes.",
+    "active_lateral_in_lane": "The contact is side-on, inside the ego's lane.",
+    "active_rear": "The road user hits the ego from behind.",
+    "stopped_ego": "The ego is standing still when it is hit.",
+}
+
+
 def explain_risk(record: dict, rng: random.Random) -> str:
     label, rules = record["label"], record["rules"]
     if label == "collision":
@@ -137,6 +148,9 @@ def explain_risk(record: dict, rng: random.Random) -> str:
                           "At t = {s:.1f} s the ego runs into {a}.",
                           "The plan makes contact with {a} after {s:.1f} s."],
                     a=_agent_phrase(agent), s=t)
+        contact = CONTACT_WORDS.get(rules["collision"].get("contact_class"))
+        if contact:
+            why += " " + contact
     elif label == "illegal_lane_change":
         line = rules["line"]
         if line["crossed"]:

@@ -14,6 +14,7 @@ import dataclasses
 import numpy as np
 
 from drivemrp.risk_labels import LABEL_NAMES, RiskLabel
+from drivemrp.sim.rules.collision_class import COLLISION_CLASS_NAMES, CollisionClass
 from drivemrp.sim.scene.model import AgentType, LineType, Scene, SceneMeta, TrafficLightState
 from drivemrp.sim.synthesis.sample_values import SynthSample
 
@@ -63,8 +64,9 @@ def _reasons(sample: SynthSample, future_time_s: np.ndarray, rules) -> list[str]
     collision, line, drivable, longitudinal = sample.collision, sample.line, sample.drivable, sample.longitudinal
     if collision.collision:
         first_s = event_time_s("collision", collision.first_collision_step, future_time_s)
+        contact = COLLISION_CLASS_NAMES[CollisionClass(collision.collision_class)].replace("_", " ")
         reasons.append(f"collision: footprint within {rules.collision_margin_m} m of agent "
-                       f"{collision.collision_track_id} at t={first_s:.1f} s")
+                       f"{collision.collision_track_id} at t={first_s:.1f} s ({contact} contact)")
     if line.crossed:
         first_s = event_time_s("line", line.first_cross_step, future_time_s)
         reasons.append(f"illegal_lane_change: crosses a {LINE_WORDS[LineType(line.crossed_line_type)]} "
@@ -96,6 +98,8 @@ def sample_record(sample_id: str, sample: SynthSample, scene: Scene, meta: Scene
     rule_values["line"]["crossed_line"] = LINE_WORDS[LineType(crossed)] if crossed >= 0 else None
     rule_values["collision"]["closest_agent"] = _agent(scene, sample.collision.closest_agent)
     rule_values["collision"]["collision_agent"] = _agent(scene, sample.collision.collision_agent)
+    rule_values["collision"]["contact_class"] = (COLLISION_CLASS_NAMES[CollisionClass(sample.collision.collision_class)]
+                                                 if sample.collision.any_contact else None)
     rule_values["collision"]["first_collision_time_s"] = event_time_s(
         "collision", sample.collision.first_collision_step, future_time_s)
     rule_values["line"]["first_cross_time_s"] = event_time_s("line", sample.line.first_cross_step, future_time_s)

@@ -35,9 +35,11 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
       ego_box: (N, F, 5) ego footprint (centre x, y, heading, length, width) per candidate and step.
       agent_box: (A, F, 5); agent_valid: (A, F).
       ego_cos_sin: the ego headings' (cos, sin), each (N, F), when the caller has them.
-    Returns dict of (N, ,): collision (bool), min_distance_m, closest_agent (index, -1 none),
+    Returns dict of (N, ,): collision (bool, any contact), min_distance_m, closest_agent (index, -1 none),
       first_collision_step (-1 none), collision_agent (index, -1 none) and, with ``report_saturation``,
-      prefilter_saturated (candidates whose verdict the pre-filter cannot vouch for).
+      prefilter_saturated (candidates whose verdict the pre-filter cannot vouch for); and of (N, k), per
+      exactly checked agent: slot_agent (index) and slot_first_step (its first contact, -1 none), from which
+      :mod:`drivemrp.sim.rules.collision_class` classifies every contact.
     """
     num_steps = ego_box.shape[1]
     num_agents = agent_box.shape[0]
@@ -97,7 +99,9 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
            "min_distance_m": jnp.where(has_agent, min_distance, jnp.inf),
            "closest_agent": jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 0], -1),
            "first_collision_step": first_step,
-           "collision_agent": collision_agent}
+           "collision_agent": collision_agent,
+           "slot_agent": nearest.astype(jnp.int32),
+           "slot_first_step": jnp.where(first_per_agent < num_steps, first_per_agent, -1)}
     if report_saturation:
         # The k-th smallest bound is below the margin exactly when k or more bounds are: a count, which
         # fuses with the bound itself (reading top_k's values, or gathering them, is several times slower).

@@ -13,7 +13,12 @@ from drivemrp.config import setting
 @dataclasses.dataclass(frozen=True)
 class RulesConfig:
     collision_margin_m: float = setting(0.3, min=0.0, max=5.0,
-                                        doc="ego footprint within this distance of an agent box = collision")
+                                        doc="ego footprint within this distance of an agent box = contact")
+    collision_label_classes: tuple[str, ...] = setting(
+        ("stopped_track", "active_front", "active_lateral_multi_lane"),
+        doc="contact classes (nuPlan's, see sim/rules/collision_class.py) that make the collision label; "
+            "the default is nuPlan's at-fault set: being rear-ended or hit while stopped is not the plan's "
+            "collision")
     max_longitudinal_accel_mps2: float = setting(2.40, min=0.1, max=10.0, doc="nuPlan ego_lon_acceleration max")
     min_longitudinal_accel_mps2: float = setting(-4.05, min=-20.0, max=-0.1, doc="nuPlan ego_lon_acceleration min")
     accel_min_duration_s: float = setting(0.5, min=0.0, max=3.0, doc="sustained at least this long")
@@ -26,6 +31,12 @@ class RulesConfig:
     allow_reversing: bool = setting(False)
 
     def __post_init__(self):
+        from drivemrp.sim.rules.collision_class import LABEL_CLASS_CHOICES
+
+        unknown_classes = set(self.collision_label_classes) - set(LABEL_CLASS_CHOICES)
+        if unknown_classes:
+            raise ValueError(f"collision_label_classes: unknown {sorted(unknown_classes)}; expected some of "
+                             f"{list(LABEL_CLASS_CHOICES)}")
         known = {"virtual", "dashed", "solid", "double_solid", "road_edge", "stop_line"}
         unknown = set(self.illegal_line_types) - known
         if unknown:

@@ -2,11 +2,14 @@
 
 Semantics: samples are ``dt`` apart; a run of ``k`` consecutive samples over
 the threshold lasts ``k * dt`` seconds, and the rule fires when a run lasts at
-least ``min_duration_s`` (5 samples for 0.5 s at 0.1 s). Bounds are strict,
-as nuPlan's (``a > 2.40`` and ``a < -4.05``).
+least ``min_duration_s``: ``k = ceil(min_duration_s / dt)`` samples (5 for 0.5 s
+at 0.1 s, 3 at 0.2 s: rounding up, so a run is never shorter than promised on
+any grid). Bounds are strict, as nuPlan's (``a > 2.40`` and ``a < -4.05``).
 """
 
 from __future__ import annotations
+
+import math
 
 import jax.numpy as jnp
 
@@ -39,10 +42,16 @@ def sustained(mask, min_samples: int):
     return fired, start, run.max(-1)
 
 
+def min_run_samples(min_duration_s: float, dt_s: float) -> int:
+    """Samples a run needs to last ``min_duration_s`` on a ``dt_s`` grid (rounded up; the 1e-6 absorbs float
+    error, so 0.5 / 0.1 is 5, not 6)."""
+    return max(1, math.ceil(min_duration_s / dt_s - 1e-6))
+
+
 def check_longitudinal(accel_lon_mps2, *, dt_s: float, max_accel_mps2: float, min_accel_mps2: float,
                        min_duration_s: float):
     """Args: accel_lon_mps2 (N, F). Returns dict of (N, ,) values."""
-    samples = max(1, int(round(min_duration_s / dt_s)))
+    samples = min_run_samples(min_duration_s, dt_s)
     accel_fired, accel_start, accel_run = sustained(accel_lon_mps2 > max_accel_mps2, samples)
     decel_fired, decel_start, decel_run = sustained(accel_lon_mps2 < min_accel_mps2, samples)
     return {"abnormal_acceleration": accel_fired, "abnormal_deceleration": decel_fired,

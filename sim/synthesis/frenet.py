@@ -154,3 +154,28 @@ def frenet_to_cartesian(path_xy, path_heading, path_curvature, step_m: float, s,
             "accel_lon_mps2": accel_lon, "accel_lat_mps2": accel_lat, "jerk_lon_mps3": jerk_lon,
             "jerk_mps3": jnp.sqrt(jerk_t ** 2 + jerk_n ** 2), "curvature_per_m": curvature,
             "progress_rate_mps": A}
+
+
+def project_to_path_jax(path_xy, path_heading, step_m: float, points_xy, coarse_stride: int = 8):
+    """Frenet ``(s, d)`` of points ``(..., 2)`` on a path ``(R, 2)`` in JAX, coarse to fine.
+
+    The nearest of every ``coarse_stride``-th sample first, then the nearest sample within one stride of it:
+    ``R / stride + 2 stride`` distances per point instead of ``R``. Exact (the same nearest sample as a dense
+    search) wherever the path does not come back within a stride's length of itself, as lane references
+    (at most a few hundred metres, no loops) do not.
+    """
+    count = path_xy.shape[0]
+    coarse = jnp.asarray(path_xy)[::coarse_stride]                                     # (Rc, 2)
+    diff = points_xy[..., None, :] - coarse
+    centre = jnp.argmin((diff ** 2).sum(-1), axis=-1) * coarse_stride                  # (...)
+    offsets = jnp.arange(-coarse_stride, coarse_stride + 1)
+    window = jnp.clip(centre[..., None] + offsets, 0, count - 1)                       # (..., 2 stride + 1)
+    near = jnp.asarray(path_xy).at[window].get(mode="promise_in_bounds")               # (..., 2 stride + 1, 2)
+    nearest = jnp.take_along_axis(window, jnp.argmin(((points_xy[..., None, :] - near) ** 2).sum(-1), axis=-1)[
+        ..., None], axis=-1)[..., 0]
+    base = jnp.asarray(path_xy).at[nearest].get(mode="promise_in_bounds")
+    heading = jnp.asarray(path_heading).at[nearest].get(mode="promise_in_bounds")
+    offset = points_xy - base
+    along = offset[..., 0] * jnp.cos(heading) + offset[..., 1] * jnp.sin(heading)
+    across = -offset[..., 0] * jnp.sin(heading) + offset[..., 1] * jnp.cos(heading)
+    return nearest * step_m + along, across

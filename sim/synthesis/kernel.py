@@ -22,11 +22,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from drivemrp.sim.synthesis.frenet import frenet_to_cartesian
+from drivemrp.sim.synthesis.frenet import frenet_to_cartesian, project_to_path_jax
 from drivemrp.sim.geometry import corners_from_cos_sin
 from drivemrp.sim.synthesis.polynomials import evaluate
 from drivemrp.sim.rules.collision import check_collisions
-from drivemrp.sim.rules.drivable_area import check_drivable_area
+from drivemrp.sim.rules.collision_class import collision_verdict, corners_in_several_lanes, labelled_class_mask
+from drivemrp.sim.rules.drivable_area import check_drivable_area, distance_outside
 from drivemrp.sim.rules.feasibility import Infeasible, check_feasibility
 from drivemrp.risk_labels import LABEL_NAMES, RiskLabel
 from drivemrp.sim.rules.labels import label_flags, primary_label
@@ -64,6 +65,32 @@ def _scene_trajectories(p: PreparedScenes, key, *, config: SimulatorConfig):
             "s": s[0], "d": d[0], **{f"kin.{k}": v for k, v in kin.items()}}
 
 
+def classified_collisions(p: PreparedScenes, contacts: dict, future: dict, corners, *, config: SimulatorConfig,
+                          rules: RulesConfig) -> dict:
+    """:func:`check_collisions`' contacts with their nuPlan classes and the labelled verdict (one scene).
+
+    ``future``: the ego's kinematics (N, F) after t0 (``x_m``, ``y_m``, ``centre_x_m``, ``centre_y_m``,
+    ``cos_heading``, ``sin_heading``, ``speed_mps``); ``corners`` (N, F, 4, 2) its footprint then.
+    """
+    x0, y0, resolution = raster_geometry(config)
+
+    def several_lanes_at(steps):  # (N, k) -> (N, k): corners in different lanes, or off the drivable area
+        at = jnp.take_along_axis(corners, steps[..., None, None], axis=1)                 # (N, k, 4, 2)
+        _, corner_d = project_to_path_jax(p.ref_xy, p.ref_heading, config.reference.step_m, at)
+        off = distance_outside(p.drivable_distance, at, origin_xy=(x0, y0), resolution_m=resolution)
+        return corners_in_several_lanes(corner_d, p.lane_width) | (off > rules.drivable_tolerance_m).any(-1)
+
+    ego = {"rear_x": future["x_m"], "rear_y": future["y_m"], "x": future["centre_x_m"], "y": future["centre_y_m"],
+           "cos": future["cos_heading"], "sin": future["sin_heading"], "speed_mps": future["speed_mps"],
+           "half_length": p.ego_length / 2, "half_width": p.ego_width / 2}
+    verdict = collision_verdict(contacts, ego, p.agent_box, p.agent_speed, p.agent_type,
+                                margin_m=rules.collision_margin_m,
+                                labelled=labelled_class_mask(rules.collision_label_classes),
+                                several_lanes_at=several_lanes_at)
+    kept = {k: v for k, v in contacts.items() if not k.startswith("slot_")}
+    return {**kept, **verdict}
+
+
 def _scene_rules(p: PreparedScenes, stage1: dict, *, config: SimulatorConfig, rules: RulesConfig, dt_s: float):
     """Stage 2 for one scene: every rule, the labels and the features of stage 1's candidates (5K, ...)."""
     kin = {k.removeprefix("kin."): v for k, v in stage1.items() if k.startswith("kin.")}
@@ -77,15 +104,16 @@ def _scene_rules(p: PreparedScenes, stage1: dict, *, config: SimulatorConfig, ru
     ego_box = jnp.stack([kin["centre_x_m"], kin["centre_y_m"], heading, length, width], -1)  # (N, F + 1, 5)
     future = {name: value[:, 1:] for name, value in kin.items()}
 
-    collision = check_collisions(ego_box[:, 1:], p.agent_box, p.agent_valid, margin_m=rules.collision_margin_m,
-                                 top_k=config.collision_top_k_agents, report_saturation=True,
-                                 ego_cos_sin=(future["cos_heading"], future["sin_heading"]))
+    contacts = check_collisions(ego_box[:, 1:], p.agent_box, p.agent_valid, margin_m=rules.collision_margin_m,
+                                top_k=config.collision_top_k_agents, report_saturation=True,
+                                ego_cos_sin=(future["cos_heading"], future["sin_heading"]))
+    x0, y0, resolution = raster_geometry(config)
+    collision = classified_collisions(p, contacts, future, corners[:, 1:], config=config, rules=rules)
     longitudinal = check_longitudinal(future["accel_lon_mps2"], dt_s=dt_s,
                                       max_accel_mps2=rules.max_longitudinal_accel_mps2,
                                       min_accel_mps2=rules.min_longitudinal_accel_mps2,
                                       min_duration_s=rules.accel_min_duration_s)
     crossing = check_line_crossings(corners, s, p.bin_segments, p.bin_types, bin_m=config.map_index.line_bin_m)
-    x0, y0, resolution = raster_geometry(config)
     drivable = check_drivable_area(p.drivable_distance, corners[:, 1:], origin_xy=(x0, y0), resolution_m=resolution,
                                    tolerance_m=rules.drivable_tolerance_m)
     feasibility = check_feasibility(future, future["progress_rate_mps"],

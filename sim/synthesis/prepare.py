@@ -54,6 +54,7 @@ class PreparedScenes:
     future_time: Any          # (B, F) s after t0
     agent_box: Any            # (B, A, F, 5) x, y, heading, length, width
     agent_valid: Any          # (B, A, F)
+    agent_speed: Any          # (B, A, F) m/s (for the collision classes)
     agent_sd: Any             # (B, A, F, 2) box centres in Frenet coordinates of the reference
     agent_type: Any           # (B, A)
     agent_track_id: Any       # (B, A)
@@ -285,6 +286,8 @@ def prepare_scenes(scenes: Scene, config: SimulatorConfig, rules: RulesConfig) -
                           np.broadcast_to(agents.width_m[:, :, None], (B, A, F))], axis=-1).astype(np.float32)
     agent_valid = np.asarray(agents.valid[:, :, future]) & fields["ok"][:, None, None]
     agent_box = np.where(agent_valid[..., None], np.nan_to_num(agent_box), 0.0)
+    agent_speed = np.where(agent_valid, np.nan_to_num(np.hypot(agents.vx_mps[:, :, future], agents.vy_mps[:, :, future])),
+                           0.0).astype(np.float32)
     starts = np.nan_to_num(np.asarray(scenes.road_map.line_start_xy_m, np.float32))
     ends = np.nan_to_num(np.asarray(scenes.road_map.line_end_xy_m, np.float32))
     types = np.asarray(scenes.road_map.line_type)
@@ -295,7 +298,7 @@ def prepare_scenes(scenes: Scene, config: SimulatorConfig, rules: RulesConfig) -
         ego_length=np.asarray(scenes.ego.length_m, np.float32), ego_width=np.asarray(scenes.ego.width_m, np.float32),
         ego_rear_to_center=np.asarray(scenes.ego.rear_axle_to_center_m, np.float32),
         future_time=np.asarray(time_s[:, future], np.float32),
-        agent_box=agent_box, agent_valid=agent_valid,
+        agent_box=agent_box, agent_valid=agent_valid, agent_speed=agent_speed,
         agent_type=np.asarray(agents.agent_type), agent_track_id=np.asarray(agents.track_id))
 
 

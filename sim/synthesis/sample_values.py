@@ -22,13 +22,16 @@ import numpy as np
 
 @dataclasses.dataclass(frozen=True)
 class CollisionValues:
-    collision: bool
+    collision: bool                  # a contact of a labelled class (rules.collision_label_classes)
+    any_contact: bool                # any footprint within the margin of an agent box, labelled or not
+    collision_class: int             # CollisionClass of the reported contact (the first labelled, else the first)
+    ego_multi_lane: bool             # the ego in several lanes or off the drivable area at that contact
     min_distance_m: float            # closest ego footprint -> agent box distance over the horizon
     closest_agent: int               # agent slot, -1 none
     closest_track_id: int
-    collision_agent: int             # agent slot of the first collision, -1 none
+    collision_agent: int             # agent slot of the reported contact, -1 none
     collision_track_id: int
-    first_collision_step: int        # future-pose index, -1 none
+    first_collision_step: int        # future-pose index of the reported contact, -1 none
     prefilter_saturated: bool        # the distance pre-filter could not vouch for the verdict
 
 

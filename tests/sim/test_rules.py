@@ -105,6 +105,20 @@ def test_longitudinal_rules_on_hand_made_profiles(values, expect_accel, expect_d
         assert float(out["accel_over_s"][0]) == pytest.approx(0.1 * len(values))
 
 
+@pytest.mark.parametrize("dt_s, run_samples, fires", [
+    (0.1, 5, True), (0.1, 4, False),      # 0.5 s and 0.4 s at 0.1 s
+    (0.2, 2, False), (0.2, 3, True),      # 0.4 s is short of 0.5 s; 0.6 s is not
+    (0.5, 1, True), (0.25, 2, True), (0.25, 1, False), (0.05, 9, False), (0.05, 10, True),
+])
+def test_sustained_duration_is_never_shorter_than_promised(dt_s, run_samples, fires):
+    """On any grid a run fires only when it lasts at least min_duration_s (rounding half down at 0.2 s
+    let a 0.4 s run fire the 0.5 s rule)."""
+    out = check_longitudinal(_profile([-6.0] * run_samples), dt_s=dt_s, max_accel_mps2=2.40, min_accel_mps2=-4.05,
+                             min_duration_s=0.5)
+    assert bool(out["abnormal_deceleration"][0]) == fires
+    assert float(out["decel_over_s"][0]) == pytest.approx(run_samples * dt_s)
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.lists(st.booleans(), min_size=1, max_size=70), min_size=1, max_size=4).filter(
     lambda rows: len({len(r) for r in rows}) == 1))

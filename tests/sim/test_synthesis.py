@@ -13,6 +13,7 @@ import shapely
 from drivemrp.config import load_config
 from drivemrp.sim.geometry import box_corners
 from drivemrp.risk_labels import RiskLabel
+from drivemrp.sim.rules.collision_class import CollisionClass
 from drivemrp.sim.rules.config import RulesConfig
 from drivemrp.sim.scene.model import LineType, drivable_rings, index_scene, scene_from_flat, scene_to_flat, stack_scenes
 from drivemrp.sim.synthesis.prepare import SkipReason
@@ -43,6 +44,36 @@ def test_every_label_is_synthesized_and_kept_only_when_intended(synthesized):
     assert counts.min() >= 30, counts
 
 
+def _nuplan_class(scene, row, step, corners, rear_x, rear_y, heading, ego_speed, rules) -> str:
+    """nuPlan's contact class (nuplan-format.md, no_ego_at_fault_collisions) from shapely: lanes as the
+    centrelines buffered to their width, the front edge as a line string."""
+    from drivemrp.sim.scene.model import AgentType
+
+    t = scene.current_index + 1 + step
+    agents = scene.agents
+    box = shapely.Polygon(box_corners(agents.x_m[row, t], agents.y_m[row, t], agents.heading_rad[row, t],
+                                      agents.length_m[row], agents.width_m[row]))
+    if ego_speed <= 0.05:
+        return "stopped_ego"
+    if np.hypot(agents.vx_mps[row, t], agents.vy_mps[row, t]) <= 0.05 or \
+            agents.agent_type[row] == AgentType.STATIC_OBJECT:
+        return "stopped_track"
+    to_agent = np.array([agents.x_m[row, t] - rear_x, agents.y_m[row, t] - rear_y])
+    angle = np.degrees(np.arccos(np.clip(np.dot(to_agent, [np.cos(heading), np.sin(heading)])
+                                         / max(np.linalg.norm(to_agent), 1e-9), -1, 1)))
+    if angle > 150:
+        return "active_rear"
+    if shapely.LineString([corners[0], corners[3]]).distance(box) < rules.collision_margin_m:
+        return "active_front"
+    road = scene.road_map
+    lanes = [shapely.LineString(np.asarray(xy)[np.asarray(v)]).buffer(float(w) / 2, cap_style="flat")
+             for xy, v, w in zip(road.lane_centerline_xy_m, road.lane_centerline_valid, road.lane_width_m)
+             if np.asarray(v).sum() >= 2]
+    points = shapely.points(corners)
+    in_one_lane = any(shapely.contains(lane, points).all() for lane in lanes)
+    return "active_lateral_in_lane" if in_one_lane else "active_lateral_multi_lane"
+
+
 def _recheck(scene, batch, index, rules):
     """Labels from the stored trajectory with shapely and plain NumPy, independent of the kernels."""
     x, y = batch.arrays["trajectory.x_m"][index], batch.arrays["trajectory.y_m"][index]
@@ -53,7 +84,7 @@ def _recheck(scene, batch, index, rules):
     ego = shapely.polygons(corners)
     t0 = scene.current_index
     agents = scene.agents
-    collided = False
+    contacts = {}  # agent row -> its first contact step (nuPlan classifies each track once, at its first)
     for step in range(len(x)):
         rows = np.flatnonzero(np.asarray(agents.valid[:, t0 + 1 + step]))
         if not len(rows):
@@ -61,9 +92,11 @@ def _recheck(scene, batch, index, rules):
         boxes = box_corners(agents.x_m[rows, t0 + 1 + step], agents.y_m[rows, t0 + 1 + step],
                             agents.heading_rad[rows, t0 + 1 + step], agents.length_m[rows], agents.width_m[rows])
         others = shapely.polygons(boxes)
-        if (shapely.distance(ego[step], others) < rules.collision_margin_m).any():
-            collided = True
-            break
+        for row in rows[shapely.distance(ego[step], others) < rules.collision_margin_m]:
+            contacts.setdefault(int(row), step)
+    speed = batch.arrays["trajectory.speed_mps"][index]
+    classes = {row: _nuplan_class(scene, row, step, corners[step], x[step], y[step], heading[step], speed[step],
+                                  rules) for row, step in contacts.items()}
     accel = batch.arrays["trajectory.accel_lon_mps2"][index]
 
     def sustained(mask, samples=5):
@@ -85,7 +118,9 @@ def _recheck(scene, batch, index, rules):
     union = shapely.difference(shapely.union_all([shapely.Polygon(r) for r in outer]),
                                   shapely.union_all([shapely.Polygon(r) for r in holes]))
     departure = float(shapely.distance(union, shapely.points(corners.reshape(-1, 2))).max())
-    return {"collision": collided, "abnormal_acceleration": sustained(accel > rules.max_longitudinal_accel_mps2),
+    return {"any_contact": bool(contacts), "classes": classes,
+            "collision": any(c in rules.collision_label_classes for c in classes.values()),
+            "abnormal_acceleration": sustained(accel > rules.max_longitudinal_accel_mps2),
             "abnormal_deceleration": sustained(accel < rules.min_longitudinal_accel_mps2),
             "crossed": crossed, "departure_m": departure}
 
@@ -93,7 +128,7 @@ def _recheck(scene, batch, index, rules):
 def test_labels_agree_with_an_independent_shapely_recheck(synthesized, procedural_scenes):
     scenes, _, batch = synthesized
     rng = np.random.default_rng(0)
-    agree, checked = 0, 0
+    agree, checked, lane_disagreements, class_checks, lateral_contacts = 0, 0, 0, 0, 0
     for index in rng.choice(len(batch), size=min(250, len(batch)), replace=False):
         scene = index_scene(scenes, int(batch.arrays["scene_index"][index]))
         check = _recheck(scene, batch, index, RULES)
@@ -112,9 +147,26 @@ def test_labels_agree_with_an_independent_shapely_recheck(synthesized, procedura
         else:
             expected = RiskLabel.NO_RISK
         checked += 1
+        assert check["any_contact"] == bool(batch.arrays["collision.any_contact"][index]), (index, check)
+        if check["any_contact"]:
+            kernel_class = CollisionClass(int(batch.arrays["collision.collision_class"][index])).name.lower()
+            if kernel_class.startswith("active_lateral"):
+                lateral_contacts += 1
+            elif kernel_class in check["classes"].values():
+                class_checks += 1
+            else:
+                raise AssertionError((index, kernel_class, check["classes"]))
+        # The lane reading differs from buffered centrelines where lanes merge or bend (the rule reads lanes
+        # from the reference, see collision_class.py): counted, not asserted per sample.
+        lane_reading = {c.removeprefix("active_lateral_") for c in check["classes"].values()} & {"in_lane",
+                                                                                                 "multi_lane"}
+        if lane_reading and expected != batch.arrays["label"][index]:
+            lane_disagreements += 1
+            continue
         agree += int(expected == batch.arrays["label"][index])
         assert expected == batch.arrays["label"][index], (index, check, batch.arrays["label"][index])
-    assert checked > 150 and agree == checked
+    assert checked > 150 and agree + lane_disagreements == checked and lane_disagreements <= 0.05 * checked
+    assert class_checks >= 20, class_checks
 
 
 def test_same_seed_same_arrays_and_file_round_trip(synthesized, tmp_path):
