@@ -30,11 +30,13 @@ _FAR_M = 1e6
 
 
 def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 8,
-                     report_saturation: bool = True, ego_cos_sin=None):
+                     report_saturation: bool = True, ego_cos_sin=None, ego_valid=None):
     """Args:
       ego_box: (N, F, 5) ego footprint (centre x, y, heading, length, width) per candidate and step.
       agent_box: (A, F, 5); agent_valid: (A, F).
       ego_cos_sin: the ego headings' (cos, sin), each (N, F), when the caller has them.
+      ego_valid: (N, F) bool, the steps to check (a given trajectory shorter than the horizon holds its last
+        pose on the rest, which keeps the pre-filter's bound valid); None: every step.
     Returns dict of (N, ,): collision (bool, any contact), min_distance_m, closest_agent (index, -1 none),
       first_collision_step (-1 none), collision_agent (index, -1 none) and, with ``report_saturation``,
       prefilter_saturated (candidates whose verdict the pre-filter cannot vouch for); and of (N, k), per
@@ -77,6 +79,8 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
     agent_parts = tuple(pick(v) for v in (agent_x, agent_y, jnp.cos(agent_heading), jnp.sin(agent_heading),
                                           agent_box[..., 3] / 2, agent_box[..., 4] / 2))       # (N, k, F)
     valid = pick(agent_valid)
+    if ego_valid is not None:
+        valid = valid & ego_valid[:, None, :]
     exact, overlap = box_distance_and_overlap_parts(ego_parts, agent_parts, xp=jnp)          # (N, k, F)
     exact = jnp.where(valid, exact, _FAR_M)
     hit = ((exact < margin_m) | overlap) & valid

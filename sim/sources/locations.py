@@ -25,3 +25,9 @@ def location_name(raw: str | None) -> str:
     if not text:
         return ""
     return KNOWN_LOCATIONS.get(text) or re.sub(r"[^a-z0-9]+", "_", text).strip("_")
+
+
+def global_pose(origin_xy, yaw_rad: float, frame: str) -> dict:
+    """Where the scene is: the ego's t0 rear-axle pose in the source's own frame (scene attribute
+    ``ego_pose_global``), which turns a global-frame trajectory into the scene's ego frame."""
+    return {"x_m": float(origin_xy[0]), "y_m": float(origin_xy[1]), "heading_rad": float(yaw_rad), "frame": frame}

@@ -26,7 +26,7 @@ import numpy as np
 
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.agent_slots import assign_agent_slots, steps_of_boxes
-from drivemrp.sim.sources.locations import location_name
+from drivemrp.sim.sources.locations import global_pose, location_name
 from drivemrp.sim.geometry import quaternion_to_matrix, quaternion_yaw, rotate_vectors, transform_points, wrap_angle
 from drivemrp.sim.scene.model import AgentType, LineType, SceneLimits, SceneMeta, empty_scene
 from drivemrp.sim.sources.vector_map import VectorMap, pack_scene_map
@@ -262,7 +262,7 @@ class Av2Log:
                          scene_token=str(t0), timestamp_us=t0 // 1000, location=location_name(self.city), scenario_type="unknown",
                          camera_image_path=image,
                          attributes={"road_type": f"{road} in {self.city or 'an AV2 city'}", "track_uuids": tracks,
-                                     **facts})
+                                     "ego_pose_global": global_pose(origin, yaw0, "av2 city frame"), **facts})
         return flat, meta
 
     def _fill_agents(self, nearest, step_valid, ego_x, ego_y, ego_yaw, origin, yaw0, limits, flat) -> list[str]:

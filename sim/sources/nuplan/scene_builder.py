@@ -17,7 +17,7 @@ import numpy as np
 
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.agent_slots import assign_agent_slots, steps_of_boxes
-from drivemrp.sim.sources.locations import location_name
+from drivemrp.sim.sources.locations import global_pose, location_name
 from drivemrp.sim.geometry import quaternion_yaw, rotate_vectors, transform_points, wrap_angle
 from drivemrp.sim.sources.nuplan.calibration import load_calibration_blob, sensor_to_ego
 from drivemrp.sim.sources.export_config import SceneExportConfig
@@ -140,7 +140,8 @@ def build_scene(db: LogDB, sweeps: dict, boxes: dict, track_types: np.ndarray, a
                      camera_image_path=image,
                      attributes={"road_type": f"{road_type} in {log_row['location']}".replace("_", " "),
                                  "map_version": str(log_row["map_version"]), "track_tokens": track_ids,
-                                 "scenario_tags": list(tags.get(token, ())), **facts})
+                                 "scenario_tags": list(tags.get(token, ())),
+                                 "ego_pose_global": global_pose(origin, yaw0, "nuplan map frame (UTM)"), **facts})
     return flat, meta
 
 

@@ -1,0 +1,229 @@
+"""``score_trajectories(scenes, trajectories) -> TrajectoryScores``: any ego trajectory scored exactly as given.
+
+Trajectories are rear-axle poses in each scene's ego frame at t0 (x forward, y left; ``drivemrp.sim.scene``),
+on one time grid per call (seconds after t0, increasing, any spacing). How the poses become the rules' grid
+and kinematics is :mod:`.kinematics`: an interpolating cubic spline (every given pose is kept exactly),
+Savitzky-Golay derivatives, the heading as given or from the path with a standstill guard; no polynomial is
+fitted to them. A grid that starts after t0 is joined to the ego's t0 pose (and, with ``use_history``, to its
+logged history, so the t0 derivatives see the real past); a grid that ends before the rules' horizon is
+scored on the steps it covers, and says so (``scored_steps``, ``scored_horizon_s``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from drivemrp.errors import DriveMRPError
+from drivemrp.risk_labels import LABEL_NAMES, RiskLabel
+from drivemrp.sim.rules.config import RulesConfig
+from drivemrp.sim.rules.feasibility import Infeasible
+from drivemrp.sim.scene.model import Scene
+from drivemrp.sim.scoring.config import ScoringConfig
+from drivemrp.sim.scoring.kinematics import kinematic_maps
+from drivemrp.sim.synthesis.config import SimulatorConfig
+from drivemrp.sim.synthesis.prepare import PreparedScenes, SkipReason, prepare_scenes
+from drivemrp.sim.synthesis.sample_values import SynthSample
+
+_EPS_S = 1e-6
+
+
+@dataclasses.dataclass(frozen=True)
+class GivenTrajectories:
+    """Ego rear-axle poses as given: ``B`` scenes x ``N`` candidates x ``T`` samples, in each scene's ego frame.
+
+    ``time_s`` (T,) is shared and increasing; ``x_m``, ``y_m`` (B, N, T); ``heading_rad`` and ``speed_mps``
+    (B, N, T) are optional (None: read from the path).
+    """
+
+    time_s: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+    heading_rad: np.ndarray | None = None
+    speed_mps: np.ndarray | None = None
+
+    def check(self, where: str = "trajectories") -> None:
+        """Raise DriveMRPError naming the first problem: shapes, NaN, a time grid that does not increase."""
+        t = np.asarray(self.time_s, np.float64)
+        if t.ndim != 1 or len(t) < 2:
+            raise DriveMRPError(f"{where}: time_s has shape {t.shape}; expected (T,) with T >= 2")
+        if not np.isfinite(t).all() or (np.diff(t) <= 0).any():
+            raise DriveMRPError(f"{where}: time_s must be finite and strictly increasing; got {t.tolist()}")
+        shape = np.shape(self.x_m)
+        if len(shape) != 3 or shape[-1] != len(t):
+            raise DriveMRPError(f"{where}: x_m has shape {shape}; expected (scenes, candidates, {len(t)})")
+        for name in ("x_m", "y_m", "heading_rad", "speed_mps"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            if np.shape(value) != shape:
+                raise DriveMRPError(f"{where}: {name} has shape {np.shape(value)}; expected {shape}")
+            bad = ~np.isfinite(np.asarray(value, np.float64))
+            if bad.any():
+                b, n, k = np.argwhere(bad)[0]
+                raise DriveMRPError(f"{where}: {name} is not finite at scene {b}, candidate {n}, t={t[k]:g} s")
+
+
+@dataclasses.dataclass
+class TrajectoryScores:
+    """Every candidate's verdict. ``arrays``: columns with a leading row axis (scene-major, ``B * N`` rows):
+    the synthesis kernel's columns (``label``, ``flags``, ``collision.*`` ...; see
+    :mod:`drivemrp.sim.synthesis.sample_values`) plus ``scored_steps`` and ``reversing``.
+    ``future_time_s`` (F,) is the rules' grid; ``scene_skip_reasons`` per scene (None: scored)."""
+
+    arrays: dict[str, np.ndarray]
+    scene_ids: list[str]
+    future_time_s: np.ndarray
+    scene_skip_reasons: list[str | None]
+    num_candidates: int
+
+    def __len__(self) -> int:
+        return len(self.arrays["label"])
+
+    @property
+    def labels(self) -> np.ndarray:
+        """(B, N) primary RiskLabel per candidate."""
+        return self.arrays["label"].reshape(-1, self.num_candidates)
+
+    def sample(self, row: int) -> SynthSample:
+        return SynthSample.from_arrays(self.arrays, row)
+
+    def scored_horizon_s(self, row: int) -> float:
+        steps = int(self.arrays["scored_steps"][row])
+        return float(self.future_time_s[steps - 1]) if steps else 0.0
+
+    def infeasible_reasons(self, row: int, rules: RulesConfig) -> list[str]:
+        """Every physical limit the candidate breaks, in words (empty when feasible)."""
+        a = self.arrays
+        reasons = []
+        if a["feasibility.max_abs_accel_mps2"][row] > rules.feasible_max_accel_mps2:
+            reasons.append(f"total acceleration {a['feasibility.max_abs_accel_mps2'][row]:.1f} m/s2 > "
+                           f"{rules.feasible_max_accel_mps2}")
+        if a["feasibility.max_jerk_mps3"][row] > rules.feasible_max_jerk_mps3:
+            reasons.append(f"jerk {a['feasibility.max_jerk_mps3'][row]:.1f} m/s3 > {rules.feasible_max_jerk_mps3}")
+        if a["feasibility.max_curvature_per_m"][row] > rules.feasible_max_curvature_per_m:
+            reasons.append(f"curvature {a['feasibility.max_curvature_per_m'][row]:.3f} 1/m > "
+                           f"{rules.feasible_max_curvature_per_m}")
+        if a["reversing"][row] and not rules.allow_reversing:
+            reasons.append("reverses")
+        return reasons
+
+
+def _source_grid(scenes: Scene, given: GivenTrajectories, scoring: ScoringConfig):
+    """The samples the kinematics read, per scene and candidate: the ego's history or t0 pose first where the
+    given grid starts later. Returns (times (Ts,), x, y, heading or None, speed or None, initial heading (B, N))."""
+    t = np.asarray(given.time_s, np.float64)
+    current = scenes.current_index
+    scene_t = np.asarray(scenes.time_s, np.float64)                                          # (B, T_all)
+    B, N, _ = np.shape(given.x_m)
+    ego = scenes.ego
+    history_valid = np.asarray(ego.valid).all(-1)                                            # (B,)
+    use_history = scoring.use_history and bool(history_valid.all())
+    if use_history:
+        before = np.flatnonzero(scene_t[0, :current + 1] < t[0] - _EPS_S)
+    elif t[0] > _EPS_S:
+        before = np.array([current])                                                        # t0 alone
+    else:
+        before = np.array([], int)
+
+    def joined(history_field, given_field):
+        head = np.broadcast_to(np.asarray(history_field, np.float64)[:, None, before], (B, N, len(before)))
+        return np.concatenate([head, np.asarray(given_field, np.float64)], -1)
+
+    times = np.concatenate([scene_t[0, before], t])
+    x, y = joined(ego.x_m, given.x_m), joined(ego.y_m, given.y_m)
+    heading = speed = None
+    if given.heading_rad is not None:
+        heading = np.unwrap(joined(ego.heading_rad, given.heading_rad), axis=-1)
+    if given.speed_mps is not None:
+        speed = joined(np.hypot(ego.vx_mps, ego.vy_mps), given.speed_mps)
+    first = before[0] if len(before) else None
+    initial = (np.broadcast_to(np.asarray(ego.heading_rad, np.float64)[:, None, first], (B, N)) if first is not None
+               else np.zeros((B, N)))
+    return times, x, y, heading, speed, initial
+
+
+def _start_offsets(times, x, y) -> np.ndarray:
+    """(B, N): how far each trajectory is from the ego's rear axle at t0 (interpolated)."""
+    if times[0] > _EPS_S or times[-1] < -_EPS_S:
+        return np.full(x.shape[:2], np.inf)
+    k = int(np.clip(np.searchsorted(times, 0.0), 1, len(times) - 1))
+    w = (0.0 - times[k - 1]) / (times[k] - times[k - 1])
+    return np.hypot(x[..., k - 1] * (1 - w) + x[..., k] * w, y[..., k - 1] * (1 - w) + y[..., k] * w)
+
+
+def score_trajectories(scenes: Scene, trajectories: GivenTrajectories, *, rules: RulesConfig | None = None,
+                       config: SimulatorConfig | None = None, scoring: ScoringConfig | None = None,
+                       scene_ids: list[str] | None = None, prepared: PreparedScenes | None = None) -> TrajectoryScores:
+    """Score ``N`` given trajectories on each of ``B`` scenes (batch shape ``(B,)``) with every rule.
+
+    ``config`` supplies the map indexes (reference line, line bins, drivable raster); ``prepared`` reuses a
+    :func:`prepare_scenes` result of the same scenes. Raises DriveMRPError for bad input, naming it.
+    """
+    import jax.numpy as jnp
+
+    from drivemrp.sim.scoring.kernel import compiled_score_kernel
+
+    rules, config, scoring = rules or RulesConfig(), config or SimulatorConfig(), scoring or ScoringConfig()
+    trajectories.check()
+    (B,) = scenes.batch_shape
+    if np.shape(trajectories.x_m)[0] != B:
+        raise DriveMRPError(f"trajectories: {np.shape(trajectories.x_m)[0]} scenes of candidates for {B} scenes")
+    scene_ids = scene_ids or [f"scene-{i}" for i in range(B)]
+    scene_t = np.asarray(scenes.time_s[0], np.float64)
+    current = scenes.current_index
+    dt_s = float(scene_t[current + 1] - scene_t[current])
+    future_t = scene_t[current + 1:]
+    times, x, y, heading, speed, initial = _source_grid(scenes, trajectories, scoring)
+    offsets = _start_offsets(times, x, y)
+    far = np.argwhere(offsets > scoring.max_start_offset_m)
+    if len(far):
+        b, n = far[0]
+        raise DriveMRPError(f"trajectories: scene {scene_ids[b]} candidate {n} is {offsets[b, n]:.2f} m from the "
+                            f"ego's rear axle at t0 (more than max_start_offset_m={scoring.max_start_offset_m}); "
+                            f"poses must be in the scene's ego frame at t0 (or converted from the global frame)")
+    first_step = int(np.ceil(times[0] / dt_s - 1e-3))   # grid times carry float32 error
+    last_step = min(len(future_t), int(np.floor(times[-1] / dt_s + 1e-3)))
+    if last_step < 1:
+        raise DriveMRPError(f"trajectories: the time grid ends at {times[-1]:g} s, before the first rules step "
+                            f"({future_t[0]:g} s)")
+    fine = tuple(float(k * dt_s) for k in range(first_step, last_step + 1))
+    maps = kinematic_maps(tuple(times.tolist()), fine, dt_s, scoring.smoothing_window_s, scoring.smoothing_polyorder)
+    given = {"x_m": x.astype(np.float32), "y_m": y.astype(np.float32),
+             "initial_heading_rad": initial.astype(np.float32)}
+    shared = {"maps": jnp.asarray(maps)}
+    if heading is not None:
+        given["heading_rad"] = heading.astype(np.float32)
+    if speed is not None:
+        given["speed_mps"] = speed.astype(np.float32)
+    if heading is not None or speed is not None:
+        shared["resample"] = jnp.asarray(maps[0])
+    prepared = prepared if prepared is not None else prepare_scenes(scenes, config, rules)
+    kernel = compiled_score_kernel(config, rules, scoring, dt_s, -first_step, last_step)
+    out = {name: np.asarray(value) for name, value in kernel(prepared, given, shared).items()}
+    return _collect(out, prepared, scene_ids, future_t)
+
+
+def _collect(out: dict, prepared: PreparedScenes, scene_ids: list[str], future_t: np.ndarray) -> TrajectoryScores:
+    B, N = out["label"].shape
+    arrays = {name: value.reshape((B * N,) + value.shape[2:]) for name, value in out.items()}
+    arrays["scene_index"] = np.repeat(np.arange(B), N)
+    arrays["candidate_index"] = np.tile(np.arange(N), B)
+    track_ids = np.asarray(prepared.agent_track_id)
+    for key in ("collision.closest_agent", "collision.collision_agent"):
+        agent = arrays[key]
+        arrays[key.replace("_agent", "_track_id")] = np.where(
+            agent >= 0, track_ids[arrays["scene_index"], np.maximum(agent, 0)], -1)
+    skip = np.asarray(prepared.skip_reason)
+    return TrajectoryScores(arrays=arrays, scene_ids=list(scene_ids), future_time_s=np.asarray(future_t),
+                            scene_skip_reasons=[None if s == SkipReason.OK else SkipReason(int(s)).name.lower()
+                                                for s in skip], num_candidates=N)
+
+
+def label_name(label: int) -> str:
+    return LABEL_NAMES[RiskLabel(int(label))]
+
+
+def infeasible_name(reason: int) -> str:
+    return Infeasible(int(reason)).name.lower()

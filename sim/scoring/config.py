@@ -1,0 +1,29 @@
+"""Settings of scoring given trajectories (``configs/score.yaml``): how poses become kinematics."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from drivemrp.config import setting
+
+
+@dataclasses.dataclass(frozen=True)
+class ScoringConfig:
+    smoothing_window_s: float = setting(
+        0.9, min=0.2, max=5.0,
+        doc="Savitzky-Golay window of the kinematics (nuPlan smooths its comfort signals over 0.8 s at 0.1 s); "
+            "shrunk to the samples there are")
+    smoothing_polyorder: int = setting(3, min=1, max=5, doc="Savitzky-Golay polynomial order")
+    standstill_speed_mps: float = setting(
+        0.2, min=0.0, max=5.0,
+        doc="below this speed a heading read from the path is held (a standing car's centimetre jitter "
+            "would spin it)")
+    curvature_min_speed_mps: float = setting(
+        1.0, min=0.0, max=20.0, doc="path curvature is 0 below this speed (noise over speed cubed)")
+    use_history: bool = setting(True, doc="the scene's logged ego history before t0 joins the candidate's "
+                                          "samples for the derivatives (the ego's past is a fact at t0)")
+    max_start_offset_m: float = setting(
+        0.5, min=0.0, max=100.0,
+        doc="a candidate's pose at t0 farther than this from the ego's rear axle is refused (wrong frame?)")
+    top_k_agents: int = setting(8, min=1, max=1024,
+                                doc="agents per candidate checked exactly after the distance pre-filter")

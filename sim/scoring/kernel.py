@@ -1,0 +1,126 @@
+"""The jitted scoring kernel: given trajectories of a batch of scenes -> every rule's values and the labels.
+
+The rules are the synthesis kernel's own functions (:mod:`drivemrp.sim.rules`) on the same prepared scenes
+(:mod:`drivemrp.sim.synthesis.prepare`); only the trajectories differ: here they are the given poses with
+their derived kinematics (:mod:`.kinematics`), where synthesis draws Frenet polynomials. The output has the
+synthesis kernel's columns (so a scored candidate renders like a synthesized one) and a few of its own
+(``scored_steps``, ``reversing``).
+
+Shape symbols: ``B`` scenes, ``N`` candidates per scene, ``Ts`` given samples, ``Tf`` fine-grid samples,
+``F`` the rules' future steps.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from drivemrp.sim.geometry import corners_from_cos_sin
+from drivemrp.sim.rules.collision import check_collisions
+from drivemrp.sim.rules.config import RulesConfig
+from drivemrp.sim.rules.drivable_area import check_drivable_area
+from drivemrp.sim.rules.feasibility import check_feasibility
+from drivemrp.sim.rules.labels import label_flags, primary_label
+from drivemrp.sim.rules.lane_crossing import check_line_crossings
+from drivemrp.sim.rules.longitudinal import check_longitudinal
+from drivemrp.sim.scoring.config import ScoringConfig
+from drivemrp.sim.scoring.kinematics import given_kinematics
+from drivemrp.sim.synthesis.config import SimulatorConfig
+from drivemrp.sim.synthesis.frenet import project_to_path_jax
+from drivemrp.sim.synthesis.kernel import TRAJECTORY_FIELDS, classified_collisions
+from drivemrp.sim.synthesis.prepare import PreparedScenes, raster_geometry
+
+# Kinematic fields that are rates: zero where a step is not scored (the pose there is held).
+_RATES = ("accel_lon_mps2", "accel_lat_mps2", "jerk_mps3", "jerk_lon_mps3", "curvature_per_m")
+
+
+def _on_rules_grid(kin: dict, t0_index: int, scored_steps: int, num_future: int) -> dict:
+    """Fine-grid kinematics (N, Tf) -> t0 and the future steps (N, F + 1); steps past the given horizon hold
+    the last scored pose, with zero rates. Returns them and ``step_valid`` (N, F)."""
+    out = {}
+    for name, value in kin.items():
+        window = value[:, t0_index:t0_index + 1 + scored_steps]                            # (N, 1 + scored)
+        pad = num_future - scored_steps
+        if pad:
+            tail = jnp.zeros_like(window[:, -1:]) if name in _RATES or name == "reversing" else window[:, -1:]
+            window = jnp.concatenate([window, jnp.repeat(tail, pad, axis=1)], axis=1)
+        out[name] = window
+    step_valid = jnp.broadcast_to(jnp.arange(num_future) < scored_steps, out["x_m"][:, 1:].shape)
+    return out, step_valid
+
+
+def _score_scene(p: PreparedScenes, given: dict, *, t0_index: int, scored_steps: int, config: SimulatorConfig,
+                 rules: RulesConfig, scoring: ScoringConfig, dt_s: float) -> dict:
+    """Every rule on one scene's given trajectories (N, ...)."""
+    kin = given_kinematics(given["maps"], given["x_m"], given["y_m"], heading_maps=given.get("resample"),
+                           heading_rad=given.get("heading_rad"), speed_mps=given.get("speed_mps"),
+                           initial_heading_rad=given["initial_heading_rad"],
+                           standstill_speed_mps=scoring.standstill_speed_mps,
+                           curvature_min_speed_mps=scoring.curvature_min_speed_mps)
+    num_future = p.future_time.shape[-1]
+    traj, step_valid = _on_rules_grid(kin, t0_index, scored_steps, num_future)              # (N, F + 1), (N, F)
+    traj["centre_x_m"] = traj["x_m"] + p.ego_rear_to_center * traj["cos_heading"]
+    traj["centre_y_m"] = traj["y_m"] + p.ego_rear_to_center * traj["sin_heading"]
+    corners = corners_from_cos_sin(traj["centre_x_m"], traj["centre_y_m"], traj["cos_heading"], traj["sin_heading"],
+                                   p.ego_length, p.ego_width, xp=jnp)                      # (N, F + 1, 4, 2)
+    heading = traj["heading_rad"]
+    ego_box = jnp.stack([traj["centre_x_m"], traj["centre_y_m"], heading, jnp.broadcast_to(p.ego_length, heading.shape),
+                         jnp.broadcast_to(p.ego_width, heading.shape)], -1)
+    future = {name: value[:, 1:] for name, value in traj.items()}
+    contacts = check_collisions(ego_box[:, 1:], p.agent_box, p.agent_valid, margin_m=rules.collision_margin_m,
+                                top_k=scoring.top_k_agents, report_saturation=True,
+                                ego_cos_sin=(future["cos_heading"], future["sin_heading"]), ego_valid=step_valid)
+    collision = classified_collisions(p, contacts, future, corners[:, 1:], config=config, rules=rules)
+    longitudinal = check_longitudinal(future["accel_lon_mps2"], dt_s=dt_s,
+                                      max_accel_mps2=rules.max_longitudinal_accel_mps2,
+                                      min_accel_mps2=rules.min_longitudinal_accel_mps2,
+                                      min_duration_s=rules.accel_min_duration_s)
+    s, d = project_to_path_jax(p.ref_xy, p.ref_heading, config.reference.step_m,
+                               jnp.stack([traj["x_m"], traj["y_m"]], -1))                  # (N, F + 1)
+    crossing = check_line_crossings(corners, s, p.bin_segments, p.bin_types, bin_m=config.map_index.line_bin_m)
+    x0, y0, resolution = raster_geometry(config)
+    drivable = check_drivable_area(p.drivable_distance, corners[:, 1:], origin_xy=(x0, y0), resolution_m=resolution,
+                                   tolerance_m=rules.drivable_tolerance_m)
+    feasibility = check_feasibility(future, jnp.where(future["reversing"], -1.0, 1.0),
+                                    max_accel_mps2=rules.feasible_max_accel_mps2,
+                                    max_jerk_mps3=rules.feasible_max_jerk_mps3,
+                                    max_curvature_per_m=rules.feasible_max_curvature_per_m,
+                                    allow_reversing=rules.allow_reversing)
+    flags = label_flags(collision["collision"], crossing["crossed"] | drivable["departed"],
+                        longitudinal["abnormal_deceleration"], longitudinal["abnormal_acceleration"])
+    label = primary_label(flags)
+    speed = traj["speed_mps"]
+    step_length = jnp.hypot(jnp.diff(traj["x_m"], axis=1), jnp.diff(traj["y_m"], axis=1))
+    features = {"speed_initial_mps": speed[:, 0], "speed_min_mps": speed.min(-1), "speed_max_mps": speed.max(-1),
+                "speed_final_mps": speed[:, -1], "max_lateral_offset_m": jnp.abs(d - d[:, :1]).max(-1),
+                "final_lateral_offset_m": d[:, -1] - d[:, 0], "heading_change_rad": heading[:, -1] - heading[:, 0],
+                "distance_travelled_m": step_length.sum(-1)}
+    n = label.shape[0]
+    return {"intent": label, "target_ok": jnp.broadcast_to(p.ok, (n,)), "target_agent": jnp.full(n, -1, jnp.int32),
+            "target_time_s": jnp.full(n, jnp.nan), "logged_future": jnp.zeros(n, bool),
+            "label": label, "flags": flags, "feasible": feasibility["feasible"],
+            "infeasible_reason": feasibility["reason"], "scored_steps": jnp.full(n, scored_steps, jnp.int32),
+            "reversing": future["reversing"].any(-1),
+            **{f"collision.{k}": v for k, v in collision.items()},
+            **{f"longitudinal.{k}": v for k, v in longitudinal.items()},
+            **{f"line.{k}": v for k, v in crossing.items()},
+            **{f"drivable.{k}": v for k, v in drivable.items()},
+            **{f"feasibility.{k}": v for k, v in feasibility.items() if k not in ("feasible", "reason")},
+            **{f"feature.{k}": v for k, v in features.items()},
+            **{f"trajectory.{k}": future[k] for k in TRAJECTORY_FIELDS}}
+
+
+@functools.lru_cache(maxsize=32)
+def compiled_score_kernel(config: SimulatorConfig, rules: RulesConfig, scoring: ScoringConfig, dt_s: float,
+                          t0_index: int, scored_steps: int):
+    """Jitted ``(PreparedScenes (B,), given dict of (B, N, ...) arrays and shared maps) -> dict of (B, N, ...)``."""
+    per_scene = functools.partial(_score_scene, t0_index=t0_index, scored_steps=scored_steps, config=config,
+                                  rules=rules, scoring=scoring, dt_s=dt_s)
+
+    def batch(prepared, given, shared):
+        # Small vmapped groups of scenes, as in synthesis: one group's working set stays in cache.
+        return jax.lax.map(lambda item: per_scene(item[0], {**item[1], **shared}), (prepared, given), batch_size=2)
+
+    return jax.jit(batch)

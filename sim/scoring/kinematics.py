@@ -1,0 +1,129 @@
+"""Given poses -> kinematics on the rules' grid, without any refit.
+
+Two linear steps, then the nonlinear rest (shape symbols: ``M`` trajectories, ``Ts`` given samples, ``Tf``
+samples of the fine grid, which is the rules' ``dt_s`` grid over the span the samples cover):
+
+1. **Resampling**: an interpolating cubic spline through the given samples (``scipy.interpolate.CubicSpline``,
+   not-a-knot ends; two samples give a straight line), read at the fine grid. It passes through every given
+   pose exactly; nothing is extrapolated: fine samples outside the given span are not scored.
+2. **Derivatives**: Savitzky-Golay filters (``scipy.signal.savgol_filter``, window ``smoothing_window_s``,
+   order ``smoothing_polyorder``, polynomial fits over the window's ends) give velocity and acceleration;
+   jerk is the filtered derivative of the filtered acceleration. A noisy log (AV2 poses jitter by
+   centimetres) would make a second difference meaningless: over +-0.05 s a 1 cm error is a 4 m/s2 error.
+
+Both are linear in the positions, so they are built once per grid as matrices (``(Tf, Ts)``) and applied
+in the jitted kernel as one matrix product per quantity.
+
+3. **Heading**: the given one where there is one (resampled, unwrapped); else the direction of travel,
+   held below ``standstill_speed_mps`` (a standing car's jitter would otherwise spin it), starting from the
+   ego's t0 heading. A travel direction more than 90 degrees off the held heading is the car reversing:
+   its heading turns by pi and the step counts as reversing (what a refit path cannot show).
+   Speed is ``|v|`` (or the given speed), longitudinal and lateral acceleration are ``a`` along and across
+   the heading, longitudinal jerk the jerk along it, curvature ``(v x a) / |v|^3`` (0 below
+   ``curvature_min_speed_mps``).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from drivemrp.sim.geometry import wrap_angle
+
+
+def _savgol_matrix(count: int, window: int, polyorder: int, deriv: int, dt_s: float) -> np.ndarray:
+    """``(count, count)``: the Savitzky-Golay filter of ``deriv`` as a matrix (applied to the identity)."""
+    from scipy.signal import savgol_filter
+
+    window = min(window, count if count % 2 else count - 1)
+    if window < 3:  # one or two samples: no derivative can be read
+        return np.eye(count) if deriv == 0 else np.zeros((count, count))
+    order = min(polyorder, window - 1)
+    if deriv > order:
+        return np.zeros((count, count))
+    return savgol_filter(np.eye(count), window, order, deriv=deriv, delta=dt_s, axis=0, mode="interp")
+
+
+@functools.lru_cache(maxsize=64)
+def kinematic_maps(source_t: tuple[float, ...], fine_t: tuple[float, ...], dt_s: float, window_s: float,
+                   polyorder: int) -> np.ndarray:
+    """``(4, Tf, Ts)`` float32: position, velocity, acceleration and jerk at the fine grid as linear maps
+    of the given samples at ``source_t`` (increasing)."""
+    from scipy.interpolate import CubicSpline
+
+    source, fine = np.asarray(source_t, np.float64), np.asarray(fine_t, np.float64)
+    if len(source) >= 3:
+        resample = CubicSpline(source, np.eye(len(source)), axis=0, bc_type="not-a-knot")(fine)
+    else:
+        resample = np.stack([np.interp(fine, source, row) for row in np.eye(len(source))], -1)
+    window = max(3, int(round(window_s / dt_s)) | 1)
+    d1, d2 = (_savgol_matrix(len(fine), window, polyorder, k, dt_s) for k in (1, 2))
+    return np.stack([resample, d1 @ resample, d2 @ resample, d1 @ d2 @ resample]).astype(np.float32)
+
+
+def resample_map(source_t: tuple[float, ...], fine_t: tuple[float, ...]) -> np.ndarray:
+    """``(Tf, Ts)``: the cubic-spline resampling alone (for given headings and speeds)."""
+    return kinematic_maps(source_t, fine_t, 1.0, 3.0, 1)[0]
+
+
+def _apply(maps, values):
+    """(K, Tf, Ts) maps on (M, Ts) values -> (K, M, Tf)."""
+    return jnp.einsum("kfs,ms->kmf", maps, values)
+
+
+def path_heading(vx, vy, speed, *, initial_rad, standstill_speed_mps: float):
+    """Heading and reversing flags ``(M, Tf)`` from the velocity: see the module docstring (3)."""
+    def step(previous, inputs):
+        vx_t, vy_t, speed_t = inputs
+        moving = speed_t > standstill_speed_mps
+        travel = jnp.arctan2(vy_t, vx_t)
+        reversing = moving & (jnp.abs(wrap_angle(travel - previous, xp=jnp)) > jnp.pi / 2)
+        heading = jnp.where(moving, jnp.where(reversing, wrap_angle(travel + jnp.pi, xp=jnp), travel), previous)
+        return heading, (heading, reversing)
+
+    _, (heading, reversing) = jax.lax.scan(step, jnp.broadcast_to(initial_rad, vx.shape[:1]).astype(vx.dtype),
+                                           (vx.T, vy.T, speed.T))
+    return heading.T, reversing.T
+
+
+def given_kinematics(maps, x_m, y_m, *, heading_maps=None, heading_rad=None, speed_mps=None, initial_heading_rad=0.0,
+                     standstill_speed_mps: float, curvature_min_speed_mps: float) -> dict:
+    """Kinematics ``(M, Tf)`` of trajectories given as samples ``(M, Ts)`` (JAX).
+
+    Args:
+      maps: (4, Tf, Ts) from :func:`kinematic_maps`.
+      heading_rad, speed_mps: (M, Ts) where given (heading unwrapped along each row), else None;
+        ``heading_maps`` (Tf, Ts) resamples them.
+      initial_heading_rad: (M,) or scalar, the heading held until the path first moves.
+    Returns dict of (M, Tf): x_m, y_m, heading_rad, cos_heading, sin_heading, speed_mps, accel_lon_mps2,
+      accel_lat_mps2, jerk_mps3, jerk_lon_mps3, curvature_per_m, reversing (bool).
+    """
+    px, vx, ax, jx = _apply(maps, x_m)
+    py, vy, ay, jy = _apply(maps, y_m)
+    travel_speed = jnp.hypot(vx, vy)
+    if heading_rad is not None:
+        heading = heading_maps @ heading_rad.T
+        heading = heading.T
+        cos_h, sin_h = jnp.cos(heading), jnp.sin(heading)
+        reversing = (vx * cos_h + vy * sin_h) < -standstill_speed_mps
+        heading = wrap_angle(heading, xp=jnp)
+    else:
+        heading, reversing = path_heading(vx, vy, travel_speed, initial_rad=initial_heading_rad,
+                                          standstill_speed_mps=standstill_speed_mps)
+        cos_h, sin_h = jnp.cos(heading), jnp.sin(heading)
+    accel_lon = ax * cos_h + ay * sin_h
+    accel_lat = -ax * sin_h + ay * cos_h
+    # A given speed is reported as given; the rules read accelerations from the positions either way, so
+    # a speed that disagrees with the path cannot hide what the path does.
+    speed = (heading_maps @ speed_mps.T).T if speed_mps is not None else travel_speed
+    moving = travel_speed > curvature_min_speed_mps
+    safe = jnp.maximum(travel_speed, 1e-6)
+    curvature = jnp.where(moving, (vx * ay - vy * ax) / safe ** 3, 0.0)
+    jerk_lon = jx * cos_h + jy * sin_h
+    return {"x_m": px, "y_m": py, "heading_rad": heading, "cos_heading": cos_h, "sin_heading": sin_h,
+            "speed_mps": speed, "accel_lon_mps2": accel_lon, "accel_lat_mps2": accel_lat,
+            "jerk_mps3": jnp.hypot(jx, jy), "jerk_lon_mps3": jerk_lon, "curvature_per_m": curvature,
+            "reversing": reversing}
