@@ -151,3 +151,19 @@ def collision_verdict(contacts: dict, ego: dict, agent_box, agent_speed_mps, age
             "ego_multi_lane": found & pick(multi_lane),
             "first_collision_step": jnp.where(found, key // k, -1),
             "collision_agent": jnp.where(found, pick(slot_agent), -1)}
+
+
+def footprint_in_several_lanes(d_m, relative_heading_rad, curvature_per_m, *, rear_to_center_m, length_m, width_m,
+                               lane_width_m):
+    """Whether the footprint's corners lie in different lanes, per step ``(N, F)``, from the rear axle's lateral
+    offset ``d_m`` on the reference, its heading relative to the reference there and the reference's curvature:
+    each corner's offset is the axle's plus the corner's own across the reference, less the reference's bend
+    over the corner's distance ahead (``kappa x^2 / 2``, second order). Lanes as :func:`corners_in_several_lanes`.
+    """
+    ahead = jnp.asarray([rear_to_center_m + length_m / 2, rear_to_center_m - length_m / 2])    # front, rear
+    side = jnp.asarray([width_m / 2, -width_m / 2])
+    cos_r, sin_r = jnp.cos(relative_heading_rad)[..., None, None], jnp.sin(relative_heading_rad)[..., None, None]
+    along, across = ahead[:, None], side[None, :]                                              # (2, 1), (1, 2)
+    corner_d = (d_m[..., None, None] + along * sin_r + across * cos_r
+                - curvature_per_m[..., None, None] * along ** 2 / 2)                           # (..., 2, 2)
+    return corners_in_several_lanes(corner_d.reshape(corner_d.shape[:-2] + (4,)), lane_width_m)

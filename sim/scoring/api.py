@@ -112,7 +112,7 @@ class TrajectoryScores:
 
 def _source_grid(scenes: Scene, given: GivenTrajectories, scoring: ScoringConfig):
     """The samples the kinematics read, per scene and candidate: the ego's history or t0 pose first where the
-    given grid starts later. Returns (times (Ts,), x, y, heading or None, speed or None, initial heading (B, N))."""
+    given grid starts later. Returns (times (Ts,), x, y, heading or None, speed or None), each (B, N, Ts)."""
     t = np.asarray(given.time_s, np.float64)
     current = scenes.current_index
     scene_t = np.asarray(scenes.time_s, np.float64)                                          # (B, T_all)
@@ -138,19 +138,24 @@ def _source_grid(scenes: Scene, given: GivenTrajectories, scoring: ScoringConfig
         heading = np.unwrap(joined(ego.heading_rad, given.heading_rad), axis=-1)
     if given.speed_mps is not None:
         speed = joined(np.hypot(ego.vx_mps, ego.vy_mps), given.speed_mps)
-    first = before[0] if len(before) else None
-    initial = (np.broadcast_to(np.asarray(ego.heading_rad, np.float64)[:, None, first], (B, N)) if first is not None
-               else np.zeros((B, N)))
-    return times, x, y, heading, speed, initial
+    return times, x, y, heading, speed
 
 
-def _start_offsets(times, x, y) -> np.ndarray:
-    """(B, N): how far each trajectory is from the ego's rear axle at t0 (interpolated)."""
-    if times[0] > _EPS_S or times[-1] < -_EPS_S:
-        return np.full(x.shape[:2], np.inf)
-    k = int(np.clip(np.searchsorted(times, 0.0), 1, len(times) - 1))
-    w = (0.0 - times[k - 1]) / (times[k] - times[k - 1])
-    return np.hypot(x[..., k - 1] * (1 - w) + x[..., k] * w, y[..., k - 1] * (1 - w) + y[..., k] * w)
+_MAX_SPEED_MPS = 40.0   # a pose given only after t0 may be this fast from the ego before it
+
+
+def start_offset_m(t_s: np.ndarray, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+    """How far trajectories ``(..., T)`` at ``t_s (T,)`` are from the ego's rear axle at t0: interpolated at
+    t0 when the grid spans it; for a grid that starts later, how much farther the first pose is than a car at
+    40 m/s could have gone (0 when it could); inf for a grid that ends before t0."""
+    t = np.asarray(t_s, np.float64)
+    if t[-1] < -_EPS_S:
+        return np.full(np.shape(x_m)[:-1], np.inf)
+    if t[0] > _EPS_S:
+        return np.maximum(np.hypot(x_m[..., 0], y_m[..., 0]) - _MAX_SPEED_MPS * t[0], 0.0)
+    k = int(np.clip(np.searchsorted(t, 0.0), 1, len(t) - 1))
+    w = (0.0 - t[k - 1]) / (t[k] - t[k - 1])
+    return np.hypot(x_m[..., k - 1] * (1 - w) + x_m[..., k] * w, y_m[..., k - 1] * (1 - w) + y_m[..., k] * w)
 
 
 def score_trajectories(scenes: Scene, trajectories: GivenTrajectories, *, rules: RulesConfig | None = None,
@@ -175,8 +180,9 @@ def score_trajectories(scenes: Scene, trajectories: GivenTrajectories, *, rules:
     current = scenes.current_index
     dt_s = float(scene_t[current + 1] - scene_t[current])
     future_t = scene_t[current + 1:]
-    times, x, y, heading, speed, initial = _source_grid(scenes, trajectories, scoring)
-    offsets = _start_offsets(times, x, y)
+    times, x, y, heading, speed = _source_grid(scenes, trajectories, scoring)
+    offsets = start_offset_m(trajectories.time_s, np.asarray(trajectories.x_m, np.float64),
+                             np.asarray(trajectories.y_m, np.float64))
     far = np.argwhere(offsets > scoring.max_start_offset_m)
     if len(far):
         b, n = far[0]
@@ -189,9 +195,11 @@ def score_trajectories(scenes: Scene, trajectories: GivenTrajectories, *, rules:
         raise DriveMRPError(f"trajectories: the time grid ends at {times[-1]:g} s, before the first rules step "
                             f"({future_t[0]:g} s)")
     fine = tuple(float(k * dt_s) for k in range(first_step, last_step + 1))
-    maps = kinematic_maps(tuple(times.tolist()), fine, dt_s, scoring.smoothing_window_s, scoring.smoothing_polyorder)
-    given = {"x_m": x.astype(np.float32), "y_m": y.astype(np.float32),
-             "initial_heading_rad": initial.astype(np.float32)}
+    # Rows from t0 on: the derivatives are filtered over the whole span (history included), then only t0 and
+    # the future steps are kept (the rules read nothing earlier).
+    maps = kinematic_maps(tuple(times.tolist()), fine, dt_s, scoring.smoothing_window_s,
+                          scoring.smoothing_polyorder)[:, -first_step:]
+    given = {"x_m": x.astype(np.float32), "y_m": y.astype(np.float32)}
     shared = {"maps": jnp.asarray(maps)}
     if heading is not None:
         given["heading_rad"] = heading.astype(np.float32)
@@ -200,7 +208,7 @@ def score_trajectories(scenes: Scene, trajectories: GivenTrajectories, *, rules:
     if heading is not None or speed is not None:
         shared["resample"] = jnp.asarray(maps[0])
     prepared = prepared if prepared is not None else prepare_scenes(scenes, config, rules)
-    kernel = compiled_score_kernel(config, rules, scoring, dt_s, -first_step, last_step)
+    kernel = compiled_score_kernel(config, rules, scoring, dt_s, last_step)
     out = {name: np.asarray(value) for name, value in kernel(prepared, given, shared).items()}
     return _collect(out, prepared, scene_ids, future_t)
 

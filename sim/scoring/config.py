@@ -25,5 +25,5 @@ class ScoringConfig:
     max_start_offset_m: float = setting(
         0.5, min=0.0, max=100.0,
         doc="a candidate's pose at t0 farther than this from the ego's rear axle is refused (wrong frame?)")
-    top_k_agents: int = setting(8, min=1, max=1024,
+    top_k_agents: int = setting(4, min=1, max=1024,
                                 doc="agents per candidate checked exactly after the distance pre-filter")

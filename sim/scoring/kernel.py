@@ -6,8 +6,7 @@ their derived kinematics (:mod:`.kinematics`), where synthesis draws Frenet poly
 synthesis kernel's columns (so a scored candidate renders like a synthesized one) and a few of its own
 (``scored_steps``, ``reversing``).
 
-Shape symbols: ``B`` scenes, ``N`` candidates per scene, ``Ts`` given samples, ``Tf`` fine-grid samples,
-``F`` the rules' future steps.
+Shape symbols: ``B`` scenes, ``N`` candidates per scene, ``Ts`` given samples, ``F`` the rules' future steps.
 """
 
 from __future__ import annotations
@@ -28,20 +27,19 @@ from drivemrp.sim.rules.longitudinal import check_longitudinal
 from drivemrp.sim.scoring.config import ScoringConfig
 from drivemrp.sim.scoring.kinematics import given_kinematics
 from drivemrp.sim.synthesis.config import SimulatorConfig
-from drivemrp.sim.synthesis.frenet import project_to_path_jax
-from drivemrp.sim.synthesis.kernel import TRAJECTORY_FIELDS, classified_collisions
+from drivemrp.sim.synthesis.frenet import project_near_jax
+from drivemrp.sim.synthesis.kernel import TRAJECTORY_FIELDS, classified_collisions, several_lanes_per_step
 from drivemrp.sim.synthesis.prepare import PreparedScenes, raster_geometry
 
 # Kinematic fields that are rates: zero where a step is not scored (the pose there is held).
 _RATES = ("accel_lon_mps2", "accel_lat_mps2", "jerk_mps3", "jerk_lon_mps3", "curvature_per_m")
 
 
-def _on_rules_grid(kin: dict, t0_index: int, scored_steps: int, num_future: int) -> dict:
-    """Fine-grid kinematics (N, Tf) -> t0 and the future steps (N, F + 1); steps past the given horizon hold
-    the last scored pose, with zero rates. Returns them and ``step_valid`` (N, F)."""
+def _on_rules_grid(kin: dict, scored_steps: int, num_future: int) -> dict:
+    """Kinematics at t0 and the scored steps (N, 1 + scored) -> t0 and every future step (N, F + 1): steps past
+    the given horizon hold the last scored pose, with zero rates. Returns them and ``step_valid`` (N, F)."""
     out = {}
-    for name, value in kin.items():
-        window = value[:, t0_index:t0_index + 1 + scored_steps]                            # (N, 1 + scored)
+    for name, window in kin.items():
         pad = num_future - scored_steps
         if pad:
             tail = jnp.zeros_like(window[:, -1:]) if name in _RATES or name == "reversing" else window[:, -1:]
@@ -51,16 +49,16 @@ def _on_rules_grid(kin: dict, t0_index: int, scored_steps: int, num_future: int)
     return out, step_valid
 
 
-def _score_scene(p: PreparedScenes, given: dict, *, t0_index: int, scored_steps: int, config: SimulatorConfig,
+def _score_scene(p: PreparedScenes, given: dict, *, scored_steps: int, config: SimulatorConfig,
                  rules: RulesConfig, scoring: ScoringConfig, dt_s: float) -> dict:
     """Every rule on one scene's given trajectories (N, ...)."""
     kin = given_kinematics(given["maps"], given["x_m"], given["y_m"], heading_maps=given.get("resample"),
                            heading_rad=given.get("heading_rad"), speed_mps=given.get("speed_mps"),
-                           initial_heading_rad=given["initial_heading_rad"],
+                           initial_heading_rad=0.0,   # the ego frame's x axis: the heading at t0, the first row
                            standstill_speed_mps=scoring.standstill_speed_mps,
                            curvature_min_speed_mps=scoring.curvature_min_speed_mps)
     num_future = p.future_time.shape[-1]
-    traj, step_valid = _on_rules_grid(kin, t0_index, scored_steps, num_future)              # (N, F + 1), (N, F)
+    traj, step_valid = _on_rules_grid(kin, scored_steps, num_future)                       # (N, F + 1), (N, F)
     traj["centre_x_m"] = traj["x_m"] + p.ego_rear_to_center * traj["cos_heading"]
     traj["centre_y_m"] = traj["y_m"] + p.ego_rear_to_center * traj["sin_heading"]
     corners = corners_from_cos_sin(traj["centre_x_m"], traj["centre_y_m"], traj["cos_heading"], traj["sin_heading"],
@@ -72,17 +70,22 @@ def _score_scene(p: PreparedScenes, given: dict, *, t0_index: int, scored_steps:
     contacts = check_collisions(ego_box[:, 1:], p.agent_box, p.agent_valid, margin_m=rules.collision_margin_m,
                                 top_k=scoring.top_k_agents, report_saturation=True,
                                 ego_cos_sin=(future["cos_heading"], future["sin_heading"]), ego_valid=step_valid)
-    collision = classified_collisions(p, contacts, future, corners[:, 1:], config=config, rules=rules)
+    # Frenet s, d of the rear axle (line bins, lanes): from the ego's s at t0 plus the distance driven.
+    travelled = jnp.concatenate([jnp.zeros_like(traj["x_m"][:, :1]), jnp.cumsum(
+        jnp.hypot(jnp.diff(traj["x_m"], axis=1), jnp.diff(traj["y_m"], axis=1)), axis=1)], axis=1)
+    s, d = project_near_jax(p.ref_xy, p.ref_heading, config.reference.step_m,
+                            jnp.stack([traj["x_m"], traj["y_m"]], -1), p.ego_s0 + travelled)  # (N, F + 1)
+    x0, y0, resolution = raster_geometry(config)
+    drivable = check_drivable_area(p.drivable_distance, corners[:, 1:], origin_xy=(x0, y0), resolution_m=resolution,
+                                   tolerance_m=rules.drivable_tolerance_m)
+    several_lanes = several_lanes_per_step(p, s, d, heading, drivable.pop("step_departure_m"), config=config,
+                                           rules=rules)
+    collision = classified_collisions(p, contacts, future, several_lanes, rules=rules)
     longitudinal = check_longitudinal(future["accel_lon_mps2"], dt_s=dt_s,
                                       max_accel_mps2=rules.max_longitudinal_accel_mps2,
                                       min_accel_mps2=rules.min_longitudinal_accel_mps2,
                                       min_duration_s=rules.accel_min_duration_s)
-    s, d = project_to_path_jax(p.ref_xy, p.ref_heading, config.reference.step_m,
-                               jnp.stack([traj["x_m"], traj["y_m"]], -1))                  # (N, F + 1)
     crossing = check_line_crossings(corners, s, p.bin_segments, p.bin_types, bin_m=config.map_index.line_bin_m)
-    x0, y0, resolution = raster_geometry(config)
-    drivable = check_drivable_area(p.drivable_distance, corners[:, 1:], origin_xy=(x0, y0), resolution_m=resolution,
-                                   tolerance_m=rules.drivable_tolerance_m)
     feasibility = check_feasibility(future, jnp.where(future["reversing"], -1.0, 1.0),
                                     max_accel_mps2=rules.feasible_max_accel_mps2,
                                     max_jerk_mps3=rules.feasible_max_jerk_mps3,
@@ -114,9 +117,9 @@ def _score_scene(p: PreparedScenes, given: dict, *, t0_index: int, scored_steps:
 
 @functools.lru_cache(maxsize=32)
 def compiled_score_kernel(config: SimulatorConfig, rules: RulesConfig, scoring: ScoringConfig, dt_s: float,
-                          t0_index: int, scored_steps: int):
+                          scored_steps: int):
     """Jitted ``(PreparedScenes (B,), given dict of (B, N, ...) arrays and shared maps) -> dict of (B, N, ...)``."""
-    per_scene = functools.partial(_score_scene, t0_index=t0_index, scored_steps=scored_steps, config=config,
+    per_scene = functools.partial(_score_scene, scored_steps=scored_steps, config=config,
                                   rules=rules, scoring=scoring, dt_s=dt_s)
 
     def batch(prepared, given, shared):

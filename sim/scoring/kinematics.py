@@ -1,7 +1,8 @@
 """Given poses -> kinematics on the rules' grid, without any refit.
 
 Two linear steps, then the nonlinear rest (shape symbols: ``M`` trajectories, ``Ts`` given samples, ``Tf``
-samples of the fine grid, which is the rules' ``dt_s`` grid over the span the samples cover):
+samples of the fine grid, which is the rules' ``dt_s`` grid over the span the samples cover; the kernel keeps
+the rows from t0 on):
 
 1. **Resampling**: an interpolating cubic spline through the given samples (``scipy.interpolate.CubicSpline``,
    not-a-knot ends; two samples give a straight line), read at the fine grid. It passes through every given
@@ -27,7 +28,6 @@ from __future__ import annotations
 
 import functools
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -74,19 +74,37 @@ def _apply(maps, values):
     return jnp.einsum("kfs,ms->kmf", maps, values)
 
 
-def path_heading(vx, vy, speed, *, initial_rad, standstill_speed_mps: float):
-    """Heading and reversing flags ``(M, Tf)`` from the velocity: see the module docstring (3)."""
-    def step(previous, inputs):
-        vx_t, vy_t, speed_t = inputs
-        moving = speed_t > standstill_speed_mps
-        travel = jnp.arctan2(vy_t, vx_t)
-        reversing = moving & (jnp.abs(wrap_angle(travel - previous, xp=jnp)) > jnp.pi / 2)
-        heading = jnp.where(moving, jnp.where(reversing, wrap_angle(travel + jnp.pi, xp=jnp), travel), previous)
-        return heading, (heading, reversing)
+def _forward_fill(values, mask, initial):
+    """Per position along the last axis: ``values`` at the last True of ``mask`` at or before it, else
+    ``initial``; by doubling (log2(T) shifted selects, no gathers and no sequential loop)."""
+    filled, have = values, mask
+    shift = 1
+    while shift < mask.shape[-1]:
+        pad = [(0, 0)] * (mask.ndim - 1) + [(shift, 0)]
+        earlier = jnp.pad(filled[..., :-shift], pad)
+        earlier_have = jnp.pad(have[..., :-shift], pad, constant_values=False)
+        filled = jnp.where(have, filled, earlier)
+        have = have | earlier_have
+        shift *= 2
+    return jnp.where(have, filled, initial)
 
-    _, (heading, reversing) = jax.lax.scan(step, jnp.broadcast_to(initial_rad, vx.shape[:1]).astype(vx.dtype),
-                                           (vx.T, vy.T, speed.T))
-    return heading.T, reversing.T
+
+def path_heading(vx, vy, speed, *, initial_rad, standstill_speed_mps: float):
+    """Heading and reversing flags ``(M, Tf)`` from the velocity: see the module docstring (3).
+
+    A car turns its direction of travel by more than 90 degrees only through a standstill (it reverses), so
+    each moving sample is compared with the previous moving one (or the initial heading): a flip toggles
+    reversing, and reversing is the parity of the flips so far (a cumulative sum, no sequential loop).
+    """
+    moving = speed > standstill_speed_mps
+    travel = jnp.arctan2(vy, vx)
+    initial = jnp.broadcast_to(jnp.asarray(initial_rad, vx.dtype), vx.shape[:1])[:, None]
+    pad = [(0, 0), (1, 0)]
+    previous_travel = _forward_fill(jnp.pad(travel[:, :-1], pad), jnp.pad(moving[:, :-1], pad), initial)
+    flip = moving & (jnp.abs(wrap_angle(travel - previous_travel, xp=jnp)) > jnp.pi / 2)
+    reversing = moving & (jnp.cumsum(flip, axis=1) % 2 == 1)
+    vehicle = wrap_angle(travel + jnp.where(reversing, jnp.pi, 0.0), xp=jnp)
+    return _forward_fill(vehicle, moving, initial), reversing
 
 
 def given_kinematics(maps, x_m, y_m, *, heading_maps=None, heading_rad=None, speed_mps=None, initial_heading_rad=0.0,
@@ -94,7 +112,7 @@ def given_kinematics(maps, x_m, y_m, *, heading_maps=None, heading_rad=None, spe
     """Kinematics ``(M, Tf)`` of trajectories given as samples ``(M, Ts)`` (JAX).
 
     Args:
-      maps: (4, Tf, Ts) from :func:`kinematic_maps`.
+      maps: (4, Tf, Ts) from :func:`kinematic_maps` (any subset of its rows).
       heading_rad, speed_mps: (M, Ts) where given (heading unwrapped along each row), else None;
         ``heading_maps`` (Tf, Ts) resamples them.
       initial_heading_rad: (M,) or scalar, the heading held until the path first moves.

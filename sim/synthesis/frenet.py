@@ -156,26 +156,30 @@ def frenet_to_cartesian(path_xy, path_heading, path_curvature, step_m: float, s,
             "progress_rate_mps": A}
 
 
-def project_to_path_jax(path_xy, path_heading, step_m: float, points_xy, coarse_stride: int = 8):
-    """Frenet ``(s, d)`` of points ``(..., 2)`` on a path ``(R, 2)`` in JAX, coarse to fine.
-
-    The nearest of every ``coarse_stride``-th sample first, then the nearest sample within one stride of it:
-    ``R / stride + 2 stride`` distances per point instead of ``R``. Exact (the same nearest sample as a dense
-    search) wherever the path does not come back within a stride's length of itself, as lane references
-    (at most a few hundred metres, no loops) do not.
+def project_near_jax(path_xy, path_heading, step_m: float, points_xy, s_guess, iterations: int = 3):
+    """Frenet ``(s, d)`` of points ``(..., 2)`` on a path ``(R, 2)`` in JAX, from a guess of their arc length
+    ``s_guess`` (...): Newton steps along the tangent (move to the sample nearest the estimate, add the
+    point's offset along that sample's tangent). Each step is exact on a straight path and contracts by about
+    ``curvature x distance from the path`` on a curved one, so three steps from a guess metres off agree with
+    the nearest-sample projection of :func:`project_to_path` to millimetres near lane references. Two lookups
+    per point and step, no search over the path.
     """
     count = path_xy.shape[0]
-    coarse = jnp.asarray(path_xy)[::coarse_stride]                                     # (Rc, 2)
-    diff = points_xy[..., None, :] - coarse
-    centre = jnp.argmin((diff ** 2).sum(-1), axis=-1) * coarse_stride                  # (...)
-    offsets = jnp.arange(-coarse_stride, coarse_stride + 1)
-    window = jnp.clip(centre[..., None] + offsets, 0, count - 1)                       # (..., 2 stride + 1)
-    near = jnp.asarray(path_xy).at[window].get(mode="promise_in_bounds")               # (..., 2 stride + 1, 2)
-    nearest = jnp.take_along_axis(window, jnp.argmin(((points_xy[..., None, :] - near) ** 2).sum(-1), axis=-1)[
-        ..., None], axis=-1)[..., 0]
-    base = jnp.asarray(path_xy).at[nearest].get(mode="promise_in_bounds")
-    heading = jnp.asarray(path_heading).at[nearest].get(mode="promise_in_bounds")
-    offset = points_xy - base
-    along = offset[..., 0] * jnp.cos(heading) + offset[..., 1] * jnp.sin(heading)
-    across = -offset[..., 0] * jnp.sin(heading) + offset[..., 1] * jnp.cos(heading)
+    path_x, path_y = jnp.asarray(path_xy)[:, 0], jnp.asarray(path_xy)[:, 1]
+    heading_all = jnp.asarray(path_heading)
+    x, y = points_xy[..., 0], points_xy[..., 1]
+
+    def along_and_across(index):
+        def at(values):
+            return values.at[index].get(mode="promise_in_bounds")
+
+        cos_h, sin_h = jnp.cos(at(heading_all)), jnp.sin(at(heading_all))
+        dx, dy = x - at(path_x), y - at(path_y)
+        return dx * cos_h + dy * sin_h, -dx * sin_h + dy * cos_h
+
+    nearest = jnp.clip(jnp.round(s_guess / step_m), 0, count - 1).astype(jnp.int32)
+    for _ in range(iterations):
+        along, _ = along_and_across(nearest)
+        nearest = jnp.clip(nearest + jnp.round(along / step_m).astype(jnp.int32), 0, count - 1)
+    along, across = along_and_across(nearest)
     return nearest * step_m + along, across

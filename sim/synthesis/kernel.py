@@ -22,12 +22,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from drivemrp.sim.synthesis.frenet import frenet_to_cartesian, project_to_path_jax
+from drivemrp.sim.synthesis.frenet import frenet_to_cartesian
 from drivemrp.sim.geometry import corners_from_cos_sin
 from drivemrp.sim.synthesis.polynomials import evaluate
 from drivemrp.sim.rules.collision import check_collisions
-from drivemrp.sim.rules.collision_class import collision_verdict, corners_in_several_lanes, labelled_class_mask
-from drivemrp.sim.rules.drivable_area import check_drivable_area, distance_outside
+from drivemrp.sim.rules.collision_class import collision_verdict, footprint_in_several_lanes, labelled_class_mask
+from drivemrp.sim.rules.drivable_area import check_drivable_area
 from drivemrp.sim.rules.feasibility import Infeasible, check_feasibility
 from drivemrp.risk_labels import LABEL_NAMES, RiskLabel
 from drivemrp.sim.rules.labels import label_flags, primary_label
@@ -65,28 +65,33 @@ def _scene_trajectories(p: PreparedScenes, key, *, config: SimulatorConfig):
             "s": s[0], "d": d[0], **{f"kin.{k}": v for k, v in kin.items()}}
 
 
-def classified_collisions(p: PreparedScenes, contacts: dict, future: dict, corners, *, config: SimulatorConfig,
-                          rules: RulesConfig) -> dict:
+def several_lanes_per_step(p: PreparedScenes, s, d, heading, step_departure_m, *, config: SimulatorConfig,
+                           rules: RulesConfig):
+    """(N, F): the ego in several lanes or off the drivable area at each future step (for the collision classes),
+    from its Frenet ``s``, ``d`` and ``heading`` (N, F + 1) and the drivable rule's per-step departure (N, F)."""
+    count = p.ref_heading.shape[-1]
+    index = jnp.clip(jnp.round(s[:, 1:] / config.reference.step_m), 0, count - 1).astype(jnp.int32)
+    relative = heading[:, 1:] - jnp.asarray(p.ref_heading).at[index].get(mode="promise_in_bounds")
+    curvature = jnp.asarray(p.ref_curvature).at[index].get(mode="promise_in_bounds")
+    lanes = footprint_in_several_lanes(d[:, 1:], relative, curvature,
+                                       rear_to_center_m=p.ego_rear_to_center, length_m=p.ego_length,
+                                       width_m=p.ego_width, lane_width_m=p.lane_width)
+    return lanes | (step_departure_m > rules.drivable_tolerance_m)
+
+
+def classified_collisions(p: PreparedScenes, contacts: dict, future: dict, several_lanes, *, rules: RulesConfig) -> dict:
     """:func:`check_collisions`' contacts with their nuPlan classes and the labelled verdict (one scene).
 
     ``future``: the ego's kinematics (N, F) after t0 (``x_m``, ``y_m``, ``centre_x_m``, ``centre_y_m``,
-    ``cos_heading``, ``sin_heading``, ``speed_mps``); ``corners`` (N, F, 4, 2) its footprint then.
+    ``cos_heading``, ``sin_heading``, ``speed_mps``); ``several_lanes`` (N, F) from :func:`several_lanes_per_step`.
     """
-    x0, y0, resolution = raster_geometry(config)
-
-    def several_lanes_at(steps):  # (N, k) -> (N, k): corners in different lanes, or off the drivable area
-        at = jnp.take_along_axis(corners, steps[..., None, None], axis=1)                 # (N, k, 4, 2)
-        _, corner_d = project_to_path_jax(p.ref_xy, p.ref_heading, config.reference.step_m, at)
-        off = distance_outside(p.drivable_distance, at, origin_xy=(x0, y0), resolution_m=resolution)
-        return corners_in_several_lanes(corner_d, p.lane_width) | (off > rules.drivable_tolerance_m).any(-1)
-
     ego = {"rear_x": future["x_m"], "rear_y": future["y_m"], "x": future["centre_x_m"], "y": future["centre_y_m"],
            "cos": future["cos_heading"], "sin": future["sin_heading"], "speed_mps": future["speed_mps"],
            "half_length": p.ego_length / 2, "half_width": p.ego_width / 2}
     verdict = collision_verdict(contacts, ego, p.agent_box, p.agent_speed, p.agent_type,
                                 margin_m=rules.collision_margin_m,
                                 labelled=labelled_class_mask(rules.collision_label_classes),
-                                several_lanes_at=several_lanes_at)
+                                several_lanes_at=lambda steps: jnp.take_along_axis(several_lanes, steps, axis=1))
     kept = {k: v for k, v in contacts.items() if not k.startswith("slot_")}
     return {**kept, **verdict}
 
@@ -108,14 +113,16 @@ def _scene_rules(p: PreparedScenes, stage1: dict, *, config: SimulatorConfig, ru
                                 top_k=config.collision_top_k_agents, report_saturation=True,
                                 ego_cos_sin=(future["cos_heading"], future["sin_heading"]))
     x0, y0, resolution = raster_geometry(config)
-    collision = classified_collisions(p, contacts, future, corners[:, 1:], config=config, rules=rules)
+    drivable = check_drivable_area(p.drivable_distance, corners[:, 1:], origin_xy=(x0, y0), resolution_m=resolution,
+                                   tolerance_m=rules.drivable_tolerance_m)
+    several_lanes = several_lanes_per_step(p, s, d, heading, drivable.pop("step_departure_m"), config=config,
+                                           rules=rules)
+    collision = classified_collisions(p, contacts, future, several_lanes, rules=rules)
     longitudinal = check_longitudinal(future["accel_lon_mps2"], dt_s=dt_s,
                                       max_accel_mps2=rules.max_longitudinal_accel_mps2,
                                       min_accel_mps2=rules.min_longitudinal_accel_mps2,
                                       min_duration_s=rules.accel_min_duration_s)
     crossing = check_line_crossings(corners, s, p.bin_segments, p.bin_types, bin_m=config.map_index.line_bin_m)
-    drivable = check_drivable_area(p.drivable_distance, corners[:, 1:], origin_xy=(x0, y0), resolution_m=resolution,
-                                   tolerance_m=rules.drivable_tolerance_m)
     feasibility = check_feasibility(future, future["progress_rate_mps"],
                                     max_accel_mps2=rules.feasible_max_accel_mps2,
                                     max_jerk_mps3=rules.feasible_max_jerk_mps3,
