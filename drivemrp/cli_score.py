@@ -45,7 +45,7 @@ def _cmd_score(args) -> int:
     if len(summary.errors) > 10:
         print(f"... and {len(summary.errors) - 10} more")
     print(f"{args.out}: {len(summary.records)} scored candidate(s)"
-          + (f"; dataset for 'drivemrp predict' in {args.render}" if args.render else ""))
+          + (f"; dataset for 'drivemrp predict' in {args.render}" if args.render and summary.records else ""))
     return 0 if summary.records or not summary.errors else 1
 
 

@@ -73,8 +73,8 @@ def _reasons(sample: SynthSample, future_time_s: np.ndarray, rules) -> list[str]
                        f"at t={first_s:.1f} s")
     if drivable.departed:
         first_s = event_time_s("drivable", drivable.first_departure_step, future_time_s)
-        reasons.append(f"illegal_lane_change: leaves the drivable area by {drivable.max_departure_m:.2f} m "
-                       f"at t={first_s:.1f} s")
+        reasons.append(f"illegal_lane_change: leaves the drivable area at t={first_s:.1f} s "
+                       f"(up to {drivable.max_departure_m:.2f} m out)")
     if longitudinal.abnormal_deceleration:
         reasons.append(f"abnormal_deceleration: below {rules.min_longitudinal_accel_mps2} m/s2 for "
                        f"{longitudinal.decel_over_s:.1f} s (peak {longitudinal.peak_decel_mps2:.2f})")

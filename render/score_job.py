@@ -201,7 +201,7 @@ def score_candidates(scenes_dir: str | Path, candidates_path: str | Path | None,
     summary = ScoreSummary(records=records, errors=errors, counts=dict(Counter(r["label"] for r in records)),
                            infeasible=sum(not r["feasible"] for r in records), skipped_scenes=dict(skipped),
                            out_path=out_path)
-    if render_dir is not None:
+    if render_dir is not None and scored:
         from drivemrp.render.scored_dataset import write_scored_dataset
 
         write_scored_dataset(render_dir, scored, scenes_by_id, source, synth_config)

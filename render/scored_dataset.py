@@ -25,6 +25,8 @@ def scored_sample_id(scene_id: str, candidate_id: str) -> str:
 
 
 def _image_path(source, scene, meta) -> str | None:
+    """The scene's real camera image, if it has one on disk (else the front view is drawn without a photo,
+    as synth draws procedural scenes)."""
     if not (bool(np.asarray(scene.camera.present)) and meta.camera_image_path):
         return None
     try:
@@ -59,7 +61,7 @@ def write_scored_dataset(out_dir: str | Path, scored: list, scenes_by_id: dict, 
             task = SceneTask(scene=scene, meta=meta, split=SPLIT,
                              sample_ids=[scored_sample_id(scene_id, c.candidate_id) for c, _ in mine],
                              samples=[scores.sample(r) for _, r in mine], future_time_s=scores.future_time_s,
-                             front_view=image is not None, image_path=image)
+                             front_view=bool(np.asarray(scene.camera.present)), image_path=image)
             for result in render_scene_task(task):
                 (errors if "error" in result else samples).append(result)
     counts = Counter(s["label"] for s in samples)

@@ -89,3 +89,27 @@ def test_train_leaves_no_empty_folder_after_an_early_error(tiny_models, tmp_path
                   "--set", f"output_dir={tmp_path / 'run'}")
     assert result.returncode == 2 and "dataset folder not found" in result.stderr
     assert not (tmp_path / "run").exists()
+
+
+def test_scored_candidates_rendered_by_score_load_in_predict(tiny_models, tmp_path):
+    """The DriveMRP-Agent use: a planner's candidates scored and rendered (`score --render`), then judged by a
+    VLM (`predict`) like any test split."""
+    from drivemrp.cli import main
+    from drivemrp.sim.sources.procedural.config import ProceduralSceneConfig
+    from drivemrp.sim.sources.procedural.generation_job import generate_scene_files
+    from drivemrp.sim.scene.files import read_scene_shard
+
+    generate_scene_files(ProceduralSceneConfig(), num_scenes=2, seed=9, out_dir=tmp_path / "scenes", workers=1,
+                         progress=False)
+    metas = read_scene_shard(next((tmp_path / "scenes").glob("*.npz"))).metas
+    t = [round(0.1 * k, 1) for k in range(1, 31)]
+    plans = [{"scene_id": m.scene_id, "candidate_id": f"p{k}", "t_s": t, "x_m": [v * (4 + 2 * k) for v in t],
+              "y_m": [0.0] * 30} for m in metas for k in range(2)]
+    (tmp_path / "plans.jsonl").write_text("".join(json.dumps(p) + "\n" for p in plans))
+    assert main(["score", "--scenes", str(tmp_path / "scenes"), "--trajectories", str(tmp_path / "plans.jsonl"),
+                 "--out", str(tmp_path / "scores.jsonl"), "--render", str(tmp_path / "judge"), "--no-progress"]) == 0
+    scored = [json.loads(line) for line in (tmp_path / "scores.jsonl").read_text().splitlines()]
+    result = _predict(tiny_models["qwen2_5_vl"], tmp_path / "judge", tmp_path / "preds.jsonl")
+    assert result["total"] == len(scored) == 4
+    rendered = [json.loads(line) for line in (tmp_path / "judge" / "test.jsonl").read_text().splitlines()]
+    assert len(rendered) == 4
