@@ -33,7 +33,6 @@ categories:  # How candidates of each risk category are drawn (the intent; label
   beyond_line_m: [0.8, 2.2]  # illegal lane changes end this far past the line; [0.0, 20.0]
   lane_keep_duration_s: [2.0, 3.0]  # [0.5, 20.0]
   min_lateral_move_speed_mps: 3.0  # lane changes from slower speeds first speed up to this; [0.0, 50.0]
-  logged_stop_speed_mps: 0.3  # a logged future that stays below this speed stands still; [0.0, 5.0]
   lateral_curvature_budget_per_m: 0.15  # lateral moves are sized for path curvature under this; [0.01, 2.0]
   crawl_speed_mps: 1.0  # slower egos keep their heading in no-risk lane keeping (no steering back); [0.0, 10.0]
   no_risk_twin_share: 0.9  # no-risk candidates drawn as a twin of a risky motion (the rest: comfortable lane keeping or a comfortable lane change); [0.0, 1.0]

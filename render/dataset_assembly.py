@@ -21,11 +21,12 @@ from drivemrp.dataset_format import SPLITS, sample_folder
 from drivemrp.risk_labels import LABELS_IN_ORDER
 
 ERRORS_FILE = "errors.jsonl"
+LOGGED_VERDICTS_FILE = "logged_verdicts.jsonl"   # every scene's logged drive as the rules judge it, kept or not
 
 
 def _sum_stats(records: list[dict]) -> dict:
     total = {"scenes_used": 0, "generated": Counter(), "kept_by_rules": Counter(), "dropped": Counter(),
-             "selection_rejected": Counter(), "shortfall": Counter()}
+             "selection_rejected": Counter(), "shortfall": Counter(), "logged_future": Counter()}
     for record in records:
         for key, value in record["stats"].items():
             if key == "scenes_used":
@@ -43,6 +44,8 @@ def assemble_dataset(out_dir: Path, records: list[dict], run: dict, *, complete:
     write_split_files(out_dir, samples)
     write_llamafactory(out_dir, samples)
     atomic_write_text(out_dir / ERRORS_FILE, "".join(json.dumps(e, sort_keys=True) + "\n" for e in errors))
+    verdicts = sorted((v for r in records for v in r.get("logged_verdicts", [])), key=lambda v: v["scene_id"])
+    atomic_write_text(out_dir / LOGGED_VERDICTS_FILE, "".join(json.dumps(v, sort_keys=True) + "\n" for v in verdicts))
     config = dict(run["config"])
     config.pop("workers", None)
     if not complete:

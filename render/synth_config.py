@@ -46,6 +46,9 @@ class DatasetConfig:
     missing_camera_image: Literal["skip", "no_front_view"] = setting(
         "skip", doc="a scene whose camera image file is missing: skip it, or write samples without a front view")
     png_compression: int = setting(1, min=0, max=9, doc="PNG zlib level (1 = fast, 9 = small)")
+    logged_only: bool = setting(False, doc="a real-world risk set: each scene's logged drive itself, with the label "
+                                           "the rules give it (hard braking, pull-aways, line clips as driven); "
+                                           "label_mix does not apply, num_samples caps the total")
     write_plain_images: bool = setting(False, doc="also bev_plain.png / front_view_plain.png without the trajectory "
                                                   "(for training on numeric waypoints instead of the drawing)")
 

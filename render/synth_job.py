@@ -54,9 +54,11 @@ class _Unit:
     quota: dict
     pending: list = dataclasses.field(default_factory=list)   # AsyncResults of render tasks
     errors: list = dataclasses.field(default_factory=list)
+    logged_verdicts: list = dataclasses.field(default_factory=list)
     stats: dict = dataclasses.field(default_factory=lambda: {"scenes_used": 0, "generated": Counter(),
                                                              "kept_by_rules": Counter(), "dropped": Counter(),
-                                                             "selection_rejected": Counter()})
+                                                             "selection_rejected": Counter(),
+                                                             "logged_future": Counter()})
     done_drawing: bool = False
 
 
@@ -93,7 +95,8 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
                outstanding: deque, num_units: int, devices=None) -> None:
     """Simulate the unit's scenes batch by batch and queue their render tasks."""
     ds = config.dataset
-    remaining = dict(unit.quota)
+    # A logged-only set has one quota, the unit's total: each scene gives its logged drive, whatever its label.
+    remaining = {"logged": sum(unit.quota.values())} if ds.logged_only else dict(unit.quota)
     indices = source.unit_scene_indices(unit.index, num_units, ds.max_scenes_per_unit)
     while any(v > 0 for v in remaining.values()):
         chunk = list(islice(indices, ds.scenes_per_batch))
@@ -137,11 +140,15 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
         batch_scenes = stack_scenes(scenes)
         # The simulator's public entry point, as `drivemrp simulate` calls it (devices: --all-devices).
         batch = synthesize(batch_scenes, config.simulator, config.rules, seed=config.seed,
-                           scene_ids=[m.scene_id for m in metas], devices=devices, pad_to=ds.scenes_per_batch)
+                           scene_ids=[m.scene_id for m in metas], devices=devices, pad_to=ds.scenes_per_batch,
+                           logged_only=ds.logged_only)
         unit.stats["scenes_used"] += len(scenes)
         _add(unit.stats["generated"], batch.stats["generated"])
         _add(unit.stats["kept_by_rules"], batch.stats["kept"])
         _add(unit.stats["dropped"], batch.stats["dropped"])
+        _add(unit.stats["logged_future"], batch.stats.get("logged_future", {}))
+        # Every logged drive's verdict, kept or not (the kept ones are also samples).
+        unit.logged_verdicts.extend(v for v in batch.stats.get("logged_verdicts", []) if v is not None)
         scene_index = batch.arrays["scene_index"]
         for k, meta in enumerate(metas):
             if batch.scene_skip_reasons[k] is not None:
@@ -149,8 +156,12 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
                                     "reason": f"simulator skipped: {batch.scene_skip_reasons[k]}"})
                 continue
             rows = np.flatnonzero(scene_index == k)
-            chosen, rejected = select_scene_samples(batch.arrays, rows, remaining,
-                                                    ds.max_samples_per_scene_per_label)
+            if ds.logged_only:
+                chosen, rejected = [int(r) for r in rows[:max(remaining["logged"], 0)]], {}
+                remaining["logged"] -= len(chosen)
+            else:
+                chosen, rejected = select_scene_samples(batch.arrays, rows, remaining,
+                                                        ds.max_samples_per_scene_per_label)
             _add(unit.stats["selection_rejected"], rejected)
             if not chosen:
                 continue
@@ -183,7 +194,7 @@ def _finish_unit(out_dir: Path, unit: _Unit, fingerprint: str) -> dict:
     samples.sort(key=lambda s: s["id"])
     stats = {k: dict(sorted(v.items())) if isinstance(v, Counter) else v for k, v in unit.stats.items()}
     record = {"unit": unit.index, "fingerprint": fingerprint, "quota": unit.quota, "samples": samples,
-              "errors": errors, "stats": stats}
+              "errors": errors, "stats": stats, "logged_verdicts": unit.logged_verdicts}
     atomic_write_text(unit_path(out_dir, unit.index), json.dumps(record, sort_keys=True))
     return record
 

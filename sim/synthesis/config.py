@@ -65,8 +65,6 @@ class CategoryConfig:
     lane_keep_duration_s: tuple[float, float] = setting((2.0, 3.0), min=0.5, max=20.0, ordered=True)
     min_lateral_move_speed_mps: float = setting(3.0, min=0.0, max=50.0,
                                                 doc="lane changes from slower speeds first speed up to this")
-    logged_stop_speed_mps: float = setting(0.3, min=0.0, max=5.0,
-                                           doc="a logged future that stays below this speed stands still")
     lateral_curvature_budget_per_m: float = setting(0.15, min=0.01, max=2.0,
                                                     doc="lateral moves are sized for path curvature under this")
     crawl_speed_mps: float = setting(1.0, min=0.0, max=10.0,

@@ -229,7 +229,8 @@ def run_kernel(prepared: PreparedScenes, keys, config: SimulatorConfig, rules: R
     if devices is not None and len(devices) > 1:
         prepared, keys = _shard(prepared, keys, devices)
     out = compiled_kernel(config, rules, dt_s)(prepared, keys)
-    return {name: np.asarray(value)[:batch] for name, value in out.items()}
+    # Copies: NumPy views of device buffers are read-only, and the logged futures are written in later.
+    return {name: np.array(value[:batch]) for name, value in out.items()}
 
 
 def scene_keys(seed: int, scene_ids: list[str]) -> np.ndarray:
@@ -242,25 +243,81 @@ def scene_keys(seed: int, scene_ids: list[str]) -> np.ndarray:
 
 
 def synthesize(scenes: Scene, config: SimulatorConfig, rules: RulesConfig, *, seed: int,
-               scene_ids: list[str] | None = None, devices=None, pad_to: int | None = None) -> SynthBatch:
-    """Synthesize and auto-label risk candidates for a batch of scenes (batch shape ``(B,)``)."""
+               scene_ids: list[str] | None = None, devices=None, pad_to: int | None = None,
+               logged_only: bool = False) -> SynthBatch:
+    """Synthesize and auto-label risk candidates for a batch of scenes (batch shape ``(B,)``).
+
+    ``logged_only`` keeps only the scenes' logged drives, scored as driven, whatever their label (feasible
+    ones): a real-world risk set."""
     (batch,) = scenes.batch_shape
     scene_ids = scene_ids or [f"scene-{i}" for i in range(batch)]
     prepared = prepare_scenes(scenes, config, rules)
     time_s = np.asarray(scenes.time_s[0])
     dt_s = float(time_s[1] - time_s[0])
     out = run_kernel(prepared, scene_keys(seed, scene_ids), config, rules, dt_s, devices, pad_to)
-    return collect(out, prepared, scene_ids, time_s[scenes.current_index + 1:])
+    verdicts = score_logged_futures(scenes, prepared, out, config, rules, scene_ids)
+    batch = collect(out, prepared, scene_ids, time_s[scenes.current_index + 1:], logged_only=logged_only)
+    batch.stats["logged_future"] = _logged_counts(verdicts)
+    batch.stats["logged_verdicts"] = verdicts
+    return batch
+
+
+def score_logged_futures(scenes: Scene, prepared: PreparedScenes, out: dict[str, np.ndarray], config: SimulatorConfig,
+                         rules: RulesConfig, scene_ids: list[str]) -> list[dict | None]:
+    """Put each scene's logged future, scored exactly as driven (:mod:`drivemrp.sim.scoring`: its poses and
+    headings, no refit), in its first candidate slot of ``out`` (B, 5K, ...); ``collect`` keeps it where it is
+    no risk and feasible, like any candidate. Returns each scene's verdict (None: no whole logged future)."""
+    from drivemrp.sim.scoring.api import GivenTrajectories, score_trajectories
+
+    logged = np.asarray(prepared.logged_ok)
+    if not logged.any():
+        return [None] * len(logged)
+    ego = scenes.ego
+    future_t = np.asarray(scenes.time_s[0], np.float64)[scenes.current_index + 1:]
+    given = GivenTrajectories(time_s=future_t, x_m=np.nan_to_num(np.asarray(ego.future_x_m, np.float64))[:, None],
+                              y_m=np.nan_to_num(np.asarray(ego.future_y_m, np.float64))[:, None],
+                              heading_rad=np.unwrap(np.nan_to_num(np.asarray(ego.future_heading_rad, np.float64)),
+                                                    axis=-1)[:, None])
+    # A scene without a whole log is scored on zeros (a car at rest) and ignored below.
+    given = dataclasses.replace(given, x_m=np.where(logged[:, None, None], given.x_m, 0.0),
+                                y_m=np.where(logged[:, None, None], given.y_m, 0.0),
+                                heading_rad=np.where(logged[:, None, None], given.heading_rad, 0.0))
+    scores = score_trajectories(scenes, given, rules=rules, config=config, scene_ids=scene_ids, prepared=prepared)
+    verdicts: list[dict | None] = []
+    for b, has_log in enumerate(logged):
+        if not has_log:
+            verdicts.append(None)
+            continue
+        for name, column in scores.arrays.items():
+            if name in out and name not in ("intent", "target_ok", "target_agent", "target_time_s", "logged_future"):
+                out[name][b, 0] = column[b]
+        flags = [LABEL_NAMES[label] for label in RiskLabel if label and scores.arrays["flags"][b, label]]
+        verdicts.append({"scene_id": scene_ids[b], "label": LABEL_NAMES[RiskLabel(int(scores.arrays["label"][b]))],
+                         "flags": flags, "feasible": bool(scores.arrays["feasible"][b]),
+                         "infeasible": scores.infeasible_reasons(b, rules)})
+    return verdicts
+
+
+def _logged_counts(verdicts: list[dict | None]) -> dict:
+    """How the scenes' logged futures fared: scored, feasible, by label (kept = no risk and feasible)."""
+    scored = [v for v in verdicts if v is not None]
+    counts = Counter(f"label {v['label']}" for v in scored if v["feasible"])
+    counts.update(scored=len(scored), infeasible=sum(not v["feasible"] for v in scored),
+                  kept=sum(v["feasible"] and v["label"] == "no_risk" for v in scored))
+    return dict(counts)
 
 
 def collect(out: dict[str, np.ndarray], prepared: PreparedScenes, scene_ids: list[str],
-            future_time_s: np.ndarray) -> SynthBatch:
-    """Keep the samples whose intent is their primary label and that are feasible; count the rest."""
+            future_time_s: np.ndarray, *, logged_only: bool = False) -> SynthBatch:
+    """Keep the samples whose intent is their primary label and that are feasible (with ``logged_only``: the
+    feasible logged drives, any label); count the rest."""
     batch, candidates = out["intent"].shape
     scene_index = np.repeat(np.arange(batch), candidates).reshape(batch, candidates)
     candidate_index = np.tile(np.arange(candidates), (batch, 1))
     scene_ok = np.asarray(prepared.ok)[:, None]
     keep = out["target_ok"] & out["feasible"] & (out["label"] == out["intent"]) & scene_ok
+    if logged_only:
+        keep = out["logged_future"] & out["feasible"] & scene_ok
     stats: dict = {"scenes": batch, "scenes_skipped": {}, "generated": Counter(), "kept": Counter(),
                    "dropped": Counter()}
     for reason in SkipReason:

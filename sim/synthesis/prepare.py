@@ -16,7 +16,6 @@ import numpy as np
 
 from drivemrp.errors import SceneValidationError
 from drivemrp.sim.synthesis.frenet import build_reference_path, project_to_path
-from drivemrp.sim.synthesis.logged_future import fit_logged_future, stop_time_s
 from drivemrp.sim.synthesis.reference_line import lane_with_neighbours, smooth_polyline
 from drivemrp.sim.rules.lane_crossing import bin_segment_table
 from drivemrp.sim.rules.config import RulesConfig
@@ -67,9 +66,6 @@ class PreparedScenes:
     illegal_line_type: Any    # (B, 2)
     drivable_distance: Any    # (B, HR, WR) metres outside the drivable area (0 inside)
     logged_ok: Any            # (B,) bool: the ego's logged future is valid over the whole horizon
-    logged_s: Any             # (B, 3) coefficients c3, c4, c5 of s(t) fitted to it (c0..c2: the t0 state)
-    logged_d: Any             # (B, 3) the same for d(t)
-    logged_duration: Any      # (B,) both hold after this time (its stop, else the horizon)
 
 
 LINE_TYPE_NAMES = {t.name.lower(): t for t in LineType}
@@ -225,16 +221,8 @@ def _prepare_one(scene: Scene, config: SimulatorConfig, illegal: np.ndarray) -> 
     centres = np.stack([agents.x_m[:, current + 1:], agents.y_m[:, current + 1:]], -1)
     agent_s, agent_d = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, np.nan_to_num(centres))
     out["agent_sd"] = np.stack([agent_s, agent_d], -1)
-    if future_valid.size >= 3 and future_valid.all():
-        # The logged future as the first no_risk candidate: see logged_future.py.
-        x, y = np.asarray(ego.future_x_m, np.float64), np.asarray(ego.future_y_m, np.float64)
-        logged_s, logged_d = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, np.stack([x, y], -1))
-        t = np.asarray(scene.time_s, np.float64)[scene.current_index + 1:]
-        stop = stop_time_s(t, x, y, config.categories.logged_stop_speed_mps)
-        out["logged_s"], out["logged_d"], out["logged_duration"] = fit_logged_future(
-            t, logged_s, logged_d, s0=out["ego_s0"], s_dot0=out["ego_s_dot0"], s_ddot0=out["ego_s_ddot0"],
-            d0=out["ego_d0"], d_dot0=out["ego_d_dot0"], stop_s=stop)
-        out["logged_ok"] = True
+    # The logged future, scored exactly as driven in synthesize() (sim/scoring), needs the whole horizon.
+    out["logged_ok"] = bool(future_valid.size >= 3 and future_valid.all())
     return out
 
 
@@ -263,8 +251,7 @@ def prepare_scenes(scenes: Scene, config: SimulatorConfig, rules: RulesConfig) -
         "illegal_line_d": np.full((B, 2), np.nan, np.float32), "illegal_line_type": np.zeros((B, 2), np.int32),
         "drivable_distance": np.zeros((B, HR, WR), np.float32),
         "agent_sd": np.zeros((B, A, F, 2), np.float32),
-        "logged_ok": np.zeros(B, bool), "logged_s": np.zeros((B, 3), np.float32),
-        "logged_d": np.zeros((B, 3), np.float32), "logged_duration": np.ones(B, np.float32),
+        "logged_ok": np.zeros(B, bool),
     }
     for b in range(B):
         scene = index_scene(scenes, b)

@@ -47,11 +47,12 @@ def _merge(batches: list[SynthBatch]) -> SynthBatch:
 
 def _add_stats(all_stats: list[dict]) -> dict:
     total: dict = {"scenes": 0, "scenes_skipped": Counter(), "generated": Counter(), "kept": Counter(),
-                   "dropped": Counter()}
+                   "dropped": Counter(), "logged_future": Counter(), "logged_verdicts": []}
     for stats in all_stats:
         total["scenes"] += stats["scenes"]
-        for key in ("scenes_skipped", "generated", "kept", "dropped"):
-            total[key].update(stats[key])
+        for key in ("scenes_skipped", "generated", "kept", "dropped", "logged_future"):
+            total[key].update(stats.get(key, {}))
+        total["logged_verdicts"].extend(stats.get("logged_verdicts", []))
     return {k: dict(v) if isinstance(v, Counter) else v for k, v in total.items()}
 
 

@@ -11,7 +11,8 @@ from the rules. Draws are seeded by the scene's key.
   ego's speed; at a crawl or when stopping the ego keeps its heading, and a
   stop holds once at rest); and, where the scene
   carries the ego's logged future (real logs), that future as the first
-  candidate (a quintic per axis from the t0 state, fitted to the logged samples).
+  candidate: scored exactly as driven (``sim/scoring``, no refit), its verdict
+  recorded per scene.
   A share (``no_risk_twin_share``) are **contrast twins** of the risky motions,
   so that the ego's motion alone cannot tell the label: a lane change across a
   *dashed* line with the illegal one's lateral profile (past the line by
@@ -138,8 +139,6 @@ def _no_risk(e: _Start) -> dict:
     hold = slope * s_coeffs + jnp.zeros(6).at[0].set(1.0) * (d0 - slope * s0)
     d_coeffs = jnp.where(crawl[:, None], hold, d_coeffs)
     d_duration = jnp.where(crawl, s_duration, d_duration)
-    # The logged future (where the source has one) takes the first slot: per axis a quintic from the t0
-    # state whose higher coefficients scene_prep fitted to the log (logged_future.py). The rules decide.
     # A share are contrast twins of the risky motions (a twin that has no target falls back to the comfortable one).
     twins = _twins(e)
     twin = (e.draw["twin"] < config.no_risk_twin_share) & twins["target_ok"]
@@ -147,13 +146,10 @@ def _no_risk(e: _Start) -> dict:
     s_duration = jnp.where(twin, twins["s_duration"], s_duration)
     d_coeffs = jnp.where(twin[:, None], twins["d_coeffs"], d_coeffs)
     d_duration = jnp.where(twin, twins["d_duration"], d_duration)
+    # The logged future (where the source has one) takes the first slot: the kernel draws an ordinary
+    # candidate there, which synthesize() replaces by the log scored exactly as driven (sim/scoring).
     logged = (jnp.arange(e.shape[0]) == 0) & p.logged_ok
-    logged_s = jnp.concatenate([jnp.stack([s0, v0, a0 / 2]), p.logged_s])
-    logged_d = jnp.concatenate([jnp.stack([d0, d_dot0, jnp.zeros_like(d0)]), p.logged_d])
-    return {"s_coeffs": jnp.where(logged[:, None], logged_s, s_coeffs),
-            "s_duration": jnp.where(logged, p.logged_duration, s_duration),
-            "d_coeffs": jnp.where(logged[:, None], logged_d, d_coeffs),
-            "d_duration": jnp.where(logged, p.logged_duration, d_duration),
+    return {"s_coeffs": s_coeffs, "s_duration": s_duration, "d_coeffs": d_coeffs, "d_duration": d_duration,
             "target_ok": jnp.ones(e.shape, bool), "logged_future": logged}
 
 

@@ -118,12 +118,14 @@ def test_synthesis_runs_on_forecasting_scenes_with_the_logged_future(scenario):
     logged = batch.arrays["logged_future"]
     assert logged.sum() >= len(scenes) // 2, batch.stats    # the driver's own future, kept as no risk
     assert (batch.arrays["label"][logged] == 0).all()
-    # The kept logged candidates follow the logged drive, not only its end point.
+    # The kept logged candidates are the logged drive as driven: every pose (no refit).
     for row in np.flatnonzero(logged):
         scene = scenes[batch.arrays["scene_index"][row]]
         error = np.hypot(batch.arrays["trajectory.x_m"][row] - np.asarray(scene.ego.future_x_m),
                          batch.arrays["trajectory.y_m"][row] - np.asarray(scene.ego.future_y_m))
-        assert error.max() < 0.25
+        assert error.max() < 1e-3
+    verdicts = [v for v in batch.stats["logged_verdicts"] if v is not None]
+    assert len(verdicts) == len(scenes) and sum(v["feasible"] for v in verdicts) == len(verdicts)
 
 
 def test_bad_scenarios_are_named(tmp_path):

@@ -238,7 +238,7 @@ def test_logged_future_is_stored_and_becomes_the_first_no_risk_candidate(exporte
     from drivemrp.sim.rules.config import RulesConfig
     from drivemrp.sim.scene.model import stack_scenes
     from drivemrp.sim.synthesis.prepare import prepare_scenes
-    from drivemrp.sim.synthesis.kernel import run_kernel, scene_keys
+    from drivemrp.sim.synthesis.kernel import synthesize
     from drivemrp.sim.synthesis.config import CategoryConfig, SimulatorConfig
 
     _, _, shard = exported
@@ -252,13 +252,17 @@ def test_logged_future_is_stored_and_becomes_the_first_no_risk_candidate(exporte
     rules = RulesConfig()
     prepared = prepare_scenes(stack_scenes([scene]), config, rules)
     assert bool(prepared.logged_ok[0])
-    out = run_kernel(prepared, scene_keys(0, [meta.scene_id]), config, rules, 0.1)
-    assert out["logged_future"][0].tolist() == [True] + [False] * 19   # the first no_risk slot only
-    # The quintic reaches the logged end state: 30 m ahead after 3 s, still at 10 m/s, in the lane.
-    assert out["trajectory.x_m"][0, 0, -1] == pytest.approx(30.0, abs=0.05)
-    assert out["trajectory.speed_mps"][0, 0, -1] == pytest.approx(fx.EGO_SPEED, abs=0.05)
-    assert abs(out["trajectory.y_m"][0, 0, -1]) < 0.05
-    assert out["label"][0, 0] == 0                                # the logged drive here is safe: no risk
+    batch = synthesize(stack_scenes([scene]), config, rules, seed=0, scene_ids=[meta.scene_id])
+    rows = np.flatnonzero(batch.arrays["logged_future"])
+    assert len(rows) == 1 and batch.arrays["candidate_index"][rows[0]] == 0   # the first no_risk slot only
+    row = rows[0]
+    # The drive exactly as logged (no refit): every pose, 10 m/s, in the lane, no risk.
+    np.testing.assert_allclose(batch.arrays["trajectory.x_m"][row], np.asarray(ego.future_x_m), atol=1e-4)
+    assert batch.arrays["trajectory.speed_mps"][row][5:-5] == pytest.approx(fx.EGO_SPEED, abs=0.05)
+    assert batch.arrays["label"][row] == 0
+    assert batch.stats["logged_verdicts"] == [{"scene_id": meta.scene_id, "label": "no_risk", "flags": [],
+                                               "feasible": True, "infeasible": []}]
+    assert batch.stats["logged_future"] == {"scored": 1, "kept": 1, "infeasible": 0, "label no_risk": 1}
 
 
 def test_version_1_scene_files_still_read_with_no_logged_future(exported, tmp_path):

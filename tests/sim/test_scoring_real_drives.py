@@ -91,3 +91,22 @@ def test_real_acceleration_flags_are_what_the_raw_pose_stream_shows(logged_score
             assert record["labels"][flag] == raw, (scene, flag, round(float(peak), 2))
             checked += 1
     assert checked >= 40
+
+
+def test_the_reader_t0_acceleration_matches_the_raw_stream(logged_scores):
+    """The exporter's t0 acceleration (a local fit, not a +-0.05 s second difference, which was off by 2 m/s2
+    on average and up to 10) within 0.5 m/s2 of the raw stream's at every anchor."""
+    from drivemrp.sim.scene.files import list_scene_files, read_scene_shard
+
+    _, _, root = logged_scores
+    errors = []
+    for path in list_scene_files(root / "scenes"):
+        shard = read_scene_shard(path)
+        for index, meta in enumerate(shard.metas):
+            folder = next((f for f in POSE_LOGS if f.split("_")[-1] in meta.scene_id), None)
+            if folder is None:
+                continue
+            scene, _ = shard.scene(index)
+            times, accel = _raw_longitudinal_accel(folder, int(meta.scene_id.rsplit("-", 1)[-1]))
+            errors.append(abs(float(scene.ego.ax_mps2[-1]) - float(np.interp(0.0, times, accel))))
+    assert len(errors) >= 30 and max(errors) < 0.5, (len(errors), max(errors))

@@ -9,8 +9,11 @@ optionally ``calibration/`` (camera intrinsics with radial distortion, sensor
 poses in the ego frame). The ego frame is AV2's: origin at the rear axle on
 the ground, x forward, y left, as in the scene format.
 
-AV2 stores no velocities: the ego's come from central differences of its
-dense pose stream (+-0.05 s), agents' from differences of their positions on
+AV2 stores no velocities: the ego's velocity and acceleration come from a
+local quadratic fit to its dense pose stream (about 200 Hz) over
++-``EGO_FIT_HALF_WINDOW_S`` (a second difference over +-0.05 s turns the
+stream's centimetre jitter into metres per second squared: off by 2 m/s2 on
+average, up to 10), agents' from differences of their positions on
 the 0.1 s grid (one-sided at the ends of a track, invalid where a track has
 a single step). Lane marks (av2-api's ``LaneMarkType`` spelling): SOLID_* -> solid,
 DASHED_* and DOUBLE_DASH_* -> dashed, DOUBLE_SOLID_* -> double solid, SOLID_DASH_* / DASH_SOLID_* -> solid
@@ -40,6 +43,9 @@ CATEGORY_TYPES = {**{c: AgentType.VEHICLE for c in VEHICLES}, **{c: AgentType.PE
 EGO_CATEGORY = "EGO_VEHICLE"
 # The AV2 ego (a Ford Fusion hybrid, annotations_with_ego): 4.877 x 2.0 m; the box centre sits ahead of the axle.
 AV2_EGO = {"length_m": 4.877, "width_m": 2.0, "rear_axle_to_center_m": 1.422}
+
+
+EGO_FIT_HALF_WINDOW_S = 0.25   # the ego's velocity / acceleration fit window, each side
 
 
 def lane_mark_type(mark: str) -> LineType:
@@ -200,6 +206,21 @@ class Av2Log:
         return np.interp(t, times, self.poses["tx_m"]), np.interp(t, times, self.poses["ty_m"]), np.interp(t, times,
                                                                                                             yaw)
 
+    def _ego_derivatives(self, t_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """City-frame velocity and acceleration ``(T, 2)`` at ``t_ns`` from a quadratic fitted (least squares) to
+        the raw poses within +-EGO_FIT_HALF_WINDOW_S; where fewer than 5 poses fall inside, the nearest 5."""
+        times = self.poses["timestamp_ns"].astype(np.float64)
+        xy = np.stack([self.poses["tx_m"], self.poses["ty_m"]], -1).astype(np.float64)
+        velocity, accel = np.zeros((len(t_ns), 2)), np.zeros((len(t_ns), 2))
+        for k, t in enumerate(np.asarray(t_ns, np.float64)):
+            near = np.flatnonzero(np.abs(times - t) <= EGO_FIT_HALF_WINDOW_S * 1e9)
+            if len(near) < 5:
+                near = np.argsort(np.abs(times - t))[:5]
+            dt = (times[near] - t) / 1e9
+            coefficients = np.polynomial.polynomial.polyfit(dt, xy[near], 2)          # (3, 2): c0, c1, c2
+            velocity[k], accel[k] = coefficients[1], 2 * coefficients[2]
+        return velocity, accel
+
     def anchors(self, limits: SceneLimits, every_s: float) -> list[int]:
         first = self.sweeps[0] + limits.num_history_steps * limits.dt_s * 1e9 - 25e6
         last = self.sweeps[-1] - limits.num_future_steps * limits.dt_s * 1e9 + 25e6
@@ -230,11 +251,8 @@ class Av2Log:
         position = transform_points(np.stack([x[hist], y[hist]], -1), origin, yaw0)
         flat["ego.x_m"][:], flat["ego.y_m"][:] = position[:, 0], position[:, 1]
         flat["ego.heading_rad"][:] = wrap_angle(yaw[hist] - yaw0)
-        h = 0.05e9  # central differences of the dense pose stream, in the t0 frame
-        xp, yp, _ = self._pose_at(grid_t[hist] + h)
-        xm, ym, _ = self._pose_at(grid_t[hist] - h)
-        velocity = rotate_vectors(np.stack([xp - xm, yp - ym], -1) / 0.1, -yaw0)
-        accel = rotate_vectors(np.stack([xp - 2 * x[hist] + xm, yp - 2 * y[hist] + ym], -1) / 0.05 ** 2, -yaw0)
+        velocity, accel = self._ego_derivatives(grid_t[hist])
+        velocity, accel = rotate_vectors(velocity, -yaw0), rotate_vectors(accel, -yaw0)   # into the t0 frame
         flat["ego.vx_mps"][:], flat["ego.vy_mps"][:] = velocity[:, 0], velocity[:, 1]
         flat["ego.ax_mps2"][:], flat["ego.ay_mps2"][:] = accel[:, 0], accel[:, 1]
         flat["ego.valid"][:] = step_valid[hist]
