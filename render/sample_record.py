@@ -100,6 +100,8 @@ def sample_record(sample_id: str, sample: SynthSample, scene: Scene, meta: Scene
     rule_values["collision"]["collision_agent"] = _agent(scene, sample.collision.collision_agent)
     rule_values["collision"]["contact_class"] = (COLLISION_CLASS_NAMES[CollisionClass(sample.collision.collision_class)]
                                                  if sample.collision.any_contact else None)
+    rule_values["collision"]["closest_time_s"] = event_time_s("collision", sample.collision.closest_step,
+                                                               future_time_s)
     rule_values["collision"]["first_collision_time_s"] = event_time_s(
         "collision", sample.collision.first_collision_step, future_time_s)
     rule_values["line"]["first_cross_time_s"] = event_time_s("line", sample.line.first_cross_step, future_time_s)

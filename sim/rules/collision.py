@@ -38,6 +38,7 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
       ego_valid: (N, F) bool, the steps to check (a given trajectory shorter than the horizon holds its last
         pose on the rest, which keeps the pre-filter's bound valid); None: every step.
     Returns dict of (N, ,): collision (bool, any contact), min_distance_m, closest_agent (index, -1 none),
+      closest_step (when the closest approach happens, -1 none),
       first_collision_step (-1 none), collision_agent (index, -1 none) and, with ``report_saturation``,
       prefilter_saturated (candidates whose verdict the pre-filter cannot vouch for); and of (N, k), per
       exactly checked agent: slot_agent (index) and slot_first_step (its first contact, -1 none), from which
@@ -96,11 +97,15 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
     per_agent_min = exact.min(-1)                                                           # (N, k)
     best = jnp.argmin(per_agent_min, axis=-1)
     min_distance = per_agent_min.min(-1)
+    # When the closest approach happens: the first step at which the closest agent is at that distance.
+    closest_row = jnp.take_along_axis(exact, best[:, None, None], axis=1)[:, 0]             # (N, F)
+    closest_step = jnp.where(closest_row <= min_distance[:, None], steps, num_steps).min(-1)
     first_step = jnp.where(any_hit, first_step, -1)
     collision_agent = jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, 0], -1)
     has_agent = min_distance < _FAR_M
     out = {"collision": any_hit,
            "min_distance_m": jnp.where(has_agent, min_distance, jnp.inf),
+           "closest_step": jnp.where(has_agent, closest_step, -1),
            "closest_agent": jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 0], -1),
            "first_collision_step": first_step,
            "collision_agent": collision_agent,

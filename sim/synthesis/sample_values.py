@@ -28,6 +28,7 @@ class CollisionValues:
     ego_multi_lane: bool             # the ego in several lanes or off the drivable area at that contact
     min_distance_m: float            # closest ego footprint -> agent box distance over the horizon
     closest_agent: int               # agent slot, -1 none
+    closest_step: int                # future-pose index of the closest approach, -1 none
     closest_track_id: int
     collision_agent: int             # agent slot of the reported contact, -1 none
     collision_track_id: int

@@ -145,6 +145,11 @@ def summary_lines(stats: dict) -> list[str]:
     dropped = sorted(stats.get("dropped", {}).items(), key=lambda kv: -kv[1])[:8]
     if dropped:
         lines.append("most dropped: " + "; ".join(f"{k} {v}" for k, v in dropped))
+    logged = stats.get("logged_future") or {}
+    if logged.get("scored"):
+        labels = ", ".join(f"{k.removeprefix('label ')} {v}" for k, v in sorted(logged.items()) if k.startswith("label "))
+        lines.append(f"logged drives scored as driven: {logged['scored']} ({labels}; {logged.get('infeasible', 0)} "
+                     f"infeasible); kept as no-risk samples: {logged.get('kept', 0)}")
     return lines
 
 

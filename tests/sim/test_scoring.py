@@ -63,13 +63,15 @@ def _shapely_recheck(scene, x, y, heading, rules):
     corners = box_corners(x + r2c * np.cos(heading), y + r2c * np.sin(heading), heading, length, width)  # (F, 4, 2)
     ego = shapely.polygons(corners)
     t0, agents = scene.current_index, scene.agents
-    min_distance = np.inf
+    min_distance, closest_step = np.inf, -1
     for step in range(len(x)):
         rows = np.flatnonzero(np.asarray(agents.valid[:, t0 + 1 + step]))
         if len(rows):
             boxes = box_corners(agents.x_m[rows, t0 + 1 + step], agents.y_m[rows, t0 + 1 + step],
                                 agents.heading_rad[rows, t0 + 1 + step], agents.length_m[rows], agents.width_m[rows])
-            min_distance = min(min_distance, float(shapely.distance(ego[step], shapely.polygons(boxes)).min()))
+            distance = float(shapely.distance(ego[step], shapely.polygons(boxes)).min())
+            if distance < min_distance - 1e-4:
+                min_distance, closest_step = distance, step
     road = scene.road_map
     keep = np.asarray(road.line_valid) & np.isin(np.asarray(road.line_type),
                                                  [LineType.SOLID, LineType.DOUBLE_SOLID, LineType.ROAD_EDGE])
@@ -81,7 +83,7 @@ def _shapely_recheck(scene, x, y, heading, rules):
     area = shapely.difference(shapely.union_all([shapely.Polygon(r) for r in outer]),
                               shapely.union_all([shapely.Polygon(r) for r in holes]))
     departure = float(shapely.distance(area, shapely.points(corners.reshape(-1, 2))).max())
-    return min_distance, crossed, departure
+    return min_distance, closest_step, crossed, departure
 
 
 def test_given_paths_match_a_shapely_recheck(synthesized):
@@ -95,19 +97,22 @@ def test_given_paths_match_a_shapely_recheck(synthesized):
     scoring = ScoringConfig(top_k_agents=64)   # every agent exactly: the minimum distance is then exact
     scores = score_trajectories(scenes, given, config=CONFIG, scoring=scoring)
     a = scores.arrays
-    checked_lines = 0
+    checked_lines, near_ties = 0, 0
     for row in range(len(scores)):
         b, n = divmod(row, PER_SCENE)
         scene = index_scene(scenes, b)
-        min_distance, crossed, departure = _shapely_recheck(scene, given.x_m[b, n], given.y_m[b, n],
-                                                            given.heading_rad[b, n], RULES)
+        min_distance, closest_step, crossed, departure = _shapely_recheck(scene, given.x_m[b, n], given.y_m[b, n],
+                                                                          given.heading_rad[b, n], RULES)
         assert a["collision.min_distance_m"][row] == pytest.approx(min_distance, abs=1e-3), row
+        if min_distance > 0:   # in contact the distance is 0 at several steps: no single closest one
+            near_ties += int(a["collision.closest_step"][row] != closest_step)
         assert bool(a["line.crossed"][row]) == crossed, row
         checked_lines += crossed
         assert a["drivable.max_departure_m"][row] == pytest.approx(departure, abs=0.15), row
         # The given poses are kept exactly (the spline passes through them).
         np.testing.assert_allclose(a["trajectory.x_m"][row], given.x_m[b, n], atol=1e-4)
     assert checked_lines >= 10
+    assert near_ties <= 0.02 * len(scores)   # float32 near-ties between two steps only
 
 
 def _single_scene(procedural_scenes):

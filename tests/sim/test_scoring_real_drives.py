@@ -110,3 +110,58 @@ def test_the_reader_t0_acceleration_matches_the_raw_stream(logged_scores):
             times, accel = _raw_longitudinal_accel(folder, int(meta.scene_id.rsplit("-", 1)[-1]))
             errors.append(abs(float(scene.ego.ax_mps2[-1]) - float(np.interp(0.0, times, accel))))
     assert len(errors) >= 30 and max(errors) < 0.5, (len(errors), max(errors))
+
+
+def test_a_logged_only_dataset_holds_the_real_drives_with_their_labels(logged_scores, tmp_path):
+    """`synth --set dataset.logged_only=true`: the zero-shot real-world set, one sample per logged drive,
+    labelled as `score --logged` labels it."""
+    from drivemrp.config import load_config
+    from drivemrp.render.scene_sources import FolderSource
+    from drivemrp.render.synth_config import SynthConfig
+    from drivemrp.render.synth_job import run_synth
+
+    _, records, root = logged_scores
+    config = load_config(SynthConfig, None, ["dataset.logged_only=true", "dataset.num_samples=1000", "workers=2",
+                                             "simulator.categories.candidates_per_category=2"])
+    run_synth(config, tmp_path / "real", FolderSource(root / "scenes"), progress=False)
+    samples = {}
+    for split in ("train", "val", "test"):
+        for line in (tmp_path / "real" / f"{split}.jsonl").read_text().splitlines():
+            row = json.loads(line)
+            samples[row["id"].split("--")[0]] = row["label"]
+    assert samples == {r["scene_id"]: r["label"] for r in records}
+    assert set(samples.values()) >= {"no_risk", "abnormal_acceleration", "illegal_lane_change"}
+    verdicts = (tmp_path / "real" / "logged_verdicts.jsonl").read_text().splitlines()
+    assert len(verdicts) == len(records)
+
+
+def test_logged_drives_given_in_the_city_frame_score_the_same(logged_scores, tmp_path):
+    """The logged futures written in AV2's city frame (with each scene's ego_pose_global) and scored with
+    --frame global: the same verdicts as scoring them in the ego frame."""
+    from drivemrp.render.score_job import score_candidates
+    from drivemrp.sim.scene.files import list_scene_files, read_scene_shard
+
+    _, records, root = logged_scores
+    lines = []
+    for path in list_scene_files(root / "scenes"):
+        shard = read_scene_shard(path)
+        for index, meta in enumerate(shard.metas):
+            scene, _ = shard.scene(index)
+            pose = meta.attributes["ego_pose_global"]
+            c, s = np.cos(pose["heading_rad"]), np.sin(pose["heading_rad"])
+            x, y = np.asarray(scene.ego.future_x_m, np.float64), np.asarray(scene.ego.future_y_m, np.float64)
+            t = np.asarray(scene.time_s, np.float64)[scene.current_index + 1:]
+            lines.append(json.dumps({"scene_id": meta.scene_id, "candidate_id": "logged", "t_s": t.round(3).tolist(),
+                                     "x_m": (pose["x_m"] + c * x - s * y).tolist(),
+                                     "y_m": (pose["y_m"] + s * x + c * y).tolist(),
+                                     "heading_rad": (np.asarray(scene.ego.future_heading_rad, np.float64)
+                                                     + pose["heading_rad"]).tolist()}))
+    (tmp_path / "city.jsonl").write_text("\n".join(lines) + "\n")
+    summary = score_candidates(root / "scenes", tmp_path / "city.jsonl", tmp_path / "out.jsonl", frame="global",
+                               progress=False)
+    assert not summary.errors
+    assert {r["scene_id"]: r["label"] for r in summary.records} == {r["scene_id"]: r["label"] for r in records}
+    by_id = {r["scene_id"]: r for r in records}
+    for record in summary.records:
+        assert record["rules"]["collision"]["min_distance_m"] == pytest.approx(
+            by_id[record["scene_id"]]["rules"]["collision"]["min_distance_m"], abs=0.01)

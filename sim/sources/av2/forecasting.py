@@ -23,7 +23,7 @@ import numpy as np
 
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.agent_slots import assign_agent_slots
-from drivemrp.sim.sources.locations import location_name
+from drivemrp.sim.sources.locations import global_pose, location_name
 from drivemrp.sim.sources.av2.log_reader import AV2_EGO, read_columns
 from drivemrp.sim.geometry import rotate_vectors, transform_points, wrap_angle
 from drivemrp.sim.scene.model import AgentType, SceneLimits, SceneMeta, empty_scene
@@ -152,7 +152,7 @@ class Av2ForecastScenario:
                          scene_token=str(anchor), timestamp_us=int(self.start_ns / 1000 + anchor * STEP_S * 1e6),
                          location=location_name(self.city), scenario_type="unknown", camera_image_path=None,
                          attributes={"road_type": f"{road} in {self.city or 'an AV2 city'}", "track_uuids": tracks,
-                                     **facts})
+                                     "ego_pose_global": global_pose(origin, yaw0, "av2 city frame"), **facts})
         return flat, meta
 
     def _ego_acceleration(self, steps: np.ndarray, yaw0: float) -> np.ndarray:
