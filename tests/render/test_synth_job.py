@@ -131,6 +131,7 @@ def _synth_command(out: Path) -> list[str]:
     return args
 
 
+@pytest.mark.slow   # a minute or so on the 2-core machine: the slow job (scripts/test.sh --slow)
 def test_sigkill_at_random_moments_then_resume_gives_the_same_files(reference, tmp_path):
     out, _ = reference
     target = tmp_path / "killed"

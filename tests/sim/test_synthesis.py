@@ -193,6 +193,7 @@ def test_a_scene_does_not_depend_on_its_batch(synthesized):
     np.testing.assert_array_equal(alone.arrays["trajectory.x_m"], batch.arrays["trajectory.x_m"][mine])
 
 
+@pytest.mark.slow   # a minute or so on the 2-core machine: the slow job (scripts/test.sh --slow)
 def test_jit_and_eager_give_the_same_answers(procedural_scenes):
     from drivemrp.sim.synthesis.prepare import prepare_scenes
     from drivemrp.sim.synthesis.kernel import _scene_kernel, compiled_kernel, scene_keys
@@ -210,6 +211,7 @@ def test_jit_and_eager_give_the_same_answers(procedural_scenes):
                                    err_msg=key)
 
 
+@pytest.mark.slow   # a minute or so on the 2-core machine: the slow job (scripts/test.sh --slow)
 def test_sharded_over_two_host_devices_gives_the_same_answers(tmp_path):
     script = """
 import numpy as np, jax
