@@ -73,7 +73,7 @@ def _score_scene(p: PreparedScenes, given: dict, *, scored_steps: int, config: S
     # Frenet s, d of the rear axle (line bins, lanes): from the ego's s at t0 plus the distance driven.
     travelled = jnp.concatenate([jnp.zeros_like(traj["x_m"][:, :1]), jnp.cumsum(
         jnp.hypot(jnp.diff(traj["x_m"], axis=1), jnp.diff(traj["y_m"], axis=1)), axis=1)], axis=1)
-    s, d = project_near_jax(p.ref_xy, p.ref_heading, config.reference.step_m,
+    s, d = project_near_jax(p.ref_xy, p.ref_heading, p.ref_curvature, config.reference.step_m,
                             jnp.stack([traj["x_m"], traj["y_m"]], -1), p.ego_s0 + travelled)  # (N, F + 1)
     x0, y0, resolution = raster_geometry(config)
     drivable = check_drivable_area(p.drivable_distance, corners[:, 1:], origin_xy=(x0, y0), resolution_m=resolution,

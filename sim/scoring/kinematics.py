@@ -99,12 +99,15 @@ def path_heading(vx, vy, speed, *, initial_rad, standstill_speed_mps: float):
     moving = speed > standstill_speed_mps
     travel = jnp.arctan2(vy, vx)
     initial = jnp.broadcast_to(jnp.asarray(initial_rad, vx.dtype), vx.shape[:1])[:, None]
-    pad = [(0, 0), (1, 0)]
-    previous_travel = _forward_fill(jnp.pad(travel[:, :-1], pad), jnp.pad(moving[:, :-1], pad), initial)
+    # One forward fill serves both: the travel direction of the last moving sample at or before each one;
+    # shifted by one it is the previous moving sample's, and the flips' parity is constant between moving
+    # samples, so the held heading is that direction turned by pi where the parity is odd.
+    held_travel = _forward_fill(travel, moving, initial)
+    previous_travel = jnp.concatenate([initial, held_travel[:, :-1]], axis=1)
     flip = moving & (jnp.abs(wrap_angle(travel - previous_travel, xp=jnp)) > jnp.pi / 2)
-    reversing = moving & (jnp.cumsum(flip, axis=1) % 2 == 1)
-    vehicle = wrap_angle(travel + jnp.where(reversing, jnp.pi, 0.0), xp=jnp)
-    return _forward_fill(vehicle, moving, initial), reversing
+    odd = jnp.cumsum(flip, axis=1) % 2 == 1
+    heading = wrap_angle(held_travel + jnp.where(odd, jnp.pi, 0.0), xp=jnp)
+    return heading, moving & odd
 
 
 def given_kinematics(maps, x_m, y_m, *, heading_maps=None, heading_rad=None, speed_mps=None, initial_heading_rad=0.0,

@@ -156,30 +156,32 @@ def frenet_to_cartesian(path_xy, path_heading, path_curvature, step_m: float, s,
             "progress_rate_mps": A}
 
 
-def project_near_jax(path_xy, path_heading, step_m: float, points_xy, s_guess, iterations: int = 3):
+def project_near_jax(path_xy, path_heading, path_curvature, step_m: float, points_xy, s_guess, iterations: int = 2):
     """Frenet ``(s, d)`` of points ``(..., 2)`` on a path ``(R, 2)`` in JAX, from a guess of their arc length
-    ``s_guess`` (...): Newton steps along the tangent (move to the sample nearest the estimate, add the
-    point's offset along that sample's tangent). Each step is exact on a straight path and contracts by about
-    ``curvature x distance from the path`` on a curved one, so three steps from a guess metres off agree with
-    the nearest-sample projection of :func:`project_to_path` to millimetres near lane references. Two lookups
-    per point and step, no search over the path.
+    ``s_guess`` (...): Newton steps in the Frenet frame (move to the sample nearest the estimate, add the
+    point's offset along that sample's tangent, stretched by ``1 / (1 - curvature x across)``, the arc length
+    a tangent offset spans at that lateral offset). Two steps from a guess metres off agree with the
+    nearest-sample projection of :func:`project_to_path` to the sample spacing on curves down to a 10 m radius
+    with points 6 m off the line (tested), exactly on straight and gently curved stretches. Two lookups per
+    point and step, no search over the path.
     """
     count = path_xy.shape[0]
     path_x, path_y = jnp.asarray(path_xy)[:, 0], jnp.asarray(path_xy)[:, 1]
-    heading_all = jnp.asarray(path_heading)
+    heading_all, curvature_all = jnp.asarray(path_heading), jnp.asarray(path_curvature)
     x, y = points_xy[..., 0], points_xy[..., 1]
 
-    def along_and_across(index):
-        def at(values):
-            return values.at[index].get(mode="promise_in_bounds")
+    def at(values, index):
+        return values.at[index].get(mode="promise_in_bounds")
 
-        cos_h, sin_h = jnp.cos(at(heading_all)), jnp.sin(at(heading_all))
-        dx, dy = x - at(path_x), y - at(path_y)
+    def along_and_across(index):
+        cos_h, sin_h = jnp.cos(at(heading_all, index)), jnp.sin(at(heading_all, index))
+        dx, dy = x - at(path_x, index), y - at(path_y, index)
         return dx * cos_h + dy * sin_h, -dx * sin_h + dy * cos_h
 
     nearest = jnp.clip(jnp.round(s_guess / step_m), 0, count - 1).astype(jnp.int32)
     for _ in range(iterations):
-        along, _ = along_and_across(nearest)
-        nearest = jnp.clip(nearest + jnp.round(along / step_m).astype(jnp.int32), 0, count - 1)
+        along, across = along_and_across(nearest)
+        stretch = 1.0 / jnp.maximum(1.0 - at(curvature_all, nearest) * across, 0.2)
+        nearest = jnp.clip(nearest + jnp.round(along * stretch / step_m).astype(jnp.int32), 0, count - 1)
     along, across = along_and_across(nearest)
     return nearest * step_m + along, across

@@ -1,6 +1,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from drivemrp.sim.synthesis.frenet import build_reference_path, frenet_to_cartesian, project_to_path
 from drivemrp.sim.synthesis.polynomials import evaluate, quintic_coefficients
@@ -54,3 +55,27 @@ def test_cartesian_kinematics_match_finite_differences_on_a_curve():
         np.testing.assert_allclose(now["jerk_lon_mps3"], jerk_fd, atol=5e-2)
         lat_fd = now["speed_mps"] * yaw_rate
         np.testing.assert_allclose(now["accel_lat_mps2"], lat_fd, atol=2e-2)
+
+
+@pytest.mark.parametrize("curvature", [0.0, 0.02, 0.05, 0.1])
+def test_newton_projection_from_a_guess_equals_the_nearest_sample_projection(curvature):
+    """project_near_jax (the scoring kernel's) against project_to_path (a k-d tree): arcs down to a 10 m
+    radius, points up to 6 m off the line, guesses up to 5 m off."""
+    from drivemrp.sim.synthesis.frenet import project_near_jax
+
+    rng = np.random.default_rng(0)
+    s = np.linspace(0, 200, 401)
+    lane = np.stack([s, np.zeros_like(s)], -1) if curvature == 0 else \
+        np.stack([np.sin(curvature * s) / curvature, (1 - np.cos(curvature * s)) / curvature], -1)
+    xy, heading, kappa, _ = build_reference_path(lane, np.ones(len(lane), bool), start_s_m=0.0, step_m=0.5,
+                                                 num_points=400)
+    index = rng.integers(40, 300, 2000)
+    offset = rng.uniform(-6, 6, 2000)
+    points = xy[index] + offset[:, None] * np.stack([-np.sin(heading[index]), np.cos(heading[index])], -1)
+    s_ref, d_ref = project_to_path(xy, heading, 0.5, points)
+    guess = s_ref + rng.uniform(-5, 5, 2000)
+    s_new, d_new = project_near_jax(jnp.asarray(xy, jnp.float32), jnp.asarray(heading, jnp.float32),
+                                    jnp.asarray(kappa, jnp.float32), 0.5, jnp.asarray(points, jnp.float32),
+                                    jnp.asarray(guess, jnp.float32))
+    np.testing.assert_allclose(np.asarray(s_new), s_ref, atol=2e-3)
+    np.testing.assert_allclose(np.asarray(d_new), d_ref, atol=2e-3)
