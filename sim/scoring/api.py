@@ -12,6 +12,7 @@ scored on the steps it covers, and says so (``scored_steps``, ``scored_horizon_s
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -176,6 +177,12 @@ def score_trajectories(scenes: Scene, trajectories: GivenTrajectories, *, rules:
     if np.shape(trajectories.x_m)[0] != B:
         raise DriveMRPError(f"trajectories: {np.shape(trajectories.x_m)[0]} scenes of candidates for {B} scenes")
     scene_ids = scene_ids or [f"scene-{i}" for i in range(B)]
+    whole_history = np.asarray(scenes.ego.valid).all(-1)
+    if scoring.use_history and whole_history.any() and not whole_history.all():
+        # Scenes with and without a whole history take different source grids: score them apart, so that a
+        # scene's verdict never depends on the batch it came in.
+        return _score_apart(scenes, trajectories, whole_history, rules=rules, config=config, scoring=scoring,
+                            scene_ids=scene_ids, prepared=prepared)
     scene_t = np.asarray(scenes.time_s[0], np.float64)
     current = scenes.current_index
     dt_s = float(scene_t[current + 1] - scene_t[current])
@@ -211,6 +218,39 @@ def score_trajectories(scenes: Scene, trajectories: GivenTrajectories, *, rules:
     kernel = compiled_score_kernel(config, rules, scoring, dt_s, last_step)
     out = {name: np.asarray(value) for name, value in kernel(prepared, given, shared).items()}
     return _collect(out, prepared, scene_ids, future_t)
+
+
+def _score_apart(scenes, trajectories: GivenTrajectories, group, *, scene_ids, prepared, **settings) -> TrajectoryScores:
+    """:func:`score_trajectories` on the scenes where ``group`` (B,) holds and on the rest, put back in order."""
+    import jax
+
+    parts = []
+    for mask in (group, ~group):
+        index = np.flatnonzero(mask)
+        pick = functools.partial(lambda leaf, i: leaf[i], i=index)
+        given = GivenTrajectories(time_s=trajectories.time_s, **{
+            name: None if getattr(trajectories, name) is None else np.asarray(getattr(trajectories, name))[index]
+            for name in ("x_m", "y_m", "heading_rad", "speed_mps")})
+        part = score_trajectories(jax.tree_util.tree_map(pick, scenes), given, scene_ids=[scene_ids[i] for i in index],
+                                  prepared=None if prepared is None else jax.tree_util.tree_map(pick, prepared),
+                                  **settings)
+        parts.append((index, part))
+    N = parts[0][1].num_candidates
+    B = len(group)
+    arrays = {}
+    for name in parts[0][1].arrays:
+        first = parts[0][1].arrays[name]
+        merged = np.zeros((B, N) + first.shape[1:], first.dtype)
+        for index, part in parts:
+            merged[index] = part.arrays[name].reshape((len(index), N) + first.shape[1:])
+        arrays[name] = merged.reshape((B * N,) + first.shape[1:])
+    arrays["scene_index"] = np.repeat(np.arange(B), N)
+    reasons: list = [None] * B
+    for index, part in parts:
+        for k, i in enumerate(index):
+            reasons[i] = part.scene_skip_reasons[k]
+    return TrajectoryScores(arrays=arrays, scene_ids=list(scene_ids), future_time_s=parts[0][1].future_time_s,
+                            scene_skip_reasons=reasons, num_candidates=N)
 
 
 def _collect(out: dict, prepared: PreparedScenes, scene_ids: list[str], future_t: np.ndarray) -> TrajectoryScores:

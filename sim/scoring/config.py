@@ -21,8 +21,8 @@ class ScoringConfig:
     curvature_min_speed_mps: float = setting(
         1.0, min=0.0, max=20.0, doc="path curvature is 0 below this speed (noise over speed cubed)")
     use_history: bool = setting(True, doc="the scene's logged ego history before t0 joins the candidate's "
-                                          "samples for the derivatives (the ego's past is a fact at t0); in a "
-                                          "batch where some scene's history has gaps, only its t0 pose does")
+                                          "samples for the derivatives (the ego's past is a fact at t0); a scene "
+                                          "whose history has gaps joins with its t0 pose only")
     max_start_offset_m: float = setting(
         0.5, min=0.0, max=100.0,
         doc="a candidate's pose at t0 farther than this from the ego's rear axle is refused (wrong frame?)")

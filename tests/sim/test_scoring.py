@@ -195,3 +195,24 @@ def test_bad_input_is_refused_with_its_place(procedural_scenes):
     with pytest.raises(DriveMRPError, match="from the ego's rear axle at t0"):
         score_trajectories(scenes, GivenTrajectories(time_s=np.r_[0.0, t], x_m=np.concatenate(
             [[[[100.0]]], far], -1), y_m=np.zeros((1, 1, 31))), config=CONFIG)
+
+
+def test_a_scene_verdict_does_not_depend_on_its_batch(synthesized):
+    """A scene whose history has a gap joins its candidates without the history; scored alone or beside
+    scenes with a whole history, every value is the same."""
+    import jax
+
+    scenes, batch, rows = synthesized
+    valid = np.asarray(scenes.ego.valid).copy()
+    valid[1, 3] = False                                       # scene 1 loses one history step
+    gapped = scenes.replace(ego=scenes.ego.replace(valid=valid))
+    given = _given(batch, rows[:3], heading=False)
+    together = score_trajectories(jax.tree_util.tree_map(lambda leaf: leaf[:3], gapped), given, config=CONFIG)
+    for scene in (0, 1):   # one with a whole history, the gapped one
+        alone = score_trajectories(jax.tree_util.tree_map(lambda leaf: leaf[scene:scene + 1], gapped),
+                                   GivenTrajectories(time_s=given.time_s, x_m=given.x_m[scene:scene + 1],
+                                                     y_m=given.y_m[scene:scene + 1]), config=CONFIG)
+        for name in ("label", "trajectory.accel_lon_mps2", "collision.min_distance_m", "feasible"):
+            np.testing.assert_array_equal(together.arrays[name][scene * PER_SCENE:(scene + 1) * PER_SCENE],
+                                          alone.arrays[name], err_msg=name)
+    assert together.arrays["scene_index"].tolist() == np.repeat(np.arange(3), PER_SCENE).tolist()
