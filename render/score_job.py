@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drivemrp.atomic_io import atomic_write_text
+from drivemrp.atomic_io import atomic_write_text, ensure_writable_dir
 from drivemrp.errors import DriveMRPError
 from drivemrp.render.sample_record import sample_record
 from drivemrp.render.scene_sources import FolderSource
@@ -150,6 +150,7 @@ def score_candidates(scenes_dir: str | Path, candidates_path: str | Path | None,
     if out_format not in ("jsonl", "parquet"):
         raise DriveMRPError(f"--format {out_format}: expected 'jsonl' or 'parquet'")
     out_path = Path(out_path)
+    ensure_writable_dir(out_path.parent, "output folder")   # before the work, not after it
     source = FolderSource(scenes_dir)
     index_of = {sid: i for i, sid in enumerate(sid for ids in scene_ids_of_files(source.files) for sid in ids)}
     if logged:

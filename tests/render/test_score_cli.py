@@ -148,6 +148,15 @@ def test_global_to_ego_frame_inverts_the_pose():
                                heading, atol=1e-9)
 
 
+def test_an_unwritable_output_is_one_line_before_any_work(planner_run, tmp_path, capsys):
+    root, records, _ = planner_run
+    _write_jsonl(tmp_path / "plans.jsonl", records[:1])
+    (tmp_path / "a-file").write_text("")
+    assert main(["score", "--scenes", str(root / "scenes"), "--trajectories", str(tmp_path / "plans.jsonl"),
+                 "--out", str(tmp_path / "a-file" / "scores.jsonl"), "--no-progress"]) == 2
+    assert "output folder" in capsys.readouterr().err
+
+
 def test_reader_refuses_duplicates_and_unknown_fields(tmp_path):
     good = {"scene_id": "a", "candidate_id": 1, "t_s": [0.1, 0.2], "x_m": [1, 2], "y_m": [0, 0]}
     path = tmp_path / "c.jsonl"
