@@ -17,6 +17,7 @@ map_index:  # Per-scene map indexes: the drivable-area distance raster and the l
   line_bin_m: 4.0  # arc-length bin of the line-segment index; [0.5, 50.0]
   segments_per_bin: 8  # illegal segments kept per bin (nearest first); [1, 256]
   line_lateral_reach_m: 20.0  # lines farther from the reference are ignored; [1.0, 200.0]
+  drivable_edges: 4096  # boundary edges kept for exact drivable distances when scoring; [16, 1000000]
 categories:  # How candidates of each risk category are drawn (the intent; labels come from the rules).
   candidates_per_category: 64  # per scene and category; [1, 100000]
   collision_time_s: [1.0, 3.0]  # hazard time t* in the horizon; [0.1, 20.0]

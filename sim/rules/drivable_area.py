@@ -44,3 +44,19 @@ def check_drivable_area(raster, corners, *, origin_xy, resolution_m: float, tole
     departed = over.any(-1)
     return {"departed": departed, "max_departure_m": distance.max(-1),
             "first_departure_step": jnp.where(departed, jnp.argmax(over, -1), -1), "step_departure_m": distance}
+
+
+def exact_distance_outside(edges, points_xy):
+    """Exact Euclidean distance from points ``(..., 2)`` to the drivable area given by its boundary ``edges``
+    ``(E, 4)`` (every ring, exterior and interior; padding far away), 0 inside. Inside is the even-odd rule:
+    a ray from the point toward +x crosses an odd number of edges (a vertex on the ray counts once, on the
+    edge whose other end lies above)."""
+    x0, y0, x1, y1 = (edges[:, k] for k in range(4))                                    # (E,)
+    px, py = points_xy[..., 0, None], points_xy[..., 1, None]                            # (..., 1)
+    dx, dy = x1 - x0, y1 - y0
+    t = jnp.clip(((px - x0) * dx + (py - y0) * dy) / jnp.maximum(dx * dx + dy * dy, 1e-12), 0.0, 1.0)
+    distance = jnp.sqrt(((x0 + t * dx - px) ** 2 + (y0 + t * dy - py) ** 2).min(-1))
+    straddles = (y0 > py) != (y1 > py)
+    crossing_x = x0 + (py - y0) * dx / jnp.where(dy == 0, 1.0, dy)
+    inside = ((straddles & (px < crossing_x)).sum(-1) % 2) == 1
+    return jnp.where(inside, 0.0, distance)

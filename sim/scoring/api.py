@@ -214,7 +214,7 @@ def score_trajectories(scenes: Scene, trajectories: GivenTrajectories, *, rules:
         given["speed_mps"] = speed.astype(np.float32)
     if heading is not None or speed is not None:
         shared["resample"] = jnp.asarray(maps[0])
-    prepared = prepared if prepared is not None else prepare_scenes(scenes, config, rules)
+    prepared = _trim_edges(prepared if prepared is not None else prepare_scenes(scenes, config, rules))
     kernel = compiled_score_kernel(config, rules, scoring, dt_s, last_step)
     out = {name: np.asarray(value) for name, value in kernel(prepared, given, shared).items()}
     return _collect(out, prepared, scene_ids, future_t)
@@ -251,6 +251,16 @@ def _score_apart(scenes, trajectories: GivenTrajectories, group, *, scene_ids, p
             reasons[i] = part.scene_skip_reasons[k]
     return TrajectoryScores(arrays=arrays, scene_ids=list(scene_ids), future_time_s=parts[0][1].future_time_s,
                             scene_skip_reasons=reasons, num_candidates=N)
+
+
+def _trim_edges(prepared: PreparedScenes) -> PreparedScenes:
+    """Drop the boundary-edge padding no scene of the batch uses (to a power of two, so that batches share
+    compilations): the exact drivable distance costs edges x points."""
+    from drivemrp.sim.synthesis.prepare import FAR_EDGE_M
+
+    used = int((np.asarray(prepared.drivable_edges[..., 0]) < FAR_EDGE_M / 2).sum(-1).max(initial=0))
+    size = min(int(prepared.drivable_edges.shape[1]), max(16, 1 << max(used - 1, 0).bit_length()))
+    return prepared.replace(drivable_edges=prepared.drivable_edges[:, :size])
 
 
 def _collect(out: dict, prepared: PreparedScenes, scene_ids: list[str], future_t: np.ndarray) -> TrajectoryScores:

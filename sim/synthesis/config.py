@@ -37,6 +37,9 @@ class MapIndexConfig:
     line_bin_m: float = setting(4.0, min=0.5, max=50.0, doc="arc-length bin of the line-segment index")
     segments_per_bin: int = setting(8, min=1, max=256, doc="illegal segments kept per bin (nearest first)")
     line_lateral_reach_m: float = setting(20.0, min=1.0, max=200.0, doc="lines farther from the reference are ignored")
+    drivable_edges: int = setting(4096, min=16, max=1_000_000,
+                                  doc="edges of the drivable area's boundary kept for exact distances (scoring); a "
+                                      "scene with more is scored on the raster alone")
 
 
 @dataclasses.dataclass(frozen=True)

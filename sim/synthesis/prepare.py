@@ -65,6 +65,8 @@ class PreparedScenes:
     illegal_line_d: Any       # (B, 2) nearest illegal line left / right ahead (nan if none)
     illegal_line_type: Any    # (B, 2)
     drivable_distance: Any    # (B, HR, WR) metres outside the drivable area (0 inside)
+    drivable_edges: Any       # (B, E, 4) the drivable area's boundary (x0, y0, x1, y1), padding far away
+    drivable_edges_ok: Any    # (B,) bool: every boundary edge is there (a scene with more is raster-only)
     logged_ok: Any            # (B,) bool: the ego's logged future is valid over the whole horizon
 
 
@@ -120,6 +122,34 @@ def _drivable_raster(road, config: SimulatorConfig) -> np.ndarray:
     # Distance to the nearest inside cell centre. fillPoly also marks the cells the edge passes through,
     # which offsets the half-cell overstatement: measured against shapely, mean error ~0, |error| < 1 cell.
     return np.where(mask > 0, 0.0, distance * res).astype(np.float32)
+
+
+FAR_EDGE_M = 1e6   # padding edges: a point there, never near and never crossed by a ray from the scene
+
+
+def _drivable_edges(road, max_edges: int) -> tuple[np.ndarray, bool]:
+    """The boundary of the drivable area (the outer rings' union less the holes', by shapely) as edges
+    ``(max_edges, 4)``, padded far away, and whether all of them fit. Exterior and interior rings together:
+    a point is inside where a ray from it crosses an odd number of them."""
+    import shapely
+
+    edges = np.full((max_edges, 4), FAR_EDGE_M, np.float32)
+    outer, holes = drivable_rings(road)
+    if not outer:
+        return edges, True
+    area = shapely.union_all([shapely.Polygon(r) for r in outer])
+    if holes:
+        area = shapely.difference(area, shapely.union_all([shapely.Polygon(r) for r in holes]))
+    rings = []
+    for polygon in getattr(area, "geoms", [area]):
+        if isinstance(polygon, shapely.Polygon) and not polygon.is_empty:
+            rings.append(np.asarray(polygon.exterior.coords))
+            rings.extend(np.asarray(ring.coords) for ring in polygon.interiors)
+    segments = np.concatenate([np.concatenate([r[:-1], r[1:]], -1) for r in rings]) if rings else np.zeros((0, 4))
+    if len(segments) > max_edges:
+        return edges, False
+    edges[:len(segments)] = segments
+    return edges, True
 
 
 def _prepare_one(scene: Scene, config: SimulatorConfig, illegal: np.ndarray) -> dict:
@@ -217,6 +247,7 @@ def _prepare_one(scene: Scene, config: SimulatorConfig, illegal: np.ndarray) -> 
     out.update(side_line_d=side_d, side_line_type=side_type, illegal_line_d=illegal_d,
                illegal_line_type=illegal_kind)
     out["drivable_distance"] = _drivable_raster(road, config)
+    out["drivable_edges"], out["drivable_edges_ok"] = _drivable_edges(road, config.map_index.drivable_edges)
     current = scene.current_index
     centres = np.stack([agents.x_m[:, current + 1:], agents.y_m[:, current + 1:]], -1)
     agent_s, agent_d = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, np.nan_to_num(centres))
@@ -250,6 +281,8 @@ def prepare_scenes(scenes: Scene, config: SimulatorConfig, rules: RulesConfig) -
         "side_line_d": np.full((B, 2), np.nan, np.float32), "side_line_type": np.zeros((B, 2), np.int32),
         "illegal_line_d": np.full((B, 2), np.nan, np.float32), "illegal_line_type": np.zeros((B, 2), np.int32),
         "drivable_distance": np.zeros((B, HR, WR), np.float32),
+        "drivable_edges": np.full((B, index.drivable_edges, 4), FAR_EDGE_M, np.float32),
+        "drivable_edges_ok": np.zeros(B, bool),
         "agent_sd": np.zeros((B, A, F, 2), np.float32),
         "logged_ok": np.zeros(B, bool),
     }

@@ -97,7 +97,7 @@ def test_given_paths_match_a_shapely_recheck(synthesized):
     scoring = ScoringConfig(top_k_agents=64)   # every agent exactly: the minimum distance is then exact
     scores = score_trajectories(scenes, given, config=CONFIG, scoring=scoring)
     a = scores.arrays
-    checked_lines, near_ties = 0, 0
+    checked_lines, near_ties, exact_departures = 0, 0, 0
     for row in range(len(scores)):
         b, n = divmod(row, PER_SCENE)
         scene = index_scene(scenes, b)
@@ -108,11 +108,17 @@ def test_given_paths_match_a_shapely_recheck(synthesized):
             near_ties += int(a["collision.closest_step"][row] != closest_step)
         assert bool(a["line.crossed"][row]) == crossed, row
         checked_lines += crossed
-        assert a["drivable.max_departure_m"][row] == pytest.approx(departure, abs=0.15), row
+        # Exact at the raster's farthest corner-steps: to 1 mm, except a departure of a few centimetres that
+        # the raster (which counts edge cells as inside) does not see at all.
+        ours = a["drivable.max_departure_m"][row]
+        assert ours == pytest.approx(departure, abs=1e-3) or (departure < 0.05 and ours <= departure + 1e-3), \
+            (row, ours, departure)
+        exact_departures += int(abs(ours - departure) < 1e-3)
         # The given poses are kept exactly (the spline passes through them).
         np.testing.assert_allclose(a["trajectory.x_m"][row], given.x_m[b, n], atol=1e-4)
     assert checked_lines >= 10
     assert near_ties <= 0.02 * len(scores)   # float32 near-ties between two steps only
+    assert exact_departures >= 0.97 * len(scores)
 
 
 def _single_scene(procedural_scenes):
