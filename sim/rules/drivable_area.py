@@ -50,13 +50,16 @@ def exact_distance_outside(edges, points_xy):
     """Exact Euclidean distance from points ``(..., 2)`` to the drivable area given by its boundary ``edges``
     ``(E, 4)`` (every ring, exterior and interior; padding far away), 0 inside. Inside is the even-odd rule:
     a ray from the point toward +x crosses an odd number of edges (a vertex on the ray counts once, on the
-    edge whose other end lies above)."""
+    edge whose other end lies above). Written without divisions in the (points x edges) loop."""
     x0, y0, x1, y1 = (edges[:, k] for k in range(4))                                    # (E,)
-    px, py = points_xy[..., 0, None], points_xy[..., 1, None]                            # (..., 1)
     dx, dy = x1 - x0, y1 - y0
-    t = jnp.clip(((px - x0) * dx + (py - y0) * dy) / jnp.maximum(dx * dx + dy * dy, 1e-12), 0.0, 1.0)
-    distance = jnp.sqrt(((x0 + t * dx - px) ** 2 + (y0 + t * dy - py) ** 2).min(-1))
-    straddles = (y0 > py) != (y1 > py)
-    crossing_x = x0 + (py - y0) * dx / jnp.where(dy == 0, 1.0, dy)
-    inside = ((straddles & (px < crossing_x)).sum(-1) % 2) == 1
+    inverse_length_sq = 1.0 / jnp.maximum(dx * dx + dy * dy, 1e-12)                     # per edge, once
+    rx, ry = points_xy[..., 0, None] - x0, points_xy[..., 1, None] - y0                  # (..., E)
+    t = jnp.clip((rx * dx + ry * dy) * inverse_length_sq, 0.0, 1.0)
+    distance = jnp.sqrt(((rx - t * dx) ** 2 + (ry - t * dy) ** 2).min(-1))
+    # Crossing left of the point, for an edge that straddles its height: the cross product's sign, oriented
+    # by the edge's direction in y.
+    straddles = (y0 > points_xy[..., 1, None]) != (y1 > points_xy[..., 1, None])
+    crosses = straddles & ((rx * dy - ry * dx) * jnp.sign(dy) < 0)
+    inside = (crosses.sum(-1) % 2) == 1
     return jnp.where(inside, 0.0, distance)

@@ -26,5 +26,10 @@ class ScoringConfig:
     max_start_offset_m: float = setting(
         0.5, min=0.0, max=100.0,
         doc="a candidate's pose at t0 farther than this from the ego's rear axle is refused (wrong frame?)")
+    exact_drivable_points: int = setting(
+        32, min=0, max=120,
+        doc="the raster's farthest corner-steps per candidate whose drivable distance is made exact against the "
+            "area's boundary edges (0: the raster alone, error under a cell; 32 is exact to 1 mm on the tests' "
+            "paths except departures of a few cm the raster does not see; 16 scores about 1.3x faster)")
     top_k_agents: int = setting(4, min=1, max=1024,
                                 doc="agents per candidate checked exactly after the distance pre-filter")

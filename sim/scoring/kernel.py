@@ -31,8 +31,6 @@ from drivemrp.sim.synthesis.frenet import project_near_jax
 from drivemrp.sim.synthesis.kernel import TRAJECTORY_FIELDS, classified_collisions, several_lanes_per_step
 from drivemrp.sim.synthesis.prepare import PreparedScenes, raster_geometry
 
-_EXACT_POINTS = 32   # corner-steps per candidate whose drivable distance is made exact
-
 # Kinematic fields that are rates: zero where a step is not scored (the pose there is held).
 _RATES = ("accel_lon_mps2", "accel_lat_mps2", "jerk_mps3", "jerk_lon_mps3", "curvature_per_m")
 
@@ -51,18 +49,21 @@ def _on_rules_grid(kin: dict, scored_steps: int, num_future: int) -> dict:
     return out, step_valid
 
 
-def _exact_drivable(p: PreparedScenes, corners, step_valid, *, origin_xy, resolution_m: float, tolerance_m: float):
+def _exact_drivable(p: PreparedScenes, corners, step_valid, *, origin_xy, resolution_m: float, tolerance_m: float,
+                    points: int):
     """The drivable rule with the farthest point made exact: the raster finds each candidate's farthest
     corner-steps, the boundary edges give their exact distances (:func:`exact_distance_outside`), whose
     largest is the reported departure and decides the flag. Scenes whose boundary did not fit ``drivable_edges`` keep
     the raster's values (error under a cell). Corners (N, F, 4, 2); returns check_drivable_area's dict."""
     drivable = check_drivable_area(p.drivable_distance, corners, origin_xy=origin_xy, resolution_m=resolution_m,
                                    tolerance_m=tolerance_m)
+    if points == 0:
+        return drivable
     raster = distance_outside(p.drivable_distance, corners, origin_xy=origin_xy, resolution_m=resolution_m)
     raster = jnp.where(step_valid[..., None], raster, -1.0).reshape(raster.shape[0], -1)   # (N, F * 4)
     # The raster's farthest few points: the true farthest is among them unless more points than that lie
     # within the raster's error band of its maximum (then all their values are close anyway).
-    _, top = jax.lax.top_k(raster, _EXACT_POINTS)                                           # (N, k)
+    _, top = jax.lax.top_k(raster, min(points, raster.shape[-1]))                                           # (N, k)
     points = jnp.take_along_axis(corners.reshape(corners.shape[0], -1, 2), top[..., None], axis=1)   # (N, k, 2)
     per_point = exact_distance_outside(p.drivable_edges, points)                            # (N, k)
     exact = per_point.max(-1)
@@ -101,7 +102,7 @@ def _score_scene(p: PreparedScenes, given: dict, *, scored_steps: int, config: S
                             jnp.stack([traj["x_m"], traj["y_m"]], -1), p.ego_s0 + travelled)  # (N, F + 1)
     x0, y0, resolution = raster_geometry(config)
     drivable = _exact_drivable(p, corners[:, 1:], step_valid, origin_xy=(x0, y0), resolution_m=resolution,
-                               tolerance_m=rules.drivable_tolerance_m)
+                               tolerance_m=rules.drivable_tolerance_m, points=scoring.exact_drivable_points)
     several_lanes = several_lanes_per_step(p, s, d, heading, drivable.pop("step_departure_m"), config=config,
                                            rules=rules)
     collision = classified_collisions(p, contacts, future, several_lanes, rules=rules)
