@@ -18,7 +18,6 @@ import json
 from collections import Counter
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from drivemrp.atomic_io import atomic_write_bytes, atomic_write_text
@@ -121,6 +120,8 @@ def _gallery_picks(summaries: list[dict], per_label: int) -> dict[str, list[dict
 
 def write_gallery(out_dir: Path, summaries: list[dict], *, per_label: int = 2, tile_height_px: int = 224) -> Path:
     """``gallery.png``: per label, a few samples of different scenes as BEV + front view side by side."""
+    import cv2  # here, not at the top: the split files and metadata are written without OpenCV (review export)
+
     rows = []
     picks = _gallery_picks(summaries, per_label)
     for name in LABELS_IN_ORDER:
