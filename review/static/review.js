@@ -269,7 +269,11 @@ async function start() {
   for (const id of ["f-label", "f-source", "f-split", "f-decision"]) {
     $(id).addEventListener("change", () => { view.sample = null; next(); });
   }
-  $("reviewer").addEventListener("change", next);
+  $("reviewer").addEventListener("change", () => { say(""); next(); });
+  $("reviewer").addEventListener("keydown", (event) => { if (event.key === "Enter") event.target.blur(); });
+  for (const id of ["f-label", "f-source", "f-split", "f-decision"]) {   // keys go back to the review at once
+    $(id).addEventListener("change", () => $(id).blur());
+  }
   for (const id of ["img-bev", "img-front"]) $(id).addEventListener("click", (e) => zoomImage(e.target));
   $("zoom").addEventListener("click", () => { $("zoom").hidden = true; });
   $("zoom").addEventListener("wheel", (event) => {

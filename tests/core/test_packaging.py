@@ -12,7 +12,7 @@ from pathlib import Path
 from tests.conftest import REPO_ROOT
 
 STAGE_FOLDERS = {"drivemrp": "drivemrp", "drivemrp.sim": "sim", "drivemrp.render": "render",
-                 "drivemrp.vlm": "vlm", "drivemrp.eval": "eval"}
+                 "drivemrp.vlm": "vlm", "drivemrp.eval": "eval", "drivemrp.review": "review"}
 
 
 def _packages_on_disk() -> set[str]:
@@ -46,6 +46,8 @@ def test_built_wheel_imports_every_subpackage(tmp_path):
         archive.extractall(tmp_path / "site")
     for package in packages:
         assert package.replace(".", "/") + "/__init__.py" in names, package
+    for page_file in ("index.html", "review.js", "review.css"):   # package data: the review page
+        assert f"drivemrp/review/static/{page_file}" in names, page_file
     # Import from the unpacked wheel only: the repository is not on the path (cwd elsewhere, -I isolates).
     script = ("import importlib, sys; sys.path.insert(0, sys.argv[1]); "
               "[importlib.import_module(p) for p in sys.argv[2:]]; "
