@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from drivemrp.cli_common import REPO_CONFIGS, config_arguments, config_file
+from drivemrp.cli_common import REPO_CONFIGS, add_ray_arguments, config_arguments, config_file, ray_options
 from drivemrp.errors import DriveMRPError
 
 DEFAULT_SCENES_CONFIG = REPO_CONFIGS / "scenes" / "procedural.yaml"
@@ -28,7 +28,7 @@ def _cmd_scenes_generate(args) -> int:
 
     summary = generate_scene_files(config, num_scenes=args.num, seed=args.seed, out_dir=args.out,
                                    workers=args.workers, shard_index=args.shard_index, num_shards=args.num_shards,
-                                   progress=not args.no_progress)
+                                   progress=not args.no_progress, ray=ray_options(args))
     if not summary.files_written and not summary.files_resumed:
         from drivemrp.sim.sources.procedural.generation_job import file_scene_ranges
 
@@ -272,6 +272,7 @@ def build_parser() -> argparse.ArgumentParser:
     generate.add_argument("--out", type=Path, required=True, help="output folder")
     generate.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     generate.add_argument("--shard-index", type=int, default=0, help="this machine's share of the files")
+    add_ray_arguments(generate)
     generate.add_argument("--num-shards", type=int, default=1, help="machines sharing the run")
     generate.add_argument("--no-progress", action="store_true", help="no progress bar")
     generate.add_argument("--print-config", action="store_true", help="print the resolved config and exit")

@@ -21,3 +21,26 @@ def config_file(path: Path | None, default: Path) -> Path | None:
     repository's default file and it is absent, as in an installed, non-editable copy."""
     path = path or default
     return None if path == default and not path.exists() else path
+
+
+def ray_options(args):
+    """The ``--ray*`` arguments as RayOptions, or None without ``--ray`` (Ray is then never imported)."""
+    if args.ray is None:
+        return None
+    from drivemrp.render.ray_synth import RayOptions
+
+    return RayOptions(address=args.ray or None, output=getattr(args, "ray_output", "shared"), cpus_per_unit=args.ray_cpus_per_unit,
+                      gpus_per_unit=args.ray_gpus_per_unit)
+
+
+def add_ray_arguments(parser, *, output_modes: bool = True) -> None:
+    parser.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                        help="run the work units as Ray tasks: no ADDRESS starts a local Ray, 'auto' joins the "
+                             "running cluster, or HOST:PORT (pip install -e '.[ray]'); same output as without")
+    if output_modes:
+        parser.add_argument("--ray-output", choices=["shared", "driver"], default="shared",
+                            help="shared: every node sees --out and writes its samples there; driver: samples "
+                                 "come back to this process, which writes them (no shared file system)")
+    parser.add_argument("--ray-cpus-per-unit", type=float, default=1.0, help="CPUs a unit task asks for")
+    parser.add_argument("--ray-gpus-per-unit", type=float, default=0.0,
+                        help="GPUs a unit task asks for (the JAX kernel then runs on the cluster's GPUs)")

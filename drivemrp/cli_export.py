@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from drivemrp.cli_common import REPO_CONFIGS, config_arguments, config_file
+from drivemrp.cli_common import REPO_CONFIGS, add_ray_arguments, config_arguments, config_file, ray_options
 
 DEFAULT_EXPORT_CONFIG = REPO_CONFIGS / "scenes" / "export.yaml"
 EXIT_SOMETHING_SKIPPED = 3
@@ -23,7 +23,8 @@ def _cmd_export(args) -> int:
 
         if not args.data_root:
             raise DriveMRPError("--source av2 needs --data-root (a folder of AV2 log or scenario folders)")
-        summary = export_av2(args.data_root, args.out, config, workers=args.workers, progress=not args.no_progress)
+        summary = export_av2(args.data_root, args.out, config, workers=args.workers, progress=not args.no_progress,
+                             ray=ray_options(args))
     else:
         from drivemrp.sim.sources.nuplan.export_job import export_nuplan
 
@@ -31,7 +32,7 @@ def _cmd_export(args) -> int:
         maps_root = args.maps_root or os.environ.get("NUPLAN_MAPS_ROOT")
         if not data_root or not maps_root:
             raise DriveMRPError("give --data-root and --maps-root (or set NUPLAN_DATA_ROOT / NUPLAN_MAPS_ROOT)")
-        summary = export_nuplan(data_root, maps_root, args.out, config, workers=args.workers,
+        summary = export_nuplan(data_root, maps_root, args.out, config, workers=args.workers, ray=ray_options(args),
                                 progress=not args.no_progress)
     for line in summary_lines(summary):
         print(line)
@@ -74,6 +75,8 @@ def add_export_command(scene_commands) -> None:
     export.add_argument("--maps-root", default=None, help="nuPlan: the maps root (default: $NUPLAN_MAPS_ROOT)")
     export.add_argument("--out", type=Path, required=True, help="folder of scene files")
     export.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    # Export reads the logs where they lie and writes its scene files into --out: both on every node.
+    add_ray_arguments(export, output_modes=False)
     export.add_argument("--no-progress", action="store_true")
     config_arguments(export, DEFAULT_EXPORT_CONFIG)
     export.set_defaults(handler=_cmd_export)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from drivemrp.cli_common import REPO_CONFIGS, config_arguments, config_file
+from drivemrp.cli_common import REPO_CONFIGS, add_ray_arguments, config_arguments, config_file, ray_options
 from drivemrp.errors import DriveMRPError
 
 DEFAULT_SYNTH_CONFIG = REPO_CONFIGS / "synth" / "default.yaml"
@@ -58,7 +58,8 @@ def _cmd_synth(args) -> int:
 
         devices = jax.devices()
     summary = run_synth(config, args.out, _source(args, config), shard_index=args.shard_index,
-                        num_shards=args.num_shards, progress=not args.no_progress, devices=devices)
+                        num_shards=args.num_shards, progress=not args.no_progress, devices=devices,
+                        ray=ray_options(args))
     for line in summary_lines(summary):
         print(line)
     where = "" if summary["complete"] else " (one shard: join the shards with 'drivemrp dataset merge')"
@@ -106,6 +107,10 @@ def _cmd_bench_synth(args) -> int:
     from drivemrp.render.render_bench import run_synth_bench
 
     config = load_synth_config(args.config, args.overrides, workers=args.workers)
+    if args.ray is not None:
+        from drivemrp.render.render_bench import run_synth_ray_bench
+
+        return run_synth_ray_bench(config, num_samples=args.num, ray_options=ray_options(args), as_json=args.json)
     return run_synth_bench(config, num_samples=args.num, out_dir=args.out, as_json=args.json)
 
 
@@ -136,6 +141,7 @@ def add_commands(commands, bench_commands) -> None:
     synth.add_argument("--all-devices", action="store_true",
                        help="shard each simulator batch's scene axis over every local JAX device (GPUs)")
     synth.add_argument("--print-config", action="store_true", help="print the resolved config and exit")
+    add_ray_arguments(synth)
     config_arguments(synth, DEFAULT_SYNTH_CONFIG)
     synth.set_defaults(handler=_cmd_synth)
 
@@ -180,5 +186,6 @@ def add_commands(commands, bench_commands) -> None:
     bench_synth.add_argument("--workers", type=int, default=None)
     bench_synth.add_argument("--out", type=Path, default=None, help="keep the dataset here (default: temporary)")
     bench_synth.add_argument("--json", action="store_true")
+    add_ray_arguments(bench_synth)   # --ray: local processes vs Ray tasks on the same run (overhead, same bytes)
     config_arguments(bench_synth, DEFAULT_SYNTH_CONFIG)
     bench_synth.set_defaults(handler=_cmd_bench_synth)

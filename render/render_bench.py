@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -158,3 +159,40 @@ def run_synth_bench(config, *, num_samples: int, out_dir, as_json: bool) -> int:
         f"{results['synth']['seconds']} s, start-up and compilation included)",
         f"speedup vs baseline: {result['speedup_vs_baseline']:.2f}x; vs the {TARGET_SAMPLES_PER_S:.0f} samples/s "
         f"target: {result['ratio_to_target']:.2f}x"], as_json=as_json)
+
+
+TARGET_RAY_OVERHEAD = 0.10
+
+
+def run_synth_ray_bench(config, *, num_samples: int, ray_options, as_json: bool) -> int:
+    """``bench synth --ray``: the same run on local processes and as Ray tasks, both timed here (Ray's start-up
+    included); the overhead is 1 - ray samples/s / local samples/s, and the two datasets are compared byte for
+    byte."""
+    from drivemrp.render.scene_sources import ProceduralSource
+    from drivemrp.render.synth_job import run_synth
+
+    machine = describe_machine()
+    config = dataclasses.replace(config, dataset=dataclasses.replace(config.dataset, num_samples=num_samples))
+    results, trees = {}, {}
+    with tempfile.TemporaryDirectory(prefix="drivemrp-bench-synth-ray-") as folder:
+        for name, options in (("local_processes", None), ("ray", ray_options)):
+            start = time.perf_counter()
+            summary = run_synth(config, f"{folder}/{name}", ProceduralSource(config.procedural, config.seed),
+                                progress=False, ray=options)
+            seconds = time.perf_counter() - start
+            results[name] = {"samples": summary["samples_written_now"], "seconds": round(seconds, 2),
+                             "samples_per_s": round(_rate(summary["samples_written_now"], seconds), 1)}
+            root = Path(folder) / name
+            trees[name] = {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+    local, ray_rate = results["local_processes"]["samples_per_s"], results["ray"]["samples_per_s"]
+    overhead = 1.0 - ray_rate / local if local else float("nan")
+    same = trees["local_processes"] == trees["ray"]
+    result = {"benchmark": "synth_ray", "machine": machine, "ray_output": ray_options.output, **results,
+              "overhead": round(overhead, 3), "target_overhead": TARGET_RAY_OVERHEAD, "identical_output": same}
+    return print_bench_report(result, [
+        f"local processes: {local:8.1f} samples/s ({results['local_processes']['samples']} samples in "
+        f"{results['local_processes']['seconds']} s)",
+        f"ray ({ray_options.output} output): {ray_rate:8.1f} samples/s ({results['ray']['samples']} samples in "
+        f"{results['ray']['seconds']} s, Ray's start-up and each worker's compilation included)",
+        f"overhead: {100 * overhead:.1f} % (target <= {100 * TARGET_RAY_OVERHEAD:.0f} %); identical output: {same}"],
+        as_json=as_json)

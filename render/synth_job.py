@@ -182,6 +182,13 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
 
 
 def _finish_unit(out_dir: Path, unit: _Unit, fingerprint: str) -> dict:
+    record = unit_record(out_dir, unit, fingerprint)
+    atomic_write_text(unit_path(out_dir, unit.index), json.dumps(record, sort_keys=True))
+    return record
+
+
+def unit_record(out_dir: Path, unit: _Unit, fingerprint: str) -> dict:
+    """``units/unit-NNNNN.json``'s content once every render task of the unit is done."""
     samples, errors = [], list(unit.errors)
     for result in unit.pending:
         try:
@@ -193,10 +200,44 @@ def _finish_unit(out_dir: Path, unit: _Unit, fingerprint: str) -> dict:
             (samples if "id" in item else errors).append(item)
     samples.sort(key=lambda s: s["id"])
     stats = {k: dict(sorted(v.items())) if isinstance(v, Counter) else v for k, v in unit.stats.items()}
-    record = {"unit": unit.index, "fingerprint": fingerprint, "quota": unit.quota, "samples": samples,
-              "errors": errors, "stats": stats, "logged_verdicts": unit.logged_verdicts}
-    atomic_write_text(unit_path(out_dir, unit.index), json.dumps(record, sort_keys=True))
-    return record
+    return {"unit": unit.index, "fingerprint": fingerprint, "quota": unit.quota, "samples": samples,
+            "errors": errors, "stats": stats, "logged_verdicts": unit.logged_verdicts}
+
+
+class _Done:
+    """An already-finished render task, with the ``AsyncResult`` methods ``_draw_unit`` uses."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def get(self):
+        return self.value
+
+    def ready(self) -> bool:
+        return True
+
+    def wait(self) -> None:
+        return None
+
+
+class InlinePool:
+    """Runs render tasks at once in this process (a Ray unit task is one process: simulate, then render)."""
+
+    def apply_async(self, func, args, callback=None):
+        value = func(*args)
+        if callback is not None:
+            callback(value)
+        return _Done(value)
+
+
+def simulate_and_render_unit(unit_index: int, quota: dict, config: SynthConfig, source, num_units: int,
+                             out_dir: Path, fingerprint: str) -> dict:
+    """One whole work unit in this process (simulation and rendering; sample folders into ``out_dir``); returns
+    its record, the same as the one-machine run's (the unit file is left to the caller)."""
+    init_worker(config, str(out_dir))
+    unit = _Unit(unit_index, quota)
+    _draw_unit(unit, source, config, InlinePool(), _Progress(0, False), 1, deque(), num_units)
+    return unit_record(out_dir, unit, fingerprint)
 
 
 def _pool_context():
@@ -211,10 +252,15 @@ def _pool_context():
 
 
 def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: int = 0, num_shards: int = 1,
-              progress: bool = True, devices=None) -> dict:
+              progress: bool = True, devices=None, ray=None) -> dict:
+    """``ray``: a :class:`drivemrp.render.ray_synth.RayOptions` to run the units as Ray tasks (same bytes)."""
     """Make (or resume) the dataset in ``out_dir``; returns the summary printed at the end."""
     if not 0 <= shard_index < num_shards:
         raise DriveMRPError(f"--shard-index {shard_index} must be in [0, --num-shards {num_shards})")
+    if ray is not None:   # reach the cluster before any folder is made or any bar is drawn
+        from drivemrp.render.ray_synth import connect
+
+        connect(ray)
     out_dir = Path(out_dir)
     ds = config.dataset
     source_desc = source.describe()
@@ -238,12 +284,22 @@ def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: 
     bar = _Progress(total, progress)
     bar.add(sum(len(r["samples"]) for r in records.values()))
     workers = config.workers or os.cpu_count() or 1
-    if todo:
+    if todo and ray is not None:
+        from drivemrp.render.ray_synth import run_units_on_ray
+
+        bar.bar.close()
+        records.update(run_units_on_ray(ray, out_dir, todo, {u: unit_quotas(quotas, u, num_units) for u in todo},
+                                        config, source, num_units, fingerprint, progress=progress,
+                                        samples_done=sum(len(r["samples"]) for r in records.values()), total=total))
+        todo_local = []
+    else:
+        todo_local = todo
+    if todo_local:
         context = _pool_context()
         with context.Pool(workers, initializer=init_worker, initargs=(config, str(out_dir))) as pool:
             outstanding: deque = deque()
             drawn: deque = deque()
-            for u in todo:
+            for u in todo_local:
                 unit = _Unit(u, unit_quotas(quotas, u, num_units))
                 _draw_unit(unit, source, config, pool, bar, 4 * workers, outstanding, num_units, devices)
                 drawn.append(unit)

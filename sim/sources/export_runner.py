@@ -20,15 +20,30 @@ def _context(preload_module: str):
     return multiprocessing.get_context("spawn")
 
 
+def _indexed(item: tuple) -> tuple[int, dict]:
+    index, export_one, job = item
+    return index, export_one(*job)
+
+
 def run_over_logs(export_one: Callable[..., dict], jobs: Sequence[tuple], *, workers: int | None,
-                  progress: bool) -> list[dict]:
-    """``export_one(*job)`` for every job; ``workers`` processes (default one per core, 1 = in this process)."""
+                  progress: bool, ray=None) -> list[dict]:
+    """``export_one(*job)`` for every job; ``workers`` processes (default one per core, 1 = in this process), or
+    Ray tasks with ``ray`` (a RayOptions; the logs and the output folder must be seen by every node)."""
     from tqdm import tqdm
 
     workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
     results = []
     with tqdm(total=len(jobs), unit="log", desc="export", disable=not progress, dynamic_ncols=True) as bar:
-        if workers == 1:
+        if ray is not None and jobs:
+            from drivemrp.ray_tasks import ray_map_unordered
+
+            by_index = {}
+            for index, result in ray_map_unordered(_indexed, [(i, export_one, job) for i, job in enumerate(jobs)],
+                                                   ray):
+                by_index[index] = result
+                bar.update(1)
+            results = [by_index[i] for i in range(len(jobs))]
+        elif workers == 1:
             for job in jobs:
                 results.append(export_one(*job))
                 bar.update(1)

@@ -110,7 +110,7 @@ def test_show_validate_and_stats(tmp_path, capsys):
 def test_help_is_fast_and_imports_no_stage(tmp_path):
     code = ("import sys, time; t = time.perf_counter(); from drivemrp.cli import build_parser; "
             "build_parser().format_help(); "
-            "print(sorted(m for m in ('jax', 'torch', 'cv2', 'transformers') if m in sys.modules))")
+            "print(sorted(m for m in ('jax', 'torch', 'cv2', 'transformers', 'ray', 'fastapi') if m in sys.modules))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert result.stdout.strip() == "[]"
     for command in (["--help"], ["scenes", "generate", "--help"], ["scenes", "show", "--help"],
@@ -121,9 +121,9 @@ def test_help_is_fast_and_imports_no_stage(tmp_path):
 def test_the_simulator_side_never_imports_torch(tmp_path):
     code = ("import sys; from drivemrp.cli import main; "
             f"main(['scenes', 'generate', '--num', '3', '--out', r'{tmp_path}/s', '--no-progress', '--workers', '1']); "
-            "print('torch' in sys.modules)")
+            "print('torch' in sys.modules or 'ray' in sys.modules)")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert result.stdout.strip().splitlines()[-1] == "False", result.stderr
+    assert result.stdout.strip().splitlines()[-1] == "False", result.stderr   # neither torch nor Ray
 
 
 def test_config_show_applies_overrides(capsys):

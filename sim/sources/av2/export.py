@@ -75,7 +75,7 @@ def export_av2_log(folder: Path, out_dir: Path, config: SceneExportConfig, image
 
 
 def export_av2(data_root: str | Path, out_dir: str | Path, config: SceneExportConfig, *, workers: int | None = None,
-               progress: bool = True) -> dict:
+               progress: bool = True, ray=None) -> dict:
     data_root, out_dir = Path(data_root), Path(out_dir)
     logs = find_av2_logs(data_root, config)
     ensure_writable_dir(out_dir)
@@ -85,5 +85,5 @@ def export_av2(data_root: str | Path, out_dir: str | Path, config: SceneExportCo
                         roots={"data_root": str(data_root.resolve())}, image_root=data_root.resolve())
     start = time.perf_counter()
     jobs = [(folder, out_dir, config, str(folder.relative_to(data_root))) for folder in logs]
-    results = run_over_logs(export_av2_log, jobs, workers=workers, progress=progress)
+    results = run_over_logs(export_av2_log, jobs, workers=workers, progress=progress, ray=ray)
     return summarize_export(results, out_dir, time.perf_counter() - start)

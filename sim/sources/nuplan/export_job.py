@@ -102,7 +102,7 @@ def export_log(path: Path, maps_root: Path, out_dir: Path, config: SceneExportCo
 
 
 def export_nuplan(data_root: str | Path, maps_root: str | Path, out_dir: str | Path, config: SceneExportConfig,
-                  *, workers: int | None = None, progress: bool = True) -> dict:
+                  *, workers: int | None = None, progress: bool = True, ray=None) -> dict:
     data_root, maps_root, out_dir = Path(data_root), Path(maps_root), Path(out_dir)
     if not maps_root.is_dir():
         raise DriveMRPError(f"{maps_root}: nuPlan maps root not found (set --maps-root or NUPLAN_MAPS_ROOT)")
@@ -117,5 +117,5 @@ def export_nuplan(data_root: str | Path, maps_root: str | Path, out_dir: str | P
                         image_root=sensor_root.resolve())
     start = time.perf_counter()
     results = run_over_logs(export_log, [(path, maps_root, out_dir, config) for path in logs], workers=workers,
-                            progress=progress)
+                            progress=progress, ray=ray)
     return summarize_export(results, out_dir, time.perf_counter() - start)

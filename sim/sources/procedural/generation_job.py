@@ -24,7 +24,7 @@ import numpy as np
 from drivemrp import __version__
 from drivemrp.run_contract import claim_run
 from drivemrp.config import config_to_dict
-from drivemrp.atomic_io import ensure_writable_dir
+from drivemrp.atomic_io import atomic_write_bytes, ensure_writable_dir
 from drivemrp.errors import DriveMRPError, SceneFileError
 from drivemrp.sim.sources.procedural.config import ProceduralSceneConfig
 from drivemrp.sim.sources.procedural.generator import generate_scene, scene_id_for
@@ -97,6 +97,19 @@ def _generate_file(task: tuple[ProceduralSceneConfig, int, int, int, str]) -> di
             "layouts": Counter(meta.scenario_type for meta in metas)}
 
 
+def _generate_file_returned(task: tuple[ProceduralSceneConfig, int, int, int, str]) -> dict:
+    """``_generate_file`` for ``--ray-output driver``: written in the worker's own temporary folder, the file's
+    bytes returned for the driver to write (no shared file system)."""
+    import tempfile
+
+    config, seed, first, last, path = task
+    with tempfile.TemporaryDirectory(prefix="drivemrp-scenes-") as tmp:
+        result = _generate_file((config, seed, first, last, str(Path(tmp) / Path(path).name)))
+        written = Path(result["path"])
+        result["file_bytes"] = written.read_bytes() if written.is_file() else None
+    return {**result, "path": path}
+
+
 def _start_method() -> str:
     """fork is cheap and safe while this process has started no JAX backend (generation is NumPy only);
     once one runs (a library caller, the tests), forking a multithreaded process can deadlock."""
@@ -111,7 +124,7 @@ def _start_method() -> str:
 
 def generate_scene_files(config: ProceduralSceneConfig, *, num_scenes: int, seed: int, out_dir: str | Path,
                          workers: int | None = None, shard_index: int = 0, num_shards: int = 1,
-                         progress: bool = True) -> GenerationSummary:
+                         progress: bool = True, ray=None) -> GenerationSummary:
     """Generate ``num_scenes`` procedural scenes of stream ``seed`` into ``out_dir`` (see module doc)."""
     if num_scenes < 1:
         raise DriveMRPError(f"--num: expected a positive number of scenes, got {num_scenes}")
@@ -140,13 +153,20 @@ def generate_scene_files(config: ProceduralSceneConfig, *, num_scenes: int, seed
     bar = tqdm(total=total, unit="scene", desc="scenes", disable=not progress, dynamic_ncols=True)
     errors_path = out_dir / ERRORS_NAME
     try:
-        if workers == 1:
+        pool = None
+        if ray is not None and tasks:   # a RayOptions: the files as Ray tasks (same bytes)
+            from drivemrp.ray_tasks import ray_map_unordered
+
+            results = ray_map_unordered(_generate_file_returned if ray.output == "driver" else _generate_file,
+                                        tasks, ray)
+        elif workers == 1:
             results = map(_generate_file, tasks)
-            pool = None
         else:
             pool = multiprocessing.get_context(_start_method()).Pool(workers)
             results = pool.imap_unordered(_generate_file, tasks)
         for result in results:
+            if result.get("file_bytes") is not None:
+                atomic_write_bytes(result["path"], result["file_bytes"])
             summary.files_written += 1
             summary.scenes_written += result["written"]
             summary.scenes_failed += len(result["errors"])
