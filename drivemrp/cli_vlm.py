@@ -44,7 +44,8 @@ def _cmd_predict(args) -> int:
                             adapter=str(args.adapter) if args.adapter else None, inputs=inputs,
                             batch_size=args.batch_size, max_new_tokens=args.max_new_tokens, dtype=args.dtype,
                             max_samples=args.max_samples, progress=not args.no_progress)
-    print(f"{summary['out']}: {summary['predicted']} predicted ({summary['samples_per_s']} samples/s), "
+    who = f"process {summary['rank']} of {summary['processes']}: " if summary["processes"] > 1 else ""
+    print(f"{who}{summary['out']}: {summary['predicted']} predicted ({summary['samples_per_s']} samples/s), "
           f"{summary['already_done']} already there, {summary['total']} in the split")
     return 0
 

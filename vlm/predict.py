@@ -4,15 +4,23 @@ Left-padded batches, ``max_new_tokens`` configurable, greedy by default.
 Resumable: ids already in the output file are skipped and new records are
 appended (one JSON object per line, flushed per batch). A record:
 ``{"id", "text", "model", "adapter"}`` (the metric reads ``id`` and ``text``).
+
+Across processes and GPUs: ``accelerate launch [--num_processes N] -m drivemrp.vlm.predict ARGS`` (the
+same arguments as ``drivemrp predict``). Process k of N predicts every N-th sample of the split from the
+k-th on, on its own device, into its own shard file beside ``--out`` (``<out>.shard-KK-of-NN.jsonl``,
+resumable like ``--out``); at the end the first process merges the shards into ``--out`` in split order,
+each id exactly once, and removes them.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import sys
 import time
 from pathlib import Path
 
-from drivemrp.atomic_io import drop_torn_tail, ensure_writable_dir
+from drivemrp.atomic_io import atomic_write_text, drop_torn_tail, ensure_writable_dir
 from drivemrp.config import config_to_dict
 from drivemrp.dataset_format import split_index_path
 from drivemrp.errors import DriveMRPError
@@ -94,6 +102,68 @@ def attach_adapter(model, adapter: str):
                             f"{str(exc).splitlines()[0][:300]})") from None
 
 
+def shard_path(out_path: Path, rank: int, world: int) -> Path:
+    return out_path.with_name(f"{out_path.name}.shard-{rank:02d}-of-{world:02d}.jsonl")
+
+
+class _ProcessGroup:
+    """The processes of ``accelerate launch`` / torchrun (WORLD_SIZE > 1): rank, world, this process's device and a
+    barrier. torch.distributed directly: Accelerate's PartialState starts no group for CPU processes."""
+
+    def __init__(self):
+        import torch
+        import torch.distributed as dist
+
+        self.dist = dist
+        cuda = torch.cuda.is_available()
+        if not dist.is_initialized():
+            dist.init_process_group(backend="nccl" if cuda else "gloo")
+        self.process_index, self.num_processes = dist.get_rank(), dist.get_world_size()
+        local = int(os.environ.get("LOCAL_RANK", self.process_index))
+        self.device = torch.device(f"cuda:{local}") if cuda else torch.device("cpu")
+        if cuda:
+            torch.cuda.set_device(self.device)
+
+    def wait_for_everyone(self) -> None:
+        self.dist.barrier()
+
+
+def _distributed_state():
+    """The process group under ``accelerate launch`` / torchrun (WORLD_SIZE > 1), else None."""
+    if int(os.environ.get("WORLD_SIZE", "1")) <= 1:
+        return None
+    return _ProcessGroup()
+
+
+def _read_records(path: Path) -> list[dict]:
+    records = []
+    if path.is_file():
+        drop_torn_tail(path)
+        for raw in path.read_bytes().splitlines():
+            try:
+                record = json.loads(raw.decode("utf-8"))
+            except ValueError:
+                continue
+            if isinstance(record, dict) and "id" in record:
+                records.append(record)
+    return records
+
+
+def merge_prediction_shards(out_path: Path, split_ids: list[str], world: int) -> int:
+    """``--out`` rewritten (atomically) from what it held and every shard file: split order, each id once; the
+    shards removed. Returns how many ids are still missing (0 when every process finished)."""
+    by_id: dict[str, dict] = {}
+    shards = [shard_path(out_path, rank, world) for rank in range(world)]
+    for source in (out_path, *shards):
+        for record in _read_records(source):
+            by_id.setdefault(record["id"], record)
+    atomic_write_text(out_path, "".join(json.dumps(by_id[i], ensure_ascii=False) + "\n" for i in split_ids
+                                        if i in by_id))
+    for shard in shards:
+        shard.unlink(missing_ok=True)
+    return sum(1 for i in split_ids if i not in by_id)
+
+
 def generate_texts(model, processor, rows: list[dict], *, max_new_tokens: int, do_sample: bool = False) -> list[str]:
     """Answers for a batch of prompt rows (``messages`` without the answer, ``images`` as paths)."""
     import torch
@@ -132,19 +202,29 @@ def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Pa
     if out_path.exists() and out_path.stat().st_size and not run_record_path(out_path).exists():
         raise DriveMRPError(f"{out_path}: predictions made without a run record (another tool or an older "
                             f"version); use another --out or remove it")
-    claim_run(run_record_path(out_path), fingerprint, owner=out_path, what="model, adapter or setting")
-    done = _done_ids(out_path)
-    todo = [row for row in rows if row["id"] not in done]
+    state = _distributed_state()
+    rank, world = (state.process_index, state.num_processes) if state is not None else (0, 1)
+    if rank == 0:
+        claim_run(run_record_path(out_path), fingerprint, owner=out_path, what="model, adapter or setting")
+    if state is not None:
+        state.wait_for_everyone()   # the run record is claimed (or refused) before any process writes
+    target = shard_path(out_path, rank, world) if world > 1 else out_path
+    done = _done_ids(out_path) | (_done_ids(target) if world > 1 else set())
+    mine = rows[rank::world]
+    todo = [row for row in mine if row["id"] not in done]
     processor = load_processor(model_path, padding_side="left")
     model, notes = load_model(model_path, dtype=dtype)
     if adapter:
         model = attach_adapter(model, adapter)
+    if state is not None:
+        model.to(state.device)
     model.eval()
     from tqdm import tqdm
 
     start = time.perf_counter()
-    with out_path.open("a", encoding="utf-8") as handle, tqdm(total=len(todo), unit="sample", desc="predict",
-                                                              disable=not progress) as bar:
+    with target.open("a", encoding="utf-8") as handle, tqdm(total=len(todo), unit="sample",
+                                                            desc="predict" if world == 1 else f"predict {rank}",
+                                                            disable=not progress, position=rank) as bar:
         for first in range(0, len(todo), batch_size):
             chunk = todo[first:first + batch_size]
             answers = generate_texts(model, processor, chunk, max_new_tokens=max_new_tokens)
@@ -154,7 +234,17 @@ def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Pa
             handle.flush()
             bar.update(len(chunk))
     seconds = time.perf_counter() - start
-    return {"predicted": len(todo), "already_done": len(rows) - len(todo), "total": len(rows),
+    missing = 0
+    if state is not None:
+        state.wait_for_everyone()
+        if rank == 0:
+            missing = merge_prediction_shards(out_path, [row["id"] for row in rows], world)
+        state.wait_for_everyone()
+        if missing:
+            raise DriveMRPError(f"{out_path}: {missing} sample(s) missing after merging {world} shards")
+    # Counts of this process's share (all of the split in one process).
+    return {"predicted": len(todo), "already_done": len(mine) - len(todo), "total": len(rows), "rank": rank,
+            "processes": world,
             "seconds": round(seconds, 2), "samples_per_s": round(len(todo) / seconds, 2) if seconds > 0 else 0.0,
             "fallbacks": notes, "out": str(out_path)}
 
@@ -167,3 +257,9 @@ def merge_adapter(model_path: str, adapter: str, out_dir: str | Path, *, dtype: 
     merged.save_pretrained(out_dir)
     load_processor(model_path).save_pretrained(out_dir)
     return out_dir
+
+
+if __name__ == "__main__":   # accelerate launch -m drivemrp.vlm.predict ARGS (the arguments of drivemrp predict)
+    from drivemrp.cli import main
+
+    sys.exit(main(["predict", *sys.argv[1:]]))

@@ -113,3 +113,35 @@ def test_scored_candidates_rendered_by_score_load_in_predict(tiny_models, tmp_pa
     assert result["total"] == len(scored) == 4
     rendered = [json.loads(line) for line in (tmp_path / "judge" / "test.jsonl").read_text().splitlines()]
     assert len(rendered) == 4
+
+
+def test_two_process_accelerate_predict_covers_each_id_once_and_equals_one_process(tiny_models, dataset_dir,
+                                                                                    tmp_path):
+    """accelerate launch with 2 CPU processes: each predicts every other sample into its shard; the merged file
+    holds each id exactly once, in split order, with the texts one process gives."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from drivemrp.vlm.predict import predict_split
+    from tests.conftest import REPO_ROOT
+
+    model = str(tiny_models["qwen2_5_vl"])
+    args = ["--model", model, "--data", str(dataset_dir), "--split", "train", "--max-samples", "9",
+            "--batch-size", "1", "--max-new-tokens", "6", "--no-progress"]   # 9: the processes get 5 and 4
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(REPO_ROOT)}
+    launch = [sys.executable, "-m", "accelerate.commands.launch", "--config_file",
+              str(REPO_ROOT / "configs" / "accelerate" / "cpu_ddp_2proc.yaml"), "--main_process_port", "29533",
+              "-m", "drivemrp.vlm.predict", *args, "--out", str(tmp_path / "two.jsonl")]
+    result = subprocess.run(launch, cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "process 0 of 2" in result.stdout and "process 1 of 2" in result.stdout
+    assert not list(tmp_path.glob("two.jsonl.shard-*"))                     # merged and removed
+    two = [json.loads(line) for line in (tmp_path / "two.jsonl").read_text().splitlines()]
+    split_ids = [json.loads(line)["id"] for line in (dataset_dir / "train.jsonl").read_text().splitlines()][:9]
+    assert [r["id"] for r in two] == split_ids                               # each id once, split order
+    predict_split(model, str(dataset_dir), "train", tmp_path / "one.jsonl", batch_size=1, max_new_tokens=6,
+                  max_samples=9, progress=False)
+    one = [json.loads(line) for line in (tmp_path / "one.jsonl").read_text().splitlines()]
+    assert [(r["id"], r["text"]) for r in two] == [(r["id"], r["text"]) for r in one]
