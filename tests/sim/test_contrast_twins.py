@@ -82,6 +82,10 @@ def _independent_risks(scene, batch, row, rules: RulesConfig):
             "illegal_lane_change": crossed or departed}
 
 
+# Four simulator configs, four compilations: about 1.5 minutes, so the whole module is in the slow job.
+pytestmark = pytest.mark.slow
+
+
 @pytest.fixture(scope="module")
 def twins(procedural_scenes):
     pairs = procedural_scenes[:24]
@@ -135,7 +139,6 @@ def test_the_twins_sit_in_the_kinematic_band_of_their_risky_siblings(twins):
     assert len(rows) >= 5 and np.median(clearance) < 2.5 and (clearance >= rules.collision_margin_m).all()
 
 
-@pytest.mark.slow   # a minute or so on the 2-core machine: the slow job (scripts/test.sh --slow)
 def test_in_lane_collisions_move_less_sideways(procedural_scenes):
     pairs = procedural_scenes[:36]
     scenes = stack_scenes([s for s, _ in pairs])

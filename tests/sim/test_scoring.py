@@ -203,6 +203,7 @@ def test_bad_input_is_refused_with_its_place(procedural_scenes):
             [[[[100.0]]], far], -1), y_m=np.zeros((1, 1, 31))), config=CONFIG)
 
 
+@pytest.mark.slow   # about 30 s (three batch shapes compiled): the slow job (scripts/test.sh --slow)
 def test_a_scene_verdict_does_not_depend_on_its_batch(synthesized):
     """A scene whose history has a gap joins its candidates without the history; scored alone or beside
     scenes with a whole history, every value is the same."""

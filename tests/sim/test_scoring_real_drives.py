@@ -112,6 +112,7 @@ def test_the_reader_t0_acceleration_matches_the_raw_stream(logged_scores):
     assert len(errors) >= 30 and max(errors) < 0.5, (len(errors), max(errors))
 
 
+@pytest.mark.slow   # about 50 s (a whole synth run on the real scenes): the slow job (scripts/test.sh --slow)
 def test_a_logged_only_dataset_holds_the_real_drives_with_their_labels(logged_scores, tmp_path):
     """`synth --set dataset.logged_only=true`: the zero-shot real-world set, one sample per logged drive,
     labelled as `score --logged` labels it."""

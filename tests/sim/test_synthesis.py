@@ -239,6 +239,7 @@ print("same", len(one))
     assert result.stdout.startswith("same")
 
 
+@pytest.mark.slow   # about 35 s (its own compilations): the slow job (scripts/test.sh --slow)
 def test_bad_scenes_are_skipped_with_a_counted_reason(procedural_scenes):
     scenes = [scene for scene, _ in procedural_scenes[:5]]
     flats = [{k: v.copy() for k, v in scene_to_flat(s).items()} for s in scenes]
