@@ -27,7 +27,7 @@ def ray_options(args):
     """The ``--ray*`` arguments as RayOptions, or None without ``--ray`` (Ray is then never imported)."""
     if args.ray is None:
         return None
-    from drivemrp.render.ray_synth import RayOptions
+    from drivemrp.ray_tasks import RayOptions
 
     return RayOptions(address=args.ray or None, output=getattr(args, "ray_output", "shared"), cpus_per_unit=args.ray_cpus_per_unit,
                       gpus_per_unit=args.ray_gpus_per_unit)

@@ -19,74 +19,11 @@ images must be readable at the same path on every node.
 
 from __future__ import annotations
 
-import dataclasses
 import tempfile
 from pathlib import Path
 
 from drivemrp.atomic_io import atomic_directory, atomic_write_text
-from drivemrp.errors import DriveMRPError
-
-OUTPUT_MODES = ("shared", "driver")
-
-
-@dataclasses.dataclass(frozen=True)
-class RayOptions:
-    address: str | None = None        # None: start a local Ray; "auto": join the running cluster; or host:port
-    output: str = "shared"            # shared | driver (see the module docstring)
-    cpus_per_unit: float = 1.0
-    gpus_per_unit: float = 0.0        # > 0: each unit task gets a GPU share (the JAX kernel runs there)
-    max_in_flight: int = 0            # 0: twice the cluster's CPUs / cpus_per_unit
-    max_retries: int = 3              # a task whose worker dies is run again up to this many times
-    local_cpus: int | None = None     # the size of a local Ray started here (None: every core)
-
-    def __post_init__(self):
-        if self.output not in OUTPUT_MODES:
-            raise DriveMRPError(f"--ray-output {self.output!r}: expected one of {', '.join(OUTPUT_MODES)}")
-
-
-def import_ray():
-    try:
-        import ray
-    except ImportError:
-        raise DriveMRPError("--ray: Ray is not installed; install the extra: pip install -e '.[ray]'") from None
-    return ray
-
-
-def probe_address(address: str, timeout_s: float = 5.0) -> None:
-    """A TCP connection to the head's ``HOST:PORT`` first: Ray itself retries an unreachable GCS for minutes."""
-    import socket
-
-    host, _, port = address.removeprefix("ray://").rpartition(":")
-    if not host or not port.isdigit():
-        raise DriveMRPError(f"--ray {address}: expected HOST:PORT (or 'auto', or nothing for a local Ray)")
-    try:
-        with socket.create_connection((host, int(port)), timeout=timeout_s):
-            pass
-    except OSError as exc:
-        raise DriveMRPError(f"--ray {address}: cannot reach the Ray cluster ({exc.strerror or exc}); is "
-                            f"'ray start --head' running there?") from None
-
-
-def connect(options: RayOptions):
-    """Join (or start) the cluster; a one-line error when it cannot be reached or lacks what a unit asks for."""
-    ray = import_ray()
-    if not ray.is_initialized():
-        if options.address not in (None, "auto"):
-            probe_address(options.address)
-        where = options.address or "a local Ray"
-        try:
-            ray.init(address=options.address, num_cpus=options.local_cpus if options.address is None else None,
-                     include_dashboard=False, log_to_driver=False, configure_logging=False)
-        except (ConnectionError, RuntimeError, ValueError, TimeoutError) as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise DriveMRPError(f"--ray {where}: cannot reach the Ray cluster ({first[:200]})") from None
-    resources = ray.cluster_resources()
-    for name, need in (("CPU", options.cpus_per_unit), ("GPU", options.gpus_per_unit)):
-        if need > 0 and resources.get(name, 0.0) < need:
-            raise DriveMRPError(f"--ray: the cluster has {resources.get(name, 0.0):g} {name}, a unit asks for "
-                                f"{need:g} (--ray-{name.lower()}s-per-unit)")
-    return ray
-
+from drivemrp.ray_tasks import RayOptions, connect, result_of
 
 def _unit_task(unit_index, quota, config, source, num_units, fingerprint, shared_out):
     """Runs on a Ray worker: one whole unit. Returns {"record"} (shared) or {"record", "files"} (driver)."""
@@ -155,16 +92,7 @@ def run_units_on_ray(options: RayOptions, out_dir: Path, todo: list[int], quotas
             done, _ = ray.wait(list(in_flight), num_returns=1)
             for ref in done:
                 unit = in_flight.pop(ref)
-                try:
-                    result = ray.get(ref)
-                except ray.exceptions.RayTaskError as exc:
-                    cause = getattr(exc, "cause", None)
-                    if isinstance(cause, DriveMRPError):
-                        raise cause from None
-                    raise
-                except (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError) as exc:
-                    raise DriveMRPError(f"--ray: unit {unit} lost its worker {options.max_retries + 1} times "
-                                        f"({type(exc).__name__}); rerun to resume") from None
+                result = result_of(ray, ref, options, f"unit {unit}")
                 if "files" in result:
                     write_returned_samples(out_dir, result["files"])
                 record = result["record"]

@@ -258,7 +258,7 @@ def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: 
     if not 0 <= shard_index < num_shards:
         raise DriveMRPError(f"--shard-index {shard_index} must be in [0, --num-shards {num_shards})")
     if ray is not None:   # reach the cluster before any folder is made or any bar is drawn
-        from drivemrp.render.ray_synth import connect
+        from drivemrp.ray_tasks import connect
 
         connect(ray)
     out_dir = Path(out_dir)
