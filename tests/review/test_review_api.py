@@ -127,12 +127,11 @@ def test_two_reviewers_get_different_samples_and_double_review_goes_to_a_second(
     b = client.get("/api/queue/next", params={"reviewer": "ben"}).json()["id"]
     assert a != b                      # ann's sample is claimed for her
     client.post(f"/api/samples/{a}/decisions", json={"reviewer": "ann", "decision": "accept"})
-    # Every sample needs two reviewers: once ann decided, her sample is free for the second review.
-    served = {client.get("/api/queue/next", params={"reviewer": "ben"}).json()["id"] for _ in range(1)}
+    # Every sample needs two reviewers: each one's sample (the first two of the queue) goes to the other for
+    # the second review, and nobody is given a sample they decided.
     client.post(f"/api/samples/{b}/decisions", json={"reviewer": "ben", "decision": "accept"})
     assert client.get("/api/queue/next", params={"reviewer": "ben"}).json()["id"] == a
-    assert client.get("/api/queue/next", params={"reviewer": "ann"}).json()["id"] not in (a,)
-    assert served
+    assert client.get("/api/queue/next", params={"reviewer": "ann"}).json()["id"] == b
     session.close()
 
 
