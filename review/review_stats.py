@@ -80,7 +80,8 @@ def review_statistics(session) -> dict:
         return {"samples": len(index), "reviewed": int(decided.size),
                 "complete": int((state.review_count >= state.required).sum()),
                 "double_review_samples": int((state.required >= 2).sum()),
-                "reviewers": sorted(state.reviewers), "verdicts": dict(sorted(kinds.items())),
+                "reviewers": sorted(name for name, mine in state.reviewers.items() if mine.mine.any()),
+                "verdicts": dict(sorted(kinds.items())),
                 "rejected_by_reason": dict(sorted(reasons.items())), "relabelled": dict(sorted(relabels.items())),
                 "per_label": {name: {"total": int((index.label == name).sum()), **dict(sorted(counts.items()))}
                               for name, counts in per_label.items()},

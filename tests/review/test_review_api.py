@@ -81,8 +81,10 @@ def test_next_serves_the_queue_in_order_and_each_decision_type(dataset):
                                                                     "colour": "red"}).status_code == 422
     # Decided and skipped samples are not served again while others are left.
     assert client.get("/api/queue/next", params={"reviewer": "alice"}).json()["id"] == order[5]
+    client.get("/api/queue/next", params={"reviewer": "carol"})    # asks, never decides
     stats = client.get("/api/stats").json()
     assert stats["verdicts"] == {"accept": 2, "reject": 1, "relabel": 1}
+    assert stats["reviewers"] == ["alice"]                 # who decided, not who only asked for a sample
     assert stats["rejected_by_reason"] == {"picture unreadable": 1}
     assert stats["relabelled"] == {f"{session.index.label[session.queue.order[1]]} -> {other}": 1}
     # Filters: decided samples can be browsed by decision.
