@@ -6,6 +6,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
+from drivemrp.sim.scene.model import LineType
 import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -94,6 +96,8 @@ def _profile(values, total=30):
     ([-4.06] * 5, False, True),
     ([-4.06] * 4, False, False),
     ([-9.0] * 6, False, True),
+    ([2.40] * 20, False, False),      # exactly on the bound for 2 s: strict, as nuPlan's (a > 2.40)
+    ([-4.05] * 20, False, False),     # exactly on the lower bound: strict (a < -4.05)
 ])
 def test_longitudinal_rules_on_hand_made_profiles(values, expect_accel, expect_decel):
     out = check_longitudinal(_profile(values), dt_s=0.1, max_accel_mps2=2.40, min_accel_mps2=-4.05,
@@ -213,6 +217,8 @@ def test_drivable_area_agrees_with_shapely_outside_the_raster_band(with_hole):
     clear = np.abs(distance - 0.3) > band
     assert clear.mean() > 0.9 and (distance > 0.3).mean() > 0.2
     np.testing.assert_array_equal(ours[clear] > 0.3, distance[clear] > 0.3)
+    # The flag is the tolerance's verdict (not any departure): a corner 0.1-0.2 m out is not departed.
+    np.testing.assert_array_equal(np.asarray(out["departed"])[clear], distance[clear] > 0.3)
     near = distance < 2.0  # where the value decides a label; farther out every reading is a departure
     np.testing.assert_allclose(ours[near], distance[near], atol=band)
 
@@ -224,3 +230,21 @@ def test_primary_label_follows_the_priority():
     assert labels.tolist() == [RiskLabel.COLLISION, RiskLabel.ILLEGAL_LANE_CHANGE, RiskLabel.ABNORMAL_DECELERATION,
                                RiskLabel.ABNORMAL_ACCELERATION, RiskLabel.NO_RISK]
     assert np.asarray(flags)[4].tolist() == [True, False, False, False, False]
+
+
+def test_line_crossing_reports_the_first_step_and_the_type_of_the_line_crossed():
+    """One corner path crossing a dashed line between steps 2 and 3 and a solid one between 5 and 6: the first
+    crossing ends at step 3 (indices count t0 as 0) and its type is the dashed line's, not the solid's."""
+    corners = np.zeros((1, 8, 4, 2), np.float32)
+    corners[0, :, :, 0] = np.arange(8, dtype=np.float32)[:, None] * 1.0 + np.array([0.0, 0.1, 0.2, 0.3])
+    corners[0, :, :, 1] = np.array([0.0, 0.5, 1.0, 1.5])
+    seg_start = np.array([[2.5, -5.0], [5.5, -5.0]], np.float32)
+    seg_end = np.array([[2.5, 5.0], [5.5, 5.0]], np.float32)
+    seg_type = np.array([LineType.DASHED, LineType.SOLID], np.int32)
+    table, kinds = bin_segment_table(seg_start, seg_end, seg_type, np.array([[1, 0]], np.int32))  # solid first
+    out = check_line_crossings(jnp.asarray(corners), jnp.zeros((1, 8)), jnp.asarray(table), jnp.asarray(kinds),
+                               bin_m=1000.0)
+    assert bool(out["crossed"][0])
+    # The leading corner (x + 0.3) passes x = 2.5 between t = 2 (2.3) and t = 3 (3.3): the crossing ends at 3.
+    assert int(out["first_cross_step"][0]) == 3
+    assert int(out["crossed_line_type"][0]) == int(LineType.DASHED)
