@@ -1,4 +1,5 @@
 import json
+import re
 
 import numpy as np
 import pytest
@@ -47,6 +48,27 @@ def test_rouge_equals_rouge_score_called_directly():
         direct = scorer.score(r, p)
         for name in ("rouge1", "rouge2", "rougeL"):
             assert ours[name][i] == pytest.approx(direct[name].fmeasure)
+
+
+def _lcs(a: list[str], b: list[str]) -> int:
+    table = [[0] * (len(b) + 1) for _ in range(len(a) + 1)]
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            table[i + 1][j + 1] = table[i][j] + 1 if x == y else max(table[i][j + 1], table[i + 1][j])
+    return table[-1][-1]
+
+
+def test_rouge_l_is_the_whole_text_lcs_not_the_summary_level_one():
+    """ROUGE-L over three-line captions, against an LCS written here (not the library): with the sections in
+    another order the whole-text LCS covers one section, where ROUGE-Lsum would match all three."""
+    reference = "#Scene description: wet road ahead\n#Trajectory analysis: slows from ten\n#Trajectory risk: no risk"
+    prediction = "#Trajectory risk: no risk\n#Scene description: wet road ahead\n#Trajectory analysis: slows from ten"
+    tokens = lambda text: re.sub(r"[^a-z0-9]+", " ", text.lower()).split()   # rouge-score's tokenizer, no stem change
+    lcs = _lcs(tokens(prediction), tokens(reference))
+    expected = 2 * lcs / (len(tokens(prediction)) + len(tokens(reference)))
+    ours = rouge_f1([prediction], [reference])["rougeL"][0]
+    assert ours == pytest.approx(expected, abs=1e-9)
+    assert ours < 0.8          # the summary-level score of these two is 1.0
 
 
 def test_bertscore_identical_is_one_and_empty_is_zero():
