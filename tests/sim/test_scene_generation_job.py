@@ -1,4 +1,5 @@
 import json
+import os
 import subprocess
 import sys
 
@@ -119,11 +120,15 @@ def test_help_is_fast_and_imports_no_stage(tmp_path):
 
 
 def test_the_simulator_side_never_imports_torch(tmp_path):
+    """Scene generation and the simulator itself (simulate: the kernel, the rules, the batch files)."""
     code = ("import sys; from drivemrp.cli import main; "
             f"main(['scenes', 'generate', '--num', '3', '--out', r'{tmp_path}/s', '--no-progress', '--workers', '1']); "
-            "print('torch' in sys.modules or 'ray' in sys.modules)")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert result.stdout.strip().splitlines()[-1] == "False", result.stderr   # neither torch nor Ray
+            f"code = main(['simulate', '--scenes', r'{tmp_path}/s', '--out', r'{tmp_path}/b', '--no-progress', "
+            "'--scenes-per-batch', '3', '--set', 'categories.candidates_per_category=2']); "
+            "print(code, 'torch' in sys.modules or 'ray' in sys.modules)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                            env={**os.environ, "JAX_PLATFORMS": "cpu"})
+    assert result.stdout.strip().splitlines()[-1] == "0 False", result.stderr   # neither torch nor Ray
 
 
 def test_config_show_applies_overrides(capsys):
