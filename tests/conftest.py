@@ -31,3 +31,19 @@ def procedural_scenes(scene_config):
 @pytest.fixture
 def one_scene(procedural_scenes):
     return procedural_scenes[0]
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "real_data(path, what): needs real third-party data at path (../shared)")
+
+
+def pytest_runtest_setup(item):
+    """A test marked ``real_data`` skips, naming what is missing, when the data is absent; with ``CI=true`` it
+    fails instead: CI always has ../shared, so a skip there would hide a failure."""
+    for mark in item.iter_markers(name="real_data"):
+        path, what = mark.args
+        if not Path(path).exists():
+            message = f"{what} is absent: {path} (the real data in ../shared/data/real)"
+            if os.environ.get("CI") == "true":
+                pytest.fail(f"CI=true and {message}")
+            pytest.skip(message)

@@ -40,7 +40,7 @@ def _box_corners(box: dict) -> np.ndarray:
     return np.array(corners)
 
 
-@pytest.mark.skipif(not WAYMO.exists(), reason="../shared/data/real/waymo_front_camera is absent")
+@pytest.mark.real_data(WAYMO, "the Waymo front camera frame with its calibration")
 def test_waymo_laser_labels_project_onto_waymos_own_2d_boxes():
     frame = json.loads(WAYMO.read_text())
     camera = _waymo_camera(frame)

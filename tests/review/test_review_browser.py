@@ -27,7 +27,7 @@ def _chromium() -> str:
     if path:
         return path
     message = "no Chromium found (Debian: apt-get install chromium); the review page's browser test needs it"
-    if os.environ.get("DRIVEMRP_REQUIRE_BROWSER") == "1":
+    if os.environ.get("DRIVEMRP_REQUIRE_BROWSER") == "1" or os.environ.get("CI") == "true":
         pytest.fail(message)
     pytest.skip(message)
 

@@ -8,7 +8,7 @@ from drivemrp.sim.scene.model import AgentType, LineType, SceneLimits, scene_fro
 from tests.conftest import SHARED_DATA
 
 AV2 = SHARED_DATA / "av2"
-pytestmark = pytest.mark.skipif(not AV2.is_dir(), reason="../shared/data/real/av2 is absent")
+pytestmark = pytest.mark.real_data(AV2, "the Argoverse 2 logs")
 LOGS = ["sensor_val_7fab2350", "sensor_adcf7d18", "scenario_mining_3b3570b4"]
 
 

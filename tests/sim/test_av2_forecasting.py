@@ -10,7 +10,7 @@ from drivemrp.sim.scene.model import AgentType, SceneLimits, scene_from_flat
 from tests.conftest import SHARED_DATA
 
 FOLDER = SHARED_DATA / "av2" / "forecasting_0a1e6f0a"
-pytestmark = pytest.mark.skipif(not FOLDER.is_dir(), reason="../shared/data/real/av2/forecasting_* is absent")
+pytestmark = pytest.mark.real_data(FOLDER, "the Argoverse 2 motion-forecasting scenario")
 
 
 def _raw():

@@ -12,7 +12,7 @@ import pytest
 from tests.conftest import SHARED_DATA
 
 AV2 = SHARED_DATA / "av2"
-pytestmark = pytest.mark.skipif(not AV2.is_dir(), reason="../shared/data/real/av2 is absent")
+pytestmark = pytest.mark.real_data(AV2, "the Argoverse 2 logs")
 POSE_LOGS = ["sensor_val_7fab2350", "sensor_adcf7d18", "scenario_mining_3b3570b4"]
 
 
