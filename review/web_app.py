@@ -54,6 +54,11 @@ class UndoIn(BaseModel):
     reviewer: str
 
 
+def _same_secret(given: str, token: str) -> bool:
+    """Constant-time comparison; bytes, so a header with non-ASCII characters is a mismatch, not a crash."""
+    return hmac.compare_digest(given.encode("utf-8", "surrogateescape"), token.encode("utf-8"))
+
+
 def _same_origin(request: Request) -> bool:
     site = request.headers.get("sec-fetch-site")
     if site is not None and site not in ("same-origin", "none"):
@@ -79,11 +84,11 @@ def create_app(session: ReviewSession, *, token: str | None = None, default_revi
             given = request.headers.get("authorization", "").removeprefix("Bearer ").strip() or \
                 request.cookies.get(TOKEN_COOKIE, "")
             query_token = request.query_params.get("token", "")
-            if request.url.path == "/" and query_token and hmac.compare_digest(query_token, token):
+            if request.url.path == "/" and query_token and _same_secret(query_token, token):
                 response = RedirectResponse("/", status_code=303)
                 response.set_cookie(TOKEN_COOKIE, token, httponly=True, samesite="strict")
                 return response
-            if not hmac.compare_digest(given, token):
+            if not _same_secret(given, token):
                 return JSONResponse({"detail": "a token is required: open /?token=... once, or send "
                                                "'Authorization: Bearer <token>'"}, status_code=401)
         if request.method not in ("GET", "HEAD"):

@@ -236,6 +236,7 @@ def test_paths_tokens_content_type_and_origin(dataset):
     guarded = client_for(session, token="s3cret-token-0123456789")
     assert guarded.get("/api/stats").status_code == 401
     assert guarded.get("/api/stats", headers={"Authorization": "Bearer wrong"}).status_code == 401
+    assert guarded.get("/api/stats", headers={"Authorization": "Bearer caf\u00e9".encode("latin-1")}).status_code == 401
     assert guarded.get("/api/stats", headers={"Authorization": "Bearer s3cret-token-0123456789"}).status_code == 200
     login = guarded.get("/?token=s3cret-token-0123456789", follow_redirects=False)
     assert login.status_code == 303 and "httponly" in login.headers["set-cookie"].lower()
