@@ -19,6 +19,7 @@ images must be readable at the same path on every node.
 
 from __future__ import annotations
 
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -54,8 +55,6 @@ def write_returned_samples(out_dir: Path, files: dict[str, bytes]) -> None:
             if all((target / name).is_file() and (target / name).read_bytes() == data
                    for name, data in contents.items()):
                 continue
-            import shutil
-
             shutil.rmtree(target)
         if TRAJECTORY_FILE not in contents:
             continue

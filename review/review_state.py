@@ -45,11 +45,10 @@ class ReviewerState:
 
 
 class ReviewState:
-    def __init__(self, ids: list[str], fingerprints: list[str], labels: np.ndarray, *, needs_two: np.ndarray):
+    def __init__(self, ids: list[str], fingerprints: list[str], *, needs_two: np.ndarray):
         self.ids = ids
         self.position = {sample_id: position for position, sample_id in enumerate(ids)}
         self.fingerprints = fingerprints
-        self.labels = labels
         self.required = np.where(needs_two, 2, 1).astype(np.int64)
         self.review_count = np.zeros(len(ids), dtype=np.int64)
         self.kind_count = {kind: np.zeros(len(ids), dtype=np.int64) for kind in VERDICTS}

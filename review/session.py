@@ -14,7 +14,7 @@ import numpy as np
 
 from drivemrp.errors import DriveMRPError
 from drivemrp.risk_labels import LABELS_IN_ORDER
-from drivemrp.review.queue_order import build_queue_order, describe_doubt
+from drivemrp.review.queue_order import build_queue_order
 from drivemrp.review.review_config import ReviewConfig
 from drivemrp.review.review_state import ReviewState, double_review_mask
 from drivemrp.review.sample_index import (current_fingerprint, index_from_rows, read_metadata, scan_dataset,
@@ -62,7 +62,7 @@ class ReviewSession:
         self.queue = build_queue_order(self.index, self.config)
         self.rank = np.empty(len(self.index), dtype=np.int64)
         self.rank[self.queue.order] = np.arange(len(self.index))
-        self.state = ReviewState(self.index.ids, self.index.fingerprint, self.index.label,
+        self.state = ReviewState(self.index.ids, self.index.fingerprint,
                                  needs_two=double_review_mask(self.index.ids, self.config.double_review_share,
                                                               self.config.seed))
         for event in self.store.events():

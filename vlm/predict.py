@@ -31,17 +31,8 @@ from drivemrp.vlm.processors import load_model, load_processor
 
 def _done_ids(path: Path) -> set[str]:
     """Ids already predicted. A torn last line (a killed run) is cut off first, so its sample is predicted
-    again and the next append starts on a fresh line."""
-    done = set()
-    if path.is_file():
-        drop_torn_tail(path)
-        with path.open("rb") as handle:
-            for raw in handle:
-                try:
-                    done.add(json.loads(raw.decode("utf-8"))["id"])
-                except (ValueError, KeyError, TypeError):
-                    continue  # a line someone damaged: that sample is predicted again
-    return done
+    again and the next append starts on a fresh line; a line someone damaged is predicted again too."""
+    return {record["id"] for record in _read_records(path)}
 
 
 def model_identity(model_path: str) -> dict:
@@ -144,7 +135,7 @@ def _read_records(path: Path) -> list[dict]:
                 record = json.loads(raw.decode("utf-8"))
             except ValueError:
                 continue
-            if isinstance(record, dict) and "id" in record:
+            if isinstance(record, dict) and isinstance(record.get("id"), str):
                 records.append(record)
     return records
 
