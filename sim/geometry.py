@@ -71,19 +71,8 @@ def _separated_on_own_axes(corners_own, corners_other, heading, xp):
     return overlaps
 
 
-def transform_points(points_xy, origin_xy, origin_heading_rad, xp=np):
-    """Express points (..., 2) given in a parent frame in the frame at ``origin`` with ``heading``."""
-    c, s = xp.cos(origin_heading_rad), xp.sin(origin_heading_rad)
-    dx = points_xy[..., 0] - origin_xy[0]
-    dy = points_xy[..., 1] - origin_xy[1]
-    return xp.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
 
 
-def rotate_vectors(vectors_xy, angle_rad, xp=np):
-    """Rotate vectors (..., 2) by ``angle_rad`` (counter-clockwise)."""
-    c, s = xp.cos(angle_rad), xp.sin(angle_rad)
-    return xp.stack([c * vectors_xy[..., 0] - s * vectors_xy[..., 1],
-                     s * vectors_xy[..., 0] + c * vectors_xy[..., 1]], axis=-1)
 
 
 def point_to_box_distance(points_xy, box, xp=np):
@@ -164,16 +153,3 @@ def segments_cross(p0, p1, q0, q1, xp=np):
     side_p0, side_p1 = cross(q0, q1, p0), cross(q0, q1, p1)
     side_q0, side_q1 = cross(p0, p1, q0), cross(p0, p1, q1)
     return (side_p0 * side_p1 < 0) & (side_q0 * side_q1 < 0)
-
-
-def quaternion_to_matrix(wxyz) -> np.ndarray:
-    """Rotation matrix (3, 3) of a quaternion (w, x, y, z) (normalised first)."""
-    w, x, y, z = np.asarray(wxyz, np.float64) / np.linalg.norm(wxyz)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
-def quaternion_yaw(qw, qx, qy, qz, xp=np):
-    """Yaw about +z (CCW from +x) of quaternions (w, x, y, z); arrays broadcast."""
-    return xp.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))

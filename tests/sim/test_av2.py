@@ -168,7 +168,7 @@ AV2_LANE_MARKS = {
 
 
 def test_every_av2_lane_mark_type_reads_as_its_line_type():
-    from drivemrp.sim.sources.av2.log_reader import lane_mark_type
+    from drivemrp.sim.sources.av2.type_mapping import lane_mark_type
 
     assert {mark: lane_mark_type(mark) for mark in AV2_LANE_MARKS} == AV2_LANE_MARKS
 

@@ -3,7 +3,8 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivemrp.sim.geometry import box_corners, boxes_overlap, transform_points, wrap_angle
+from drivemrp.sim.geometry import box_corners, boxes_overlap, wrap_angle
+from drivemrp.sim.frames import transform_points
 
 
 def _random_box_pairs(seed: int, spread_m: float, n: int = 10_000):

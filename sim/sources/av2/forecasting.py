@@ -25,16 +25,16 @@ from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.agent_slots import assign_agent_slots
 from drivemrp.sim.sources.locations import global_pose, location_name
 from drivemrp.sim.sources.av2.log_reader import AV2_EGO, read_columns
-from drivemrp.sim.geometry import rotate_vectors, transform_points, wrap_angle
-from drivemrp.sim.scene.model import AgentType, SceneLimits, SceneMeta, empty_scene
+from drivemrp.sim.geometry import wrap_angle
+from drivemrp.sim.frames import rotate_vectors, transform_points
+from drivemrp.sim.scene.model import SceneLimits, SceneMeta, empty_scene
+from drivemrp.sim.sources.av2.type_mapping import object_agent_type
 from drivemrp.sim.sources.vector_map import VectorMap, pack_scene_map
 
 EGO_TRACK = "AV"
 STEP_S = 0.1  # AV2 motion forecasting is sampled at 10 Hz
 COLUMNS = ("track_id", "object_type", "timestep", "position_x", "position_y", "heading", "velocity_x", "velocity_y",
            "scenario_id", "start_timestamp", "city")
-OBJECT_TYPES = {"vehicle": AgentType.VEHICLE, "bus": AgentType.VEHICLE, "pedestrian": AgentType.PEDESTRIAN,
-                "cyclist": AgentType.BICYCLE, "motorcyclist": AgentType.BICYCLE}  # the rest: static objects
 # (length, width, height) in metres by AV2 object type.
 ESTIMATED_SIZE_M = {"vehicle": (4.0, 2.0, 1.6), "bus": (12.0, 2.6, 3.2), "cyclist": (2.0, 0.7, 1.7),
                     "motorcyclist": (2.0, 0.7, 1.6), "pedestrian": (0.6, 0.6, 1.75),
@@ -187,6 +187,6 @@ class Av2ForecastScenario:
         sizes = np.array([ESTIMATED_SIZE_M.get(name, STATIC_SIZE_M) for name in chosen_types]).reshape(-1, 3)
         n = len(chosen)
         flat["agents.length_m"][:n], flat["agents.width_m"][:n], flat["agents.height_m"][:n] = sizes.T
-        flat["agents.agent_type"][:n] = [int(OBJECT_TYPES.get(name, AgentType.STATIC_OBJECT)) for name in chosen_types]
+        flat["agents.agent_type"][:n] = [int(object_agent_type(name)) for name in chosen_types]
         flat["agents.track_id"][:n] = np.arange(1, n + 1)
         return [str(self.track_ids[track[r]]) for r in ref]

@@ -15,9 +15,8 @@ local quadratic fit to its dense pose stream (about 200 Hz) over
 stream's centimetre jitter into metres per second squared: off by 2 m/s2 on
 average, up to 10), agents' from differences of their positions on
 the 0.1 s grid (one-sided at the ends of a track, invalid where a track has
-a single step). Lane marks (av2-api's ``LaneMarkType`` spelling): SOLID_* -> solid,
-DASHED_* and DOUBLE_DASH_* -> dashed, DOUBLE_SOLID_* -> double solid, SOLID_DASH_* / DASH_SOLID_* -> solid
-(the conservative reading), NONE / UNKNOWN -> virtual.
+a single step). Categories and lane marks map to the
+scene's types in :mod:`drivemrp.sim.sources.av2.type_mapping`.
 """
 
 from __future__ import annotations
@@ -30,33 +29,18 @@ import numpy as np
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.agent_slots import assign_agent_slots, steps_of_boxes
 from drivemrp.sim.sources.locations import global_pose, location_name
-from drivemrp.sim.geometry import quaternion_to_matrix, quaternion_yaw, rotate_vectors, transform_points, wrap_angle
-from drivemrp.sim.scene.model import AgentType, LineType, SceneLimits, SceneMeta, empty_scene
+from drivemrp.sim.geometry import wrap_angle
+from drivemrp.sim.frames import quaternion_to_matrix, quaternion_yaw, rotate_vectors, transform_points
+from drivemrp.sim.scene.model import SceneLimits, SceneMeta, empty_scene
+from drivemrp.sim.sources.av2.type_mapping import category_agent_type, lane_mark_type
 from drivemrp.sim.sources.vector_map import VectorMap, pack_scene_map
 
-VEHICLES = ("REGULAR_VEHICLE", "LARGE_VEHICLE", "BUS", "BOX_TRUCK", "TRUCK", "TRUCK_CAB", "VEHICULAR_TRAILER",
-            "SCHOOL_BUS", "ARTICULATED_BUS", "RAILED_VEHICLE", "MESSAGE_BOARD_TRAILER", "TRAFFIC_LIGHT_TRAILER")
-PEDESTRIANS = ("PEDESTRIAN", "STROLLER", "WHEELCHAIR", "OFFICIAL_SIGNALER", "DOG")
-TWO_WHEELERS = ("BICYCLE", "BICYCLIST", "MOTORCYCLE", "MOTORCYCLIST", "WHEELED_DEVICE", "WHEELED_RIDER")
-CATEGORY_TYPES = {**{c: AgentType.VEHICLE for c in VEHICLES}, **{c: AgentType.PEDESTRIAN for c in PEDESTRIANS},
-                  **{c: AgentType.BICYCLE for c in TWO_WHEELERS}}  # everything else (cones, bollards...): static
 EGO_CATEGORY = "EGO_VEHICLE"
 # The AV2 ego (a Ford Fusion hybrid, annotations_with_ego): 4.877 x 2.0 m; the box centre sits ahead of the axle.
 AV2_EGO = {"length_m": 4.877, "width_m": 2.0, "rear_axle_to_center_m": 1.422}
 
 
 EGO_FIT_HALF_WINDOW_S = 0.25   # the ego's velocity / acceleration fit window, each side
-
-
-def lane_mark_type(mark: str) -> LineType:
-    mark = (mark or "NONE").upper()
-    if mark.startswith("DOUBLE_SOLID"):
-        return LineType.DOUBLE_SOLID
-    if mark.startswith(("DASHED", "DOUBLE_DASH")):  # av2-api spells DOUBLE_DASH_WHITE / DOUBLE_DASH_YELLOW
-        return LineType.DASHED
-    if mark.startswith(("SOLID", "DASH_SOLID")):
-        return LineType.SOLID
-    return LineType.VIRTUAL
 
 
 def read_columns(path: Path, columns: tuple[str, ...]) -> dict[str, np.ndarray]:
@@ -323,7 +307,7 @@ class Av2Log:
         flat["agents.length_m"][:n] = b["length_m"][keep][ref]
         flat["agents.width_m"][:n] = b["width_m"][keep][ref]
         flat["agents.height_m"][:n] = b["height_m"][keep][ref]
-        flat["agents.agent_type"][:n] = [int(CATEGORY_TYPES.get(str(cat), AgentType.STATIC_OBJECT))
+        flat["agents.agent_type"][:n] = [int(category_agent_type(cat))
                                          for cat in categories[ref]]
         flat["agents.track_id"][:n] = np.arange(1, n + 1)
         return [str(u) for u in uuids[chosen]]

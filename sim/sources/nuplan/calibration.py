@@ -15,7 +15,7 @@ import pickle
 import numpy as np
 
 from drivemrp.errors import DriveMRPError
-from drivemrp.sim.geometry import quaternion_to_matrix
+from drivemrp.sim.frames import quaternion_to_matrix
 
 _DEVKIT_LISTS = {("nuplan.database.common.data_types", name) for name in ("Translation", "Rotation", "CameraIntrinsic")}
 _NUMPY_ALLOWED = {("numpy", "ndarray"), ("numpy", "dtype"), ("numpy.core.multiarray", "_reconstruct"),

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from drivemrp.errors import DriveMRPError
-from drivemrp.sim.geometry import quaternion_yaw
+from drivemrp.sim.frames import quaternion_yaw
 
 REQUIRED_COLUMNS: dict[str, tuple[str, ...]] = {
     "log": ("token", "vehicle_name", "date", "timestamp", "logfile", "location", "map_version"),

@@ -29,12 +29,10 @@ import numpy as np
 
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.scene.model import LineType, SceneLimits
+from drivemrp.sim.sources.nuplan.type_mapping import DEFAULT_STOP_LINE_TYPES, STOP_LINE_TYPES
 from drivemrp.sim.sources.vector_map import VectorMap, pack_scene_map
 
 REQUIRED_LAYERS = ("meta", "baseline_paths", "lanes_polygons", "boundaries")
-# The devkit's StopLineType (nuplan/common/maps/maps_datatypes.py), by stop_polygon_type_fid.
-STOP_LINE_TYPES = {"ped_crossing": 0, "stop_sign": 1, "traffic_light": 2, "turn_stop": 3, "yield": 4, "unknown": 5}
-DEFAULT_STOP_LINE_TYPES = ("stop_sign", "traffic_light")
 CONNECTOR_POLYGONS = "gen_lane_connectors_scaled_width_polygons"
 FALLBACK_CONNECTOR_WIDTH_M = 3.5
 DRIVABLE_LAYERS = ("road_segments", "intersections", "generic_drivable_areas", "carpark_areas", "lanes_polygons",

@@ -18,18 +18,18 @@ import numpy as np
 from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.agent_slots import assign_agent_slots, steps_of_boxes
 from drivemrp.sim.sources.locations import global_pose, location_name
-from drivemrp.sim.geometry import quaternion_yaw, rotate_vectors, transform_points, wrap_angle
+from drivemrp.sim.geometry import wrap_angle
+from drivemrp.sim.frames import quaternion_yaw, rotate_vectors, transform_points
 from drivemrp.sim.sources.nuplan.calibration import load_calibration_blob, sensor_to_ego
 from drivemrp.sim.sources.export_config import SceneExportConfig
 from drivemrp.sim.sources.nuplan.log_db import LogDB
 from drivemrp.sim.sources.nuplan.map_layers import NuPlanMap
-from drivemrp.sim.scene.model import AgentType, SceneMeta, empty_scene
+from drivemrp.sim.scene.model import SceneMeta, empty_scene
+from drivemrp.sim.sources.nuplan.type_mapping import CATEGORY_TYPES
 
 # The nuPlan ego, a Chrysler Pacifica (devkit vehicle_parameters.py).
 PACIFICA = {"length_m": 5.176, "width_m": 2.297, "rear_axle_to_center_m": 1.461, "height_m": 1.777}
-CATEGORY_TYPES = {"vehicle": AgentType.VEHICLE, "pedestrian": AgentType.PEDESTRIAN, "bicycle": AgentType.BICYCLE,
-                  "traffic_cone": AgentType.STATIC_OBJECT, "barrier": AgentType.STATIC_OBJECT,
-                  "czone_sign": AgentType.STATIC_OBJECT, "generic_object": AgentType.STATIC_OBJECT}
+
 
 
 class LogCamera:

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from drivemrp.sim.geometry import rotate_vectors, transform_points, wrap_angle
+from drivemrp.sim.geometry import wrap_angle
+from drivemrp.sim.frames import rotate_vectors, transform_points
 from drivemrp.sim.sources.procedural.config import LAYOUTS, ProceduralSceneConfig
 from drivemrp.sim.sources.procedural.ego_camera import ego_history, front_camera, sample_ego_motion
 from drivemrp.sim.sources.procedural.road_layouts import BUILDERS, RoadLayout
