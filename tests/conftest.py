@@ -10,7 +10,15 @@ import pytest
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-SHARED_DATA = REPO_ROOT.parent / "shared" / "data" / "real"
+# The real third-party data beside the repo; a copy of the tree elsewhere (the mutation run) names it.
+SHARED_DATA = Path(os.environ.get("DRIVEMRP_SHARED_REAL_DATA", REPO_ROOT.parent / "shared" / "data" / "real"))
+
+if os.environ.get("DRIVEMRP_HYPOTHESIS_PROFILE") == "mutation":
+    # Mutation runs (scripts/mutation): the same examples for every mutant, none remembered between runs.
+    from hypothesis import settings
+
+    settings.register_profile("mutation", database=None, derandomize=True, deadline=None)
+    settings.load_profile("mutation")
 
 
 @pytest.fixture(scope="session")

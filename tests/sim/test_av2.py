@@ -156,32 +156,6 @@ def test_logged_future_continues_the_history(log_scene):
     assert np.all(np.diff(np.r_[0.0, future_x]) >= -0.05)
 
 
-# Every LaneMarkType of av2-api (av2/map/lane_segment.py), with the type the rules must see.
-AV2_LANE_MARKS = {
-    "DASH_SOLID_YELLOW": LineType.SOLID, "DASH_SOLID_WHITE": LineType.SOLID, "DASHED_WHITE": LineType.DASHED,
-    "DASHED_YELLOW": LineType.DASHED, "DOUBLE_SOLID_YELLOW": LineType.DOUBLE_SOLID,
-    "DOUBLE_SOLID_WHITE": LineType.DOUBLE_SOLID, "DOUBLE_DASH_YELLOW": LineType.DASHED,
-    "DOUBLE_DASH_WHITE": LineType.DASHED, "SOLID_YELLOW": LineType.SOLID, "SOLID_WHITE": LineType.SOLID,
-    "SOLID_DASH_WHITE": LineType.SOLID, "SOLID_DASH_YELLOW": LineType.SOLID, "SOLID_BLUE": LineType.SOLID,
-    "NONE": LineType.VIRTUAL, "UNKNOWN": LineType.VIRTUAL,
-}
-
-
-def test_every_av2_lane_mark_type_reads_as_its_line_type():
-    from drivemrp.sim.sources.av2.type_mapping import lane_mark_type
-
-    assert {mark: lane_mark_type(mark) for mark in AV2_LANE_MARKS} == AV2_LANE_MARKS
-
-
-def test_the_real_maps_use_only_known_marks():
-    import json
-
-    for path in AV2.glob("*/map/log_map_archive_*.json"):
-        segments = json.loads(path.read_text())["lane_segments"].values()
-        marks = {s[f"{side}_lane_mark_type"] for s in segments for side in ("left", "right")}
-        assert marks <= set(AV2_LANE_MARKS), path
-
-
 def test_a_log_without_its_pose_table_is_reported_and_missing_calibration_is_said(tmp_path):
     import json
     import shutil

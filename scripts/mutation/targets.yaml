@@ -1,0 +1,59 @@
+# Mutation testing (scripts/test.sh --mutation): what cosmic-ray mutates and which tests must notice.
+#
+# Each target names the modules to mutate and the pytest arguments of the tests that cover them
+# (the fast, exact ones: a mutant costs one run of these, stopped at the first failure).
+#
+# Operators: cosmic-ray's, narrowed as mutmut narrows its own: arithmetic swapped within its kind
+# (+ <-> -, * <-> /, ** -> *, // -> /, % -> //), & <-> | and ^ -> | (the rules' logic on bool arrays),
+# every comparison swap but Is / IsNot (the boundary bugs), deleted unary operators, number
+# replacement (+1 / -1 on every literal), and/or, True/False, break/continue, zero-iteration loops,
+# removed decorators. Left out: + -> << and its kin (on float arrays they raise at once and only
+# inflate the score), Is / IsNot on arrays, unary + / ~ / not for a minus.
+exclude-operators:
+  - "core/ReplaceBinaryOperator_(?!(Add_Sub|Sub_Add|Mul_Div|Div_Mul|Pow_Mul|FloorDiv_Div|Mod_FloorDiv|BitAnd_BitOr|BitOr_BitAnd|BitXor_BitOr)$)"
+  - "core/ReplaceComparisonOperator_(\\w+_)?(Is|IsNot)(_\\w+)?$"
+  - "core/ReplaceUnaryOperator_(?!Delete_)"
+
+targets:
+  - name: longitudinal
+    modules: [sim/rules/longitudinal.py]
+    tests: [tests/sim/test_rules.py, -k, "longitudinal or sustained or run_lengths"]
+  - name: collision
+    modules: [sim/rules/collision.py]
+    tests: [tests/sim/test_rules.py, -k, "collision or touching"]
+  - name: collision_class
+    modules: [sim/rules/collision_class.py]
+    tests: [tests/sim/test_collision_class.py]
+  - name: drivable_area
+    modules: [sim/rules/drivable_area.py]
+    tests: [tests/sim/test_rules.py, -k, "drivable"]
+  - name: lane_crossing
+    modules: [sim/rules/lane_crossing.py]
+    tests: [tests/sim/test_rules.py, -k, "line_crossing"]
+  - name: feasibility
+    modules: [sim/rules/feasibility.py]
+    tests: [tests/sim/test_feasibility.py]
+  - name: labels
+    modules: [sim/rules/labels.py, drivemrp/risk_labels.py]
+    tests: [tests/sim/test_rules.py, -k, "label or priority", tests/eval/test_label_parser.py]
+  - name: rules_config
+    modules: [sim/rules/config.py]
+    tests: [tests/core/test_rules_config.py]
+  - name: risk_metrics
+    modules: [eval/risk_metrics.py]
+    tests: [tests/eval/test_metrics_and_report.py, -k, "risk_metrics"]
+  - name: text_metrics
+    modules: [eval/text_metrics.py]
+    tests: [tests/eval/test_metrics_and_report.py, -k, "rouge or bertscore"]
+  - name: label_parser
+    modules: [eval/label_parser.py]
+    tests: [tests/eval/test_label_parser.py]
+  - name: camera_projection
+    modules: [render/camera_projection.py]
+    tests: [tests/render/test_camera_projection.py]
+  - name: frames
+    modules: [sim/frames.py]
+    tests: [tests/sim/test_frames.py]
+  - name: type_mapping
+    modules: [sim/sources/av2/type_mapping.py, sim/sources/nuplan/type_mapping.py]
+    tests: [tests/sim/test_type_mapping.py]
