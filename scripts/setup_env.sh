@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Create the virtual environment .venv (if missing) and install DriveMRP with pinned dependencies.
-# Usage: scripts/setup_env.sh EXTRA   (EXTRA: all | dev | sim | render | vlm | eval)
+# Usage: scripts/setup_env.sh EXTRA   (EXTRA: all | dev | mutation | sim | render | vlm | eval | review | ray)
 # Re-running is cheap: it reinstalls only when pyproject.toml or the constraints changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -9,7 +9,8 @@ Survivors are printed with their line; those listed in ``equivalent.yaml`` (an e
 the reason) are marked so. The last line is ``mutation score: K/N killed``: K killed of the N mutants
 run (equivalent survivors count in N, not in K).
 
-Usage: python scripts/mutation/run.py [--target NAME ...] [--jobs N] [--resume] [--list]
+Usage: python scripts/mutation/run.py [--target NAME ...] [--jobs N] [--resume | --retry-survivors] [--report]
+       [--list]
 """
 
 from __future__ import annotations
@@ -114,7 +115,7 @@ def _counts(session: Path) -> tuple[int, int]:
 
 
 def run_target(target: dict, tree: Path, server: ForkServer, exclude: list[str], resume: bool,
-               progress: dict) -> None:
+               progress: dict, retry_survivors: bool = False) -> None:
     name = target["name"]
     session = WORK / "sessions" / f"{name}.sqlite"
     config = WORK / "sessions" / f"{name}.toml"
@@ -141,6 +142,11 @@ def run_target(target: dict, tree: Path, server: ForkServer, exclude: list[str],
         session.unlink(missing_ok=True)
         _cosmic("cosmic-ray", "init", str(config), str(session))
         _cosmic("cr-filter-operators", str(session), str(config))
+    if retry_survivors and session.exists():
+        # After new tests: the survivors (and any run that could not test) go back to pending.
+        with sqlite3.connect(session) as db:
+            db.execute("DELETE FROM work_results WHERE worker_outcome = 'NORMAL' AND test_outcome != 'KILLED' "
+                       "OR worker_outcome NOT IN ('NORMAL', 'SKIPPED')")
     progress[name] = {"session": session, "baseline_s": baseline_s}
     _cosmic("cosmic-ray", "exec", str(config), str(session))
 
@@ -181,6 +187,16 @@ def load_equivalents() -> list[dict]:
     return list(entries or [])
 
 
+def mutated_line(module_relative: str, line: int, operator_name: str, occurrence: int) -> str:
+    """The line as the mutant has it (cosmic-ray's own mutation of the current source)."""
+    from cosmic_ray.mutating import mutate_code
+    from cosmic_ray.plugins import get_operator
+
+    mutated = mutate_code((ROOT / module_relative).read_text(), get_operator(operator_name)(), occurrence)
+    lines = (mutated or "").splitlines()
+    return lines[line - 1].strip() if 0 < line <= len(lines) else "?"
+
+
 def source_line(module_relative: str, line: int) -> str:
     lines = (ROOT / module_relative).read_text().splitlines()
     return lines[line - 1].strip() if 0 < line <= len(lines) else ""
@@ -214,6 +230,10 @@ def equivalent_reason(mutant: dict, equivalents: list[dict]) -> str | None:
     if any(start <= position < end for start, end in annotation_spans(mutant["module"])):
         return "inside an annotation (from __future__ import annotations: never evaluated)"
     text = source_line(mutant["module"], mutant["line"])
+    if (text.startswith("def ") and mutant["operator"].endswith("ReplaceBinaryOperator_Mul_Div")
+            and ", *," in text and ", /," in mutated_line(mutant["module"], mutant["line"], mutant["operator"],
+                                                         mutant["occurrence"])):
+        return "the keyword-only marker * made the positional-only marker /: callers pass these by keyword"
     for entry in equivalents:
         if (entry["module"] == mutant["module"] and mutant["operator"].endswith(entry["operator"])
                 and entry["line"].strip() == text and entry.get("occurrence", mutant["occurrence"]) ==
@@ -246,8 +266,8 @@ def report(sessions: dict[str, Path]) -> int:
                 rows.append(f"  equivalent  {where} {what}  `{line}`  -- {reason}")
             else:
                 unexplained += 1
-                rows.append(f"  SURVIVED    {where} {what}  `{line}`"
-                            + (f"  [{mutant['outcome']}]" if mutant["outcome"] != "survived" else ""))
+                mutated = mutated_line(mutant["module"], mutant["line"], mutant["operator"], mutant["occurrence"])
+                rows.append(f"  SURVIVED    {where} {what}  [{mutant['outcome']}]\n      - {line}\n      + {mutated}")
     print("\n".join(rows))
     print(f"unexplained survivors: {unexplained}")
     print(f"mutation score: {killed}/{run} killed")
@@ -260,6 +280,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--target", action="append", help="only these targets (repeatable; default: all)")
     parser.add_argument("--jobs", type=int, default=1, help="targets run side by side, each in its own copy")
     parser.add_argument("--resume", action="store_true", help="keep the sessions and run only what is left")
+    parser.add_argument("--retry-survivors", action="store_true",
+                        help="keep the sessions, run their survivors again (after new tests) and what is left")
     parser.add_argument("--report", action="store_true", help="only print the report of the stored sessions")
     parser.add_argument("--list", action="store_true", help="list the targets and exit")
     args = parser.parse_args(argv)
@@ -286,7 +308,8 @@ def main(argv: list[str] | None = None) -> int:
         server = ForkServer(slot, tree, import_root)
         try:
             for target in targets[slot::jobs]:
-                run_target(target, tree, server, spec["exclude-operators"], args.resume, progress)
+                run_target(target, tree, server, spec["exclude-operators"], args.resume or args.retry_survivors,
+                           progress, args.retry_survivors)
         except BaseException as error:  # noqa: BLE001 - reported after the other workers finish
             failures.append(error)
         finally:

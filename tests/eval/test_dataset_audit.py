@@ -6,9 +6,11 @@ import json
 
 import numpy as np
 import pytest
+
 from PIL import Image
 
 from drivemrp.cli import main
+from tests.image_checks import assert_drawn_png
 
 
 @pytest.fixture(scope="module")
@@ -54,6 +56,7 @@ def test_audit_numbers_match_a_direct_computation(tiny_dataset, capsys):
     assert 0.0 <= summary["ego_motion_probe_accuracy"] <= 1.0
     assert np.asarray(probe["confusion"]).sum() == probe["samples_test"]
     assert audit["pixel_probe"]["bev"]["steps"] >= 1
-    for name in ("audit.md", "motion_probe_confusion.png", "flag_cooccurrence.png", "pixel_probe_bev_confusion.png"):
-        assert (tiny_dataset / "audit" / name).stat().st_size > 100, name
+    assert "motion probe" in (tiny_dataset / "audit" / "audit.md").read_text().lower()
+    for name in ("motion_probe_confusion.png", "flag_cooccurrence.png", "pixel_probe_bev_confusion.png"):
+        assert_drawn_png(tiny_dataset / "audit" / name)
     assert summary["min_palette_delta_e"] >= 20

@@ -11,6 +11,7 @@ from drivemrp.eval.risk_metrics import risk_metrics
 from drivemrp.eval.synthetic_split import caption_for, write_synthetic_split
 from drivemrp.eval.text_metrics import bertscore_f1, rouge_f1
 from drivemrp.risk_labels import LABELS_IN_ORDER
+from tests.image_checks import assert_drawn_png
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -109,8 +110,8 @@ def test_report_compares_methods_and_lists_problems(dataset, tmp_path):
              and not line.startswith("| label") and "|---" not in line and line.split("|")[1].strip()
              in ("rules", "noisy")]
     assert [row.split("|")[1].strip() for row in table] == ["rules", "noisy"]
-    for name in ("report.json", "confusion_rules.png", "confusion_noisy.png", "per_class_f1.png"):
-        assert (tmp_path / "report" / name).stat().st_size > 0
+    for name in ("confusion_rules.png", "confusion_noisy.png", "per_class_f1.png"):
+        assert_drawn_png(tmp_path / "report" / name)
     assert json.loads((tmp_path / "report" / "report.json").read_text())["bertscore_model"]
 
 

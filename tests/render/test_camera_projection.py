@@ -56,7 +56,10 @@ def test_waymo_laser_labels_project_onto_waymos_own_2d_boxes():
                        high[0] - low[0] - box["length"], high[1] - low[1] - box["width"]])
     errors = np.abs(np.array(errors))
     assert len(errors) >= 10
-    assert np.median(errors) <= 1.0, np.median(errors, 0)
+    # The README's figure: every component (centre u, v; size u, v) within 0.06 px in the median, none off
+    # by more than a quarter pixel (measured: medians 0.056 / 0.002 / 0.022 / 0.001, worst 0.149).
+    assert np.median(errors, 0).max() <= 0.06, np.median(errors, 0)
+    assert errors.max() <= 0.25, errors.max()
 
 
 def test_zero_distortion_shortcut_matches_opencv():

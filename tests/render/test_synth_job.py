@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -64,7 +65,11 @@ def test_dataset_layout_counts_and_splits(reference):
             assert record["messages"][1]["content"][0]["text"] == (folder / "caption.txt").read_text()
             scenes_by_split.setdefault(trajectory["scene"]["log_name"], set()).add(split)
     assert all(len(splits) == 1 for splits in scenes_by_split.values())  # no scene in two splits
-    assert (out / "gallery.png").stat().st_size > 1000
+    gallery = cv2.imread(str(out / "gallery.png"))
+    # A grid of real thumbnails, not a blank canvas: wide, tall, and many colours in every row of tiles.
+    assert gallery is not None and gallery.shape[0] >= 200 and gallery.shape[1] >= 400
+    for band in np.array_split(gallery, 3, axis=0):
+        assert len(np.unique(band.reshape(-1, 3), axis=0)) > 100
     assert not list(out.rglob(".tmp-*"))
 
 
@@ -111,15 +116,20 @@ def test_rerun_resumes_and_changes_nothing(reference, tmp_path):
     assert tree_digest(out) == before
 
 
-def test_shards_merge_into_the_single_run(reference, tmp_path):
+def test_shards_merge_into_the_single_run(reference, tmp_path, capsys):
     out, _ = reference
     config = small_config()
     for index in range(2):
         run_synth(config, tmp_path / f"shard-{index}", ProceduralSource(config.procedural, config.seed),
                   shard_index=index, num_shards=2, progress=False)
     merged = tmp_path / "merged"
-    merge_datasets(merged, [tmp_path / "shard-0", tmp_path / "shard-1"])
+    # Through the CLI, as the README runs it: exit 0 and the same files; a missing shard is a one-line error.
+    from drivemrp.cli import main
+
+    assert main(["dataset", "merge", "--out", str(merged), str(tmp_path / "shard-0"), str(tmp_path / "shard-1")]) == 0
     assert tree_digest(merged) == tree_digest(out)
+    assert main(["dataset", "merge", "--out", str(tmp_path / "partial"), str(tmp_path / "shard-0")]) == 2
+    assert "units" in capsys.readouterr().err
     with pytest.raises(DriveMRPError, match="units"):
         merge_datasets(tmp_path / "partial", [tmp_path / "shard-0"])
 

@@ -173,3 +173,22 @@ def test_a_log_without_its_pose_table_is_reported_and_missing_calibration_is_sai
     assert "intrinsics.feather: missing" in summary["warnings"][0]["warning"]
     logged = [json.loads(line) for line in (tmp_path / "out" / "errors.jsonl").read_text().splitlines()]
     assert {"error", "warning"} <= {key for entry in logged for key in entry}
+
+
+def test_cli_exit_code_says_a_log_was_skipped(tmp_path, capsys):
+    """Exit code 3 for the AV2 source as for nuPlan's: one log without its pose table is skipped and named,
+    a scenario beside it is still exported."""
+    import shutil
+
+    from drivemrp.cli import main
+
+    data = tmp_path / "data"
+    shutil.copytree(AV2 / "sensor_adcf7d18", data / "no_poses")
+    (data / "no_poses" / "city_SE3_egovehicle.feather").unlink()
+    shutil.copytree(AV2 / "forecasting_0a1e6f0a", data / "forecasting_0a1e6f0a")
+    code = main(["scenes", "export", "--source", "av2", "--data-root", str(data), "--out", str(tmp_path / "scenes"),
+                 "--no-progress", "--workers", "1"])
+    printed = capsys.readouterr().out
+    assert code == 3, printed
+    assert "log skipped: no_poses" in printed and "exit code 3" in printed
+    assert list((tmp_path / "scenes").rglob("*.npz")), "the good scenario was not exported"

@@ -3,27 +3,28 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivemrp.sim.geometry import box_corners, boxes_overlap, wrap_angle
+from drivemrp.sim.geometry import boxes_overlap, wrap_angle
 from drivemrp.sim.frames import transform_points
+from tests.shapely_footprints import footprints
 
 
 def _random_box_pairs(seed: int, spread_m: float, n: int = 10_000):
-    """Boxes a anywhere within +-spread_m of boxes b at the origin, and both as shapely polygons."""
+    """Boxes a anywhere within +-spread_m of boxes b at the origin, and both as polygons shapely builds."""
     rng = np.random.default_rng(seed)
     a = np.stack([rng.uniform(-spread_m, spread_m, n), rng.uniform(-spread_m, spread_m, n),
                   rng.uniform(-np.pi, np.pi, n), rng.uniform(0.3, 12, n), rng.uniform(0.3, 3, n)], -1)
     b = np.stack([np.zeros(n), np.zeros(n), rng.uniform(-np.pi, np.pi, n),
                   rng.uniform(0.3, 12, n), rng.uniform(0.3, 3, n)], -1)
-    polygons = [shapely.polygons(box_corners(*np.moveaxis(boxes, -1, 0))) for boxes in (a, b)]
+    polygons = [footprints(*np.moveaxis(boxes, -1, 0)) for boxes in (a, b)]
     return a, b, *polygons
 
 
 def test_box_overlap_agrees_with_shapely_on_random_pairs():
     a, b, pa, pb = _random_box_pairs(0, 6.0)
     ours = boxes_overlap(a, b)
-    theirs = shapely.area(shapely.intersection(pa, pb)) > 1e-9
+    theirs = shapely.area(shapely.intersection(pa, pb)) > 0
     assert 0.2 < ours.mean() < 0.8  # both outcomes well represented
-    assert (ours == theirs).mean() > 0.999
+    assert (ours == theirs).all()  # touching has probability 0 on random floats
 
 
 def test_touching_boxes_do_not_overlap_and_margin_inflates():

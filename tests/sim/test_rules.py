@@ -12,7 +12,6 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivemrp.sim.geometry import box_corners
 from drivemrp.sim.rules.collision import check_collisions
 from drivemrp.sim.rules.drivable_area import check_drivable_area
 from drivemrp.risk_labels import RiskLabel
@@ -21,6 +20,7 @@ from drivemrp.sim.rules.lane_crossing import bin_segment_table, check_line_cross
 from drivemrp.sim.rules.longitudinal import check_longitudinal, run_lengths
 from drivemrp.sim.synthesis.prepare import _drivable_raster, raster_geometry
 from drivemrp.sim.synthesis.config import SimulatorConfig
+from tests.shapely_footprints import footprints
 
 
 def _boxes(rng, shape, spread):
@@ -36,8 +36,8 @@ def test_collision_rule_agrees_with_shapely(margin):
     ego, agents = _boxes(rng, (C, F), 12.0), _boxes(rng, (A, F), 12.0)
     valid = rng.uniform(size=(A, F)) > 0.1
     out = check_collisions(jnp.asarray(ego), jnp.asarray(agents), jnp.asarray(valid), margin_m=margin, top_k=A)
-    ego_poly = shapely.polygons(box_corners(*np.moveaxis(ego, -1, 0)))
-    agent_poly = shapely.polygons(box_corners(*np.moveaxis(agents, -1, 0)))
+    ego_poly = footprints(*np.moveaxis(ego, -1, 0))
+    agent_poly = footprints(*np.moveaxis(agents, -1, 0))
     distance = shapely.distance(ego_poly[:, None], agent_poly[None])          # (C, A, F)
     overlap = shapely.area(shapely.intersection(ego_poly[:, None], agent_poly[None])) > 0
     hit = ((distance < margin) | overlap) & valid[None]
@@ -47,6 +47,85 @@ def test_collision_rule_agrees_with_shapely(margin):
     np.testing.assert_allclose(np.asarray(out["min_distance_m"]), nearest, atol=1e-4)
     first = np.where(hit.any((1, 2)), np.argmax(hit.any(1), -1), -1)
     np.testing.assert_array_equal(np.asarray(out["first_collision_step"]), first)
+    # Which agent, and when: compared where the reference has one answer (no tie within float32 noise).
+    per_agent = np.where(valid[None], distance, np.inf).min(-1)                 # (C, A)
+    ranked = np.sort(per_agent, -1)
+    unique_nearest = ranked[:, 1] - ranked[:, 0] > 1e-3
+    closest = per_agent.argmin(-1)
+    np.testing.assert_array_equal(np.asarray(out["closest_agent"])[unique_nearest], closest[unique_nearest])
+    row = np.where(valid[None], distance, np.inf)[np.arange(C), closest]          # (C, F)
+    ranked_steps = np.sort(row, -1)
+    unique_step = unique_nearest & (ranked_steps[:, 1] - ranked_steps[:, 0] > 1e-3)
+    np.testing.assert_array_equal(np.asarray(out["closest_step"])[unique_step], row.argmin(-1)[unique_step])
+    hitting_at_first = hit[np.arange(C), :, np.maximum(first, 0)]                  # (C, A)
+    one_hitter = (first >= 0) & (hitting_at_first.sum(-1) == 1)
+    assert unique_nearest.mean() > 0.3 and unique_step.mean() > 0.3 and one_hitter.mean() > 0.1
+    np.testing.assert_array_equal(np.asarray(out["collision_agent"])[one_hitter],
+                                  hitting_at_first.argmax(-1)[one_hitter])
+    assert (np.asarray(out["collision_agent"])[first < 0] == -1).all()
+
+
+def test_no_valid_agent_means_no_closest_agent():
+    ego = jnp.zeros((2, 4, 5)).at[..., 3:].set(2.0)
+    agents = jnp.zeros((3, 4, 5)).at[..., 3:].set(2.0)
+    out = check_collisions(ego, agents, jnp.zeros((3, 4), bool), margin_m=0.3, top_k=3)
+    assert np.isinf(np.asarray(out["min_distance_m"])).all()
+    for key in ("closest_agent", "closest_step", "first_collision_step", "collision_agent"):
+        assert (np.asarray(out[key]) == -1).all(), key
+    assert not np.asarray(out["collision"]).any() and not np.asarray(out["prefilter_saturated"]).any()
+
+
+def _straight(frames, start_xy, step_xy, length=4.8, width=2.0, heading=0.0):
+    box = np.zeros((frames, 5), np.float32)
+    box[:, 0] = start_xy[0] + step_xy[0] * np.arange(frames)
+    box[:, 1] = start_xy[1] + step_xy[1] * np.arange(frames)
+    box[:, 2], box[:, 3], box[:, 4] = heading, length, width
+    return box
+
+
+@pytest.mark.parametrize("scene", ["agent_crosses_between_window_centres", "ego_passes_through_between_centres"])
+def test_prefilter_never_drops_a_collision_it_does_not_flag(scene):
+    """Adversarial scenes for the pre-filter with one agent checked exactly: a decoy sits close at every window
+    centre, the real collider is far at the centres and meets the ego only between them. Its bound must rank it
+    first (its motion between centres counted), or the candidate must be flagged as saturated."""
+    frames = 24
+    if scene == "agent_crosses_between_window_centres":
+        ego = _straight(frames, (0.0, 0.0), (0.0, 0.0))[None]
+        # Crosses the ego's box at steps 5-6 at 6 m per step along -y; far (>= 6 m) at centres 4, 12, 20.
+        collider = _straight(frames, (0.0, 33.0), (0.0, -6.0), heading=np.pi / 2)
+        decoy = _straight(frames, (6.0, 0.0), (0.0, 0.0))               # 1.2 m gap, never touched
+    else:
+        # The ego drives 2.5 m per step diagonally (x and -y); a static agent sits on its path between centres.
+        ego = _straight(frames, (0.0, 0.0), (2.5, -1.0), heading=-0.3805)[None]
+        collider = _straight(frames, (2.5 * 8, -8.0), (0.0, 0.0), heading=-0.3805)
+        decoy = _straight(frames, (2.5 * 4 + 1.1, -4.0 + 3.2), (0.0, 0.0), heading=-0.3805)
+    agents = np.stack([decoy, collider])
+    valid = jnp.ones((2, frames), bool)
+    full = check_collisions(jnp.asarray(ego), jnp.asarray(agents), valid, margin_m=0.3, top_k=2)
+    one = check_collisions(jnp.asarray(ego), jnp.asarray(agents), valid, margin_m=0.3, top_k=1)
+    assert bool(full["collision"][0]) and int(full["collision_agent"][0]) == 1
+    assert bool(one["prefilter_saturated"][0]) or (bool(one["collision"][0]) and int(one["collision_agent"][0]) == 1)
+
+
+def test_saturation_counts_the_agents_that_might_touch():
+    """Agents sweeping past 1 m beside a parked ego at 5 m per step might touch as far as the bound can tell,
+    and never do; an agent parked 6 m away cannot. With k checked exactly, the flag is up once k or more
+    might and none did."""
+    frames = 16
+    ego = jnp.asarray(_straight(frames, (0.0, 0.0), (0.0, 0.0))[None])
+    sweepers = [_straight(frames, (-40.0 + 5 * i, 3.0 + 0.1 * i), (5.0, 0.0)) for i in range(3)]
+    parked = [_straight(frames, (0.0, -8.0 - i), (0.0, 0.0)) for i in range(2)]
+
+    def saturated(agents, k):
+        out = check_collisions(ego, jnp.asarray(np.stack(agents)), jnp.ones((len(agents), frames), bool),
+                               margin_m=0.3, top_k=k)
+        assert not bool(out["collision"][0])
+        return bool(out["prefilter_saturated"][0])
+
+    assert saturated(sweepers[:2] + parked, 2)          # two might, two checked: cannot vouch
+    assert saturated(sweepers + parked, 2)              # three might
+    assert not saturated(sweepers[:1] + parked, 2)      # one might, two checked: vouched for
+    assert not saturated(parked, 1)
 
 
 def test_collision_prefilter_keeps_the_answer():
@@ -136,6 +215,61 @@ def test_run_lengths_by_doubling_equal_a_plain_count(rows):
             run = run + 1 if flag else 0
             expected[row, step] = run
     np.testing.assert_array_equal(np.asarray(run_lengths(jnp.asarray(mask))), expected)
+
+
+def _plain_runs(flags):
+    runs, run = [], 0
+    for flag in flags:
+        run = run + 1 if flag else 0
+        runs.append(run)
+    return runs
+
+
+def test_run_lengths_on_one_row_and_on_a_batch_of_batches():
+    """The last axis is time whatever the rank: one row (F,), and (2, 3, F)."""
+    row = np.array([1, 1, 0, 1, 1, 1, 0, 0, 1], bool)
+    np.testing.assert_array_equal(np.asarray(run_lengths(jnp.asarray(row))), _plain_runs(row))
+    rng = np.random.default_rng(4)
+    cube = rng.uniform(size=(2, 3, 11)) < 0.6
+    expected = np.array([[_plain_runs(r) for r in plane] for plane in cube])
+    np.testing.assert_array_equal(np.asarray(run_lengths(jnp.asarray(cube))), expected)
+
+
+def test_longitudinal_values_on_a_batch_of_batches_equal_each_row_alone():
+    """Every output over (2, 3, F) at once equals the rule on each row: the time axis is the last one."""
+    rng = np.random.default_rng(6)
+    accel = rng.uniform(-6.5, 4.5, (2, 3, 12)).astype(np.float32)
+    accel[0, 1] = 0.0
+    kwargs = dict(dt_s=0.1, max_accel_mps2=2.40, min_accel_mps2=-4.05, min_duration_s=0.3)
+    batched = check_longitudinal(jnp.asarray(accel), **kwargs)
+    for index in np.ndindex(2, 3):
+        alone = check_longitudinal(jnp.asarray(accel[index][None]), **kwargs)
+        for key, value in alone.items():
+            np.testing.assert_array_equal(np.asarray(batched[key])[index], np.asarray(value)[0], err_msg=key)
+    quiet = check_longitudinal(jnp.asarray(accel[0, 1][None]), **kwargs)
+    assert int(quiet["accel_start_step"][0]) == -1 and int(quiet["decel_start_step"][0]) == -1
+
+
+def test_start_steps_durations_and_peaks_are_exact():
+    accel = np.zeros((1, 20), np.float32)
+    accel[0, 2:9] = 3.0          # 0.7 s over, from step 2
+    accel[0, 11:17] = -5.0       # 0.6 s under, from step 11
+    accel[0, 5] = 3.5
+    accel[0, 13] = -7.25
+    out = check_longitudinal(jnp.asarray(accel), dt_s=0.1, max_accel_mps2=2.40, min_accel_mps2=-4.05,
+                             min_duration_s=0.5)
+    assert int(out["accel_start_step"][0]) == 2 and int(out["decel_start_step"][0]) == 11
+    assert float(out["accel_over_s"][0]) == pytest.approx(0.7) and float(out["decel_over_s"][0]) == pytest.approx(0.6)
+    assert float(out["peak_accel_mps2"][0]) == 3.5 and float(out["peak_decel_mps2"][0]) == -7.25
+
+
+def test_a_zero_duration_fires_on_one_sample_and_never_on_none():
+    kwargs = dict(dt_s=0.1, max_accel_mps2=2.40, min_accel_mps2=-4.05, min_duration_s=0.0)
+    one = check_longitudinal(_profile([2.5]), **kwargs)
+    assert bool(one["abnormal_acceleration"][0]) and int(one["accel_start_step"][0]) == 3
+    none = check_longitudinal(_profile([1.0]), **kwargs)
+    assert not bool(none["abnormal_acceleration"][0]) and not bool(none["abnormal_deceleration"][0])
+    assert int(none["accel_start_step"][0]) == -1
 
 
 @pytest.mark.parametrize("batch", [(), (3,), (3, 4)])

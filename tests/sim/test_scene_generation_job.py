@@ -108,8 +108,10 @@ def test_show_validate_and_stats(tmp_path, capsys):
     assert "scenes: 23" in out and "nearest-neighbour distance" in out
 
 
-def test_help_is_fast_and_imports_no_stage(tmp_path):
-    code = ("import sys, time; t = time.perf_counter(); from drivemrp.cli import build_parser; "
+def test_help_imports_no_stage(tmp_path):
+    """Help stays quick because building the parser imports no stage (no wall-clock check here: tests assert
+    correctness, the benchmarks time)."""
+    code = ("import sys; from drivemrp.cli import build_parser; "
             "build_parser().format_help(); "
             "print(sorted(m for m in ('jax', 'torch', 'cv2', 'transformers', 'ray', 'fastapi') if m in sys.modules))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

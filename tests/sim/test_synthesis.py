@@ -11,7 +11,7 @@ import pytest
 import shapely
 
 from drivemrp.config import load_config
-from drivemrp.sim.geometry import box_corners
+from tests.shapely_footprints import footprint, footprint_corners, footprints
 from drivemrp.risk_labels import RiskLabel
 from drivemrp.sim.rules.collision_class import CollisionClass
 from drivemrp.sim.rules.config import RulesConfig
@@ -51,8 +51,8 @@ def _nuplan_class(scene, row, step, corners, rear_x, rear_y, heading, ego_speed,
 
     t = scene.current_index + 1 + step
     agents = scene.agents
-    box = shapely.Polygon(box_corners(agents.x_m[row, t], agents.y_m[row, t], agents.heading_rad[row, t],
-                                      agents.length_m[row], agents.width_m[row]))
+    box = footprint(agents.x_m[row, t], agents.y_m[row, t], agents.heading_rad[row, t], agents.length_m[row],
+                    agents.width_m[row])
     if ego_speed <= 0.05:
         return "stopped_ego"
     if np.hypot(agents.vx_mps[row, t], agents.vy_mps[row, t]) <= 0.05 or \
@@ -80,7 +80,7 @@ def _recheck(scene, batch, index, rules):
     heading = batch.arrays["trajectory.heading_rad"][index]
     r2c = float(scene.ego.rear_axle_to_center_m)
     cx, cy = x + r2c * np.cos(heading), y + r2c * np.sin(heading)
-    corners = box_corners(cx, cy, heading, float(scene.ego.length_m), float(scene.ego.width_m))     # (F, 4, 2)
+    corners = footprint_corners(cx, cy, heading, float(scene.ego.length_m), float(scene.ego.width_m))  # (F, 4, 2)
     ego = shapely.polygons(corners)
     t0 = scene.current_index
     agents = scene.agents
@@ -89,9 +89,8 @@ def _recheck(scene, batch, index, rules):
         rows = np.flatnonzero(np.asarray(agents.valid[:, t0 + 1 + step]))
         if not len(rows):
             continue
-        boxes = box_corners(agents.x_m[rows, t0 + 1 + step], agents.y_m[rows, t0 + 1 + step],
+        others = footprints(agents.x_m[rows, t0 + 1 + step], agents.y_m[rows, t0 + 1 + step],
                             agents.heading_rad[rows, t0 + 1 + step], agents.length_m[rows], agents.width_m[rows])
-        others = shapely.polygons(boxes)
         for row in rows[shapely.distance(ego[step], others) < rules.collision_margin_m]:
             contacts.setdefault(int(row), step)
     speed = batch.arrays["trajectory.speed_mps"][index]
@@ -111,7 +110,7 @@ def _recheck(scene, batch, index, rules):
     illegal = {LineType.SOLID, LineType.DOUBLE_SOLID, LineType.ROAD_EDGE}
     keep = np.asarray(road.line_valid) & np.isin(np.asarray(road.line_type), list(illegal))
     lines = shapely.linestrings(np.stack([road.line_start_xy_m[keep], road.line_end_xy_m[keep]], 1))
-    start = box_corners(r2c, 0.0, 0.0, float(scene.ego.length_m), float(scene.ego.width_m))[None]  # t0 footprint
+    start = footprint_corners(r2c, 0.0, 0.0, float(scene.ego.length_m), float(scene.ego.width_m))[None]  # t0
     paths = shapely.linestrings(np.moveaxis(np.concatenate([start, corners]), 1, 0))
     crossed = bool(shapely.intersects(paths[:, None], lines[None]).any()) if len(lines) else False
     outer, holes = drivable_rings(road)
