@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import re
 
-_SECTION = re.compile(r"[#*\s]*trajectory\s+risk\s*[*]*\s*[:：-]\s*(.*)", re.IGNORECASE | re.DOTALL)
+_HEADER = re.compile(r"[#*\s]*trajectory\s+risk\s*[*]*\s*[:：-]\s*", re.IGNORECASE)
 _NEXT_SECTION = re.compile(r"\n\s*#", re.DOTALL)
 _NEGATION = re.compile(r"\b(no|not|non|without|free of|never|nor|isn't|is not|doesn't|does not|avoid(?:s|ed|ing)?)\b"
                        r"(?:\s+[\w-]+){0,2}\s*$", re.IGNORECASE)  # within two words, no punctuation between
@@ -44,10 +44,10 @@ _PATTERNS = [(label, re.compile(pattern, re.IGNORECASE)) for label, patterns in 
 
 def risk_section(text: str) -> str:
     """The text of the ``#Trajectory risk:`` section, or the whole text when there is none."""
-    headers = list(_SECTION.finditer(text))
+    headers = list(_HEADER.finditer(text))
     if not headers:
         return text
-    body = headers[-1].group(1)  # the last such header: models sometimes restate the question first
+    body = text[headers[-1].end():]  # the last such header: models sometimes restate the question first
     end = _NEXT_SECTION.search(body)
     return body[: end.start()] if end else body
 

@@ -29,6 +29,13 @@ CASES = [
     ("Trajectory risk - hard braking", "abnormal_deceleration"),
     ("The trajectory leads to a collision.", "collision"),   # no section: whole text
     ("#Trajectory risk: it is purple", None),
+    # The question restated first, the answer's own header last: the last one is read.
+    ("Answer in the form #Trajectory risk: <one of collision, no risk, ...>\n#Scene description: road.\n"
+     "#Trajectory risk: hard braking", "abnormal_deceleration"),
+    ("#Trajectory risk: collision?\n#Reasoning: the gap stays wide.\n#Trajectory risk: safe", "no_risk"),
+    # "no risk" is the label even right after a negated mention (no punctuation between them).
+    ("#Trajectory risk: no collision no risk", "no_risk"),
+    ("#Trajectory risk: none", "no_risk"),
     ("", None),
     ("   ", None),
 ]
@@ -37,3 +44,13 @@ CASES = [
 @pytest.mark.parametrize("text, expected", CASES)
 def test_parser_on_a_table_of_phrasings(text, expected):
     assert parse_risk_label(text) == expected
+
+
+def test_the_negation_window_is_forty_characters_before_the_mention():
+    """A negation whose words fill the 40 characters before a mention still negates it; one starting a
+    character earlier is out of reach (the window bounds the look-back; "within two words" decides)."""
+    fits = f"no {'a' * 17} {'b' * 18} "                                   # 3 + 17 + 1 + 18 + 1 = 40
+    assert len(fits) == 40
+    assert parse_risk_label(f"#Trajectory risk: x {fits}collision") is None
+    beyond = f"no {'a' * 18} {'b' * 18} "                                 # 41: "no" starts out of the window
+    assert parse_risk_label(f"#Trajectory risk: x {beyond}collision") == "collision"

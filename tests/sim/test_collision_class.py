@@ -132,6 +132,8 @@ def test_labelled_classes_mask():
     assert not np.asarray(labelled_class_mask(())).any()
     with pytest.raises(ValueError, match="unknown \\['active_sideways'\\]"):
         labelled_class_mask(("active_front", "active_sideways"))
+    with pytest.raises(ValueError, match="unknown \\['none'\\]"):   # "no contact" is not a class to label
+        labelled_class_mask(("none",))
 
 
 def _verdict_reference(steps, classes, labelled):
@@ -147,7 +149,7 @@ def _verdict_reference(steps, classes, labelled):
 def test_the_reported_contact_is_the_first_labelled_one_else_the_first():
     """Hand-placed contacts: agents parked (stopped track, labelled) or driving behind the ego (active rear,
     not labelled), first touched at chosen steps in chosen slots."""
-    n, k, frames, agents = 5, 3, 8, 4
+    n, k, frames, agents = 6, 3, 8, 4
     ego = {"x": jnp.zeros((n, frames)), "y": jnp.zeros((n, frames)), "rear_x": jnp.full((n, frames), -1.4),
            "rear_y": jnp.zeros((n, frames)), "cos": jnp.ones((n, frames)), "sin": jnp.zeros((n, frames)),
            "speed_mps": jnp.full((n, frames), 6.0), "half_length": 2.4, "half_width": 1.0}
@@ -157,8 +159,8 @@ def test_the_reported_contact_is_the_first_labelled_one_else_the_first():
     agent_box[[2, 3], :, 0] = -9.0                     # behind (agents 2, 3: moving -> active_rear)
     speed = np.zeros((agents, frames), np.float32)
     speed[[2, 3]] = 7.0
-    slot_agent = np.array([[0, 2, 3], [2, 3, 1], [2, 3, 0], [1, 0, 2], [0, 1, 2]], np.int32)
-    slot_step = np.array([[5, 2, -1], [1, 4, 6], [3, 3, -1], [4, 4, 2], [-1, -1, -1]], np.int32)
+    slot_agent = np.array([[0, 2, 3], [2, 3, 1], [2, 3, 0], [1, 0, 2], [0, 1, 2], [1, 2, 3]], np.int32)
+    slot_step = np.array([[5, 2, -1], [1, 4, 6], [3, 3, -1], [4, 4, 2], [-1, -1, -1], [0, -1, -1]], np.int32)
     out = collision_verdict({"slot_agent": jnp.asarray(slot_agent), "slot_first_step": jnp.asarray(slot_step)}, ego,
                             jnp.asarray(agent_box), jnp.asarray(speed),
                             jnp.asarray([int(AgentType.VEHICLE)] * agents, jnp.int32), margin_m=MARGIN_M,
@@ -184,6 +186,35 @@ def test_the_reported_contact_is_the_first_labelled_one_else_the_first():
     assert int(out["first_collision_step"][0]) == 5 and int(out["collision_agent"][0]) == 0
     # Row 2: a tie at step 3 between two unlabelled contacts goes to the lower slot.
     assert int(out["collision_agent"][2]) == 2
+    # Row 5: a contact at the very first step counts.
+    assert bool(out["collision"][5]) and int(out["first_collision_step"][5]) == 0
+
+
+def test_verdict_classes_agree_with_the_reference_on_random_boxes():
+    """The verdict's own reading of agent boxes (heading, half sizes, speeds) into the classifier, one contact
+    per candidate at step 0, against the shapely reference."""
+    rng = np.random.default_rng(8)
+    n = 1500
+    ego, agent = _random_contacts(rng, n)
+    as32 = lambda v: jnp.asarray(np.asarray(v, np.float32)[:, None])  # noqa: E731  (N, F=1)
+    kernel_ego = {k: as32(ego[k]) for k in ("rear_x", "rear_y", "x", "y", "speed_mps")}
+    kernel_ego.update(cos=as32(np.cos(ego["heading"])), sin=as32(np.sin(ego["heading"])), half_length=2.4,
+                      half_width=1.0)
+    boxes = np.stack([agent["x"], agent["y"], agent["heading"], 2 * agent["half_length"], 2 * agent["half_width"]],
+                     -1)[:, None].astype(np.float32)                                           # (A=N, F=1, 5)
+    contacts = {"slot_agent": jnp.arange(n, dtype=jnp.int32)[:, None], "slot_first_step": jnp.zeros((n, 1), jnp.int32)}
+    out = collision_verdict(contacts, kernel_ego, jnp.asarray(boxes), jnp.asarray(agent["speed_mps"][:, None],
+                                                                                  jnp.float32),
+                            jnp.asarray(agent["agent_type"], jnp.int32), margin_m=MARGIN_M,
+                            labelled=labelled_class_mask(AT_FAULT_CLASSES),
+                            several_lanes_at=lambda steps: jnp.asarray(ego["multi_lane"])[:, None])
+    want = np.array([int(_reference_class({k: v[i] for k, v in ego.items()}, {k: v[i] for k, v in agent.items()}))
+                     for i in range(n)])
+    got = np.asarray(out["collision_class"])
+    assert set(want.tolist()) == set(range(1, len(CollisionClass)))
+    assert (got != want).sum() <= 2, np.flatnonzero(got != want)[:10]
+    labelled = np.isin(want, [int(CollisionClass[name.upper()]) for name in AT_FAULT_CLASSES])
+    assert (np.asarray(out["collision"]) == labelled).mean() > 0.998
 
 
 @pytest.mark.parametrize("offsets, several", [
@@ -193,6 +224,9 @@ def test_the_reported_contact_is_the_first_labelled_one_else_the_first():
 ])
 def test_corner_lanes(offsets, several):
     assert bool(corners_in_several_lanes(jnp.asarray([offsets]), 3.5)[0]) == several
+    # Any leading shape: (2, 3, 4) at once equals each footprint alone.
+    cube = jnp.asarray(np.broadcast_to(np.asarray(offsets, np.float32), (2, 3, 4)).copy())
+    assert np.asarray(corners_in_several_lanes(cube, 3.5)).tolist() == [[several] * 3] * 2
 
 
 def test_footprint_lanes_agree_with_the_exact_geometry_of_a_curved_lane():
