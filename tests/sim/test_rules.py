@@ -357,6 +357,72 @@ def test_drivable_area_agrees_with_shapely_outside_the_raster_band(with_hole):
     np.testing.assert_allclose(ours[near], distance[near], atol=band)
 
 
+def _ring_edges(rings):
+    """Boundary edges (E, 4) of closed rings (each (V, 2), first vertex not repeated)."""
+    edges = [np.concatenate([ring, np.roll(ring, -1, 0)], 1) for ring in rings]
+    return np.concatenate(edges).astype(np.float32)
+
+
+@pytest.mark.parametrize("with_hole", [False, True])
+def test_drivable_exact_distance_agrees_with_shapely(with_hole):
+    """The scoring kernel's exact distance (boundary edges, even-odd inside) against shapely's distance to the
+    same polygon, including points in an island (a hole: outside) and on the ray through a vertex."""
+    from drivemrp.sim.rules.drivable_area import exact_distance_outside
+
+    rng = np.random.default_rng(9)
+    outer = np.array([[0.0, -20.0], [60.0, -20.0], [80.0, 0.0], [60.0, 20.0], [0.0, 20.0]])
+    rings = [outer]
+    area = shapely.Polygon(outer)
+    if with_hole:
+        centre = np.array([35.0, 0.0])
+        island = centre + 0.5 * (_star(rng, centre) - centre)      # 4-15 m: wholly inside the outline
+        rings.append(island)
+        area = shapely.difference(area, shapely.Polygon(island))
+    points = np.stack([rng.uniform(-15, 95, 6000), rng.uniform(-35, 35, 6000)], -1).astype(np.float32)
+    points[:50, 1] = 0.0                       # on the ray from the vertex (80, 0): counted once
+    points[50:100, 1] = 20.0                   # on the height of two vertices and a horizontal edge
+    got = np.asarray(exact_distance_outside(jnp.asarray(_ring_edges(rings)), jnp.asarray(points)))
+    want = shapely.distance(area, shapely.points(points.astype(np.float64)))
+    inside = want == 0
+    assert 0.2 < inside.mean() < 0.8
+    np.testing.assert_array_equal(got[~np.isclose(want, 0, atol=1e-4)] > 0, True)
+    np.testing.assert_array_equal(got[inside & ~np.isclose(shapely.distance(area.boundary, shapely.points(points)), 0,
+                                                           atol=1e-4)], 0.0)
+    np.testing.assert_allclose(got, want, atol=2e-3)
+    # Any leading shape: (N, F, 4, 2) corners at once equal the flat points.
+    corners = points[:96].reshape(4, 6, 4, 2)
+    np.testing.assert_array_equal(np.asarray(exact_distance_outside(jnp.asarray(_ring_edges(rings)),
+                                                                    jnp.asarray(corners))).reshape(-1), got[:96])
+
+
+def test_drivable_first_departure_step_and_per_step_distances():
+    """A footprint leaving a 10 m x 10 m square: out by more than the tolerance from step 3 on; the values per
+    step are the farthest corner's."""
+    config = SimulatorConfig()
+    square = np.zeros((1, 16, 2), np.float32)
+    square[0, :4] = [[0.0, -5.0], [10.0, -5.0], [10.0, 5.0], [0.0, 5.0]]
+    valid = np.zeros((1, 16), bool)
+    valid[0, :4] = True
+    raster = _drivable_raster(types.SimpleNamespace(drivable_xy_m=square, drivable_valid=valid,
+                                                    drivable_is_hole=np.zeros(1, bool)), config)
+    x0, y0, resolution = raster_geometry(config)
+    # One candidate, 6 steps, a 2 x 1 m box whose front moves +x: 9, 9.9, 10.2, 10.6, 11, 12 m.
+    fronts = np.array([9.0, 9.9, 10.2, 10.6, 11.0, 12.0], np.float32)
+    corners = np.zeros((1, 6, 4, 2), np.float32)
+    corners[0, :, :, 0] = fronts[:, None] - np.array([0.0, 2.0, 2.0, 0.0])
+    corners[0, :, :, 1] = np.array([0.5, 0.5, -0.5, -0.5])
+    out = check_drivable_area(jnp.asarray(raster), jnp.asarray(corners), origin_xy=(x0, y0), resolution_m=resolution,
+                              tolerance_m=0.3)
+    # Within one cell (the raster's documented error is about half a cell; it reads a little short here).
+    np.testing.assert_allclose(np.asarray(out["step_departure_m"])[0], np.maximum(fronts - 10.0, 0.0),
+                               atol=resolution)
+    assert int(out["first_departure_step"][0]) == 3 and bool(out["departed"][0])
+    assert float(out["max_departure_m"][0]) == pytest.approx(2.0, abs=resolution)
+    inside = check_drivable_area(jnp.asarray(raster), jnp.asarray(corners[:, :2]), origin_xy=(x0, y0),
+                                 resolution_m=resolution, tolerance_m=0.3)
+    assert int(inside["first_departure_step"][0]) == -1 and not bool(inside["departed"][0])
+
+
 def test_primary_label_follows_the_priority():
     flags = label_flags(jnp.array([True, False, False, False, False]), jnp.array([True, True, False, False, False]),
                         jnp.array([True, True, True, False, False]), jnp.array([True, True, True, True, False]))

@@ -124,6 +124,19 @@ def _recheck(scene, batch, index, rules):
             "crossed": crossed, "departure_m": departure}
 
 
+def _expected_label(check) -> RiskLabel:
+    """The label priority (DESIGN.md), written out: collision, lane, deceleration, acceleration, none."""
+    if check["collision"]:
+        return RiskLabel.COLLISION
+    if check["crossed"] or check["departure_m"] > RULES.drivable_tolerance_m:
+        return RiskLabel.ILLEGAL_LANE_CHANGE
+    if check["abnormal_deceleration"]:
+        return RiskLabel.ABNORMAL_DECELERATION
+    if check["abnormal_acceleration"]:
+        return RiskLabel.ABNORMAL_ACCELERATION
+    return RiskLabel.NO_RISK
+
+
 def test_labels_agree_with_an_independent_shapely_recheck(synthesized, procedural_scenes):
     scenes, _, batch = synthesized
     rng = np.random.default_rng(0)
@@ -134,17 +147,7 @@ def test_labels_agree_with_an_independent_shapely_recheck(synthesized, procedura
         near_band = abs(check["departure_m"] - RULES.drivable_tolerance_m) < 0.2
         if near_band:
             continue  # inside the raster's documented error band
-        lane = check["crossed"] or check["departure_m"] > RULES.drivable_tolerance_m
-        if check["collision"]:
-            expected = RiskLabel.COLLISION
-        elif lane:
-            expected = RiskLabel.ILLEGAL_LANE_CHANGE
-        elif check["abnormal_deceleration"]:
-            expected = RiskLabel.ABNORMAL_DECELERATION
-        elif check["abnormal_acceleration"]:
-            expected = RiskLabel.ABNORMAL_ACCELERATION
-        else:
-            expected = RiskLabel.NO_RISK
+        expected = _expected_label(check)
         checked += 1
         assert check["any_contact"] == bool(batch.arrays["collision.any_contact"][index]), (index, check)
         if check["any_contact"]:
@@ -190,6 +193,46 @@ def test_a_scene_does_not_depend_on_its_batch(synthesized):
     alone = synthesize(index_scene(scenes, slice(5, 6)), CONFIG, RULES, seed=3, scene_ids=ids[5:6])
     mine = batch.arrays["scene_index"] == 5
     np.testing.assert_array_equal(alone.arrays["trajectory.x_m"], batch.arrays["trajectory.x_m"][mine])
+
+
+@pytest.mark.slow   # a minute or so on the 2-core machine: the slow job (scripts/test.sh --slow)
+def test_every_candidate_not_only_the_kept_ones_agrees_with_the_recheck(procedural_scenes):
+    """The kernel's labels for all candidates of 30 scenes, those the job drops (label != intent, infeasible)
+    included, against the shapely re-check: a rule wrong only where samples are dropped would hide from a
+    check of kept samples."""
+    from drivemrp.sim.synthesis.kernel import collect, run_kernel, scene_keys
+    from drivemrp.sim.synthesis.prepare import prepare_scenes
+
+    items = procedural_scenes[200:230]
+    scenes = stack_scenes([scene for scene, _ in items])
+    ids = [meta.scene_id for _, meta in items]
+    prepared = prepare_scenes(scenes, CONFIG, RULES)
+    time_s = np.asarray(scenes.time_s[0])
+    out = run_kernel(prepared, scene_keys(3, ids), CONFIG, RULES, float(time_s[1] - time_s[0]), pad_to=200)
+    dropped = ~(out["target_ok"] & out["feasible"] & (out["label"] == out["intent"]))
+    # Every candidate through collect's bookkeeping (its filter opened): the arrays stay the kernel's own.
+    everything = dict(out, target_ok=np.ones_like(out["target_ok"]), feasible=np.ones_like(out["feasible"]),
+                      intent=out["label"].copy())
+    batch = collect(everything, prepared, ids, time_s[scenes.current_index + 1:])
+    assert len(batch) == int(np.asarray(prepared.ok).sum()) * out["label"].shape[1]
+    was_dropped = dropped[batch.arrays["scene_index"], batch.arrays["candidate_index"]]
+    rng = np.random.default_rng(1)
+    chosen = np.r_[rng.choice(np.flatnonzero(was_dropped), 150, replace=False),
+                   rng.choice(np.flatnonzero(~was_dropped), 50, replace=False)]
+    checked = lane_reading_differs = 0
+    for index in chosen:
+        scene = index_scene(scenes, int(batch.arrays["scene_index"][index]))
+        check = _recheck(scene, batch, index, RULES)
+        if abs(check["departure_m"] - RULES.drivable_tolerance_m) < 0.2:
+            continue  # inside the raster's documented error band
+        expected, got = _expected_label(check), batch.arrays["label"][index]
+        if expected != got and any(c.startswith("active_lateral") for c in check["classes"].values()):
+            lane_reading_differs += 1   # buffered centrelines vs the reference's lanes, as in the test above
+            continue
+        checked += 1
+        assert check["any_contact"] == bool(batch.arrays["collision.any_contact"][index]), (index, check)
+        assert expected == got, (index, check, got)
+    assert checked >= 150 and lane_reading_differs <= 0.05 * len(chosen)
 
 
 @pytest.mark.slow   # a minute or so on the 2-core machine: the slow job (scripts/test.sh --slow)
