@@ -448,3 +448,38 @@ def test_line_crossing_reports_the_first_step_and_the_type_of_the_line_crossed()
     # The leading corner (x + 0.3) passes x = 2.5 between t = 2 (2.3) and t = 3 (3.3): the crossing ends at 3.
     assert int(out["first_cross_step"][0]) == 3
     assert int(out["crossed_line_type"][0]) == int(LineType.DASHED)
+
+
+@pytest.mark.parametrize("bins, line_x, expect", [
+    ([[0, -1], [1, -1]], (2.5, 5.5), (True, 3, LineType.DASHED)),    # each line in the bin the ego is in
+    ([[-1, -1], [1, -1]], (2.5, 5.5), (True, 6, LineType.SOLID)),    # bin 0 empty: the solid, in bin 1
+    ([[1, -1], [0, -1]], (2.5, 5.5), (False, -1, -1)),               # each line listed where the ego is not
+    ([[-1, -1], [-1, 1]], (2.5, 6.5), (True, 7, LineType.SOLID)),    # crossed on the last step, second slot
+])
+def test_line_crossing_reads_the_bin_of_each_step(bins, line_x, expect):
+    """Corners move +1 m per step from x = 0 to 7; the rear axle's arc length is x and bins are 4 m long, so
+    steps starting at x 0-3 read bin 0 and those at 4-6 read bin 1. Only the listed segments count."""
+    corners = np.zeros((1, 8, 4, 2), np.float32)
+    corners[0, :, :, 0] = np.arange(8, dtype=np.float32)[:, None]
+    corners[0, :, :, 1] = np.array([0.0, 0.5, 1.0, 1.5])
+    seg_start = np.array([[line_x[0], -5.0], [line_x[1], -5.0]], np.float32)
+    seg_end = np.array([[line_x[0], 5.0], [line_x[1], 5.0]], np.float32)
+    seg_type = np.array([LineType.DASHED, LineType.SOLID], np.int32)
+    table, kinds = bin_segment_table(seg_start, seg_end, seg_type, np.array(bins, np.int32))
+    ego_s = jnp.asarray(np.arange(8, dtype=np.float32)[None])
+    out = check_line_crossings(jnp.asarray(corners), ego_s, jnp.asarray(table), jnp.asarray(kinds), bin_m=4.0)
+    assert (bool(out["crossed"][0]), int(out["first_cross_step"][0]), int(out["crossed_line_type"][0])) == \
+        (expect[0], expect[1], int(expect[2]))
+    # Beyond the last bin the last bin is read (the arc length clipped, not wrapped).
+    far = check_line_crossings(jnp.asarray(corners), ego_s + 100.0, jnp.asarray(table), jnp.asarray(kinds),
+                               bin_m=4.0)
+    in_last_bin = [seg for seg in bins[-1] if seg >= 0]
+    assert bool(far["crossed"][0]) == bool(in_last_bin)
+
+
+def test_empty_slots_never_cross_and_tables_mark_them():
+    table, kinds = bin_segment_table(np.zeros((1, 2), np.float32), np.ones((1, 2), np.float32),
+                                     np.array([2], np.int32), np.array([[0, -1, -1]], np.int32))
+    assert kinds.tolist() == [[2, -1, -1]]
+    np.testing.assert_array_equal(table[0, 0], [0, 0, 1, 1])
+    assert (table[0, 1:] >= 1e5).all()
