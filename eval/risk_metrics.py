@@ -20,7 +20,10 @@ def risk_metrics(true_labels: list[str], predicted: list[str | None]) -> dict:
     columns = list(LABELS_IN_ORDER) + [UNPARSED]
     y_pred = [p if p is not None else UNPARSED for p in predicted]
     # Rows: true label (five); columns: predicted label (five + unparsed).
-    matrix = confusion_matrix(true_labels, y_pred, labels=columns)[: len(LABELS_IN_ORDER)]
+    if true_labels:
+        matrix = confusion_matrix(true_labels, y_pred, labels=columns)[: len(LABELS_IN_ORDER)]
+    else:  # an empty split: scikit-learn refuses empty input; every count is 0
+        matrix = np.zeros((len(LABELS_IN_ORDER), len(columns)), np.int64)
     correct = np.diag(matrix[:, : len(LABELS_IN_ORDER)])
     support = matrix.sum(1)
     predicted_count = matrix[:, : len(LABELS_IN_ORDER)].sum(0)

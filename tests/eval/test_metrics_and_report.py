@@ -80,6 +80,55 @@ def test_bertscore_identical_is_one_and_empty_is_zero():
     assert 0.0 < different[0] < 0.95
 
 
+def _bertscore_by_definition(candidate: str, reference: str, model_path: str, layer: int) -> float:
+    """BERTScore F1 as Zhang et al. define it, from the model's own hidden states (transformers, not
+    bert-score): greedy cosine matching of the tokens' layer-``layer`` embeddings, [CLS] / [SEP] left out,
+    no idf, no rescaling."""
+    import torch
+    from transformers import AutoModel, AutoTokenizer
+
+    tokenizer = AutoTokenizer.from_pretrained(model_path)
+    model = AutoModel.from_pretrained(model_path).eval()
+
+    def embed(text):
+        batch = tokenizer(text, return_tensors="pt")
+        with torch.no_grad():
+            hidden = model(**batch, output_hidden_states=True).hidden_states[layer][0, 1:-1]
+        return torch.nn.functional.normalize(hidden, dim=-1)
+
+    c, r = embed(candidate), embed(reference)
+    similarity = c @ r.T
+    precision, recall = similarity.max(1).values.mean(), similarity.max(0).values.mean()
+    return float(2 * precision * recall / (precision + recall))
+
+
+def test_bertscore_equals_its_definition_on_the_default_model():
+    from drivemrp.eval.text_metrics import DEFAULT_BERTSCORE_LAYERS, default_bertscore_model
+
+    pairs = [("the ego brakes hard behind the truck", "the ego vehicle is braking hard behind a truck"),
+             ("a truck overtakes on the left", "the ego brakes hard at the crosswalk")]
+    ours = bertscore_f1([c for c, _ in pairs], [r for _, r in pairs])
+    assert DEFAULT_BERTSCORE_LAYERS == 6          # all-MiniLM-L6-v2's last layer
+    for score, (candidate, reference) in zip(ours, pairs):
+        assert score == pytest.approx(_bertscore_by_definition(candidate, reference, default_bertscore_model(), 6),
+                                      abs=1e-4)
+    assert ours[0] > ours[1]
+
+
+def test_risk_metrics_on_one_sample_and_on_none():
+    one = risk_metrics(["collision"], ["collision"])
+    assert one["accuracy"] == 100.0
+    assert one["macro_recall"] == pytest.approx(20.0) and one["macro_f1"] == pytest.approx(20.0)  # 1 of 5 labels
+    assert one["per_class"]["collision"] == {"precision": 100.0, "recall": 100.0, "f1": 100.0, "support": 1}
+    empty = risk_metrics([], [])
+    assert empty["accuracy"] == 0.0 and empty["macro_f1"] == 0.0 and empty["unparsed"] == 0
+    mixed = risk_metrics(["collision", "no_risk", "no_risk"], [None, "collision", "no_risk"])
+    assert mixed["unparsed"] == 1 and mixed["per_class"]["collision"]["precision"] == 0.0
+    assert mixed["confusion"]["columns_predicted"][-1] == "unparsed"
+    assert mixed["confusion"]["matrix"][LABELS_IN_ORDER.index("collision")] == [0, 0, 0, 0, 0, 1]
+    assert mixed["accuracy"] == pytest.approx(100 / 3)
+
+
 @pytest.fixture
 def dataset(tmp_path):
     write_synthetic_split(tmp_path / "data", "test", 25, seed=3)
