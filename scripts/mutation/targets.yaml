@@ -17,10 +17,10 @@ exclude-operators:
 targets:
   - name: longitudinal
     modules: [sim/rules/longitudinal.py]
-    tests: [tests/sim/test_rules.py, -k, "longitudinal or sustained or run_lengths"]
+    tests: [tests/sim/test_rules.py, -k, "longitudinal or sustained or run_lengths or start_steps or zero_duration"]
   - name: collision
     modules: [sim/rules/collision.py]
-    tests: [tests/sim/test_rules.py, -k, "collision or touching"]
+    tests: [tests/sim/test_rules.py, -k, "collision or touching or closest or prefilter or saturation"]
   - name: collision_class
     modules: [sim/rules/collision_class.py]
     tests: [tests/sim/test_collision_class.py]
@@ -29,7 +29,7 @@ targets:
     tests: [tests/sim/test_rules.py, -k, "drivable"]
   - name: lane_crossing
     modules: [sim/rules/lane_crossing.py]
-    tests: [tests/sim/test_rules.py, -k, "line_crossing"]
+    tests: [tests/sim/test_rules.py, -k, "line_crossing or empty_slots"]
   - name: feasibility
     modules: [sim/rules/feasibility.py]
     tests: [tests/sim/test_feasibility.py]
