@@ -20,7 +20,7 @@ targets:
     tests: [tests/sim/test_rules.py, -k, "longitudinal or sustained or run_lengths or start_steps or zero_duration"]
   - name: collision
     modules: [sim/rules/collision.py]
-    tests: [tests/sim/test_rules.py, -k, "collision or touching or closest or prefilter or saturation"]
+    tests: [tests/sim/test_rules.py, -k, "collision or touching or closest or prefilter or saturation or margin"]
   - name: collision_class
     modules: [sim/rules/collision_class.py]
     tests: [tests/sim/test_collision_class.py]

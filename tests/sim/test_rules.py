@@ -63,6 +63,11 @@ def test_collision_rule_agrees_with_shapely(margin):
     np.testing.assert_array_equal(np.asarray(out["collision_agent"])[one_hitter],
                                   hitting_at_first.argmax(-1)[one_hitter])
     assert (np.asarray(out["collision_agent"])[first < 0] == -1).all()
+    # Every agent checked (top_k = A): the slots hold each agent once, with its own first contact step.
+    slot_agent, slot_step = np.asarray(out["slot_agent"]), np.asarray(out["slot_first_step"])
+    assert (np.sort(slot_agent, -1) == np.arange(A)).all()
+    agent_first = np.where(hit.any(-1), hit.argmax(-1), -1)                         # (C, A)
+    np.testing.assert_array_equal(slot_step, np.take_along_axis(agent_first, slot_agent, -1))
 
 
 def test_no_valid_agent_means_no_closest_agent():
@@ -158,6 +163,17 @@ def test_touching_is_not_a_collision_without_margin():
     valid = jnp.ones((1, 1), bool)
     assert not bool(check_collisions(ego, agent, valid, margin_m=0.0, top_k=1)["collision"][0])
     assert bool(check_collisions(ego, agent, valid, margin_m=0.01, top_k=1)["collision"][0])
+
+
+@pytest.mark.parametrize("gap_m, contact", [(0.29, True), (0.2999, True), (0.3, False), (0.31, False)])
+def test_contact_margin_just_under_on_and_over(gap_m, contact):
+    """A box 0.3 m away is not in contact: the rule is distance < margin (nuPlan's collision is an overlap;
+    the margin adds a strict band around it)."""
+    ego = jnp.asarray([[[0.0, 0.0, 0.0, 4.0, 2.0]]])
+    agent = jnp.asarray([[[4.0 + gap_m, 0.0, 0.0, 4.0, 2.0]]], jnp.float32)
+    out = check_collisions(ego, agent, jnp.ones((1, 1), bool), margin_m=0.3, top_k=1)
+    assert bool(out["collision"][0]) == contact
+    assert float(out["min_distance_m"][0]) == pytest.approx(gap_m, abs=1e-5)
 
 
 def _profile(values, total=30):

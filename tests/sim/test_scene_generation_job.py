@@ -9,6 +9,7 @@ import pytest
 
 from drivemrp.cli import main
 from drivemrp.sim.scene.files import list_scene_files, read_scene_shard
+from tests.image_checks import assert_drawn_png
 
 
 def _generate(out, *extra):
@@ -106,6 +107,9 @@ def test_show_validate_and_stats(tmp_path, capsys):
     assert main(["scenes", "stats", str(tmp_path / "run")]) == 0
     out = capsys.readouterr().out
     assert "scenes: 23" in out and "nearest-neighbour distance" in out
+    gallery = tmp_path / "gallery.png"
+    assert main(["scenes", "gallery", str(tmp_path / "run"), "--out", str(gallery), "--per-type", "2"]) == 0
+    assert_drawn_png(gallery, min_side_px=200)
 
 
 def test_help_imports_no_stage(tmp_path):

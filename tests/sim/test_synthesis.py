@@ -219,8 +219,11 @@ def test_every_candidate_not_only_the_kept_ones_agrees_with_the_recheck(procedur
     rng = np.random.default_rng(1)
     chosen = np.r_[rng.choice(np.flatnonzero(was_dropped), 150, replace=False),
                    rng.choice(np.flatnonzero(~was_dropped), 50, replace=False)]
-    checked = lane_reading_differs = 0
+    checked = lane_reading_differs = saturated = 0
     for index in chosen:
+        if batch.arrays["collision.prefilter_saturated"][index]:
+            saturated += 1   # the pre-filter's documented case: it says it cannot vouch for this verdict
+            continue
         scene = index_scene(scenes, int(batch.arrays["scene_index"][index]))
         check = _recheck(scene, batch, index, RULES)
         if abs(check["departure_m"] - RULES.drivable_tolerance_m) < 0.2:
@@ -230,9 +233,10 @@ def test_every_candidate_not_only_the_kept_ones_agrees_with_the_recheck(procedur
             lane_reading_differs += 1   # buffered centrelines vs the reference's lanes, as in the test above
             continue
         checked += 1
-        assert check["any_contact"] == bool(batch.arrays["collision.any_contact"][index]), (index, check)
-        assert expected == got, (index, check, got)
-    assert checked >= 150 and lane_reading_differs <= 0.05 * len(chosen)
+        facts = (index, check, float(batch.arrays["collision.min_distance_m"][index]), was_dropped[index])
+        assert check["any_contact"] == bool(batch.arrays["collision.any_contact"][index]), facts
+        assert expected == got, (*facts, got)
+    assert checked >= 150 and lane_reading_differs <= 0.05 * len(chosen) and saturated <= 0.1 * len(chosen)
 
 
 @pytest.mark.slow   # a minute or so on the 2-core machine: the slow job (scripts/test.sh --slow)
