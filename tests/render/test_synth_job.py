@@ -345,3 +345,33 @@ def test_no_risk_that_moves_sideways_and_collisions_that_keep_lane_are_selected_
               "feature.max_lateral_offset_m": np.array([0.1, 3.0, 3.2, 0.2]), "trajectory.x_m": np.zeros((4, 2))}
     chosen, _ = select_scene_samples(arrays, np.arange(4), {"no_risk": 1, "collision": 1}, cap=2)
     assert chosen == [1, 3]
+
+
+def test_a_log_of_many_scenes_lies_in_one_split(tmp_path, procedural_scenes):
+    """Splits are by log, not by scene: 24 scenes in 6 logs of 4 (procedural scenes are one log each, where
+    the two readings agree). Every log's samples share a split, and logs spread over the splits."""
+    import dataclasses
+
+    from drivemrp.sim.scene.files import write_scene_shard
+    from drivemrp.sim.scene.model import stack_scenes
+
+    pairs = procedural_scenes[:24]
+    metas = [dataclasses.replace(meta, log_name=f"log-{k // 4}", source="test") for k, (_, meta) in enumerate(pairs)]
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    write_scene_shard(folder / "scenes-00000.npz", stack_scenes([s for s, _ in pairs]), metas)
+    out = tmp_path / "by-log"
+    run_synth(small_config("dataset.num_samples=36", "dataset.split_ratios=[0.4, 0.3, 0.3]",
+                           "dataset.missing_camera_image=no_front_view"), out, FolderSource(folder), progress=False)
+    splits_of_log, scenes_of_log = {}, {}
+    for split in SPLITS:
+        for line in (out / f"{split}.jsonl").read_text().splitlines():
+            trajectory = json.loads((out / split / json.loads(line)["id"] / "trajectory.json").read_text())
+            log = trajectory["scene"]["log_name"]
+            splits_of_log.setdefault(log, set()).add(split)
+            scenes_of_log.setdefault(log, set()).add(trajectory["scene"]["scene_id"])
+    assert all(len(splits) == 1 for splits in splits_of_log.values()), splits_of_log
+    assert len({next(iter(s)) for s in splits_of_log.values()}) >= 2          # the logs do spread
+    assert max(len(scenes) for scenes in scenes_of_log.values()) >= 3          # and a log holds several scenes
+    assert {split_for_log(log, 0, (0.4, 0.3, 0.3)) for log in splits_of_log} == \
+        {next(iter(s)) for s in splits_of_log.values()}
