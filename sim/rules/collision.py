@@ -7,8 +7,11 @@ distance 0; with a zero margin, boxes that only touch do not collide).
 A cheap pre-filter ranks agents per candidate by a lower bound on the
 distance (centre distance minus both bounding radii, at window centres every
 ``window`` steps, less the most both can move in half a window); only the
-``top_k`` nearest agents get the exact test at every step. (An agent observed
-only between window centres is ranked as far.) An agent outside the
+``top_k`` nearest agents get the exact test at every step. An agent absent at a
+window centre is placed at its nearest present step and its reach widened by
+the steps between, so the bound holds for tracks that start, end or drop out
+mid-window too (it used to rank them as far: a lower bound no longer, up to
+17 m over the true distance on tracks with gaps). An agent outside the
 top-k has a lower bound at least that of all k checked agents, so a
 collision can be missed only when k agents all come within the margin by the
 bound yet none collides; ``prefilter_saturated`` flags exactly those
@@ -30,7 +33,7 @@ _FAR_M = 1e6
 
 
 def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 8,
-                     report_saturation: bool = True, ego_cos_sin=None, ego_valid=None):
+                     report_saturation: bool = True, ego_cos_sin=None, ego_valid=None, report_bound: bool = False):
     """Args:
       ego_box: (N, F, 5) ego footprint (centre x, y, heading, length, width) per candidate and step.
       agent_box: (A, F, 5); agent_valid: (A, F).
@@ -42,7 +45,8 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
       first_collision_step (-1 none), collision_agent (index, -1 none) and, with ``report_saturation``,
       prefilter_saturated (candidates whose verdict the pre-filter cannot vouch for); and of (N, k), per
       exactly checked agent: slot_agent (index) and slot_first_step (its first contact, -1 none), from which
-      :mod:`drivemrp.sim.rules.collision_class` classifies every contact.
+      :mod:`drivemrp.sim.rules.collision_class` classifies every contact. With ``report_bound`` (diagnostics and
+      tests), prefilter_bound_m (N, A): the pre-filter's lower bound of each agent's distance over the horizon.
     """
     num_steps = ego_box.shape[1]
     num_agents = agent_box.shape[0]
@@ -58,14 +62,24 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
     agent_step = jnp.sqrt(jnp.diff(agent_x, axis=1) ** 2 + jnp.diff(agent_y, axis=1) ** 2)
     agent_move = jnp.where(agent_valid[:, 1:] & agent_valid[:, :-1], agent_step, 0.0).max(-1, initial=0.0)  # (A,)
     radius_ego = 0.5 * jnp.hypot(ego_box[:, centres, 3], ego_box[:, centres, 4])              # (N, Nw)
-    radius_agent = 0.5 * jnp.hypot(agent_box[:, centres, 3], agent_box[:, centres, 4])        # (A, Nw)
+    # An agent absent at a window centre stands at its nearest present step, ``gap`` steps away, and its reach
+    # grows by the gap: the bound stays a lower bound for tracks that start, end or drop out mid-window.
+    offset = np.abs(np.arange(num_steps)[None, :] - centres[:, None])                        # (Nw, F)
+    gap_cost = jnp.where(agent_valid[:, None, :], offset[None], 2 * num_steps)               # (A, Nw, F)
+    anchor = jnp.argmin(gap_cost, -1)                                                       # (A, Nw)
+    gap = jnp.take_along_axis(gap_cost, anchor[..., None], -1)[..., 0]                      # (A, Nw)
+
+    def at_anchor(field):  # (A, F) -> (A, Nw)
+        return jnp.take_along_axis(field, anchor, 1)
+
+    radius_agent = 0.5 * jnp.hypot(at_anchor(agent_box[..., 3]), at_anchor(agent_box[..., 4]))  # (A, Nw)
     # Shape: (N, Nw, A), agents innermost. The ego's own reach is subtracted after the min over
-    # windows (it does not depend on the window); invalid pairs stay near _FAR_M either way.
-    dx = ego_x[:, centres, None] - agent_x[:, centres].T[None]
-    dy = ego_y[:, centres, None] - agent_y[:, centres].T[None]
-    agent_slack = (radius_agent + reach_steps * agent_move[:, None]).T                        # (Nw, A)
+    # windows (it does not depend on the window); agents never present stay near _FAR_M.
+    dx = ego_x[:, centres, None] - at_anchor(agent_x).T[None]
+    dy = ego_y[:, centres, None] - at_anchor(agent_y).T[None]
+    agent_slack = (radius_agent + (reach_steps + gap) * agent_move[:, None]).T               # (Nw, A)
     bound = jnp.sqrt(dx * dx + dy * dy) - radius_ego[..., None] - agent_slack[None]
-    bound = jnp.where(agent_valid[:, centres].T[None], bound, _FAR_M)
+    bound = jnp.where(agent_valid.any(-1)[None, None, :], bound, _FAR_M)
     agent_bound = bound.min(1) - reach_steps * ego_move[:, None]                             # (N, A)
     # Shape: (N, k) -> the k agents with the smallest bound over time.
     k = min(top_k, num_agents)
@@ -111,6 +125,8 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
            "collision_agent": collision_agent,
            "slot_agent": nearest.astype(jnp.int32),
            "slot_first_step": jnp.where(first_per_agent < num_steps, first_per_agent, -1)}
+    if report_bound:
+        out["prefilter_bound_m"] = agent_bound
     if report_saturation:
         # The k-th smallest bound is below the margin exactly when k or more bounds are: a count, which
         # fuses with the bound itself (reading top_k's values, or gathering them, is several times slower).

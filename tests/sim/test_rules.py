@@ -112,6 +112,59 @@ def test_prefilter_never_drops_a_collision_it_does_not_flag(scene):
     assert bool(one["prefilter_saturated"][0]) or (bool(one["collision"][0]) and int(one["collision_agent"][0]) == 1)
 
 
+def test_prefilter_bound_never_exceeds_the_true_distance():
+    """The pre-filter's bound is a lower bound of each agent's distance over the horizon (shapely's distance
+    of the boxes at every step), on moving egos and agents: the property its exactness rests on."""
+    rng = np.random.default_rng(12)
+    C, A, F = 120, 25, 30
+    t = np.arange(F) * 0.1
+    ego = np.zeros((C, F, 5), np.float32)
+    ego[..., 0] = rng.uniform(-15, 15, (C, 1)) * t
+    ego[..., 1] = rng.uniform(-8, 8, (C, 1)) * t
+    ego[..., 2] = rng.uniform(-np.pi, np.pi, (C, 1))
+    ego[..., 3], ego[..., 4] = 5.2, 2.3
+    agents = _boxes(rng, (A, 1), 30.0).repeat(F, axis=1)
+    agents[..., 0] += rng.uniform(-12, 12, (A, 1)) * t
+    agents[..., 1] += rng.uniform(-12, 12, (A, 1)) * t
+    valid = rng.uniform(size=(A, F)) > 0.15
+    out = check_collisions(jnp.asarray(ego), jnp.asarray(agents), jnp.asarray(valid), margin_m=0.3, top_k=A,
+                           report_bound=True)
+    distance = shapely.distance(footprints(*np.moveaxis(ego, -1, 0))[:, None],
+                                footprints(*np.moveaxis(agents, -1, 0))[None])                 # (C, A, F)
+    true_min = np.where(valid[None], distance, np.inf).min(-1)
+    bound = np.asarray(out["prefilter_bound_m"])
+    assert bound.shape == (C, A)
+    assert (bound <= true_min + 1e-3).all()
+    assert (true_min - bound < 15).mean() > 0.5          # and not vacuous: most bounds within 15 m
+
+
+@pytest.mark.parametrize("case, expected_m", [
+    ("both_parked", 10.0 - np.hypot(4.0, 2.0)),
+    # The agent drives +1 m per step across: nearest window centre (steps 4, 12) at (10, 4), less 4 steps of it.
+    ("agent_moving", np.hypot(10.0, 4.0) - np.hypot(4.0, 2.0) - 4 * 1.0),
+    # The ego drives (2, 2) per step: nearest centre at step 12, (24, 24) from an agent at (40, 0), less 4 steps.
+    ("ego_moving", np.hypot(16.0, 24.0) - np.hypot(4.0, 2.0) - 4 * np.hypot(2.0, 2.0)),
+])
+def test_prefilter_bound_value(case, expected_m):
+    """The documented bound: the distance of the centres at window centres (every 8 steps, from step 4), less
+    both boxes' circumscribed radii and half a window of each one's largest step."""
+    frames = 16
+    steps = np.arange(frames, dtype=np.float32)
+    ego = np.zeros((1, frames, 5), np.float32)
+    ego[..., 3], ego[..., 4] = 4.0, 2.0
+    agent = np.zeros((1, frames, 5), np.float32)
+    agent[..., 3], agent[..., 4] = 4.0, 2.0
+    agent[..., 0] = 10.0
+    if case == "agent_moving":
+        agent[0, :, 1] = steps
+    if case == "ego_moving":
+        ego[0, :, 0] = ego[0, :, 1] = 2.0 * steps
+        agent[..., 0] = 40.0
+    out = check_collisions(jnp.asarray(ego), jnp.asarray(agent), jnp.ones((1, frames), bool), margin_m=0.3,
+                           top_k=1, report_bound=True)
+    assert float(out["prefilter_bound_m"][0, 0]) == pytest.approx(expected_m, abs=1e-4)
+
+
 def test_saturation_counts_the_agents_that_might_touch():
     """Agents sweeping past 1 m beside a parked ego at 5 m per step might touch as far as the bound can tell,
     and never do; an agent parked 6 m away cannot. With k checked exactly, the flag is up once k or more
