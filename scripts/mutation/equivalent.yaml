@@ -66,3 +66,74 @@
   operator: ReplaceOrWithAnd
   line: "if not text or not text.strip():"
   reason: "whitespace-only text then reaches the search, where no pattern matches whitespace: None either way"
+- module: sim/rules/collision_class.py
+  operator: NumberReplacer
+  line: "lane = jnp.floor(corner_d_m / lane_width_m + 0.5)"
+  occurrence: 21
+  reason: "-0.5 instead of +0.5 moves every lane index by one: whether the corners' lanes differ does not change"
+- module: sim/rules/collision_class.py
+  operator: ReplaceComparisonOperator_NotEq_Gt
+  line: "LABEL_CLASS_CHOICES = tuple(name for c, name in COLLISION_CLASS_NAMES.items() if c != CollisionClass.NONE)"
+  reason: "NONE (0) is the smallest class: != NONE and > NONE pick the same classes"
+- module: sim/rules/collision_class.py
+  operator: ReplaceComparisonOperator_Lt_LtE
+  line: "front_contact = front_overlap | (front_distance < margin_m)"
+  reason: "differs only where a float32 distance equals the margin to the last bit; the contact margin's own on-the-bound case is tested in the collision rule"
+- module: sim/rules/collision_class.py
+  operator: ReplaceComparisonOperator_Gt_GtE
+  line: "behind = jnp.abs(jnp.arctan2(across, along)) > BEHIND_ANGLE_RAD"
+  reason: "differs only where a float32 angle equals 150 degrees to the last bit (149 / 150.5 / 151 are tested)"
+- module: sim/rules/collision_class.py
+  operator: ReplaceBinaryOperator_Add_Sub
+  line: "corner_d = (d_m[..., None, None] + along * sin_r + across * cos_r"
+  reason: "across is (+w/2, -w/2): the sign swaps the left and right corners, the same four offsets"
+- module: sim/rules/collision_class.py
+  operator: NumberReplacer
+  line: '"half_length": box[..., 3] / 2, "half_width": box[..., 4] / 2,'
+  occurrence: 44
+  reason: "box has 5 fields: index 5 is out of range, and JAX's gather clamps it to 4, the same field"
+
+- module: sim/rules/collision.py
+  operator: ReplaceComparisonOperator_Lt_NotEq
+  line: "any_hit = first_step < num_steps"
+  reason: "first_step is a minimum over values that are at most num_steps: < and != agree"
+- module: sim/rules/collision.py
+  operator: ReplaceComparisonOperator_Lt_NotEq
+  line: "has_agent = min_distance < _FAR_M"
+  reason: "distances are below _FAR_M (1000 km) or exactly _FAR_M where no agent is valid: < and != agree"
+- module: sim/rules/collision.py
+  operator: ReplaceComparisonOperator_Lt_LtE
+  line: 'out["prefilter_saturated"] = ((agent_bound < margin_m).sum(-1) >= k) & ~any_hit'
+  reason: "differs only where a float32 bound equals the margin to the last bit"
+- module: sim/rules/collision.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: "agent_move = jnp.where(agent_valid[:, 1:] & agent_valid[:, :-1], agent_step, 0.0).max(-1, initial=0.0)  # (A,)"
+  reason: "agent fields are (A, F) by the function's contract: axis 1 is the last axis"
+- module: sim/rules/collision.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: "ego_move = jnp.sqrt(jnp.diff(ego_x, axis=1) ** 2 + jnp.diff(ego_y, axis=1) ** 2).max(-1, initial=0.0)  # (N, ,)"
+  reason: "ego fields are (N, F) by the function's contract: axis 1 is the last axis"
+- module: sim/rules/collision.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: "best = jnp.argmin(per_agent_min, axis=-1)"
+  reason: "per_agent_min is (N, k): axis 1 is the last axis"
+- module: sim/rules/collision.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: "min_distance = per_agent_min.min(-1)"
+  reason: "per_agent_min is (N, k): axis 1 is the last axis"
+- module: sim/rules/collision.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: '"closest_agent": jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 0], -1),'
+  reason: "nearest is (N, k): axis 1 is the last axis"
+- module: sim/rules/collision.py
+  operator: NumberReplacer
+  line: "closest_row = jnp.take_along_axis(exact, best[:, None, None], axis=1)[:, 0]             # (N, F)"
+  reason: "the gathered axis has length 1: index -1 is index 0, and JAX clamps the out-of-range index 1 to 0"
+- module: sim/rules/collision.py
+  operator: NumberReplacer
+  line: '"closest_agent": jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 0], -1),'
+  reason: "the gathered axis has length 1: index -1 is index 0, and JAX clamps the out-of-range index 1 to 0"
+- module: sim/rules/collision.py
+  operator: NumberReplacer
+  line: "def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 8,"
+  reason: "the window only sets where the pre-filter's lower bound is taken; the bound holds for any window (tested against shapely), callers pass their own"

@@ -95,8 +95,8 @@ def test_stopped_means_at_most_five_centimetres_per_second(speed, stopped):
     assert (got == CollisionClass.STOPPED_TRACK) == stopped
 
 
-@pytest.mark.parametrize("bearing_deg, behind", [(149.0, False), (151.0, True), (-151.0, True), (-149.0, False),
-                                                 (180.0, True)])
+@pytest.mark.parametrize("bearing_deg, behind", [(149.0, False), (150.5, True), (151.0, True), (-151.0, True),
+                                                 (-149.0, False), (180.0, True)])
 def test_behind_means_more_than_150_degrees_off_the_heading_from_the_rear_axle(bearing_deg, behind):
     heading = 0.7
     rear = np.array([10.0, -3.0])
@@ -188,6 +188,8 @@ def test_the_reported_contact_is_the_first_labelled_one_else_the_first():
     assert int(out["collision_agent"][2]) == 2
     # Row 5: a contact at the very first step counts.
     assert bool(out["collision"][5]) and int(out["first_collision_step"][5]) == 0
+    for key in ("collision_class", "first_collision_step", "collision_agent"):
+        assert np.asarray(out[key]).dtype == np.int32, key
 
 
 def test_verdict_classes_agree_with_the_reference_on_random_boxes():
@@ -262,3 +264,27 @@ def test_footprint_lanes_agree_with_the_exact_geometry_of_a_curved_lane():
     assert checked > 0.8 * n
     assert agree == checked
     assert 0.2 < got.mean() < 0.8
+
+
+def test_footprint_lanes_are_exact_on_a_straight_lane_at_any_heading():
+    """On a straight reference (no curvature term) the corner offsets are a rigid rotation: exact at headings up
+    to 0.6 rad, checked to a millimetre of the lane boundaries."""
+    rng = np.random.default_rng(6)
+    n = 3000
+    d, relative = rng.uniform(-2.0, 2.0, n), rng.uniform(-0.6, 0.6, n)
+    length, width, lane = 4.9, 2.0, 3.5
+    got = np.asarray(footprint_in_several_lanes(jnp.asarray(d), jnp.asarray(relative), jnp.zeros(n),
+                                                rear_to_center_m=REAR_TO_CENTER_M, length_m=length, width_m=width,
+                                                lane_width_m=lane))
+    checked = 0
+    for i in range(n):
+        footprint = _placed(box(REAR_TO_CENTER_M - length / 2, -width / 2, REAR_TO_CENTER_M + length / 2, width / 2),
+                            0.0, d[i], relative[i])
+        lateral = np.asarray(footprint.exterior.coords)[:4, 1]
+        position = lateral / lane + 0.5
+        if (np.abs(position - np.round(position)) * lane).min() < 1e-3:
+            continue
+        checked += 1
+        lanes = np.floor(position)
+        assert bool(got[i]) == bool(lanes.max() != lanes.min()), (d[i], relative[i])
+    assert checked > 0.99 * n
