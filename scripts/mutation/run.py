@@ -19,6 +19,7 @@ import argparse
 import ast
 import json
 import os
+import queue
 import shlex
 import shutil
 import sqlite3
@@ -303,11 +304,22 @@ def main(argv: list[str] | None = None) -> int:
     progress: dict = {}
     failures: list[BaseException] = []
 
+    pending: queue.Queue = queue.Queue()
+    for target in targets:
+        pending.put(target)
+
+    def next_targets():
+        while True:
+            try:
+                yield pending.get_nowait()
+            except queue.Empty:
+                return
+
     def work(slot: int):
         tree, import_root = prepare_tree(slot)
         server = ForkServer(slot, tree, import_root)
         try:
-            for target in targets[slot::jobs]:
+            for target in next_targets():   # each worker takes the next target when it is free
                 run_target(target, tree, server, spec["exclude-operators"], args.resume or args.retry_survivors,
                            progress, args.retry_survivors)
         except BaseException as error:  # noqa: BLE001 - reported after the other workers finish

@@ -15,42 +15,43 @@ exclude-operators:
   - "core/ReplaceUnaryOperator_(?!Delete_)"
 
 targets:
-  - name: longitudinal
-    modules: [sim/rules/longitudinal.py]
-    tests: [tests/sim/test_rules.py, -k, "longitudinal or sustained or run_lengths or start_steps or zero_duration"]
+# (largest first: with --jobs, each worker takes the next target when it is free)
   - name: collision
     modules: [sim/rules/collision.py]
     tests: [tests/sim/test_rules.py, -k, "collision or touching or closest or prefilter or saturation or margin"]
-  - name: collision_class
-    modules: [sim/rules/collision_class.py]
-    tests: [tests/sim/test_collision_class.py]
   - name: drivable_area
     modules: [sim/rules/drivable_area.py]
     tests: [tests/sim/test_rules.py, -k, "drivable"]
-  - name: lane_crossing
-    modules: [sim/rules/lane_crossing.py]
-    tests: [tests/sim/test_rules.py, -k, "line_crossing or empty_slots"]
-  - name: feasibility
-    modules: [sim/rules/feasibility.py]
-    tests: [tests/sim/test_feasibility.py]
-  - name: labels
-    modules: [sim/rules/labels.py, drivemrp/risk_labels.py]
-    tests: [tests/sim/test_rules.py, -k, "label or priority", tests/eval/test_label_parser.py]
-  - name: rules_config
-    modules: [sim/rules/config.py]
-    tests: [tests/core/test_rules_config.py]
-  - name: risk_metrics
-    modules: [eval/risk_metrics.py]
-    tests: [tests/eval/test_metrics_and_report.py, -k, "risk_metrics"]
-  - name: text_metrics
-    modules: [eval/text_metrics.py]
-    tests: [tests/eval/test_metrics_and_report.py, -k, "rouge or bertscore"]
-  - name: label_parser
-    modules: [eval/label_parser.py]
-    tests: [tests/eval/test_label_parser.py]
   - name: camera_projection
     modules: [render/camera_projection.py]
     tests: [tests/render/test_camera_projection.py]
+  - name: collision_class
+    modules: [sim/rules/collision_class.py]
+    tests: [tests/sim/test_collision_class.py]
+  - name: lane_crossing
+    modules: [sim/rules/lane_crossing.py]
+    tests: [tests/sim/test_rules.py, -k, "line_crossing or empty_slots"]
+  - name: longitudinal
+    modules: [sim/rules/longitudinal.py]
+    tests: [tests/sim/test_rules.py, -k, "longitudinal or sustained or run_lengths or start_steps or zero_duration"]
+  - name: risk_metrics
+    modules: [eval/risk_metrics.py]
+    tests: [tests/eval/test_metrics_and_report.py, -k, "risk_metrics"]
+  - name: rules_config
+    modules: [sim/rules/config.py]
+    tests: [tests/core/test_rules_config.py]
+  - name: feasibility
+    modules: [sim/rules/feasibility.py]
+    tests: [tests/sim/test_feasibility.py]
+  - name: label_parser
+    modules: [eval/label_parser.py]
+    tests: [tests/eval/test_label_parser.py]
+  - name: labels
+    modules: [sim/rules/labels.py, drivemrp/risk_labels.py]
+    tests: [tests/sim/test_rules.py, -k, "label or priority", tests/eval/test_label_parser.py]
+  - name: text_metrics
+    modules: [eval/text_metrics.py]
+    tests: [tests/eval/test_metrics_and_report.py, -k, "rouge or bertscore"]
   - name: frames
     modules: [sim/frames.py]
     tests: [tests/sim/test_frames.py]
