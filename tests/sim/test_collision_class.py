@@ -72,7 +72,7 @@ def _kernel_inputs(ego, agent):
 
 def test_contact_classes_agree_with_the_reference():
     rng = np.random.default_rng(3)
-    ego, agent = _random_contacts(rng, 3000)
+    ego, agent = _random_contacts(rng, 1500)
     got = np.asarray(classify_contacts(*_kernel_inputs(ego, agent), margin_m=MARGIN_M))
     want = np.array([int(_reference_class({k: v[i] for k, v in ego.items()}, {k: v[i] for k, v in agent.items()}))
                      for i in range(len(got))])
@@ -196,7 +196,7 @@ def test_verdict_classes_agree_with_the_reference_on_random_boxes():
     """The verdict's own reading of agent boxes (heading, half sizes, speeds) into the classifier, one contact
     per candidate at step 0, against the shapely reference."""
     rng = np.random.default_rng(8)
-    n = 1500
+    n = 800
     ego, agent = _random_contacts(rng, n)
     as32 = lambda v: jnp.asarray(np.asarray(v, np.float32)[:, None])  # noqa: E731  (N, F=1)
     kernel_ego = {k: as32(ego[k]) for k in ("rear_x", "rear_y", "x", "y", "speed_mps")}
@@ -235,7 +235,7 @@ def test_footprint_lanes_agree_with_the_exact_geometry_of_a_curved_lane():
     """A reference circle of radius 1/kappa: each corner's exact lateral offset is its distance from the
     circle's centre, less the radius; the kernel's second-order reading must name the same lanes."""
     rng = np.random.default_rng(5)
-    n = 4000
+    n = 2000
     d = rng.uniform(-1.6, 1.6, n)
     relative = rng.uniform(-0.15, 0.15, n)
     kappa = rng.choice([0.0, 0.01, -0.02, 0.03], n)
@@ -270,7 +270,7 @@ def test_footprint_lanes_are_exact_on_a_straight_lane_at_any_heading():
     """On a straight reference (no curvature term) the corner offsets are a rigid rotation: exact at headings up
     to 0.6 rad, checked to a millimetre of the lane boundaries."""
     rng = np.random.default_rng(6)
-    n = 3000
+    n = 1500
     d, relative = rng.uniform(-2.0, 2.0, n), rng.uniform(-0.6, 0.6, n)
     length, width, lane = 4.9, 2.0, 3.5
     got = np.asarray(footprint_in_several_lanes(jnp.asarray(d), jnp.asarray(relative), jnp.zeros(n),

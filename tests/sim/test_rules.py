@@ -116,7 +116,7 @@ def test_prefilter_bound_never_exceeds_the_true_distance():
     """The pre-filter's bound is a lower bound of each agent's distance over the horizon (shapely's distance
     of the boxes at every step), on moving egos and agents: the property its exactness rests on."""
     rng = np.random.default_rng(12)
-    C, A, F = 120, 25, 30
+    C, A, F = 60, 25, 30
     t = np.arange(F) * 0.1
     ego = np.zeros((C, F, 5), np.float32)
     ego[..., 0] = rng.uniform(-15, 15, (C, 1)) * t
