@@ -137,3 +137,48 @@
   operator: NumberReplacer
   line: "def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 8,"
   reason: "the window only sets where the pre-filter's lower bound is taken; the bound holds for any window (tested against shapely), callers pass their own"
+- module: sim/rules/collision.py
+  operator: NumberReplacer
+  line: "agent_move = jnp.where(agent_valid[:, 1:] & agent_valid[:, :-1], agent_step, 0.0).max(-1, initial=0.0)  # (A,)"
+  occurrence: 51
+  reason: "-1 instead of 0 for steps without both ends valid: the maximum starts at 0 (initial), so neither is ever taken"
+- module: sim/rules/collision.py
+  operator: NumberReplacer
+  line: "radius_ego = 0.5 * jnp.hypot(ego_box[:, centres, 3], ego_box[:, centres, 4])              # (N, Nw)"
+  occurrence: 60
+  reason: "box has 5 fields: index 5 is out of range, and JAX's gather clamps it to 4, the same field"
+
+- module: sim/rules/drivable_area.py
+  operator: ReplaceBinaryOperator_Sub_Add
+  line: "u0 = jnp.clip(jnp.floor(u), 0, width - 2).astype(jnp.int32)"
+  reason: "only u = width - 1 exactly (the last centre) reaches the clip: it reads cell width-1 with weight 1 either way (the cell beyond gets weight 0); larger u is outside the window and masked"
+- module: sim/rules/drivable_area.py
+  operator: ReplaceBinaryOperator_Sub_Add
+  line: "v0 = jnp.clip(jnp.floor(v), 0, height - 2).astype(jnp.int32)"
+  reason: "only v = height - 1 exactly reaches the clip: the last row is read with weight 1 either way; larger v is masked"
+- module: sim/rules/drivable_area.py
+  operator: NumberReplacer
+  line: "u0 = jnp.clip(jnp.floor(u), 0, width - 2).astype(jnp.int32)"
+  occurrence: 23
+  reason: "points inside the window have u >= 0, so floor(u) never goes below 0; the others are masked"
+- module: sim/rules/drivable_area.py
+  operator: NumberReplacer
+  line: "fu = jnp.clip(u - u0, 0.0, 1.0)"
+  occurrence: 31
+  reason: "u0 <= floor(u) for every point inside the window, so u - u0 is never negative; the others are masked"
+- module: sim/rules/drivable_area.py
+  operator: NumberReplacer
+  line: "v = (points_xy[..., 1] - origin_xy[1]) / resolution_m - 0.5"
+  reason: "the last axis has 2 entries: JAX clamps index 2 to 1, the same y"
+- module: sim/rules/drivable_area.py
+  operator: NumberReplacer
+  line: "straddles = (y0 > points_xy[..., 1, None]) != (y1 > points_xy[..., 1, None])"
+  reason: "the last axis has 2 entries: JAX clamps index 2 to 1, the same y"
+- module: sim/rules/drivable_area.py
+  operator: ReplaceBinaryOperator_Mul_Div
+  line: "crosses = straddles & ((rx * dy - ry * dx) * jnp.sign(dy) < 0)"
+  reason: "sign(dy) is -1 or 1 wherever an edge straddles the point's height (dy = 0 never straddles): dividing by it is multiplying"
+- module: sim/rules/drivable_area.py
+  operator: ReplaceComparisonOperator_Eq_GtE
+  line: "inside = (crosses.sum(-1) % 2) == 1"
+  reason: "a count modulo 2 is 0 or 1: == 1 and >= 1 agree"

@@ -78,6 +78,7 @@ def test_no_valid_agent_means_no_closest_agent():
     for key in ("closest_agent", "closest_step", "first_collision_step", "collision_agent"):
         assert (np.asarray(out[key]) == -1).all(), key
     assert not np.asarray(out["collision"]).any() and not np.asarray(out["prefilter_saturated"]).any()
+    assert "prefilter_bound_m" not in out     # an (N, A) diagnostic, kept out of the kernels unless asked for
 
 
 def _straight(frames, start_xy, step_xy, length=4.8, width=2.0, heading=0.0):
@@ -462,6 +463,24 @@ def test_drivable_exact_distance_agrees_with_shapely(with_hole):
     corners = points[:96].reshape(4, 6, 4, 2)
     np.testing.assert_array_equal(np.asarray(exact_distance_outside(jnp.asarray(_ring_edges(rings)),
                                                                     jnp.asarray(corners))).reshape(-1), got[:96])
+
+
+def test_drivable_raster_lookup_is_bilinear_to_the_window_edges():
+    """The lookup on a raster of known values (cell (row i, col j) = 10 i + j, centres at (j + 0.5, i + 0.5) m):
+    bilinear between centres, exact on the outermost centres, and 1000 m (far outside) beyond them."""
+    from drivemrp.sim.rules.drivable_area import distance_outside
+
+    height, width = 4, 5
+    raster = jnp.asarray(10.0 * np.arange(height)[:, None] + np.arange(width)[None, :], jnp.float32)
+    points = np.array([[1.5, 2.5], [1.75, 2.5], [2.0, 3.0], [0.5, 0.5], [4.5, 3.5], [4.5, 0.5], [0.5, 3.5],
+                       [3.25, 0.75], [0.49, 1.0], [4.51, 1.0], [1.0, 0.49], [1.0, 3.51], [-3.0, -3.0]], np.float32)
+    want = [21.0, 21.25, 26.5, 0.0, 34.0, 4.0, 30.0, 5.25, 1e3, 1e3, 1e3, 1e3, 1e3]
+    got = distance_outside(raster, jnp.asarray(points), origin_xy=(0.0, 0.0), resolution_m=1.0)
+    np.testing.assert_allclose(np.asarray(got), want, atol=1e-5)
+    # Any leading shape, and another origin and resolution: the same cells.
+    shifted = distance_outside(raster, jnp.asarray(points[:8] * 0.5 + np.float32([10.0, -4.0])).reshape(2, 2, 2, 2),
+                               origin_xy=(10.0, -4.0), resolution_m=0.5)
+    np.testing.assert_allclose(np.asarray(shifted).reshape(-1), want[:8], atol=1e-5)
 
 
 def test_drivable_first_departure_step_and_per_step_distances():
