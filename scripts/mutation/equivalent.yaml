@@ -182,3 +182,47 @@
   operator: ReplaceComparisonOperator_Eq_GtE
   line: "inside = (crosses.sum(-1) % 2) == 1"
   reason: "a count modulo 2 is 0 or 1: == 1 and >= 1 agree"
+- module: sim/rules/drivable_area.py
+  operator: ReplaceComparisonOperator_Lt_Gt
+  line: "crosses = straddles & ((rx * dy - ry * dx) * jnp.sign(dy) < 0)"
+  reason: "counting crossings right of the point instead of left: for closed rings both parities agree (the even-odd rule holds for a ray either way)"
+- module: sim/rules/drivable_area.py
+  operator: ReplaceComparisonOperator_Lt_LtE
+  line: "crosses = straddles & ((rx * dy - ry * dx) * jnp.sign(dy) < 0)"
+  reason: "differs only for a point exactly on an edge's line, where the distance is 0 inside or out"
+- module: sim/rules/drivable_area.py
+  operator: ReplaceComparisonOperator_Gt_GtE
+  line: "over = distance > tolerance_m"
+  reason: "differs only where an interpolated float32 distance equals the tolerance to the last bit (the tolerance's effect is tested at 0.1-0.2 m)"
+- module: sim/rules/drivable_area.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: "departed = over.any(-1)"
+  reason: "distances are (N, F) by the function's contract (corners (N, F, 4, 2)): axis 1 is the last axis"
+- module: sim/rules/drivable_area.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: 'return {"departed": departed, "max_departure_m": distance.max(-1),'
+  reason: "distances are (N, F) by the function's contract: axis 1 is the last axis"
+- module: sim/rules/drivable_area.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: '"first_departure_step": jnp.where(departed, jnp.argmax(over, -1), -1), "step_departure_m": distance}'
+  reason: "distances are (N, F) by the function's contract: axis 1 is the last axis"
+- module: sim/rules/collision.py
+  operator: ReplaceComparisonOperator_Lt_NotEq
+  line: '"slot_first_step": jnp.where(first_per_agent < num_steps, first_per_agent, -1)}'
+  reason: "first_per_agent is a minimum over values that are at most num_steps: < and != agree"
+- module: sim/rules/collision.py
+  operator: ReplaceComparisonOperator_LtE_Eq
+  line: "closest_step = jnp.where(closest_row <= min_distance[:, None], steps, num_steps).min(-1)"
+  reason: "min_distance is this row's own minimum: no entry is below it, so <= and == pick the same steps"
+- module: sim/rules/collision.py
+  operator: NumberReplacer
+  line: "gap = jnp.take_along_axis(gap_cost, anchor[..., None], -1)[..., 0]                      # (A, Nw)"
+  reason: "the gathered axis has length 1: index -1 is index 0, and JAX clamps the out-of-range index 1 to 0"
+- module: sim/rules/collision.py
+  operator: NumberReplacer
+  line: "collision_agent = jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, 0], -1)"
+  reason: "the gathered axis has length 1: index -1 is index 0, and JAX clamps the out-of-range index 1 to 0"
+- module: sim/rules/collision.py
+  operator: NumberReplacer
+  line: "agent_box[..., 3] / 2, agent_box[..., 4] / 2))       # (N, k, F)"
+  reason: "box has 5 fields: index 5 is out of range, and JAX's gather clamps it to 4, the same field"
