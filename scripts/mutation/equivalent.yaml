@@ -13,7 +13,7 @@
 - module: sim/rules/longitudinal.py
   operator: NumberReplacer
   line: "shifted = jnp.pad(last_false[..., :-shift], [(0, 0)] * (mask.ndim - 1) + [(shift, 0)], constant_values=-1)"
-  occurrence: 16
+  mutated: "shifted = jnp.pad(last_false[..., :-shift], [(0, 0)] * (mask.ndim - 1) + [(shift, 0)], constant_values=- 2)"
   reason: "padding with -2 instead of -1: every index it is compared with is >= -1, so the maximum never takes it"
 
 - module: sim/rules/collision_class.py
@@ -23,7 +23,7 @@
 - module: sim/rules/collision_class.py
   operator: NumberReplacer
   line: "lane = jnp.floor(corner_d_m / lane_width_m + 0.5)"
-  occurrence: 20
+  mutated: "lane = jnp.floor(corner_d_m / lane_width_m + 1.5)"
   reason: "+1.5 instead of +0.5 moves every lane index by one: whether the corners' lanes differ does not change"
 - module: sim/rules/collision_class.py
   operator: ReplaceComparisonOperator_Eq_GtE
@@ -56,10 +56,12 @@
 - module: sim/rules/collision_class.py
   operator: NumberReplacer
   line: "safe_step = jnp.maximum(step, 0)"
+  mutated: "safe_step = jnp.maximum(step, -1)"
   reason: "only slots without a contact have step -1; whatever is read for them is masked out by hit before use"
 - module: sim/rules/collision_class.py
   operator: NumberReplacer
   line: "pick = lambda values: jnp.take_along_axis(values, slot[:, None], -1)[:, 0]  # noqa: E731"
+  mutated: ["pick = lambda values: jnp.take_along_axis(values, slot[:, None], -1)[:, 1]  # noqa: E731", "pick = lambda values: jnp.take_along_axis(values, slot[:, None], -1)[:, -1]  # noqa: E731"]
   reason: "the gathered axis has length 1: index -1 is index 0, and JAX clamps the out-of-range index 1 to 0"
 
 - module: eval/label_parser.py
@@ -69,7 +71,7 @@
 - module: sim/rules/collision_class.py
   operator: NumberReplacer
   line: "lane = jnp.floor(corner_d_m / lane_width_m + 0.5)"
-  occurrence: 21
+  mutated: "lane = jnp.floor(corner_d_m / lane_width_m + -0.5)"
   reason: "-0.5 instead of +0.5 moves every lane index by one: whether the corners' lanes differ does not change"
 - module: sim/rules/collision_class.py
   operator: ReplaceComparisonOperator_NotEq_Gt
@@ -90,7 +92,7 @@
 - module: sim/rules/collision_class.py
   operator: NumberReplacer
   line: '"half_length": box[..., 3] / 2, "half_width": box[..., 4] / 2,'
-  occurrence: 44
+  mutated: "\"half_length\": box[..., 3] / 2, \"half_width\": box[..., 5] / 2,"
   reason: "box has 5 fields: index 5 is out of range, and JAX's gather clamps it to 4, the same field"
 
 - module: sim/rules/collision.py
@@ -128,24 +130,27 @@
 - module: sim/rules/collision.py
   operator: NumberReplacer
   line: "closest_row = jnp.take_along_axis(exact, best[:, None, None], axis=1)[:, 0]             # (N, F)"
+  mutated: ["closest_row = jnp.take_along_axis(exact, best[:, None, None], axis=1)[:, 1]             # (N, F)", "closest_row = jnp.take_along_axis(exact, best[:, None, None], axis=1)[:, -1]             # (N, F)"]
   reason: "the gathered axis has length 1: index -1 is index 0, and JAX clamps the out-of-range index 1 to 0"
 - module: sim/rules/collision.py
   operator: NumberReplacer
   line: '"closest_agent": jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 0], -1),'
+  mutated: ["\"closest_agent\": jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 1], -1),", "\"closest_agent\": jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, -1], -1),"]
   reason: "the gathered axis has length 1: index -1 is index 0, and JAX clamps the out-of-range index 1 to 0"
 - module: sim/rules/collision.py
   operator: NumberReplacer
   line: "def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 8,"
+  mutated: ["def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 9,", "def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 7,"]
   reason: "the window only sets where the pre-filter's lower bound is taken; the bound holds for any window (tested against shapely), callers pass their own"
 - module: sim/rules/collision.py
   operator: NumberReplacer
   line: "agent_move = jnp.where(agent_valid[:, 1:] & agent_valid[:, :-1], agent_step, 0.0).max(-1, initial=0.0)  # (A,)"
-  occurrence: 51
+  mutated: "agent_move = jnp.where(agent_valid[:, 1:] & agent_valid[:, :-1], agent_step, -1.0).max(-1, initial=0.0)  # (A,)"
   reason: "-1 instead of 0 for steps without both ends valid: the maximum starts at 0 (initial), so neither is ever taken"
 - module: sim/rules/collision.py
   operator: NumberReplacer
   line: "radius_ego = 0.5 * jnp.hypot(ego_box[:, centres, 3], ego_box[:, centres, 4])              # (N, Nw)"
-  occurrence: 60
+  mutated: "radius_ego = 0.5 * jnp.hypot(ego_box[:, centres, 3], ego_box[:, centres, 5])              # (N, Nw)"
   reason: "box has 5 fields: index 5 is out of range, and JAX's gather clamps it to 4, the same field"
 
 - module: sim/rules/drivable_area.py
@@ -159,20 +164,22 @@
 - module: sim/rules/drivable_area.py
   operator: NumberReplacer
   line: "u0 = jnp.clip(jnp.floor(u), 0, width - 2).astype(jnp.int32)"
-  occurrence: 23
+  mutated: "u0 = jnp.clip(jnp.floor(u), -1, width - 2).astype(jnp.int32)"
   reason: "points inside the window have u >= 0, so floor(u) never goes below 0; the others are masked"
 - module: sim/rules/drivable_area.py
   operator: NumberReplacer
   line: "fu = jnp.clip(u - u0, 0.0, 1.0)"
-  occurrence: 31
+  mutated: "fu = jnp.clip(u - u0, -1.0, 1.0)"
   reason: "u0 <= floor(u) for every point inside the window, so u - u0 is never negative; the others are masked"
 - module: sim/rules/drivable_area.py
   operator: NumberReplacer
   line: "v = (points_xy[..., 1] - origin_xy[1]) / resolution_m - 0.5"
+  mutated: "v = (points_xy[..., 2] - origin_xy[1]) / resolution_m - 0.5"
   reason: "the last axis has 2 entries: JAX clamps index 2 to 1, the same y"
 - module: sim/rules/drivable_area.py
   operator: NumberReplacer
   line: "straddles = (y0 > points_xy[..., 1, None]) != (y1 > points_xy[..., 1, None])"
+  mutated: ["straddles = (y0 > points_xy[..., 2, None]) != (y1 > points_xy[..., 1, None])", "straddles = (y0 > points_xy[..., 1, None]) != (y1 > points_xy[..., 2, None])"]
   reason: "the last axis has 2 entries: JAX clamps index 2 to 1, the same y"
 - module: sim/rules/drivable_area.py
   operator: ReplaceBinaryOperator_Mul_Div
@@ -217,12 +224,15 @@
 - module: sim/rules/collision.py
   operator: NumberReplacer
   line: "gap = jnp.take_along_axis(gap_cost, anchor[..., None], -1)[..., 0]                      # (A, Nw)"
+  mutated: ["gap = jnp.take_along_axis(gap_cost, anchor[..., None], -1)[..., 1]                      # (A, Nw)", "gap = jnp.take_along_axis(gap_cost, anchor[..., None], -1)[..., -1]                      # (A, Nw)"]
   reason: "the gathered axis has length 1: index -1 is index 0, and JAX clamps the out-of-range index 1 to 0"
 - module: sim/rules/collision.py
   operator: NumberReplacer
   line: "collision_agent = jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, 0], -1)"
+  mutated: ["collision_agent = jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, 1], -1)", "collision_agent = jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, -1], -1)"]
   reason: "the gathered axis has length 1: index -1 is index 0, and JAX clamps the out-of-range index 1 to 0"
 - module: sim/rules/collision.py
   operator: NumberReplacer
   line: "agent_box[..., 3] / 2, agent_box[..., 4] / 2))       # (N, k, F)"
+  mutated: "agent_box[..., 3] / 2, agent_box[..., 5] / 2))       # (N, k, F)"
   reason: "box has 5 fields: index 5 is out of range, and JAX's gather clamps it to 4, the same field"

@@ -6,7 +6,8 @@ of the tree under ``.mutation/`` (cosmic-ray rewrites the files it mutates; the 
 touched, and an interrupted run leaves nothing mutated behind). Sessions are resumable (``--resume``).
 
 Survivors are printed with their line; those listed in ``equivalent.yaml`` (an equivalent mutant and
-the reason) are marked so. The last line is ``mutation score: K/N killed``: K killed of the N mutants
+the reason: module, operator, the line's text and, where a line offers one operator several places, the
+mutated line) are marked so. The last line is ``mutation score: K/N killed``: K killed of the N mutants
 run (equivalent survivors count in N, not in K).
 
 Usage: python scripts/mutation/run.py [--target NAME ...] [--jobs N] [--resume | --retry-survivors] [--report]
@@ -236,10 +237,16 @@ def equivalent_reason(mutant: dict, equivalents: list[dict]) -> str | None:
                                                          mutant["occurrence"])):
         return "the keyword-only marker * made the positional-only marker /: callers pass these by keyword"
     for entry in equivalents:
-        if (entry["module"] == mutant["module"] and mutant["operator"].endswith(entry["operator"])
-                and entry["line"].strip() == text and entry.get("occurrence", mutant["occurrence"]) ==
-                mutant["occurrence"]):
-            return entry["reason"]
+        if not (entry["module"] == mutant["module"] and mutant["operator"].endswith(entry["operator"])
+                and entry["line"].strip() == text):
+            continue
+        # A line with several candidates for one operator names the mutant by the line it makes.
+        if "mutated" in entry:
+            allowed = [entry["mutated"]] if isinstance(entry["mutated"], str) else entry["mutated"]
+            made = mutated_line(mutant["module"], mutant["line"], mutant["operator"], mutant["occurrence"])
+            if made not in [text.strip() for text in allowed]:
+                continue
+        return entry["reason"]
     return None
 
 
