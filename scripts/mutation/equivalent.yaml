@@ -236,3 +236,7 @@
   line: "agent_box[..., 3] / 2, agent_box[..., 4] / 2))       # (N, k, F)"
   mutated: "agent_box[..., 3] / 2, agent_box[..., 5] / 2))       # (N, k, F)"
   reason: "box has 5 fields: index 5 is out of range, and JAX's gather clamps it to 4, the same field"
+- module: sim/rules/collision_class.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: "pick = lambda values: jnp.take_along_axis(values, slot[:, None], -1)[:, 0]  # noqa: E731"
+  reason: "the slot arrays are (N, k) by the function's contract: axis 1 is the last axis"
