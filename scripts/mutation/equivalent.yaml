@@ -240,3 +240,17 @@
   operator: ReplaceUnaryOperator_Delete_USub
   line: "pick = lambda values: jnp.take_along_axis(values, slot[:, None], -1)[:, 0]  # noqa: E731"
   reason: "the slot arrays are (N, k) by the function's contract: axis 1 is the last axis"
+
+- module: render/camera_projection.py
+  operator: ReplaceComparisonOperator_Eq_LtE
+  line: "if len(points) == 0:"
+  reason: "a length is never negative: == 0 and <= 0 agree"
+- module: render/camera_projection.py
+  operator: ReplaceComparisonOperator_GtE_Gt
+  line: "inside = side >= 0"
+  reason: "differs only for a vertex exactly on a plane, which Sutherland-Hodgman keeps either as itself or as the intersection at t = 1, the same point"
+- module: render/camera_projection.py
+  operator: NumberReplacer
+  line: "if len(clipped) >= 2:"
+  mutated: "if len(clipped) >= 1:"
+  reason: "a clip returns no vertex or at least three (inside vertices plus two per crossing pair): never exactly one"

@@ -133,3 +133,70 @@ def test_front_view_agent_box_sits_where_its_corners_project():
     rows, cols = np.nonzero(base.agents_mask)
     pixels, _ = base.camera.project_ego_points(np.array([[17.75, 0.95, 0.0], [17.75, -0.95, 1.6]]))
     assert abs(cols.min() - pixels[:, 0].min()) < 3 and abs(cols.max() - pixels[:, 0].max()) < 3
+
+
+def _off_centre_camera():
+    """fx != fy and a principal point off the image centre, so swapped terms show."""
+    return PinholeCamera(np.array([[800.0, 0.0, 610.0], [0.0, 700.0, 330.0], [0.0, 0.0, 1.0]]), np.zeros(5), np.eye(4),
+                         1280, 720)
+
+
+def _ray(camera, u, v):
+    """The camera-frame direction through pixel (u, v) (depth 1), from the inverse of K."""
+    return np.linalg.inv(camera.intrinsics) @ np.array([u, v, 1.0])
+
+
+@pytest.mark.parametrize("margin", [0.25, 0.1])
+def test_frustum_sides_pass_through_the_widened_image_border(margin):
+    """Each side plane holds the rays through its widened border (pixels -m W, (1 + m) W, -m H, (1 + m) H),
+    faces inward, and the near plane is z = near: checked on rays back-projected through K, not on the
+    formula."""
+    camera = _off_centre_camera()
+    near = 0.7
+    planes = camera.frustum_planes(near, margin=margin)
+    assert planes.shape == (5, 4)
+    left, right = -margin * camera.width_px, (1 + margin) * camera.width_px
+    top, bottom = -margin * camera.height_px, (1 + margin) * camera.height_px
+    borders = {1: [(left, v) for v in (0.0, 300.0, 720.0)], 2: [(right, v) for v in (0.0, 300.0, 720.0)],
+               3: [(u, top) for u in (0.0, 500.0, 1280.0)], 4: [(u, bottom) for u in (0.0, 500.0, 1280.0)]}
+    for index, pixels in borders.items():
+        for u, v in pixels:
+            for depth in (1.0, 25.0):
+                point = depth * _ray(camera, u, v)
+                assert planes[index, :3] @ point + planes[index, 3] == pytest.approx(0.0, abs=1e-9), (index, u, v)
+    inside = np.array([depth * _ray(camera, u, v) for u in (left + 1, 640.0, right - 1)
+                       for v in (top + 1, 360.0, bottom - 1) for depth in (near + 0.01, 40.0)])
+    assert (inside @ planes[:, :3].T + planes[:, 3] > 0).all()
+    outside = [2.0 * _ray(camera, left - 5, 360.0), 2.0 * _ray(camera, right + 5, 360.0),
+               2.0 * _ray(camera, 640.0, top - 5), 2.0 * _ray(camera, 640.0, bottom + 5),
+               (near - 0.01) * _ray(camera, 640.0, 360.0)]
+    for point, plane in zip(outside, (1, 2, 3, 4, 0)):
+        assert planes[plane, :3] @ point + planes[plane, 3] < 0, plane
+    np.testing.assert_allclose(planes[0], [0.0, 0.0, 1.0, -near])
+
+
+def test_polygons_culled_whole_or_clipped_each_keep_their_own_pixels():
+    """Several polygons at once: wholly inside ones projected in one batch and split back in order, one just
+    outside a side plane culled, one whose first vertex alone is behind the near plane clipped, and one outside
+    two different planes (so not culled by either) whose clip is empty: left out."""
+    camera = _off_centre_camera()
+    planes = camera.frustum_planes(0.5)
+    first_behind = np.array([[0.0, 1.5, -2.0], [1.0, 1.5, 10.0], [-1.0, 1.5, 10.0]])
+    whole = [np.array([[0.0, 1.0, 8.0], [1.0, 1.0, 8.0], [1.0, 2.0, 9.0]]),
+             np.array([[-2.0, 1.0, 12.0], [-1.0, 1.0, 12.0], [-1.0, 2.0, 13.0], [-2.0, 2.0, 13.0], [-2.5, 1.5, 12.5]]),
+             np.array([[3.0, 0.0, 20.0], [4.0, 0.0, 20.0], [4.0, 1.0, 21.0], [3.0, 1.0, 21.0]])]
+    # Just beyond the widened left border (u = -0.25 W), 0.3 m out at 10 m: wholly outside the side plane.
+    x_border = (-0.25 * camera.width_px - 610.0) / 800.0 * 10.0
+    beyond = np.array([[x_border - 0.3, 0.0, 10.0], [x_border - 0.3, 1.0, 10.0], [x_border - 1.0, 0.5, 10.0]])
+    # Left of the left plane in front, and behind the near plane to the right: never inside both.
+    nowhere = np.array([[-50.0, 0.0, 5.0], [-50.0, 0.0, -5.0], [10.0, 0.0, -5.0]])
+    assert len(clip_polygon(nowhere, planes)) == 0
+    polygons = [first_behind, *whole, beyond, nowhere]
+    result = dict(clip_and_project_polygons(camera, polygons, planes))
+    assert sorted(result) == [0, 1, 2, 3]                          # culled, and clipped to nothing
+    for index, polygon in zip((1, 2, 3), whole):
+        np.testing.assert_allclose(result[index], camera.project_camera_points(polygon), atol=1e-9)
+    clipped = result[0]
+    assert len(clipped) == 4 and np.isfinite(clipped).all()        # the vertex behind became two on z = 0.5
+    near_pixels = camera.project_camera_points(clip_polygon(first_behind, planes))
+    np.testing.assert_allclose(clipped, near_pixels)
