@@ -145,10 +145,13 @@ def run_target(target: dict, tree: Path, server: ForkServer, exclude: list[str],
         _cosmic("cosmic-ray", "init", str(config), str(session))
         _cosmic("cr-filter-operators", str(session), str(config))
     if retry_survivors and session.exists():
-        # After new tests: the survivors (and any run that could not test) go back to pending.
+        # After new tests: the unexplained survivors (and any run that could not test) go back to pending; the
+        # equivalent ones are not run again.
+        equivalents = load_equivalents()
+        again = [m["job_id"] for m in read_session(session) if m["outcome"] in ("survived", "incompetent")
+                 and not equivalent_reason(dict(m, module=_relative(m["module"])), equivalents)]
         with sqlite3.connect(session) as db:
-            db.execute("DELETE FROM work_results WHERE worker_outcome = 'NORMAL' AND test_outcome != 'KILLED' "
-                       "OR worker_outcome NOT IN ('NORMAL', 'SKIPPED')")
+            db.executemany("DELETE FROM work_results WHERE job_id = ?", [(job,) for job in again])
     progress[name] = {"session": session, "baseline_s": baseline_s}
     _cosmic("cosmic-ray", "exec", str(config), str(session))
 
@@ -170,8 +173,8 @@ def read_session(session: Path) -> list[dict]:
                     outcome = "incompetent"
                 else:
                     outcome = result["test_outcome"]
-            mutants.append({"module": mutation["module_path"], "line": mutation["start_pos"][0],
-                            "column": mutation["start_pos"][1], "operator": mutation["operator_name"],
+            mutants.append({"job_id": item["job_id"], "module": mutation["module_path"],
+                            "line": mutation["start_pos"][0], "column": mutation["start_pos"][1], "operator": mutation["operator_name"],
                             "occurrence": mutation["occurrence"], "outcome": outcome,
                             "output": (result or {}).get("output") or ""})
     return mutants
