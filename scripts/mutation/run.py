@@ -174,8 +174,8 @@ def read_session(session: Path) -> list[dict]:
                 else:
                     outcome = result["test_outcome"]
             mutants.append({"job_id": item["job_id"], "module": mutation["module_path"],
-                            "line": mutation["start_pos"][0], "column": mutation["start_pos"][1], "operator": mutation["operator_name"],
-                            "occurrence": mutation["occurrence"], "outcome": outcome,
+                            "line": mutation["start_pos"][0], "column": mutation["start_pos"][1],
+                            "operator": mutation["operator_name"], "occurrence": mutation["occurrence"], "outcome": outcome,
                             "output": (result or {}).get("output") or ""})
     return mutants
 
