@@ -254,3 +254,32 @@
   line: "if len(clipped) >= 2:"
   mutated: "if len(clipped) >= 1:"
   reason: "a clip returns no vertex or at least three (inside vertices plus two per crossing pair): never exactly one"
+- module: sim/rules/drivable_area.py
+  operator: ReplaceComparisonOperator_Lt_GtE
+  line: "crosses = straddles & ((rx * dy - ry * dx) * jnp.sign(dy) < 0)"
+  reason: "crossings right of the point (and on its line, a measure-zero case) instead of left: for closed rings the parity is the same"
+- module: sim/rules/drivable_area.py
+  operator: NumberReplacer
+  line: "u0 = jnp.clip(jnp.floor(u), 0, width - 2).astype(jnp.int32)"
+  mutated: "u0 = jnp.clip(jnp.floor(u), 0, width - 1).astype(jnp.int32)"
+  reason: "only u = width - 1 exactly reaches the clip: it reads the last cell with weight 1 either way (the one beyond gets weight 0)"
+- module: sim/rules/drivable_area.py
+  operator: NumberReplacer
+  line: "v0 = jnp.clip(jnp.floor(v), 0, height - 2).astype(jnp.int32)"
+  mutated: ["v0 = jnp.clip(jnp.floor(v), 0, height - 1).astype(jnp.int32)", "v0 = jnp.clip(jnp.floor(v), -1, height - 2).astype(jnp.int32)"]
+  reason: "v inside the window is in [0, height - 1]: floor(v) is never below 0, and only v = height - 1 exactly reaches the upper clip, read with weight 1 either way"
+- module: sim/rules/drivable_area.py
+  operator: NumberReplacer
+  line: "fu = jnp.clip(u - u0, 0.0, 1.0)"
+  mutated: "fu = jnp.clip(u - u0, 0.0, 2.0)"
+  reason: "u - u0 is at most 1 for every point inside the window (u0 = floor(u), or width - 2 at u = width - 1)"
+- module: sim/rules/drivable_area.py
+  operator: NumberReplacer
+  line: "fv = jnp.clip(v - v0, 0.0, 1.0)"
+  mutated: ["fv = jnp.clip(v - v0, -1.0, 1.0)", "fv = jnp.clip(v - v0, 0.0, 2.0)"]
+  reason: "v - v0 is in [0, 1] for every point inside the window"
+- module: sim/rules/drivable_area.py
+  operator: NumberReplacer
+  line: "rx, ry = points_xy[..., 0, None] - x0, points_xy[..., 1, None] - y0                  # (..., E)"
+  mutated: "rx, ry = points_xy[..., 0, None] - x0, points_xy[..., 2, None] - y0                  # (..., E)"
+  reason: "the last axis has 2 entries: JAX clamps index 2 to 1, the same y"

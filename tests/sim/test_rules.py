@@ -446,12 +446,19 @@ def test_drivable_exact_distance_agrees_with_shapely(with_hole):
     if with_hole:
         centre = np.array([35.0, 0.0])
         island = centre + 0.5 * (_star(rng, centre) - centre)      # 4-15 m: wholly inside the outline
-        rings.append(island)
-        area = shapely.difference(area, shapely.Polygon(island))
+        # and a roundabout's island: a circle of 240 edges 0.2 m long (short edges, as real maps have)
+        angle = np.linspace(0, 2 * np.pi, 240, endpoint=False)
+        circle = np.array([12.0, -8.0]) + 7.5 * np.stack([np.cos(angle), np.sin(angle)], -1)
+        rings += [island, circle]
+        area = shapely.difference(area, shapely.union_all([shapely.Polygon(island), shapely.Polygon(circle)]))
     points = np.stack([rng.uniform(-15, 95, 6000), rng.uniform(-35, 35, 6000)], -1).astype(np.float32)
     points[:50, 1] = 0.0                       # on the ray from the vertex (80, 0): counted once
     points[50:100, 1] = 20.0                   # on the height of two vertices and a horizontal edge
-    got = np.asarray(exact_distance_outside(jnp.asarray(_ring_edges(rings)), jnp.asarray(points)))
+    # Padding as prepare.py pads: zero-length edges at FAR_EDGE_M, never near and never crossed.
+    from drivemrp.sim.synthesis.prepare import FAR_EDGE_M
+
+    edges = np.concatenate([_ring_edges(rings), np.full((3, 4), FAR_EDGE_M, np.float32)])
+    got = np.asarray(exact_distance_outside(jnp.asarray(edges), jnp.asarray(points)))
     want = shapely.distance(area, shapely.points(points.astype(np.float64)))
     inside = want == 0
     assert 0.2 < inside.mean() < 0.8
@@ -461,7 +468,7 @@ def test_drivable_exact_distance_agrees_with_shapely(with_hole):
     np.testing.assert_allclose(got, want, atol=2e-3)
     # Any leading shape: (N, F, 4, 2) corners at once equal the flat points.
     corners = points[:96].reshape(4, 6, 4, 2)
-    np.testing.assert_array_equal(np.asarray(exact_distance_outside(jnp.asarray(_ring_edges(rings)),
+    np.testing.assert_array_equal(np.asarray(exact_distance_outside(jnp.asarray(edges),
                                                                     jnp.asarray(corners))).reshape(-1), got[:96])
 
 
