@@ -283,3 +283,45 @@
   line: "rx, ry = points_xy[..., 0, None] - x0, points_xy[..., 1, None] - y0                  # (..., E)"
   mutated: "rx, ry = points_xy[..., 0, None] - x0, points_xy[..., 2, None] - y0                  # (..., E)"
   reason: "the last axis has 2 entries: JAX clamps index 2 to 1, the same y"
+- module: render/camera_projection.py
+  operator: NumberReplacer
+  line: "cam = self.to_camera(points_ego).reshape(-1, 3)"
+  mutated: "cam = self.to_camera(points_ego).reshape(- 2, 3)"
+  reason: "NumPy's reshape takes any negative size as the one to infer: -2 is -1"
+- module: render/camera_projection.py
+  operator: NumberReplacer
+  line: "points = np.asarray(out).reshape(-1, 3)"
+  mutated: "points = np.asarray(out).reshape(- 2, 3)"
+  reason: "NumPy's reshape takes any negative size as the one to infer: -2 is -1"
+- module: render/camera_projection.py
+  operator: NumberReplacer
+  line: "if len(points) == 0:"
+  mutated: ["if len(points) == 1:", "if len(points) == -1:"]
+  reason: "the break is a shortcut: an empty polygon passes every remaining plane unchanged (inside.all() of nothing is true), and a clip never leaves exactly one vertex"
+- module: sim/rules/collision.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: "first_key = (first_per_agent * k + slots).min(-1)                                       # (N, ,)"
+  reason: "first_per_agent is (N, k): axis 1 is the last axis"
+- module: sim/rules/collision.py
+  operator: NumberReplacer
+  line: "_FAR_M = 1e6"
+  reason: "a sentinel distance (no agent), compared only with itself: any value far beyond every real distance serves"
+- module: sim/rules/collision.py
+  operator: NumberReplacer
+  line: "centres = np.arange(min(window // 2, num_steps - 1), num_steps, window)"
+  mutated: "centres = np.arange(min(window // 2, num_steps - 2), num_steps, window)"
+  reason: "only horizons under 5 steps reach it: the single centre moves one step earlier (or to -1, the same last step), and half a window around it still covers every step, so the bound stays a bound"
+- module: sim/rules/lane_crossing.py
+  operator: NumberReplacer
+  line: "_EMPTY_SLOT_M = 1e6  # empty bin slots hold a degenerate segment this far away: it can never be crossed"
+  reason: "a sentinel position: any degenerate segment this far away is never crossed"
+- module: sim/rules/lane_crossing.py
+  operator: NumberReplacer
+  line: "safe = np.maximum(seg_bins, 0)"
+  mutated: "safe = np.maximum(seg_bins, -1)"
+  reason: "the empty slots it indexes (-1) are overwritten with the sentinel segment and type -1 right after"
+- module: sim/rules/lane_crossing.py
+  operator: NumberReplacer
+  line: "bin_index = jnp.clip(jnp.floor(ego_s[:, :-1] / bin_m), 0, num_bins - 1).astype(jnp.int32)   # (N, F)"
+  mutated: "bin_index = jnp.clip(jnp.floor(ego_s[:, :-1] / bin_m), 0, num_bins - 0).astype(jnp.int32)   # (N, F)"
+  reason: "one past the last bin, read through the gather's promise_in_bounds, which XLA on CPU clamps to the last bin: the same segments"

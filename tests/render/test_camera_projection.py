@@ -191,12 +191,26 @@ def test_polygons_culled_whole_or_clipped_each_keep_their_own_pixels():
     # Left of the left plane in front, and behind the near plane to the right: never inside both.
     nowhere = np.array([[-50.0, 0.0, 5.0], [-50.0, 0.0, -5.0], [10.0, 0.0, -5.0]])
     assert len(clip_polygon(nowhere, planes)) == 0
-    polygons = [first_behind, *whole, beyond, nowhere]
+    # Just in front of the near plane (z 0.6-1.4: less than a unit inside it), and one with a vertex between the
+    # camera and the near plane (z = 0.3).
+    close = np.array([[0.0, 0.2, 0.6], [0.3, 0.2, 1.4], [-0.3, 0.2, 1.0]])
+    between = np.array([[0.0, 0.5, 0.3], [0.5, 0.5, 6.0], [-0.5, 0.5, 6.0]])
+    polygons = [first_behind, beyond, nowhere, between, *whole, close]
     result = dict(clip_and_project_polygons(camera, polygons, planes))
-    assert sorted(result) == [0, 1, 2, 3]                          # culled, and clipped to nothing
-    for index, polygon in zip((1, 2, 3), whole):
+    assert sorted(result) == [0, 3, 4, 5, 6, 7]                    # culled, and clipped to nothing, left out
+    for index, polygon in zip((4, 5, 6, 7), [*whole, close]):
         np.testing.assert_allclose(result[index], camera.project_camera_points(polygon), atol=1e-9)
+    np.testing.assert_allclose(result[3], camera.project_camera_points(clip_polygon(between, planes)))
+    assert len(result[3]) == 4
     clipped = result[0]
     assert len(clipped) == 4 and np.isfinite(clipped).all()        # the vertex behind became two on z = 0.5
     near_pixels = camera.project_camera_points(clip_polygon(first_behind, planes))
     np.testing.assert_allclose(clipped, near_pixels)
+
+
+def test_projection_edges_empty_input_default_near_plane_and_tiny_resizes():
+    camera = _off_centre_camera()
+    assert camera.project_camera_points(np.zeros((0, 3))).shape == (0, 2)
+    pixels, front = camera.project_ego_points(np.array([[0.0, 0.0, 0.5], [0.0, 0.0, 0.09]]))   # camera = ego frame
+    assert front.tolist() == [True, False] and np.isfinite(pixels[0]).all() and np.isnan(pixels[1]).all()
+    assert camera.resized(2).height_px == 1 and camera.resized(1).height_px == 1     # never 0 rows

@@ -145,6 +145,8 @@ def test_prefilter_bound_never_exceeds_the_true_distance():
     ("agent_moving", np.hypot(10.0, 4.0) - np.hypot(4.0, 2.0) - 4 * 1.0),
     # The ego drives (2, 2) per step: nearest centre at step 12, (24, 24) from an agent at (40, 0), less 4 steps.
     ("ego_moving", np.hypot(16.0, 24.0) - np.hypot(4.0, 2.0) - 4 * np.hypot(2.0, 2.0)),
+    # Parked, but missing at step 7 with a stale position 700 m off: a step with an invalid end is no motion.
+    ("agent_missing_once", 10.0 - np.hypot(4.0, 2.0)),
 ])
 def test_prefilter_bound_value(case, expected_m):
     """The documented bound: the distance of the centres at window centres (every 8 steps, from step 4), less
@@ -161,7 +163,11 @@ def test_prefilter_bound_value(case, expected_m):
     if case == "ego_moving":
         ego[0, :, 0] = ego[0, :, 1] = 2.0 * steps
         agent[..., 0] = 40.0
-    out = check_collisions(jnp.asarray(ego), jnp.asarray(agent), jnp.ones((1, frames), bool), margin_m=0.3,
+    valid = np.ones((1, frames), bool)
+    if case == "agent_missing_once":
+        valid[0, 7] = False
+        agent[0, 7, :2] = 500.0
+    out = check_collisions(jnp.asarray(ego), jnp.asarray(agent), jnp.asarray(valid), margin_m=0.3,
                            top_k=1, report_bound=True)
     assert float(out["prefilter_bound_m"][0, 0]) == pytest.approx(expected_m, abs=1e-4)
 
@@ -546,10 +552,10 @@ def test_line_crossing_reports_the_first_step_and_the_type_of_the_line_crossed()
 
 
 @pytest.mark.parametrize("bins, line_x, expect", [
-    ([[0, -1], [1, -1]], (2.5, 5.5), (True, 3, LineType.DASHED)),    # each line in the bin the ego is in
-    ([[-1, -1], [1, -1]], (2.5, 5.5), (True, 6, LineType.SOLID)),    # bin 0 empty: the solid, in bin 1
-    ([[1, -1], [0, -1]], (2.5, 5.5), (False, -1, -1)),               # each line listed where the ego is not
-    ([[-1, -1], [-1, 1]], (2.5, 6.5), (True, 7, LineType.SOLID)),    # crossed on the last step, second slot
+    ([[0, -1, -1], [1, -1, -1]], (2.5, 5.5), (True, 3, LineType.DASHED)),    # each line in the bin the ego is in
+    ([[-1, -1, -1], [1, -1, -1]], (2.5, 5.5), (True, 6, LineType.SOLID)),    # bin 0 empty: the solid, in bin 1
+    ([[1, -1, -1], [0, -1, -1]], (2.5, 5.5), (False, -1, -1)),               # each line where the ego is not
+    ([[-1, -1, -1], [-1, -1, 1]], (2.5, 6.5), (True, 7, LineType.SOLID)),    # the last step, the third slot
 ])
 def test_line_crossing_reads_the_bin_of_each_step(bins, line_x, expect):
     """Corners move +1 m per step from x = 0 to 7; the rear axle's arc length is x and bins are 4 m long, so

@@ -26,11 +26,11 @@ def test_the_readme_vlm_chain_runs_through_the_cli(dataset_dir, tmp_path, capsys
     assert (adapter / "adapter_config.json").is_file()
 
     predict = ["predict", "--model", str(model), "--adapter", str(adapter), "--data", str(dataset_dir),
-               "--split", "test", "--max-new-tokens", "24", "--no-progress"]
+               "--split", "train", "--max-new-tokens", "24", "--no-progress"]
     whole = tmp_path / "whole.jsonl"
     assert main([*predict, "--out", str(whole)]) == 0
     expected = _records(whole)
-    assert len(expected) >= 4
+    assert len(expected) >= 6          # the train split: the tiny dataset's test split holds 2
     # Cut short after 3, then resumed: the first 3 are kept as they are, the rest appended, each id once.
     resumed = tmp_path / "resumed.jsonl"
     assert main([*predict, "--out", str(resumed), "--max-samples", "3"]) == 0
@@ -43,19 +43,19 @@ def test_the_readme_vlm_chain_runs_through_the_cli(dataset_dir, tmp_path, capsys
     merged = tmp_path / "merged"
     assert main(["vlm", "merge", "--model", str(model), "--adapter", str(adapter), "--out", str(merged)]) == 0
     merged_predictions = tmp_path / "merged.jsonl"
-    assert main(["predict", "--model", str(merged), "--data", str(dataset_dir), "--split", "test",
+    assert main(["predict", "--model", str(merged), "--data", str(dataset_dir), "--split", "train",
                  "--max-new-tokens", "24", "--no-progress", "--out", str(merged_predictions)]) == 0
     assert [r["text"] for r in _records(merged_predictions)] == [r["text"] for r in expected]
 
     preds = []
     for name, extra in (("rules", []), ("majority", []), ("random", ["--seed", "0"])):
         out = tmp_path / f"{name}.jsonl"
-        assert main(["baseline", name, "--data", str(dataset_dir), "--split", "test", "--out", str(out), *extra]) == 0
+        assert main(["baseline", name, "--data", str(dataset_dir), "--split", "train", "--out", str(out), *extra]) == 0
         assert len(_records(out)) == len(expected)
         preds += ["--pred", str(out)]
     report = tmp_path / "report"
     capsys.readouterr()
-    assert main(["eval", "--pred", str(whole), *preds, "--data", str(dataset_dir), "--split", "test",
+    assert main(["eval", "--pred", str(whole), *preds, "--data", str(dataset_dir), "--split", "train",
                  "--out", str(report), "--no-bertscore"]) == 0
     assert "report.md" in capsys.readouterr().out
     table = (report / "report.md").read_text()
