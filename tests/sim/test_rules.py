@@ -533,6 +533,30 @@ def test_primary_label_follows_the_priority():
     assert np.asarray(flags)[4].tolist() == [True, False, False, False, False]
 
 
+def test_every_flag_combination_labels_by_the_written_priority():
+    """All 16 combinations of the four rule flags, in JAX (label_flags, primary_label) and in plain Python
+    (primary_from_flags), against DESIGN.md's order written out here."""
+    import itertools
+
+    from drivemrp.risk_labels import LABEL_WORDS, LABELS_IN_ORDER, primary_from_flags
+
+    order = ["collision", "illegal_lane_change", "abnormal_deceleration", "abnormal_acceleration"]
+    combos = list(itertools.product([False, True], repeat=4))
+    columns = [jnp.asarray([c[i] for c in combos]) for i in range(4)]
+    flags = np.asarray(label_flags(*columns))
+    labels = np.asarray(primary_label(jnp.asarray(flags)))
+    for row, combo in enumerate(combos):
+        expected = next((name for name, on in zip(order, combo) if on), "no_risk")
+        assert LABELS_IN_ORDER[labels[row]] == expected
+        assert primary_from_flags(dict(zip(order, combo))) == expected
+        assert flags[row, RiskLabel.NO_RISK] == (not any(combo))
+        for name, on in zip(order, combo):
+            assert flags[row, RiskLabel[name.upper()]] == on
+    assert LABELS_IN_ORDER == ("no_risk", "collision", "abnormal_acceleration", "abnormal_deceleration",
+                               "illegal_lane_change")
+    assert all(LABEL_WORDS[name] == name.replace("_", " ") for name in LABELS_IN_ORDER)
+
+
 def test_line_crossing_reports_the_first_step_and_the_type_of_the_line_crossed():
     """One corner path crossing a dashed line between steps 2 and 3 and a solid one between 5 and 6: the first
     crossing ends at step 3 (indices count t0 as 0) and its type is the dashed line's, not the solid's."""
