@@ -10,11 +10,12 @@ from disk). Children never read or write bytecode caches of the project (``sys.p
 at an empty folder per child), since cosmic-ray may rewrite a file twice within a second, which a
 ``.pyc`` timestamp cannot tell apart.
 
-Protocol (Unix socket): the client sends one JSON line ``{"args": [...pytest args...]}`` and reads one
+Protocol (Unix socket): the client sends one JSON line ``{"tree": ..., "import_root": ..., "args": [...pytest
+args...]}`` and reads one
 JSON line ``{"exit_code": N}``. If the client goes away (cosmic-ray's timeout killed it) the child's
 process group is killed.
 
-Usage: python scripts/mutation/fork_server.py SOCKET TREE IMPORT_ROOT
+Usage: python scripts/mutation/fork_server.py SOCKET
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ def _run_child(args: list[str], tree: str, import_root: str, log_path: str) -> N
         sys.pycache_prefix = tempfile.mkdtemp(prefix="drivemrp-mutant-pyc-")
         sys.dont_write_bytecode = True
         os.chdir(tree)
+        os.environ["PYTHONPATH"] = import_root     # subprocesses a test starts import the copy too
         # The package from the import root, before pytest puts the tree's root (whose drivemrp/ lacks the
         # stage folders, mapped by pyproject.toml) first on sys.path: the stages then resolve to the copy.
         sys.path.insert(0, import_root)
@@ -72,14 +74,15 @@ def _run_child(args: list[str], tree: str, import_root: str, log_path: str) -> N
     os._exit(code)
 
 
-def _serve_one(connection: socket.socket, tree: str, import_root: str, log_path: str) -> None:
+def _serve_one(connection: socket.socket, log_path: str) -> None:
     request = b""
     while not request.endswith(b"\n"):
         chunk = connection.recv(65536)
         if not chunk:
             return
         request += chunk
-    args = json.loads(request)["args"]
+    request = json.loads(request)
+    args, tree, import_root = request["args"], request["tree"], request["import_root"]
     pid = os.fork()
     if pid == 0:
         connection.close()
@@ -102,7 +105,7 @@ def _serve_one(connection: socket.socket, tree: str, import_root: str, log_path:
 
 
 def main(argv: list[str]) -> int:
-    socket_path, tree, import_root = argv
+    (socket_path,) = argv
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     _preload()
     log_path = os.path.join(os.path.dirname(socket_path), "last-test-run.log")
@@ -115,7 +118,7 @@ def main(argv: list[str]) -> int:
     while True:
         connection, _ = server.accept()
         with connection:
-            _serve_one(connection, tree, import_root, log_path)
+            _serve_one(connection, log_path)
 
 
 if __name__ == "__main__":

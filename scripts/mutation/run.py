@@ -45,20 +45,22 @@ def _tracked_files() -> list[str]:
     return [name for name in listed if name and (ROOT / name).is_file()]
 
 
-def prepare_tree(slot: int) -> tuple[Path, Path]:
-    """A fresh copy of the tree for worker ``slot`` and an import root whose ``drivemrp`` is that copy.
+def prepare_tree(target_name: str) -> tuple[Path, Path]:
+    """A fresh copy of the tree for target ``target_name`` and an import root whose ``drivemrp`` is that copy. One copy
+    per target: cosmic-ray writes each mutant into its session's files, so no other target's tests may read
+    them (two targets side by side in one copy would see each other's mutants).
 
     The import root mirrors the package-dir mapping of pyproject.toml with symlinks, so ``PYTHONPATH``
     set to it imports the copy (the editable install's finder comes after ``sys.path``), in the server
     and in any subprocess a test starts."""
-    tree = WORK / f"tree-{slot}"
+    tree = WORK / "trees" / target_name
     shutil.rmtree(tree, ignore_errors=True)
     for name in _tracked_files():
         target = tree / name
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / name, target)
     mapping = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-dir"]
-    import_root = WORK / f"import-root-{slot}"
+    import_root = WORK / "import-roots" / target_name
     shutil.rmtree(import_root, ignore_errors=True)
     package = import_root / "drivemrp"
     package.mkdir(parents=True)
@@ -71,10 +73,9 @@ def prepare_tree(slot: int) -> tuple[Path, Path]:
     return tree, import_root
 
 
-def server_environment(import_root: Path) -> dict[str, str]:
+def server_environment() -> dict[str, str]:
     env = dict(os.environ)
     env.update({
-        "PYTHONPATH": str(import_root),
         "JAX_PLATFORMS": "cpu",
         # Compiled XLA programs shared by every mutant's run: only the mutated function recompiles.
         "JAX_COMPILATION_CACHE_DIR": str(WORK / "jax-cache"),
@@ -88,16 +89,17 @@ def server_environment(import_root: Path) -> dict[str, str]:
 
 
 class ForkServer:
-    def __init__(self, slot: int, tree: Path, import_root: Path):
+    def __init__(self, slot: int):
         self.socket = WORK / f"server-{slot}" / "socket"
         self.socket.parent.mkdir(parents=True, exist_ok=True)
-        self.process = subprocess.Popen([sys.executable, str(HERE / "fork_server.py"), str(self.socket), str(tree), str(import_root)],
-                                        env=server_environment(import_root), stdout=subprocess.PIPE, text=True)
+        self.process = subprocess.Popen([sys.executable, str(HERE / "fork_server.py"), str(self.socket)],
+                                        env=server_environment(), stdout=subprocess.PIPE, text=True)
         if self.process.stdout.readline().strip() != "ready":
             raise SystemExit(f"mutation: the fork server of slot {slot} did not start")
 
-    def test_command(self, tree: Path, tests: list[str]) -> str:
+    def test_command(self, tree: Path, import_root: Path, tests: list[str]) -> str:
         return shlex.join([sys.executable, str(tree / "scripts" / "mutation" / "run_tests.py"), str(self.socket),
+                           str(tree), str(import_root),
                            "-x", "-q", *tests])
 
     def stop(self):
@@ -116,13 +118,14 @@ def _counts(session: Path) -> tuple[int, int]:
     return done, total
 
 
-def run_target(target: dict, tree: Path, server: ForkServer, exclude: list[str], resume: bool,
+def run_target(target: dict, server: ForkServer, exclude: list[str], resume: bool,
                progress: dict, retry_survivors: bool = False) -> None:
     name = target["name"]
+    tree, import_root = prepare_tree(name)
     session = WORK / "sessions" / f"{name}.sqlite"
     config = WORK / "sessions" / f"{name}.toml"
     session.parent.mkdir(parents=True, exist_ok=True)
-    command = server.test_command(tree, target["tests"])
+    command = server.test_command(tree, import_root, target["tests"])
     started = time.monotonic()
     baseline = subprocess.run(shlex.split(command), capture_output=True, text=True)
     baseline_s = time.monotonic() - started
@@ -140,6 +143,8 @@ def run_target(target: dict, tree: Path, server: ForkServer, exclude: list[str],
         "[cosmic-ray.filters.operators-filter]",
         f"exclude-operators = {json.dumps(exclude)}",
         ""]))
+    if resume and session.exists():
+        _move_session_to(session, tree)
     if not (resume and session.exists()):
         session.unlink(missing_ok=True)
         _cosmic("cosmic-ray", "init", str(config), str(session))
@@ -154,6 +159,15 @@ def run_target(target: dict, tree: Path, server: ForkServer, exclude: list[str],
             db.executemany("DELETE FROM work_results WHERE job_id = ?", [(job,) for job in again])
     progress[name] = {"session": session, "baseline_s": baseline_s}
     _cosmic("cosmic-ray", "exec", str(config), str(session))
+
+
+def _move_session_to(session: Path, tree: Path) -> None:
+    """Point a stored session's mutants at ``tree`` (sessions made in another copy keep their results)."""
+    with sqlite3.connect(session) as db:
+        for (path,) in db.execute("SELECT DISTINCT module_path FROM mutation_specs").fetchall():
+            moved = str(tree / _relative(path))
+            if moved != path:
+                db.execute("UPDATE mutation_specs SET module_path = ? WHERE module_path = ?", (moved, path))
 
 
 def read_session(session: Path) -> list[dict]:
@@ -182,8 +196,10 @@ def read_session(session: Path) -> list[dict]:
 
 def _relative(module: str) -> str:
     parts = Path(module).parts
-    index = next(i for i, part in enumerate(parts) if part.startswith("tree-"))
-    return str(Path(*parts[index + 1:]))
+    # .mutation/trees/<target>/... (and the per-worker .mutation/tree-<k>/... of older sessions)
+    index = next(i for i, part in enumerate(parts) if part == "trees" or part.startswith("tree-"))
+    skip = 2 if parts[index] == "trees" else 1
+    return str(Path(*parts[index + skip:]))
 
 
 def load_equivalents() -> list[dict]:
@@ -326,11 +342,10 @@ def main(argv: list[str] | None = None) -> int:
                 return
 
     def work(slot: int):
-        tree, import_root = prepare_tree(slot)
-        server = ForkServer(slot, tree, import_root)
+        server = ForkServer(slot)
         try:
             for target in next_targets():   # each worker takes the next target when it is free
-                run_target(target, tree, server, spec["exclude-operators"], args.resume or args.retry_survivors,
+                run_target(target, server, spec["exclude-operators"], args.resume or args.retry_survivors,
                            progress, args.retry_survivors)
         except BaseException as error:  # noqa: BLE001 - reported after the other workers finish
             failures.append(error)

@@ -3,7 +3,7 @@
 Exits with pytest's exit code (0: the mutant survived), printing the end of the run's output. Kept to
 the standard library, so a mutant costs a bare interpreter start here and the tests in the server.
 
-Usage: python scripts/mutation/run_tests.py SOCKET PYTEST_ARGS...
+Usage: python scripts/mutation/run_tests.py SOCKET TREE IMPORT_ROOT PYTEST_ARGS...
 """
 
 from __future__ import annotations
@@ -15,10 +15,10 @@ import sys
 
 
 def main(argv: list[str]) -> int:
-    socket_path, args = argv[0], argv[1:]
+    socket_path, tree, import_root, args = argv[0], argv[1], argv[2], argv[3:]
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as connection:
         connection.connect(socket_path)
-        connection.sendall((json.dumps({"args": args}) + "\n").encode())
+        connection.sendall((json.dumps({"tree": tree, "import_root": import_root, "args": args}) + "\n").encode())
         reply = b""
         while not reply.endswith(b"\n"):
             chunk = connection.recv(65536)
