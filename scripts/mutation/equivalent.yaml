@@ -325,3 +325,97 @@
   line: "bin_index = jnp.clip(jnp.floor(ego_s[:, :-1] / bin_m), 0, num_bins - 1).astype(jnp.int32)   # (N, F)"
   mutated: "bin_index = jnp.clip(jnp.floor(ego_s[:, :-1] / bin_m), 0, num_bins - 0).astype(jnp.int32)   # (N, F)"
   reason: "one past the last bin, read through the gather's promise_in_bounds, which XLA on CPU clamps to the last bin: the same segments"
+- module: render/camera_projection.py
+  operator: ReplaceBinaryOperator_BitAnd_BitOr
+  line: "for i in np.flatnonzero(~all_in & ~all_out):"
+  reason: "the extra polygons it visits are wholly outside one plane, which clips them to nothing: skipped either way (and whole ones are already in the result)"
+- module: render/camera_projection.py
+  operator: ReplaceComparisonOperator_Eq_Lt
+  line: "if len(points) == 0:"
+  reason: "the break is a shortcut: an empty polygon passes every remaining plane unchanged"
+- module: render/camera_projection.py
+  operator: ReplaceBreakWithContinue
+  line: "break"
+  reason: "the break is a shortcut: an empty polygon passes every remaining plane unchanged"
+- module: render/camera_projection.py
+  operator: ReplaceComparisonOperator_Gt_GtE
+  line: "front = cam[:, 2] > near_m"
+  reason: "differs only for a point exactly on the near plane, to the last bit"
+- module: render/camera_projection.py
+  operator: ReplaceComparisonOperator_GtE_Gt
+  line: "vertex_inside = (stacked @ planes[:, :3].T + planes[:, 3]) >= 0       # (sum V, P)"
+  reason: "differs only for a vertex exactly on a plane, to the last bit (and then only between the batch and the clipping path, which keep it alike)"
+- module: render/camera_projection.py
+  operator: ReplaceComparisonOperator_GtE_Gt
+  line: "if len(clipped) >= 2:"
+  reason: "a clip returns no vertex or at least three: never exactly two"
+- module: render/camera_projection.py
+  operator: NumberReplacer
+  line: "if len(clipped) >= 2:"
+  mutated: "if len(clipped) >= 3:"
+  reason: "a clip returns no vertex or at least three: never exactly two"
+- module: render/camera_projection.py
+  operator: NumberReplacer
+  line: "points_cam = np.asarray(points_cam, np.float64).reshape(-1, 3)"
+  mutated: "points_cam = np.asarray(points_cam, np.float64).reshape(- 2, 3)"
+  reason: "NumPy's reshape takes any negative size as the one to infer: -2 is -1"
+- module: render/camera_projection.py
+  operator: NumberReplacer
+  line: "pixels, _ = cv2.projectPoints(points_cam.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), self.intrinsics,"
+  mutated: "pixels, _ = cv2.projectPoints(points_cam.reshape(- 2, 1, 3), np.zeros(3), np.zeros(3), self.intrinsics,"
+  reason: "NumPy's reshape takes any negative size as the one to infer: -2 is -1"
+- module: render/camera_projection.py
+  operator: NumberReplacer
+  line: "return pixels.reshape(-1, 2)"
+  mutated: "return pixels.reshape(- 2, 2)"
+  reason: "NumPy's reshape takes any negative size as the one to infer: -2 is -1"
+- module: render/camera_projection.py
+  operator: NumberReplacer
+  line: "return uvw[:, :2] / uvw[:, 2:3]"
+  mutated: "return uvw[:, :2] / uvw[:, 2: 4]"
+  reason: "uvw has 3 columns: 2:4 is 2:3"
+
+- module: sim/rules/lane_crossing.py
+  operator: ReplaceBinaryOperator_Sub_Add
+  line: "bin_index = jnp.clip(jnp.floor(ego_s[:, :-1] / bin_m), 0, num_bins - 1).astype(jnp.int32)   # (N, F)"
+  reason: "past the last bin, read through the gather's promise_in_bounds, which XLA on CPU clamps to the last bin: the same segments"
+- module: sim/rules/lane_crossing.py
+  operator: NumberReplacer
+  line: "num_bins = bin_segments.shape[0]"
+  reason: "a wrong count only moves the clip above the last bin, and the gather (promise_in_bounds) clamps to the last bin on CPU: the same segments"
+- module: sim/rules/lane_crossing.py
+  operator: ReplaceBinaryOperator_Sub_Add
+  line: "first, slot = jnp.minimum(first_key // slots, steps - 1), first_key % slots"
+  reason: "the clamp only matters where nothing was crossed (first = steps), and those outputs are masked to -1"
+- module: sim/rules/lane_crossing.py
+  operator: NumberReplacer
+  line: "first, slot = jnp.minimum(first_key // slots, steps - 1), first_key % slots"
+  mutated: "first, slot = jnp.minimum(first_key // slots, steps - 0), first_key % slots"
+  reason: "the clamp only matters where nothing was crossed (first = steps), and those outputs are masked to -1"
+- module: sim/rules/lane_crossing.py
+  operator: ReplaceComparisonOperator_Lt_NotEq
+  line: "crossed = first_key < steps * slots"
+  reason: "first_key is a minimum over values that are at most steps * slots: < and != agree"
+- module: sim/rules/lane_crossing.py
+  operator: NumberReplacer
+  line: "q0, q1 = segments[..., None, :, :2], segments[..., None, :, 2:]                          # (N, F, 1, M, 2)"
+  mutated: "q0, q1 = segments[..., None, :, : 3], segments[..., None, :, 2:]                          # (N, F, 1, M, 2)"
+  reason: "segments_cross reads only the x and y of each point: a third component is never read"
+- module: sim/rules/lane_crossing.py
+  operator: NumberReplacer
+  line: "first_bin = jnp.take_along_axis(bin_index, first[:, None], axis=1)[:, 0]"
+  mutated: ["first_bin = jnp.take_along_axis(bin_index, first[:, None], axis=1)[:, 1]", "first_bin = jnp.take_along_axis(bin_index, first[:, None], axis=1)[:, -1]"]
+  reason: "the gathered axis has length 1: index -1 is index 0, and JAX clamps the out-of-range index 1 to 0"
+
+- module: eval/risk_metrics.py
+  operator: ReplaceComparisonOperator_Gt_NotEq
+  line: "recall = np.where(support > 0, correct / support, 0.0)"
+  reason: "a count is never negative: > 0 and != 0 agree"
+- module: eval/risk_metrics.py
+  operator: ReplaceComparisonOperator_Gt_NotEq
+  line: "precision = np.where(predicted_count > 0, correct / predicted_count, 0.0)"
+  reason: "a count is never negative: > 0 and != 0 agree"
+- module: eval/risk_metrics.py
+  operator: ReplaceComparisonOperator_Gt_NotEq
+  line: "f1 = np.where(precision + recall > 0, 2 * precision * recall / (precision + recall), 0.0)"
+  reason: "precision and recall are never negative: > 0 and != 0 agree"

@@ -120,6 +120,8 @@ def test_risk_metrics_on_one_sample_and_on_none():
     assert one["accuracy"] == 100.0
     assert one["macro_recall"] == pytest.approx(20.0) and one["macro_f1"] == pytest.approx(20.0)  # 1 of 5 labels
     assert one["per_class"]["collision"] == {"precision": 100.0, "recall": 100.0, "f1": 100.0, "support": 1}
+    # A label never predicted and never true: 0 everywhere (scikit-learn's zero_division=0), not NaN.
+    assert one["per_class"]["no_risk"] == {"precision": 0.0, "recall": 0.0, "f1": 0.0, "support": 0}
     empty = risk_metrics([], [])
     assert empty["accuracy"] == 0.0 and empty["macro_f1"] == 0.0 and empty["unparsed"] == 0
     mixed = risk_metrics(["collision", "no_risk", "no_risk"], [None, "collision", "no_risk"])

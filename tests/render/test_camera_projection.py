@@ -1,3 +1,4 @@
+import dataclasses
 import json
 
 import cv2
@@ -194,7 +195,7 @@ def test_polygons_culled_whole_or_clipped_each_keep_their_own_pixels():
     # Just in front of the near plane (z 0.6-1.4: less than a unit inside it), and one with a vertex between the
     # camera and the near plane (z = 0.3).
     close = np.array([[0.0, 0.2, 0.6], [0.3, 0.2, 1.4], [-0.3, 0.2, 1.0]])
-    between = np.array([[0.0, 0.5, 0.3], [0.5, 0.5, 6.0], [-0.5, 0.5, 6.0]])
+    between = np.array([[0.0, 0.05, 0.3], [0.5, 0.5, 6.0], [-0.5, 0.5, 6.0]])   # only the near plane cuts it
     polygons = [first_behind, beyond, nowhere, between, *whole, close]
     result = dict(clip_and_project_polygons(camera, polygons, planes))
     assert sorted(result) == [0, 3, 4, 5, 6, 7]                    # culled, and clipped to nothing, left out
@@ -208,9 +209,26 @@ def test_polygons_culled_whole_or_clipped_each_keep_their_own_pixels():
     np.testing.assert_allclose(clipped, near_pixels)
 
 
+def test_a_polygon_in_front_is_still_cut_by_the_side_planes():
+    """Wholly in front of the near plane (that plane keeps all of it) and across the widened left border: the
+    remaining planes still cut it, and every kept vertex satisfies every plane."""
+    camera = _off_centre_camera()
+    planes = camera.frustum_planes(0.5)
+    x_border = (-0.25 * camera.width_px - 610.0) / 800.0 * 10.0
+    quad = np.array([[x_border - 3.0, 0.0, 10.0], [x_border + 3.0, 0.0, 10.0], [x_border + 3.0, 1.0, 10.0],
+                     [x_border - 3.0, 1.0, 10.0]])
+    clipped = clip_polygon(quad, planes)
+    assert (clipped @ planes[:, :3].T + planes[:, 3] >= -1e-9).all()
+    assert clipped[:, 0].min() == pytest.approx(x_border, abs=1e-9)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        camera.width_px = 10                      # a camera is a value: resized() makes another
+
+
 def test_projection_edges_empty_input_default_near_plane_and_tiny_resizes():
     camera = _off_centre_camera()
     assert camera.project_camera_points(np.zeros((0, 3))).shape == (0, 2)
     pixels, front = camera.project_ego_points(np.array([[0.0, 0.0, 0.5], [0.0, 0.0, 0.09]]))   # camera = ego frame
     assert front.tolist() == [True, False] and np.isfinite(pixels[0]).all() and np.isnan(pixels[1]).all()
-    assert camera.resized(2).height_px == 1 and camera.resized(1).height_px == 1     # never 0 rows
+    assert camera.resized(2).height_px == 1 and camera.resized(1).height_px == 1
+    strip = PinholeCamera(camera.intrinsics, np.zeros(5), np.eye(4), 1280, 100)
+    assert strip.resized(2).height_px == 1                                       # never 0 rows (0.16 rounds to 0)

@@ -600,6 +600,11 @@ def test_line_crossing_reads_the_bin_of_each_step(bins, line_x, expect):
                                bin_m=4.0)
     in_last_bin = [seg for seg in bins[-1] if seg >= 0]
     assert bool(far["crossed"][0]) == bool(in_last_bin)
+    # Behind the reference's start (negative arc length) the first bin is read, not wrapped to the last.
+    behind = check_line_crossings(jnp.asarray(corners), ego_s - 100.0, jnp.asarray(table), jnp.asarray(kinds),
+                                  bin_m=4.0)
+    in_first_bin = [seg for seg in bins[0] if seg >= 0]
+    assert bool(behind["crossed"][0]) == bool(in_first_bin)
 
 
 def test_empty_slots_never_cross_and_tables_mark_them():
