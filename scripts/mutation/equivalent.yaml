@@ -419,3 +419,36 @@
   operator: ReplaceComparisonOperator_Gt_NotEq
   line: "f1 = np.where(precision + recall > 0, 2 * precision * recall / (precision + recall), 0.0)"
   reason: "precision and recall are never negative: > 0 and != 0 agree"
+- module: sim/rules/collision.py
+  operator: ReplaceBinaryOperator_FloorDiv_Div
+  line: "reach_steps = float(window // 2)"
+  reason: "the window is even (8, the kernels' and the default): window / 2 is window // 2"
+- module: sim/rules/collision.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: "collision_agent = jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, 0], -1)"
+  reason: "nearest is (N, k): axis 1 is the last axis"
+- module: sim/rules/collision.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: 'out["prefilter_saturated"] = ((agent_bound < margin_m).sum(-1) >= k) & ~any_hit'
+  reason: "agent_bound is (N, A): axis 1 is the last axis"
+- module: sim/rules/collision.py
+  operator: NumberReplacer
+  line: "ego_box[..., 3] / 2, ego_box[..., 4] / 2))         # (N, 1, F)"
+  mutated: "ego_box[..., 3] / 2, ego_box[..., 5] / 2))         # (N, 1, F)"
+  reason: "box has 5 fields: index 5 is out of range, and JAX's gather clamps it to 4, the same field"
+- module: sim/rules/feasibility.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: 'jerk = kinematics["jerk_mps3"].max(-1)'
+  reason: "the kinematics are (N, F) by the function's contract: axis 1 is the last axis"
+- module: sim/rules/feasibility.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: 'curvature = jnp.abs(kinematics["curvature_per_m"]).max(-1)'
+  reason: "the kinematics are (N, F) by the function's contract: axis 1 is the last axis"
+- module: sim/rules/feasibility.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: "reversing = (progress_rate_mps < -1e-3).any(-1) & (not allow_reversing)"
+  reason: "the progress rate is (N, F) by the function's contract: axis 1 is the last axis"
+- module: sim/rules/feasibility.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: 'total_accel = jnp.hypot(kinematics["accel_lon_mps2"], kinematics["accel_lat_mps2"]).max(-1)'
+  reason: "the kinematics are (N, F) by the function's contract: axis 1 is the last axis"

@@ -74,3 +74,8 @@ def test_round_trip():
                               source="test")
     assert config.illegal_line_types == ("road_edge",) and config.collision_label_classes == ()
     assert config_from_dict(RulesConfig, config_to_dict(config), source="test") == config
+
+
+def test_a_rules_config_is_a_frozen_value():
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        RulesConfig().collision_margin_m = 1.0

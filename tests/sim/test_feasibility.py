@@ -77,3 +77,9 @@ def test_candidates_are_judged_apart():
     out = check_feasibility(kinematics, jnp.ones((2, FRAMES)), allow_reversing=False, **LIMITS)
     assert np.asarray(out["reason"]).tolist() == [Infeasible.JERK, Infeasible.FEASIBLE]
     assert np.asarray(out["reason"]).dtype == np.int32
+
+
+def test_drop_reason_codes_are_the_stored_ones():
+    """The codes batch files and stats store (0 feasible, then the limits in their order)."""
+    assert {reason.name: int(reason) for reason in Infeasible} == {"FEASIBLE": 0, "ACCELERATION": 1, "JERK": 2,
+                                                                  "CURVATURE": 3, "REVERSING": 4}

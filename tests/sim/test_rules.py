@@ -147,11 +147,13 @@ def test_prefilter_bound_never_exceeds_the_true_distance():
     ("ego_moving", np.hypot(16.0, 24.0) - np.hypot(4.0, 2.0) - 4 * np.hypot(2.0, 2.0)),
     # Parked, but missing at step 7 with a stale position 700 m off: a step with an invalid end is no motion.
     ("agent_missing_once", 10.0 - np.hypot(4.0, 2.0)),
+    # A one-step horizon: the single centre is that step, and nothing moves.
+    ("one_step", 10.0 - np.hypot(4.0, 2.0)),
 ])
 def test_prefilter_bound_value(case, expected_m):
     """The documented bound: the distance of the centres at window centres (every 8 steps, from step 4), less
     both boxes' circumscribed radii and half a window of each one's largest step."""
-    frames = 16
+    frames = 1 if case == "one_step" else 16
     steps = np.arange(frames, dtype=np.float32)
     ego = np.zeros((1, frames, 5), np.float32)
     ego[..., 3], ego[..., 4] = 4.0, 2.0
