@@ -452,3 +452,29 @@
   operator: ReplaceUnaryOperator_Delete_USub
   line: 'total_accel = jnp.hypot(kinematics["accel_lon_mps2"], kinematics["accel_lat_mps2"]).max(-1)'
   reason: "the kinematics are (N, F) by the function's contract: axis 1 is the last axis"
+- module: sim/rules/collision.py
+  operator: NumberReplacer
+  line: "gap_cost = jnp.where(agent_valid[:, None, :], offset[None], 2 * num_steps)               # (A, Nw, F)"
+  mutated: "gap_cost = jnp.where(agent_valid[:, None, :], offset[None], 1 * num_steps)               # (A, Nw, F)"
+  reason: "the cost of an absent step only has to exceed every offset (at most num_steps - 1): num_steps does"
+- module: sim/rules/collision.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: "bound = jnp.where(agent_valid.any(-1)[None, None, :], bound, _FAR_M)"
+  reason: "agent_valid is (A, F) by the function's contract: axis 1 is the last axis"
+- module: sim/rules/feasibility.py
+  operator: ReplaceComparisonOperator_Eq_LtE
+  line: 'return {"feasible": reason == Infeasible.FEASIBLE, "reason": reason.astype(jnp.int32),'
+  reason: "FEASIBLE is 0, the smallest reason: <= 0 and == 0 agree"
+- module: eval/label_parser.py
+  operator: ReplaceComparisonOperator_Eq_LtE
+  line: 'if label == "no_risk" and match.group(0).lower().startswith(("no", "none")):'
+  reason: "only no_risk's patterns match text starting with 'no': the other labels, all below 'no_risk' in order, never reach the second test"
+- module: eval/label_parser.py
+  operator: ReplaceComparisonOperator_Eq_GtE
+  line: 'if label == "no_risk" and match.group(0).lower().startswith(("no", "none")):'
+  reason: "no label sorts above 'no_risk': >= and == pick the same one"
+- module: eval/text_metrics.py
+  operator: NumberReplacer
+  line: "num_layers: int = DEFAULT_BERTSCORE_LAYERS, batch_size: int = 64) -> np.ndarray:"
+  mutated: ["num_layers: int = DEFAULT_BERTSCORE_LAYERS, batch_size: int = 63) -> np.ndarray:", "num_layers: int = DEFAULT_BERTSCORE_LAYERS, batch_size: int = 65) -> np.ndarray:"]
+  reason: "the batch size changes how many pairs bert-score embeds at once, not their scores"
