@@ -478,3 +478,25 @@
   line: "num_layers: int = DEFAULT_BERTSCORE_LAYERS, batch_size: int = 64) -> np.ndarray:"
   mutated: ["num_layers: int = DEFAULT_BERTSCORE_LAYERS, batch_size: int = 63) -> np.ndarray:", "num_layers: int = DEFAULT_BERTSCORE_LAYERS, batch_size: int = 65) -> np.ndarray:"]
   reason: "the batch size changes how many pairs bert-score embeds at once, not their scores"
+- module: sim/rules/collision.py
+  operator: NumberReplacer
+  line: "gap_cost = jnp.where(agent_valid[:, None, :], offset[None], 2 * num_steps)               # (A, Nw, F)"
+  mutated: "gap_cost = jnp.where(agent_valid[:, None, :], offset[None], 3 * num_steps)               # (A, Nw, F)"
+  reason: "the cost of an absent step only has to exceed every offset (at most num_steps - 1)"
+- module: sim/rules/collision.py
+  operator: NumberReplacer
+  line: "radius_agent = 0.5 * jnp.hypot(at_anchor(agent_box[..., 3]), at_anchor(agent_box[..., 4]))  # (A, Nw)"
+  mutated: "radius_agent = 0.5 * jnp.hypot(at_anchor(agent_box[..., 3]), at_anchor(agent_box[..., 5]))  # (A, Nw)"
+  reason: "box has 5 fields: index 5 is out of range, and JAX's gather clamps it to 4, the same field"
+- module: sim/rules/collision.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: "closest_step = jnp.where(closest_row <= min_distance[:, None], steps, num_steps).min(-1)"
+  reason: "closest_row is (N, F): axis 1 is the last axis"
+- module: eval/text_metrics.py
+  operator: NumberReplacer
+  line: "@lru_cache(maxsize=2)"
+  reason: "the cache keeps loaded BERTScore models between calls: its size changes reloads, not scores"
+- module: eval/text_metrics.py
+  operator: RemoveDecorator
+  line: "@lru_cache(maxsize=2)"
+  reason: "without the cache each call loads the model again: slower, the same scores"
