@@ -286,12 +286,7 @@ def test_sustained_duration_is_never_shorter_than_promised(dt_s, run_samples, fi
 def test_run_lengths_by_doubling_equal_a_plain_count(rows):
     """Any length (powers of two and not), runs at the start, the end, everywhere or nowhere."""
     mask = np.asarray(rows, bool)
-    expected = np.zeros(mask.shape, int)
-    for row, flags in enumerate(mask):
-        run = 0
-        for step, flag in enumerate(flags):
-            run = run + 1 if flag else 0
-            expected[row, step] = run
+    expected = np.array([_plain_runs(flags) for flags in mask])
     np.testing.assert_array_equal(np.asarray(run_lengths(jnp.asarray(mask))), expected)
 
 
