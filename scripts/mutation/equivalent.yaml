@@ -500,3 +500,9 @@
   operator: RemoveDecorator
   line: "@lru_cache(maxsize=2)"
   reason: "without the cache each call loads the model again: slower, the same scores"
+
+- module: sim/rules/labels.py
+  operator: NumberReplacer
+  line: "label = jnp.full(flags.shape[:-1], RiskLabel.NO_RISK, dtype=jnp.int32)"
+  mutated: "label = jnp.full(flags.shape[:- 0], RiskLabel.NO_RISK, dtype=jnp.int32)"
+  reason: "shape[:-0] is shape[:0], a scalar no_risk: the first jnp.where of the priority loop (PRIORITY is never empty) broadcasts it to the batch shape, the same labels"

@@ -19,7 +19,7 @@ targets:
   - name: collision
     modules: [sim/rules/collision.py]
     # the quick exact cases first: with -x most mutants stop at the first of them
-    tests: [tests/sim/test_rules.py::test_touching_is_not_a_collision_without_margin, tests/sim/test_rules.py::test_contact_margin_just_under_on_and_over, tests/sim/test_rules.py::test_no_valid_agent_means_no_closest_agent, tests/sim/test_rules.py::test_prefilter_bound_value, tests/sim/test_rules.py::test_saturation_counts_the_agents_that_might_touch, tests/sim/test_rules.py::test_prefilter_never_drops_a_collision_it_does_not_flag, tests/sim/test_rules.py::test_collision_rule_agrees_with_shapely, tests/sim/test_rules.py::test_collision_prefilter_keeps_the_answer, tests/sim/test_rules.py::test_prefilter_bound_never_exceeds_the_true_distance]
+    tests: [tests/sim/test_rules.py::test_touching_is_not_a_collision_without_margin, tests/sim/test_rules.py::test_contact_margin_just_under_on_and_over, tests/sim/test_rules.py::test_no_valid_agent_means_no_closest_agent, tests/sim/test_rules.py::test_prefilter_bound_value, tests/sim/test_rules.py::test_only_steps_both_ego_and_agent_have_are_checked, tests/sim/test_rules.py::test_saturation_counts_the_agents_that_might_touch, tests/sim/test_rules.py::test_prefilter_never_drops_a_collision_it_does_not_flag, tests/sim/test_rules.py::test_collision_rule_agrees_with_shapely, tests/sim/test_rules.py::test_collision_prefilter_keeps_the_answer, tests/sim/test_rules.py::test_prefilter_bound_never_exceeds_the_true_distance]
   - name: drivable_area
     modules: [sim/rules/drivable_area.py]
     tests: [tests/sim/test_rules.py, -k, "drivable"]

@@ -69,6 +69,9 @@ def test_reversing_is_dropped_last_and_only_when_not_allowed():
     creeping = np.ones(FRAMES)
     creeping[4] = -0.0009                                  # within the 1 mm/s the progress rate may wobble
     assert _check(_kinematics(), creeping)["reason"] == Infeasible.FEASIBLE
+    on_the_bound = np.ones(FRAMES)
+    on_the_bound[4] = -1e-3                                # exactly -1 mm/s: not yet reversing (strictly below)
+    assert _check(_kinematics(), on_the_bound)["reason"] == Infeasible.FEASIBLE
     assert _check(_kinematics(curvature=0.5), backwards)["reason"] == Infeasible.CURVATURE
 
 

@@ -30,6 +30,23 @@ def test_points_into_a_pose_frame_equal_shapelys_inverse_transform(xp):
         np.testing.assert_allclose(got, shapely.get_coordinates(moved), atol=2e-4)
 
 
+@pytest.mark.parametrize("xp", [np, jnp])
+def test_points_and_vectors_keep_any_batch_shape(xp):
+    """Tracks are (agents, steps, 2) and footprints (..., 4, 2): a (3, 5, 2) batch equals its 15 rows done flat."""
+    rng = np.random.default_rng(4)
+    points = rng.uniform(-50, 50, (3, 5, 2))
+    origin, heading = np.array([7.0, -2.0]), 0.4
+    batched = np.asarray(transform_points(xp.asarray(points), xp.asarray(origin), heading, xp=xp))
+    flat = np.asarray(transform_points(xp.asarray(points.reshape(15, 2)), xp.asarray(origin), heading, xp=xp))
+    assert batched.shape == (3, 5, 2)
+    np.testing.assert_allclose(batched.reshape(15, 2), flat, atol=1e-5)
+    angles = rng.uniform(-np.pi, np.pi, (3, 5))
+    rotated = np.asarray(rotate_vectors(xp.asarray(points), xp.asarray(angles), xp=xp))
+    assert rotated.shape == (3, 5, 2)
+    np.testing.assert_allclose(rotated.reshape(15, 2), np.asarray(rotate_vectors(
+        xp.asarray(points.reshape(15, 2)), xp.asarray(angles.reshape(15)), xp=xp)), atol=1e-5)
+
+
 def test_a_pose_sees_itself_at_the_origin_and_its_heading_as_plus_x():
     origin, heading = np.array([3.0, 4.0]), np.pi / 3
     ahead = origin + 10 * np.array([np.cos(heading), np.sin(heading)])

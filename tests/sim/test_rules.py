@@ -147,6 +147,9 @@ def test_prefilter_bound_never_exceeds_the_true_distance():
     ("ego_moving", np.hypot(16.0, 24.0) - np.hypot(4.0, 2.0) - 4 * np.hypot(2.0, 2.0)),
     # Parked, but missing at step 7 with a stale position 700 m off: a step with an invalid end is no motion.
     ("agent_missing_once", 10.0 - np.hypot(4.0, 2.0)),
+    # Missing at both window centres (4, 12), stale 700 m off there: it stands at its nearest present step,
+    # one step away, and reaches one step further (parked: still no motion).
+    ("agent_missing_at_every_centre", 10.0 - np.hypot(4.0, 2.0)),
     # A one-step horizon: the single centre is that step, and nothing moves.
     ("one_step", 10.0 - np.hypot(4.0, 2.0)),
 ])
@@ -169,9 +172,37 @@ def test_prefilter_bound_value(case, expected_m):
     if case == "agent_missing_once":
         valid[0, 7] = False
         agent[0, 7, :2] = 500.0
+    if case == "agent_missing_at_every_centre":
+        valid[0, [4, 12]] = False
+        agent[0, [4, 12], :2] = 500.0
     out = check_collisions(jnp.asarray(ego), jnp.asarray(agent), jnp.asarray(valid), margin_m=0.3,
                            top_k=1, report_bound=True)
     assert float(out["prefilter_bound_m"][0, 0]) == pytest.approx(expected_m, abs=1e-4)
+
+
+def test_only_steps_both_ego_and_agent_have_are_checked():
+    """A given trajectory shorter than the horizon marks its steps (``ego_valid``); an agent's absent steps keep
+    stale positions. A contact counts only where both are present: an agent stale on top of the ego at a step it
+    is absent, or an ego held past its end onto a parked agent, is no collision."""
+    frames = 10
+    ego = _straight(frames, (0.0, 0.0), (1.0, 0.0))[None]                 # 1 m per step along +x
+    parked = _straight(frames, (8.0, 0.0), (0.0, 0.0))                     # the ego reaches it from step 4
+    ghost = _straight(frames, (0.0, 30.0), (0.0, 0.0))
+    ghost[2, :2] = ego[0, 2, :2]                                           # stale, on the ego, at its absent step
+    agents = jnp.asarray(np.stack([parked, ghost]))
+    ego_valid = jnp.asarray(np.arange(frames)[None] < 3)                    # the given trajectory: steps 0-2
+    agent_valid = np.ones((2, frames), bool)
+    agent_valid[1, 2] = False
+    out = check_collisions(jnp.asarray(ego), agents, jnp.asarray(agent_valid), margin_m=0.3, top_k=2,
+                           ego_valid=ego_valid)
+    assert not bool(out["collision"][0])
+    # min distance over the steps both have: the parked agent at step 2, 8 - 2 - 4.8 m (two 4.8 m boxes).
+    assert float(out["min_distance_m"][0]) == pytest.approx(8.0 - 2.0 - 4.8, abs=1e-4)
+    assert int(out["closest_agent"][0]) == 0 and int(out["closest_step"][0]) == 2
+    # The whole horizon given: within the 0.3 m margin of the parked agent at step 3 (8 - 3 - 4.8 = 0.2 m).
+    whole = check_collisions(jnp.asarray(ego), agents, jnp.asarray(agent_valid), margin_m=0.3, top_k=2)
+    assert bool(whole["collision"][0]) and int(whole["collision_agent"][0]) == 0
+    assert int(whole["first_collision_step"][0]) == 3
 
 
 def test_saturation_counts_the_agents_that_might_touch():
@@ -552,6 +583,25 @@ def test_every_flag_combination_labels_by_the_written_priority():
     assert LABELS_IN_ORDER == ("no_risk", "collision", "abnormal_acceleration", "abnormal_deceleration",
                                "illegal_lane_change")
     assert all(LABEL_WORDS[name] == name.replace("_", " ") for name in LABELS_IN_ORDER)
+
+
+def test_flags_and_labels_keep_a_scenes_by_candidates_batch_shape():
+    """The kernel labels (scenes, candidates) batches: the 16 flag combinations as a (4, 4) batch and as 16
+    rows give the same flags and labels, element by element, and the label batch keeps the (4, 4) shape."""
+    import itertools
+
+    combos = np.array(list(itertools.product([False, True], repeat=4)))          # (16, 4)
+    flat_flags = np.asarray(label_flags(*[jnp.asarray(combos[:, i]) for i in range(4)]))
+    grid_flags = np.asarray(label_flags(*[jnp.asarray(combos[:, i].reshape(4, 4)) for i in range(4)]))
+    assert grid_flags.shape == (4, 4, 5)
+    np.testing.assert_array_equal(grid_flags.reshape(16, 5), flat_flags)
+    grid_labels = np.asarray(primary_label(jnp.asarray(grid_flags)))
+    assert grid_labels.shape == (4, 4)
+    np.testing.assert_array_equal(grid_labels.reshape(16), np.asarray(primary_label(jnp.asarray(flat_flags))))
+    # A (2, 3) batch with nothing set: no_risk everywhere, in the batch's own shape.
+    none = jnp.zeros((2, 3), bool)
+    nothing = primary_label(label_flags(none, none, none, none))
+    assert nothing.shape == (2, 3) and not np.asarray(nothing).any()
 
 
 def test_line_crossing_reports_the_first_step_and_the_type_of_the_line_crossed():
