@@ -12,7 +12,7 @@ DEFAULT_TRAIN_CONFIG = REPO_CONFIGS / "train" / "tiny_cpu.yaml"
 def _cmd_vlm_tiny(args) -> int:
     from drivemrp.vlm.tiny_models import build_tiny_model
 
-    path = build_tiny_model(args.arch, args.out, data_dir=args.data, seed=args.seed)
+    path = build_tiny_model(args.arch, args.out, data_dir=args.data, seed=args.seed, max_pixels=args.max_pixels)
     print(f"tiny {args.arch} model with its processor in {path}")
     return 0
 
@@ -26,20 +26,39 @@ def _cmd_vlm_merge(args) -> int:
 
 
 def _cmd_train(args) -> int:
-    from drivemrp.vlm.train import load_train_config, train
+    from drivemrp.vlm.train import load_train_config, outcome_line, train
 
     config = load_train_config(config_file(args.config, DEFAULT_TRAIN_CONFIG), args.overrides)
-    summary = train(config)
-    print(f"adapter: {summary['adapter']}; train loss {summary['train_loss']:.4f} after {summary['global_step']} "
-          f"steps" + (f"; fallbacks: {'; '.join(summary['fallbacks'])}" if summary["fallbacks"] else ""))
+    print(outcome_line(train(config)))
     return 0
 
 
 def _cmd_predict(args) -> int:
+    from drivemrp.errors import DriveMRPError
     from drivemrp.vlm.inputs import InputConfig
-    from drivemrp.vlm.predict import predict_split
 
     inputs = InputConfig(bev=not args.no_bev, front_view=not args.no_front_view, trajectory=args.trajectory)
+    if args.endpoint:
+        if args.adapter:
+            raise DriveMRPError("--adapter with --endpoint: a served model carries its own weights; serve the "
+                                "merged model ('drivemrp vlm merge') or let the server load the LoRA")
+        from drivemrp.vlm.endpoint_predict import predict_with_endpoint
+
+        summary = predict_with_endpoint(args.endpoint, args.model, str(args.data), args.split, args.out,
+                                        inputs=inputs, api_key_env=args.api_key_env, concurrency=args.concurrency,
+                                        timeout_s=args.timeout_s, max_retries=args.max_retries,
+                                        max_new_tokens=args.max_new_tokens, max_samples=args.max_samples,
+                                        progress=not args.no_progress)
+        print(f"{summary['out']}: {summary['predicted']} predicted by {args.model} at {args.endpoint} "
+              f"({summary['samples_per_s']} samples/s, {summary['retries']} retries), {summary['already_done']} "
+              f"already there, {summary['total']} in the split")
+        if summary["failed"]:
+            print(f"drivemrp: {summary['failed']} sample(s) failed after retries: {summary['errors']} (run the "
+                  f"same command again to ask for them)")
+            return 3
+        return 0
+    from drivemrp.vlm.predict import predict_split
+
     summary = predict_split(args.model, str(args.data), args.split, args.out,
                             adapter=str(args.adapter) if args.adapter else None, inputs=inputs,
                             batch_size=args.batch_size, max_new_tokens=args.max_new_tokens, dtype=args.dtype,
@@ -66,6 +85,16 @@ def _cmd_bench_train(args) -> int:
     return run_train_bench(batch_sizes=args.batch_sizes, steps=args.steps, as_json=args.json)
 
 
+def _cmd_bench_learnability(args) -> int:
+    from drivemrp.vlm.learnability_bench import run_learnability_bench
+
+    return run_learnability_bench(
+        as_json=args.json, out_dir=args.out, minutes=args.minutes, data=args.data, num_samples=args.num_samples,
+        arch=args.arch, config_path=config_file(args.config, DEFAULT_TRAIN_CONFIG), overrides=args.overrides,
+        curve_points=args.curve_points, max_test_samples=args.max_test_samples, seed=args.seed,
+        workers=args.workers, use_bertscore=not args.no_bertscore)
+
+
 def add_commands(commands, bench_commands) -> None:
     vlm = commands.add_parser("vlm", help="models for training: tiny offline models, adapter merging")
     vlm_commands = vlm.add_subparsers(dest="vlm_command", metavar="ACTION", required=True)
@@ -79,6 +108,8 @@ def add_commands(commands, bench_commands) -> None:
     tiny.add_argument("--out", type=Path, required=True)
     tiny.add_argument("--data", type=Path, default=None, help="dataset folder whose texts train the vocabulary")
     tiny.add_argument("--seed", type=int, default=0)
+    tiny.add_argument("--max-pixels", type=int, default=None,
+                      help="qwen2_5_vl: pixels per image at most (default 114688 = 256 x 448: 144 tokens per image)")
     tiny.set_defaults(handler=_cmd_vlm_tiny)
     merge = vlm_commands.add_parser(
         "merge", help="fold a LoRA adapter into its base model and save a plain model",
@@ -101,9 +132,24 @@ def add_commands(commands, bench_commands) -> None:
 
     predict = commands.add_parser(
         "predict", help="batched generation over a dataset split into a predictions JSONL (resumable)",
-        description="Example: drivemrp predict --model runs/tiny-qwen2_5_vl --adapter runs/train-tiny/adapter "
-                    "--data runs/dataset --split test --out runs/preds/tiny.jsonl")
-    predict.add_argument("--model", required=True, help="base model folder or hub id")
+        description="A local model (folder or hub id, optionally with a LoRA adapter), or with --endpoint any "
+                    "OpenAI-compatible chat-completions server (vLLM, SGLang, LMDeploy, TGI, a hosted API): each "
+                    "sample's images as data URLs and the dataset's prompt, greedy; retries with backoff on 429 / "
+                    "5xx / timeouts; the key from the environment variable --api-key-env, sent as a bearer token "
+                    "and never written. Both resumable (ids already in --out are skipped). Exit code 3: some "
+                    "samples failed after retries (listed in OUT.errors.jsonl). Examples: drivemrp predict --model "
+                    "runs/tiny-qwen2_5_vl --adapter runs/train-tiny/adapter --data runs/dataset --split test --out "
+                    "runs/preds/tiny.jsonl; drivemrp predict --endpoint http://127.0.0.1:8000/v1 --model "
+                    "Qwen/Qwen2.5-VL-7B-Instruct --data runs/dataset --out runs/preds/qwen7b-zero-shot.jsonl")
+    predict.add_argument("--model", required=True,
+                         help="base model folder or hub id; with --endpoint, the served model's name")
+    predict.add_argument("--endpoint", default=None, metavar="URL",
+                         help="an OpenAI-compatible server's base URL (e.g. http://127.0.0.1:8000/v1)")
+    predict.add_argument("--api-key-env", default="OPENAI_API_KEY", metavar="VAR",
+                         help="with --endpoint: the environment variable holding the API key (unset: no key sent)")
+    predict.add_argument("--concurrency", type=int, default=4, help="with --endpoint: requests in flight")
+    predict.add_argument("--timeout-s", type=float, default=120.0, help="with --endpoint: seconds per request")
+    predict.add_argument("--max-retries", type=int, default=5, help="with --endpoint: retries per sample")
     predict.add_argument("--adapter", type=Path, default=None, help="LoRA adapter folder (train's OUTPUT_DIR/adapter)")
     predict.add_argument("--data", type=Path, required=True)
     predict.add_argument("--split", default="test")
@@ -127,3 +173,26 @@ def add_commands(commands, bench_commands) -> None:
                              help="one GPU: a random model at Qwen2.5-VL-7B's dimensions, bf16, LoRA r=64")
     bench_train.add_argument("--json", action="store_true")
     bench_train.set_defaults(handler=_cmd_bench_train)
+
+    learn = bench_commands.add_parser(
+        "learnability", help="train the tiny VLM for a CPU budget, then accuracy / macro F1 / ROUGE-L / BERTScore "
+                             "on the test split against the majority and random baselines, with a learning curve",
+        description="Makes (or reuses, in OUT/dataset) a procedural dataset of --num-samples, builds a tiny random "
+                    "VLM, trains it with the train config for --minutes of training time (constant learning rate "
+                    "after warm-up; the accuracy on a slice of the test split at --curve-points moments, the clock "
+                    "paused meanwhile), predicts the test split and scores it with 'drivemrp eval' beside the "
+                    "majority and random baselines. Writes OUT/learnability.json, OUT/learning_curve.png and "
+                    "OUT/report/. Example: drivemrp bench learnability --minutes 30 --json")
+    learn.add_argument("--minutes", type=float, default=30.0, help="training budget in minutes (default 30)")
+    learn.add_argument("--data", type=Path, default=None, help="an existing dataset folder (default: make one)")
+    learn.add_argument("--num-samples", type=int, default=10_000, help="size of the dataset made here")
+    learn.add_argument("--out", type=Path, default=Path("runs/bench-learnability"))
+    learn.add_argument("--arch", choices=["qwen2_5_vl", "llava"], default="qwen2_5_vl")
+    config_arguments(learn, DEFAULT_TRAIN_CONFIG)
+    learn.add_argument("--curve-points", type=int, default=4, help="learning-curve measurements")
+    learn.add_argument("--max-test-samples", type=int, default=500, help="test samples predicted and scored")
+    learn.add_argument("--seed", type=int, default=0)
+    learn.add_argument("--workers", type=int, default=None, help="render workers when making the dataset")
+    learn.add_argument("--no-bertscore", action="store_true", help="skip BERTScore (faster)")
+    learn.add_argument("--json", action="store_true")
+    learn.set_defaults(handler=_cmd_bench_learnability)

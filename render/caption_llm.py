@@ -14,11 +14,10 @@ from __future__ import annotations
 import json
 import os
 import time
-import urllib.error
-import urllib.request
 from pathlib import Path
 
 from drivemrp.atomic_io import atomic_write_text
+from drivemrp.chat_endpoint import ChatEndpoint, EndpointError, backoff_s
 from drivemrp.render.captions import SECTIONS
 from drivemrp.risk_labels import LABEL_WORDS
 from drivemrp.safe_paths import check_safe_name
@@ -41,8 +40,8 @@ class CaptionRewriter:
     def __init__(self, config: CaptionLlmConfig, cache_dir: str | Path):
         self.config = config
         self.cache_dir = Path(cache_dir)
-        self.endpoint = config.url.rstrip("/") + "/chat/completions"
-        self.api_key = os.environ.get(config.api_key_env, "") if config.api_key_env else ""
+        api_key = os.environ.get(config.api_key_env, "") if config.api_key_env else ""
+        self.endpoint = ChatEndpoint(config.url, api_key=api_key, timeout_s=config.timeout_s)
 
     def _cache_path(self, sample_id: str) -> Path:
         return self.cache_dir / f"{check_safe_name(sample_id, what='sample id', where=str(self.cache_dir))}.json"
@@ -58,14 +57,7 @@ class CaptionRewriter:
         body = {"model": self.config.model, "temperature": self.config.temperature,
                 "messages": [{"role": "system", "content": _INSTRUCTION.format(headers=", ".join(SECTIONS))},
                              {"role": "user", "content": caption}]}
-        headers = {"Content-Type": "application/json"}
-        if self.api_key:
-            headers["Authorization"] = f"Bearer {self.api_key}"
-        request = urllib.request.Request(self.endpoint, data=json.dumps(body).encode("utf-8"), headers=headers,
-                                         method="POST")
-        with urllib.request.urlopen(request, timeout=self.config.timeout_s) as response:  # noqa: S310 (user URL)
-            answer = json.loads(response.read().decode("utf-8"))
-        return str(answer["choices"][0]["message"]["content"]).strip() + "\n"
+        return self.endpoint.complete(body).strip() + "\n"
 
     def rewrite(self, sample_id: str, caption: str, label: str) -> tuple[str, str]:
         """``(text, source)``: source is 'llm', 'llm-cache' or 'template-fallback'."""
@@ -75,9 +67,9 @@ class CaptionRewriter:
         for attempt in range(self.config.retries + 1):
             try:
                 text = self._ask(caption)
-            except (urllib.error.URLError, OSError, ValueError, KeyError, IndexError, TypeError):
+            except EndpointError:
                 if attempt < self.config.retries:
-                    time.sleep(min(0.2 * 2 ** attempt, 2.0))
+                    time.sleep(backoff_s(attempt, base_s=0.2, cap_s=2.0))
                 continue
             if keeps_sections_and_label(text, label):
                 atomic_write_text(self._cache_path(sample_id), json.dumps({"id": sample_id, "caption": text}))

@@ -26,7 +26,7 @@ from drivemrp.dataset_format import split_index_path
 from drivemrp.errors import DriveMRPError
 from drivemrp.run_contract import claim_run, files_digest
 from drivemrp.vlm.inputs import InputConfig, read_split_rows
-from drivemrp.vlm.processors import load_model, load_processor
+from drivemrp.vlm.processors import has_processor_files, load_model, load_processor
 
 
 def _done_ids(path: Path) -> set[str]:
@@ -203,7 +203,8 @@ def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Pa
     done = _done_ids(out_path) | (_done_ids(target) if world > 1 else set())
     mine = rows[rank::world]
     todo = [row for row in mine if row["id"] not in done]
-    processor = load_processor(model_path, padding_side="left")
+    # The adapter's own processor where training saved one: the images resized as in training.
+    processor = load_processor(adapter if has_processor_files(adapter) else model_path, padding_side="left")
     model, notes = load_model(model_path, dtype=dtype)
     if adapter:
         model = attach_adapter(model, adapter)

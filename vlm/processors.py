@@ -74,10 +74,21 @@ def check_model_source(path: str) -> None:
                                 f"(make a tiny one with 'drivemrp vlm tiny')")
 
 
+PROCESSOR_FILES = ("processor_config.json", "preprocessor_config.json")
+
+
+def has_processor_files(folder: str | Path | None) -> bool:
+    """Whether a folder (a model, or an adapter saved by ``drivemrp train``) holds a processor of its own."""
+    return folder is not None and any((Path(folder) / name).is_file() for name in PROCESSOR_FILES)
+
+
 def load_processor(path: str, *, padding_side: str | None = None):
-    """The model's processor; it must have an image processor and a chat template."""
+    """The processor of a model folder or hub id, or of an adapter folder that carries one (``drivemrp train``
+    saves the processor it trained with, image pixel budget included); it must have an image processor and a
+    chat template."""
     register_processors()
-    check_model_source(path)
+    if not has_processor_files(path):
+        check_model_source(path)
     from transformers import AutoProcessor
 
     try:
@@ -140,3 +151,50 @@ def load_model(path: str, *, dtype: str = "fp32", attention: str = "sdpa"):
     except (OSError, KeyError) as exc:
         raise DriveMRPError(f"{path}: cannot load the model ({type(exc).__name__}: {exc})") from None
     return model, notes
+
+
+def set_image_pixels(processor, *, min_pixels: int = 0, max_pixels: int = 0, where: str = "the config") -> None:
+    """Bound each image's pixels (0 = the processor's own) for processors that resize to a pixel budget
+    (Qwen2-VL / Qwen2.5-VL: each 28 x 28 px becomes one visual token after the 2 x 2 merge). A processor with
+    a fixed input size (CLIP: the vision tower's position embeddings fix it) is refused with the reason."""
+    if not (min_pixels or max_pixels):
+        return
+    image_processor = processor.image_processor
+    size = getattr(image_processor, "size", None)
+
+    def edge(name):   # a plain dict or transformers' SizeDict
+        return size.get(name) if isinstance(size, dict) else getattr(size, name, None)
+
+    # Pixel-budget processors (Qwen-VL) keep the budget in size's edges; a fixed-size one (CLIP) has no longest.
+    if edge("longest_edge") is None or edge("shortest_edge") is None or not hasattr(image_processor, "merge_size"):
+        raise DriveMRPError(f"{where}: set, but {type(image_processor).__name__} resizes to a fixed size "
+                            f"({size}), not to a pixel budget; set them to 0 for this model")
+    low = min_pixels or edge("shortest_edge")
+    high = max_pixels or edge("longest_edge")
+    if low > high:
+        raise DriveMRPError(f"{where}: image_min_pixels {low} > image_max_pixels {high}")
+    image_processor.size = {"shortest_edge": int(low), "longest_edge": int(high)}
+    for name, value in (("min_pixels", low), ("max_pixels", high)):
+        if hasattr(image_processor, name):
+            setattr(image_processor, name, int(value))
+
+
+def image_token_id(processor) -> int:
+    """The id of the token an image's features fill (``<|image_pad|>``, ``<image>``)."""
+    for attribute in ("image_token_id",):
+        value = getattr(processor, attribute, None)
+        if isinstance(value, int):
+            return value
+    token = getattr(processor, "image_token", None) or "<image>"
+    return processor.tokenizer.convert_tokens_to_ids(token)
+
+
+def tokens_per_image(processor, width_px: int, height_px: int) -> int:
+    """How many tokens one ``width_px`` x ``height_px`` image becomes in the language model's input."""
+    from PIL import Image
+
+    messages = [{"role": "user", "content": [{"type": "image"}, {"type": "text", "text": "x"}]}]
+    text = processor.apply_chat_template(messages, tokenize=False, add_generation_prompt=False)
+    image = Image.new("RGB", (width_px, height_px), (128, 128, 128))
+    ids = processor(text=[text], images=[[image]], return_tensors="pt")["input_ids"][0]
+    return int((ids == image_token_id(processor)).sum())

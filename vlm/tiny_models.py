@@ -11,6 +11,11 @@ captions (about 1k tokens: steps are ~20x faster than with Qwen's 151,936-wide
 vocabulary); with no dataset, on a built-in corpus of the caption wording.
 Weights use a wider init (0.1) than the 0.02 of real checkpoints so that a LoRA
 on a random model can move the loss within a few CPU steps.
+
+Image size: the Qwen processor keeps each image within ``TINY_QWEN_MAX_PIXELS``
+(256 x 448 px, the BEV's own size): 144 visual tokens per BEV or front view, so
+a 3 px trajectory and the agents survive (at 112 x 112 px, the old default, the
+path was below one pixel). LLaVA's CLIP tower takes a fixed 112 x 112 px.
 """
 
 from __future__ import annotations
@@ -25,6 +30,8 @@ from drivemrp.prompts import risk_prompt
 from drivemrp.risk_labels import LABEL_WORDS
 
 ARCHITECTURES = ("qwen2_5_vl", "llava")
+TINY_QWEN_MIN_PIXELS = 56 * 56
+TINY_QWEN_MAX_PIXELS = 256 * 448
 QWEN_SPECIAL_TOKENS = ["<|endoftext|>", "<|im_start|>", "<|im_end|>", "<|object_ref_start|>", "<|object_ref_end|>",
                        "<|box_start|>", "<|box_end|>", "<|quad_start|>", "<|quad_end|>", "<|vision_start|>",
                        "<|vision_end|>", "<|vision_pad|>", "<|image_pad|>", "<|video_pad|>"]
@@ -101,7 +108,8 @@ def _finish(model, tokenizer, processor, out_dir: Path) -> Path:
     return out_dir
 
 
-def build_tiny_qwen2_5_vl(out_dir: Path, texts: list[str], *, seed: int, vocab_size: int = 1024) -> Path:
+def build_tiny_qwen2_5_vl(out_dir: Path, texts: list[str], *, seed: int, vocab_size: int = 1024,
+                          max_pixels: int = TINY_QWEN_MAX_PIXELS) -> Path:
     import torch
     from transformers import Qwen2_5_VLConfig, Qwen2_5_VLForConditionalGeneration, Qwen2VLImageProcessorPil
 
@@ -130,8 +138,7 @@ def build_tiny_qwen2_5_vl(out_dir: Path, texts: list[str], *, seed: int, vocab_s
         **ids)
     torch.manual_seed(seed)
     model = Qwen2_5_VLForConditionalGeneration(config)
-    # 112 x 112 px at most per image: 16 tokens after the 2x2 merge (tiny and fast on CPU).
-    image_processor = Qwen2VLImageProcessorPil(min_pixels=56 * 56, max_pixels=112 * 112)
+    image_processor = Qwen2VLImageProcessorPil(min_pixels=min(TINY_QWEN_MIN_PIXELS, max_pixels), max_pixels=max_pixels)
     processor = image_only_qwen_processor_class()(image_processor=image_processor, tokenizer=tokenizer,
                                                   chat_template=template)
     return _finish(model, tokenizer, processor, out_dir)
@@ -162,18 +169,25 @@ def build_tiny_llava(out_dir: Path, texts: list[str], *, seed: int, vocab_size: 
     return _finish(model, tokenizer, processor, out_dir)
 
 
-def build_tiny_model(arch: str, out_dir: str | Path, *, data_dir: str | Path | None = None, seed: int = 0) -> Path:
-    """Build and save a tiny model + processor of ``arch`` into ``out_dir``."""
+def build_tiny_model(arch: str, out_dir: str | Path, *, data_dir: str | Path | None = None, seed: int = 0,
+                     max_pixels: int | None = None) -> Path:
+    """Build and save a tiny model + processor of ``arch`` into ``out_dir`` (``max_pixels``: Qwen only)."""
     if arch not in ARCHITECTURES:
         raise DriveMRPError(f"--arch {arch!r}: expected one of {', '.join(ARCHITECTURES)}")
+    if max_pixels is not None and arch != "qwen2_5_vl":
+        raise DriveMRPError(f"--max-pixels with --arch {arch}: its CLIP vision tower takes a fixed 112 x 112 px")
+    if max_pixels is not None and max_pixels < 28 * 28:
+        raise DriveMRPError(f"--max-pixels {max_pixels}: expected at least 784 (one 28 x 28 px visual token)")
     out_dir = Path(out_dir)
     if data_dir is not None and not any(Path(data_dir).glob("*.jsonl")):
         raise DriveMRPError(f"{data_dir}: no split files (*.jsonl) to train the vocabulary on; make the dataset "
                             f"with 'drivemrp synth' or leave out --data for the built-in corpus")
     ensure_writable_dir(out_dir, "model folder")
     texts = corpus_from_dataset(data_dir)
-    builder = build_tiny_qwen2_5_vl if arch == "qwen2_5_vl" else build_tiny_llava
-    path = builder(out_dir, texts, seed=seed)
+    if arch == "qwen2_5_vl":
+        path = build_tiny_qwen2_5_vl(out_dir, texts, seed=seed, max_pixels=max_pixels or TINY_QWEN_MAX_PIXELS)
+    else:
+        path = build_tiny_llava(out_dir, texts, seed=seed)
     import shutil
 
     shutil.rmtree(out_dir / ".bpe", ignore_errors=True)

@@ -7,7 +7,10 @@
 Loss on the assistant answer only (``assistant_only_loss`` with the chat
 template's generation markers; a template without them is refused rather
 than silently training on the prompt and the image tokens). The vision tower
-is frozen (LoRA targets match the language model only). Eval loss on the val
+is frozen under ``mode: lora`` (LoRA targets match the language model only), trained
+fully under ``lora_vision``; ``full`` trains every weight (:mod:`drivemrp.vlm.training_modes`).
+The processor with the run's image pixel budget is saved beside the adapter (or
+the full model), so prediction sees images as training did. Eval loss on the val
 split, checkpoints every ``save_steps`` with resume, TensorBoard logs.
 """
 
@@ -25,8 +28,9 @@ from drivemrp.config import config_to_dict, load_config
 from drivemrp.dataset_format import split_index_path
 from drivemrp.errors import DriveMRPError
 from drivemrp.vlm.inputs import load_split_dataset
-from drivemrp.vlm.processors import load_model, load_processor
+from drivemrp.vlm.processors import load_model, load_processor, set_image_pixels, tokens_per_image
 from drivemrp.vlm.train_config import TrainConfig
+from drivemrp.vlm.training_modes import parameter_counts, peft_config_for
 
 log = logging.getLogger(__name__)
 
@@ -56,15 +60,11 @@ def last_checkpoint(output_dir: Path) -> str | None:
 def build_trainer(config: TrainConfig, *, use_cpu: bool | None = None, callbacks=None):
     """The ``SFTTrainer`` for ``config`` (model, processor, data, LoRA), not yet trained."""
     import torch
-    from peft import LoraConfig
     from trl import SFTConfig, SFTTrainer
 
     processor = load_processor(config.model)
-    if config.image_max_pixels:
-        image_processor = processor.image_processor
-        if hasattr(image_processor, "max_pixels"):
-            image_processor.max_pixels = config.image_max_pixels
-            image_processor.size = {**(image_processor.size or {}), "longest_edge": config.image_max_pixels}
+    set_image_pixels(processor, min_pixels=config.image_min_pixels, max_pixels=config.image_max_pixels,
+                     where=f"{config.model}: image_min_pixels / image_max_pixels")
     if not _has_generation_markers(processor):
         raise DriveMRPError(f"{config.model}: the chat template has no {{% generation %}} markers, so the loss "
                             f"cannot be limited to the answer; add them (see TRL's *_training.jinja templates)")
@@ -95,12 +95,26 @@ def build_trainer(config: TrainConfig, *, use_cpu: bool | None = None, callbacks
         logging_steps=config.logging_steps, report_to=[] if config.report_to == "none" else [config.report_to],
         assistant_only_loss=True, max_length=None, dataloader_num_workers=config.dataloader_workers,
         remove_unused_columns=False, disable_tqdm=False)
-    lora = LoraConfig(r=config.lora.r, lora_alpha=config.lora.alpha, lora_dropout=config.lora.dropout,
-                      target_modules=config.lora.target_modules, task_type="CAUSAL_LM")
+    try:
+        lora = peft_config_for(config.mode, config.lora, model)
+    except ValueError as exc:
+        raise DriveMRPError(f"mode: {exc}") from None
     trainer = SFTTrainer(model=model, args=args, train_dataset=train, eval_dataset=evaluation,
                          processing_class=processor, peft_config=lora, callbacks=callbacks)
     trainer.drivemrp_notes = notes
+    trainer.drivemrp_tokens_per_image = _tokens_per_image(processor, train)
     return trainer
+
+
+def _tokens_per_image(processor, train) -> dict[str, int]:
+    """Tokens each image of the first training sample becomes (by its file name: bev.png, front_view.png)."""
+    from pathlib import PurePath
+
+    out = {}
+    for image in train[0]["images"]:
+        name = PurePath(getattr(image, "filename", "") or f"image{len(out)}").name
+        out[name] = tokens_per_image(processor, *image.size)
+    return out
 
 
 def train(config: TrainConfig, *, use_cpu: bool | None = None, callbacks=None) -> dict:
@@ -115,15 +129,34 @@ def train(config: TrainConfig, *, use_cpu: bool | None = None, callbacks=None) -
         raise
     resume = last_checkpoint(output_dir) if config.resume else None
     result = trainer.train(resume_from_checkpoint=resume)
-    trainer.save_model(str(output_dir / "adapter"))
-    summary = {"model": config.model, "adapter": str(output_dir / "adapter"), "resumed_from": resume,
-               "train_loss": result.training_loss, "global_step": trainer.state.global_step,
+    # What predict takes: the base model and the adapter, or (mode full) the trained model alone.
+    saved = output_dir / ("model" if config.mode == "full" else "adapter")
+    trainer.save_model(str(saved))
+    summary = {"model": config.model, "mode": config.mode,
+               "adapter": None if config.mode == "full" else str(saved),
+               "predict_model": str(saved) if config.mode == "full" else config.model,
+               "resumed_from": resume, "train_loss": result.training_loss, "global_step": trainer.state.global_step,
+               "parameters": parameter_counts(trainer.model), "tokens_per_image": trainer.drivemrp_tokens_per_image,
                "log_history": trainer.state.log_history, "fallbacks": trainer.drivemrp_notes,
                "config": config_to_dict(config)}
     if trainer.is_world_process_zero():
-        trainer.processing_class.save_pretrained(str(output_dir / "adapter"))
+        trainer.processing_class.save_pretrained(str(saved))
         (output_dir / "train_summary.json").write_text(json.dumps(summary, indent=2, default=str), encoding="utf-8")
     return summary
+
+
+def outcome_line(summary: dict) -> str:
+    """One line on what a run left and how to predict with it."""
+    if summary["adapter"] is None:
+        where = f"trained model: {summary['predict_model']} (predict --model {summary['predict_model']})"
+    else:
+        where = (f"adapter: {summary['adapter']} (predict --model {summary['predict_model']} --adapter "
+                 f"{summary['adapter']})")
+    tokens = ", ".join(f"{name} {count}" for name, count in summary.get("tokens_per_image", {}).items())
+    return (f"{where}; train loss {summary['train_loss']:.4f} after {summary['global_step']} steps; mode "
+            f"{summary['mode']}, {summary['parameters']['trainable']:,} trainable parameters"
+            + (f"; tokens per image: {tokens}" if tokens else "")
+            + (f"; fallbacks: {'; '.join(summary['fallbacks'])}" if summary["fallbacks"] else ""))
 
 
 def load_train_config(path: str | None, overrides: list[str]) -> TrainConfig:
@@ -148,8 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     except DriveMRPError as exc:
         print(f"drivemrp: error: {exc}", file=sys.stderr)
         return 2
-    print(f"adapter: {summary['adapter']}; final train loss {summary['train_loss']:.4f} after "
-          f"{summary['global_step']} steps")
+    print(outcome_line(summary))
     return 0
 
 

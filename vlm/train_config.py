@@ -7,6 +7,7 @@ from typing import Literal
 
 from drivemrp.config import section, setting
 from drivemrp.vlm.inputs import InputConfig
+from drivemrp.vlm.training_modes import TrainingMode
 
 # LoRA on the language model's linear layers only: the vision tower also has gate/up/down projections.
 LANGUAGE_MODEL_LINEARS = r".*language_model.*\.(q_proj|k_proj|v_proj|o_proj|gate_proj|up_proj|down_proj)"
@@ -44,6 +45,9 @@ class TrainConfig:
     eval_split: str = setting("val", doc="'' = no evaluation")
     max_train_samples: int = setting(0, min=0, max=100_000_000, doc="0 = all")
     max_eval_samples: int = setting(0, min=0, max=100_000_000, doc="0 = all")
+    mode: TrainingMode = setting("lora", doc="lora: adapters on the language model (vision frozen); lora_vision: "
+                                             "the adapters plus the vision tower and projector trained fully; "
+                                             "full: every weight (tiny random models)")
     inputs: InputConfig = section(InputConfig)
     lora: LoraSettings = section(LoraSettings)
     optim: OptimSettings = section(OptimSettings)
@@ -51,7 +55,10 @@ class TrainConfig:
     attention: Literal["sdpa", "flash_attention_2", "eager"] = setting("sdpa", doc="flash_attention_2 falls "
                                                                                "back to sdpa where not installed")
     gradient_checkpointing: bool = setting(False)
-    image_max_pixels: int = setting(0, min=0, max=100_000_000, doc="cap per image for the processor (0 = its own)")
+    image_min_pixels: int = setting(0, min=0, max=100_000_000, doc="floor per image for pixel-budget processors "
+                                                                    "(Qwen-VL: 28 x 28 px per token; 0 = its own)")
+    image_max_pixels: int = setting(0, min=0, max=100_000_000, doc="cap per image for the processor (0 = its own); "
+                                                                    "saved with the adapter, so predict uses it too")
     eval_steps: int = setting(200, min=1, max=10_000_000)
     save_steps: int = setting(200, min=1, max=10_000_000)
     save_total_limit: int = setting(3, min=1, max=1000)

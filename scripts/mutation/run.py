@@ -105,6 +105,7 @@ class ForkServer:
     def stop(self):
         self.process.kill()
         self.process.wait()
+        self.socket.unlink(missing_ok=True)   # a killed server leaves its socket file behind
 
 
 def _cosmic(*args: str) -> None:

@@ -35,7 +35,8 @@ def test_built_wheel_imports_every_subpackage(tmp_path):
     # Build from a copy: setuptools reuses an in-tree build/ folder, whose stale files would hide a missing package.
     source = tmp_path / "source"
     shutil.copytree(REPO_ROOT, source, ignore=shutil.ignore_patterns(".git", ".venv", "build", "runs", "*.egg-info",
-                                                                     "__pycache__", ".pytest_cache", ".hypothesis"))
+                                                                     "__pycache__", ".pytest_cache", ".hypothesis", ".mutation",
+                                                                     "test-artifacts"))
     wheels = tmp_path / "wheels"
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "--quiet",
                     "-w", str(wheels), str(source)], check=True, capture_output=True, cwd=tmp_path)

@@ -169,3 +169,69 @@ def test_input_switches(dataset_dir):
     assert all(p.endswith("_plain.png") for p in numbers["images"]) and len(numbers["messages"]) == 1
     prompt = numbers["messages"][0]["content"][-1]["text"]
     assert "(0.5, " in prompt and "(3.0, " in prompt and "drawn" not in prompt
+
+
+def _vision_state(model):
+    """The vision tower's and projector's weights by name (a copy), from a plain or PEFT-wrapped model."""
+    from drivemrp.vlm.training_modes import vision_module_names
+
+    base = model.get_base_model() if hasattr(model, "get_base_model") else model
+    names = vision_module_names(base)
+    assert names, type(base).__name__
+    return {f"{prefix}.{key}": value.detach().clone() for prefix in names
+            for key, value in base.get_submodule(prefix).state_dict().items()}
+
+
+@pytest.mark.parametrize("arch, mode", [("qwen2_5_vl", "lora"), ("qwen2_5_vl", "lora_vision"),
+                                        ("llava", "lora_vision"), ("qwen2_5_vl", "full")])
+def test_the_vision_tower_learns_only_in_the_modes_that_train_it(arch, mode, tiny_models, dataset_dir, tmp_path):
+    """The weights predict will use, read back from what training saved: under plain LoRA the vision tower and
+    projector are the base model's, bit for bit; under lora_vision and full they moved."""
+    import torch
+    from transformers import AutoModelForImageTextToText
+
+    from drivemrp.vlm.predict import attach_adapter
+    from drivemrp.vlm.processors import load_model
+    from drivemrp.vlm.train import train
+    from drivemrp.vlm.training_modes import vision_module_names
+
+    base, _ = load_model(str(tiny_models[arch]))
+    before = _vision_state(base)
+    summary = train(tiny_train_config(tiny_models[arch], dataset_dir, tmp_path / "run", f"mode={mode}",
+                                      "optim.max_steps=4", "eval_split=", "optim.learning_rate=0.001"), use_cpu=True)
+    if mode == "full":
+        assert summary["adapter"] is None and (tmp_path / "run" / "model" / "config.json").is_file()
+        trained = AutoModelForImageTextToText.from_pretrained(summary["predict_model"])
+    else:
+        fresh, _ = load_model(str(tiny_models[arch]))
+        trained = attach_adapter(fresh, summary["adapter"]).merge_and_unload()
+    after = _vision_state(trained)
+    assert set(after) == set(before)
+    changed = [name for name in before if not torch.equal(before[name], after[name])]
+    if mode == "lora":
+        assert changed == []
+        assert summary["parameters"]["trainable"] < 0.2 * summary["parameters"]["total"]
+    else:
+        # Every weight matrix of the tower and projector moved (norms' and biases' may stay at zero grads).
+        matrices = [name for name, value in before.items() if value.ndim >= 2]
+        assert matrices and all(name in changed for name in matrices), sorted(set(matrices) - set(changed))
+    assert vision_module_names(trained)
+
+
+def test_the_adapters_processor_keeps_the_training_resolution(tiny_models, dataset_dir, tmp_path):
+    """image_max_pixels is saved with the adapter and predict resizes as training did: a BEV of 256 x 448 px
+    becomes 144 tokens with the tiny default and fewer under a 35,840 px cap; CLIP's fixed size refuses a cap."""
+    from drivemrp.vlm.processors import load_processor, tokens_per_image
+    from drivemrp.vlm.train import train
+
+    model = tiny_models["qwen2_5_vl"]
+    assert tokens_per_image(load_processor(str(model)), 256, 448) == 144
+    summary = train(tiny_train_config(model, dataset_dir, tmp_path / "run", "image_max_pixels=35840",
+                                      "optim.max_steps=1", "eval_split="), use_cpu=True)
+    assert summary["tokens_per_image"]["bev.png"] == tokens_per_image(load_processor(summary["adapter"]), 256, 448)
+    assert summary["tokens_per_image"]["bev.png"] < 144
+    from drivemrp.errors import DriveMRPError as Error
+
+    with pytest.raises(Error, match="fixed size"):
+        train(tiny_train_config(tiny_models["llava"], dataset_dir, tmp_path / "llava", "image_max_pixels=35840",
+                                "optim.max_steps=1", "eval_split="), use_cpu=True)

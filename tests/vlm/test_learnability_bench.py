@@ -1,0 +1,54 @@
+"""``bench learnability`` end to end on the session's tiny dataset: a few seconds of training, every figure of
+its JSON recomputed from the files it left (scikit-learn for the label metrics), the plot a real PNG."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from sklearn.metrics import accuracy_score, f1_score
+
+from drivemrp.eval.dataset_split import read_split
+from drivemrp.eval.label_parser import parse_risk_label
+from drivemrp.risk_labels import LABELS_IN_ORDER
+from tests.image_checks import assert_drawn_png
+
+
+def _macro_f1(truth, predicted):
+    # The DriveMRP metric's macro average: over the five labels, an unparseable answer wrong.
+    return f1_score(truth, [p if p is not None else "unparsed" for p in predicted], labels=list(LABELS_IN_ORDER),
+                    average="macro", zero_division=0)
+
+
+@pytest.mark.slow
+def test_learnability_bench_figures_match_its_files(dataset_dir, tmp_path, capsys):
+    from drivemrp.cli import main
+
+    out = tmp_path / "bench"
+    code = main(["bench", "learnability", "--data", str(dataset_dir), "--out", str(out), "--minutes", "0.1",
+                 "--curve-points", "2", "--max-test-samples", "6", "--no-bertscore", "--json",
+                 "--set", "optim.batch_size=2", "--set", "mode=full", "--set", "optim.learning_rate=0.001"])
+    assert code == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    for key in ("accuracy", "macro_f1", "majority_accuracy", "train_minutes", "tokens_per_image"):
+        assert key in result
+    assert result == json.loads((out / "learnability.json").read_text())
+    assert 0.1 <= result["train_minutes"] < 0.5 and result["global_step"] >= 1
+    assert result["tokens_per_image"] == {"bev.png": 144, "front_view.png": 144}
+    records = [json.loads(line) for line in (out / "preds" / "tiny_qwen2_5_vl.jsonl").read_text().splitlines()]
+    truth_by_id = {s.sample_id: s.label for s in read_split(dataset_dir, "test")}
+    assert len(records) == result["test_samples"] == 6
+    truth = [truth_by_id[r["id"]] for r in records]
+    predicted = [parse_risk_label(r["text"]) for r in records]
+    assert result["accuracy"] == pytest.approx(accuracy_score(truth, [p or "unparsed" for p in predicted]))
+    assert result["macro_f1"] == pytest.approx(_macro_f1(truth, predicted))
+    assert result["parseable_share"] == pytest.approx(np.mean([p is not None for p in predicted]))
+    train_labels = [s.label for s in read_split(dataset_dir, "train")]
+    best = max(train_labels.count(label) for label in train_labels)
+    majority = next(label for label in train_labels if train_labels.count(label) == best)   # ties: first seen
+    assert result["majority_accuracy"] == pytest.approx(accuracy_score(truth, [majority] * len(truth)))
+    assert [p["step"] for p in result["learning_curve"]] == sorted(p["step"] for p in result["learning_curve"])
+    assert 1 <= len(result["learning_curve"]) <= 2
+    assert_drawn_png(out / "learning_curve.png")
+    assert (out / "report" / "report.md").is_file()

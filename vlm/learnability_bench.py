@@ -1,0 +1,275 @@
+"""``drivemrp bench learnability``: can the tiny VLM learn the risk from our pictures within a CPU budget?
+
+1. The dataset: ``--data`` as given, or one made by ``synth`` (defaults, ``--num-samples``) in the output
+   folder and reused by later runs with the same size and seed.
+2. A tiny random Qwen2.5-VL (or LLaVA) built offline, its vocabulary from the dataset's texts.
+3. Training with the train config (``configs/train/tiny_cpu.yaml`` unless ``--config``) for ``--minutes``
+   of training time: the run stops at the first step past the budget; the learning rate is constant after
+   warm-up (a cosine needs a known length). At ``--curve-points`` moments the accuracy on a fixed slice of
+   the test split is measured by generation (the clock is paused meanwhile): the learning curve.
+4. Prediction on the test split (``--max-test-samples``) and the DriveMRP metric (``drivemrp eval``: ROUGE,
+   BERTScore, accuracy / macro recall / F1) next to the majority and random baselines scored in the same run.
+
+Output folder: ``dataset/`` (if made here), ``model/``, ``train/``, ``preds/``, ``report/`` (eval's report),
+``learning_curve.png``, ``learnability.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from pathlib import Path
+
+from drivemrp.atomic_io import atomic_write_text
+from drivemrp.errors import DriveMRPError
+from drivemrp.machine import describe_machine, print_bench_report
+
+CURVE_SLICE = 48
+
+
+def _dataset(out_dir: Path, data: Path | None, num_samples: int, seed: int, workers: int | None) -> Path:
+    if data is not None:
+        if not (data / "metadata.json").is_file():
+            raise DriveMRPError(f"{data}: no metadata.json; expected a dataset folder made by 'drivemrp synth'")
+        return data
+    folder = out_dir / "dataset"
+    meta = folder / "metadata.json"
+    if meta.is_file():
+        made = json.loads(meta.read_text(encoding="utf-8"))
+        if made.get("seed") == seed and made.get("config", {}).get("dataset", {}).get("num_samples") == num_samples:
+            return folder   # made by an earlier run with the same size and seed
+        shutil.rmtree(folder)
+    from drivemrp.config import load_config
+    from drivemrp.render.scene_sources import ProceduralSource
+    from drivemrp.render.synth_config import SynthConfig
+    from drivemrp.render.synth_job import run_synth
+
+    overrides = [f"dataset.num_samples={num_samples}", f"seed={seed}"]
+    if workers:
+        overrides.append(f"workers={workers}")
+    config = load_config(SynthConfig, None, overrides)
+    run_synth(config, folder, ProceduralSource(config.procedural, config.seed), progress=True)
+    return folder
+
+
+def _curve_rows(data_dir: Path, inputs) -> list[dict]:
+    from drivemrp.vlm.inputs import read_split_rows
+
+    return read_split_rows(data_dir, "test", inputs, with_answer=False, max_samples=CURVE_SLICE)
+
+
+def slice_accuracy(model, processor, rows: list[dict], *, max_new_tokens: int, batch_size: int = 8) -> dict:
+    """Accuracy and parseable share of generated answers on prompt rows (``label`` holds the truth)."""
+    from drivemrp.eval.label_parser import parse_risk_label
+    from drivemrp.vlm.predict import generate_texts
+
+    tokenizer = processor.tokenizer
+    side, tokenizer.padding_side = tokenizer.padding_side, "left"
+    was_training = model.training
+    model.eval()
+    try:
+        parsed = []
+        for first in range(0, len(rows), batch_size):
+            chunk = rows[first:first + batch_size]
+            parsed += [parse_risk_label(t) for t in generate_texts(model, processor, chunk,
+                                                                   max_new_tokens=max_new_tokens)]
+    finally:
+        tokenizer.padding_side = side
+        model.train(was_training)
+    correct = sum(p == row["label"] for p, row in zip(parsed, rows))
+    return {"accuracy": correct / len(rows), "parseable": sum(p is not None for p in parsed) / len(rows)}
+
+
+def _budget_callback(minutes: float, curve_at_min: list[float], measure):
+    from transformers import TrainerCallback
+
+    class TrainingBudget(TrainerCallback):
+        """Stops training after ``minutes`` of training time; ``measure(model, minutes, step)`` at each curve
+        point, its own time not counted."""
+
+        def __init__(self):
+            self.start = None
+            self.paused_s = 0.0
+            self.pending = list(curve_at_min)
+            self.curve: list[dict] = []
+
+        def training_minutes(self) -> float:
+            return (time.perf_counter() - self.start - self.paused_s) / 60
+
+        def on_train_begin(self, args, state, control, **kwargs):
+            self.start = time.perf_counter()
+
+        def on_step_end(self, args, state, control, model=None, **kwargs):
+            elapsed = self.training_minutes()
+            if elapsed >= minutes:
+                control.should_training_stop = True
+            if self.pending and (elapsed >= self.pending[0] or control.should_training_stop):
+                while self.pending and self.pending[0] <= elapsed:
+                    self.pending.pop(0)
+                if control.should_training_stop:
+                    self.pending.clear()
+                paused = time.perf_counter()
+                self.curve.append({"train_minutes": round(elapsed, 3), "step": state.global_step,
+                                   **measure(model)})
+                self.paused_s += time.perf_counter() - paused
+            return control
+
+    return TrainingBudget()
+
+
+def _caption_tokens(processor, data_dir: Path) -> int:
+    from drivemrp.eval.dataset_split import read_split
+
+    lengths = [len(processor.tokenizer(s.caption)["input_ids"]) for s in read_split(data_dir, "train")[:400]]
+    return max(lengths) if lengths else 256
+
+
+def _plot(curve: list[dict], majority: float, path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
+    ax.plot([0] + [p["train_minutes"] for p in curve], [0] + [p["accuracy"] for p in curve], "o-",
+            label=f"tiny VLM, test slice of {CURVE_SLICE}")
+    ax.plot([0] + [p["train_minutes"] for p in curve], [0] + [p["parseable"] for p in curve], "s--", alpha=0.6,
+            label="answers parseable")
+    ax.axhline(majority, color="grey", linestyle=":", label=f"majority baseline {majority:.2f}")
+    ax.set_xlabel("training minutes (CPU)")
+    ax.set_ylabel("accuracy / share")
+    ax.set_ylim(0, 1)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_samples: int, arch: str,
+                     config_path: Path | None, overrides: list[str], curve_points: int, max_test_samples: int,
+                     seed: int, workers: int | None, use_bertscore: bool = True) -> dict:
+    from drivemrp.config import load_config
+    from drivemrp.eval.baselines import baseline_predictions, write_predictions
+    from drivemrp.eval.report import evaluate
+    from drivemrp.vlm.predict import predict_split
+    from drivemrp.vlm.tiny_models import build_tiny_model
+    from drivemrp.vlm.train import train
+    from drivemrp.vlm.train_config import TrainConfig
+
+    if minutes <= 0:
+        raise DriveMRPError(f"--minutes {minutes}: expected a positive training budget")
+    if curve_points < 1:
+        raise DriveMRPError(f"--curve-points {curve_points}: expected an integer >= 1")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    data_dir = _dataset(out_dir, data, num_samples, seed, workers)
+    model_dir = out_dir / f"model-{arch}"
+    if not (model_dir / "config.json").is_file():
+        build_tiny_model(arch, model_dir, data_dir=data_dir, seed=seed)
+    train_dir = out_dir / "train"
+    shutil.rmtree(train_dir, ignore_errors=True)   # a budget is measured from scratch, never resumed
+    config = load_config(TrainConfig, config_path, [
+        f"model={model_dir}", f"data={data_dir}", f"output_dir={train_dir}", "optim.max_steps=10000000",
+        "optim.scheduler=constant_with_warmup", "eval_split=", "report_to=none", "save_steps=10000000",
+        "resume=false", f"seed={seed}", *overrides])
+    from drivemrp.vlm.processors import load_processor, set_image_pixels
+
+    processor = load_processor(str(model_dir))
+    set_image_pixels(processor, min_pixels=config.image_min_pixels, max_pixels=config.image_max_pixels)
+    max_new_tokens = _caption_tokens(processor, data_dir) + 16
+    curve_rows = _curve_rows(data_dir, config.inputs)
+    if not curve_rows:
+        raise DriveMRPError(f"{data_dir}: the test split is empty")
+    marks = [minutes * (k + 1) / curve_points for k in range(curve_points)]
+    holder = {}
+
+    def measure(model):
+        return slice_accuracy(model, holder["processor"], curve_rows, max_new_tokens=max_new_tokens)
+
+    budget = _budget_callback(minutes, marks, measure)
+
+    from transformers import TrainerCallback
+
+    class GrabProcessor(TrainerCallback):   # the trainer's processor (with the run's pixel budget) for the curve
+        def on_train_begin(self, args, state, control, processing_class=None, **kwargs):
+            holder["processor"] = processing_class
+
+    summary = train(config, callbacks=[GrabProcessor(), budget])
+    preds_dir = out_dir / "preds"
+    shutil.rmtree(preds_dir, ignore_errors=True)
+    preds_dir.mkdir()
+    model_preds = preds_dir / f"tiny_{arch}.jsonl"
+    predicted = predict_split(summary["predict_model"], str(data_dir), "test", model_preds,
+                              adapter=summary["adapter"], inputs=config.inputs, batch_size=8,
+                              max_new_tokens=max_new_tokens, max_samples=max_test_samples, progress=True)
+    # The baselines on the same test samples as the model.
+    kept = {json.loads(line)["id"] for line in model_preds.read_text(encoding="utf-8").splitlines()}
+    scored_split = _subset_split(data_dir, "test", kept, out_dir / "scored")
+    for kind in ("majority", "random"):
+        records = baseline_predictions(kind, scored_split, "test", seed=seed)
+        write_predictions(records, preds_dir / f"{kind}.jsonl")
+    report = evaluate([model_preds, preds_dir / "majority.jsonl", preds_dir / "random.jsonl"], scored_split, "test",
+                      out_dir / "report", use_bertscore=use_bertscore)
+    methods = list(report["methods"].values())
+    model_scores, majority, random_scores = methods
+    parsed = sum(1 for s in model_scores["per_sample"] if s["predicted"] is not None)
+    result = {
+        "benchmark": "learnability", "machine": describe_machine(), "arch": arch, "mode": config.mode,
+        "data": str(data_dir), "test_samples": report["num_samples"],
+        "train_minutes": round(budget.training_minutes() if budget.start else 0.0, 2),
+        "budget_minutes": minutes, "global_step": summary["global_step"],
+        "train_samples_seen": summary["global_step"] * config.optim.batch_size * config.optim.gradient_accumulation,
+        "tokens_per_image": summary["tokens_per_image"], "parameters": summary["parameters"],
+        # eval's figures are percentages; the bench's are fractions (0.60 = 60 %).
+        "accuracy": model_scores["accuracy"] / 100, "macro_recall": model_scores["macro_recall"] / 100,
+        "macro_f1": model_scores["macro_f1"] / 100, "rougeL": model_scores["rougeL"],
+        "bertscore": model_scores["bertscore"], "parseable_share": parsed / max(1, report["num_samples"]),
+        "majority_accuracy": majority["accuracy"] / 100, "majority_macro_f1": majority["macro_f1"] / 100,
+        "random_accuracy": random_scores["accuracy"] / 100, "random_macro_f1": random_scores["macro_f1"] / 100,
+        "accuracy_over_majority": (model_scores["accuracy"] / majority["accuracy"]) if majority["accuracy"] else None,
+        "learning_curve": budget.curve, "predict_samples_per_s": predicted["samples_per_s"],
+        "report": str(out_dir / "report" / "report.md"), "plot": str(out_dir / "learning_curve.png")}
+    _plot(budget.curve, majority["accuracy"], out_dir / "learning_curve.png",
+          f"bench learnability: tiny {arch}, mode {config.mode}, {minutes:g} min budget")
+    atomic_write_text(out_dir / "learnability.json", json.dumps(result, indent=1))
+    return result
+
+
+def _subset_split(data_dir: Path, split: str, ids: set[str], folder: Path) -> Path:
+    """A view of ``data_dir`` whose ``split`` holds only ``ids`` (symlinked sample folders), for scoring the
+    baselines and the model on the same samples when the model predicted a part of the split."""
+    from drivemrp.dataset_format import iter_jsonl_records, split_index_path
+
+    shutil.rmtree(folder, ignore_errors=True)
+    folder.mkdir(parents=True)
+    lines = []
+    for _, record in iter_jsonl_records(split_index_path(data_dir, split)):
+        if record["id"] in ids:
+            lines.append(json.dumps(record))
+    (folder / f"{split}.jsonl").write_text("".join(line + "\n" for line in lines), encoding="utf-8")
+    (folder / split).symlink_to((data_dir / split).resolve(), target_is_directory=True)
+    for name in ("metadata.json", "train.jsonl", "train"):
+        source = data_dir / name
+        if source.exists():
+            (folder / name).symlink_to(source.resolve(), target_is_directory=source.is_dir())
+    return folder
+
+
+def run_learnability_bench(*, as_json: bool, **kwargs) -> int:
+    result = run_learnability(**kwargs)
+    curve = ", ".join(f"{p['train_minutes']:.1f} min {p['accuracy']:.2f}" for p in result["learning_curve"])
+    tokens = ", ".join(f"{k} {v}" for k, v in result["tokens_per_image"].items())
+    lines = [
+        f"tiny {result['arch']} ({result['mode']}, {result['parameters']['trainable']:,} trainable parameters), "
+        f"{result['train_minutes']} training minutes, {result['global_step']} steps, tokens per image: {tokens}",
+        f"test ({result['test_samples']} samples): accuracy {result['accuracy']:.3f}, macro recall "
+        f"{result['macro_recall']:.3f}, macro F1 {result['macro_f1']:.3f}, ROUGE-L {result['rougeL']:.1f}, BERTScore "
+        + (f"{result['bertscore']:.1f}" if result["bertscore"] is not None else "off")
+        + f", parseable {100 * result['parseable_share']:.0f}%",
+        f"baselines: majority accuracy {result['majority_accuracy']:.3f} (macro F1 {result['majority_macro_f1']:.3f}), "
+        f"random {result['random_accuracy']:.3f} (macro F1 {result['random_macro_f1']:.3f}); model / majority = "
+        + (f"{result['accuracy_over_majority']:.2f}x" if result["accuracy_over_majority"] is not None else "n/a"),
+        f"learning curve (test slice of {CURVE_SLICE}): {curve}; plot {result['plot']}; report {result['report']}"]
+    return print_bench_report(result, lines, as_json=as_json)
