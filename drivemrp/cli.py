@@ -394,12 +394,13 @@ def build_parser() -> argparse.ArgumentParser:
     bench_sim.add_argument("--json", action="store_true", help="print one JSON object on the last line")
     bench_sim.set_defaults(handler=_cmd_bench_sim)
 
-    from drivemrp import cli_review, cli_score, cli_synth, cli_vlm
+    from drivemrp import cli_experiment, cli_review, cli_score, cli_synth, cli_vlm
 
     cli_synth.add_commands(commands, bench_commands)
     cli_score.add_commands(commands, bench_commands)
     cli_review.add_commands(commands, bench_commands)
     cli_vlm.add_commands(commands, bench_commands)
+    cli_experiment.add_commands(commands, bench_commands)
     cli_export.add_export_bench(bench_commands)
     return parser
 

@@ -37,7 +37,8 @@ def _cmd_predict(args) -> int:
     from drivemrp.errors import DriveMRPError
     from drivemrp.vlm.inputs import InputConfig
 
-    inputs = InputConfig(bev=not args.no_bev, front_view=not args.no_front_view, trajectory=args.trajectory)
+    inputs = InputConfig(bev=not args.no_bev, front_view=not args.no_front_view, trajectory=args.trajectory,
+                         front_view_projection=not args.no_front_view_projection)
     if args.endpoint:
         if args.adapter:
             raise DriveMRPError("--adapter with --endpoint: a served model carries its own weights; serve the "
@@ -161,6 +162,8 @@ def add_commands(commands, bench_commands) -> None:
     predict.add_argument("--no-bev", action="store_true", help="as trained: without the BEV image")
     predict.add_argument("--no-front-view", action="store_true", help="as trained: without the front view")
     predict.add_argument("--trajectory", choices=["drawing", "waypoints"], default="drawing")
+    predict.add_argument("--no-front-view-projection", action="store_true",
+                         help="as trained: the front view without the projected trajectory (the BEV still drawn)")
     predict.add_argument("--no-progress", action="store_true")
     predict.set_defaults(handler=_cmd_predict)
 

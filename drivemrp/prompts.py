@@ -26,18 +26,19 @@ TASK = ("Describe the scene, analyse the planned trajectory, and judge its risk 
 
 
 def risk_prompt(*, bev: bool = True, front_view: bool = True, waypoints_text: str | None = None,
-                horizon_s: float = DEFAULT_HORIZON_S) -> str:
+                horizon_s: float = DEFAULT_HORIZON_S, front_view_projection: bool = True) -> str:
     """The prompt for the given images; ``waypoints_text`` replaces the drawn trajectory by numbers; the
-    horizon follows the dataset's time grid."""
+    horizon follows the dataset's time grid; ``front_view_projection=False``: the front view is shown without
+    the trajectory (the ablation's "BEV + front view, no projection")."""
     if bev and front_view:
         images = f"The first image is {_BEV}; the second is {_FRONT}. "
-        where = "both"
+        where = "both" if front_view_projection else "the first"
     elif bev:
         images = f"The image is {_BEV}. "
         where = "it"
     elif front_view:
         images = f"The image is {_FRONT}. "
-        where = "it"
+        where = "it" if front_view_projection else ""
     else:
         images, where = "", ""
     if waypoints_text is not None:

@@ -31,11 +31,16 @@ class InputConfig:
     trajectory: Literal["drawing", "waypoints"] = setting(
         "drawing", doc="the trajectory drawn in the images, or as numbers in the prompt (trajectory-free images)")
     waypoint_every: int = setting(5, min=1, max=30, doc="waypoints mode: every n-th of the 30 poses (5 = 0.5 s)")
+    front_view_projection: bool = setting(True, doc="drawing mode: the trajectory projected into the front view "
+                                                    "(false: the trajectory-free front view, the BEV still drawn)")
 
     def __post_init__(self):
         if not (self.bev or self.front_view or self.trajectory == "waypoints"):
             raise ValueError("bev and front_view are both off and the trajectory is drawn: the model would see "
                              "no trajectory at all")
+        if self.trajectory == "drawing" and not self.bev and not self.front_view_projection:
+            raise ValueError("front_view_projection is off and there is no BEV: the model would see no trajectory "
+                             "at all")
 
 
 def dataset_horizon_s(data_dir: Path) -> float:
@@ -66,6 +71,9 @@ def _pick_images(data_dir: Path, images: list[str], inputs: InputConfig, where: 
     bev = [p for p in images if p.endswith("/" + BEV_IMAGE)]
     front = [p for p in images if p.endswith("/" + FRONT_VIEW_IMAGE)]
     chosen = (bev if inputs.bev else []) + (front if inputs.front_view else [])
+    if inputs.trajectory == "drawing" and not inputs.front_view_projection:
+        chosen = [p.removesuffix(FRONT_VIEW_IMAGE) + plain_image_name(FRONT_VIEW_IMAGE)
+                  if p.endswith("/" + FRONT_VIEW_IMAGE) else p for p in chosen]
     if inputs.trajectory == "waypoints":
         chosen = [p.removesuffix(name) + plain_image_name(name) for p in chosen
                   for name in (BEV_IMAGE, FRONT_VIEW_IMAGE) if p.endswith("/" + name)]
@@ -74,8 +82,9 @@ def _pick_images(data_dir: Path, images: list[str], inputs: InputConfig, where: 
         # Absolute paths and ../ are refused: a split file may only point at images of its own dataset.
         full = dataset_file(data_dir, path, what="image", where=where)
         if not full.is_file():
+            plain = inputs.trajectory == "waypoints" or not inputs.front_view_projection
             hint = (" (trajectory-free images: make the dataset with 'drivemrp synth --set "
-                    "dataset.write_plain_images=true')" if inputs.trajectory == "waypoints" else "")
+                    "dataset.write_plain_images=true')" if plain else "")
             raise DriveMRPError(f"{where}: image {path} not found under {data_dir}{hint}")
         resolved.append(str(full))
     return resolved, bool(front and inputs.front_view)
@@ -107,7 +116,8 @@ def read_split_rows(data_dir: str | Path, split: str, inputs: InputConfig, *, wi
         folder = sample_folder(data_dir, split, sample_id, where=where)
         chosen, has_front = _pick_images(data_dir, images, inputs, where)
         waypoints = (_waypoints_text(folder, inputs.waypoint_every) if inputs.trajectory == "waypoints" else None)
-        prompt = risk_prompt(bev=inputs.bev, front_view=has_front, waypoints_text=waypoints, horizon_s=horizon_s)
+        prompt = risk_prompt(bev=inputs.bev, front_view=has_front, waypoints_text=waypoints, horizon_s=horizon_s,
+                             front_view_projection=inputs.front_view_projection)
         user = [{"type": "image"} for _ in chosen] + [{"type": "text", "text": prompt}]
         conversation = [{"role": "user", "content": user}]
         if with_answer:

@@ -4,8 +4,9 @@
    folder and reused by later runs with the same size and seed.
 2. A tiny random Qwen2.5-VL (or LLaVA) built offline, its vocabulary from the dataset's texts.
 3. Training with the train config (``configs/train/tiny_cpu.yaml`` unless ``--config``) for ``--minutes``
-   of training time: the run stops at the first step past the budget; the learning rate is constant after
-   warm-up (a cosine needs a known length). At ``--curve-points`` moments the accuracy on a fixed slice of
+   of training time: the run stops at the first step past the budget; the learning rate is constant, no
+   warm-up (a cosine or a warm-up ratio needs a known length, and the step count of a time budget is not known
+   in advance). At ``--curve-points`` moments the accuracy on a fixed slice of
    the test split is measured by generation (the clock is paused meanwhile): the learning curve.
 4. Prediction on the test split (``--max-test-samples``) and the DriveMRP metric (``drivemrp eval``: ROUGE,
    BERTScore, accuracy / macro recall / F1) next to the majority and random baselines scored in the same run.
@@ -93,6 +94,7 @@ def _budget_callback(minutes: float, curve_at_min: list[float], measure):
             self.paused_s = 0.0
             self.pending = list(curve_at_min)
             self.curve: list[dict] = []
+            self.stopped_at_min = None
 
         def training_minutes(self) -> float:
             return (time.perf_counter() - self.start - self.paused_s) / 60
@@ -100,10 +102,15 @@ def _budget_callback(minutes: float, curve_at_min: list[float], measure):
         def on_train_begin(self, args, state, control, **kwargs):
             self.start = time.perf_counter()
 
+        def on_train_end(self, args, state, control, **kwargs):
+            if self.stopped_at_min is None:   # ended by its step count before the budget
+                self.stopped_at_min = self.training_minutes()
+
         def on_step_end(self, args, state, control, model=None, **kwargs):
             elapsed = self.training_minutes()
             if elapsed >= minutes:
                 control.should_training_stop = True
+                self.stopped_at_min = elapsed
             if self.pending and (elapsed >= self.pending[0] or control.should_training_stop):
                 while self.pending and self.pending[0] <= elapsed:
                     self.pending.pop(0)
@@ -154,6 +161,7 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
     from drivemrp.config import load_config
     from drivemrp.eval.baselines import baseline_predictions, write_predictions
     from drivemrp.eval.report import evaluate
+    from drivemrp.eval.split_view import split_view
     from drivemrp.vlm.predict import predict_split
     from drivemrp.vlm.tiny_models import build_tiny_model
     from drivemrp.vlm.train import train
@@ -172,7 +180,7 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
     shutil.rmtree(train_dir, ignore_errors=True)   # a budget is measured from scratch, never resumed
     config = load_config(TrainConfig, config_path, [
         f"model={model_dir}", f"data={data_dir}", f"output_dir={train_dir}", "optim.max_steps=10000000",
-        "optim.scheduler=constant_with_warmup", "eval_split=", "report_to=none", "save_steps=10000000",
+        "optim.scheduler=constant", "optim.warmup_ratio=0.0", "eval_split=", "report_to=none", "save_steps=10000000",
         "resume=false", f"seed={seed}", *overrides])
     from drivemrp.vlm.processors import load_processor, set_image_pixels
 
@@ -206,7 +214,7 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
                               max_new_tokens=max_new_tokens, max_samples=max_test_samples, progress=True)
     # The baselines on the same test samples as the model.
     kept = {json.loads(line)["id"] for line in model_preds.read_text(encoding="utf-8").splitlines()}
-    scored_split = _subset_split(data_dir, "test", kept, out_dir / "scored")
+    scored_split = split_view(data_dir, "test", kept, out_dir / "scored")
     for kind in ("majority", "random"):
         records = baseline_predictions(kind, scored_split, "test", seed=seed)
         write_predictions(records, preds_dir / f"{kind}.jsonl")
@@ -218,7 +226,7 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
     result = {
         "benchmark": "learnability", "machine": describe_machine(), "arch": arch, "mode": config.mode,
         "data": str(data_dir), "test_samples": report["num_samples"],
-        "train_minutes": round(budget.training_minutes() if budget.start else 0.0, 2),
+        "train_minutes": round(budget.stopped_at_min or 0.0, 2),
         "budget_minutes": minutes, "global_step": summary["global_step"],
         "train_samples_seen": summary["global_step"] * config.optim.batch_size * config.optim.gradient_accumulation,
         "tokens_per_image": summary["tokens_per_image"], "parameters": summary["parameters"],
@@ -235,26 +243,6 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
           f"bench learnability: tiny {arch}, mode {config.mode}, {minutes:g} min budget")
     atomic_write_text(out_dir / "learnability.json", json.dumps(result, indent=1))
     return result
-
-
-def _subset_split(data_dir: Path, split: str, ids: set[str], folder: Path) -> Path:
-    """A view of ``data_dir`` whose ``split`` holds only ``ids`` (symlinked sample folders), for scoring the
-    baselines and the model on the same samples when the model predicted a part of the split."""
-    from drivemrp.dataset_format import iter_jsonl_records, split_index_path
-
-    shutil.rmtree(folder, ignore_errors=True)
-    folder.mkdir(parents=True)
-    lines = []
-    for _, record in iter_jsonl_records(split_index_path(data_dir, split)):
-        if record["id"] in ids:
-            lines.append(json.dumps(record))
-    (folder / f"{split}.jsonl").write_text("".join(line + "\n" for line in lines), encoding="utf-8")
-    (folder / split).symlink_to((data_dir / split).resolve(), target_is_directory=True)
-    for name in ("metadata.json", "train.jsonl", "train"):
-        source = data_dir / name
-        if source.exists():
-            (folder / name).symlink_to(source.resolve(), target_is_directory=source.is_dir())
-    return folder
 
 
 def run_learnability_bench(*, as_json: bool, **kwargs) -> int:

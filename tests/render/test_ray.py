@@ -59,6 +59,7 @@ def local_ray():
     ray.shutdown()
 
 
+@pytest.mark.slow   # multi-process; in the slow job (scripts/test.sh --slow) to keep the suite near 10 min
 def test_synth_on_a_local_ray_equals_the_one_machine_run_in_both_output_modes(one_machine_synth, local_ray, tmp_path):
     from drivemrp.cli import main
 

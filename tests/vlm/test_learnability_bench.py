@@ -38,7 +38,7 @@ def test_learnability_bench_figures_match_its_files(dataset_dir, tmp_path, capsy
     assert result["tokens_per_image"] == {"bev.png": 144, "front_view.png": 144}
     records = [json.loads(line) for line in (out / "preds" / "tiny_qwen2_5_vl.jsonl").read_text().splitlines()]
     truth_by_id = {s.sample_id: s.label for s in read_split(dataset_dir, "test")}
-    assert len(records) == result["test_samples"] == 6
+    assert len(records) == result["test_samples"] == min(6, len(truth_by_id))
     truth = [truth_by_id[r["id"]] for r in records]
     predicted = [parse_risk_label(r["text"]) for r in records]
     assert result["accuracy"] == pytest.approx(accuracy_score(truth, [p or "unparsed" for p in predicted]))

@@ -115,6 +115,7 @@ def test_scored_candidates_rendered_by_score_load_in_predict(tiny_models, tmp_pa
     assert len(rendered) == 4
 
 
+@pytest.mark.slow   # multi-process; in the slow job (scripts/test.sh --slow) to keep the suite near 10 min
 def test_two_process_accelerate_predict_covers_each_id_once_and_equals_one_process(tiny_models, dataset_dir,
                                                                                     tmp_path):
     """accelerate launch with 2 CPU processes: each predicts every other sample into its shard; the merged file

@@ -89,6 +89,7 @@ def test_llava_trains_and_predicts(tiny_models, dataset_dir, tmp_path):
     assert result["predicted"] == result["total"] > 0
 
 
+@pytest.mark.slow   # multi-process; in the slow job (scripts/test.sh --slow) to keep the suite near 10 min
 def test_two_cpu_processes_keep_identical_lora_weights(tiny_models, dataset_dir, tmp_path):
     env = {**os.environ, "PYTHONPATH": str(REPO_ROOT), "OMP_NUM_THREADS": "1"}
     command = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29517",

@@ -1,0 +1,81 @@
+"""The paper's experiments as commands: ``experiment ablation`` (Table 4's input variants) and ``experiment
+compare`` (Tables 1 / 3: zero-shot vs fine-tuned models from prediction files)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from drivemrp.cli_common import REPO_CONFIGS, config_file
+
+DEFAULT_TRAIN_CONFIG = REPO_CONFIGS / "train" / "tiny_cpu.yaml"
+
+
+def _cmd_ablation(args) -> int:
+    from drivemrp.vlm.ablation import VARIANTS, run_ablation
+    from drivemrp.vlm.train import load_train_config
+
+    overrides = [*args.overrides, f"data={args.data}"] + ([f"model={args.model}"] if args.model else [])
+    config = load_train_config(config_file(args.config, DEFAULT_TRAIN_CONFIG), overrides)
+    result = run_ablation(config=config, out_dir=args.out, variants=args.variant or list(VARIANTS),
+                          max_test_samples=args.max_test_samples, use_bertscore=not args.no_bertscore,
+                          progress=not args.no_progress)
+    for row in result["rows"]:
+        print(f"{row['name']}: accuracy {row['accuracy']:.1f}, macro F1 {row['macro_f1']:.1f}, ROUGE-L "
+              f"{row['rougeL']:.1f}")
+    print(f"table: {args.out / 'ablation.md'}")
+    return 0
+
+
+def _cmd_compare(args) -> int:
+    from drivemrp.eval.comparison import run_comparison
+
+    result = run_comparison(args.pred, args.data, args.split, args.out, use_bertscore=not args.no_bertscore,
+                            quote_paper=not args.no_paper_rows)
+    for row in result["rows"]:
+        print(f"{row['name']}: accuracy {row['accuracy']:.1f}, macro F1 {row['macro_f1']:.1f}")
+    print(f"table: {args.out / 'comparison.md'}")
+    return 0
+
+
+def add_commands(commands, bench_commands) -> None:
+    experiment = commands.add_parser("experiment", help="the paper's experiments: input ablation, model comparison")
+    actions = experiment.add_subparsers(dest="experiment_command", metavar="ACTION", required=True)
+    ablation = actions.add_parser(
+        "ablation", help="train and score the paper's Table 4 input variants with one train config",
+        description="Variants: bev_front_no_projection (BEV + front view without the projected path), "
+                    "front_projection (front view + projection), bev_front_projection (all three), waypoints_text "
+                    "(the path as numbers in the prompt, trajectory-free images). Each trains with the same "
+                    "config and budget, predicts the test split and is scored by 'drivemrp eval' on the same "
+                    "samples; OUT/ablation.md in the paper's layout, the paper's full-input row quoted beside "
+                    "ours. Resumable: a finished variant is not redone. The dataset needs the trajectory-free "
+                    "images (synth --set dataset.write_plain_images=true). Example: drivemrp experiment ablation "
+                    "--data runs/dataset --model runs/tiny-qwen2_5_vl --config configs/train/tiny_cpu.yaml "
+                    "--out runs/ablation")
+    ablation.add_argument("--data", type=Path, required=True, help="dataset folder (with plain images)")
+    ablation.add_argument("--model", default=None, help="base model folder or hub id (default: the config's)")
+    ablation.add_argument("--config", type=Path, default=DEFAULT_TRAIN_CONFIG,
+                          help="train config (default: configs/train/tiny_cpu.yaml)")
+    ablation.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                          help="override a train-config key for every variant; repeatable")
+    ablation.add_argument("--variant", action="append", default=None, help="run only these variants; repeatable")
+    ablation.add_argument("--out", type=Path, default=Path("runs/ablation"))
+    ablation.add_argument("--max-test-samples", type=int, default=None, help="score the first N test samples")
+    ablation.add_argument("--no-bertscore", action="store_true")
+    ablation.add_argument("--no-progress", action="store_true")
+    ablation.set_defaults(handler=_cmd_ablation)
+
+    compare = actions.add_parser(
+        "compare", help="the paper's Tables 1 / 3 (zero-shot vs fine-tuned, several models) from prediction files",
+        description="Each --pred MODEL:SETTING=PATH names a predictions file (drivemrp predict, local or "
+                    "--endpoint) with its model and setting (zero-shot or fine-tuned); all are scored by 'drivemrp "
+                    "eval' on the same split and OUT/comparison.md lists them by model, zero-shot first, the "
+                    "paper's quoted rows beside them. Example: drivemrp experiment compare --data runs/dataset "
+                    "--pred Qwen2.5-VL-7B:zero-shot=runs/preds/qwen7b.jsonl --pred "
+                    "Qwen2.5-VL-7B:fine-tuned=runs/preds/qwen7b-lora.jsonl --out runs/compare")
+    compare.add_argument("--data", type=Path, required=True)
+    compare.add_argument("--split", default="test")
+    compare.add_argument("--pred", action="append", required=True, metavar="MODEL:SETTING=PATH")
+    compare.add_argument("--out", type=Path, default=Path("runs/compare"))
+    compare.add_argument("--no-bertscore", action="store_true")
+    compare.add_argument("--no-paper-rows", action="store_true", help="leave the paper's quoted rows out")
+    compare.set_defaults(handler=_cmd_compare)

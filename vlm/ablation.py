@@ -1,0 +1,107 @@
+"""``drivemrp experiment ablation``: the input variants of the paper's Table 4, trained and scored alike.
+
+Each variant trains the same model with the same train config and budget, changing only the inputs, then
+predicts the test split; ``drivemrp eval`` scores every variant on the same samples and the table is
+written in the paper's layout (``ablation.md``, ``ablation.json``) with the paper's quoted reference row
+beside ours.
+
+Variants (``inputs.*`` of the train config):
+- ``bev_front_no_projection``: the BEV (trajectory drawn) and the front view without the projected path;
+- ``front_projection``: the front view with the projected path only;
+- ``bev_front_projection``: all three (the paper's DriveMRP-Agent input);
+- ``waypoints_text``: the trajectory as numbers in the prompt, on trajectory-free images.
+
+Resumable: a finished variant (``VARIANT/done.json`` for the same model, data, config and budget) is not
+redone; an interrupted one resumes its training from the last checkpoint and its predictions where they
+stop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+from drivemrp.atomic_io import atomic_write_text
+from drivemrp.config import config_to_dict
+from drivemrp.errors import DriveMRPError
+from drivemrp.eval.paper_tables import PAPER_ROWS, PAPER_SOURCE, markdown_table, metric_row
+from drivemrp.vlm.inputs import InputConfig
+
+VARIANTS: dict[str, dict] = {
+    "bev_front_no_projection": {"bev": True, "front_view": True, "trajectory": "drawing",
+                                "front_view_projection": False},
+    "front_projection": {"bev": False, "front_view": True, "trajectory": "drawing"},
+    "bev_front_projection": {"bev": True, "front_view": True, "trajectory": "drawing"},
+    "waypoints_text": {"bev": True, "front_view": True, "trajectory": "waypoints"},
+}
+VARIANT_TITLES = {
+    "bev_front_no_projection": "BEV + front view (no projection)",
+    "front_projection": "front view + projection",
+    "bev_front_projection": "BEV + front view + projection",
+    "waypoints_text": "BEV + front view, waypoints as text",
+}
+
+
+def _variant_config(base, variant: str, out_dir: Path):
+    inputs = dataclasses.replace(base.inputs, **VARIANTS[variant])
+    return dataclasses.replace(base, inputs=InputConfig(**dataclasses.asdict(inputs)),
+                               output_dir=str(out_dir / variant / "train"), resume=True)
+
+
+def run_ablation(*, config, out_dir: Path, variants: list[str], max_test_samples: int | None,
+                 use_bertscore: bool = True, progress: bool = True) -> dict:
+    """Train, predict and score each variant of ``config`` (a TrainConfig: model, data, budget)."""
+    from drivemrp.eval.report import evaluate
+    from drivemrp.vlm.predict import predict_split
+    from drivemrp.vlm.train import train
+
+    unknown = [v for v in variants if v not in VARIANTS]
+    if unknown:
+        raise DriveMRPError(f"--variant {unknown[0]}: expected one of {', '.join(VARIANTS)}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    finished: dict[str, dict] = {}
+    for variant in variants:
+        variant_config = _variant_config(config, variant, out_dir)
+        done_path = out_dir / variant / "done.json"
+        fingerprint = {"config": config_to_dict(variant_config), "max_test_samples": max_test_samples}
+        if done_path.is_file():
+            done = json.loads(done_path.read_text(encoding="utf-8"))
+            if done.get("fingerprint") == fingerprint:
+                finished[variant] = done
+                print(f"{variant}: done before, kept ({done['predictions']})")
+                continue
+            raise DriveMRPError(f"{done_path}: made with another model, data, config or budget; use another --out "
+                                f"or remove {out_dir / variant}")
+        print(f"{variant}: training ({VARIANT_TITLES[variant]})")
+        summary = train(variant_config)
+        predictions = out_dir / variant / "predictions.jsonl"
+        predict_split(summary["predict_model"], variant_config.data, "test", predictions,
+                      adapter=summary["adapter"], inputs=variant_config.inputs, batch_size=8,
+                      max_samples=max_test_samples, progress=progress)
+        done = {"variant": variant, "fingerprint": fingerprint, "predictions": str(predictions),
+                "train_loss": summary["train_loss"], "global_step": summary["global_step"],
+                "tokens_per_image": summary["tokens_per_image"]}
+        atomic_write_text(done_path, json.dumps(done, indent=1))
+        finished[variant] = done
+    # Every variant on the same samples: the first --max-test-samples of the test split (predict's order).
+    from drivemrp.dataset_format import iter_jsonl_records, split_index_path
+    from drivemrp.eval.split_view import split_view
+
+    test_ids = [record["id"] for _, record in iter_jsonl_records(split_index_path(config.data, "test"))]
+    scored = split_view(Path(config.data), "test", set(test_ids[:max_test_samples] if max_test_samples else test_ids),
+                        out_dir / "scored")
+    report = evaluate([finished[v]["predictions"] for v in variants], scored, "test", out_dir / "report",
+                      use_bertscore=use_bertscore)
+    rows = [metric_row(VARIANT_TITLES[v], scores) for v, scores in zip(variants, report["methods"].values())]
+    table = markdown_table(rows, first_column="inputs", quoted=[PAPER_ROWS["fine-tuned"]])
+    result = {"variants": variants, "rows": rows, "model": config.model, "data": config.data, "mode": config.mode,
+              "quoted": {"source": PAPER_SOURCE, "rows": [PAPER_ROWS["fine-tuned"]]},
+              "steps": {v: finished[v]["global_step"] for v in variants}}
+    text = (f"# Input ablation (the paper's Table 4 layout)\n\nModel `{config.model}` (mode {config.mode}), data "
+            f"`{config.data}`, the same train config for every variant; test split, {report['num_samples']} "
+            f"samples. Percent.\n\n{table}\nQuoted row: {PAPER_SOURCE} (the paper's full-input model on its own "
+            f"data and a 7B model; cells the text does not state are empty).\n")
+    atomic_write_text(out_dir / "ablation.md", text)
+    atomic_write_text(out_dir / "ablation.json", json.dumps(result, indent=1))
+    return result
