@@ -63,9 +63,11 @@ def _cmd_predict(args) -> int:
     summary = predict_split(args.model, str(args.data), args.split, args.out,
                             adapter=str(args.adapter) if args.adapter else None, inputs=inputs,
                             batch_size=args.batch_size, max_new_tokens=args.max_new_tokens, dtype=args.dtype,
-                            max_samples=args.max_samples, progress=not args.no_progress)
+                            max_samples=args.max_samples, progress=not args.no_progress,
+                            label_completion=not args.no_label_completion)
     who = f"process {summary['rank']} of {summary['processes']}: " if summary["processes"] > 1 else ""
-    print(f"{who}{summary['out']}: {summary['predicted']} predicted ({summary['samples_per_s']} samples/s), "
+    print(f"{who}{summary['out']}: {summary['predicted']} predicted ({summary['samples_per_s']} samples/s; "
+          f"{summary['label_completed']} completed with the most likely label sentence), "
           f"{summary['already_done']} already there, {summary['total']} in the split")
     return 0
 
@@ -164,6 +166,9 @@ def add_commands(commands, bench_commands) -> None:
     predict.add_argument("--trajectory", choices=["drawing", "waypoints"], default="drawing")
     predict.add_argument("--no-front-view-projection", action="store_true",
                          help="as trained: the front view without the projected trajectory (the BEV still drawn)")
+    predict.add_argument("--no-label-completion", action="store_true",
+                         help="keep answers that name no risk as they are (default: completed with the label "
+                              "sentence the model finds most likely, marked label_source=likelihood)")
     predict.add_argument("--no-progress", action="store_true")
     predict.set_defaults(handler=_cmd_predict)
 

@@ -142,7 +142,7 @@ def _plot(curve: list[dict], majority: float, path: Path, title: str) -> None:
     ax.plot([0] + [p["train_minutes"] for p in curve], [0] + [p["accuracy"] for p in curve], "o-",
             label=f"tiny VLM, test slice of {CURVE_SLICE}")
     ax.plot([0] + [p["train_minutes"] for p in curve], [0] + [p["parseable"] for p in curve], "s--", alpha=0.6,
-            label="answers parseable")
+            label="answers naming a risk on their own")
     ax.axhline(majority, color="grey", linestyle=":", label=f"majority baseline {majority:.2f}")
     ax.set_xlabel("training minutes (CPU)")
     ax.set_ylabel("accuracy / share")
@@ -234,12 +234,14 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
         "accuracy": model_scores["accuracy"] / 100, "macro_recall": model_scores["macro_recall"] / 100,
         "macro_f1": model_scores["macro_f1"] / 100, "rougeL": model_scores["rougeL"],
         "bertscore": model_scores["bertscore"], "parseable_share": parsed / max(1, report["num_samples"]),
+        # answers that named a risk on their own (the rest were completed by the label sentence's likelihood)
+        "generated_label_share": (parsed - predicted["label_completed"]) / max(1, report["num_samples"]),
         "majority_accuracy": majority["accuracy"] / 100, "majority_macro_f1": majority["macro_f1"] / 100,
         "random_accuracy": random_scores["accuracy"] / 100, "random_macro_f1": random_scores["macro_f1"] / 100,
         "accuracy_over_majority": (model_scores["accuracy"] / majority["accuracy"]) if majority["accuracy"] else None,
         "learning_curve": budget.curve, "predict_samples_per_s": predicted["samples_per_s"],
         "report": str(out_dir / "report" / "report.md"), "plot": str(out_dir / "learning_curve.png")}
-    _plot(budget.curve, majority["accuracy"], out_dir / "learning_curve.png",
+    _plot(budget.curve, result["majority_accuracy"], out_dir / "learning_curve.png",
           f"bench learnability: tiny {arch}, mode {config.mode}, {minutes:g} min budget")
     atomic_write_text(out_dir / "learnability.json", json.dumps(result, indent=1))
     return result
@@ -255,7 +257,8 @@ def run_learnability_bench(*, as_json: bool, **kwargs) -> int:
         f"test ({result['test_samples']} samples): accuracy {result['accuracy']:.3f}, macro recall "
         f"{result['macro_recall']:.3f}, macro F1 {result['macro_f1']:.3f}, ROUGE-L {result['rougeL']:.1f}, BERTScore "
         + (f"{result['bertscore']:.1f}" if result["bertscore"] is not None else "off")
-        + f", parseable {100 * result['parseable_share']:.0f}%",
+        + f", parseable {100 * result['parseable_share']:.0f}% ({100 * result['generated_label_share']:.0f}% "
+          f"named a risk on their own, the rest completed by likelihood)",
         f"baselines: majority accuracy {result['majority_accuracy']:.3f} (macro F1 {result['majority_macro_f1']:.3f}), "
         f"random {result['random_accuracy']:.3f} (macro F1 {result['random_macro_f1']:.3f}); model / majority = "
         + (f"{result['accuracy_over_majority']:.2f}x" if result["accuracy_over_majority"] is not None else "n/a"),

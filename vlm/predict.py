@@ -1,9 +1,12 @@
 """``drivemrp predict``: batched greedy generation over a dataset split into a predictions JSONL.
 
-Left-padded batches, ``max_new_tokens`` configurable, greedy by default.
+Left-padded batches, ``max_new_tokens`` configurable, greedy by default. An answer that names no
+risk the parser reads is completed with the label sentence the model finds most likely
+(:mod:`drivemrp.vlm.label_completion`; ``label_completion=False`` keeps the bare answers).
 Resumable: ids already in the output file are skipped and new records are
 appended (one JSON object per line, flushed per batch). A record:
-``{"id", "text", "model", "adapter"}`` (the metric reads ``id`` and ``text``).
+``{"id", "text", "model", "adapter", "label_source"}`` (the metric reads ``id`` and ``text``;
+``label_source`` is ``generated`` or ``likelihood``).
 
 Across processes and GPUs: ``accelerate launch [--num_processes N] -m drivemrp.vlm.predict ARGS`` (the
 same arguments as ``drivemrp predict``). Process k of N predicts every N-th sample of the split from the
@@ -47,7 +50,7 @@ def model_identity(model_path: str) -> dict:
 
 
 def prediction_fingerprint(model_path: str, adapter: str | None, data_dir: str, split: str, inputs: InputConfig,
-                           max_new_tokens: int, dtype: str) -> dict:
+                           max_new_tokens: int, dtype: str, label_completion: bool = True) -> dict:
     """What decides a predictions file: the model and adapter (by content), the split file, the inputs and the
     generation settings. The batch size only changes speed and stays out."""
     adapter_files = {}
@@ -56,7 +59,8 @@ def prediction_fingerprint(model_path: str, adapter: str | None, data_dir: str, 
     return {"model": model_path, "model_identity": model_identity(model_path), "adapter": adapter,
             "adapter_files": adapter_files, "split": split,
             "split_file": files_digest([split_index_path(data_dir, split)]), "inputs": config_to_dict(inputs),
-            "max_new_tokens": max_new_tokens, "dtype": dtype, "decoding": "greedy"}
+            "max_new_tokens": max_new_tokens, "dtype": dtype, "decoding": "greedy",
+            "label_completion": "likelihood" if label_completion else "none"}
 
 
 def run_record_path(out_path: Path) -> Path:
@@ -174,7 +178,8 @@ def generate_texts(model, processor, rows: list[dict], *, max_new_tokens: int, d
 
 def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Path, *, adapter: str | None = None,
                   inputs: InputConfig = InputConfig(), batch_size: int = 8, max_new_tokens: int = 256,
-                  dtype: str = "fp32", max_samples: int | None = None, progress: bool = True) -> dict:
+                  dtype: str = "fp32", max_samples: int | None = None, progress: bool = True,
+                  label_completion: bool = True) -> dict:
     """Predict every sample of the split not yet in ``out_path``; returns counts and samples/s."""
     if batch_size < 1:
         raise DriveMRPError(f"--batch-size {batch_size}: expected an integer >= 1")
@@ -189,7 +194,8 @@ def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Pa
     ensure_writable_dir(out_path.parent, "predictions folder")
     if adapter and not Path(adapter).is_dir():
         raise DriveMRPError(f"{adapter}: adapter folder not found")
-    fingerprint = prediction_fingerprint(model_path, adapter, data_dir, split, inputs, max_new_tokens, dtype)
+    fingerprint = prediction_fingerprint(model_path, adapter, data_dir, split, inputs, max_new_tokens, dtype,
+                                         label_completion)
     if out_path.exists() and out_path.stat().st_size and not run_record_path(out_path).exists():
         raise DriveMRPError(f"{out_path}: predictions made without a run record (another tool or an older "
                             f"version); use another --out or remove it")
@@ -213,16 +219,22 @@ def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Pa
     model.eval()
     from tqdm import tqdm
 
+    from drivemrp.vlm.label_completion import complete_unparsed
+
     start = time.perf_counter()
+    completed = 0
     with target.open("a", encoding="utf-8") as handle, tqdm(total=len(todo), unit="sample",
                                                             desc="predict" if world == 1 else f"predict {rank}",
                                                             disable=not progress, position=rank) as bar:
         for first in range(0, len(todo), batch_size):
             chunk = todo[first:first + batch_size]
             answers = generate_texts(model, processor, chunk, max_new_tokens=max_new_tokens)
-            for row, text in zip(chunk, answers, strict=True):
-                handle.write(json.dumps({"id": row["id"], "text": text, "model": model_path, "adapter": adapter},
-                                        ensure_ascii=False) + "\n")
+            finished = (complete_unparsed(model, processor, chunk, answers) if label_completion
+                        else [(text, "generated") for text in answers])
+            for row, (text, source) in zip(chunk, finished, strict=True):
+                completed += source == "likelihood"
+                handle.write(json.dumps({"id": row["id"], "text": text, "model": model_path, "adapter": adapter,
+                                         "label_source": source}, ensure_ascii=False) + "\n")
             handle.flush()
             bar.update(len(chunk))
     seconds = time.perf_counter() - start
@@ -235,7 +247,8 @@ def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Pa
         if missing:
             raise DriveMRPError(f"{out_path}: {missing} sample(s) missing after merging {world} shards")
     # Counts of this process's share (all of the split in one process).
-    return {"predicted": len(todo), "already_done": len(mine) - len(todo), "total": len(rows), "rank": rank,
+    return {"predicted": len(todo), "label_completed": completed, "already_done": len(mine) - len(todo),
+            "total": len(rows), "rank": rank,
             "processes": world,
             "seconds": round(seconds, 2), "samples_per_s": round(len(todo) / seconds, 2) if seconds > 0 else 0.0,
             "fallbacks": notes, "out": str(out_path)}

@@ -21,7 +21,7 @@ def test_the_readme_vlm_chain_runs_through_the_cli(dataset_dir, tmp_path, capsys
     assert main(["train", "--config", str(REPO_ROOT / "configs" / "train" / "tiny_cpu.yaml"),
                  "--set", f"model={model}", "--set", f"data={dataset_dir}", "--set", f"output_dir={train_dir}",
                  "--set", "optim.max_steps=4", "--set", "eval_steps=4", "--set", "save_steps=4",
-                 "--set", "max_eval_samples=2", "--set", "report_to=none"]) == 0
+                 "--set", "max_eval_samples=2", "--set", "report_to=none", "--set", "mode=lora"]) == 0
     adapter = train_dir / "adapter"
     assert (adapter / "adapter_config.json").is_file()
 

@@ -236,3 +236,44 @@ def test_the_adapters_processor_keeps_the_training_resolution(tiny_models, datas
     with pytest.raises(Error, match="fixed size"):
         train(tiny_train_config(tiny_models["llava"], dataset_dir, tmp_path / "llava", "image_max_pixels=35840",
                                 "optim.max_steps=1", "eval_split="), use_cpu=True)
+
+
+def test_an_answer_without_a_label_is_completed_with_the_models_most_likely_label(tiny_models, dataset_dir):
+    """The completion picks the label whose sentence the model scores highest, and that is what the parser then
+    reads; the scores are the model's own: recomputed here one candidate at a time, without padding."""
+    import torch
+    from PIL import Image
+
+    from drivemrp.eval.label_parser import parse_risk_label
+    from drivemrp.risk_labels import LABELS_IN_ORDER
+    from drivemrp.vlm.inputs import InputConfig, read_split_rows
+    from drivemrp.vlm.label_completion import (complete_unparsed, completion_stem, label_log_likelihoods,
+                                               label_sentence)
+    from drivemrp.vlm.processors import load_model, load_processor
+
+    model, _ = load_model(str(tiny_models["qwen2_5_vl"]))
+    model.eval()
+    processor = load_processor(str(tiny_models["qwen2_5_vl"]))
+    row = read_split_rows(dataset_dir, "test", InputConfig(), with_answer=False)[0]
+    answer = "#Scene description: a road.\n#Trajectory analysis: it moves."
+    scores = label_log_likelihoods(model, processor, row, answer)
+    prompt = processor.apply_chat_template(row["messages"], tokenize=False, add_generation_prompt=True)
+    images = [Image.open(p).convert("RGB") for p in row["images"]]
+    stem_ids = processor(text=[prompt + completion_stem(answer) + "The risk is"], images=[images],
+                         return_tensors="pt")["input_ids"][0].tolist()
+    for label in LABELS_IN_ORDER:
+        batch = processor(text=[prompt + completion_stem(answer) + label_sentence(label)], images=[images],
+                          return_tensors="pt")
+        ids = batch["input_ids"][0]
+        with torch.inference_mode():
+            log_probs = torch.log_softmax(model(**batch).logits[0].float(), -1)
+        shared = next(k for k in range(len(ids)) if k >= len(stem_ids) or ids[k] != stem_ids[k])
+        # Tokens after "The risk is" (shared by every candidate) only.
+        expected = sum(float(log_probs[k - 1, ids[k]]) for k in range(shared, len(ids)))
+        assert scores[label] == pytest.approx(expected, abs=1e-3), label
+    (text, source), (kept, kept_source) = complete_unparsed(model, processor, [row, row],
+                                                            [answer, "#Trajectory risk: it is safe."])
+    best = max(LABELS_IN_ORDER, key=scores.get)
+    assert source == "likelihood" and parse_risk_label(text) == best and text.startswith(answer)
+    assert text.endswith("#Trajectory risk: " + label_sentence(best))
+    assert (kept, kept_source) == ("#Trajectory risk: it is safe.", "generated")
