@@ -12,7 +12,8 @@ DEFAULT_TRAIN_CONFIG = REPO_CONFIGS / "train" / "tiny_cpu.yaml"
 def _cmd_vlm_tiny(args) -> int:
     from drivemrp.vlm.tiny_models import build_tiny_model
 
-    path = build_tiny_model(args.arch, args.out, data_dir=args.data, seed=args.seed, max_pixels=args.max_pixels)
+    path = build_tiny_model(args.arch, args.out, data_dir=args.data, seed=args.seed, max_pixels=args.max_pixels,
+                            dims=args.dims)
     print(f"tiny {args.arch} model with its processor in {path}")
     return 0
 
@@ -111,6 +112,9 @@ def add_commands(commands, bench_commands) -> None:
     tiny.add_argument("--out", type=Path, required=True)
     tiny.add_argument("--data", type=Path, default=None, help="dataset folder whose texts train the vocabulary")
     tiny.add_argument("--seed", type=int, default=0)
+    tiny.add_argument("--dims", choices=["tiny", "qwen2_5_vl_7b"], default="tiny",
+                      help="qwen2_5_vl: qwen2_5_vl_7b builds random weights at Qwen2.5-VL-7B's dimensions (about "
+                           "16 GiB in bf16; GPU checks, scripts/gpu_check.sh)")
     tiny.add_argument("--max-pixels", type=int, default=None,
                       help="qwen2_5_vl: pixels per image at most (default 114688 = 256 x 448: 144 tokens per image)")
     tiny.set_defaults(handler=_cmd_vlm_tiny)

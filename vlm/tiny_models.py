@@ -108,8 +108,11 @@ def _finish(model, tokenizer, processor, out_dir: Path) -> Path:
     return out_dir
 
 
+DIMENSIONS = ("tiny", "qwen2_5_vl_7b")
+
+
 def build_tiny_qwen2_5_vl(out_dir: Path, texts: list[str], *, seed: int, vocab_size: int = 1024,
-                          max_pixels: int = TINY_QWEN_MAX_PIXELS) -> Path:
+                          max_pixels: int = TINY_QWEN_MAX_PIXELS, dims: str = "tiny") -> Path:
     import torch
     from transformers import Qwen2_5_VLConfig, Qwen2_5_VLForConditionalGeneration, Qwen2VLImageProcessorPil
 
@@ -125,19 +128,36 @@ def build_tiny_qwen2_5_vl(out_dir: Path, texts: list[str], *, seed: int, vocab_s
            (("image_token_id", "<|image_pad|>"), ("video_token_id", "<|video_pad|>"),
             ("vision_start_token_id", "<|vision_start|>"), ("vision_end_token_id", "<|vision_end|>"))}
     head_dim = 64 // 4
-    config = Qwen2_5_VLConfig(
-        text_config={"vocab_size": len(tokenizer), "hidden_size": 64, "intermediate_size": 128,
-                     "num_hidden_layers": 2, "num_attention_heads": 4, "num_key_value_heads": 2,
-                     "max_position_embeddings": 8192, "initializer_range": 0.1,
-                     # M-RoPE: temporal, height, width sections summing to head_dim / 2.
-                     "rope_parameters": {"rope_type": "default", "rope_theta": 10000.0,
-                                         "mrope_section": [2, 3, head_dim // 2 - 5]}},
-        vision_config={"depth": 2, "hidden_size": 32, "intermediate_size": 64, "num_heads": 2,
-                       "out_hidden_size": 64, "fullatt_block_indexes": [1], "window_size": 112, "patch_size": 14,
-                       "spatial_merge_size": 2, "temporal_patch_size": 2, "initializer_range": 0.1},
-        **ids)
+    if dims == "qwen2_5_vl_7b":
+        # Qwen2.5-VL-7B's published dimensions with random weights (GPU checks: scripts/gpu_check.sh); the small
+        # vocabulary's ids all lie inside the 152,064-row embedding.
+        from drivemrp.vlm.full_size_bench import QWEN2_5_VL_7B_TEXT, QWEN2_5_VL_7B_VISION
+
+        config = Qwen2_5_VLConfig(text_config=QWEN2_5_VL_7B_TEXT, vision_config=QWEN2_5_VL_7B_VISION, **ids)
+    else:
+        config = Qwen2_5_VLConfig(
+            text_config={"vocab_size": len(tokenizer), "hidden_size": 64, "intermediate_size": 128,
+                         "num_hidden_layers": 2, "num_attention_heads": 4, "num_key_value_heads": 2,
+                         "max_position_embeddings": 8192, "initializer_range": 0.1,
+                         # M-RoPE: temporal, height, width sections summing to head_dim / 2.
+                         "rope_parameters": {"rope_type": "default", "rope_theta": 10000.0,
+                                             "mrope_section": [2, 3, head_dim // 2 - 5]}},
+            vision_config={"depth": 2, "hidden_size": 32, "intermediate_size": 64, "num_heads": 2,
+                           "out_hidden_size": 64, "fullatt_block_indexes": [1], "window_size": 112, "patch_size": 14,
+                           "spatial_merge_size": 2, "temporal_patch_size": 2, "initializer_range": 0.1},
+            **ids)
     torch.manual_seed(seed)
-    model = Qwen2_5_VLForConditionalGeneration(config)
+    if dims == "tiny":
+        model = Qwen2_5_VLForConditionalGeneration(config)
+    else:
+        # 8.3 B weights: made in bf16, on the GPU where there is one (fp32 on the CPU would need 33 GB).
+        default_dtype = torch.get_default_dtype()
+        torch.set_default_dtype(torch.bfloat16)
+        try:
+            with torch.device("cuda" if torch.cuda.is_available() else "cpu"):
+                model = Qwen2_5_VLForConditionalGeneration(config)
+        finally:
+            torch.set_default_dtype(default_dtype)
     image_processor = Qwen2VLImageProcessorPil(min_pixels=min(TINY_QWEN_MIN_PIXELS, max_pixels), max_pixels=max_pixels)
     processor = image_only_qwen_processor_class()(image_processor=image_processor, tokenizer=tokenizer,
                                                   chat_template=template)
@@ -170,8 +190,13 @@ def build_tiny_llava(out_dir: Path, texts: list[str], *, seed: int, vocab_size: 
 
 
 def build_tiny_model(arch: str, out_dir: str | Path, *, data_dir: str | Path | None = None, seed: int = 0,
-                     max_pixels: int | None = None) -> Path:
-    """Build and save a tiny model + processor of ``arch`` into ``out_dir`` (``max_pixels``: Qwen only)."""
+                     max_pixels: int | None = None, dims: str = "tiny") -> Path:
+    """Build and save a tiny model + processor of ``arch`` into ``out_dir`` (``max_pixels``, ``dims``: Qwen
+    only; ``dims="qwen2_5_vl_7b"``: random weights at the 7B model's dimensions, about 16 GiB in bf16)."""
+    if dims not in DIMENSIONS:
+        raise DriveMRPError(f"--dims {dims!r}: expected one of {', '.join(DIMENSIONS)}")
+    if dims != "tiny" and arch != "qwen2_5_vl":
+        raise DriveMRPError(f"--dims {dims} with --arch {arch}: only qwen2_5_vl has real dimensions here")
     if arch not in ARCHITECTURES:
         raise DriveMRPError(f"--arch {arch!r}: expected one of {', '.join(ARCHITECTURES)}")
     if max_pixels is not None and arch != "qwen2_5_vl":
@@ -185,7 +210,8 @@ def build_tiny_model(arch: str, out_dir: str | Path, *, data_dir: str | Path | N
     ensure_writable_dir(out_dir, "model folder")
     texts = corpus_from_dataset(data_dir)
     if arch == "qwen2_5_vl":
-        path = build_tiny_qwen2_5_vl(out_dir, texts, seed=seed, max_pixels=max_pixels or TINY_QWEN_MAX_PIXELS)
+        path = build_tiny_qwen2_5_vl(out_dir, texts, seed=seed, max_pixels=max_pixels or TINY_QWEN_MAX_PIXELS,
+                                     dims=dims)
     else:
         path = build_tiny_llava(out_dir, texts, seed=seed)
     import shutil

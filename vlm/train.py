@@ -128,6 +128,10 @@ def train(config: TrainConfig, *, use_cpu: bool | None = None, callbacks=None) -
             remove_if_empty(output_dir)  # an early error leaves no empty folder behind
         raise
     resume = last_checkpoint(output_dir) if config.resume else None
+    import torch
+
+    if torch.cuda.is_available():
+        torch.cuda.reset_peak_memory_stats()
     result = trainer.train(resume_from_checkpoint=resume)
     # What predict takes: the base model and the adapter, or (mode full) the trained model alone.
     saved = output_dir / ("model" if config.mode == "full" else "adapter")
@@ -137,12 +141,27 @@ def train(config: TrainConfig, *, use_cpu: bool | None = None, callbacks=None) -
                "predict_model": str(saved) if config.mode == "full" else config.model,
                "resumed_from": resume, "train_loss": result.training_loss, "global_step": trainer.state.global_step,
                "parameters": parameter_counts(trainer.model), "tokens_per_image": trainer.drivemrp_tokens_per_image,
+               "speed": _speed(trainer, result),
                "log_history": trainer.state.log_history, "fallbacks": trainer.drivemrp_notes,
                "config": config_to_dict(config)}
     if trainer.is_world_process_zero():
         trainer.processing_class.save_pretrained(str(saved))
         (output_dir / "train_summary.json").write_text(json.dumps(summary, indent=2, default=str), encoding="utf-8")
     return summary
+
+
+def _speed(trainer, result) -> dict:
+    """Training tokens/s (per process: what each GPU did) from TRL's token count, and the peak GPU memory."""
+    import torch
+
+    runtime = result.metrics.get("train_runtime") or 0.0
+    tokens = max((h.get("num_tokens", 0) for h in trainer.state.log_history), default=0)
+    world = max(1, trainer.args.world_size)
+    out = {"train_runtime_s": round(runtime, 1),
+           "tokens_per_s_per_process": round(tokens / world / runtime, 1) if runtime and tokens else None}
+    if torch.cuda.is_available():
+        out["peak_gpu_memory_gib"] = round(torch.cuda.max_memory_allocated() / 2**30, 2)
+    return out
 
 
 def outcome_line(summary: dict) -> str:

@@ -208,6 +208,7 @@ def test_the_vision_tower_learns_only_in_the_modes_that_train_it(arch, mode, tin
         trained = attach_adapter(fresh, summary["adapter"]).merge_and_unload()
     after = _vision_state(trained)
     assert set(after) == set(before)
+    assert summary["speed"]["tokens_per_s_per_process"] > 0
     changed = [name for name in before if not torch.equal(before[name], after[name])]
     if mode == "lora":
         assert changed == []
@@ -277,3 +278,13 @@ def test_an_answer_without_a_label_is_completed_with_the_models_most_likely_labe
     assert source == "likelihood" and parse_risk_label(text) == best and text.startswith(answer)
     assert text.endswith("#Trajectory risk: " + label_sentence(best))
     assert (kept, kept_source) == ("#Trajectory risk: it is safe.", "generated")
+
+
+def test_real_dimension_models_are_refused_for_what_has_none(tmp_path):
+    from drivemrp.vlm.tiny_models import build_tiny_model
+
+    with pytest.raises(DriveMRPError, match="only qwen2_5_vl has real dimensions"):
+        build_tiny_model("llava", tmp_path / "m", dims="qwen2_5_vl_7b")
+    with pytest.raises(DriveMRPError, match="expected one of tiny, qwen2_5_vl_7b"):
+        build_tiny_model("qwen2_5_vl", tmp_path / "m", dims="70b")
+    assert not (tmp_path / "m").exists()
