@@ -128,9 +128,11 @@ def add_commands(commands, bench_commands) -> None:
     merge.set_defaults(handler=_cmd_vlm_merge)
 
     train = commands.add_parser(
-        "train", help="fine-tune a VLM on a dataset: TRL SFT + PEFT LoRA (single process; multi-GPU: see README)",
-        description="Loss on the answer only, LoRA on the language model's linear layers (vision tower frozen), "
-                    "eval loss on val, checkpoints with resume, TensorBoard logs in OUTPUT_DIR/runs. Multi-GPU: "
+        "train", help="fine-tune a VLM on a dataset: TRL SFT, LoRA / LoRA + vision / full (multi-GPU: see README)",
+        description="Loss on the answer only; mode lora (LoRA on the language model's linear layers, vision "
+                    "tower frozen; the paper's), lora_vision (plus the vision tower and projector trained fully) or "
+                    "full (every weight; the tiny config's); image_min_pixels / image_max_pixels saved with the "
+                    "result; eval loss on val, checkpoints with resume, TensorBoard logs in OUTPUT_DIR/runs. Multi-GPU: "
                     "accelerate launch --config_file configs/accelerate/multi_gpu_ddp.yaml -m drivemrp.vlm.train "
                     "--config ... Example: drivemrp train --config configs/train/tiny_cpu.yaml "
                     "--set data=runs/dataset")
