@@ -148,7 +148,7 @@ def _plot(curve: list[dict], majority: float, path: Path, title: str) -> None:
     ax.set_ylabel("accuracy / share")
     ax.set_ylim(0, 1)
     ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="best")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path)

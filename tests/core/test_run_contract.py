@@ -69,6 +69,7 @@ def test_simulate_fails_when_nothing_can_be_read(tmp_path, capsys):
     assert "nothing simulated" in capsys.readouterr().out
 
 
+@pytest.mark.slow   # heavy; in the slow job to keep the main run near 10 min
 def test_synth_names_the_changed_scene_file_and_rebuilds_a_deleted_sample(scene_folder, tmp_path, capsys):
     scenes = tmp_path / "scenes"
     shutil.copytree(scene_folder, scenes)

@@ -283,6 +283,7 @@ def test_unreachable_caption_endpoint_falls_back_and_is_counted(tmp_path):
     assert said == ["caption LLM: 4 of 4 captions fell back to the template (every one: is the endpoint reachable?)"]
 
 
+@pytest.mark.slow   # heavy; in the slow job to keep the main run near 10 min
 def test_a_full_disk_stops_the_worker_and_leaves_no_partial_folder(tmp_path, procedural_scenes, monkeypatch):
     import contextlib
     import errno

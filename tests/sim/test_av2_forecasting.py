@@ -102,6 +102,7 @@ def test_history_and_logged_future_follow_the_av_track(built):
     assert abs(float(np.asarray(scene.ego.ax_mps2)[1:-1].mean()) * 1.8 - (speed[-2] - speed[1])) < 0.5
 
 
+@pytest.mark.slow   # heavy; in the slow job to keep the main run near 10 min
 def test_synthesis_runs_on_forecasting_scenes_with_the_logged_future(scenario):
     from drivemrp.config import load_config
     from drivemrp.sim.rules.config import RulesConfig

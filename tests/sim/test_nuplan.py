@@ -234,6 +234,7 @@ def test_cli_exit_code_says_something_was_skipped(tmp_path, capsys):
     assert code == 3 and "log skipped" in capsys.readouterr().out
 
 
+@pytest.mark.slow   # heavy; in the slow job to keep the main run near 10 min
 def test_logged_future_is_stored_and_becomes_the_first_no_risk_candidate(exported):
     from drivemrp.sim.rules.config import RulesConfig
     from drivemrp.sim.scene.model import stack_scenes

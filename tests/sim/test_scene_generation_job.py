@@ -125,6 +125,20 @@ def test_help_imports_no_stage(tmp_path):
         assert _cli(*command).returncode == 0
 
 
+def test_no_simulator_module_imports_torch_or_ray():
+    """Every module of the sim stage imported in a fresh interpreter: neither torch nor Ray comes with them (a
+    module-level import anywhere in sim/ fails this; the full runs below, in the slow job, catch lazy ones)."""
+    code = ("import importlib, pkgutil, sys; import drivemrp.sim as sim; "
+            "names = [m.name for m in pkgutil.walk_packages(sim.__path__, 'drivemrp.sim.')]; "
+            "[importlib.import_module(n) for n in names]; "
+            "print(len(names), sorted(m for m in ('torch', 'ray', 'transformers') if m in sys.modules))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                            env={**os.environ, "JAX_PLATFORMS": "cpu"})
+    count, imported = result.stdout.strip().split(" ", 1)
+    assert int(count) > 40 and imported == "[]", result.stderr
+
+
+@pytest.mark.slow
 def test_the_simulator_side_never_imports_torch(tmp_path):
     """Scene generation and the simulator itself (simulate: the kernel, the rules, the batch files)."""
     code = ("import sys; from drivemrp.cli import main; "

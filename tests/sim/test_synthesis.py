@@ -171,6 +171,7 @@ def test_labels_agree_with_an_independent_shapely_recheck(synthesized, procedura
     assert class_checks >= 20, class_checks
 
 
+@pytest.mark.slow   # heavy; in the slow job to keep the main run near 10 min
 def test_same_seed_same_arrays_and_file_round_trip(synthesized, tmp_path):
     scenes, ids, batch = synthesized
     again = synthesize(scenes, CONFIG, RULES, seed=3, scene_ids=ids)
@@ -308,6 +309,7 @@ def test_bad_scenes_are_skipped_with_a_counted_reason(procedural_scenes):
     assert SkipReason.OK == 0
 
 
+@pytest.mark.slow   # heavy; in the slow job to keep the main run near 10 min
 @pytest.mark.parametrize("speed_mps", [0.8, 12.0])
 def test_lateral_moves_are_sized_to_the_speed(procedural_scenes, speed_mps):
     """Off the lane centre, a slow ego keeps most of its offset (a car at a crawl cannot move sideways),
@@ -338,6 +340,7 @@ def test_lateral_moves_are_sized_to_the_speed(procedural_scenes, speed_mps):
     assert np.asarray(out["feasible"][0, no_risk]).all()
 
 
+@pytest.mark.slow   # heavy; in the slow job to keep the main run near 10 min
 def test_no_risk_at_a_crawl_keeps_its_heading_and_comes_to_rest_without_reversing(procedural_scenes):
     """A slow ego slightly askew to its lane: every no-risk candidate is feasible (no sideways slide, no
     reversing), drives straight along its heading, and the stopping ones stand still at the end."""
