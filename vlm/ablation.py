@@ -44,8 +44,8 @@ VARIANT_TITLES = {
 
 
 def _variant_config(base, variant: str, out_dir: Path):
-    inputs = dataclasses.replace(base.inputs, **VARIANTS[variant])
-    return dataclasses.replace(base, inputs=InputConfig(**dataclasses.asdict(inputs)),
+    # replace() runs InputConfig's own checks on the variant's switches
+    return dataclasses.replace(base, inputs=dataclasses.replace(base.inputs, **VARIANTS[variant]),
                                output_dir=str(out_dir / variant / "train"), resume=True)
 
 

@@ -125,10 +125,12 @@ def _budget_callback(minutes: float, curve_at_min: list[float], measure):
     return TrainingBudget()
 
 
-def _caption_tokens(processor, data_dir: Path) -> int:
-    from drivemrp.eval.dataset_split import read_split
+def _caption_tokens(tokenizer, data_dir: Path, inputs, limit: int = 400) -> int:
+    """The longest caption in tokens among the first ``limit`` train samples (read from the split file only)."""
+    from drivemrp.vlm.inputs import read_split_rows
 
-    lengths = [len(processor.tokenizer(s.caption)["input_ids"]) for s in read_split(data_dir, "train")[:400]]
+    rows = read_split_rows(data_dir, "train", inputs, max_samples=limit)
+    lengths = [len(tokenizer(row["messages"][-1]["content"][0]["text"])["input_ids"]) for row in rows]
     return max(lengths) if lengths else 256
 
 
@@ -182,11 +184,9 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
         f"model={model_dir}", f"data={data_dir}", f"output_dir={train_dir}", "optim.max_steps=10000000",
         "optim.scheduler=constant", "optim.warmup_ratio=0.0", "eval_split=", "report_to=none", "save_steps=10000000",
         "resume=false", f"seed={seed}", *overrides])
-    from drivemrp.vlm.processors import load_processor, set_image_pixels
+    from drivemrp.vlm.processors import load_processor
 
-    processor = load_processor(str(model_dir))
-    set_image_pixels(processor, min_pixels=config.image_min_pixels, max_pixels=config.image_max_pixels)
-    max_new_tokens = _caption_tokens(processor, data_dir) + 16
+    max_new_tokens = _caption_tokens(load_processor(str(model_dir)).tokenizer, data_dir, config.inputs) + 16
     curve_rows = _curve_rows(data_dir, config.inputs)
     if not curve_rows:
         raise DriveMRPError(f"{data_dir}: the test split is empty")
