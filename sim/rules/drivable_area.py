@@ -9,6 +9,7 @@ outside the raster window count as far outside.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 _OUTSIDE_WINDOW_M = 1e3
@@ -50,16 +51,29 @@ def exact_distance_outside(edges, points_xy):
     """Exact Euclidean distance from points ``(..., 2)`` to the drivable area given by its boundary ``edges``
     ``(E, 4)`` (every ring, exterior and interior; padding far away), 0 inside. Inside is the even-odd rule:
     a ray from the point toward +x crosses an odd number of edges (a vertex on the ray counts once, on the
-    edge whose other end lies above). Written without divisions in the (points x edges) loop."""
+    edge whose other end lies above). Written without divisions in the (points x edges) loop.
+
+    The loop runs over edges with every point in one vector (a scan carrying the nearest squared distance
+    and the crossing parity): XLA on CPU vectorises that along the points, where a (points, E) broadcast
+    reduced over its short last axis ran about 40x slower (160 vs 4 ms for 164k points x 64 edges)."""
     x0, y0, x1, y1 = (edges[:, k] for k in range(4))                                    # (E,)
     dx, dy = x1 - x0, y1 - y0
     inverse_length_sq = 1.0 / jnp.maximum(dx * dx + dy * dy, 1e-12)                     # per edge, once
-    rx, ry = points_xy[..., 0, None] - x0, points_xy[..., 1, None] - y0                  # (..., E)
-    t = jnp.clip((rx * dx + ry * dy) * inverse_length_sq, 0.0, 1.0)
-    distance = jnp.sqrt(((rx - t * dx) ** 2 + (ry - t * dy) ** 2).min(-1))
-    # Crossing left of the point, for an edge that straddles its height: the cross product's sign, oriented
-    # by the edge's direction in y.
-    straddles = (y0 > points_xy[..., 1, None]) != (y1 > points_xy[..., 1, None])
-    crosses = straddles & ((rx * dy - ry * dx) * jnp.sign(dy) < 0)
-    inside = (crosses.sum(-1) % 2) == 1
-    return jnp.where(inside, 0.0, distance)
+    px, py = points_xy[..., 0], points_xy[..., 1]                                        # (...,)
+
+    def one_edge(carry, edge):
+        nearest_sq, inside = carry
+        ex0, ey0, ey1, edx, edy, e_inverse_length_sq, e_sign_dy = edge
+        rx, ry = px - ex0, py - ey0
+        t = jnp.clip((rx * edx + ry * edy) * e_inverse_length_sq, 0.0, 1.0)
+        nearest_sq = jnp.minimum(nearest_sq, (rx - t * edx) ** 2 + (ry - t * edy) ** 2)
+        # Crossing left of the point, for an edge that straddles its height: the cross product's sign,
+        # oriented by the edge's direction in y.
+        straddles = (ey0 > py) != (ey1 > py)
+        inside = inside ^ (straddles & ((rx * edy - ry * edx) * e_sign_dy < 0))
+        return (nearest_sq, inside), None
+
+    start = (jnp.full(px.shape, jnp.inf, px.dtype), jnp.zeros(px.shape, bool))
+    (nearest_sq, inside), _ = jax.lax.scan(one_edge, start, (x0, y0, y1, dx, dy, inverse_length_sq, jnp.sign(dy)),
+                                           unroll=8)
+    return jnp.where(inside, 0.0, jnp.sqrt(nearest_sq))

@@ -28,8 +28,8 @@ class ScoringConfig:
         doc="a candidate's pose at t0 farther than this from the ego's rear axle is refused (wrong frame?)")
     exact_drivable_points: int = setting(
         32, min=0, max=120,
-        doc="the raster's farthest corner-steps per candidate whose drivable distance is made exact against the "
-            "area's boundary edges (0: the raster alone, error under a cell; 32 is exact to 1 mm on the tests' "
-            "paths except departures of a few cm the raster does not see; 16 scores about 1.3x faster)")
+        doc="corner-steps per candidate whose drivable distance is made exact against the area's boundary edges: "
+            "every corner of the raster's farthest points/4 steps (0: the raster alone, error under a cell; 32 is "
+            "exact to 1 mm on the tests' paths except departures of a few cm the raster does not see)")
     top_k_agents: int = setting(4, min=1, max=1024,
                                 doc="agents per candidate checked exactly after the distance pre-filter")

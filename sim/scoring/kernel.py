@@ -49,27 +49,49 @@ def _on_rules_grid(kin: dict, scored_steps: int, num_future: int) -> dict:
     return out, step_valid
 
 
+def _largest_k_indices(values, k: int):
+    """Indices ``(..., k)`` of the ``k`` largest of ``values`` ``(..., n)`` along the last axis, largest first
+    (ties: the lower index first), as :func:`jax.lax.top_k` orders them. By ranks: each element's rank is the
+    count of elements ahead of it, slot j takes the element of rank j. For short axes (tens) this is a few
+    vectorised compares, where XLA's CPU TopK sorts row by row (about 3x slower at (1280, 30) -> 8)."""
+    n = values.shape[-1]
+    if k >= n:
+        return jnp.broadcast_to(jnp.arange(n, dtype=jnp.int32), values.shape)
+    index = jnp.arange(n, dtype=jnp.int32)
+    # Reductions over the second-last axis, the long one innermost: XLA vectorises along it (summed over
+    # the last axis, the same counts ran 5x slower).
+    other, this = values[..., :, None], values[..., None, :]                                 # (..., n, n)
+    ahead = (other > this) | ((other == this) & (index[:, None] < index))                    # [j, i]: j ahead of i
+    rank = ahead.sum(-2, dtype=jnp.int32)                                                   # (..., n)
+    slot_of = rank[..., :, None] == jnp.arange(k, dtype=jnp.int32)                           # (..., n, k)
+    return jnp.where(slot_of, index[:, None], 0).sum(-2, dtype=jnp.int32)
+
+
 def _exact_drivable(p: PreparedScenes, corners, step_valid, *, origin_xy, resolution_m: float, tolerance_m: float,
                     points: int):
     """The drivable rule with the farthest point made exact: the raster finds each candidate's farthest
-    corner-steps, the boundary edges give their exact distances (:func:`exact_distance_outside`), whose
-    largest is the reported departure and decides the flag. Scenes whose boundary did not fit ``drivable_edges`` keep
-    the raster's values (error under a cell). Corners (N, F, 4, 2); returns check_drivable_area's dict."""
+    corner-steps (its ``points / 4`` farthest steps, every corner of each), the boundary edges give their
+    exact distances (:func:`exact_distance_outside`), whose largest is the reported departure and decides the
+    flag. Scenes whose boundary did not fit ``drivable_edges`` keep the raster's values (error under a cell).
+    Corners (N, F, 4, 2); returns check_drivable_area's dict."""
     drivable = check_drivable_area(p.drivable_distance, corners, origin_xy=origin_xy, resolution_m=resolution_m,
                                    tolerance_m=tolerance_m)
     if points == 0:
         return drivable
-    raster = distance_outside(p.drivable_distance, corners, origin_xy=origin_xy, resolution_m=resolution_m)
-    raster = jnp.where(step_valid[..., None], raster, -1.0).reshape(raster.shape[0], -1)   # (N, F * 4)
-    # The raster's farthest few points: the true farthest is among them unless more points than that lie
-    # within the raster's error band of its maximum (then all their values are close anyway).
-    _, top = jax.lax.top_k(raster, min(points, raster.shape[-1]))                                           # (N, k)
-    points = jnp.take_along_axis(corners.reshape(corners.shape[0], -1, 2), top[..., None], axis=1)   # (N, k, 2)
-    per_point = exact_distance_outside(p.drivable_edges, points)                            # (N, k)
+    N, C = corners.shape[0], corners.shape[2]
+    # The farthest steps by the raster, every corner of each: the true farthest corner-step is among them
+    # unless more steps than that come within the raster's error band of it (then all their values are close
+    # anyway). Ranking steps, not corner-steps, keeps the selection short (30 values, not 120). A held
+    # (unscored) step ranks last and is picked only when fewer steps are scored than slots; it holds the last
+    # scored pose, so its exact distance is one already counted.
+    raster = jnp.where(step_valid, drivable["step_departure_m"], -1.0)                       # (N, F)
+    steps = _largest_k_indices(raster, -(-points // C))                                       # (N, k)
+    points = jnp.take_along_axis(corners, steps[:, :, None, None], axis=1).reshape(N, -1, 2)  # (N, 4k, 2)
+    per_point = exact_distance_outside(p.drivable_edges, points)                            # (N, 4k)
     exact = per_point.max(-1)
-    farthest = jnp.take_along_axis(top, jnp.argmax(per_point, axis=-1)[:, None], axis=1)[:, 0]
+    farthest = jnp.take_along_axis(steps, (jnp.argmax(per_point, axis=-1) // C)[:, None], axis=1)[:, 0]
     departed = jnp.where(p.drivable_edges_ok, exact > tolerance_m, drivable["departed"])
-    first = jnp.where(drivable["first_departure_step"] >= 0, drivable["first_departure_step"], farthest // 4)
+    first = jnp.where(drivable["first_departure_step"] >= 0, drivable["first_departure_step"], farthest)
     return {"departed": departed, "max_departure_m": jnp.where(p.drivable_edges_ok, exact, drivable["max_departure_m"]),
             "first_departure_step": jnp.where(departed, first, -1), "step_departure_m": drivable["step_departure_m"]}
 

@@ -223,3 +223,19 @@ def test_a_scene_verdict_does_not_depend_on_its_batch(synthesized):
             np.testing.assert_array_equal(together.arrays[name][scene * PER_SCENE:(scene + 1) * PER_SCENE],
                                           alone.arrays[name], err_msg=name)
     assert together.arrays["scene_index"].tolist() == np.repeat(np.arange(3), PER_SCENE).tolist()
+
+
+def test_largest_k_indices_order_as_top_k():
+    """The ranking select of the exact drivable check picks what lax.top_k picks, in its order (ties: the
+    lower index first), on rows with many ties and on k at or over the row length."""
+    import jax
+
+    from drivemrp.sim.scoring.kernel import _largest_k_indices
+
+    rng = np.random.default_rng(3)
+    values = rng.integers(0, 6, size=(50, 3, 30)).astype(np.float32)   # ties everywhere
+    values[0, 0] = -1.0                                               # a row of equal values
+    for k in (1, 8, 29):
+        np.testing.assert_array_equal(np.asarray(_largest_k_indices(values, k)),
+                                      np.asarray(jax.lax.top_k(values, k)[1]))
+    np.testing.assert_array_equal(np.asarray(_largest_k_indices(values, 30)), np.broadcast_to(np.arange(30), values.shape))
