@@ -258,7 +258,8 @@ def _trim_edges(prepared: PreparedScenes) -> PreparedScenes:
     compilations): the exact drivable distance costs edges x points."""
     from drivemrp.sim.synthesis.prepare import FAR_EDGE_M
 
-    used = int((np.asarray(prepared.drivable_edges[..., 0]) < FAR_EDGE_M / 2).sum(-1).max(initial=0))
+    # Read on the host as a whole (on CPU a view): slicing the device array first costs a dispatch per call.
+    used = int((np.asarray(prepared.drivable_edges)[..., 0] < FAR_EDGE_M / 2).sum(-1).max(initial=0))
     size = min(int(prepared.drivable_edges.shape[1]), max(16, 1 << max(used - 1, 0).bit_length()))
     return prepared.replace(drivable_edges=prepared.drivable_edges[:, :size])
 

@@ -36,7 +36,8 @@ def run_score_bench(*, quick: bool, as_json: bool) -> int:
     config = load_config(SimulatorConfig, None, [f"categories.candidates_per_category={CANDIDATES_PER_CATEGORY}"])
     rules, scoring = RulesConfig(), ScoringConfig()
     scene_counts = (2, 8) if quick else (2, 8, 25)
-    repeats = 2 if quick else 3
+    # Best of several runs (as timeit reports): this machine's speed drifts by up to 1.5x within minutes.
+    repeats = 2 if quick else 10
     scenes, ids = _bench_scenes(max(scene_counts))
     prepared_all = prepare_scenes(scenes, config, rules)
     # The candidates: the synthesis kernel's trajectories of these scenes, as poses only.

@@ -90,24 +90,29 @@ def _forward_fill(values, mask, initial):
 
 
 def path_heading(vx, vy, speed, *, initial_rad, standstill_speed_mps: float):
-    """Heading and reversing flags ``(M, Tf)`` from the velocity: see the module docstring (3).
+    """Heading, its cos and sin, and reversing flags ``(M, Tf)`` from the velocity: see the module docstring (3).
 
     A car turns its direction of travel by more than 90 degrees only through a standstill (it reverses), so
     each moving sample is compared with the previous moving one (or the initial heading): a flip toggles
     reversing, and reversing is the parity of the flips so far (a cumulative sum, no sequential loop).
+    The direction is carried as a unit vector (the velocity over the speed): cos and sin need no
+    trigonometry, which XLA would otherwise redo inside every rule's fusion that reads them.
     """
     moving = speed > standstill_speed_mps
-    travel = jnp.arctan2(vy, vx)
+    safe_speed = jnp.where(moving, speed, 1.0)
+    ux, uy = vx / safe_speed, vy / safe_speed
     initial = jnp.broadcast_to(jnp.asarray(initial_rad, vx.dtype), vx.shape[:1])[:, None]
     # One forward fill serves both: the travel direction of the last moving sample at or before each one;
     # shifted by one it is the previous moving sample's, and the flips' parity is constant between moving
     # samples, so the held heading is that direction turned by pi where the parity is odd.
-    held_travel = _forward_fill(travel, moving, initial)
-    previous_travel = jnp.concatenate([initial, held_travel[:, :-1]], axis=1)
-    flip = moving & (jnp.abs(wrap_angle(travel - previous_travel, xp=jnp)) > jnp.pi / 2)
+    held_x = _forward_fill(ux, moving, jnp.cos(initial))
+    held_y = _forward_fill(uy, moving, jnp.sin(initial))
+    previous_x = jnp.concatenate([jnp.cos(initial), held_x[:, :-1]], axis=1)
+    previous_y = jnp.concatenate([jnp.sin(initial), held_y[:, :-1]], axis=1)
+    flip = moving & (ux * previous_x + uy * previous_y < 0)        # more than 90 degrees from the previous
     odd = jnp.cumsum(flip, axis=1) % 2 == 1
-    heading = wrap_angle(held_travel + jnp.where(odd, jnp.pi, 0.0), xp=jnp)
-    return heading, moving & odd
+    cos_h, sin_h = jnp.where(odd, -held_x, held_x), jnp.where(odd, -held_y, held_y)
+    return jnp.arctan2(sin_h, cos_h), cos_h, sin_h, moving & odd
 
 
 def given_kinematics(maps, x_m, y_m, *, heading_maps=None, heading_rad=None, speed_mps=None, initial_heading_rad=0.0,
@@ -132,9 +137,8 @@ def given_kinematics(maps, x_m, y_m, *, heading_maps=None, heading_rad=None, spe
         reversing = (vx * cos_h + vy * sin_h) < -standstill_speed_mps
         heading = wrap_angle(heading, xp=jnp)
     else:
-        heading, reversing = path_heading(vx, vy, travel_speed, initial_rad=initial_heading_rad,
-                                          standstill_speed_mps=standstill_speed_mps)
-        cos_h, sin_h = jnp.cos(heading), jnp.sin(heading)
+        heading, cos_h, sin_h, reversing = path_heading(vx, vy, travel_speed, initial_rad=initial_heading_rad,
+                                                        standstill_speed_mps=standstill_speed_mps)
     accel_lon = ax * cos_h + ay * sin_h
     accel_lat = -ax * sin_h + ay * cos_h
     # A given speed is reported as given; the rules read accelerations from the positions either way, so
