@@ -167,14 +167,17 @@ def project_near_jax(path_xy, path_heading, path_curvature, step_m: float, point
     """
     count = path_xy.shape[0]
     path_x, path_y = jnp.asarray(path_xy)[:, 0], jnp.asarray(path_xy)[:, 1]
-    heading_all, curvature_all = jnp.asarray(path_heading), jnp.asarray(path_curvature)
+    curvature_all = jnp.asarray(path_curvature)
+    # The samples' cos and sin once per path (R,), gathered per point: taken per point, XLA redid the
+    # trigonometry inside every fusion that reads s or d (30 of them in the scoring kernel).
+    cos_all, sin_all = jnp.cos(jnp.asarray(path_heading)), jnp.sin(jnp.asarray(path_heading))
     x, y = points_xy[..., 0], points_xy[..., 1]
 
     def at(values, index):
         return values.at[index].get(mode="promise_in_bounds")
 
     def along_and_across(index):
-        cos_h, sin_h = jnp.cos(at(heading_all, index)), jnp.sin(at(heading_all, index))
+        cos_h, sin_h = at(cos_all, index), at(sin_all, index)
         dx, dy = x - at(path_x, index), y - at(path_y, index)
         return dx * cos_h + dy * sin_h, -dx * sin_h + dy * cos_h
 
