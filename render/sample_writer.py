@@ -81,7 +81,11 @@ def _read_back(folder: Path, sample_id: str, split: str, meta: SceneMeta, horizo
 
 
 def _png(image: np.ndarray, level: int) -> bytes:
-    ok, data = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, level])
+    # No per-row prediction filter: our drawings are flat colour areas that zlib compresses as well without
+    # one, and choosing a filter per row was most of the encoding time (BEV 3.7 -> 1.4 ms, front view
+    # 8.7 -> 3.0 ms at level 1, files no larger; the pixels are the same, PNG is lossless).
+    ok, data = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, level,
+                                            cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_NONE])
     if not ok:
         raise RuntimeError("PNG encoding failed")
     return data.tobytes()
