@@ -121,10 +121,14 @@ def _draw_agents(camera, planes, scene: Scene, shape) -> tuple[np.ndarray, np.nd
     boxes = []
     for i in present:
         height = heights[i] if heights[i] > 0 else 1.5
-        corners = _box_corners_3d(float(agents.x_m[i, now]), float(agents.y_m[i, now]),
-                                  float(agents.heading_rad[i, now]), float(agents.length_m[i]),
-                                  float(agents.width_m[i]), height)
-        boxes.append((i, camera.to_camera(corners)))
+        corners = camera.to_camera(_box_corners_3d(float(agents.x_m[i, now]), float(agents.y_m[i, now]),
+                                                   float(agents.heading_rad[i, now]), float(agents.length_m[i]),
+                                                   float(agents.width_m[i]), height))
+        # Wholly outside one plane of the view (behind the camera, off to a side): each of its faces would be
+        # culled by the clipping below, after the shading work; skipped here instead (same pixels).
+        if ((corners @ planes[:, :3].T + planes[:, 3]) < 0).all(0).any():
+            continue
+        boxes.append((i, corners))
     boxes.sort(key=lambda item: -np.linalg.norm(item[1].mean(0)))        # painter's order: far to near
     # Towards the light, camera frame (y down): from above, a little from the camera's side.
     light = np.array([0.3, -0.8, -0.5]) / np.linalg.norm([0.3, -0.8, -0.5])
