@@ -60,11 +60,22 @@ def sample_id(scene_id: str, label: str, candidate_index: int) -> str:
     return f"{scene_id}--{label}--c{candidate_index:04d}"
 
 
+SIDEWAYS_M = 1.0                      # a sample "moves sideways" when its largest lateral offset exceeds this
+SIDEWAYS_COLLISIONS = "collision_sideways"   # the key of the sideways-collision budget in ``remaining``
+
+
+def sideways_collision_budget(quota: dict[str, int], max_share: float) -> int:
+    """How many of a unit's collision samples may move sideways: ``max_share`` of its collision quota."""
+    return int(np.floor(quota.get(LABEL_NAMES[RiskLabel.COLLISION], 0) * max_share + 1e-9))
+
+
 def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remaining: dict[str, int], cap: int
                          ) -> tuple[list[int], Counter]:
     """Pick rows of one scene (``rows`` in candidate order) against the ``remaining`` quotas (updated).
 
-    Returns the chosen rows and the count of rows rejected for bad values (non-finite trajectories).
+    ``remaining`` may hold a budget of sideways collisions under ``SIDEWAYS_COLLISIONS`` (updated too): once
+    it is spent, only collisions that keep their lane are taken. Returns the chosen rows and the count of rows
+    rejected for bad values (non-finite trajectories).
     """
     finite = np.ones(len(rows), bool)
     for name, value in arrays.items():
@@ -85,10 +96,18 @@ def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remain
         extra_flags = arrays["flags"][mine].sum(-1) - (label != RiskLabel.NO_RISK)
         # Against the ego-motion shortcut: no-risk samples that move sideways (lane-change twins) and
         # collisions that stay in lane come first, so neither label is told by its lateral motion alone.
-        sideways = np.abs(arrays["feature.max_lateral_offset_m"][mine]) > 1.0 \
+        sideways = np.abs(arrays["feature.max_lateral_offset_m"][mine]) > SIDEWAYS_M \
             if "feature.max_lateral_offset_m" in arrays else np.zeros(len(mine), bool)
         motion_rank = {RiskLabel.NO_RISK: ~sideways, RiskLabel.COLLISION: sideways}.get(label, np.zeros(len(mine), bool))
-        mine = mine[np.lexsort((arrays["candidate_index"][mine], motion_rank, extra_flags))][:take]
+        order = np.lexsort((arrays["candidate_index"][mine], motion_rank, extra_flags))
+        mine, sideways = mine[order], sideways[order]
+        if label == RiskLabel.COLLISION and SIDEWAYS_COLLISIONS in remaining:
+            # Sideways ones only while the budget lasts: the first ``budget`` of them in this order.
+            allowed = np.cumsum(sideways) <= remaining[SIDEWAYS_COLLISIONS]
+            mine, sideways = mine[~sideways | allowed][:take], sideways[~sideways | allowed][:take]
+            remaining[SIDEWAYS_COLLISIONS] -= int(sideways.sum())
+        else:
+            mine = mine[:take]
         remaining[name] -= len(mine)
         chosen.extend(int(r) for r in mine)
     return sorted(chosen, key=lambda r: int(arrays["candidate_index"][r])), rejected

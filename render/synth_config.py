@@ -36,6 +36,10 @@ class DatasetConfig:
     split_ratios: tuple[float, float, float] = setting((0.8, 0.1, 0.1), min=0.0, max=1.0,
                                                        doc="train, val, test shares of the scenes (by log)")
     max_samples_per_scene_per_label: int = setting(2, min=1, max=10000, doc="spreads each label over scenes")
+    max_sideways_collision_share: float = setting(
+        0.5, min=0.0, max=1.0,
+        doc="at most this share of each unit's collision quota may move more than 1 m sideways (a collision "
+            "then is not told by a lane change's motion; in-lane collisions fill the rest, 1.0: no cap)")
     work_units: int = setting(16, min=1, max=100000, doc="independent parts of the run (the unit of resume and "
                                                          "sharding); changing it changes the dataset")
     min_scenes_per_unit: int = setting(40, min=1, max=100_000_000,

@@ -34,8 +34,8 @@ from drivemrp.safe_paths import UnsafePathError, resolve_inside
 from drivemrp.sim.scene.files import SceneSkippedError
 from drivemrp.render.dataset_assembly import assemble_dataset
 from drivemrp.render.run_folder import load_unit, prepare_out_dir, unit_path
-from drivemrp.render.sample_selection import (label_quotas, sample_id, select_scene_samples, split_for_log,
-                                              unit_quotas)
+from drivemrp.render.sample_selection import (SIDEWAYS_COLLISIONS, label_quotas, sample_id, select_scene_samples,
+                                              sideways_collision_budget, split_for_log, unit_quotas)
 from drivemrp.render.sample_writer import SceneTask, init_worker, render_scene_task
 from drivemrp.render.synth_config import SynthConfig
 from drivemrp.risk_labels import LABELS_IN_ORDER
@@ -97,8 +97,10 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
     ds = config.dataset
     # A logged-only set has one quota, the unit's total: each scene gives its logged drive, whatever its label.
     remaining = {"logged": sum(unit.quota.values())} if ds.logged_only else dict(unit.quota)
+    if not ds.logged_only and ds.max_sideways_collision_share < 1.0:
+        remaining[SIDEWAYS_COLLISIONS] = sideways_collision_budget(unit.quota, ds.max_sideways_collision_share)
     indices = source.unit_scene_indices(unit.index, num_units, ds.max_scenes_per_unit)
-    while any(v > 0 for v in remaining.values()):
+    while any(v > 0 for k, v in remaining.items() if k != SIDEWAYS_COLLISIONS):
         chunk = list(islice(indices, ds.scenes_per_batch))
         if not chunk:
             break
@@ -177,7 +179,7 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
                                       callback=lambda r: progress.add(sum(1 for x in r if "id" in x)))
             unit.pending.append(result)
             outstanding.append(result)
-    unit.stats["shortfall"] = {k: v for k, v in remaining.items() if v > 0}
+    unit.stats["shortfall"] = {k: v for k, v in remaining.items() if v > 0 and k != SIDEWAYS_COLLISIONS}
     unit.done_drawing = True
 
 

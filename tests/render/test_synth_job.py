@@ -14,7 +14,8 @@ import pytest
 
 from drivemrp.config import load_config
 from drivemrp.errors import ConfigError, DriveMRPError
-from drivemrp.render.sample_selection import label_quotas, select_scene_samples, split_for_log, unit_quotas
+from drivemrp.render.sample_selection import (SIDEWAYS_COLLISIONS, label_quotas, select_scene_samples,
+                                              sideways_collision_budget, split_for_log, unit_quotas)
 from drivemrp.render.scene_sources import FolderSource, ProceduralSource
 from drivemrp.dataset_format import SPLITS
 from drivemrp.render.synth_config import SynthConfig
@@ -346,6 +347,40 @@ def test_no_risk_that_moves_sideways_and_collisions_that_keep_lane_are_selected_
               "feature.max_lateral_offset_m": np.array([0.1, 3.0, 3.2, 0.2]), "trajectory.x_m": np.zeros((4, 2))}
     chosen, _ = select_scene_samples(arrays, np.arange(4), {"no_risk": 1, "collision": 1}, cap=2)
     assert chosen == [1, 3]
+
+
+def test_sideways_collisions_stop_at_their_budget():
+    """Four collisions in a scene, three of them sideways: with a budget of one sideways collision the in-lane
+    one and the first sideways one are taken, the budget is spent, and a later scene gets in-lane ones only."""
+    lateral = np.array([2.0, 0.3, 1.5, 4.0])
+    arrays = {"label": np.ones(4, int), "candidate_index": np.arange(4), "flags": np.eye(5, dtype=bool)[[1, 1, 1, 1]],
+              "feature.max_lateral_offset_m": lateral, "trajectory.x_m": np.zeros((4, 2))}
+    remaining = {"collision": 10, SIDEWAYS_COLLISIONS: 1}
+    chosen, _ = select_scene_samples(arrays, np.arange(4), remaining, cap=3)
+    assert chosen == [0, 1] and remaining == {"collision": 8, SIDEWAYS_COLLISIONS: 0}
+    chosen, _ = select_scene_samples(arrays, np.arange(4), remaining, cap=3)
+    assert chosen == [1] and remaining == {"collision": 7, SIDEWAYS_COLLISIONS: 0}
+    # Without the budget key nothing is capped (the share 1.0 setting).
+    chosen, _ = select_scene_samples(arrays, np.arange(4), {"collision": 10}, cap=3)
+    assert chosen == [0, 1, 2]
+    assert sideways_collision_budget({"collision": 75}, 0.5) == 37
+    assert sideways_collision_budget({"collision": 75}, 1.0) == 75
+
+
+def test_a_synth_run_keeps_sideways_collisions_within_the_share(tmp_path):
+    """Through synth, read back from the samples' trajectory.json: with no sideways budget every collision keeps
+    its lane, where the uncapped run of the same scenes has sideways ones."""
+    counts = {}
+    for share in (0.0, 1.0):
+        config = small_config("dataset.num_samples=40", "dataset.work_units=2",
+                              "dataset.label_mix={collision: 1.0, no_risk: 1.0}",
+                              f"dataset.max_sideways_collision_share={share}")
+        run_synth(config, tmp_path / f"ds{share}", ProceduralSource(config.procedural, 0), progress=False)
+        records = [json.loads(p.read_text())
+                   for p in (tmp_path / f"ds{share}").glob("*/*--collision--*/trajectory.json")]
+        assert len(records) == 20
+        counts[share] = sum(abs(r["features"]["max_lateral_offset_m"]) > 1.0 for r in records)
+    assert counts[0.0] == 0 and counts[1.0] > 0, counts
 
 
 def test_a_log_of_many_scenes_lies_in_one_split(tmp_path, procedural_scenes):
