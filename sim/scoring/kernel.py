@@ -19,7 +19,7 @@ import jax.numpy as jnp
 from drivemrp.sim.geometry import corners_from_cos_sin
 from drivemrp.sim.rules.collision import check_collisions
 from drivemrp.sim.rules.config import RulesConfig
-from drivemrp.sim.rules.drivable_area import check_drivable_area, distance_outside, exact_distance_outside
+from drivemrp.sim.rules.drivable_area import check_drivable_area, exact_distance_outside
 from drivemrp.sim.rules.feasibility import check_feasibility
 from drivemrp.sim.rules.labels import label_flags, primary_label
 from drivemrp.sim.rules.lane_crossing import check_line_crossings
@@ -58,8 +58,6 @@ def _largest_k_indices(values, k: int):
     if k >= n:
         return jnp.broadcast_to(jnp.arange(n, dtype=jnp.int32), values.shape)
     index = jnp.arange(n, dtype=jnp.int32)
-    # Reductions over the second-last axis, the long one innermost: XLA vectorises along it (summed over
-    # the last axis, the same counts ran 5x slower).
     other, this = values[..., :, None], values[..., None, :]                                 # (..., n, n)
     ahead = (other > this) | ((other == this) & (index[:, None] < index))                    # [j, i]: j ahead of i
     rank = ahead.sum(-2, dtype=jnp.int32)                                                   # (..., n)

@@ -367,6 +367,7 @@ def test_sideways_collisions_stop_at_their_budget():
     assert sideways_collision_budget({"collision": 75}, 1.0) == 75
 
 
+@pytest.mark.slow   # two synth runs, about 20 s: the slow job (scripts/test.sh --slow)
 def test_a_synth_run_keeps_sideways_collisions_within_the_share(tmp_path):
     """Through synth, read back from the samples' trajectory.json: with no sideways budget every collision keeps
     its lane, where the uncapped run of the same scenes has sideways ones."""
