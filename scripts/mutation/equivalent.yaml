@@ -177,27 +177,6 @@
   mutated: "v = (points_xy[..., 2] - origin_xy[1]) / resolution_m - 0.5"
   reason: "the last axis has 2 entries: JAX clamps index 2 to 1, the same y"
 - module: sim/rules/drivable_area.py
-  operator: NumberReplacer
-  line: "straddles = (y0 > points_xy[..., 1, None]) != (y1 > points_xy[..., 1, None])"
-  mutated: ["straddles = (y0 > points_xy[..., 2, None]) != (y1 > points_xy[..., 1, None])", "straddles = (y0 > points_xy[..., 1, None]) != (y1 > points_xy[..., 2, None])"]
-  reason: "the last axis has 2 entries: JAX clamps index 2 to 1, the same y"
-- module: sim/rules/drivable_area.py
-  operator: ReplaceBinaryOperator_Mul_Div
-  line: "crosses = straddles & ((rx * dy - ry * dx) * jnp.sign(dy) < 0)"
-  reason: "sign(dy) is -1 or 1 wherever an edge straddles the point's height (dy = 0 never straddles): dividing by it is multiplying"
-- module: sim/rules/drivable_area.py
-  operator: ReplaceComparisonOperator_Eq_GtE
-  line: "inside = (crosses.sum(-1) % 2) == 1"
-  reason: "a count modulo 2 is 0 or 1: == 1 and >= 1 agree"
-- module: sim/rules/drivable_area.py
-  operator: ReplaceComparisonOperator_Lt_Gt
-  line: "crosses = straddles & ((rx * dy - ry * dx) * jnp.sign(dy) < 0)"
-  reason: "counting crossings right of the point instead of left: for closed rings both parities agree (the even-odd rule holds for a ray either way)"
-- module: sim/rules/drivable_area.py
-  operator: ReplaceComparisonOperator_Lt_LtE
-  line: "crosses = straddles & ((rx * dy - ry * dx) * jnp.sign(dy) < 0)"
-  reason: "differs only for a point exactly on an edge's line, where the distance is 0 inside or out"
-- module: sim/rules/drivable_area.py
   operator: ReplaceComparisonOperator_Gt_GtE
   line: "over = distance > tolerance_m"
   reason: "differs only where an interpolated float32 distance equals the tolerance to the last bit (the tolerance's effect is tested at 0.1-0.2 m)"
@@ -255,10 +234,6 @@
   mutated: "if len(clipped) >= 1:"
   reason: "a clip returns no vertex or at least three (inside vertices plus two per crossing pair): never exactly one"
 - module: sim/rules/drivable_area.py
-  operator: ReplaceComparisonOperator_Lt_GtE
-  line: "crosses = straddles & ((rx * dy - ry * dx) * jnp.sign(dy) < 0)"
-  reason: "crossings right of the point (and on its line, a measure-zero case) instead of left: for closed rings the parity is the same"
-- module: sim/rules/drivable_area.py
   operator: NumberReplacer
   line: "u0 = jnp.clip(jnp.floor(u), 0, width - 2).astype(jnp.int32)"
   mutated: "u0 = jnp.clip(jnp.floor(u), 0, width - 1).astype(jnp.int32)"
@@ -278,11 +253,6 @@
   line: "fv = jnp.clip(v - v0, 0.0, 1.0)"
   mutated: ["fv = jnp.clip(v - v0, -1.0, 1.0)", "fv = jnp.clip(v - v0, 0.0, 2.0)"]
   reason: "v - v0 is in [0, 1] for every point inside the window"
-- module: sim/rules/drivable_area.py
-  operator: NumberReplacer
-  line: "rx, ry = points_xy[..., 0, None] - x0, points_xy[..., 1, None] - y0                  # (..., E)"
-  mutated: "rx, ry = points_xy[..., 0, None] - x0, points_xy[..., 2, None] - y0                  # (..., E)"
-  reason: "the last axis has 2 entries: JAX clamps index 2 to 1, the same y"
 - module: render/camera_projection.py
   operator: NumberReplacer
   line: "cam = self.to_camera(points_ego).reshape(-1, 3)"
@@ -506,3 +476,28 @@
   line: "label = jnp.full(flags.shape[:-1], RiskLabel.NO_RISK, dtype=jnp.int32)"
   mutated: "label = jnp.full(flags.shape[:- 0], RiskLabel.NO_RISK, dtype=jnp.int32)"
   reason: "shape[:-0] is shape[:0], a scalar no_risk: the first jnp.where of the priority loop (PRIORITY is never empty) broadcasts it to the batch shape, the same labels"
+- module: sim/rules/drivable_area.py
+  operator: ReplaceBinaryOperator_Mul_Div
+  line: "inside = inside ^ (straddles & ((rx * edy - ry * edx) * e_sign_dy < 0))"
+  reason: "e_sign_dy is -1 or 1 wherever an edge straddles the point's height (dy = 0 never straddles): dividing by it is multiplying"
+- module: sim/rules/drivable_area.py
+  operator: ReplaceComparisonOperator_Lt_LtE
+  line: "inside = inside ^ (straddles & ((rx * edy - ry * edx) * e_sign_dy < 0))"
+  reason: "differs only for a point exactly on an edge's line, where the distance is 0 inside or out"
+- module: sim/rules/drivable_area.py
+  operator: ReplaceComparisonOperator_Lt_Gt
+  line: "inside = inside ^ (straddles & ((rx * edy - ry * edx) * e_sign_dy < 0))"
+  reason: "counting crossings right of the point instead of left: for closed rings both parities agree (the even-odd rule holds for a ray either way)"
+- module: sim/rules/drivable_area.py
+  operator: ReplaceComparisonOperator_Lt_GtE
+  line: "inside = inside ^ (straddles & ((rx * edy - ry * edx) * e_sign_dy < 0))"
+  reason: "crossings right of the point (both parities agree on closed rings) plus a point exactly on an edge's line, where the distance is 0 inside or out"
+- module: sim/rules/drivable_area.py
+  operator: NumberReplacer
+  line: "px, py = points_xy[..., 0], points_xy[..., 1]                                        # (...,)"
+  mutated: "px, py = points_xy[..., 0], points_xy[..., 2]                                        # (...,)"
+  reason: "the last axis has 2 entries: JAX clamps index 2 to 1, the same y"
+- module: sim/rules/drivable_area.py
+  operator: NumberReplacer
+  line: "unroll=8)"
+  reason: "the scan's unroll factor changes how the loop over edges is compiled, not what it computes"
