@@ -22,10 +22,11 @@ from drivemrp.atomic_io import atomic_directory, atomic_write_text
 from drivemrp.dataset_format import (CAPTION_FILE, METADATA_FILE, SPLITS, TRAJECTORY_FILE, iter_jsonl_records,
                                      sample_folder, split_index_path)
 from drivemrp.errors import DriveMRPError
+from drivemrp.render.captions import SECTIONS
 from drivemrp.risk_labels import LABEL_NAMES, LABEL_WORDS, PRIORITY, primary_from_flags
 from drivemrp.review.review_stats import final_outcome, review_statistics
 
-RISK_SECTION = "#Trajectory risk:"
+RISK_SECTION = SECTIONS[-1]   # the captions' own "#Trajectory risk:" header
 
 
 def consistent_flags(rule_flags: dict, label: str) -> dict:
