@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from drivemrp.dataset_format import CAPTION_FILE, SPLITS, TRAJECTORY_FILE, iter_jsonl_records, split_index_path
+from drivemrp.errors import DriveMRPError
 from drivemrp.machine import describe_machine, print_bench_report
 
 TARGET_NEXT_P95_MS = 50.0
@@ -95,6 +96,9 @@ def _percentiles_ms(seconds: list[float]) -> dict:
             "max_ms": round(float(values.max()), 2), "n": int(values.size)}
 
 
+WARM_UP_REQUESTS = 20
+
+
 def time_api(data_dir: Path, db_path: Path, requests: int) -> dict:
     import httpx
     import uvicorn
@@ -105,6 +109,13 @@ def time_api(data_dir: Path, db_path: Path, requests: int) -> dict:
     start = time.perf_counter()
     session = ReviewSession(data_dir, db_path=db_path)
     index_s = time.perf_counter() - start
+    # Each request decides one sample (no double review here): a dataset smaller than the warm-up plus the
+    # requests would run out of samples, so the requests are cut to what it holds.
+    requests = min(requests, len(session.index) - WARM_UP_REQUESTS)
+    if requests < 1:
+        session.close()
+        raise DriveMRPError(f"{data_dir}: {len(session.index)} samples; the review bench needs at least "
+                            f"{WARM_UP_REQUESTS + 1} (--samples)")
     port = _free_port()
     server = uvicorn.Server(uvicorn.Config(create_app(session), host="127.0.0.1", port=port, log_level="warning"))
     thread = threading.Thread(target=server.run, daemon=True)
@@ -115,7 +126,7 @@ def time_api(data_dir: Path, db_path: Path, requests: int) -> dict:
     floor, next_and_sample, decisions = [], [], []
     try:
         with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10.0) as client:
-            for n in range(requests + 20):       # the first 20: warm-up, not timed
+            for n in range(requests + WARM_UP_REQUESTS):       # the first ones warm up, not timed
                 t0 = time.perf_counter()
                 client.get("/api/health").raise_for_status()
                 t1 = time.perf_counter()
@@ -130,7 +141,7 @@ def time_api(data_dir: Path, db_path: Path, requests: int) -> dict:
                     body = {**body, "decision": "reject", "reason": "picture unreadable"}
                 client.post(f"/api/samples/{sample_id}/decisions", json=body).raise_for_status()
                 t3 = time.perf_counter()
-                if n >= 20:
+                if n >= WARM_UP_REQUESTS:
                     floor.append(t1 - t0)
                     next_and_sample.append(t2 - t1)
                     decisions.append(t3 - t2)
