@@ -26,13 +26,14 @@ LOGGED_VERDICTS_FILE = "logged_verdicts.jsonl"   # every scene's logged drive as
 
 def _sum_stats(records: list[dict]) -> dict:
     total = {"scenes_used": 0, "generated": Counter(), "kept_by_rules": Counter(), "dropped": Counter(),
-             "selection_rejected": Counter(), "shortfall": Counter(), "logged_future": Counter()}
+             "selection_rejected": Counter(), "shortfall": Counter(), "logged_future": Counter(),
+             "transplants_scored": Counter(), "transplanted_samples": Counter()}
     for record in records:
         for key, value in record["stats"].items():
             if key == "scenes_used":
                 total[key] += value
             else:
-                total[key].update(value)
+                total.setdefault(key, Counter()).update(value)
     return {k: dict(sorted(v.items())) if isinstance(v, Counter) else v for k, v in total.items()}
 
 

@@ -89,8 +89,9 @@ def _rounded_values(values) -> dict:
 
 
 def sample_record(sample_id: str, sample: SynthSample, scene: Scene, meta: SceneMeta, future_time_s: np.ndarray,
-                  rules, *, front_view: str | None) -> dict:
-    """The ``trajectory.json`` record of one sample (see the module docstring)."""
+                  rules, *, front_view: str | None, donor=None) -> dict:
+    """The ``trajectory.json`` record of one sample (see the module docstring). ``donor``: where a transplanted
+    twin's path was drawn (:class:`drivemrp.sim.synthesis.transplants.Donor`), None for a path drawn here."""
     flags = {LABEL_NAMES[label]: bool(sample.flags[label]) for label in RiskLabel}
     rule_values = {group: _rounded_values(getattr(sample, group))
                    for group in ("collision", "longitudinal", "line", "drivable", "feasibility")}
@@ -126,6 +127,9 @@ def sample_record(sample_id: str, sample: SynthSample, scene: Scene, meta: Scene
     return {"id": sample_id, "label": LABEL_NAMES[RiskLabel(sample.label)], "labels": flags,
             "reasons": _reasons(sample, future_time_s, rules), "intent": LABEL_NAMES[RiskLabel(sample.intent)],
             "logged_future": sample.logged_future,
+            "transplanted_from": None if donor is None else {
+                "scene_id": donor.scene_id, "candidate_index": donor.candidate_index,
+                "label": LABEL_NAMES[RiskLabel(donor.label)]},
             "rules": rule_values,
             "features": dict(sorted(_rounded_values(sample.feature).items())),
             "trajectory": trajectory, "frame": "ego frame at t0: x forward, y left, metres; rear axle origin",

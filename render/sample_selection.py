@@ -64,19 +64,45 @@ SIDEWAYS_M = 1.0                      # a sample "moves sideways" when its large
 SIDEWAYS_COLLISIONS = "collision_sideways"   # the key of the sideways-collision budget in ``remaining``
 
 
+TRANSPLANTED = "transplanted:"   # + a label name: how many of that label's samples may be transplanted twins
+DRAWN = "drawn:"                 # + a label name: how many of that label's samples may be paths drawn on their scene
+
+
+def transplant_budgets(quota: dict[str, int], labels, share: float) -> dict[str, int]:
+    """A unit's budgets for each of ``labels``: ``share`` of its quota transplanted twins, the rest paths drawn
+    on their own scene (the share is met, not left to which scenes came first: a unit draws scenes until both
+    are spent, or ``transplants.patience_scenes``).
+
+    The twins are not dealt over the labels their paths come from: tried (a no-risk twin half collision paths,
+    half lane changes'), it left the ego-motion probe where it was (0.541 vs 0.547 on 6,000 samples) and took
+    six times the scenes, as lane changes that collide elsewhere are rare."""
+    budgets = {}
+    for label in labels:
+        name = LABEL_NAMES[label]
+        twins = int(np.floor(quota.get(name, 0) * share + 1e-9))
+        budgets[TRANSPLANTED + name], budgets[DRAWN + name] = twins, quota.get(name, 0) - twins
+    return budgets
+
+
 def sideways_collision_budget(quota: dict[str, int], max_share: float) -> int:
     """How many of a unit's collision samples may move sideways: ``max_share`` of its collision quota."""
     return int(np.floor(quota.get(LABEL_NAMES[RiskLabel.COLLISION], 0) * max_share + 1e-9))
 
 
-def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remaining: dict[str, int], cap: int
+def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remaining: dict[str, int], cap: int,
+                         donor_label: np.ndarray | None = None, transplant_cap: int | None = None
                          ) -> tuple[list[int], Counter]:
     """Pick rows of one scene (``rows`` in candidate order) against the ``remaining`` quotas (updated).
 
     ``remaining`` may hold a budget of sideways collisions under ``SIDEWAYS_COLLISIONS`` (updated too): once
-    it is spent, only collisions that keep their lane are taken. Returns the chosen rows and the count of rows
-    rejected for bad values (non-finite trajectories).
+    it is spent, only collisions that keep their lane are taken. ``donor_label`` (per row of ``arrays``; -1 for
+    a path drawn on this scene) marks transplanted twins by the label their path had where it was drawn: a label
+    takes them first (after the single-flag ones) while its budget ``TRANSPLANTED + name`` lasts, none without,
+    at most ``transplant_cap`` per label (default ``cap``) beside the ``cap`` drawn here, whose own budget is
+    ``DRAWN + name`` where given. Returns the chosen rows and the count of rows rejected for bad
+    values (non-finite trajectories).
     """
+    donor_label = (np.full(len(arrays["label"]), -1) if donor_label is None else np.asarray(donor_label))
     finite = np.ones(len(rows), bool)
     for name, value in arrays.items():
         if name.startswith("trajectory.") and np.issubdtype(value.dtype, np.floating):
@@ -87,7 +113,7 @@ def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remain
     chosen = []
     for label in RiskLabel:
         name = LABEL_NAMES[label]
-        take = min(cap, remaining.get(name, 0))
+        take = remaining.get(name, 0)
         if take <= 0:
             continue
         mine = rows[finite & (arrays["label"][rows] == label)]
@@ -99,15 +125,28 @@ def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remain
         sideways = np.abs(arrays["feature.max_lateral_offset_m"][mine]) > SIDEWAYS_M \
             if "feature.max_lateral_offset_m" in arrays else np.zeros(len(mine), bool)
         motion_rank = {RiskLabel.NO_RISK: ~sideways, RiskLabel.COLLISION: sideways}.get(label, np.zeros(len(mine), bool))
-        order = np.lexsort((arrays["candidate_index"][mine], motion_rank, extra_flags))
-        mine, sideways = mine[order], sideways[order]
+        donor = donor_label[mine]
+        twin = donor >= 0
+        order = np.lexsort((arrays["candidate_index"][mine], motion_rank, ~twin, extra_flags))
+        mine, sideways, twin, donor = mine[order], sideways[order], twin[order], donor[order]
+        # Transplanted twins only while their budget lasts (none without one), within their own per-scene cap;
+        # the paths drawn here within theirs (the same path is never both).
+        twin_cap = min(remaining.get(TRANSPLANTED + name, 0), cap if transplant_cap is None else transplant_cap)
+        allowed = np.where(twin, np.cumsum(twin) <= twin_cap,
+                           np.cumsum(~twin) <= min(remaining.get(DRAWN + name, cap), cap))
+        mine, sideways, twin, donor = mine[allowed], sideways[allowed], twin[allowed], donor[allowed]
         if label == RiskLabel.COLLISION and SIDEWAYS_COLLISIONS in remaining:
             # Sideways ones only while the budget lasts: the first ``budget`` of them in this order.
             allowed = np.cumsum(sideways) <= remaining[SIDEWAYS_COLLISIONS]
-            mine, sideways = mine[~sideways | allowed][:take], sideways[~sideways | allowed][:take]
+            keep = ~sideways | allowed
+            mine, sideways, twin, donor = mine[keep][:take], sideways[keep][:take], twin[keep][:take], donor[keep][:take]
             remaining[SIDEWAYS_COLLISIONS] -= int(sideways.sum())
         else:
-            mine = mine[:take]
+            mine, twin, donor = mine[:take], twin[:take], donor[:take]
+        if TRANSPLANTED + name in remaining:
+            remaining[TRANSPLANTED + name] -= int(twin.sum())
+        if DRAWN + name in remaining:
+            remaining[DRAWN + name] -= int((~twin).sum())
         remaining[name] -= len(mine)
         chosen.extend(int(r) for r in mine)
     return sorted(chosen, key=lambda r: int(arrays["candidate_index"][r])), rejected

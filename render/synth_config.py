@@ -71,6 +71,33 @@ class DatasetConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class TransplantConfig:
+    """Transplanted twins (sim/synthesis/transplants.py): kept paths scored on other scenes whose ego starts in the
+    same state, so that no risk, collision and illegal lane change share their motion."""
+
+    share: float = setting(
+        0.67, min=0.0, max=1.0,
+        doc="this share of each unit's no_risk, collision and illegal_lane_change quota are paths drawn on another "
+            "scene where the rules gave them another of these labels (a unit draws scenes until they come, up to "
+            "patience_scenes; 0: none; about 2/3 gives each label each kind of motion alike)")
+    paths_per_scene: int = setting(64, min=1, max=4096, doc="donor paths scored on each scene")
+    speed_tolerance_mps: float = setting(1.0, min=0.0, max=10.0,
+                                         doc="a donor's ego speed at t0 within this of the scene's")
+    accel_tolerance_mps2: float = setting(1.5, min=0.0, max=10.0,
+                                          doc="a donor's ego longitudinal acceleration at t0 within this of the scene's")
+    pool_scenes: int = setting(64, min=1, max=100000,
+                               doc="donors come from the unit's last this-many scenes (the current batch included)")
+    donors_per_scene_per_label: int = setting(4, min=1, max=1000, doc="kept paths of each label a scene gives the pool")
+    max_per_scene_per_label: int = setting(
+        4, min=1, max=10000,
+        doc="transplanted twins of a label a scene may take, beside dataset.max_samples_per_scene_per_label drawn there")
+    patience_scenes: int = setting(
+        400, min=1, max=100_000_000,
+        doc="after this many scenes a unit stops waiting for transplanted twins: paths drawn on their own scene fill "
+            "the rest of its quota (the metadata says where it happened)")
+
+
+@dataclasses.dataclass(frozen=True)
 class SynthConfig:
     """Scenes -> simulator -> render -> captions -> dataset. Sections as in the single-stage configs."""
 
@@ -80,6 +107,7 @@ class SynthConfig:
     bev: BevConfig = section(BevConfig)
     front_view: FrontViewConfig = section(FrontViewConfig)
     caption_llm: CaptionLlmConfig = section(CaptionLlmConfig)
+    transplants: TransplantConfig = section(TransplantConfig)
     procedural: ProceduralSceneConfig = section(ProceduralSceneConfig)
     # Fewer candidates per scene than `drivemrp simulate` (64): a dataset takes a few samples per scene and
     # label, so more scenes with fewer candidates each give more variety for the same simulator time.

@@ -34,13 +34,18 @@ from drivemrp.safe_paths import UnsafePathError, resolve_inside
 from drivemrp.sim.scene.files import SceneSkippedError
 from drivemrp.render.dataset_assembly import assemble_dataset
 from drivemrp.render.run_folder import load_unit, prepare_out_dir, unit_path
-from drivemrp.render.sample_selection import (SIDEWAYS_COLLISIONS, label_quotas, sample_id, select_scene_samples,
-                                              sideways_collision_budget, split_for_log, unit_quotas)
+from drivemrp.render.sample_selection import (DRAWN, SIDEWAYS_COLLISIONS, TRANSPLANTED, label_quotas, sample_id,
+                                              select_scene_samples, sideways_collision_budget, split_for_log,
+                                              transplant_budgets, unit_quotas)
 from drivemrp.render.sample_writer import SceneTask, init_worker, render_scene_task
 from drivemrp.render.synth_config import SynthConfig
 from drivemrp.risk_labels import LABELS_IN_ORDER
 from drivemrp.sim.scene.model import index_scene, stack_scenes
 from drivemrp.sim.synthesis.kernel import synthesize
+from drivemrp.sim.synthesis.sample_values import SynthSample
+from drivemrp.sim.synthesis.prepare import prepare_scenes
+from drivemrp.sim.synthesis.targets import CATEGORY_ORDER
+from drivemrp.sim.synthesis.transplants import SCENE_LABELS, DonorPool, score_transplants
 
 def config_fingerprint(config: SynthConfig, source: dict) -> str:
     """What decides the dataset's bytes: the config (without the worker count) and the source."""
@@ -58,7 +63,9 @@ class _Unit:
     stats: dict = dataclasses.field(default_factory=lambda: {"scenes_used": 0, "generated": Counter(),
                                                              "kept_by_rules": Counter(), "dropped": Counter(),
                                                              "selection_rejected": Counter(),
-                                                             "logged_future": Counter()})
+                                                             "logged_future": Counter(),
+                                                             "transplants_scored": Counter(),
+                                                             "transplanted_samples": Counter()})
     done_drawing: bool = False
 
 
@@ -91,6 +98,33 @@ def effective_work_units(config: SynthConfig, source) -> int:
     return max(1, min(ds.work_units, num_scenes // ds.min_scenes_per_unit))
 
 
+def _is_budget(key: str) -> bool:
+    """Keys of ``remaining`` that are budgets within a label's quota, not quotas to fill."""
+    return key == SIDEWAYS_COLLISIONS or key.startswith((TRANSPLANTED, DRAWN))
+
+
+def _with_transplants(batch, batch_scenes, prepared, metas, pool: DonorPool | None, config: SynthConfig, unit: _Unit):
+    """The batch's kept rows followed by its transplanted twins (their pool filled with this batch first);
+    returns (arrays, donor label per row (-1: drawn here), donors per row (None: drawn here))."""
+    native = len(batch.arrays["label"])
+    if pool is None:
+        return batch.arrays, np.full(native, -1), [None] * native
+    tc = config.transplants
+    scene_ids = [m.scene_id for m in metas]
+    pool.add(batch.arrays, scene_ids, prepared)
+    twins, donors = score_transplants(
+        batch_scenes, prepared, scene_ids, pool, config=config.simulator, rules=config.rules,
+        paths_per_scene=tc.paths_per_scene, speed_tolerance_mps=tc.speed_tolerance_mps,
+        accel_tolerance_mps2=tc.accel_tolerance_mps2, labels=SCENE_LABELS,
+        first_candidate_index=len(CATEGORY_ORDER) * config.simulator.categories.candidates_per_category)
+    for d, label in zip(donors, twins.get("label", [])):
+        unit.stats["transplants_scored"][f"{LABELS_IN_ORDER[d.label]} -> {LABELS_IN_ORDER[int(label)]}"] += 1
+    if not donors:
+        return batch.arrays, np.full(native, -1), [None] * native
+    arrays = {name: np.concatenate([value, twins[name]]) for name, value in batch.arrays.items()}
+    return arrays, np.r_[np.full(native, -1), [d.label for d in donors]], [None] * native + donors
+
+
 def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progress, max_outstanding: int,
                outstanding: deque, num_units: int, devices=None) -> None:
     """Simulate the unit's scenes batch by batch and queue their render tasks."""
@@ -99,8 +133,16 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
     remaining = {"logged": sum(unit.quota.values())} if ds.logged_only else dict(unit.quota)
     if not ds.logged_only and ds.max_sideways_collision_share < 1.0:
         remaining[SIDEWAYS_COLLISIONS] = sideways_collision_budget(unit.quota, ds.max_sideways_collision_share)
+    donor_pool = None
+    if not ds.logged_only and config.transplants.share > 0:
+        remaining.update(transplant_budgets(unit.quota, SCENE_LABELS, config.transplants.share))
+        donor_pool = DonorPool(SCENE_LABELS, config.transplants.donors_per_scene_per_label, config.transplants.pool_scenes)
     indices = source.unit_scene_indices(unit.index, num_units, ds.max_scenes_per_unit)
-    while any(v > 0 for k, v in remaining.items() if k != SIDEWAYS_COLLISIONS):
+    while any(v > 0 for k, v in remaining.items() if not _is_budget(k)):
+        if unit.stats["scenes_used"] >= config.transplants.patience_scenes and any(k.startswith(DRAWN) for k in remaining):
+            # Too few transplanted twins come (a small or uniform scene source): drawn paths fill the rest.
+            remaining = {k: v for k, v in remaining.items() if not k.startswith(DRAWN)}
+            unit.stats["transplant_patience_reached"] = {"scenes": unit.stats["scenes_used"]}
         chunk = list(islice(indices, ds.scenes_per_batch))
         if not chunk:
             break
@@ -140,10 +182,13 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
         if not scenes:
             continue
         batch_scenes = stack_scenes(scenes)
+        prepared = prepare_scenes(batch_scenes, config.simulator, config.rules)
         # The simulator's public entry point, as `drivemrp simulate` calls it (devices: --all-devices).
         batch = synthesize(batch_scenes, config.simulator, config.rules, seed=config.seed,
                            scene_ids=[m.scene_id for m in metas], devices=devices, pad_to=ds.scenes_per_batch,
-                           logged_only=ds.logged_only)
+                           logged_only=ds.logged_only, prepared=prepared)
+        arrays, donor_label, donors = _with_transplants(batch, batch_scenes, prepared, metas, donor_pool, config,
+                                                           unit)
         unit.stats["scenes_used"] += len(scenes)
         _add(unit.stats["generated"], batch.stats["generated"])
         _add(unit.stats["kept_by_rules"], batch.stats["kept"])
@@ -151,7 +196,7 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
         _add(unit.stats["logged_future"], batch.stats.get("logged_future", {}))
         # Every logged drive's verdict, kept or not (the kept ones are also samples).
         unit.logged_verdicts.extend(v for v in batch.stats.get("logged_verdicts", []) if v is not None)
-        scene_index = batch.arrays["scene_index"]
+        scene_index = arrays["scene_index"]
         for k, meta in enumerate(metas):
             if batch.scene_skip_reasons[k] is not None:
                 unit.errors.append({"scene_id": meta.scene_id,
@@ -162,16 +207,21 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
                 chosen, rejected = [int(r) for r in rows[:max(remaining["logged"], 0)]], {}
                 remaining["logged"] -= len(chosen)
             else:
-                chosen, rejected = select_scene_samples(batch.arrays, rows, remaining,
-                                                        ds.max_samples_per_scene_per_label)
+                chosen, rejected = select_scene_samples(arrays, rows, remaining, ds.max_samples_per_scene_per_label,
+                                                        donor_label, config.transplants.max_per_scene_per_label)
             _add(unit.stats["selection_rejected"], rejected)
             if not chosen:
                 continue
-            names = [sample_id(meta.scene_id, LABELS_IN_ORDER[int(batch.arrays["label"][r])],
-                               int(batch.arrays["candidate_index"][r])) for r in chosen]
+            names = [sample_id(meta.scene_id, LABELS_IN_ORDER[int(arrays["label"][r])],
+                               int(arrays["candidate_index"][r])) for r in chosen]
+            for r in chosen:
+                if donors[r] is not None:
+                    unit.stats["transplanted_samples"][f"{LABELS_IN_ORDER[donors[r].label]} -> "
+                                                       f"{LABELS_IN_ORDER[int(arrays['label'][r])]}"] += 1
             task = SceneTask(scene=index_scene(batch_scenes, k), meta=meta,
                              split=split_for_log(meta.log_name or meta.scene_id, config.seed, ds.split_ratios),
-                             sample_ids=names, samples=[batch.sample(r) for r in chosen],
+                             sample_ids=names, samples=[SynthSample.from_arrays(arrays, r) for r in chosen],
+                             donors=[donors[r] for r in chosen],
                              future_time_s=batch.future_time_s, front_view=fronts[k], image_path=images[k])
             while len(outstanding) >= max_outstanding:
                 outstanding.popleft().wait()
@@ -179,7 +229,7 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
                                       callback=lambda r: progress.add(sum(1 for x in r if "id" in x)))
             unit.pending.append(result)
             outstanding.append(result)
-    unit.stats["shortfall"] = {k: v for k, v in remaining.items() if v > 0 and k != SIDEWAYS_COLLISIONS}
+    unit.stats["shortfall"] = {k: v for k, v in remaining.items() if v > 0 and not _is_budget(k)}
     unit.done_drawing = True
 
 

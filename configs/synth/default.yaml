@@ -23,6 +23,15 @@ dataset:  # How many samples, which label mix, which splits.
   missing_camera_image: skip  # a scene whose camera image file is missing: skip it, or write samples without a front view
   png_compression: 1  # PNG zlib level (1 = fast, 9 = small); [0, 9]
   write_plain_images: false  # also bev_plain.png / front_view_plain.png without the trajectory (for training on numeric waypoints instead of the drawing)
+transplants:  # Transplanted twins (sim/synthesis/transplants.py): kept paths scored on other scenes whose ego starts in the same state, so that no risk, collision and illegal lane change share their motion.
+  share: 0.67  # this share of each unit's no_risk, collision and illegal_lane_change quota are paths drawn on another scene where the rules gave them another of these labels (a unit draws scenes until they come, up to patience_scenes; 0: none; about 2/3 gives each label each kind of motion alike); [0.0, 1.0]
+  paths_per_scene: 64  # donor paths scored on each scene; [1, 4096]
+  speed_tolerance_mps: 1.0  # a donor's ego speed at t0 within this of the scene's; [0.0, 10.0]
+  accel_tolerance_mps2: 1.5  # a donor's ego longitudinal acceleration at t0 within this of the scene's; [0.0, 10.0]
+  pool_scenes: 64  # donors come from the unit's last this-many scenes (the current batch included); [1, 100000]
+  donors_per_scene_per_label: 4  # kept paths of each label a scene gives the pool; [1, 1000]
+  max_per_scene_per_label: 4  # transplanted twins of a label a scene may take, beside dataset.max_samples_per_scene_per_label drawn there; [1, 10000]
+  patience_scenes: 400  # after this many scenes a unit stops waiting for transplanted twins: paths drawn on their own scene fill the rest of its quota (the metadata says where it happened); [1, 100000000]
 caption_llm:  # Optional rewrite of the template captions through an OpenAI-compatible chat endpoint.
   url: ''  # base URL, e.g. http://127.0.0.1:8000/v1 ('' = templates only)
   model: ''  # model name sent to the endpoint

@@ -1,5 +1,5 @@
 """Label facts of a dataset: the flag co-occurrence matrix, how often the primary label is the only flag,
-how many collisions move sideways, the label mix per split."""
+how many collisions move sideways, the label mix per split, the transplanted twins per label."""
 
 from __future__ import annotations
 
@@ -37,6 +37,12 @@ def label_facts(samples: list[AuditSample]) -> dict:
         # Over the risky labels: a sample whose primary label is its only flag.
         "single_flag_share": (sum(single[r] for r in RISKS) / risky) if risky else None,
         "collision_lateral_share": (sum(lateral) / len(lateral)) if lateral else None,
+        # Transplanted twins (sim/synthesis/transplants.py): per label, how many paths were drawn on another scene,
+        # by the label they had there.
+        "transplanted": {name: dict(sorted(Counter(s.transplanted_from for s in samples
+                                                   if s.label == name and s.transplanted_from).items()))
+                         for name in LABELS_IN_ORDER},
+        "transplanted_share": (sum(1 for s in samples if s.transplanted_from) / len(samples)) if samples else None,
         "labels_per_split": {split: {name: sum(1 for s in samples if s.split == split and s.label == name)
                                      for name in LABELS_IN_ORDER} for split in SPLITS},
     }

@@ -112,6 +112,7 @@ def _summary_keys(result: dict) -> dict:
             "background_fraction_median": result["pictures"]["background_fraction_median"],
             "collision_lateral_share": result["labels"]["collision_lateral_share"],
             "single_flag_share": result["labels"]["single_flag_share"],
+            "transplanted_share": result["labels"].get("transplanted_share"),
             "min_palette_delta_e": result["colour_separation"]["min_delta_e"],
             "num_samples": result["num_samples"]}
 
@@ -164,7 +165,11 @@ def _markdown(result: dict, keys: dict) -> str:
     lines += ["## Labels", "",
               f"- primary label its only flag: {f(labels['single_flag_share'])} of the risky samples; per label "
               + ", ".join(f"{k} {f(v)}" for k, v in labels["single_flag_share_per_label"].items()),
-              f"- collisions moving more than 1 m sideways: {f(labels['collision_lateral_share'])}", "",
+              f"- collisions moving more than 1 m sideways: {f(labels['collision_lateral_share'])}",
+              f"- transplanted twins (a path drawn on another scene, labelled here by the rules): "
+              f"{f(labels.get('transplanted_share'))} of all samples; per label, by the label the path had where it "
+              "was drawn: " + "; ".join(f"{k} {dict(v) or 'none'}" for k, v in (labels.get("transplanted") or {}).items()),
+              "",
               "![flag co-occurrence](flag_cooccurrence.png)", "", "| split | " + " | ".join(LABELS_IN_ORDER) + " |",
               "|---|" + "---|" * len(LABELS_IN_ORDER)]
     for split, counts in labels["labels_per_split"].items():

@@ -30,6 +30,7 @@ class AuditSample:
     speed_mps: np.ndarray                # (F,)
     has_front_view: bool
     bev_frame: dict | None = None        # the renderer's fitted frame, where the record carries one
+    transplanted_from: str | None = None  # a transplanted twin: the label its path had on the scene it was drawn on
 
     @property
     def bev_path(self) -> Path:
@@ -82,7 +83,8 @@ def read_samples(data_dir: str | Path) -> list[AuditSample]:
                                                  if v is not None},
                                        waypoints_m=waypoints, speed_mps=speed,
                                        has_front_view=data.get("front_view") is not None,
-                                       bev_frame=data.get("bev_frame")))
+                                       bev_frame=data.get("bev_frame"),
+                                       transplanted_from=(data.get("transplanted_from") or {}).get("label")))
     if not samples:
         raise DriveMRPError(f"{data_dir}: no samples in the split files")
     return samples

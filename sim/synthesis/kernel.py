@@ -244,14 +244,14 @@ def scene_keys(seed: int, scene_ids: list[str]) -> np.ndarray:
 
 def synthesize(scenes: Scene, config: SimulatorConfig, rules: RulesConfig, *, seed: int,
                scene_ids: list[str] | None = None, devices=None, pad_to: int | None = None,
-               logged_only: bool = False) -> SynthBatch:
+               logged_only: bool = False, prepared: PreparedScenes | None = None) -> SynthBatch:
     """Synthesize and auto-label risk candidates for a batch of scenes (batch shape ``(B,)``).
 
     ``logged_only`` keeps only the scenes' logged drives, scored as driven, whatever their label (feasible
-    ones): a real-world risk set."""
+    ones): a real-world risk set. ``prepared``: a :func:`prepare_scenes` result of these scenes to reuse."""
     (batch,) = scenes.batch_shape
     scene_ids = scene_ids or [f"scene-{i}" for i in range(batch)]
-    prepared = prepare_scenes(scenes, config, rules)
+    prepared = prepared if prepared is not None else prepare_scenes(scenes, config, rules)
     time_s = np.asarray(scenes.time_s[0])
     dt_s = float(time_s[1] - time_s[0])
     out = run_kernel(prepared, scene_keys(seed, scene_ids), config, rules, dt_s, devices, pad_to)

@@ -44,6 +44,11 @@ def test_audit_numbers_match_a_direct_computation(tiny_dataset, capsys):
     collisions = [r for _, _, r in rows if r["label"] == "collision"]
     lateral = sum(abs(r["features"]["max_lateral_offset_m"]) > 1.0 for r in collisions) / len(collisions)
     assert summary["collision_lateral_share"] == pytest.approx(lateral)
+    twins = [r for _, _, r in rows if r["transplanted_from"]]
+    assert summary["transplanted_share"] == pytest.approx(len(twins) / len(rows))
+    for name, by_donor in audit["labels"]["transplanted"].items():
+        assert sum(by_donor.values()) == sum(1 for r in twins if r["label"] == name)
+        assert name not in by_donor   # a twin's label differs from the one its path had where it was drawn
     # Background fraction, recomputed from the PNGs and the palette's background colour.
     from drivemrp.render.palette import BACKGROUND
 

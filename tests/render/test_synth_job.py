@@ -14,8 +14,9 @@ import pytest
 
 from drivemrp.config import load_config
 from drivemrp.errors import ConfigError, DriveMRPError
-from drivemrp.render.sample_selection import (SIDEWAYS_COLLISIONS, label_quotas, select_scene_samples,
-                                              sideways_collision_budget, split_for_log, unit_quotas)
+from drivemrp.render.sample_selection import (DRAWN, SIDEWAYS_COLLISIONS, TRANSPLANTED, label_quotas,
+                                              select_scene_samples, sideways_collision_budget, split_for_log,
+                                              transplant_budgets, unit_quotas)
 from drivemrp.render.scene_sources import FolderSource, ProceduralSource
 from drivemrp.dataset_format import SPLITS
 from drivemrp.render.synth_config import SynthConfig
@@ -365,6 +366,30 @@ def test_sideways_collisions_stop_at_their_budget():
     assert chosen == [0, 1, 2]
     assert sideways_collision_budget({"collision": 75}, 0.5) == 37
     assert sideways_collision_budget({"collision": 75}, 1.0) == 75
+
+
+def test_transplanted_twins_fill_their_share_and_drawn_paths_the_rest():
+    """Rows 0-2 drawn here; 3-5 transplanted collision paths and 6-7 lane changes', all no risk here. A quota of
+    10 at share 0.3: 3 twins and 7 drawn. Twins come first while their budget lasts, twins and drawn paths each
+    within their own per-scene cap."""
+    arrays = {"label": np.zeros(8, int), "candidate_index": np.arange(8), "flags": np.eye(5, dtype=bool)[[0] * 8],
+              "feature.max_lateral_offset_m": np.zeros(8), "trajectory.x_m": np.zeros((8, 2))}
+    donor = np.array([-1, -1, -1, 1, 1, 1, 4, 4])
+    twins, drawn = TRANSPLANTED + "no_risk", DRAWN + "no_risk"
+    remaining = {"no_risk": 10, **transplant_budgets({"no_risk": 10}, [0, 1, 4], 0.3)}
+    assert {k: remaining[k] for k in ("no_risk", twins, drawn)} == {"no_risk": 10, twins: 3, drawn: 7}
+    assert remaining[TRANSPLANTED + "collision"] == 0 and remaining[DRAWN + "collision"] == 0
+    chosen, _ = select_scene_samples(arrays, np.arange(8), remaining, cap=2, donor_label=donor, transplant_cap=2)
+    assert chosen == [0, 1, 3, 4]
+    assert (remaining["no_risk"], remaining[twins], remaining[drawn]) == (6, 1, 5)
+    chosen, _ = select_scene_samples(arrays, np.arange(8), remaining, cap=2, donor_label=donor, transplant_cap=2)
+    assert chosen == [0, 1, 3] and remaining[twins] == 0
+    # A spent drawn budget takes twins only; no budget key takes no twins at all (the share-0 setting).
+    remaining = {"no_risk": 5, twins: 5, drawn: 0}
+    chosen, _ = select_scene_samples(arrays, np.arange(8), remaining, cap=2, donor_label=donor, transplant_cap=4)
+    assert chosen == [3, 4, 5, 6] and remaining["no_risk"] == 1
+    chosen, _ = select_scene_samples(arrays, np.arange(8), {"no_risk": 5}, cap=2, donor_label=donor)
+    assert chosen == [0, 1]
 
 
 @pytest.mark.slow   # two synth runs, about 20 s: the slow job (scripts/test.sh --slow)
