@@ -67,6 +67,16 @@ def test_dataset_layout_counts_and_splits(reference):
             assert record["messages"][1]["content"][0]["text"] == (folder / "caption.txt").read_text()
             scenes_by_split.setdefault(trajectory["scene"]["log_name"], set()).add(split)
     assert all(len(splits) == 1 for splits in scenes_by_split.values())  # no scene in two splits
+    # Transplanted twins: floor(2 x 0.67) = 1 per scene label in each of the 3 units (quota 2 per label), each a
+    # path of another scene label whose scene is another one.
+    records = [json.loads(p.read_text()) for p in out.glob("*/*/trajectory.json")]
+    twins = [r for r in records if r["transplanted_from"]]
+    assert sorted(r["label"] for r in twins) == sorted(["no_risk", "collision", "illegal_lane_change"] * 3)
+    for r in twins:
+        donor = r["transplanted_from"]
+        assert donor["label"] != r["label"] and donor["label"] in ("no_risk", "collision", "illegal_lane_change")
+        assert donor["scene_id"] != r["scene"]["scene_id"]
+        assert int(r["id"].rsplit("--c", 1)[1]) >= 5 * 6   # numbered after the scene's 5 x 6 drawn candidates
     gallery = cv2.imread(str(out / "gallery.png"))
     # A grid of real thumbnails, not a blank canvas: wide, tall, and many colours in every row of tiles.
     assert gallery is not None and gallery.shape[0] >= 200 and gallery.shape[1] >= 400
