@@ -4,7 +4,14 @@ Without torchvision, ``Qwen2_5_VLProcessor`` cannot be built or reloaded (it
 insists on a video processor) and ``AutoProcessor`` then silently returns
 only the tokenizer, which makes TRL treat the model as text-only. We register
 an image-only subclass for Qwen2.5-VL configs in that case, before any
-``AutoProcessor`` call; with torchvision present nothing is changed.
+``AutoProcessor`` call, and load Qwen2.5-VL folders with it; with torchvision
+present nothing is changed.
+
+What we save is stock either way: the image-only class writes its files as
+``Qwen2_5_VLProcessor`` would (that class name, a video processor entry with
+Qwen2-VL's video defaults on the image processor's patch and merge sizes), so
+a folder we write loads in stock transformers, LLaMA-Factory or a plain TRL
+script without importing drivemrp.
 """
 
 from __future__ import annotations
@@ -36,7 +43,51 @@ def image_only_qwen_processor_class():
             super().__init__(image_processor=image_processor, tokenizer=tokenizer, video_processor=None,
                              chat_template=chat_template, **kwargs)
 
+        def save_pretrained(self, save_directory, *args, **kwargs):
+            out = super().save_pretrained(save_directory, *args, **kwargs)
+            write_stock_qwen_processor_files(Path(save_directory), self.image_processor)
+            return out
+
     return ImageOnlyQwen2_5_VLProcessor
+
+
+STOCK_QWEN_PROCESSOR = "Qwen2_5_VLProcessor"
+
+
+def stock_qwen_video_processor(image_processor) -> dict:
+    """The ``video_processor`` entry ``Qwen2_5_VLProcessor`` saves: Qwen2-VL's video processor defaults (its
+    class attributes in transformers 5.27, ``models/qwen2_vl/video_processing_qwen2_vl.py``) on the image
+    processor's patch and merge sizes and normalisation, so images and video frames are cut alike."""
+    return {"video_processor_type": "Qwen2VLVideoProcessor", "processor_class": STOCK_QWEN_PROCESSOR,
+            "do_resize": True, "do_rescale": True, "do_normalize": True, "do_convert_rgb": True,
+            "do_sample_frames": False, "resample": 3, "rescale_factor": 1 / 255,
+            "image_mean": list(image_processor.image_mean), "image_std": list(image_processor.image_std),
+            "size": {"shortest_edge": 128 * 28 * 28, "longest_edge": 28 * 28 * 768},
+            "patch_size": int(image_processor.patch_size), "merge_size": int(image_processor.merge_size),
+            "temporal_patch_size": int(image_processor.temporal_patch_size), "min_frames": 4, "max_frames": 768}
+
+
+def write_stock_qwen_processor_files(folder: Path, image_processor) -> None:
+    """Rewrite a saved image-only Qwen2.5-VL processor's files to name the stock class (and carry its video
+    processor entry): every JSON file of the folder that names a processor class."""
+    from drivemrp.atomic_io import atomic_write_text
+
+    for path in sorted(folder.glob("*.json")):
+        if path.name in ("config.json", "tokenizer.json", "generation_config.json", "adapter_config.json"):
+            continue
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        if not isinstance(data, dict) or "processor_class" not in data:
+            continue
+        data["processor_class"] = STOCK_QWEN_PROCESSOR
+        if path.name == "processor_config.json":
+            for entry in data.values():
+                if isinstance(entry, dict) and "processor_class" in entry:
+                    entry["processor_class"] = STOCK_QWEN_PROCESSOR
+            data.setdefault("video_processor", stock_qwen_video_processor(image_processor))
+        atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
 
 
 def register_processors() -> None:
@@ -60,6 +111,20 @@ def _model_type(path: str) -> str | None:
             return json.loads(config.read_text(encoding="utf-8")).get("model_type")
         except (OSError, ValueError):
             raise DriveMRPError(f"{config}: unreadable model config") from None
+    return None
+
+
+def _processor_class(path: str) -> str | None:
+    """The processor class a local folder's files name (None: none named, or not a local folder)."""
+    for name in ("processor_config.json", "preprocessor_config.json", "tokenizer_config.json"):
+        file = Path(path) / name
+        if file.is_file():
+            try:
+                value = json.loads(file.read_text(encoding="utf-8")).get("processor_class")
+            except (OSError, ValueError, AttributeError):
+                continue
+            if value:
+                return value
     return None
 
 
@@ -91,8 +156,13 @@ def load_processor(path: str, *, padding_side: str | None = None):
         check_model_source(path)
     from transformers import AutoProcessor
 
+    # A Qwen2.5-VL folder names the stock class (ours write it so too); without torchvision that class cannot be
+    # built, so the image-only one reads the same files.
+    loader = AutoProcessor
+    if importlib.util.find_spec("torchvision") is None and _processor_class(path) == STOCK_QWEN_PROCESSOR:
+        loader = image_only_qwen_processor_class()
     try:
-        processor = AutoProcessor.from_pretrained(path)
+        processor = loader.from_pretrained(path)
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise DriveMRPError(f"{path}: cannot load a processor ({type(exc).__name__}: {exc})") from None
     if not hasattr(processor, "image_processor"):
