@@ -99,8 +99,14 @@ def build_trainer(config: TrainConfig, *, use_cpu: bool | None = None, callbacks
         lora = peft_config_for(config.mode, config.lora, model)
     except ValueError as exc:
         raise DriveMRPError(f"mode: {exc}") from None
+    loss_func = None
+    if config.risk_loss_weight != 1.0:
+        from drivemrp.vlm.risk_weighted_loss import risk_header_ids, risk_weighted_loss
+
+        loss_func = risk_weighted_loss(risk_header_ids(processor.tokenizer), config.risk_loss_weight)
     trainer = SFTTrainer(model=model, args=args, train_dataset=train, eval_dataset=evaluation,
-                         processing_class=processor, peft_config=lora, callbacks=callbacks)
+                         processing_class=processor, peft_config=lora, callbacks=callbacks,
+                         compute_loss_func=loss_func)
     trainer.drivemrp_notes = notes
     trainer.drivemrp_tokens_per_image = _tokens_per_image(processor, train)
     return trainer

@@ -59,6 +59,10 @@ class TrainConfig:
                                                                     "(Qwen-VL: 28 x 28 px per token; 0 = its own)")
     image_max_pixels: int = setting(0, min=0, max=100_000_000, doc="cap per image for the processor (0 = its own); "
                                                                     "saved with the adapter, so predict uses it too")
+    risk_loss_weight: float = setting(
+        1.0, min=1.0, max=1000.0,
+        doc="the answer's tokens after its '#Trajectory risk:' header count this many times in the loss (weighted "
+            "mean; 1 = the plain token mean): the risk is a handful of a caption's ~150 tokens")
     eval_steps: int = setting(200, min=1, max=10_000_000)
     save_steps: int = setting(200, min=1, max=10_000_000)
     save_total_limit: int = setting(3, min=1, max=1000)
