@@ -125,24 +125,23 @@ def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remain
         sideways = np.abs(arrays["feature.max_lateral_offset_m"][mine]) > SIDEWAYS_M \
             if "feature.max_lateral_offset_m" in arrays else np.zeros(len(mine), bool)
         motion_rank = {RiskLabel.NO_RISK: ~sideways, RiskLabel.COLLISION: sideways}.get(label, np.zeros(len(mine), bool))
-        donor = donor_label[mine]
-        twin = donor >= 0
+        twin = donor_label[mine] >= 0
         order = np.lexsort((arrays["candidate_index"][mine], motion_rank, ~twin, extra_flags))
-        mine, sideways, twin, donor = mine[order], sideways[order], twin[order], donor[order]
+        mine, sideways, twin = mine[order], sideways[order], twin[order]
         # Transplanted twins only while their budget lasts (none without one), within their own per-scene cap;
         # the paths drawn here within theirs (the same path is never both).
         twin_cap = min(remaining.get(TRANSPLANTED + name, 0), cap if transplant_cap is None else transplant_cap)
         allowed = np.where(twin, np.cumsum(twin) <= twin_cap,
                            np.cumsum(~twin) <= min(remaining.get(DRAWN + name, cap), cap))
-        mine, sideways, twin, donor = mine[allowed], sideways[allowed], twin[allowed], donor[allowed]
+        mine, sideways, twin = mine[allowed], sideways[allowed], twin[allowed]
         if label == RiskLabel.COLLISION and SIDEWAYS_COLLISIONS in remaining:
             # Sideways ones only while the budget lasts: the first ``budget`` of them in this order.
             allowed = np.cumsum(sideways) <= remaining[SIDEWAYS_COLLISIONS]
             keep = ~sideways | allowed
-            mine, sideways, twin, donor = mine[keep][:take], sideways[keep][:take], twin[keep][:take], donor[keep][:take]
+            mine, sideways, twin = mine[keep][:take], sideways[keep][:take], twin[keep][:take]
             remaining[SIDEWAYS_COLLISIONS] -= int(sideways.sum())
         else:
-            mine, twin, donor = mine[:take], twin[:take], donor[:take]
+            mine, twin = mine[:take], twin[:take]
         if TRANSPLANTED + name in remaining:
             remaining[TRANSPLANTED + name] -= int(twin.sum())
         if DRAWN + name in remaining:

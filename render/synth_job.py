@@ -136,10 +136,12 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
     donor_pool = None
     if not ds.logged_only and config.transplants.share > 0:
         remaining.update(transplant_budgets(unit.quota, SCENE_LABELS, config.transplants.share))
-        donor_pool = DonorPool(SCENE_LABELS, config.transplants.donors_per_scene_per_label, config.transplants.pool_scenes)
+        donor_pool = DonorPool(SCENE_LABELS, config.transplants.donors_per_scene_per_label,
+                               config.transplants.pool_scenes)
     indices = source.unit_scene_indices(unit.index, num_units, ds.max_scenes_per_unit)
     while any(v > 0 for k, v in remaining.items() if not _is_budget(k)):
-        if unit.stats["scenes_used"] >= config.transplants.patience_scenes and any(k.startswith(DRAWN) for k in remaining):
+        waiting = any(k.startswith(DRAWN) for k in remaining)
+        if waiting and unit.stats["scenes_used"] >= config.transplants.patience_scenes:
             # Too few transplanted twins come (a small or uniform scene source): drawn paths fill the rest.
             remaining = {k: v for k, v in remaining.items() if not k.startswith(DRAWN)}
             unit.stats["transplant_patience_reached"] = {"scenes": unit.stats["scenes_used"]}

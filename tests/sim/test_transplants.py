@@ -116,7 +116,8 @@ def test_transplanted_labels_hold_under_an_independent_check(transplanted):
             continue
         checked[label] += 1
         risks = _independent_risks(index_scene(scenes, int(twins["scene_index"][row])), view, row, RulesConfig())
-        if label == RiskLabel.NO_RISK and any(risks.values()) or label == RiskLabel.COLLISION and not risks["collision"]:
+        wrong_no_risk = label == RiskLabel.NO_RISK and any(risks.values())
+        if wrong_no_risk or label == RiskLabel.COLLISION and not risks["collision"]:
             wrong.append((row, label.name, risks))
     assert min(checked.values()) >= 3, checked
     assert not wrong, wrong[:3]
