@@ -62,7 +62,8 @@ class TrainConfig:
     risk_loss_weight: float = setting(
         1.0, min=1.0, max=1000.0,
         doc="the answer's tokens after its '#Trajectory risk:' header count this many times in the loss (weighted "
-            "mean; 1 = the plain token mean): the risk is a handful of a caption's ~150 tokens")
+            "mean; 1 = the plain token mean): the risk is a handful of a caption's ~150 tokens. TRL 1.16 then runs "
+            "one more forward pass per step for its token metrics")
     eval_steps: int = setting(200, min=1, max=10_000_000)
     save_steps: int = setting(200, min=1, max=10_000_000)
     save_total_limit: int = setting(3, min=1, max=1000)
