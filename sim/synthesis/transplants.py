@@ -29,6 +29,9 @@ from drivemrp.risk_labels import RiskLabel
 from drivemrp.sim.synthesis.prepare import PreparedScenes
 from drivemrp.sim.synthesis.sample_values import check_sample_arrays, declared_fields
 
+# The labels that need the scene: twins move paths between them (the acceleration labels are motion itself).
+SCENE_LABELS = (RiskLabel.NO_RISK, RiskLabel.COLLISION, RiskLabel.ILLEGAL_LANE_CHANGE)
+
 
 @dataclasses.dataclass(frozen=True)
 class Donor:
@@ -152,6 +155,3 @@ def score_transplants(scenes, prepared: PreparedScenes, scene_ids: list[str], po
     out["logged_future"] = np.zeros(len(rows), bool)
     check_sample_arrays(out, "the transplanted twins")
     return out, [flat[r] for r in rows]
-
-
-SCENE_LABELS = (RiskLabel.NO_RISK, RiskLabel.COLLISION, RiskLabel.ILLEGAL_LANE_CHANGE)

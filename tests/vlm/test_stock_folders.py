@@ -70,7 +70,6 @@ def test_our_loader_reads_the_stock_files_and_saves_them_stock_again(tiny_models
     assert _named_classes(tmp_path) == {"Qwen2_5_VLProcessor"}
     again = load_processor(str(tmp_path))
     assert dict(again.image_processor.size) == dict(processor.image_processor.size)
-    assert REPO_ROOT.is_dir()
 
 
 def test_the_readmes_plain_trl_recipe_trains_on_our_data_without_drivemrp(tiny_models, dataset_dir, tmp_path):
