@@ -106,6 +106,7 @@ def _summary_keys(result: dict) -> dict:
     pixel = result["pixel_probe"].get(result["pixel_probe_main_view"], {}) if result["pixel_probe"] else {}
     return {"ego_motion_probe_accuracy": result["motion_probe"]["all"]["accuracy"],
             "ego_motion_probe_accuracy_scene_labels": result["motion_probe"]["scene_labels"]["accuracy"],
+            "ego_motion_probe_accuracy_lateral_only": result["motion_probe"]["lateral_only"]["accuracy"],
             "pixel_probe_accuracy": pixel.get("accuracy"),
             "pixel_probe_macro_f1": pixel.get("macro_f1"),
             "pixel_probe_collision_recall": (pixel.get("recall") or {}).get("collision"),
@@ -141,7 +142,11 @@ def _markdown(result: dict, keys: dict) -> str:
               f"({', '.join(SCENE_LABELS)}; chance about 0.33) it should stay near chance.", "",
               f"- all five labels: accuracy {f(motion['all']['accuracy'])}; recall "
               + ", ".join(f"{k} {v:.2f}" for k, v in (motion['all'].get('recall') or {}).items()),
-              f"- scene labels: accuracy {f(motion['scene_labels']['accuracy'])}", "",
+              f"- scene labels: accuracy {f(motion['scene_labels']['accuracy'])}",
+              f"- scene labels from the largest lateral offset alone: accuracy "
+              f"{f(motion['lateral_only']['accuracy'])} (what the rules force: an illegal lane change must move "
+              "sideways, most collisions may not; the full probe's excess over it is what the paths' shapes give "
+              "away)", "",
               "![motion probe confusion](motion_probe_confusion.png)", ""]
     lines += ["## Pixel probe (a small CNN on the pictures)", ""]
     for view, probe in result["pixel_probe"].items():

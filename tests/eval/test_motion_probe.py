@@ -1,0 +1,42 @@
+"""The shortcut probes on hand-made samples: what they must find, and what they must not."""
+
+from pathlib import Path
+
+import numpy as np
+
+from drivemrp.eval.audit.motion_probe import run_motion_probe
+from drivemrp.eval.audit.samples import AuditSample
+
+SCENE = ("no_risk", "collision", "illegal_lane_change")
+
+
+def _sample(k: int, label: str, split: str, lateral_m: float, rng) -> AuditSample:
+    t = np.linspace(0.1, 3.0, 30)
+    # The sign of the lateral offset is random: the probe reads its size, left or right alike.
+    y = np.sign(rng.uniform(-1, 1)) * lateral_m * np.sin(np.pi * t / 6.0)
+    x = rng.uniform(5, 10) * t
+    return AuditSample(sample_id=f"s{k}", split=split, folder=Path("."), label=label, flags={}, features={},
+                       waypoints_m=np.stack([x, y], -1), speed_mps=np.gradient(x, t), has_front_view=False)
+
+
+def _samples(lateral_for_label, n=600, seed=0):
+    rng = np.random.default_rng(seed)
+    labels = [SCENE[k % 3] for k in range(n)]
+    return [_sample(k, label, "train" if k < 0.7 * n else "test", lateral_for_label(label, rng), rng)
+            for k, label in enumerate(labels)]
+
+
+def test_the_lateral_probe_reads_the_lateral_extent():
+    # Each label has its own band of lateral extent, everything else is drawn alike.
+    bands = {"no_risk": (0.0, 0.5), "collision": (1.0, 1.5), "illegal_lane_change": (2.0, 3.0)}
+    result = run_motion_probe(_samples(lambda label, rng: rng.uniform(*bands[label])))
+    assert result["lateral_only"]["accuracy"] > 0.95
+    assert result["lateral_only"]["labels"] == list(SCENE)
+    assert np.asarray(result["lateral_only"]["confusion"]).sum() == result["lateral_only"]["samples_test"] == 180
+
+
+def test_no_probe_beats_chance_where_motion_carries_no_label():
+    result = run_motion_probe(_samples(lambda label, rng: rng.uniform(0.0, 3.0)))
+    for key in ("scene_labels", "lateral_only"):
+        # 180 test samples of three balanced labels: chance is 1/3, and 0.45 is 2.9 standard errors above it.
+        assert result[key]["accuracy"] < 0.45, key
