@@ -4,7 +4,7 @@ A fixed architecture (a strided stem, then conv-BN-ReLU-pool blocks of 24-48-96-
 pooling, a linear head; light enough for a dozen epochs of 5,000 samples in 5 CPU minutes) over the BEV, the
 front view, or both stacked as channels, each resized to ``size_px`` square. Trained
 with AdamW on the train split in a fixed wall-clock budget (epochs of shuffled mini-batches until it runs
-out), scored on val + test: accuracy, macro F1, per-label recall, the confusion matrix (scikit-learn). It is
+out, the learning rate falling linearly to zero as the clock runs), scored on val + test: accuracy, macro F1, per-label recall, the confusion matrix (scikit-learn). It is
 a probe of the data, not a model to ship: if it cannot learn a label in minutes, a VLM probably cannot see it.
 """
 
@@ -46,6 +46,14 @@ def _network(in_channels: int, classes: int):
     return nn.Sequential(*layers, nn.AdaptiveAvgPool2d(1), nn.Flatten(), nn.Dropout(0.2), nn.Linear(width, classes))
 
 
+def budget_lr_factor(elapsed_s: float, budget_s: float) -> float:
+    """The share of the initial learning rate at ``elapsed_s`` of a ``budget_s`` wall-clock budget: 1 at the
+    start, falling linearly to 0 at the end (never below 0; a zero budget trains one step at the full rate)."""
+    if budget_s <= 0:
+        return 1.0
+    return max(0.0, 1.0 - elapsed_s / budget_s)
+
+
 def run_pixel_probe(train_x: np.ndarray, train_y: np.ndarray, test_x: np.ndarray, test_y: np.ndarray, *,
                     minutes: float, seed: int = 0, batch_size: int = 32, learning_rate: float = 2e-3) -> dict:
     """Train for ``minutes`` of wall clock, then score; labels are indices into ``LABELS_IN_ORDER``."""
@@ -61,7 +69,9 @@ def run_pixel_probe(train_x: np.ndarray, train_y: np.ndarray, test_x: np.ndarray
     def batch(x: np.ndarray) -> "torch.Tensor":
         return torch.from_numpy(x.astype(np.float32) / 127.5 - 1.0)
 
-    deadline = time.perf_counter() + 60.0 * minutes
+    start = time.perf_counter()
+    budget_s = 60.0 * minutes
+    deadline = start + budget_s
     epochs, steps = 0, 0
     model.train()
     while time.perf_counter() < deadline or steps == 0:
@@ -70,6 +80,11 @@ def run_pixel_probe(train_x: np.ndarray, train_y: np.ndarray, test_x: np.ndarray
             chosen = order[first:first + batch_size]
             if len(chosen) < 2:
                 continue
+            # The learning rate falls linearly to zero over the wall-clock budget (a budget-aware schedule):
+            # at a constant rate the weights the clock happens to stop on were a noisy draw, and the same
+            # data scored 0.44 or 0.64 from one run to the next.
+            for group in optimiser.param_groups:
+                group["lr"] = learning_rate * budget_lr_factor(time.perf_counter() - start, budget_s)
             optimiser.zero_grad()
             loss = loss_fn(model(batch(train_x[chosen])), torch.from_numpy(train_y[chosen]).long())
             loss.backward()
