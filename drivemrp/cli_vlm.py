@@ -96,7 +96,7 @@ def _cmd_bench_learnability(args) -> int:
         as_json=args.json, out_dir=args.out, minutes=args.minutes, data=args.data, num_samples=args.num_samples,
         arch=args.arch, config_path=config_file(args.config, DEFAULT_TRAIN_CONFIG), overrides=args.overrides,
         curve_points=args.curve_points, max_test_samples=args.max_test_samples, seed=args.seed,
-        workers=args.workers, use_bertscore=not args.no_bertscore)
+        workers=args.workers, use_bertscore=not args.no_bertscore, schedule=args.schedule)
 
 
 def add_commands(commands, bench_commands) -> None:
@@ -208,5 +208,8 @@ def add_commands(commands, bench_commands) -> None:
     learn.add_argument("--seed", type=int, default=0)
     learn.add_argument("--workers", type=int, default=None, help="render workers when making the dataset")
     learn.add_argument("--no-bertscore", action="store_true", help="skip BERTScore (faster)")
+    learn.add_argument("--schedule", choices=["linear", "constant"], default="linear",
+                       help="learning rate over the budget: linear = the config's rate falling to zero at the "
+                            "budget's end (default), constant = the config's rate throughout")
     learn.add_argument("--json", action="store_true")
     learn.set_defaults(handler=_cmd_bench_learnability)

@@ -4,9 +4,10 @@
    folder and reused by later runs with the same size and seed.
 2. A tiny random Qwen2.5-VL (or LLaVA) built offline, its vocabulary from the dataset's texts.
 3. Training with the train config (``configs/train/tiny_cpu.yaml`` unless ``--config``) for ``--minutes``
-   of training time: the run stops at the first step past the budget; the learning rate is constant, no
-   warm-up (a cosine or a warm-up ratio needs a known length, and the step count of a time budget is not known
-   in advance). At ``--curve-points`` moments the accuracy on a fixed slice of
+   of training time: the run stops at the first step past the budget. The learning rate falls linearly
+   from the config's to zero over the budget's minutes (``--schedule linear``, a budget-aware schedule: the
+   step count of a time budget is not known in advance, its length in minutes is), or stays constant
+   (``--schedule constant``); no warm-up. At ``--curve-points`` moments the accuracy on a fixed slice of
    the test split is measured by generation (the clock is paused meanwhile): the learning curve.
 4. Prediction on the test split (``--max-test-samples``) and the DriveMRP metric (``drivemrp eval``: ROUGE,
    BERTScore, accuracy / macro recall / F1) next to the majority and random baselines scored in the same run.
@@ -82,12 +83,18 @@ def slice_accuracy(model, processor, rows: list[dict], *, max_new_tokens: int, b
     return {"accuracy": correct / len(rows), "parseable": sum(p is not None for p in parsed) / len(rows)}
 
 
-def _budget_callback(minutes: float, curve_at_min: list[float], measure):
+SCHEDULES = ("linear", "constant")
+
+
+def _budget_callback(minutes: float, curve_at_min: list[float], measure, schedule: str = "linear"):
     from transformers import TrainerCallback
+
+    from drivemrp.vlm.pixel_probe import budget_lr_factor
 
     class TrainingBudget(TrainerCallback):
         """Stops training after ``minutes`` of training time; ``measure(model, minutes, step)`` at each curve
-        point, its own time not counted."""
+        point, its own time not counted. ``schedule="linear"``: the trainer's (constant) schedule is made to
+        scale every learning rate by the share of the budget left, read from the clock at each step."""
 
         def __init__(self):
             self.start = None
@@ -99,8 +106,19 @@ def _budget_callback(minutes: float, curve_at_min: list[float], measure):
         def training_minutes(self) -> float:
             return (time.perf_counter() - self.start - self.paused_s) / 60
 
-        def on_train_begin(self, args, state, control, **kwargs):
+        def lr_factor(self) -> float:
+            return budget_lr_factor(60.0 * self.training_minutes(), 60.0 * minutes)
+
+        def on_train_begin(self, args, state, control, lr_scheduler=None, **kwargs):
             self.start = time.perf_counter()
+            if schedule == "linear":
+                # The trainer's LambdaLR (Accelerate may wrap it) steps after every optimiser step; its
+                # factors become the budget's, so the logged learning rate is the one used.
+                inner = getattr(lr_scheduler, "scheduler", lr_scheduler)
+                if not hasattr(inner, "lr_lambdas"):
+                    raise DriveMRPError(f"--schedule linear needs the trainer's LambdaLR schedule, got "
+                                        f"{type(inner).__name__}; use --schedule constant")
+                inner.lr_lambdas = [lambda _step: self.lr_factor() for _ in inner.lr_lambdas]
 
         def on_train_end(self, args, state, control, **kwargs):
             if self.stopped_at_min is None:   # ended by its step count before the budget
@@ -159,7 +177,7 @@ def _plot(curve: list[dict], majority: float, path: Path, title: str) -> None:
 
 def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_samples: int, arch: str,
                      config_path: Path | None, overrides: list[str], curve_points: int, max_test_samples: int,
-                     seed: int, workers: int | None, use_bertscore: bool = True) -> dict:
+                     seed: int, workers: int | None, use_bertscore: bool = True, schedule: str = "linear") -> dict:
     from drivemrp.config import load_config
     from drivemrp.eval.baselines import baseline_predictions, write_predictions
     from drivemrp.eval.report import evaluate
@@ -171,6 +189,8 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
 
     if minutes <= 0:
         raise DriveMRPError(f"--minutes {minutes}: expected a positive training budget")
+    if schedule not in SCHEDULES:
+        raise DriveMRPError(f"--schedule {schedule!r}: expected one of {', '.join(SCHEDULES)}")
     if curve_points < 1:
         raise DriveMRPError(f"--curve-points {curve_points}: expected an integer >= 1")
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -196,7 +216,7 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
     def measure(model):
         return slice_accuracy(model, holder["processor"], curve_rows, max_new_tokens=max_new_tokens)
 
-    budget = _budget_callback(minutes, marks, measure)
+    budget = _budget_callback(minutes, marks, measure, schedule)
 
     from transformers import TrainerCallback
 
@@ -227,7 +247,7 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
         "benchmark": "learnability", "machine": describe_machine(), "arch": arch, "mode": config.mode,
         "data": str(data_dir), "test_samples": report["num_samples"],
         "train_minutes": round(budget.stopped_at_min or 0.0, 2),
-        "budget_minutes": minutes, "global_step": summary["global_step"],
+        "budget_minutes": minutes, "schedule": schedule, "global_step": summary["global_step"],
         "train_samples_seen": summary["global_step"] * config.optim.batch_size * config.optim.gradient_accumulation,
         "tokens_per_image": summary["tokens_per_image"], "parameters": summary["parameters"],
         # eval's figures are percentages; the bench's are fractions (0.60 = 60 %).
@@ -252,7 +272,8 @@ def run_learnability_bench(*, as_json: bool, **kwargs) -> int:
     curve = ", ".join(f"{p['train_minutes']:.1f} min {p['accuracy']:.2f}" for p in result["learning_curve"])
     tokens = ", ".join(f"{k} {v}" for k, v in result["tokens_per_image"].items())
     lines = [
-        f"tiny {result['arch']} ({result['mode']}, {result['parameters']['trainable']:,} trainable parameters), "
+        f"tiny {result['arch']} ({result['mode']}, {result['parameters']['trainable']:,} trainable parameters, "
+        f"learning rate {result['schedule']}), "
         f"{result['train_minutes']} training minutes, {result['global_step']} steps, tokens per image: {tokens}",
         f"test ({result['test_samples']} samples): accuracy {result['accuracy']:.3f}, macro recall "
         f"{result['macro_recall']:.3f}, macro F1 {result['macro_f1']:.3f}, ROUGE-L {result['rougeL']:.1f}, BERTScore "

@@ -52,3 +52,28 @@ def test_learnability_bench_figures_match_its_files(dataset_dir, tmp_path, capsy
     assert 1 <= len(result["learning_curve"]) <= 2
     assert_drawn_png(out / "learning_curve.png")
     assert (out / "report" / "report.md").is_file()
+
+
+def test_the_linear_schedule_scales_the_trainers_rate_by_the_budget_left():
+    import torch
+    from transformers import get_constant_schedule
+
+    from drivemrp.vlm.learnability_bench import _budget_callback
+
+    weights = torch.nn.Parameter(torch.zeros(3))
+    optimiser = torch.optim.AdamW([weights], lr=0.01)
+    scheduler = get_constant_schedule(optimiser)
+    budget = _budget_callback(2.0, [], measure=None, schedule="linear")
+    budget.on_train_begin(None, None, None, lr_scheduler=scheduler)
+    for left in (1.0, 0.75, 0.25, 0.0):
+        budget.start = __import__("time").perf_counter() - 120.0 * (1.0 - left)   # as if that share had run
+        optimiser.step()
+        scheduler.step()
+        assert scheduler.get_last_lr()[0] == pytest.approx(0.01 * left, abs=1e-5)
+        assert optimiser.param_groups[0]["lr"] == pytest.approx(0.01 * left, abs=1e-5)
+    constant = get_constant_schedule(torch.optim.AdamW([weights], lr=0.01))
+    _budget_callback(2.0, [], measure=None, schedule="constant").on_train_begin(None, None, None,
+                                                                             lr_scheduler=constant)
+    constant.optimizer.step()
+    constant.step()
+    assert constant.get_last_lr()[0] == pytest.approx(0.01)
