@@ -89,7 +89,7 @@ SCHEDULES = ("linear", "constant")
 def _budget_callback(minutes: float, curve_at_min: list[float], measure, schedule: str = "linear"):
     from transformers import TrainerCallback
 
-    from drivemrp.vlm.pixel_probe import budget_lr_factor
+    from drivemrp.vlm.budget_schedule import budget_lr_factor
 
     class TrainingBudget(TrainerCallback):
         """Stops training after ``minutes`` of training time; ``measure(model, minutes, step)`` at each curve

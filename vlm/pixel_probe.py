@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from drivemrp.risk_labels import LABELS_IN_ORDER
+from drivemrp.vlm.budget_schedule import budget_lr_factor
 
 VIEWS = ("bev", "front", "both")
 
@@ -44,14 +45,6 @@ def _network(in_channels: int, classes: int):
                    nn.MaxPool2d(2)]
         width = out
     return nn.Sequential(*layers, nn.AdaptiveAvgPool2d(1), nn.Flatten(), nn.Dropout(0.2), nn.Linear(width, classes))
-
-
-def budget_lr_factor(elapsed_s: float, budget_s: float) -> float:
-    """The share of the initial learning rate at ``elapsed_s`` of a ``budget_s`` wall-clock budget: 1 at the
-    start, falling linearly to 0 at the end (never below 0; a zero budget trains one step at the full rate)."""
-    if budget_s <= 0:
-        return 1.0
-    return max(0.0, 1.0 - elapsed_s / budget_s)
 
 
 def run_pixel_probe(train_x: np.ndarray, train_y: np.ndarray, test_x: np.ndarray, test_y: np.ndarray, *,
