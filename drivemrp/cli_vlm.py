@@ -208,8 +208,9 @@ def add_commands(commands, bench_commands) -> None:
     learn.add_argument("--seed", type=int, default=0)
     learn.add_argument("--workers", type=int, default=None, help="render workers when making the dataset")
     learn.add_argument("--no-bertscore", action="store_true", help="skip BERTScore (faster)")
-    learn.add_argument("--schedule", choices=["linear", "constant"], default="linear",
-                       help="learning rate over the budget: linear = the config's rate falling to zero at the "
-                            "budget's end (default), constant = the config's rate throughout")
+    learn.add_argument("--schedule", choices=["constant", "linear"], default="constant",
+                       help="learning rate over the budget: constant = the config's rate throughout (default; "
+                            "0.390 vs 0.202 for linear on the tiny Qwen in 30 minutes), linear = the config's "
+                            "rate falling to zero at the budget's end")
     learn.add_argument("--json", action="store_true")
     learn.set_defaults(handler=_cmd_bench_learnability)

@@ -4,10 +4,12 @@
    folder and reused by later runs with the same size and seed.
 2. A tiny random Qwen2.5-VL (or LLaVA) built offline, its vocabulary from the dataset's texts.
 3. Training with the train config (``configs/train/tiny_cpu.yaml`` unless ``--config``) for ``--minutes``
-   of training time: the run stops at the first step past the budget. The learning rate falls linearly
-   from the config's to zero over the budget's minutes (``--schedule linear``, a budget-aware schedule: the
-   step count of a time budget is not known in advance, its length in minutes is), or stays constant
-   (``--schedule constant``); no warm-up. At ``--curve-points`` moments the accuracy on a fixed slice of
+   of training time: the run stops at the first step past the budget. The learning rate stays the config's
+   (``--schedule constant``, the default) or falls linearly to zero over the budget's minutes (``--schedule
+   linear``, a budget-aware schedule: the step count of a time budget is not known in advance, its length in
+   minutes is); no warm-up. Measured on the tiny Qwen2.5-VL, 10,000 samples, 30 minutes: constant 0.390
+   accuracy, linear 0.202 (the tiny model only starts to read the risk after about 20 minutes at the full
+   rate, where the linear one is down to a third). At ``--curve-points`` moments the accuracy on a fixed slice of
    the test split is measured by generation (the clock is paused meanwhile): the learning curve.
 4. Prediction on the test split (``--max-test-samples``) and the DriveMRP metric (``drivemrp eval``: ROUGE,
    BERTScore, accuracy / macro recall / F1) next to the majority and random baselines scored in the same run.
@@ -86,7 +88,7 @@ def slice_accuracy(model, processor, rows: list[dict], *, max_new_tokens: int, b
 SCHEDULES = ("linear", "constant")
 
 
-def _budget_callback(minutes: float, curve_at_min: list[float], measure, schedule: str = "linear"):
+def _budget_callback(minutes: float, curve_at_min: list[float], measure, schedule: str = "constant"):
     from transformers import TrainerCallback
 
     from drivemrp.vlm.budget_schedule import budget_lr_factor
@@ -177,7 +179,7 @@ def _plot(curve: list[dict], majority: float, path: Path, title: str) -> None:
 
 def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_samples: int, arch: str,
                      config_path: Path | None, overrides: list[str], curve_points: int, max_test_samples: int,
-                     seed: int, workers: int | None, use_bertscore: bool = True, schedule: str = "linear") -> dict:
+                     seed: int, workers: int | None, use_bertscore: bool = True, schedule: str = "constant") -> dict:
     from drivemrp.config import load_config
     from drivemrp.eval.baselines import baseline_predictions, write_predictions
     from drivemrp.eval.report import evaluate
