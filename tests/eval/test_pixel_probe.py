@@ -32,7 +32,7 @@ def test_the_probe_learns_a_plainly_visible_label_within_seconds():
     rng = np.random.default_rng(0)
     train_x, train_y = _quadrant_pictures(400, rng)
     test_x, test_y = _quadrant_pictures(200, rng)
-    result = run_pixel_probe(train_x, train_y, test_x, test_y, minutes=0.25, seed=0)
+    result = run_pixel_probe(train_x, train_y, test_x, test_y, minutes=0.08, seed=0)
     assert result["accuracy"] >= 0.9, result
     assert result["steps"] >= 10
     assert np.asarray(result["confusion"]).sum() == 200
