@@ -188,6 +188,8 @@ def add_commands(commands, bench_commands) -> None:
     bench_train.add_argument("--json", action="store_true")
     bench_train.set_defaults(handler=_cmd_bench_train)
 
+    from drivemrp.vlm.budget_schedule import SCHEDULES
+
     learn = bench_commands.add_parser(
         "learnability", help="train the tiny VLM for a CPU budget, then accuracy / macro F1 / ROUGE-L / BERTScore "
                              "on the test split against the majority and random baselines, with a learning curve",
@@ -208,7 +210,7 @@ def add_commands(commands, bench_commands) -> None:
     learn.add_argument("--seed", type=int, default=0)
     learn.add_argument("--workers", type=int, default=None, help="render workers when making the dataset")
     learn.add_argument("--no-bertscore", action="store_true", help="skip BERTScore (faster)")
-    learn.add_argument("--schedule", choices=["constant", "linear"], default="constant",
+    learn.add_argument("--schedule", choices=SCHEDULES, default="constant",
                        help="learning rate over the budget: constant = the config's rate throughout (default; "
                             "0.390 vs 0.202 for linear on the tiny Qwen in 30 minutes), linear = the config's "
                             "rate falling to zero at the budget's end")

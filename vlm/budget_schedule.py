@@ -7,6 +7,9 @@ noisy draw at full rate. Used by the pixel probe and by ``bench learnability``.
 
 from __future__ import annotations
 
+# bench learnability's --schedule: the config's rate throughout, or falling as budget_lr_factor says.
+SCHEDULES = ("constant", "linear")
+
 
 def budget_lr_factor(elapsed_s: float, budget_s: float) -> float:
     """The share of the initial learning rate at ``elapsed_s`` of a ``budget_s`` wall-clock budget: 1 at the

@@ -28,6 +28,7 @@ from pathlib import Path
 from drivemrp.atomic_io import atomic_write_text
 from drivemrp.errors import DriveMRPError
 from drivemrp.machine import describe_machine, print_bench_report
+from drivemrp.vlm.budget_schedule import SCHEDULES, budget_lr_factor
 
 CURVE_SLICE = 48
 
@@ -85,13 +86,8 @@ def slice_accuracy(model, processor, rows: list[dict], *, max_new_tokens: int, b
     return {"accuracy": correct / len(rows), "parseable": sum(p is not None for p in parsed) / len(rows)}
 
 
-SCHEDULES = ("linear", "constant")
-
-
 def _budget_callback(minutes: float, curve_at_min: list[float], measure, schedule: str = "constant"):
     from transformers import TrainerCallback
-
-    from drivemrp.vlm.budget_schedule import budget_lr_factor
 
     class TrainingBudget(TrainerCallback):
         """Stops training after ``minutes`` of training time; ``measure(model, minutes, step)`` at each curve

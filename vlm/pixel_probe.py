@@ -2,10 +2,11 @@
 
 A fixed architecture (a strided stem, then conv-BN-ReLU-pool blocks of 24-48-96-128 channels, global average
 pooling, a linear head; light enough for a dozen epochs of 5,000 samples in 5 CPU minutes) over the BEV, the
-front view, or both stacked as channels, each resized to ``size_px`` square. Trained
-with AdamW on the train split in a fixed wall-clock budget (epochs of shuffled mini-batches until it runs
-out, the learning rate falling linearly to zero as the clock runs), scored on val + test: accuracy, macro F1, per-label recall, the confusion matrix (scikit-learn). It is
-a probe of the data, not a model to ship: if it cannot learn a label in minutes, a VLM probably cannot see it.
+front view, or both stacked as channels, each resized to ``size_px`` square. Trained with AdamW on the
+train split in a fixed wall-clock budget (epochs of shuffled mini-batches until it runs out, the learning
+rate falling linearly to zero as the clock runs), scored on val + test: accuracy, macro F1, per-label
+recall, the confusion matrix (scikit-learn). It is a probe of the data, not a model to ship: if it cannot
+learn a label in minutes, a VLM probably cannot see it.
 """
 
 from __future__ import annotations
@@ -76,8 +77,9 @@ def run_pixel_probe(train_x: np.ndarray, train_y: np.ndarray, test_x: np.ndarray
             # The learning rate falls linearly to zero over the wall-clock budget (a budget-aware schedule):
             # at a constant rate the weights the clock happens to stop on were a noisy draw, and the same
             # data scored 0.44 or 0.64 from one run to the next.
+            rate = learning_rate * budget_lr_factor(time.perf_counter() - start, budget_s)
             for group in optimiser.param_groups:
-                group["lr"] = learning_rate * budget_lr_factor(time.perf_counter() - start, budget_s)
+                group["lr"] = rate
             optimiser.zero_grad()
             loss = loss_fn(model(batch(train_x[chosen])), torch.from_numpy(train_y[chosen]).long())
             loss.backward()

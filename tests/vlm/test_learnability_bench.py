@@ -4,6 +4,7 @@ its JSON recomputed from the files it left (scikit-learn for the label metrics),
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 import pytest
@@ -66,7 +67,7 @@ def test_the_linear_schedule_scales_the_trainers_rate_by_the_budget_left():
     budget = _budget_callback(2.0, [], measure=None, schedule="linear")
     budget.on_train_begin(None, None, None, lr_scheduler=scheduler)
     for left in (1.0, 0.75, 0.25, 0.0):
-        budget.start = __import__("time").perf_counter() - 120.0 * (1.0 - left)   # as if that share had run
+        budget.start = time.perf_counter() - 120.0 * (1.0 - left)   # as if that share had run
         optimiser.step()
         scheduler.step()
         assert scheduler.get_last_lr()[0] == pytest.approx(0.01 * left, abs=1e-5)
