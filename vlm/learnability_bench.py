@@ -10,7 +10,10 @@
    minutes is); no warm-up. Measured on the tiny Qwen2.5-VL, 10,000 samples, 30 minutes: constant 0.390
    accuracy, linear 0.202 (the tiny model only starts to read the risk after about 20 minutes at the full
    rate, where the linear one is down to a third). At ``--curve-points`` moments the accuracy on a fixed slice of
-   the test split is measured by generation (the clock is paused meanwhile): the learning curve.
+   the test split is measured by generation (the clock is paused meanwhile): the learning curve. Beside it,
+   the accuracy when the model continues each sample's *reference* answer from its risk header: the gap
+   between the two is the error made in the model's own scene description and analysis (measured on the
+   0.390 model: 0.37 after its own analysis, 0.57 after the reference's).
 4. Prediction on the test split (``--max-test-samples``) and the DriveMRP metric (``drivemrp eval``: ROUGE,
    BERTScore, accuracy / macro recall / F1) next to the majority and random baselines scored in the same run.
 
@@ -31,6 +34,7 @@ from drivemrp.machine import describe_machine, print_bench_report
 from drivemrp.vlm.budget_schedule import SCHEDULES, budget_lr_factor
 
 CURVE_SLICE = 48
+REFERENCE_TAIL_TOKENS = 64   # a risk section: a sentence of reasons, then the label sentence
 
 
 def _dataset(out_dir: Path, data: Path | None, num_samples: int, seed: int, workers: int | None) -> Path:
@@ -59,31 +63,57 @@ def _dataset(out_dir: Path, data: Path | None, num_samples: int, seed: int, work
 
 
 def _curve_rows(data_dir: Path, inputs) -> list[dict]:
+    """The test slice as prompt rows, each with ``reference_prefix``: its reference answer up to and including
+    the risk section's header (None where the answer has none)."""
     from drivemrp.vlm.inputs import read_split_rows
 
-    return read_split_rows(data_dir, "test", inputs, with_answer=False, max_samples=CURVE_SLICE)
+    rows = read_split_rows(data_dir, "test", inputs, with_answer=True, max_samples=CURVE_SLICE)
+    return [{**row, "messages": row["messages"][:-1],
+             "reference_prefix": reference_analysis_prefix(row["messages"][-1]["content"][0]["text"])}
+            for row in rows]
+
+
+def reference_analysis_prefix(answer: str) -> str | None:
+    """``answer`` through its last risk header (the scene description and trajectory analysis, then the
+    header): what the model continues to name the risk after the reference's own analysis."""
+    from drivemrp.vlm.label_completion import RISK_HEADER
+
+    at = answer.lower().rfind(RISK_HEADER.lower())
+    return None if at < 0 else answer[:at + len(RISK_HEADER)]
 
 
 def slice_accuracy(model, processor, rows: list[dict], *, max_new_tokens: int, batch_size: int = 8) -> dict:
-    """Accuracy and parseable share of generated answers on prompt rows (``label`` holds the truth)."""
+    """Accuracy and parseable share of generated answers on prompt rows (``label`` holds the truth), and
+    ``accuracy_after_reference_analysis``: the share of rows with a ``reference_prefix`` whose risk the model
+    names right when it continues that prefix. The gap between the two is the part of the error made in the
+    model's own scene description and analysis; what the second misses, it misses with the reference text."""
     from drivemrp.eval.label_parser import parse_risk_label
+    from drivemrp.vlm.label_completion import RISK_HEADER
     from drivemrp.vlm.predict import generate_texts
 
     tokenizer = processor.tokenizer
     side, tokenizer.padding_side = tokenizer.padding_side, "left"
     was_training = model.training
     model.eval()
+    continued = [row for row in rows if row.get("reference_prefix")]
     try:
-        parsed = []
+        parsed, after_reference = [], []
         for first in range(0, len(rows), batch_size):
             chunk = rows[first:first + batch_size]
             parsed += [parse_risk_label(t) for t in generate_texts(model, processor, chunk,
                                                                    max_new_tokens=max_new_tokens)]
+        for first in range(0, len(continued), batch_size):
+            chunk = continued[first:first + batch_size]
+            tails = generate_texts(model, processor, chunk, max_new_tokens=REFERENCE_TAIL_TOKENS,
+                                   answer_prefixes=[row["reference_prefix"] for row in chunk])
+            after_reference += [parse_risk_label(f"{RISK_HEADER} {tail}") for tail in tails]
     finally:
         tokenizer.padding_side = side
         model.train(was_training)
     correct = sum(p == row["label"] for p, row in zip(parsed, rows))
-    return {"accuracy": correct / len(rows), "parseable": sum(p is not None for p in parsed) / len(rows)}
+    right_after = sum(p == row["label"] for p, row in zip(after_reference, continued))
+    return {"accuracy": correct / len(rows), "parseable": sum(p is not None for p in parsed) / len(rows),
+            "accuracy_after_reference_analysis": right_after / len(continued) if continued else None}
 
 
 def _budget_callback(minutes: float, curve_at_min: list[float], measure, schedule: str = "constant"):
@@ -161,6 +191,11 @@ def _plot(curve: list[dict], majority: float, path: Path, title: str) -> None:
             label=f"tiny VLM, test slice of {CURVE_SLICE}")
     ax.plot([0] + [p["train_minutes"] for p in curve], [0] + [p["parseable"] for p in curve], "s--", alpha=0.6,
             label="answers naming a risk on their own")
+    after = [(p["train_minutes"], p["accuracy_after_reference_analysis"]) for p in curve
+             if p.get("accuracy_after_reference_analysis") is not None]
+    if after:
+        ax.plot([0] + [m for m, _ in after], [0] + [a for _, a in after], "^-.",
+                label="risk named after the reference analysis")
     ax.axhline(majority, color="grey", linestyle=":", label=f"majority baseline {majority:.2f}")
     ax.set_xlabel("training minutes (CPU)")
     ax.set_ylabel("accuracy / share")
@@ -258,6 +293,9 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
         "random_accuracy": random_scores["accuracy"] / 100, "random_macro_f1": random_scores["macro_f1"] / 100,
         "accuracy_over_majority": (model_scores["accuracy"] / majority["accuracy"]) if majority["accuracy"] else None,
         "learning_curve": budget.curve, "predict_samples_per_s": predicted["samples_per_s"],
+        # on the curve's test slice at the end: the model continuing the reference scene description and analysis
+        "accuracy_after_reference_analysis": (budget.curve[-1].get("accuracy_after_reference_analysis")
+                                              if budget.curve else None),
         "report": str(out_dir / "report" / "report.md"), "plot": str(out_dir / "learning_curve.png")}
     _plot(budget.curve, result["majority_accuracy"], out_dir / "learning_curve.png",
           f"bench learnability: tiny {arch}, mode {config.mode}, {minutes:g} min budget")
@@ -268,6 +306,7 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
 def run_learnability_bench(*, as_json: bool, **kwargs) -> int:
     result = run_learnability(**kwargs)
     curve = ", ".join(f"{p['train_minutes']:.1f} min {p['accuracy']:.2f}" for p in result["learning_curve"])
+    after = result["accuracy_after_reference_analysis"]
     tokens = ", ".join(f"{k} {v}" for k, v in result["tokens_per_image"].items())
     lines = [
         f"tiny {result['arch']} ({result['mode']}, {result['parameters']['trainable']:,} trainable parameters, "
@@ -281,5 +320,8 @@ def run_learnability_bench(*, as_json: bool, **kwargs) -> int:
         f"baselines: majority accuracy {result['majority_accuracy']:.3f} (macro F1 {result['majority_macro_f1']:.3f}), "
         f"random {result['random_accuracy']:.3f} (macro F1 {result['random_macro_f1']:.3f}); model / majority = "
         + (f"{result['accuracy_over_majority']:.2f}x" if result["accuracy_over_majority"] is not None else "n/a"),
-        f"learning curve (test slice of {CURVE_SLICE}): {curve}; plot {result['plot']}; report {result['report']}"]
+        f"learning curve (test slice of {CURVE_SLICE}): {curve}; plot {result['plot']}; report {result['report']}",
+        "risk named right after the reference's own scene description and analysis (same slice, at the end): "
+        + (f"{after:.2f}" if after is not None else "n/a")
+        + " (the rest of the gap to 1 is the label read wrong even from the reference text)"]
     return print_bench_report(result, lines, as_json=as_json)

@@ -159,13 +159,17 @@ def merge_prediction_shards(out_path: Path, split_ids: list[str], world: int) ->
     return sum(1 for i in split_ids if i not in by_id)
 
 
-def generate_texts(model, processor, rows: list[dict], *, max_new_tokens: int, do_sample: bool = False) -> list[str]:
-    """Answers for a batch of prompt rows (``messages`` without the answer, ``images`` as paths)."""
+def generate_texts(model, processor, rows: list[dict], *, max_new_tokens: int, do_sample: bool = False,
+                   answer_prefixes: list[str] | None = None) -> list[str]:
+    """Answers for a batch of prompt rows (``messages`` without the answer, ``images`` as paths). With
+    ``answer_prefixes``, each answer is continued from its prefix (the text returned is the continuation)."""
     import torch
     from PIL import Image
 
     texts = [processor.apply_chat_template(row["messages"], tokenize=False, add_generation_prompt=True)
              for row in rows]
+    if answer_prefixes is not None:
+        texts = [text + prefix for text, prefix in zip(texts, answer_prefixes, strict=True)]
     images = [[Image.open(p).convert("RGB") for p in row["images"]] for row in rows]
     kwargs = {"images": images} if any(images) else {}
     batch = processor(text=texts, padding=True, return_tensors="pt", **kwargs).to(model.device)

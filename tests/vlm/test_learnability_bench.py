@@ -51,6 +51,8 @@ def test_learnability_bench_figures_match_its_files(dataset_dir, tmp_path, capsy
     assert result["majority_accuracy"] == pytest.approx(accuracy_score(truth, [majority] * len(truth)))
     assert [p["step"] for p in result["learning_curve"]] == sorted(p["step"] for p in result["learning_curve"])
     assert 1 <= len(result["learning_curve"]) <= 2
+    after = [p["accuracy_after_reference_analysis"] for p in result["learning_curve"]]
+    assert all(0.0 <= a <= 1.0 for a in after) and result["accuracy_after_reference_analysis"] == after[-1]
     assert_drawn_png(out / "learning_curve.png")
     assert (out / "report" / "report.md").is_file()
 
@@ -78,3 +80,48 @@ def test_the_linear_schedule_scales_the_trainers_rate_by_the_budget_left():
     constant.optimizer.step()
     constant.step()
     assert constant.get_last_lr()[0] == pytest.approx(0.01)
+
+
+def test_the_reference_prefix_ends_at_the_risk_header(dataset_dir):
+    from drivemrp.vlm.inputs import InputConfig, read_split_rows
+    from drivemrp.vlm.learnability_bench import reference_analysis_prefix
+
+    rows = read_split_rows(dataset_dir, "test", InputConfig())
+    assert rows
+    for row in rows:
+        answer = row["messages"][-1]["content"][0]["text"]
+        prefix = reference_analysis_prefix(answer)
+        assert answer.startswith(prefix) and prefix.endswith("#Trajectory risk:")
+        assert "#Trajectory analysis:" in prefix and parse_risk_label(prefix) is None   # the label is left out
+        assert parse_risk_label(answer[:len(prefix)] + answer[len(prefix):]) == row["label"]
+    assert reference_analysis_prefix("#Scene description: a road. Risk: no risk.") is None
+
+
+def test_a_continued_answer_starts_where_the_model_itself_would_go_on(tiny_models, dataset_dir):
+    """generate_texts with a prefix: its first new token is the argmax of the model's own next-token logits
+    after prompt + prefix (one plain forward pass, no generate)."""
+    import torch
+    from PIL import Image
+
+    from drivemrp.vlm.inputs import InputConfig, read_split_rows
+    from drivemrp.vlm.predict import generate_texts
+    from drivemrp.vlm.processors import load_model, load_processor
+
+    model_dir = str(tiny_models["qwen2_5_vl"])
+    model, _ = load_model(model_dir)
+    model.eval()
+    processor = load_processor(model_dir)
+    row = read_split_rows(dataset_dir, "test", InputConfig())[0]
+    prompt_row = {**row, "messages": row["messages"][:-1]}
+    prefix = row["messages"][-1]["content"][0]["text"][:60]
+    continued = generate_texts(model, processor, [prompt_row], max_new_tokens=1, answer_prefixes=[prefix])[0]
+    text = processor.apply_chat_template(prompt_row["messages"], tokenize=False, add_generation_prompt=True) + prefix
+    images = [Image.open(p).convert("RGB") for p in row["images"]]
+    with torch.inference_mode():
+        logits = model(**processor(text=[text], images=[images], return_tensors="pt")).logits[0, -1]
+    expected = processor.tokenizer.decode([int(logits.argmax())], skip_special_tokens=True).strip()
+    assert continued == expected
+    plain = generate_texts(model, processor, [prompt_row], max_new_tokens=1)[0]
+    with pytest.raises(ValueError):
+        generate_texts(model, processor, [prompt_row, prompt_row], max_new_tokens=1, answer_prefixes=[prefix])
+    assert isinstance(plain, str)
