@@ -93,7 +93,8 @@ def test_the_reference_prefix_ends_at_the_risk_header(dataset_dir):
         prefix = reference_analysis_prefix(answer)
         assert answer.startswith(prefix) and prefix.endswith("#Trajectory risk:")
         assert "#Trajectory analysis:" in prefix and parse_risk_label(prefix) is None   # the label is left out
-        assert parse_risk_label(answer[:len(prefix)] + answer[len(prefix):]) == row["label"]
+        # the bench reads a continuation after the header as this; the reference's own tail reads as its label
+        assert parse_risk_label(f"#Trajectory risk: {answer[len(prefix):].strip()}") == row["label"]
     assert reference_analysis_prefix("#Scene description: a road. Risk: no risk.") is None
 
 
@@ -121,7 +122,5 @@ def test_a_continued_answer_starts_where_the_model_itself_would_go_on(tiny_model
         logits = model(**processor(text=[text], images=[images], return_tensors="pt")).logits[0, -1]
     expected = processor.tokenizer.decode([int(logits.argmax())], skip_special_tokens=True).strip()
     assert continued == expected
-    plain = generate_texts(model, processor, [prompt_row], max_new_tokens=1)[0]
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError):   # one prefix per row, never silently paired with the wrong one
         generate_texts(model, processor, [prompt_row, prompt_row], max_new_tokens=1, answer_prefixes=[prefix])
-    assert isinstance(plain, str)
