@@ -89,9 +89,11 @@ def _rounded_values(values) -> dict:
 
 
 def sample_record(sample_id: str, sample: SynthSample, scene: Scene, meta: SceneMeta, future_time_s: np.ndarray,
-                  rules, *, front_view: str | None, donor=None) -> dict:
+                  rules, *, front_view: str | None, donor=None, label_at_constant_velocity: int | None = None) -> dict:
     """The ``trajectory.json`` record of one sample (see the module docstring). ``donor``: where a transplanted
-    twin's path was drawn (:class:`drivemrp.sim.synthesis.transplants.Donor`), None for a path drawn here."""
+    twin's path was drawn (:class:`drivemrp.sim.synthesis.transplants.Donor`), None for a path drawn here.
+    ``label_at_constant_velocity``: the path's label with every road user kept at its t0 velocity
+    (:mod:`drivemrp.sim.scoring.foresight`; what a picture of t0 can foresee), None where not computed."""
     flags = {LABEL_NAMES[label]: bool(sample.flags[label]) for label in RiskLabel}
     rule_values = {group: _rounded_values(getattr(sample, group))
                    for group in ("collision", "longitudinal", "line", "drivable", "feasibility")}
@@ -127,6 +129,8 @@ def sample_record(sample_id: str, sample: SynthSample, scene: Scene, meta: Scene
     return {"id": sample_id, "label": LABEL_NAMES[RiskLabel(sample.label)], "labels": flags,
             "reasons": _reasons(sample, future_time_s, rules), "intent": LABEL_NAMES[RiskLabel(sample.intent)],
             "logged_future": sample.logged_future,
+            "label_at_constant_velocity": (None if label_at_constant_velocity is None
+                                           else LABEL_NAMES[RiskLabel(label_at_constant_velocity)]),
             "transplanted_from": None if donor is None else {
                 "scene_id": donor.scene_id, "candidate_index": donor.candidate_index,
                 "label": LABEL_NAMES[RiskLabel(donor.label)]},

@@ -44,6 +44,7 @@ class SceneTask:
     front_view: bool             # False: write the samples without a front view (no camera / missing image)
     image_path: str | None       # the real camera image to draw on, if any
     donors: list | None = None   # per sample: the Donor of a transplanted twin (sim/synthesis/transplants), or None
+    labels_at_constant_velocity: list | None = None  # per sample: its RiskLabel with road users at their t0 velocity
 
 
 _STATE: dict = {}
@@ -100,7 +101,8 @@ def render_scene_task(task: SceneTask) -> list[dict]:
     scene, meta = task.scene, task.meta
     ego = scene.ego
     donors = task.donors or [None] * len(task.samples)
-    for sample_id, sample, donor in zip(task.sample_ids, task.samples, donors):
+    foreseen = task.labels_at_constant_velocity or [None] * len(task.samples)
+    for sample_id, sample, donor, label_cv in zip(task.sample_ids, task.samples, donors, foreseen):
         folder = sample_folder(out_dir, task.split, sample_id, where=f"scene {meta.scene_id}")
         if folder.is_dir():
             summary = _read_back(folder, sample_id, task.split, meta, float(task.future_time_s[-1]))
@@ -135,7 +137,8 @@ def render_scene_task(task: SceneTask) -> list[dict]:
                                               ego_length_m=float(ego.length_m),
                                               rear_axle_to_center_m=float(ego.rear_axle_to_center_m))
             record = sample_record(sample_id, sample, scene, meta, task.future_time_s, config.rules,
-                                   front_view=FRONT_VIEW_IMAGE if front is not None else None, donor=donor)
+                                   front_view=FRONT_VIEW_IMAGE if front is not None else None, donor=donor,
+                                   label_at_constant_velocity=label_cv)
             caption, source = template_caption(record, facts), "template"
             if _STATE.get("rewriter") is not None:
                 caption, source = _STATE["rewriter"].rewrite(sample_id, caption, record["label"])

@@ -55,6 +55,9 @@ class DatasetConfig:
                                            "label_mix does not apply, num_samples caps the total")
     write_plain_images: bool = setting(False, doc="also bev_plain.png / front_view_plain.png without the trajectory "
                                                   "(for training on numeric waypoints instead of the drawing)")
+    foreseeable_only: bool = setting(False, doc="keep only samples whose label a picture of t0 can foresee: the same "
+                                                "label with every road user kept at its t0 velocity (the rest owe it "
+                                                "to what a road user does after t0; every record says which)")
 
     def __post_init__(self):
         unknown = set(self.label_mix) - set(LABELS_IN_ORDER)

@@ -41,6 +41,7 @@ from drivemrp.render.sample_writer import SceneTask, init_worker, render_scene_t
 from drivemrp.render.synth_config import SynthConfig
 from drivemrp.risk_labels import LABELS_IN_ORDER
 from drivemrp.sim.scene.model import index_scene, stack_scenes
+from drivemrp.sim.scoring.foresight import collisions_at_constant_velocity, label_with_collision
 from drivemrp.sim.synthesis.kernel import synthesize
 from drivemrp.sim.synthesis.sample_values import SynthSample
 from drivemrp.sim.synthesis.prepare import prepare_scenes
@@ -125,6 +126,28 @@ def _with_transplants(batch, batch_scenes, prepared, metas, pool: DonorPool | No
     return arrays, np.r_[np.full(native, -1), [d.label for d in donors]], [None] * native + donors
 
 
+def _labels_at_constant_velocity(batch_scenes, prepared, arrays, future_time_s, config: SynthConfig) -> np.ndarray:
+    """Each row's label (RiskLabel, ``(rows,)``) with every road user kept at its t0 velocity: what a picture of
+    t0 can foresee (:mod:`drivemrp.sim.scoring.foresight`). One scoring call for the batch, each scene's rows
+    padded to a power of two (so that few shapes compile), the padding a standstill at the origin."""
+    scene_index = np.asarray(arrays["scene_index"])
+    out = np.full(len(scene_index), -1, np.int32)
+    if not len(scene_index):
+        return out
+    B, F = len(batch_scenes.time_s), len(future_time_s)
+    per_scene = [np.flatnonzero(scene_index == k) for k in range(B)]
+    width = max(4, 1 << (max(len(rows) for rows in per_scene) - 1).bit_length())
+    x, y = np.zeros((B, width, F)), np.zeros((B, width, F))
+    for k, rows in enumerate(per_scene):
+        x[k, :len(rows)] = arrays["trajectory.x_m"][rows]
+        y[k, :len(rows)] = arrays["trajectory.y_m"][rows]
+    collides = collisions_at_constant_velocity(batch_scenes, prepared, np.asarray(future_time_s, np.float64), x, y,
+                                               rules=config.rules, config=config.simulator)
+    for k, rows in enumerate(per_scene):
+        out[rows] = label_with_collision(arrays["flags"][rows], collides[k, :len(rows)])
+    return out
+
+
 def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progress, max_outstanding: int,
                outstanding: deque, num_units: int, devices=None) -> None:
     """Simulate the unit's scenes batch by batch and queue their render tasks."""
@@ -199,12 +222,15 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
         # Every logged drive's verdict, kept or not (the kept ones are also samples).
         unit.logged_verdicts.extend(v for v in batch.stats.get("logged_verdicts", []) if v is not None)
         scene_index = arrays["scene_index"]
+        foreseen = _labels_at_constant_velocity(batch_scenes, prepared, arrays, batch.future_time_s, config)
         for k, meta in enumerate(metas):
             if batch.scene_skip_reasons[k] is not None:
                 unit.errors.append({"scene_id": meta.scene_id,
                                     "reason": f"simulator skipped: {batch.scene_skip_reasons[k]}"})
                 continue
             rows = np.flatnonzero(scene_index == k)
+            if ds.foreseeable_only and not ds.logged_only:
+                rows = rows[foreseen[rows] == arrays["label"][rows]]
             if ds.logged_only:
                 chosen, rejected = [int(r) for r in rows[:max(remaining["logged"], 0)]], {}
                 remaining["logged"] -= len(chosen)
@@ -224,6 +250,7 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
                              split=split_for_log(meta.log_name or meta.scene_id, config.seed, ds.split_ratios),
                              sample_ids=names, samples=[SynthSample.from_arrays(arrays, r) for r in chosen],
                              donors=[donors[r] for r in chosen],
+                             labels_at_constant_velocity=[int(foreseen[r]) for r in chosen],
                              future_time_s=batch.future_time_s, front_view=fronts[k], image_path=images[k])
             while len(outstanding) >= max_outstanding:
                 outstanding.popleft().wait()

@@ -1,5 +1,6 @@
 """Label facts of a dataset: the flag co-occurrence matrix, how often the primary label is the only flag,
-how many collisions move sideways, the label mix per split, the transplanted twins per label."""
+how many collisions move sideways, the label mix per split, the transplanted twins per label, and how many
+labels a picture of t0 can foresee (the label with every road user kept at its t0 velocity is the same)."""
 
 from __future__ import annotations
 
@@ -43,6 +44,21 @@ def label_facts(samples: list[AuditSample]) -> dict:
                                                    if s.label == name and s.transplanted_from).items()))
                          for name in LABELS_IN_ORDER},
         "transplanted_share": (sum(1 for s in samples if s.transplanted_from) / len(samples)) if samples else None,
+        **_foreseeable(samples),
         "labels_per_split": {split: {name: sum(1 for s in samples if s.split == split and s.label == name)
                                      for name in LABELS_IN_ORDER} for split in SPLITS},
     }
+
+
+def _foreseeable(samples: list[AuditSample]) -> dict:
+    """Per label and over all: the share of samples whose label stays the same with every road user kept at its
+    t0 velocity (``label_at_constant_velocity`` in the record; the pictures show t0 and before, so the rest owe
+    their label to what a road user does later). None where the records do not carry it."""
+    known = [s for s in samples if s.label_at_constant_velocity is not None]
+    per_label = {}
+    for name in LABELS_IN_ORDER:
+        mine = [s for s in known if s.label == name]
+        per_label[name] = (sum(s.label_at_constant_velocity == name for s in mine) / len(mine)) if mine else None
+    return {"foreseeable_share": (sum(s.label_at_constant_velocity == s.label for s in known) / len(known)
+                                  if known else None),
+            "foreseeable_share_per_label": per_label}

@@ -43,6 +43,12 @@ def _pixel_probe(samples: list[AuditSample], view: str, minutes: float, size_px:
     y = {name: k for k, name in enumerate(LABELS_IN_ORDER)}
     result = run_pixel_probe(train_x, np.array([y[s.label] for s in train]), test_x,
                              np.array([y[s.label] for s in test]), minutes=minutes, seed=seed)
+    # Collision recall over the collisions a picture of t0 can foresee (their label at constant velocity is a
+    # collision too): the share of the probe's misses that no picture could have caught is left out.
+    predicted = result.pop("predicted")
+    foreseeable = [p == y["collision"] for s, p in zip(test, predicted)
+                   if s.label == "collision" and s.label_at_constant_velocity == "collision"]
+    result["collision_recall_foreseeable"] = float(np.mean(foreseeable)) if foreseeable else None
     return {**result, "view": view, "size_px": size_px, "load_s": round(load_s, 1)}
 
 
@@ -110,10 +116,13 @@ def _summary_keys(result: dict) -> dict:
             "pixel_probe_accuracy": pixel.get("accuracy"),
             "pixel_probe_macro_f1": pixel.get("macro_f1"),
             "pixel_probe_collision_recall": (pixel.get("recall") or {}).get("collision"),
+            "pixel_probe_collision_recall_foreseeable": pixel.get("collision_recall_foreseeable"),
             "background_fraction_median": result["pictures"]["background_fraction_median"],
             "collision_lateral_share": result["labels"]["collision_lateral_share"],
             "single_flag_share": result["labels"]["single_flag_share"],
             "transplanted_share": result["labels"].get("transplanted_share"),
+            "foreseeable_share": result["labels"].get("foreseeable_share"),
+            "foreseeable_collision_share": (result["labels"].get("foreseeable_share_per_label") or {}).get("collision"),
             "min_palette_delta_e": result["colour_separation"]["min_delta_e"],
             "num_samples": result["num_samples"]}
 
@@ -174,6 +183,10 @@ def _markdown(result: dict, keys: dict) -> str:
               f"- transplanted twins (a path drawn on another scene, labelled here by the rules): "
               f"{f(labels.get('transplanted_share'))} of all samples; per label, by the label the path had where it "
               "was drawn: " + "; ".join(f"{k} {dict(v) or 'none'}" for k, v in (labels.get("transplanted") or {}).items()),
+              f"- foreseeable from t0 (the same label with every road user kept at its t0 velocity; the pictures "
+              f"show t0 and before, so the rest owe their label to what a road user does later): "
+              f"{f(labels.get('foreseeable_share'))} of all samples; per label "
+              + ", ".join(f"{k} {f(v)}" for k, v in (labels.get("foreseeable_share_per_label") or {}).items()),
               "",
               "![flag co-occurrence](flag_cooccurrence.png)", "", "| split | " + " | ".join(LABELS_IN_ORDER) + " |",
               "|---|" + "---|" * len(LABELS_IN_ORDER)]

@@ -31,6 +31,7 @@ class AuditSample:
     has_front_view: bool
     bev_frame: dict | None = None        # the renderer's fitted frame, where the record carries one
     transplanted_from: str | None = None  # a transplanted twin: the label its path had on the scene it was drawn on
+    label_at_constant_velocity: str | None = None  # the label with road users kept at their t0 velocity, if recorded
 
     @property
     def bev_path(self) -> Path:
@@ -84,7 +85,8 @@ def read_samples(data_dir: str | Path) -> list[AuditSample]:
                                        waypoints_m=waypoints, speed_mps=speed,
                                        has_front_view=data.get("front_view") is not None,
                                        bev_frame=data.get("bev_frame"),
-                                       transplanted_from=(data.get("transplanted_from") or {}).get("label")))
+                                       transplanted_from=(data.get("transplanted_from") or {}).get("label"),
+                                       label_at_constant_velocity=data.get("label_at_constant_velocity")))
     if not samples:
         raise DriveMRPError(f"{data_dir}: no samples in the split files")
     return samples

@@ -49,6 +49,12 @@ def test_audit_numbers_match_a_direct_computation(tiny_dataset, capsys):
     for name, by_donor in audit["labels"]["transplanted"].items():
         assert sum(by_donor.values()) == sum(1 for r in twins if r["label"] == name)
         assert name not in by_donor   # a twin's label differs from the one its path had where it was drawn
+    # Foreseeable from t0: every record carries its label at constant velocity; the shares are recounted here.
+    assert all(r["label_at_constant_velocity"] in r["labels"] for _, _, r in rows)
+    same = [r["label_at_constant_velocity"] == r["label"] for _, _, r in rows]
+    assert summary["foreseeable_share"] == pytest.approx(sum(same) / len(rows))
+    assert summary["foreseeable_collision_share"] == pytest.approx(
+        np.mean([r["label_at_constant_velocity"] == "collision" for r in collisions]))
     # Background fraction, recomputed from the PNGs and the palette's background colour.
     from drivemrp.render.palette import BACKGROUND
 

@@ -36,3 +36,8 @@ def test_the_probe_learns_a_plainly_visible_label_within_seconds():
     assert result["accuracy"] >= 0.9, result
     assert result["steps"] >= 10
     assert np.asarray(result["confusion"]).sum() == 200
+    # the per-sample predictions are those the figures were computed from
+    predicted = np.asarray(result["predicted"])
+    assert predicted.shape == (200,)
+    assert result["accuracy"] == np.mean(predicted == test_y)
+    assert np.asarray(result["confusion"])[test_y[0], predicted[0]] >= 1

@@ -447,3 +447,41 @@ def test_a_log_of_many_scenes_lies_in_one_split(tmp_path, procedural_scenes):
     assert max(len(scenes) for scenes in scenes_of_log.values()) >= 3          # and a log holds several scenes
     assert {split_for_log(log, 0, (0.4, 0.3, 0.3)) for log in splits_of_log} == \
         {next(iter(s)) for s in splits_of_log.values()}
+
+
+def test_each_record_carries_the_label_its_path_gets_at_constant_velocity(reference):
+    """Recomputed scene by scene (its own prepare, no batch, no padding) from the regenerated procedural scene
+    and the record's own flags."""
+    from drivemrp.risk_labels import RiskLabel
+    from drivemrp.sim.scene.model import stack_scenes
+    from drivemrp.sim.scoring.foresight import collisions_at_constant_velocity, label_with_collision
+    from drivemrp.sim.sources.procedural.generator import generate_scene
+    from drivemrp.sim.synthesis.prepare import prepare_scenes
+
+    out, _ = reference
+    config = small_config()
+    records = [json.loads(p.read_text()) for p in sorted(out.glob("*/*/trajectory.json"))]
+    assert len(records) == 30
+    for record in records:
+        scene, _ = generate_scene(config.procedural, config.seed, int(record["scene"]["scene_id"].rsplit("-", 1)[1]))
+        batch = stack_scenes([scene])
+        path = np.asarray(record["trajectory"]["waypoints_m"])
+        collides = collisions_at_constant_velocity(batch, prepare_scenes(batch, config.simulator, config.rules),
+                                                   np.asarray(record["trajectory"]["t_s"]), path[None, None, :, 0],
+                                                   path[None, None, :, 1], rules=config.rules, config=config.simulator)
+        flags = np.array([record["labels"][LABELS_IN_ORDER[k]] for k in range(5)])
+        assert [k for k in RiskLabel] == list(range(5)) and LABELS_IN_ORDER[int(RiskLabel.COLLISION)] == "collision"
+        label = label_with_collision(flags, collides[0, 0])
+        assert LABELS_IN_ORDER[int(label)] == record["label_at_constant_velocity"], record["id"]
+
+
+def test_foreseeable_only_keeps_the_samples_a_picture_of_t0_can_tell(tmp_path):
+    mismatches = {}
+    for only in (False, True):
+        config = small_config("dataset.num_samples=40", "dataset.work_units=2",
+                              "dataset.label_mix={collision: 1.0, no_risk: 1.0}", f"dataset.foreseeable_only={only}")
+        run_synth(config, tmp_path / f"ds{only}", ProceduralSource(config.procedural, 0), progress=False)
+        records = [json.loads(p.read_text()) for p in (tmp_path / f"ds{only}").glob("*/*/trajectory.json")]
+        assert len(records) == 40
+        mismatches[only] = sum(r["label_at_constant_velocity"] != r["label"] for r in records)
+    assert mismatches[True] == 0 and mismatches[False] > 0, mismatches
