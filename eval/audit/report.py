@@ -49,6 +49,8 @@ def _pixel_probe(samples: list[AuditSample], view: str, minutes: float, size_px:
     foreseeable = [p == y["collision"] for s, p in zip(test, predicted)
                    if s.label == "collision" and s.label_at_constant_velocity == "collision"]
     result["collision_recall_foreseeable"] = float(np.mean(foreseeable)) if foreseeable else None
+    # which samples it reads wrong, for a look at them (audit.json)
+    result["test_predictions"] = {s.sample_id: LABELS_IN_ORDER[p] for s, p in zip(test, predicted)}
     return {**result, "view": view, "size_px": size_px, "load_s": round(load_s, 1)}
 
 

@@ -55,6 +55,15 @@ def test_audit_numbers_match_a_direct_computation(tiny_dataset, capsys):
     assert summary["foreseeable_share"] == pytest.approx(sum(same) / len(rows))
     assert summary["foreseeable_collision_share"] == pytest.approx(
         np.mean([r["label_at_constant_velocity"] == "collision" for r in collisions]))
+    # The pixel probe's collision recall over the foreseeable collisions, from its stored test predictions.
+    predictions = audit["pixel_probe"]["bev"]["test_predictions"]
+    assert set(predictions) == {i for s, i, _ in rows if s != "train"}
+    by_id = {i: r for _, i, r in rows}
+    seen = [predictions[i] == "collision" for i in predictions
+            if by_id[i]["label"] == by_id[i]["label_at_constant_velocity"] == "collision"]
+    assert summary["pixel_probe_collision_recall_foreseeable"] == (pytest.approx(np.mean(seen)) if seen else None)
+    truth = [by_id[i]["label"] for i in predictions]
+    assert summary["pixel_probe_accuracy"] == pytest.approx(np.mean([predictions[i] == t for i, t in zip(predictions, truth)]))
     # Background fraction, recomputed from the PNGs and the palette's background colour.
     from drivemrp.render.palette import BACKGROUND
 
