@@ -55,9 +55,10 @@ class DatasetConfig:
                                            "label_mix does not apply, num_samples caps the total")
     write_plain_images: bool = setting(False, doc="also bev_plain.png / front_view_plain.png without the trajectory "
                                                   "(for training on numeric waypoints instead of the drawing)")
-    foreseeable_only: bool = setting(False, doc="keep only samples whose label a picture of t0 can foresee: the same "
-                                                "label with every road user kept at its t0 velocity (the rest owe it "
-                                                "to what a road user does after t0; every record says which)")
+    foreseeability: Literal["none", "record", "only"] = setting(
+        "none", doc="the label with every road user kept at its t0 velocity (what a picture of t0 can foresee): none; "
+                   "record: in each record as label_at_constant_velocity (a second scoring pass, about 6 % of "
+                   "synth's time); only: recorded, and only samples whose label it keeps are chosen")
 
     def __post_init__(self):
         unknown = set(self.label_mix) - set(LABELS_IN_ORDER)

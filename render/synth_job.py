@@ -126,25 +126,27 @@ def _with_transplants(batch, batch_scenes, prepared, metas, pool: DonorPool | No
     return arrays, np.r_[np.full(native, -1), [d.label for d in donors]], [None] * native + donors
 
 
-def _labels_at_constant_velocity(batch_scenes, prepared, arrays, future_time_s, config: SynthConfig) -> np.ndarray:
-    """Each row's label (RiskLabel, ``(rows,)``) with every road user kept at its t0 velocity: what a picture of
+def _labels_at_constant_velocity(batch_scenes, prepared, arrays, rows: np.ndarray, future_time_s,
+                                 config: SynthConfig) -> dict[int, int]:
+    """The label (RiskLabel) of each of ``rows`` with every road user kept at its t0 velocity: what a picture of
     t0 can foresee (:mod:`drivemrp.sim.scoring.foresight`). One scoring call for the batch, each scene's rows
-    padded to a power of two (so that few shapes compile), the padding a standstill at the origin."""
-    scene_index = np.asarray(arrays["scene_index"])
-    out = np.full(len(scene_index), -1, np.int32)
-    if not len(scene_index):
-        return out
+    padded to a power of two, at least 32 (so that one shape compiles for the chosen rows), the padding a standstill at the origin."""
+    rows = np.asarray(rows, int)
+    if not len(rows):
+        return {}
+    scene_index = np.asarray(arrays["scene_index"])[rows]
     B, F = len(batch_scenes.time_s), len(future_time_s)
-    per_scene = [np.flatnonzero(scene_index == k) for k in range(B)]
-    width = max(4, 1 << (max(len(rows) for rows in per_scene) - 1).bit_length())
+    per_scene = [rows[scene_index == k] for k in range(B)]
+    width = max(32, 1 << (max(len(mine) for mine in per_scene) - 1).bit_length())
     x, y = np.zeros((B, width, F)), np.zeros((B, width, F))
-    for k, rows in enumerate(per_scene):
-        x[k, :len(rows)] = arrays["trajectory.x_m"][rows]
-        y[k, :len(rows)] = arrays["trajectory.y_m"][rows]
+    for k, mine in enumerate(per_scene):
+        x[k, :len(mine)] = arrays["trajectory.x_m"][mine]
+        y[k, :len(mine)] = arrays["trajectory.y_m"][mine]
     collides = collisions_at_constant_velocity(batch_scenes, prepared, np.asarray(future_time_s, np.float64), x, y,
                                                rules=config.rules, config=config.simulator)
-    for k, rows in enumerate(per_scene):
-        out[rows] = label_with_collision(arrays["flags"][rows], collides[k, :len(rows)])
+    out = {}
+    for k, mine in enumerate(per_scene):
+        out.update(zip(mine.tolist(), label_with_collision(arrays["flags"][mine], collides[k, :len(mine)]).tolist()))
     return out
 
 
@@ -222,15 +224,20 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
         # Every logged drive's verdict, kept or not (the kept ones are also samples).
         unit.logged_verdicts.extend(v for v in batch.stats.get("logged_verdicts", []) if v is not None)
         scene_index = arrays["scene_index"]
-        foreseen = _labels_at_constant_velocity(batch_scenes, prepared, arrays, batch.future_time_s, config)
+        # dataset.foreseeability: every row's label at constant velocity where only the rows it keeps may be
+        # chosen, the chosen rows' alone (after the selection) where it is only recorded.
+        only_foreseeable = ds.foreseeability == "only" and not ds.logged_only
+        foreseen = (_labels_at_constant_velocity(batch_scenes, prepared, arrays, np.arange(len(scene_index)),
+                                                 batch.future_time_s, config) if only_foreseeable else {})
+        picks = []
         for k, meta in enumerate(metas):
             if batch.scene_skip_reasons[k] is not None:
                 unit.errors.append({"scene_id": meta.scene_id,
                                     "reason": f"simulator skipped: {batch.scene_skip_reasons[k]}"})
                 continue
             rows = np.flatnonzero(scene_index == k)
-            if ds.foreseeable_only and not ds.logged_only:
-                rows = rows[foreseen[rows] == arrays["label"][rows]]
+            if only_foreseeable:
+                rows = rows[np.array([foreseen[r] for r in rows], int) == arrays["label"][rows]]
             if ds.logged_only:
                 chosen, rejected = [int(r) for r in rows[:max(remaining["logged"], 0)]], {}
                 remaining["logged"] -= len(chosen)
@@ -246,11 +253,17 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
                 if donors[r] is not None:
                     unit.stats["transplanted_samples"][f"{LABELS_IN_ORDER[donors[r].label]} -> "
                                                        f"{LABELS_IN_ORDER[int(arrays['label'][r])]}"] += 1
+            picks.append((k, meta, chosen, names))
+        if ds.foreseeability == "record":
+            foreseen = _labels_at_constant_velocity(batch_scenes, prepared, arrays,
+                                                    np.array([r for p in picks for r in p[2]], int),
+                                                    batch.future_time_s, config)
+        for k, meta, chosen, names in picks:
             task = SceneTask(scene=index_scene(batch_scenes, k), meta=meta,
                              split=split_for_log(meta.log_name or meta.scene_id, config.seed, ds.split_ratios),
                              sample_ids=names, samples=[SynthSample.from_arrays(arrays, r) for r in chosen],
                              donors=[donors[r] for r in chosen],
-                             labels_at_constant_velocity=[int(foreseen[r]) for r in chosen],
+                             labels_at_constant_velocity=[foreseen[r] for r in chosen] if foreseen else None,
                              future_time_s=batch.future_time_s, front_view=fronts[k], image_path=images[k])
             while len(outstanding) >= max_outstanding:
                 outstanding.popleft().wait()

@@ -18,7 +18,8 @@ def tiny_dataset(tmp_path_factory):
     out = tmp_path_factory.mktemp("audit") / "ds"
     assert main(["synth", "--out", str(out), "--num-samples", "40", "--no-progress", "--workers", "1",
                  "--set", "dataset.work_units=2", "--set", "dataset.split_ratios=[0.6, 0.2, 0.2]",
-                 "--set", "simulator.categories.candidates_per_category=6", "--set", "front_view.width_px=160"]) == 0
+                 "--set", "simulator.categories.candidates_per_category=6", "--set", "front_view.width_px=160",
+                 "--set", "dataset.foreseeability=record"]) == 0
     return out
 
 

@@ -449,9 +449,9 @@ def test_a_log_of_many_scenes_lies_in_one_split(tmp_path, procedural_scenes):
         {next(iter(s)) for s in splits_of_log.values()}
 
 
-def test_each_record_carries_the_label_its_path_gets_at_constant_velocity(reference):
-    """Recomputed scene by scene (its own prepare, no batch, no padding) from the regenerated procedural scene
-    and the record's own flags."""
+def test_each_record_carries_the_label_its_path_gets_at_constant_velocity(reference, tmp_path):
+    """With dataset.foreseeability=record, recomputed scene by scene (its own prepare, no batch, no padding) from
+    the regenerated procedural scene and the record's own flags; none (the default) records nothing."""
     from drivemrp.risk_labels import RiskLabel
     from drivemrp.sim.scene.model import stack_scenes
     from drivemrp.sim.scoring.foresight import collisions_at_constant_velocity, label_with_collision
@@ -459,8 +459,10 @@ def test_each_record_carries_the_label_its_path_gets_at_constant_velocity(refere
     from drivemrp.sim.synthesis.prepare import prepare_scenes
 
     out, _ = reference
-    config = small_config()
-    records = [json.loads(p.read_text()) for p in sorted(out.glob("*/*/trajectory.json"))]
+    assert all(json.loads(p.read_text())["label_at_constant_velocity"] is None for p in out.glob("*/*/trajectory.json"))
+    config = small_config("dataset.foreseeability=record")
+    run_synth(config, tmp_path / "ds", ProceduralSource(config.procedural, config.seed), progress=False)
+    records = [json.loads(p.read_text()) for p in sorted((tmp_path / "ds").glob("*/*/trajectory.json"))]
     assert len(records) == 30
     for record in records:
         scene, _ = generate_scene(config.procedural, config.seed, int(record["scene"]["scene_id"].rsplit("-", 1)[1]))
@@ -475,13 +477,13 @@ def test_each_record_carries_the_label_its_path_gets_at_constant_velocity(refere
         assert LABELS_IN_ORDER[int(label)] == record["label_at_constant_velocity"], record["id"]
 
 
-def test_foreseeable_only_keeps_the_samples_a_picture_of_t0_can_tell(tmp_path):
+def test_foreseeability_only_keeps_the_samples_a_picture_of_t0_can_tell(tmp_path):
     mismatches = {}
-    for only in (False, True):
+    for mode in ("record", "only"):
         config = small_config("dataset.num_samples=40", "dataset.work_units=2",
-                              "dataset.label_mix={collision: 1.0, no_risk: 1.0}", f"dataset.foreseeable_only={only}")
-        run_synth(config, tmp_path / f"ds{only}", ProceduralSource(config.procedural, 0), progress=False)
-        records = [json.loads(p.read_text()) for p in (tmp_path / f"ds{only}").glob("*/*/trajectory.json")]
+                              "dataset.label_mix={collision: 1.0, no_risk: 1.0}", f"dataset.foreseeability={mode}")
+        run_synth(config, tmp_path / mode, ProceduralSource(config.procedural, 0), progress=False)
+        records = [json.loads(p.read_text()) for p in (tmp_path / mode).glob("*/*/trajectory.json")]
         assert len(records) == 40
-        mismatches[only] = sum(r["label_at_constant_velocity"] != r["label"] for r in records)
-    assert mismatches[True] == 0 and mismatches[False] > 0, mismatches
+        mismatches[mode] = sum(r["label_at_constant_velocity"] != r["label"] for r in records)
+    assert mismatches["only"] == 0 and mismatches["record"] > 0, mismatches
