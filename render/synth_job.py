@@ -130,7 +130,8 @@ def _labels_at_constant_velocity(batch_scenes, prepared, arrays, rows: np.ndarra
                                  config: SynthConfig) -> dict[int, int]:
     """The label (RiskLabel) of each of ``rows`` with every road user kept at its t0 velocity: what a picture of
     t0 can foresee (:mod:`drivemrp.sim.scoring.foresight`). One scoring call for the batch, each scene's rows
-    padded to a power of two, at least 32 (so that one shape compiles for the chosen rows), the padding a standstill at the origin."""
+    padded to a power of two, at least 32 (so that one shape compiles for the chosen rows), the padding a
+    standstill at the origin."""
     rows = np.asarray(rows, int)
     if not len(rows):
         return {}

@@ -5,10 +5,10 @@ is judged). The most a picture-reader can foresee is therefore the risk that fol
 its t0 velocity: the constant-velocity prediction, the usual baseline of motion forecasting. A sample whose
 rule-made label differs under that prediction owes its label to what a road user does after t0 (a lead that
 brakes, a car that changes lanes into the ego's path): no picture of t0 holds it, and a model that misses it
-has not failed to read the picture. Collision is the only rule that reads road users: ``collisions_at_constant_velocity``
-scores given paths against the prediction, ``label_with_collision`` puts that verdict into a sample's flags;
-synth records the result per sample (``label_at_constant_velocity``) and ``dataset audit`` reports how many
-labels agree.
+has not failed to read the picture. Collision is the only rule that reads road users:
+``collisions_at_constant_velocity`` scores given paths against the prediction, ``label_with_collision`` puts
+that verdict into a sample's flags; synth records the result per sample (``label_at_constant_velocity``, with
+``dataset.foreseeability``) and ``dataset audit`` reports how many labels agree.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from drivemrp.sim.scene.model import Scene
 from drivemrp.sim.synthesis.config import SimulatorConfig
 from drivemrp.sim.synthesis.frenet import project_to_path
 from drivemrp.sim.synthesis.prepare import PreparedScenes
+
 
 def constant_velocity_prepared(scenes: Scene, prepared: PreparedScenes, config: SimulatorConfig) -> PreparedScenes:
     """``prepared`` (of ``scenes``, batch ``(B,)``) with each road user's future replaced by its t0 box moved on at

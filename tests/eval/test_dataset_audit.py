@@ -64,7 +64,8 @@ def test_audit_numbers_match_a_direct_computation(tiny_dataset, capsys):
             if by_id[i]["label"] == by_id[i]["label_at_constant_velocity"] == "collision"]
     assert summary["pixel_probe_collision_recall_foreseeable"] == (pytest.approx(np.mean(seen)) if seen else None)
     truth = [by_id[i]["label"] for i in predictions]
-    assert summary["pixel_probe_accuracy"] == pytest.approx(np.mean([predictions[i] == t for i, t in zip(predictions, truth)]))
+    assert summary["pixel_probe_accuracy"] == pytest.approx(
+        np.mean([predictions[i] == t for i, t in zip(predictions, truth)]))
     # Background fraction, recomputed from the PNGs and the palette's background colour.
     from drivemrp.render.palette import BACKGROUND
 

@@ -25,7 +25,8 @@ def _driven_at_constant_velocity(scene):
     now = scene.current_index
     t = flat["time_s"][now + 1:] - flat["time_s"][now]
     for name, speed in (("x_m", "vx_mps"), ("y_m", "vy_mps")):
-        flat[f"agents.{name}"][:, now + 1:] = flat[f"agents.{name}"][:, now, None] + flat[f"agents.{speed}"][:, now, None] * t
+        start, velocity = flat[f"agents.{name}"][:, now, None], flat[f"agents.{speed}"][:, now, None]
+        flat[f"agents.{name}"][:, now + 1:] = start + velocity * t
     for name in ("heading_rad", "vx_mps", "vy_mps", "valid"):
         flat[f"agents.{name}"][:, now + 1:] = flat[f"agents.{name}"][:, now, None]
     return scene_from_flat(flat)
@@ -46,12 +47,13 @@ def test_the_predicted_boxes_are_those_of_a_scene_driven_at_constant_velocity(pr
 
 
 def _lead_scene(*, lead_speed_mps: float, brake_after_t0_mps2: float):
-    """The straight road with its lane's centreline; the ego at 10 m/s; a car 25 m ahead in the ego's lane at ``lead_speed_mps`` up to t0,
-    braking at ``brake_after_t0_mps2`` to a stop after it."""
+    """The straight road with its lane's centreline; the ego at 10 m/s; a car 25 m ahead in the ego's lane at
+    ``lead_speed_mps`` up to t0, braking at ``brake_after_t0_mps2`` to a stop after it."""
     flat = {k: np.array(v, copy=True) for k, v in scene_to_flat(straight_road_scene(with_agent=True)).items()}
     now = int(np.flatnonzero(np.isclose(flat["time_s"], 0.0))[0])
     t = flat["time_s"]
-    speed = np.where(t <= 0, lead_speed_mps, np.maximum(lead_speed_mps - brake_after_t0_mps2 * np.maximum(t, 0), 0))
+    speed = np.where(t <= 0, lead_speed_mps,
+                     np.maximum(lead_speed_mps - brake_after_t0_mps2 * np.maximum(t, 0), 0))
     x = 25.0 + np.concatenate([lead_speed_mps * t[:now + 1], np.cumsum(speed[now + 1:]) * 0.1])
     points = flat["road_map.lane_centerline_xy_m"].shape[1]
     flat["road_map.lane_centerline_xy_m"][0] = np.stack([np.linspace(-20, 100, points), np.zeros(points)], -1)
