@@ -5,8 +5,9 @@ pooling, a linear head; light enough for a dozen epochs of 5,000 samples in 5 CP
 front view, or both stacked as channels, each resized to ``size_px`` square. Trained with AdamW on the
 train split in a fixed wall-clock budget (epochs of shuffled mini-batches until it runs out, the learning
 rate falling linearly to zero as the clock runs), scored on val + test: accuracy, macro F1, per-label
-recall, the confusion matrix (scikit-learn), and each test sample's predicted label index (``predicted``). It is a probe of the data, not a model to ship: if it cannot
-learn a label in minutes, a VLM probably cannot see it.
+recall, the confusion matrix (scikit-learn), and each test sample's predicted label index (``predicted``). It
+is a probe of the data, not a model to ship: if it cannot learn a label in minutes, a VLM probably cannot see
+it.
 """
 
 from __future__ import annotations
@@ -100,5 +101,5 @@ def run_pixel_probe(train_x: np.ndarray, train_y: np.ndarray, test_x: np.ndarray
             "macro_f1": float(f1_score(test_y, predicted, labels=labels, average="macro", zero_division=0)),
             "recall": {LABELS_IN_ORDER[k]: float(r) for k, r in enumerate(recall)},
             "confusion": confusion_matrix(test_y, predicted, labels=labels).tolist(),
-            "predicted": predicted.tolist(), "epochs": epochs, "steps": steps, "train_minutes": minutes, "samples_train": int(len(train_x)),
-            "samples_test": int(len(test_x))}
+            "predicted": predicted.tolist(), "epochs": epochs, "steps": steps, "train_minutes": minutes,
+            "samples_train": int(len(train_x)), "samples_test": int(len(test_x))}

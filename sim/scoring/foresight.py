@@ -17,7 +17,7 @@ import dataclasses
 
 import numpy as np
 
-from drivemrp.risk_labels import PRIORITY, RiskLabel
+from drivemrp.risk_labels import RiskLabel
 from drivemrp.sim.rules.config import RulesConfig
 from drivemrp.sim.scene.model import Scene
 from drivemrp.sim.synthesis.config import SimulatorConfig
@@ -73,10 +73,9 @@ def label_with_collision(flags: np.ndarray, collision: np.ndarray) -> np.ndarray
     """The primary RiskLabel ``(...)`` of rule flags ``(..., 5)`` (indexed by RiskLabel) with the collision flag
     replaced by ``collision`` ``(...)``: collision is the only rule that reads other road users, so this is a
     path's label at constant velocity, every other verdict exactly the one it has (no rescoring of its
-    kinematics, which could tip a threshold)."""
+    kinematics, which could tip a threshold). Labelled by the rules' own :func:`primary_label`."""
+    from drivemrp.sim.rules.labels import primary_label
+
     flags = np.array(flags, bool, copy=True)
     flags[..., RiskLabel.COLLISION] = collision
-    label = np.full(flags.shape[:-1], int(RiskLabel.NO_RISK), np.int32)
-    for risk in reversed(PRIORITY):   # the first risk of PRIORITY that fires wins, as the rules' labelling does
-        label = np.where(flags[..., risk], int(risk), label)
-    return label
+    return np.asarray(primary_label(flags), np.int32)
