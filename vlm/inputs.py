@@ -22,6 +22,7 @@ from drivemrp.dataset_format import (BEV_IMAGE, FRONT_VIEW_IMAGE, METADATA_FILE,
                                      plain_image_name, sample_folder, split_index_path)
 from drivemrp.errors import DriveMRPError
 from drivemrp.prompts import DEFAULT_HORIZON_S, risk_prompt
+from drivemrp.vlm.answer_mix import training_answer
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,8 +92,9 @@ def _pick_images(data_dir: Path, images: list[str], inputs: InputConfig, where: 
 
 
 def read_split_rows(data_dir: str | Path, split: str, inputs: InputConfig, *, with_answer: bool = True,
-                    max_samples: int | None = None) -> list[dict]:
-    """Plain dict rows of ``<data_dir>/<split>.jsonl`` (see the module docstring)."""
+                    max_samples: int | None = None, risk_only_share: float = 0.0, seed: int = 0) -> list[dict]:
+    """Plain dict rows of ``<data_dir>/<split>.jsonl`` (see the module docstring); ``risk_only_share`` of the
+    answers cut to their risk section (:mod:`drivemrp.vlm.answer_mix`, chosen with ``seed``)."""
     data_dir = Path(data_dir)
     if not data_dir.is_dir():
         raise DriveMRPError(f"{data_dir}: dataset folder not found (make one with 'drivemrp synth')")
@@ -121,17 +123,19 @@ def read_split_rows(data_dir: str | Path, split: str, inputs: InputConfig, *, wi
         user = [{"type": "image"} for _ in chosen] + [{"type": "text", "text": prompt}]
         conversation = [{"role": "user", "content": user}]
         if with_answer:
-            conversation.append({"role": "assistant", "content": [{"type": "text", "text": caption}]})
+            answer = training_answer(sample_id, caption, risk_only_share, seed)
+            conversation.append({"role": "assistant", "content": [{"type": "text", "text": answer}]})
         rows.append({"id": sample_id, "label": record.get("label"), "images": chosen, "messages": conversation})
     return rows
 
 
 def load_split_dataset(data_dir: str | Path, split: str, inputs: InputConfig, *, with_answer: bool = True,
-                       max_samples: int | None = None):
-    """``datasets.Dataset`` of a split, images decoded lazily."""
+                       max_samples: int | None = None, risk_only_share: float = 0.0, seed: int = 0):
+    """``datasets.Dataset`` of a split, images decoded lazily (``risk_only_share``: see :func:`read_split_rows`)."""
     import datasets
 
-    rows = read_split_rows(data_dir, split, inputs, with_answer=with_answer, max_samples=max_samples)
+    rows = read_split_rows(data_dir, split, inputs, with_answer=with_answer, max_samples=max_samples,
+                           risk_only_share=risk_only_share, seed=seed)
     if not rows:
         raise DriveMRPError(f"{Path(data_dir) / (split + '.jsonl')}: the split is empty")
     dataset = datasets.Dataset.from_list(rows)

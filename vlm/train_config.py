@@ -64,6 +64,11 @@ class TrainConfig:
         doc="the answer's tokens after its '#Trajectory risk:' header count this many times in the loss (weighted "
             "mean; 1 = the plain token mean): the risk is a handful of a caption's ~150 tokens. TRL 1.16 then runs "
             "one more forward pass per step for its token metrics")
+    risk_only_answer_share: float = setting(
+        0.0, min=0.0, max=1.0,
+        doc="share of the training samples whose answer is cut to its '#Trajectory risk:' section (same prompt): "
+            "their label must be read from the pictures, not from the analysis before it; chosen by a hash of the "
+            "sample id and the seed; the eval split keeps whole answers")
     eval_steps: int = setting(200, min=1, max=10_000_000)
     save_steps: int = setting(200, min=1, max=10_000_000)
     save_total_limit: int = setting(3, min=1, max=1000)
