@@ -112,9 +112,10 @@ def add_commands(commands, bench_commands) -> None:
     tiny.add_argument("--out", type=Path, required=True)
     tiny.add_argument("--data", type=Path, default=None, help="dataset folder whose texts train the vocabulary")
     tiny.add_argument("--seed", type=int, default=0)
-    tiny.add_argument("--dims", choices=["tiny", "qwen2_5_vl_7b"], default="tiny",
-                      help="qwen2_5_vl: qwen2_5_vl_7b builds random weights at Qwen2.5-VL-7B's dimensions (about "
-                           "16 GiB in bf16; GPU checks, scripts/gpu_check.sh)")
+    tiny.add_argument("--dims", choices=["tiny", "tiny_wide", "qwen2_5_vl_7b"], default="tiny",
+                      help="qwen2_5_vl: tiny_wide doubles the decoder (128) and the vision tower (64) widths "
+                           "(807k weights instead of 285k); qwen2_5_vl_7b builds random weights at Qwen2.5-VL-7B's "
+                           "dimensions (about 16 GiB in bf16; GPU checks, scripts/gpu_check.sh)")
     tiny.add_argument("--max-pixels", type=int, default=None,
                       help="qwen2_5_vl: pixels per image at most (default 114688 = 256 x 448: 144 tokens per image)")
     tiny.set_defaults(handler=_cmd_vlm_tiny)

@@ -108,7 +108,10 @@ def _finish(model, tokenizer, processor, out_dir: Path) -> Path:
     return out_dir
 
 
-DIMENSIONS = ("tiny", "qwen2_5_vl_7b")
+DIMENSIONS = ("tiny", "tiny_wide", "qwen2_5_vl_7b")
+# (decoder hidden, decoder MLP, vision hidden, vision MLP) of the toy sizes. tiny_wide: the 807k-weight model of
+# the README's 2026-12-20 learnability run (0.426 accuracy in 30 CPU minutes against 0.386 for tiny; one run).
+TOY_WIDTHS = {"tiny": (64, 128, 32, 64), "tiny_wide": (128, 256, 64, 128)}
 
 
 def build_tiny_qwen2_5_vl(out_dir: Path, texts: list[str], *, seed: int, vocab_size: int = 1024,
@@ -127,7 +130,8 @@ def build_tiny_qwen2_5_vl(out_dir: Path, texts: list[str], *, seed: int, vocab_s
     ids = {name: tokenizer.convert_tokens_to_ids(token) for name, token in
            (("image_token_id", "<|image_pad|>"), ("video_token_id", "<|video_pad|>"),
             ("vision_start_token_id", "<|vision_start|>"), ("vision_end_token_id", "<|vision_end|>"))}
-    head_dim = 64 // 4
+    text_hidden, text_mlp, vision_hidden, vision_mlp = TOY_WIDTHS.get(dims, TOY_WIDTHS["tiny"])
+    head_dim = text_hidden // 4
     if dims == "qwen2_5_vl_7b":
         # Qwen2.5-VL-7B's published dimensions with random weights (GPU checks: scripts/gpu_check.sh); the small
         # vocabulary's ids all lie inside the 152,064-row embedding.
@@ -136,18 +140,19 @@ def build_tiny_qwen2_5_vl(out_dir: Path, texts: list[str], *, seed: int, vocab_s
         config = Qwen2_5_VLConfig(text_config=QWEN2_5_VL_7B_TEXT, vision_config=QWEN2_5_VL_7B_VISION, **ids)
     else:
         config = Qwen2_5_VLConfig(
-            text_config={"vocab_size": len(tokenizer), "hidden_size": 64, "intermediate_size": 128,
+            text_config={"vocab_size": len(tokenizer), "hidden_size": text_hidden, "intermediate_size": text_mlp,
                          "num_hidden_layers": 2, "num_attention_heads": 4, "num_key_value_heads": 2,
                          "max_position_embeddings": 8192, "initializer_range": 0.1,
                          # M-RoPE: temporal, height, width sections summing to head_dim / 2.
                          "rope_parameters": {"rope_type": "default", "rope_theta": 10000.0,
                                              "mrope_section": [2, 3, head_dim // 2 - 5]}},
-            vision_config={"depth": 2, "hidden_size": 32, "intermediate_size": 64, "num_heads": 2,
-                           "out_hidden_size": 64, "fullatt_block_indexes": [1], "window_size": 112, "patch_size": 14,
+            vision_config={"depth": 2, "hidden_size": vision_hidden, "intermediate_size": vision_mlp, "num_heads": 2,
+                           "out_hidden_size": text_hidden, "fullatt_block_indexes": [1], "window_size": 112,
+                           "patch_size": 14,
                            "spatial_merge_size": 2, "temporal_patch_size": 2, "initializer_range": 0.1},
             **ids)
     torch.manual_seed(seed)
-    if dims == "tiny":
+    if dims in TOY_WIDTHS:
         model = Qwen2_5_VLForConditionalGeneration(config)
     else:
         # 8.3 B weights: made in bf16, on the GPU where there is one (fp32 on the CPU would need 33 GB).
@@ -196,7 +201,7 @@ def build_tiny_model(arch: str, out_dir: str | Path, *, data_dir: str | Path | N
     if dims not in DIMENSIONS:
         raise DriveMRPError(f"--dims {dims!r}: expected one of {', '.join(DIMENSIONS)}")
     if dims != "tiny" and arch != "qwen2_5_vl":
-        raise DriveMRPError(f"--dims {dims} with --arch {arch}: only qwen2_5_vl has real dimensions here")
+        raise DriveMRPError(f"--dims {dims} with --arch {arch}: only qwen2_5_vl has other dimensions here")
     if arch not in ARCHITECTURES:
         raise DriveMRPError(f"--arch {arch!r}: expected one of {', '.join(ARCHITECTURES)}")
     if max_pixels is not None and arch != "qwen2_5_vl":

@@ -283,8 +283,28 @@ def test_an_answer_without_a_label_is_completed_with_the_models_most_likely_labe
 def test_real_dimension_models_are_refused_for_what_has_none(tmp_path):
     from drivemrp.vlm.tiny_models import build_tiny_model
 
-    with pytest.raises(DriveMRPError, match="only qwen2_5_vl has real dimensions"):
+    with pytest.raises(DriveMRPError, match="only qwen2_5_vl has other dimensions"):
         build_tiny_model("llava", tmp_path / "m", dims="qwen2_5_vl_7b")
-    with pytest.raises(DriveMRPError, match="expected one of tiny, qwen2_5_vl_7b"):
+    with pytest.raises(DriveMRPError, match="expected one of tiny, tiny_wide, qwen2_5_vl_7b"):
         build_tiny_model("qwen2_5_vl", tmp_path / "m", dims="70b")
     assert not (tmp_path / "m").exists()
+
+
+def test_the_wide_tiny_qwen_has_its_stated_widths_and_trains(dataset_dir, tmp_path):
+    import torch
+    from transformers import AutoConfig
+
+    from drivemrp.vlm.tiny_models import TOY_WIDTHS, build_tiny_model
+    from drivemrp.vlm.train import build_trainer
+
+    path = build_tiny_model("qwen2_5_vl", tmp_path / "wide", data_dir=dataset_dir, seed=0, dims="tiny_wide")
+    config = AutoConfig.from_pretrained(path)
+    text, vision = config.text_config, config.vision_config
+    assert (text.hidden_size, text.intermediate_size, vision.hidden_size, vision.intermediate_size) == \
+        TOY_WIDTHS["tiny_wide"] == (128, 256, 64, 128)
+    assert vision.out_hidden_size == text.hidden_size
+    assert sum(text.rope_parameters["mrope_section"]) == text.hidden_size // text.num_attention_heads // 2
+    trainer = build_trainer(tiny_train_config(path, dataset_dir, tmp_path / "run"), use_cpu=True)
+    batch = next(iter(trainer.get_train_dataloader()))
+    loss = trainer.model(**batch).loss
+    assert torch.isfinite(loss) and loss.item() > 0
