@@ -90,21 +90,35 @@ def describe_scene(facts: dict, rng: random.Random) -> str:
     return " ".join(parts)
 
 
-def analyse_trajectory(record: dict, rng: random.Random) -> str:
-    features, rules = record["features"], record["rules"]
+def _speed_sentence(record: dict, rng: random.Random) -> str:
+    features = record["features"]
     v0, v1 = features["speed_initial_mps"], features["speed_final_mps"]
-    parts = []
     horizon = _horizon(record)
     if abs(v1 - v0) < 0.5:
-        parts.append(_pick(rng, ["Over the next {h} the planned trajectory holds its speed near {a:.1f} m/s.",
-                                 "The planned trajectory keeps a steady speed of about {a:.1f} m/s for {h}."],
-                           a=0.5 * (v0 + v1), h=horizon))
-    else:
-        verb = "speeds up" if v1 > v0 else "slows down"
-        parts.append(_pick(rng, ["Over the next {h} the planned trajectory {verb} from {a:.1f} to {b:.1f} m/s.",
-                                 "The plan {verb} from {a:.1f} m/s to {b:.1f} m/s within {h}.",
-                                 "Along the plan's {h} the speed goes from {a:.1f} to {b:.1f} m/s."],
-                           verb=verb, a=v0, b=v1, h=horizon))
+        return _pick(rng, ["Over the next {h} the planned trajectory holds its speed near {a:.1f} m/s.",
+                           "The planned trajectory keeps a steady speed of about {a:.1f} m/s for {h}."],
+                     a=0.5 * (v0 + v1), h=horizon)
+    verb = "speeds up" if v1 > v0 else "slows down"
+    return _pick(rng, ["Over the next {h} the planned trajectory {verb} from {a:.1f} to {b:.1f} m/s.",
+                       "The plan {verb} from {a:.1f} m/s to {b:.1f} m/s within {h}.",
+                       "Along the plan's {h} the speed goes from {a:.1f} to {b:.1f} m/s."],
+                 verb=verb, a=v0, b=v1, h=horizon)
+
+
+ANALYSIS_STYLES = ("numbers", "verdicts")
+
+
+def analyse_trajectory(record: dict, rng: random.Random, style: str = "numbers") -> str:
+    """The trajectory analysis. ``numbers``: the measured values. ``verdicts``: each fact the label rests on is
+    first said in words that follow from the rule flags (brakes harshly or within the limits, contact or clear,
+    across an illegal line or not), then its number: the deciding word is one token a model must read off the
+    pictures, not a number whose most common digits greedy decoding would write for every sample."""
+    if style not in ANALYSIS_STYLES:
+        raise ValueError(f"caption analysis style {style!r}; expected one of {list(ANALYSIS_STYLES)}")
+    if style == "verdicts":
+        return _analysis_with_verdicts(record, rng)
+    features, rules = record["features"], record["rules"]
+    parts = [_speed_sentence(record, rng)]
     peak_accel = rules["longitudinal"]["peak_accel_mps2"]
     peak_decel = rules["longitudinal"]["peak_decel_mps2"]
     if peak_decel is not None and peak_decel < -0.5:
@@ -125,6 +139,58 @@ def analyse_trajectory(record: dict, rng: random.Random) -> str:
         parts.append(_pick(rng, ["The closest road user along the plan is {a}, at {d:.1f} m.",
                                  "Its minimum distance to any road user is {d:.1f} m ({a})."],
                            a=_agent_phrase(closest), d=max(rules["collision"]["min_distance_m"], 0.0)))
+    return " ".join(parts)
+
+
+# Contacts the rules do not hold against the plan (not in rules.collision_label_classes by default), said as such.
+NOT_AT_FAULT_WORDS = {
+    "active_rear": "from behind",
+    "stopped_ego": "while the ego stands still",
+    "active_lateral_in_lane": "side-on inside the ego's lane",
+}
+
+
+def _analysis_with_verdicts(record: dict, rng: random.Random) -> str:
+    """``verdicts`` style (see :func:`analyse_trajectory`); every verdict word is read from the record's flags."""
+    features, rules, flags = record["features"], record["rules"], record["labels"]
+    longitudinal, line, collision = rules["longitudinal"], rules["line"], rules["collision"]
+    parts = [_speed_sentence(record, rng)]
+    peak_decel, peak_accel = longitudinal["peak_decel_mps2"], longitudinal["peak_accel_mps2"]
+    if flags["abnormal_deceleration"]:
+        parts.append(f"It brakes harshly, at up to {abs(peak_decel):.2f} m/s².")
+    elif peak_decel is not None and peak_decel < -0.5:
+        parts.append(f"It brakes within the limits, at up to {abs(peak_decel):.2f} m/s².")
+    if flags["abnormal_acceleration"]:
+        parts.append(f"It accelerates harshly, at up to {peak_accel:.2f} m/s².")
+    elif peak_accel is not None and peak_accel > 0.5:
+        parts.append(f"It accelerates within the limits, at up to {peak_accel:.2f} m/s².")
+    lateral = features["final_lateral_offset_m"]
+    side = "left" if lateral > 0 else "right"
+    if line["crossed"]:
+        if abs(lateral) > 1.0:
+            parts.append(f"It moves {abs(lateral):.1f} m to the {side}, across a {line['crossed_line']}.")
+        else:
+            parts.append(f"It stays near its lane, but a corner crosses a {line['crossed_line']}.")
+    elif rules["drivable"]["departed"]:
+        parts.append(f"It leaves the drivable area by {rules['drivable']['max_departure_m']:.1f} m.")
+    elif abs(lateral) > 1.0:
+        parts.append(f"It moves {abs(lateral):.1f} m to the {side}, crossing no solid line and no road edge.")
+    else:
+        parts.append("It stays in its lane.")
+    closest = collision["closest_agent"]
+    if flags["collision"]:
+        agent = collision["collision_agent"] or closest or {"type": "road user", "track_id": "?"}
+        parts.append(f"It runs into {_agent_phrase(agent)}.")
+    elif collision["any_contact"] and collision.get("collision_agent"):
+        how = NOT_AT_FAULT_WORDS.get(collision.get("contact_class"), "not by the plan's fault")
+        who = _agent_phrase(collision["collision_agent"])
+        parts.append(f"{who[:1].upper()}{who[1:]} touches it {how}; "
+                     "the plan itself hits nobody.")
+    elif closest is not None:
+        parts.append(f"It stays clear of every road user; the closest is {_agent_phrase(closest)}, "
+                     f"{max(collision['min_distance_m'], 0.0):.1f} m away.")
+    else:
+        parts.append("It stays clear of every road user.")
     return " ".join(parts)
 
 
@@ -181,9 +247,16 @@ def explain_risk(record: dict, rng: random.Random) -> str:
     return f"{why} {verdict}"
 
 
-def template_caption(record: dict, facts: dict) -> str:
+def template_caption(record: dict, facts: dict, analysis_style: str = "numbers") -> str:
     """The three-section caption of one sample, worded by a generator seeded from its id."""
     rng = random.Random(zlib.crc32(record["id"].encode("utf-8")))
-    return (f"{SECTIONS[0]} {describe_scene(facts, rng)}\n"
-            f"{SECTIONS[1]} {analyse_trajectory(record, rng)}\n"
+    scene = describe_scene(facts, rng)
+    analysis = analyse_trajectory(record, rng)
+    if analysis_style != "numbers":
+        # Drawn after the numbers' wording, from a generator of its own: both styles word the scene and the risk
+        # sections alike, so the two datasets differ in the analysis alone.
+        analysis = analyse_trajectory(record, random.Random(zlib.crc32(f"{record['id']}:analysis".encode())),
+                                      analysis_style)
+    return (f"{SECTIONS[0]} {scene}\n"
+            f"{SECTIONS[1]} {analysis}\n"
             f"{SECTIONS[2]} {explain_risk(record, rng)}\n")

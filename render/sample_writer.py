@@ -139,7 +139,7 @@ def render_scene_task(task: SceneTask) -> list[dict]:
             record = sample_record(sample_id, sample, scene, meta, task.future_time_s, config.rules,
                                    front_view=FRONT_VIEW_IMAGE if front is not None else None, donor=donor,
                                    label_at_constant_velocity=label_cv)
-            caption, source = template_caption(record, facts), "template"
+            caption, source = template_caption(record, facts, config.dataset.caption_analysis), "template"
             if _STATE.get("rewriter") is not None:
                 caption, source = _STATE["rewriter"].rewrite(sample_id, caption, record["label"])
             record["caption_source"] = source

@@ -23,6 +23,7 @@ dataset:  # How many samples, which label mix, which splits.
   missing_camera_image: skip  # a scene whose camera image file is missing: skip it, or write samples without a front view
   png_compression: 1  # PNG zlib level (1 = fast, 9 = small); [0, 9]
   write_plain_images: false  # also bev_plain.png / front_view_plain.png without the trajectory (for training on numeric waypoints instead of the drawing)
+  caption_analysis: numbers  # the captions' trajectory analysis: numbers (the measured values); verdicts (each fact the label rests on first in words read from the rule flags: brakes harshly or within the limits, across a solid line or not, runs into a road user or stays clear; then its number)
   foreseeability: none  # the label with every road user kept at its t0 velocity (what a picture of t0 can foresee): none; record: in each record as label_at_constant_velocity (a second scoring pass, about 6 % of synth's time); only: recorded, and only samples whose label it keeps are chosen
 transplants:  # Transplanted twins (sim/synthesis/transplants.py): kept paths scored on other scenes whose ego starts in the same state, so that no risk, collision and illegal lane change share their motion.
   share: 0.67  # this share of each unit's no_risk, collision and illegal_lane_change quota are paths drawn on another scene where the rules gave them another of these labels (a unit draws scenes until they come, up to patience_scenes; 0: none; about 2/3 gives each label each kind of motion alike); [0.0, 1.0]

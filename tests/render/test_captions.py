@@ -182,3 +182,57 @@ def test_prompts_and_captions_follow_the_horizon(records, tmp_path):
     assert "2 seconds" in template_caption(short, facts) and "3 seconds" not in template_caption(short, facts)
     (tmp_path / "metadata.json").write_text(json.dumps({"horizon_s": 2.0}))
     assert dataset_horizon_s(tmp_path) == 2.0 and dataset_horizon_s(tmp_path / "none") == 3.0
+
+
+def _verdict_analysis(record, facts):
+    return template_caption(record, facts, "verdicts").split(SECTIONS[1])[1].split(SECTIONS[2])[0]
+
+
+def test_verdict_analysis_words_follow_the_rule_values_not_the_label(records):
+    """Each verdict word is checked against the record's rule values and the shipped thresholds (not the flags the
+    caption reads): harsh braking = below the deceleration limit for at least the minimum duration, and so on."""
+    rules_config = RulesConfig()
+    seen = set()
+    for record, facts in records:
+        analysis = _verdict_analysis(record, facts)
+        rules = record["rules"]
+        longitudinal = rules["longitudinal"]
+        harsh_braking = (longitudinal["peak_decel_mps2"] < rules_config.min_longitudinal_accel_mps2
+                         and longitudinal["decel_over_s"] >= rules_config.accel_min_duration_s - 1e-6)
+        harsh_accel = (longitudinal["peak_accel_mps2"] > rules_config.max_longitudinal_accel_mps2
+                       and longitudinal["accel_over_s"] >= rules_config.accel_min_duration_s - 1e-6)
+        assert ("brakes harshly" in analysis) == harsh_braking, analysis
+        assert ("accelerates harshly" in analysis) == harsh_accel, analysis
+        hits = rules["collision"]["collision"]
+        assert ("It runs into" in analysis) == hits, analysis
+        assert ("stays clear of every road user" in analysis) == (not rules["collision"]["any_contact"]), analysis
+        crossed = rules["line"]["crossed"]
+        assert (" across a " in analysis or "corner crosses a " in analysis) == crossed, analysis
+        if crossed:
+            assert rules["line"]["crossed_line"] in analysis
+        assert ("crossing no solid line" in analysis) == (
+            not crossed and not rules["drivable"]["departed"] and abs(record["features"]["final_lateral_offset_m"]) > 1)
+        seen.update(k for k, v in {"harsh_braking": harsh_braking, "harsh_accel": harsh_accel, "hits": hits,
+                                   "crossed": crossed, "clear": not rules["collision"]["any_contact"]}.items() if v)
+    assert seen == {"harsh_braking", "harsh_accel", "hits", "crossed", "clear"}   # every verdict was exercised
+
+
+def test_verdict_style_keeps_the_scene_and_risk_sections_and_the_label(records):
+    for record, facts in records:
+        numbers, verdicts = template_caption(record, facts), template_caption(record, facts, "verdicts")
+        assert parse_risk_label(verdicts) == record["label"]
+        assert numbers.split(SECTIONS[1])[0] == verdicts.split(SECTIONS[1])[0]
+        assert numbers.split(SECTIONS[2])[1] == verdicts.split(SECTIONS[2])[1]
+    with pytest.raises(ValueError, match="expected one of"):
+        template_caption(records[0][0], records[0][1], "prose")
+
+
+def test_not_at_fault_contact_is_said_as_such(records):
+    record, facts = next((r, f) for r, f in records if r["rules"]["collision"]["collision_agent"])
+    agent = record["rules"]["collision"]["collision_agent"]
+    rear = {**record, "labels": {**record["labels"], "collision": False},
+            "rules": {**record["rules"], "collision": {**record["rules"]["collision"], "collision": False,
+                                                       "any_contact": True, "contact_class": "active_rear"}}}
+    analysis = _verdict_analysis(rear, facts)
+    assert "touches it from behind" in analysis and "It runs into" not in analysis
+    assert str(agent["track_id"]) in analysis

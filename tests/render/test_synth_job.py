@@ -295,6 +295,16 @@ def test_unreachable_caption_endpoint_falls_back_and_is_counted(tmp_path):
     assert said == ["caption LLM: 4 of 4 captions fell back to the template (every one: is the endpoint reachable?)"]
 
 
+def test_the_verdict_analysis_setting_reaches_the_written_captions(tmp_path):
+    config = small_config("dataset.num_samples=4", "dataset.work_units=1", "dataset.caption_analysis=verdicts")
+    run_synth(config, tmp_path / "ds", ProceduralSource(config.procedural, 0), progress=False)
+    captions = [p.read_text() for p in sorted((tmp_path / "ds").glob("*/*/caption.txt"))]
+    assert len(captions) == 4
+    for caption in captions:   # the verdict style always says whether the plan hits anyone
+        analysis = caption.split("#Trajectory analysis:")[1].split("#Trajectory risk:")[0]
+        assert any(words in analysis for words in ("stays clear of every road user", "It runs into", "touches it"))
+
+
 @pytest.mark.slow   # heavy; in the slow job to keep the main run near 10 min
 def test_a_full_disk_stops_the_worker_and_leaves_no_partial_folder(tmp_path, procedural_scenes, monkeypatch):
     import contextlib
