@@ -149,48 +149,73 @@ NOT_AT_FAULT_WORDS = {
     "active_lateral_in_lane": "side-on inside the ego's lane",
 }
 
+# The ``verdicts`` analysis's words, by fact and verdict: the writer below says them, :func:`read_verdicts` finds
+# them again in a model's answer.
+VERDICT_WORDS = {
+    "braking": {"harsh": "It brakes harshly", "within_limits": "It brakes within the limits"},
+    "acceleration": {"harsh": "It accelerates harshly", "within_limits": "It accelerates within the limits"},
+    "lateral": {"across_illegal_line": ", across a ", "corner_over_illegal_line": "a corner crosses a ",
+                "off_drivable_area": "It leaves the drivable area",
+                "legal_move": "crossing no solid line and no road edge", "in_lane": "It stays in its lane"},
+    "contact": {"hits": "It runs into ", "touched_not_at_fault": " touches it ",
+                "clear": "It stays clear of every road user"},
+}
+
+
+def read_verdicts(analysis: str) -> dict[str, str | None]:
+    """The verdict per fact (``VERDICT_WORDS`` keys) found in a ``verdicts``-style analysis text, None where the
+    text says none (no braking sentence, or an answer in another style). The first verdict found wins."""
+    found = {}
+    for fact, verdicts in VERDICT_WORDS.items():
+        hits = [(analysis.find(words), verdict) for verdict, words in verdicts.items() if words in analysis]
+        found[fact] = min(hits)[1] if hits else None
+    return found
+
 
 def _analysis_with_verdicts(record: dict, rng: random.Random) -> str:
     """``verdicts`` style (see :func:`analyse_trajectory`); every verdict word is read from the record's flags."""
     features, rules, flags = record["features"], record["rules"], record["labels"]
     longitudinal, line, collision = rules["longitudinal"], rules["line"], rules["collision"]
+    words = VERDICT_WORDS
     parts = [_speed_sentence(record, rng)]
     peak_decel, peak_accel = longitudinal["peak_decel_mps2"], longitudinal["peak_accel_mps2"]
     if flags["abnormal_deceleration"]:
-        parts.append(f"It brakes harshly, at up to {abs(peak_decel):.2f} m/s².")
+        parts.append(f"{words['braking']['harsh']}, at up to {abs(peak_decel):.2f} m/s².")
     elif peak_decel is not None and peak_decel < -0.5:
-        parts.append(f"It brakes within the limits, at up to {abs(peak_decel):.2f} m/s².")
+        parts.append(f"{words['braking']['within_limits']}, at up to {abs(peak_decel):.2f} m/s².")
     if flags["abnormal_acceleration"]:
-        parts.append(f"It accelerates harshly, at up to {peak_accel:.2f} m/s².")
+        parts.append(f"{words['acceleration']['harsh']}, at up to {peak_accel:.2f} m/s².")
     elif peak_accel is not None and peak_accel > 0.5:
-        parts.append(f"It accelerates within the limits, at up to {peak_accel:.2f} m/s².")
+        parts.append(f"{words['acceleration']['within_limits']}, at up to {peak_accel:.2f} m/s².")
     lateral = features["final_lateral_offset_m"]
     side = "left" if lateral > 0 else "right"
+    said = words["lateral"]
     if line["crossed"]:
         if abs(lateral) > 1.0:
-            parts.append(f"It moves {abs(lateral):.1f} m to the {side}, across a {line['crossed_line']}.")
+            across = said["across_illegal_line"]
+            parts.append(f"It moves {abs(lateral):.1f} m to the {side}{across}{line['crossed_line']}.")
         else:
-            parts.append(f"It stays near its lane, but a corner crosses a {line['crossed_line']}.")
+            parts.append(f"It stays near its lane, but {said['corner_over_illegal_line']}{line['crossed_line']}.")
     elif rules["drivable"]["departed"]:
-        parts.append(f"It leaves the drivable area by {rules['drivable']['max_departure_m']:.1f} m.")
+        parts.append(f"{said['off_drivable_area']} by {rules['drivable']['max_departure_m']:.1f} m.")
     elif abs(lateral) > 1.0:
-        parts.append(f"It moves {abs(lateral):.1f} m to the {side}, crossing no solid line and no road edge.")
+        parts.append(f"It moves {abs(lateral):.1f} m to the {side}, {said['legal_move']}.")
     else:
-        parts.append("It stays in its lane.")
+        parts.append(f"{said['in_lane']}.")
     closest = collision["closest_agent"]
+    said = words["contact"]
     if flags["collision"]:
         agent = collision["collision_agent"] or closest or {"type": "road user", "track_id": "?"}
-        parts.append(f"It runs into {_agent_phrase(agent)}.")
+        parts.append(f"{said['hits']}{_agent_phrase(agent)}.")
     elif collision["any_contact"] and collision.get("collision_agent"):
         how = NOT_AT_FAULT_WORDS.get(collision.get("contact_class"), "not by the plan's fault")
         who = _agent_phrase(collision["collision_agent"])
-        parts.append(f"{who[:1].upper()}{who[1:]} touches it {how}; "
-                     "the plan itself hits nobody.")
+        parts.append(f"{who[:1].upper()}{who[1:]}{said['touched_not_at_fault']}{how}; the plan itself hits nobody.")
     elif closest is not None:
-        parts.append(f"It stays clear of every road user; the closest is {_agent_phrase(closest)}, "
+        parts.append(f"{said['clear']}; the closest is {_agent_phrase(closest)}, "
                      f"{max(collision['min_distance_m'], 0.0):.1f} m away.")
     else:
-        parts.append("It stays clear of every road user.")
+        parts.append(f"{said['clear']}.")
     return " ".join(parts)
 
 

@@ -208,6 +208,19 @@ def _plot(curve: list[dict], majority: float, path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def split_verdict_agreement(predictions: Path, data_dir: Path, inputs, split: str = "test") -> dict:
+    """:func:`drivemrp.eval.verdict_agreement.verdict_agreement` of the predicted samples of ``split`` ({} for
+    captions in the numbers style)."""
+    from drivemrp.eval.predictions import read_predictions
+    from drivemrp.eval.verdict_agreement import verdict_agreement
+    from drivemrp.vlm.inputs import read_split_rows
+
+    generated = read_predictions(predictions).texts
+    reference = {row["id"]: row["messages"][-1]["content"][0]["text"]
+                 for row in read_split_rows(data_dir, split, inputs, with_answer=True) if row["id"] in generated}
+    return verdict_agreement({k: v for k, v in generated.items() if k in reference}, reference)
+
+
 def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_samples: int, arch: str,
                      config_path: Path | None, overrides: list[str], curve_points: int, max_test_samples: int,
                      seed: int, workers: int | None, use_bertscore: bool = True, schedule: str = "constant") -> dict:
@@ -275,6 +288,7 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
                       out_dir / "report", use_bertscore=use_bertscore)
     methods = list(report["methods"].values())
     model_scores, majority, random_scores = methods
+    verdicts = split_verdict_agreement(model_preds, data_dir, config.inputs)
     parsed = sum(1 for s in model_scores["per_sample"] if s["predicted"] is not None)
     result = {
         "benchmark": "learnability", "machine": describe_machine(), "arch": arch, "mode": config.mode,
@@ -296,6 +310,8 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
         # on the curve's test slice at the end: the model continuing the reference scene description and analysis
         "accuracy_after_reference_analysis": (budget.curve[-1].get("accuracy_after_reference_analysis")
                                               if budget.curve else None),
+        # verdict-style captions only: per fact, the share of answers stating the reference's verdict
+        "verdict_agreement": verdicts,
         "report": str(out_dir / "report" / "report.md"), "plot": str(out_dir / "learning_curve.png")}
     _plot(budget.curve, result["majority_accuracy"], out_dir / "learning_curve.png",
           f"bench learnability: tiny {arch}, mode {config.mode}, {minutes:g} min budget")
@@ -324,4 +340,7 @@ def run_learnability_bench(*, as_json: bool, **kwargs) -> int:
         "risk named right after the reference's own scene description and analysis (same slice, at the end): "
         + (f"{after:.2f}" if after is not None else "n/a")
         + " (the rest of the gap to 1 is the label read wrong even from the reference text)"]
+    if result["verdict_agreement"]:
+        lines.append("analysis verdicts as the reference's (model / always the most common): " + ", ".join(
+            f"{fact} {v['model']:.2f} / {v['majority']:.2f}" for fact, v in result["verdict_agreement"].items()))
     return print_bench_report(result, lines, as_json=as_json)

@@ -6,7 +6,7 @@ import pytest
 
 from drivemrp.eval.label_parser import parse_risk_label
 from drivemrp.render.caption_llm import CaptionRewriter, keeps_sections_and_label
-from drivemrp.render.captions import SECTIONS, template_caption
+from drivemrp.render.captions import SECTIONS, read_verdicts, template_caption
 from drivemrp.render.sample_record import sample_record, scene_facts
 from drivemrp.render.synth_config import CaptionLlmConfig
 from drivemrp.risk_labels import LABELS_IN_ORDER
@@ -236,3 +236,15 @@ def test_not_at_fault_contact_is_said_as_such(records):
     analysis = _verdict_analysis(rear, facts)
     assert "touches it from behind" in analysis and "It runs into" not in analysis
     assert str(agent["track_id"]) in analysis
+
+
+def test_the_verdicts_read_back_from_a_caption_are_the_ones_written(records):
+    for record, facts in records:
+        read = read_verdicts(_verdict_analysis(record, facts))
+        rules, flags = record["rules"], record["labels"]
+        assert read["contact"] == ("hits" if flags["collision"] else
+                                   "touched_not_at_fault" if rules["collision"]["any_contact"] else "clear")
+        assert (read["braking"] == "harsh") == flags["abnormal_deceleration"]
+        assert (read["acceleration"] == "harsh") == flags["abnormal_acceleration"]
+        assert (read["lateral"] in ("across_illegal_line", "corner_over_illegal_line")) == rules["line"]["crossed"]
+        assert set(read_verdicts(template_caption(record, facts)).values()) <= {None, "in_lane"}   # numbers style

@@ -303,6 +303,18 @@ def test_the_verdict_analysis_setting_reaches_the_written_captions(tmp_path):
     for caption in captions:   # the verdict style always says whether the plan hits anyone
         analysis = caption.split("#Trajectory analysis:")[1].split("#Trajectory risk:")[0]
         assert any(words in analysis for words in ("stays clear of every road user", "It runs into", "touches it"))
+    # The bench's agreement reads the verdicts back: answers that are the reference captions agree on every fact.
+    from drivemrp.vlm.inputs import InputConfig
+    from drivemrp.vlm.learnability_bench import split_verdict_agreement
+
+    split = next(name for name in SPLITS if (tmp_path / "ds" / f"{name}.jsonl").read_text().strip())
+    rows = [json.loads(line) for line in (tmp_path / "ds" / f"{split}.jsonl").read_text().splitlines()]
+    answers = tmp_path / "answers.jsonl"
+    answers.write_text("".join(json.dumps({"id": r["id"], "text": r["messages"][1]["content"][0]["text"]}) + "\n"
+                               for r in rows))
+    agreement = split_verdict_agreement(answers, tmp_path / "ds", InputConfig(), split)
+    assert agreement["contact"]["samples"] == len(rows)
+    assert all(fact["model"] == 1.0 for fact in agreement.values())
 
 
 @pytest.mark.slow   # heavy; in the slow job to keep the main run near 10 min

@@ -53,6 +53,7 @@ def test_learnability_bench_figures_match_its_files(dataset_dir, tmp_path, capsy
     assert 1 <= len(result["learning_curve"]) <= 2
     after = [p["accuracy_after_reference_analysis"] for p in result["learning_curve"]]
     assert all(0.0 <= a <= 1.0 for a in after) and result["accuracy_after_reference_analysis"] == after[-1]
+    assert result["verdict_agreement"] == {}   # the session dataset's captions are in the numbers style
     assert_drawn_png(out / "learning_curve.png")
     assert (out / "report" / "report.md").is_file()
 
