@@ -2,15 +2,23 @@
 
 Under that caption style the label follows from the analysis's verdict words (harsh braking, an illegal line
 crossed, a road user hit), so the words a model writes are where it reads the pictures right or wrong. Per fact,
-the share of samples whose generated verdict equals the reference's, beside what always writing the reference's
-most common verdict would score: a model at that floor has not read the fact off the pictures at all.
+the decision a label rests on (harsh or not, an illegal crossing or not, a road user hit or not; a missing
+sentence counts as "not"): the share of samples where the model's decision is the reference's, beside what
+always answering the more common decision scores, and the share of the risky cases the model names. A model at
+that floor with no risky case named has not read the fact off the pictures at all.
 """
 
 from __future__ import annotations
 
-from collections import Counter
+from drivemrp.render.captions import SECTIONS, read_verdicts
 
-from drivemrp.render.captions import SECTIONS, VERDICT_WORDS, read_verdicts
+# Per fact, the verdicts that make it risky (the rest, and no sentence at all, are "not").
+RISKY_VERDICTS = {
+    "braking": {"harsh"},
+    "acceleration": {"harsh"},
+    "lateral": {"across_illegal_line", "corner_over_illegal_line", "off_drivable_area"},
+    "contact": {"hits"},
+}
 
 
 def analysis_section(answer: str) -> str:
@@ -22,20 +30,22 @@ def analysis_section(answer: str) -> str:
 
 def verdict_agreement(generated: dict[str, str], reference: dict[str, str]) -> dict[str, dict]:
     """Args: sample id -> generated answer; sample id -> reference caption (the ids of ``generated`` are scored).
-    Returns fact -> {"model": share, "majority": share, "majority_verdict": str, "samples": n}, over the samples
-    whose reference states that fact; {} when no reference is in the verdict style."""
-    out = {}
+    Returns fact -> {"model", "majority", "risky_recall", "risky_share", "samples"} (shares; ``risky_recall`` None
+    where no reference case is risky); {} when no reference is in the verdict style."""
     references = {k: read_verdicts(analysis_section(reference[k])) for k in generated}
     # The contact sentence closes every verdict-style analysis; a numbers-style one may still say "It stays in its
     # lane", which alone does not make it verdict style.
     references = {k: verdicts for k, verdicts in references.items() if verdicts["contact"] is not None}
-    answers = {k: read_verdicts(analysis_section(text)) for k, text in generated.items()}
-    for fact in VERDICT_WORDS:
-        stated = [k for k, verdicts in references.items() if verdicts[fact] is not None]
-        if not stated:
-            continue
-        counts = Counter(references[k][fact] for k in stated)
-        common, common_count = counts.most_common(1)[0]
-        out[fact] = {"model": sum(answers[k][fact] == references[k][fact] for k in stated) / len(stated),
-                     "majority": common_count / len(stated), "majority_verdict": common, "samples": len(stated)}
+    if not references:
+        return {}
+    answers = {k: read_verdicts(analysis_section(generated[k])) for k in references}
+    out = {}
+    for fact, risky in RISKY_VERDICTS.items():
+        truth = [references[k][fact] in risky for k in references]
+        said = [answers[k][fact] in risky for k in references]
+        positives = sum(truth)
+        out[fact] = {"model": sum(t == s for t, s in zip(truth, said)) / len(truth),
+                     "majority": max(positives, len(truth) - positives) / len(truth),
+                     "risky_recall": (sum(t and s for t, s in zip(truth, said)) / positives) if positives else None,
+                     "risky_share": positives / len(truth), "samples": len(truth)}
     return out

@@ -310,7 +310,7 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
         # on the curve's test slice at the end: the model continuing the reference scene description and analysis
         "accuracy_after_reference_analysis": (budget.curve[-1].get("accuracy_after_reference_analysis")
                                               if budget.curve else None),
-        # verdict-style captions only: per fact, the share of answers stating the reference's verdict
+        # verdict-style captions only: per fact, the share of answers deciding it as the reference does
         "verdict_agreement": verdicts,
         "report": str(out_dir / "report" / "report.md"), "plot": str(out_dir / "learning_curve.png")}
     _plot(budget.curve, result["majority_accuracy"], out_dir / "learning_curve.png",
@@ -341,6 +341,8 @@ def run_learnability_bench(*, as_json: bool, **kwargs) -> int:
         + (f"{after:.2f}" if after is not None else "n/a")
         + " (the rest of the gap to 1 is the label read wrong even from the reference text)"]
     if result["verdict_agreement"]:
-        lines.append("analysis verdicts as the reference's (model / always the most common): " + ", ".join(
-            f"{fact} {v['model']:.2f} / {v['majority']:.2f}" for fact, v in result["verdict_agreement"].items()))
+        lines.append("analysis verdicts as the reference's (model / always the more common; risky cases named): "
+                     + ", ".join(f"{fact} {v['model']:.2f} / {v['majority']:.2f}; "
+                                 + (f"{v['risky_recall']:.2f}" if v["risky_recall"] is not None else "n/a")
+                                 for fact, v in result["verdict_agreement"].items()))
     return print_bench_report(result, lines, as_json=as_json)
