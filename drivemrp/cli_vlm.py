@@ -96,7 +96,7 @@ def _cmd_bench_learnability(args) -> int:
         as_json=args.json, out_dir=args.out, minutes=args.minutes, data=args.data, num_samples=args.num_samples,
         arch=args.arch, config_path=config_file(args.config, DEFAULT_TRAIN_CONFIG), overrides=args.overrides,
         curve_points=args.curve_points, max_test_samples=args.max_test_samples, seed=args.seed,
-        workers=args.workers, use_bertscore=not args.no_bertscore, schedule=args.schedule)
+        workers=args.workers, use_bertscore=not args.no_bertscore, schedule=args.schedule, dims=args.dims)
 
 
 def add_commands(commands, bench_commands) -> None:
@@ -215,5 +215,8 @@ def add_commands(commands, bench_commands) -> None:
                        help="learning rate over the budget: constant = the config's rate throughout (default; "
                             "0.390 vs 0.202 for linear on the tiny Qwen in 30 minutes), linear = the config's "
                             "rate falling to zero at the budget's end")
+    learn.add_argument("--dims", choices=["tiny", "tiny_wide"], default="tiny_wide",
+                       help="qwen2_5_vl: the tiny model's widths (default tiny_wide: 0.420 / 0.426 accuracy vs 0.384 "
+                            "/ 0.386 for tiny, two same-day pairs); a model folder in OUT is reused only at these")
     learn.add_argument("--json", action="store_true")
     learn.set_defaults(handler=_cmd_bench_learnability)

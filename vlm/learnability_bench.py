@@ -32,6 +32,10 @@ from drivemrp.atomic_io import atomic_write_text
 from drivemrp.errors import DriveMRPError
 from drivemrp.machine import describe_machine, print_bench_report
 from drivemrp.vlm.budget_schedule import SCHEDULES, budget_lr_factor
+from drivemrp.vlm.tiny_models import TOY_WIDTHS
+
+# The tiny Qwen's widths the bench builds: tiny_wide beat tiny in both same-day pairs (README, 2026-12-20).
+DEFAULT_DIMS = "tiny_wide"
 
 CURVE_SLICE = 48
 REFERENCE_TAIL_TOKENS = 64   # a risk section: a sentence of reasons, then the label sentence
@@ -208,6 +212,17 @@ def _plot(curve: list[dict], majority: float, path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def _check_reused_widths(model_dir: Path, dims: str) -> None:
+    """A model folder left by an earlier run is reused only at the widths asked for (a reused tiny model would
+    otherwise be measured under tiny_wide's name)."""
+    config = json.loads((model_dir / "config.json").read_text(encoding="utf-8"))
+    hidden = config.get("text_config", config).get("hidden_size")
+    if hidden != TOY_WIDTHS[dims][0]:
+        raise DriveMRPError(f"{model_dir / 'config.json'}: text_config.hidden_size {hidden}, expected "
+                            f"{TOY_WIDTHS[dims][0]} for --dims {dims}; remove the folder or pass the dims it was "
+                            "built with")
+
+
 def split_verdict_agreement(predictions: Path, data_dir: Path, inputs, split: str = "test") -> dict:
     """:func:`drivemrp.eval.verdict_agreement.verdict_agreement` of the predicted samples of ``split`` ({} for
     captions in the numbers style)."""
@@ -223,7 +238,8 @@ def split_verdict_agreement(predictions: Path, data_dir: Path, inputs, split: st
 
 def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_samples: int, arch: str,
                      config_path: Path | None, overrides: list[str], curve_points: int, max_test_samples: int,
-                     seed: int, workers: int | None, use_bertscore: bool = True, schedule: str = "constant") -> dict:
+                     seed: int, workers: int | None, use_bertscore: bool = True, schedule: str = "constant",
+                     dims: str = DEFAULT_DIMS) -> dict:
     from drivemrp.config import load_config
     from drivemrp.eval.baselines import baseline_predictions, write_predictions
     from drivemrp.eval.report import evaluate
@@ -241,9 +257,13 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
         raise DriveMRPError(f"--curve-points {curve_points}: expected an integer >= 1")
     out_dir.mkdir(parents=True, exist_ok=True)
     data_dir = _dataset(out_dir, data, num_samples, seed, workers)
+    if dims not in TOY_WIDTHS:
+        raise DriveMRPError(f"--dims {dims!r}: expected one of {', '.join(TOY_WIDTHS)}")
     model_dir = out_dir / f"model-{arch}"
     if not (model_dir / "config.json").is_file():
-        build_tiny_model(arch, model_dir, data_dir=data_dir, seed=seed)
+        build_tiny_model(arch, model_dir, data_dir=data_dir, seed=seed, dims=dims)
+    elif arch == "qwen2_5_vl":
+        _check_reused_widths(model_dir, dims)
     train_dir = out_dir / "train"
     shutil.rmtree(train_dir, ignore_errors=True)   # a budget is measured from scratch, never resumed
     config = load_config(TrainConfig, config_path, [
@@ -295,6 +315,7 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
         "data": str(data_dir), "test_samples": report["num_samples"],
         "train_minutes": round(budget.stopped_at_min or 0.0, 2),
         "budget_minutes": minutes, "schedule": schedule, "global_step": summary["global_step"],
+        "dims": dims if arch == "qwen2_5_vl" else None,
         "train_samples_seen": summary["global_step"] * config.optim.batch_size * config.optim.gradient_accumulation,
         "tokens_per_image": summary["tokens_per_image"], "parameters": summary["parameters"],
         # eval's figures are percentages; the bench's are fractions (0.60 = 60 %).
@@ -325,7 +346,8 @@ def run_learnability_bench(*, as_json: bool, **kwargs) -> int:
     after = result["accuracy_after_reference_analysis"]
     tokens = ", ".join(f"{k} {v}" for k, v in result["tokens_per_image"].items())
     lines = [
-        f"tiny {result['arch']} ({result['mode']}, {result['parameters']['trainable']:,} trainable parameters, "
+        f"tiny {result['arch']}" + (f" at {result['dims']} widths" if result.get("dims") else "")
+        + f" ({result['mode']}, {result['parameters']['trainable']:,} trainable parameters, "
         f"learning rate {result['schedule']}), "
         f"{result['train_minutes']} training minutes, {result['global_step']} steps, tokens per image: {tokens}",
         f"test ({result['test_samples']} samples): accuracy {result['accuracy']:.3f}, macro recall "

@@ -109,8 +109,8 @@ def _finish(model, tokenizer, processor, out_dir: Path) -> Path:
 
 
 DIMENSIONS = ("tiny", "tiny_wide", "qwen2_5_vl_7b")
-# (decoder hidden, decoder MLP, vision hidden, vision MLP) of the toy sizes. tiny_wide: the 807k-weight model of
-# the README's 2026-12-20 learnability run (0.426 accuracy in 30 CPU minutes against 0.386 for tiny; one run).
+# (decoder hidden, decoder MLP, vision hidden, vision MLP) of the toy sizes. tiny_wide: the 807k-weight model that
+# bench learnability builds (0.426 and 0.420 accuracy in 30 CPU minutes against 0.386 and 0.384 for tiny, README).
 TOY_WIDTHS = {"tiny": (64, 128, 32, 64), "tiny_wide": (128, 256, 64, 128)}
 
 

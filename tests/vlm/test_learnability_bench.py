@@ -54,6 +54,7 @@ def test_learnability_bench_figures_match_its_files(dataset_dir, tmp_path, capsy
     after = [p["accuracy_after_reference_analysis"] for p in result["learning_curve"]]
     assert all(0.0 <= a <= 1.0 for a in after) and result["accuracy_after_reference_analysis"] == after[-1]
     assert result["verdict_agreement"] == {}   # the session dataset's captions are in the numbers style
+    assert result["dims"] == "tiny_wide" and result["parameters"]["total"] > 500_000   # the bench's default widths
     assert_drawn_png(out / "learning_curve.png")
     assert (out / "report" / "report.md").is_file()
 
@@ -125,3 +126,13 @@ def test_a_continued_answer_starts_where_the_model_itself_would_go_on(tiny_model
     assert continued == expected
     with pytest.raises(ValueError):   # one prefix per row, never silently paired with the wrong one
         generate_texts(model, processor, [prompt_row, prompt_row], max_new_tokens=1, answer_prefixes=[prefix])
+
+
+def test_a_reused_model_folder_must_have_the_widths_asked_for(tmp_path):
+    from drivemrp.errors import DriveMRPError
+    from drivemrp.vlm.learnability_bench import _check_reused_widths
+
+    (tmp_path / "config.json").write_text(json.dumps({"text_config": {"hidden_size": 64}}))
+    _check_reused_widths(tmp_path, "tiny")
+    with pytest.raises(DriveMRPError, match="hidden_size 64, expected 128 for --dims tiny_wide"):
+        _check_reused_widths(tmp_path, "tiny_wide")
