@@ -255,13 +255,14 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
         raise DriveMRPError(f"--schedule {schedule!r}: expected one of {', '.join(SCHEDULES)}")
     if curve_points < 1:
         raise DriveMRPError(f"--curve-points {curve_points}: expected an integer >= 1")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    data_dir = _dataset(out_dir, data, num_samples, seed, workers)
     if dims not in TOY_WIDTHS:
         raise DriveMRPError(f"--dims {dims!r}: expected one of {', '.join(TOY_WIDTHS)}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    data_dir = _dataset(out_dir, data, num_samples, seed, workers)
     model_dir = out_dir / f"model-{arch}"
     if not (model_dir / "config.json").is_file():
-        build_tiny_model(arch, model_dir, data_dir=data_dir, seed=seed, dims=dims)
+        # the widths are the Qwen's: LLaVA's tiny model has one size
+        build_tiny_model(arch, model_dir, data_dir=data_dir, seed=seed, dims=dims if arch == "qwen2_5_vl" else "tiny")
     elif arch == "qwen2_5_vl":
         _check_reused_widths(model_dir, dims)
     train_dir = out_dir / "train"
