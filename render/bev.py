@@ -344,6 +344,43 @@ def render_bev_base(scene: Scene, config: BevConfig, frame: BevFrame | None = No
     return image
 
 
+def draw_footprint_band(image: np.ndarray, canvas: BevCanvas, xy_m: np.ndarray, heading_rad: np.ndarray,
+                        colours_bgr: np.ndarray, *, length_m: float, width_m: float, rear_axle_to_center_m: float,
+                        alpha: float) -> None:
+    """Tint, in place, the area the ego's footprint sweeps through the rear-axle poses ``xy_m (P, 2)`` /
+    ``heading_rad (P,)``, each pose's footprint (and the hull joining it to the next, so no gap opens at any
+    speed or step) in its colour ``colours_bgr (P, 3)`` at ``alpha``, and outline the area in those colours.
+
+    Why: the path is the rear axle's line, a third of the ego's width; whether the plan meets a road user is
+    decided by the body, which reaches half a width to each side and 3-4 m ahead of the axle. With the band a
+    contact is the band overlapping a road user's box, seen at the pixel where it happens.
+    """
+    heading = np.asarray(heading_rad, np.float64)
+    centres = np.asarray(xy_m, np.float64) + rear_axle_to_center_m * np.stack([np.cos(heading), np.sin(heading)], -1)
+    corners = canvas.to_fixed(box_corners(centres[:, 0], centres[:, 1], heading, length_m, width_m))   # (P, 4, 2)
+    height, width = image.shape[:2]
+    low = np.maximum(corners.reshape(-1, 2).min(0) // _SCALE - 2, 0)
+    high = np.minimum(corners.reshape(-1, 2).max(0) // _SCALE + 3, [width, height])
+    if (high <= low).any():
+        return                                     # wholly outside the picture
+    (x0, y0), (x1, y1) = low, high
+    corners = corners - np.array([x0, y0], np.int32) * _SCALE
+    region = image[y0:y1, x0:x1]
+    layer, mask = region.copy(), np.zeros(region.shape[:2], np.uint8)
+    shapes = [corners[0]] + [shape for k in range(1, len(corners))
+                             for shape in (cv2.convexHull(np.concatenate([corners[k - 1], corners[k]])), corners[k])]
+    shape_colours = [colours_bgr[0]] + [colours_bgr[k] for k in range(1, len(corners)) for _ in range(2)]
+    # One call per shape: fillPoly given several overlapping polygons fills them even-odd, leaving holes.
+    for shape, colour in zip(shapes, shape_colours):
+        cv2.fillConvexPoly(layer, shape.reshape(-1, 2), tuple(int(c) for c in colour), cv2.LINE_8, _SHIFT)
+        cv2.fillConvexPoly(mask, shape.reshape(-1, 2), 255, cv2.LINE_8, _SHIFT)
+    inside = mask > 0
+    edge = inside & (cv2.erode(mask, np.ones((3, 3), np.uint8)) == 0)
+    blended = cv2.addWeighted(layer, alpha, region, 1.0 - alpha, 0.0)
+    region[inside] = blended[inside]
+    region[edge] = layer[edge]
+
+
 def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y_m: np.ndarray,
                         heading_rad: np.ndarray, speed_mps: np.ndarray, *, ego_length_m: float, ego_width_m: float,
                         rear_axle_to_center_m: float, time_s: np.ndarray | None = None,
@@ -353,16 +390,21 @@ def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y
     The path starts at the ego's rear axle at t0; each piece takes the colour of its mean speed; a dot
     marks every whole second of ``time_s`` (the poses' times after t0; default: a 0.1 s grid) and the ego's
     footprint is outlined at the last pose; the ego box at t0 is drawn again on top of the path's start.
+    Under the line, the area the ego's body sweeps (``footprint_band_alpha``, see :func:`draw_footprint_band`).
     """
     canvas = BevCanvas(config, frame)
     xy = np.stack([np.r_[0.0, x_m], np.r_[0.0, y_m]], -1)
     speed = np.r_[speed_mps[:1], speed_mps]
     colours = speed_colours_bgr(0.5 * (speed[1:] + speed[:-1]), config.max_speed_mps)
+    dots = speed_colours_bgr(speed, config.max_speed_mps)
+    if config.footprint_band_alpha > 0:
+        draw_footprint_band(image, canvas, xy, np.r_[0.0, heading_rad], dots, length_m=ego_length_m,
+                            width_m=ego_width_m, rear_axle_to_center_m=rear_axle_to_center_m,
+                            alpha=config.footprint_band_alpha)
     points = canvas.to_fixed(xy)
     for k in range(len(points) - 1):
         cv2.line(image, tuple(points[k]), tuple(points[k + 1]), tuple(int(c) for c in colours[k]),
                  config.trajectory_thickness_px, cv2.LINE_AA, _SHIFT)
-    dots = speed_colours_bgr(speed, config.max_speed_mps)
     times = np.r_[0.0, time_s] if time_s is not None else 0.1 * np.arange(len(points))
     seconds = np.floor(times + 1e-6)
     for k in np.flatnonzero((seconds[1:] > seconds[:-1]) & (seconds[1:] >= 1)) + 1:  # first pose of each second

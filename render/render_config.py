@@ -42,6 +42,10 @@ class BevConfig:
     agent_velocity_arrow_s: float = setting(1.0, min=0.0, max=5.0,
                                             doc="road users' velocity as an arrow this many seconds long")
     draw_scale_bar: bool = setting(True, doc="a metre scale bar (the scale changes with the framing)")
+    footprint_band_alpha: float = setting(
+        0.35, min=0.0, max=1.0, doc="the area the ego's body sweeps along the path, tinted in the path's speed colours "
+                                    "with its edge outlined (0: off): a collision is the body, not the rear axle's "
+                                    "line, meeting a road user")
 
 
 @dataclasses.dataclass(frozen=True)

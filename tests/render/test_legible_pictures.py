@@ -112,3 +112,46 @@ def test_the_crossed_line_stays_visible_under_the_front_view_ribbon():
     assert (marking & around).sum() > 50                 # and runs over the marking it crosses
     under = marking & (np.abs(drawn.astype(int) - plain.astype(int)).sum(-1) == 0)
     assert under.sum() == marking.sum()                  # every marking pixel unchanged, ribbon or not
+
+
+def test_the_footprint_band_covers_what_the_ego_body_sweeps_and_nothing_else():
+    """Against shapely: the union of the ego's footprints along a lane change. Pixels more than a pixel inside
+    it are tinted, pixels more than a pixel outside are untouched."""
+    from shapely import affinity, contains_xy, union_all
+    from shapely.geometry import box
+
+    config = BevConfig(width_px=256, height_px=448, metres_per_pixel=0.1, framing="fixed", ego_row_fraction=0.9,
+                       draw_legend=False, draw_agent_ids=False, draw_scale_bar=False, draw_history=False)
+    scene = straight_road_scene()
+    base = render_bev_base(scene, config)
+    t = np.arange(1, 31) * 0.1
+    x, y = 8.0 * t, 3.5 * (3 * (t / 3) ** 2 - 2 * (t / 3) ** 3)        # 24 m ahead, 3.5 m to the left
+    heading = np.arctan2(np.gradient(y), np.gradient(x))
+    length, width, rear_to_centre = 4.8, 2.0, 1.4
+    kwargs = dict(ego_length_m=length, ego_width_m=width, rear_axle_to_center_m=rear_to_centre)
+    with_band, without = base.copy(), base.copy()
+    draw_trajectory_bev(with_band, config, x, y, heading, np.full(30, 8.0), **kwargs)
+    draw_trajectory_bev(without, BevConfig(**{**config.__dict__, "footprint_band_alpha": 0.0}), x, y, heading,
+                        np.full(30, 8.0), **kwargs)
+    poses = zip(np.r_[0.0, x], np.r_[0.0, y], np.r_[0.0, heading])
+    swept = union_all([affinity.rotate(box(xr + rear_to_centre - length / 2, yr - width / 2,
+                                           xr + rear_to_centre + length / 2, yr + width / 2),
+                                       h, origin=(xr, yr), use_radians=True) for xr, yr, h in poses])
+    canvas = BevCanvas(config)
+    rows, cols = np.mgrid[0:config.height_px, 0:config.width_px]
+    xm, ym = (canvas.ego_row - rows) * canvas.mpp, (canvas.centre_col - cols) * canvas.mpp
+    inside = contains_xy(swept.buffer(-1.5 * canvas.mpp), xm, ym)
+    outside = ~contains_xy(swept.buffer(1.5 * canvas.mpp), xm, ym)
+    changed = np.abs(with_band.astype(int) - without.astype(int)).sum(-1) > 0
+    # (the line, dots and end outline are drawn over the band, the ego box at t0 over both)
+    start_box = box(rear_to_centre - length / 2, -width / 2, rear_to_centre + length / 2, width / 2)
+    untouched_by_line = (np.abs(without.astype(int) - base.astype(int)).sum(-1) == 0) & \
+        ~contains_xy(start_box.buffer(1.5 * canvas.mpp), xm, ym)
+    assert inside.sum() > 2000
+    assert changed[inside & untouched_by_line].all()
+    assert not changed[outside].any()
+    # The band reaches the body's sides, a full half-width beside the rear axle's line, where the line is not.
+    k = 24                                                              # t = 2.5 s
+    side = np.array([x[k], y[k]]) + 0.85 * width / 2 * np.array([np.sin(heading[k]), -np.cos(heading[k])])
+    col, row = np.round(canvas.to_px(side)).astype(int)
+    assert changed[row, col] and untouched_by_line[row, col]
