@@ -272,8 +272,9 @@ def explain_risk(record: dict, rng: random.Random) -> str:
     return f"{why} {verdict}"
 
 
-def template_caption(record: dict, facts: dict, analysis_style: str = "numbers") -> str:
-    """The three-section caption of one sample, worded by a generator seeded from its id."""
+def template_caption(record: dict, facts: dict, analysis_style: str = "verdicts") -> str:
+    """The three-section caption of one sample, worded by a generator seeded from its id (``analysis_style``:
+    one of :data:`ANALYSIS_STYLES`, as ``dataset.caption_analysis``)."""
     rng = random.Random(zlib.crc32(record["id"].encode("utf-8")))
     scene = describe_scene(facts, rng)
     analysis = analyse_trajectory(record, rng)

@@ -56,9 +56,10 @@ class DatasetConfig:
     write_plain_images: bool = setting(False, doc="also bev_plain.png / front_view_plain.png without the trajectory "
                                                   "(for training on numeric waypoints instead of the drawing)")
     caption_analysis: Literal["numbers", "verdicts"] = setting(
-        "numbers", doc="the captions' trajectory analysis: numbers (the measured values); verdicts (each fact the label "
-                       "rests on first in words read from the rule flags: brakes harshly or within the limits, "
-                       "across a solid line or not, runs into a road user or stays clear; then its number)")
+        "verdicts", doc="the captions' trajectory analysis: verdicts (each fact the label rests on first in words read "
+                        "from the rule flags: brakes harshly or within the limits, across a solid line or not, runs "
+                        "into a road user or stays clear; then its number: a tiny VLM learns the risk better from "
+                        "them); numbers (the measured values only)")
     foreseeability: Literal["none", "record", "only"] = setting(
         "none", doc="the label with every road user kept at its t0 velocity (what a picture of t0 can foresee): none; "
                    "record: in each record as label_at_constant_velocity (a second scoring pass, about 6 % of "

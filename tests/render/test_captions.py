@@ -219,7 +219,7 @@ def test_verdict_analysis_words_follow_the_rule_values_not_the_label(records):
 
 def test_verdict_style_keeps_the_scene_and_risk_sections_and_the_label(records):
     for record, facts in records:
-        numbers, verdicts = template_caption(record, facts), template_caption(record, facts, "verdicts")
+        numbers, verdicts = template_caption(record, facts, "numbers"), template_caption(record, facts)
         assert parse_risk_label(verdicts) == record["label"]
         assert numbers.split(SECTIONS[1])[0] == verdicts.split(SECTIONS[1])[0]
         assert numbers.split(SECTIONS[2])[1] == verdicts.split(SECTIONS[2])[1]
@@ -247,4 +247,4 @@ def test_the_verdicts_read_back_from_a_caption_are_the_ones_written(records):
         assert (read["braking"] == "harsh") == flags["abnormal_deceleration"]
         assert (read["acceleration"] == "harsh") == flags["abnormal_acceleration"]
         assert (read["lateral"] in ("across_illegal_line", "corner_over_illegal_line")) == rules["line"]["crossed"]
-        assert set(read_verdicts(template_caption(record, facts)).values()) <= {None, "in_lane"}   # numbers style
+        assert set(read_verdicts(template_caption(record, facts, "numbers")).values()) <= {None, "in_lane"}
