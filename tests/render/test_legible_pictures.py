@@ -33,6 +33,18 @@ def test_no_picture_colour_lies_near_the_speed_scale():
         assert np.linalg.norm(_lab([old]) - turbo, axis=-1).min() < palette.MIN_DELTA_E
 
 
+def test_road_users_stand_out_from_the_map_they_stand_on():
+    """Every road user's colour (and the ego's) at least MIN_DELTA_E from every map colour: a grey static object
+    (the old (170, 170, 170)) sank into the road edge and the crosswalk it stands on."""
+    colours = palette.palette()
+    map_colours = _lab([colours[k] for k in ("background", "drivable", "crosswalk", "lane_line", "road_edge",
+                                             "stop_line", "asphalt", "ground")])
+    for name in ("ego", "vehicle", "pedestrian", "bicycle", "static_object"):
+        delta_e = np.linalg.norm(_lab([colours[name]]) - map_colours, axis=-1).min()
+        assert delta_e >= palette.MIN_DELTA_E, (name, delta_e)
+    assert np.linalg.norm(_lab([(170, 170, 170)]) - map_colours, axis=-1).min() < palette.MIN_DELTA_E
+
+
 def _moving_agent_scene():
     """A vehicle 20 m ahead driving +x at 5 m/s: its history runs 10 m behind it; its future (not drawable)
     sits 40 m off to the side, where no pixel may change."""
