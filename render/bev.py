@@ -348,8 +348,9 @@ def draw_footprint_band(image: np.ndarray, canvas: BevCanvas, xy_m: np.ndarray, 
                         colours_bgr: np.ndarray, *, length_m: float, width_m: float, rear_axle_to_center_m: float,
                         alpha: float) -> None:
     """Tint, in place, the area the ego's footprint sweeps through the rear-axle poses ``xy_m (P, 2)`` /
-    ``heading_rad (P,)``, each pose's footprint (and the hull joining it to the next, so no gap opens at any
-    speed or step) in its colour ``colours_bgr (P, 3)`` at ``alpha``, and outline the area in those colours.
+    ``heading_rad (P,)``, each pose's footprint (and, for a long step, the hull joining it to the one before, so
+    no gap opens at any speed or step) in its colour ``colours_bgr (P, 3)``, never black, at ``alpha``, and
+    outline the area in those colours.
 
     Why: the path is the rear axle's line, a third of the ego's width; whether the plan meets a road user is
     decided by the body, which reaches half a width to each side and 3-4 m ahead of the axle. With the band a
@@ -366,14 +367,18 @@ def draw_footprint_band(image: np.ndarray, canvas: BevCanvas, xy_m: np.ndarray, 
     (x0, y0), (x1, y1) = low, high
     corners = corners - np.array([x0, y0], np.int32) * _SCALE
     region = image[y0:y1, x0:x1]
-    layer, mask = region.copy(), np.zeros(region.shape[:2], np.uint8)
-    shapes = [corners[0]] + [shape for k in range(1, len(corners))
-                             for shape in (cv2.convexHull(np.concatenate([corners[k - 1], corners[k]])), corners[k])]
-    shape_colours = [colours_bgr[0]] + [colours_bgr[k] for k in range(1, len(corners)) for _ in range(2)]
-    # One call per shape: fillPoly given several overlapping polygons fills them even-odd, leaving holes.
-    for shape, colour in zip(shapes, shape_colours):
-        cv2.fillConvexPoly(layer, shape.reshape(-1, 2), tuple(int(c) for c in colour), cv2.LINE_8, _SHIFT)
-        cv2.fillConvexPoly(mask, shape.reshape(-1, 2), 255, cv2.LINE_8, _SHIFT)
+    # Each footprint, and the hull joining it to the one before where a step is long enough to open a gap
+    # between them (fast motion, coarse time steps; at 0.1 s they overlap and a hull would cost a third of
+    # the band). One fill per shape: fillPoly given several overlapping polygons fills them even-odd.
+    step_m = np.linalg.norm(np.diff(centres, axis=0), axis=-1)
+    layer = np.zeros_like(region)                  # speed colours are never black, so black = outside
+    for k in range(len(corners)):
+        colour = tuple(int(c) for c in colours_bgr[k])
+        if k and step_m[k - 1] > 0.5 * length_m:
+            cv2.fillConvexPoly(layer, cv2.convexHull(np.concatenate([corners[k - 1], corners[k]])), colour,
+                               cv2.LINE_8, _SHIFT)
+        cv2.fillConvexPoly(layer, corners[k], colour, cv2.LINE_8, _SHIFT)
+    mask = layer.any(-1).astype(np.uint8)
     inside = mask > 0
     edge = inside & (cv2.erode(mask, np.ones((3, 3), np.uint8)) == 0)
     blended = cv2.addWeighted(layer, alpha, region, 1.0 - alpha, 0.0)

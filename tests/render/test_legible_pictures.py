@@ -126,29 +126,37 @@ def test_the_crossed_line_stays_visible_under_the_front_view_ribbon():
     assert under.sum() == marking.sum()                  # every marking pixel unchanged, ribbon or not
 
 
-def test_the_footprint_band_covers_what_the_ego_body_sweeps_and_nothing_else():
-    """Against shapely: the union of the ego's footprints along a lane change. Pixels more than a pixel inside
-    it are tinted, pixels more than a pixel outside are untouched."""
+@pytest.mark.parametrize("speed_mps, step_s", [(8.0, 0.1), (30.0, 0.5)])
+def test_the_footprint_band_covers_what_the_ego_body_sweeps_and_nothing_else(speed_mps, step_s):
+    """Against shapely: the swept area of the ego's footprint along a lane change (the union of its footprints
+    and, between poses further apart than the body is long, their hulls: the body passes through). Pixels more
+    than a pixel inside it are tinted, pixels more than a pixel outside are untouched."""
     from shapely import affinity, contains_xy, union_all
     from shapely.geometry import box
 
-    config = BevConfig(width_px=256, height_px=448, metres_per_pixel=0.1, framing="fixed", ego_row_fraction=0.9,
-                       draw_legend=False, draw_agent_ids=False, draw_scale_bar=False, draw_history=False)
+    config = BevConfig(width_px=256, height_px=448 if speed_mps < 10 else 1024, metres_per_pixel=0.1,
+                       framing="fixed", ego_row_fraction=0.95, draw_legend=False, draw_agent_ids=False,
+                       draw_scale_bar=False, draw_history=False)
     scene = straight_road_scene()
     base = render_bev_base(scene, config)
-    t = np.arange(1, 31) * 0.1
-    x, y = 8.0 * t, 3.5 * (3 * (t / 3) ** 2 - 2 * (t / 3) ** 3)        # 24 m ahead, 3.5 m to the left
+    t = np.arange(1, round(3.0 / step_s) + 1) * step_s
+    x, y = speed_mps * t, 3.5 * (3 * (t / 3) ** 2 - 2 * (t / 3) ** 3)   # 3 s ahead, 3.5 m to the left
     heading = np.arctan2(np.gradient(y), np.gradient(x))
     length, width, rear_to_centre = 4.8, 2.0, 1.4
     kwargs = dict(ego_length_m=length, ego_width_m=width, rear_axle_to_center_m=rear_to_centre)
     with_band, without = base.copy(), base.copy()
-    draw_trajectory_bev(with_band, config, x, y, heading, np.full(30, 8.0), **kwargs)
+    speed = np.full(len(t), speed_mps)
+    draw_trajectory_bev(with_band, config, x, y, heading, speed, time_s=t, **kwargs)
     draw_trajectory_bev(without, BevConfig(**{**config.__dict__, "footprint_band_alpha": 0.0}), x, y, heading,
-                        np.full(30, 8.0), **kwargs)
+                        speed, time_s=t, **kwargs)
     poses = zip(np.r_[0.0, x], np.r_[0.0, y], np.r_[0.0, heading])
-    swept = union_all([affinity.rotate(box(xr + rear_to_centre - length / 2, yr - width / 2,
-                                           xr + rear_to_centre + length / 2, yr + width / 2),
-                                       h, origin=(xr, yr), use_radians=True) for xr, yr, h in poses])
+    footprints = [affinity.rotate(box(xr + rear_to_centre - length / 2, yr - width / 2,
+                                      xr + rear_to_centre + length / 2, yr + width / 2),
+                                  h, origin=(xr, yr), use_radians=True) for xr, yr, h in poses]
+    swept = union_all(footprints + [a.union(b).convex_hull for a, b in zip(footprints, footprints[1:])
+                                    if a.centroid.distance(b.centroid) > 0.5 * length])
+    if step_s > 0.2:
+        assert swept.geom_type == "Polygon"       # one area, the gaps between far-apart footprints closed
     canvas = BevCanvas(config)
     rows, cols = np.mgrid[0:config.height_px, 0:config.width_px]
     xm, ym = (canvas.ego_row - rows) * canvas.mpp, (canvas.centre_col - cols) * canvas.mpp
@@ -163,7 +171,7 @@ def test_the_footprint_band_covers_what_the_ego_body_sweeps_and_nothing_else():
     assert changed[inside & untouched_by_line].all()
     assert not changed[outside].any()
     # The band reaches the body's sides, a full half-width beside the rear axle's line, where the line is not.
-    k = 24                                                              # t = 2.5 s
+    k = int(np.argmin(np.abs(t - 2.5)))                                 # t = 2.5 s
     side = np.array([x[k], y[k]]) + 0.85 * width / 2 * np.array([np.sin(heading[k]), -np.cos(heading[k])])
     col, row = np.round(canvas.to_px(side)).astype(int)
     assert changed[row, col] and untouched_by_line[row, col]
