@@ -50,6 +50,37 @@ def label_facts(samples: list[AuditSample]) -> dict:
     }
 
 
+STOPPED_MPS = 0.5      # a collision partner "stands" below this speed at t0
+
+
+def collision_kinds(sample: AuditSample) -> list[str]:
+    """The kinds a collision sample belongs to, one per question: does the ego move sideways (more than
+    LATERAL_MOVE_M), does the road user it hits stand or move at t0, is it ahead of the rear axle or behind,
+    what is it. A picture of t0 shows a standing road user where the contact happens, a moving one only by
+    its velocity arrow and trail: where a probe's recall falls tells which the pictures fail to show."""
+    kinds = ["sideways" if abs(sample.features.get("max_lateral_offset_m", 0.0)) > LATERAL_MOVE_M else "in_lane"]
+    partner = sample.collision_partner or {}
+    if "speed_mps" in partner:
+        kinds.append("partner_standing" if partner["speed_mps"] < STOPPED_MPS else "partner_moving")
+    if "x_m" in partner:
+        kinds.append("partner_ahead" if partner["x_m"] > 0 else "partner_behind")
+    if partner.get("type"):
+        kinds.append(f"partner_{partner['type'].replace(' ', '_')}")
+    return kinds
+
+
+def collision_recall_by_kind(samples: list[AuditSample], predicted: list[str]) -> dict:
+    """Per collision kind (:func:`collision_kinds`): ``{"samples": n, "recall": share predicted collision}``."""
+    hits, totals = Counter(), Counter()
+    for sample, label in zip(samples, predicted):
+        if sample.label != "collision":
+            continue
+        for kind in collision_kinds(sample):
+            totals[kind] += 1
+            hits[kind] += int(label == "collision")
+    return {kind: {"samples": totals[kind], "recall": hits[kind] / totals[kind]} for kind in sorted(totals)}
+
+
 def _foreseeable(samples: list[AuditSample]) -> dict:
     """Per label and over all: the share of samples whose label stays the same with every road user kept at its
     t0 velocity (``label_at_constant_velocity`` in the record; the pictures show t0 and before, so the rest owe

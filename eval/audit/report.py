@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from drivemrp.atomic_io import atomic_open_binary, atomic_write_text, ensure_writable_dir
-from drivemrp.eval.audit.label_facts import label_facts
+from drivemrp.eval.audit.label_facts import collision_recall_by_kind, label_facts
 from drivemrp.eval.audit.motion_probe import SCENE_LABELS, run_motion_probe
 from drivemrp.eval.audit.picture_stats import colour_separation, picture_stats
 from drivemrp.eval.audit.samples import AuditSample, read_metadata, read_samples
@@ -49,8 +49,9 @@ def _pixel_probe(samples: list[AuditSample], view: str, minutes: float, size_px:
     foreseeable = [p == y["collision"] for s, p in zip(test, predicted)
                    if s.label == "collision" and s.label_at_constant_velocity == "collision"]
     result["collision_recall_foreseeable"] = float(np.mean(foreseeable)) if foreseeable else None
-    # which samples it reads wrong, for a look at them (audit.json)
+    # which samples it reads wrong, for a look at them (audit.json), and which collisions
     result["test_predictions"] = {s.sample_id: LABELS_IN_ORDER[p] for s, p in zip(test, predicted)}
+    result["collision_recall_by_kind"] = collision_recall_by_kind(test, [LABELS_IN_ORDER[p] for p in predicted])
     return {**result, "view": view, "size_px": size_px, "load_s": round(load_s, 1)}
 
 
@@ -167,6 +168,10 @@ def _markdown(result: dict, keys: dict) -> str:
         lines.append(f"- {view} ({probe['size_px']} px, {probe['train_minutes']} min, {probe['epochs']} epochs): "
                      f"accuracy {probe['accuracy']:.3f}, macro F1 {probe['macro_f1']:.3f}; recall "
                      + ", ".join(f"{k} {v:.2f}" for k, v in probe["recall"].items()))
+        kinds = probe.get("collision_recall_by_kind") or {}
+        if kinds:
+            lines.append("  collision recall by kind (test collisions): "
+                         + ", ".join(f"{k} {v['recall']:.2f} of {v['samples']}" for k, v in kinds.items()))
         lines.append(f"  ![pixel probe {view}](pixel_probe_{view}_confusion.png)")
     pictures = result["pictures"]
     lines += ["", "## Pictures (BEV)", "",

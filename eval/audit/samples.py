@@ -32,6 +32,7 @@ class AuditSample:
     bev_frame: dict | None = None        # the renderer's fitted frame, where the record carries one
     transplanted_from: str | None = None  # a transplanted twin: the label its path had on the scene it was drawn on
     label_at_constant_velocity: str | None = None  # the label with road users kept at their t0 velocity, if recorded
+    collision_partner: dict | None = None  # the road user a collision sample hits, at t0: type, speed_mps, x_m, y_m
 
     @property
     def bev_path(self) -> Path:
@@ -50,6 +51,15 @@ def read_metadata(data_dir: Path) -> dict:
         raise DriveMRPError(f"{path}: not found; audit a dataset folder made by 'drivemrp synth'") from None
     except (OSError, ValueError) as exc:
         raise DriveMRPError(f"{path}: unreadable ({exc})") from None
+
+
+def _collision_partner(data: dict) -> dict | None:
+    """The hit road user as the record's collision rule states it at t0 (``rules.collision.collision_agent``)."""
+    agent = ((data.get("rules") or {}).get("collision") or {}).get("collision_agent")
+    if not isinstance(agent, dict):
+        return None
+    return {"type": str(agent.get("type")), **{k: float(agent[k]) for k in ("speed_mps", "x_m", "y_m")
+                                                if isinstance(agent.get(k), (int, float))}}
 
 
 def read_samples(data_dir: str | Path) -> list[AuditSample]:
@@ -86,7 +96,8 @@ def read_samples(data_dir: str | Path) -> list[AuditSample]:
                                        has_front_view=data.get("front_view") is not None,
                                        bev_frame=data.get("bev_frame"),
                                        transplanted_from=(data.get("transplanted_from") or {}).get("label"),
-                                       label_at_constant_velocity=data.get("label_at_constant_velocity")))
+                                       label_at_constant_velocity=data.get("label_at_constant_velocity"),
+                                       collision_partner=_collision_partner(data) if label == "collision" else None))
     if not samples:
         raise DriveMRPError(f"{data_dir}: no samples in the split files")
     return samples

@@ -63,6 +63,23 @@ def test_audit_numbers_match_a_direct_computation(tiny_dataset, capsys):
     seen = [predictions[i] == "collision" for i in predictions
             if by_id[i]["label"] == by_id[i]["label_at_constant_velocity"] == "collision"]
     assert summary["pixel_probe_collision_recall_foreseeable"] == (pytest.approx(np.mean(seen)) if seen else None)
+    # Its collision recall by kind, recounted from the records' collision rule (the partner at t0).
+    by_kind = {}
+    for i in predictions:
+        record = by_id[i]
+        if record["label"] != "collision":
+            continue
+        agent = record["rules"]["collision"]["collision_agent"]
+        kinds = ["sideways" if abs(record["features"]["max_lateral_offset_m"]) > 1.0 else "in_lane",
+                 "partner_standing" if agent["speed_mps"] < 0.5 else "partner_moving",
+                 "partner_ahead" if agent["x_m"] > 0 else "partner_behind", "partner_" + agent["type"].replace(" ", "_")]
+        for kind in kinds:
+            by_kind.setdefault(kind, []).append(predictions[i] == "collision")
+    assert by_kind, "the tiny dataset has collisions in val / test"
+    reported = audit["pixel_probe"]["bev"]["collision_recall_by_kind"]
+    assert set(reported) == set(by_kind)
+    for kind, seen_kind in by_kind.items():
+        assert reported[kind] == {"samples": len(seen_kind), "recall": pytest.approx(np.mean(seen_kind))}
     truth = [by_id[i]["label"] for i in predictions]
     assert summary["pixel_probe_accuracy"] == pytest.approx(
         np.mean([predictions[i] == t for i, t in zip(predictions, truth)]))
