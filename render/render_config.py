@@ -43,9 +43,10 @@ class BevConfig:
                                             doc="road users' velocity as an arrow this many seconds long")
     draw_scale_bar: bool = setting(True, doc="a metre scale bar (the scale changes with the framing)")
     footprint_band_alpha: float = setting(
-        0.35, min=0.0, max=1.0, doc="the area the ego's body sweeps along the path, tinted in the path's speed colours "
-                                    "with its edge outlined (0: off): a collision is the body, not the rear axle's "
-                                    "line, meeting a road user")
+        0.0, min=0.0, max=1.0, doc="the area the ego's body sweeps along the path, tinted in the path's speed colours "
+                                   "with its edge outlined, at this alpha (0: off; 0.35 reads well): a collision is "
+                                   "the body, not the rear axle's line, meeting a road user (off by default: "
+                                   "neither the pixel probe nor the tiny VLM read collisions better with it)")
 
 
 @dataclasses.dataclass(frozen=True)

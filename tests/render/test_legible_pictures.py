@@ -136,7 +136,7 @@ def test_the_footprint_band_covers_what_the_ego_body_sweeps_and_nothing_else(spe
 
     config = BevConfig(width_px=256, height_px=448 if speed_mps < 10 else 1024, metres_per_pixel=0.1,
                        framing="fixed", ego_row_fraction=0.95, draw_legend=False, draw_agent_ids=False,
-                       draw_scale_bar=False, draw_history=False)
+                       draw_scale_bar=False, draw_history=False, footprint_band_alpha=0.35)
     scene = straight_road_scene()
     base = render_bev_base(scene, config)
     t = np.arange(1, round(3.0 / step_s) + 1) * step_s
