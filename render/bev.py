@@ -378,9 +378,8 @@ def draw_footprint_band(image: np.ndarray, canvas: BevCanvas, xy_m: np.ndarray, 
             cv2.fillConvexPoly(layer, cv2.convexHull(np.concatenate([corners[k - 1], corners[k]])), colour,
                                cv2.LINE_8, _SHIFT)
         cv2.fillConvexPoly(layer, corners[k], colour, cv2.LINE_8, _SHIFT)
-    mask = layer.any(-1).astype(np.uint8)
-    inside = mask > 0
-    edge = inside & (cv2.erode(mask, np.ones((3, 3), np.uint8)) == 0)
+    inside = layer.any(-1)
+    edge = inside & (cv2.erode(inside.astype(np.uint8), np.ones((3, 3), np.uint8)) == 0)
     blended = cv2.addWeighted(layer, alpha, region, 1.0 - alpha, 0.0)
     region[inside] = blended[inside]
     region[edge] = layer[edge]
@@ -395,7 +394,7 @@ def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y
     The path starts at the ego's rear axle at t0; each piece takes the colour of its mean speed; a dot
     marks every whole second of ``time_s`` (the poses' times after t0; default: a 0.1 s grid) and the ego's
     footprint is outlined at the last pose; the ego box at t0 is drawn again on top of the path's start.
-    Under the line, the area the ego's body sweeps (``footprint_band_alpha``, see :func:`draw_footprint_band`).
+    With ``footprint_band_alpha`` > 0, under the line the area the ego's body sweeps (:func:`draw_footprint_band`).
     """
     canvas = BevCanvas(config, frame)
     xy = np.stack([np.r_[0.0, x_m], np.r_[0.0, y_m]], -1)

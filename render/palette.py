@@ -5,8 +5,9 @@ The speed scale is the upper 80 % of OpenCV's PLASMA colormap: purple (slow) thr
 yellow (fast); its hues (violet to yellow, all saturated) are kept off the map and the road users, so a slow
 path never reads as a chain of agents and a fast one never merges with the road edge. The map is
 achromatic (lines told apart by stroke: dashed, solid, double, thick edge, bar), the road users take the
-hues the scale leaves out (blue, cyan, mint; a red static object, far from PLASMA's pinks) and the ego is green. The test holds every colour here
-to a CIELAB distance (CIE76 ΔE, OpenCV's conversion) of at least :data:`MIN_DELTA_E` from every scale colour.
+hues the scale leaves out (blue, cyan, mint; static objects red, far from PLASMA's pinks) and the ego is
+green. The tests hold every colour here to a CIELAB distance (CIE76 ΔE, OpenCV's conversion) of at least
+:data:`MIN_DELTA_E` from every scale colour, and every road user's from every map colour.
 No heavy imports: the audit reads it too.
 """
 
@@ -27,7 +28,7 @@ EGO = (40, 210, 40)                # green, as the prompt says
 VEHICLE = (255, 140, 60)           # blue
 PEDESTRIAN = (235, 235, 0)         # cyan
 BICYCLE = (200, 255, 150)          # mint
-STATIC_OBJECT = (0, 0, 255)       # red, as cones and barriers are: grey sank into the road edge beside them
+STATIC_OBJECT = (0, 0, 255)        # red, as cones and barriers are: grey sank into the road edge beside them
 UNSET_AGENT = (120, 120, 120)
 
 # The front view.

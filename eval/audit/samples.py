@@ -58,8 +58,8 @@ def _collision_partner(data: dict) -> dict | None:
     agent = ((data.get("rules") or {}).get("collision") or {}).get("collision_agent")
     if not isinstance(agent, dict):
         return None
-    return {"type": str(agent.get("type")), **{k: float(agent[k]) for k in ("speed_mps", "x_m", "y_m")
-                                                if isinstance(agent.get(k), (int, float))}}
+    partner = {k: float(agent[k]) for k in ("speed_mps", "x_m", "y_m") if isinstance(agent.get(k), (int, float))}
+    return {**partner, "type": agent["type"]} if isinstance(agent.get("type"), str) else partner
 
 
 def read_samples(data_dir: str | Path) -> list[AuditSample]:
