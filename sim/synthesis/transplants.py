@@ -1,6 +1,13 @@
 """Transplanted twins: a kept candidate's path, exactly as drawn in its own scene's ego frame, scored on another
 scene whose ego starts in the same state.
 
+The donor's heading and speed go with its poses, as given trajectories (``GivenTrajectories``): read back
+from the poses by the scoring's filters instead, a transplant's speed came out with another texture than a
+drawn path's analytic one (peak jerk about 8 against 2-5 m/s^3, the step into the target scene's history
+showing), and a gradient-boosting probe on the ego's speeds told transplants from drawn paths 90% of the time
+and so the scene labels at 0.547 (0.469 with every speed read back from the poses alike). The rules still
+read accelerations from the poses (``sim/scoring/kinematics``), so a given speed cannot hide what a path does.
+
 Why: a candidate drawn for a risk is shaped by it (a collision path is aimed at a road user, a lane change
 bends across a line), so the ego's motion alone tells the scene labels apart even when the pictures are never
 looked at. A path moved to another scene keeps its motion to the centimetre, and there the rules may find
@@ -46,11 +53,17 @@ class Donor:
 @dataclasses.dataclass
 class _SceneDonors:
     scene_id: str
-    speed_mps: float
-    accel_mps2: float
+    ego_speed0_mps: float
+    ego_accel0_mps2: float
     donors: list[Donor]
     x_m: np.ndarray       # (D, F)
     y_m: np.ndarray
+    heading_rad: np.ndarray
+    speed_mps: np.ndarray  # (D, F) the path's, not the scene's t0 speed
+
+
+# What a donor carries over, per step (each (D, F) in the pool, (B, M, F) when drawn).
+_CARRIED = ("x_m", "y_m", "heading_rad", "speed_mps")
 
 
 class DonorPool:
@@ -81,18 +94,19 @@ class DonorPool:
             donors = [Donor(scene_id, int(arrays["candidate_index"][r]), int(arrays["label"][r]),
                             int(arrays["intent"][r])) for r in rows]
             self.scenes.append(_SceneDonors(scene_id, float(speed[k]), float(accel[k]), donors,
-                                            np.asarray(arrays["trajectory.x_m"][rows], np.float64),
-                                            np.asarray(arrays["trajectory.y_m"][rows], np.float64)))
+                                            *(np.asarray(arrays[f"trajectory.{name}"][rows], np.float64)
+                                              for name in _CARRIED)))
 
     def draw(self, scene_ids: list[str], prepared: PreparedScenes, paths_per_scene: int, speed_tolerance_mps: float,
-             accel_tolerance_mps2: float, num_steps: int) -> tuple[np.ndarray, np.ndarray, list[list[Donor | None]]]:
-        """Donor paths for each scene of a call: ``x_m``, ``y_m`` (B, M, F) and the donors (None: padding).
+             accel_tolerance_mps2: float, num_steps: int) -> tuple[dict[str, np.ndarray], list[list[Donor | None]]]:
+        """Donor paths for each scene of a call: ``{"x_m", "y_m", "heading_rad", "speed_mps"}`` each (B, M, F)
+        and the donors (None: padding).
 
         A scene takes paths of other scenes only, whose ego started within the tolerances of its own; the
         labels take turns (nearest state first within a label), so that no donor label crowds the others out.
         """
         B, M = len(scene_ids), paths_per_scene
-        x, y = np.zeros((B, M, num_steps)), np.zeros((B, M, num_steps))
+        paths = {name: np.zeros((B, M, num_steps)) for name in _CARRIED}
         chosen: list[list[Donor | None]] = [[None] * M for _ in range(B)]
         speed, accel, ok = (np.asarray(prepared.ego_speed0), np.asarray(prepared.ego_s_ddot0),
                             np.asarray(prepared.ok))
@@ -101,7 +115,7 @@ class DonorPool:
                 continue
             by_label: dict[int, list[tuple[float, int, _SceneDonors, int]]] = {label: [] for label in self.labels}
             for order, entry in enumerate(self.scenes):
-                dv, da = abs(entry.speed_mps - float(speed[k])), abs(entry.accel_mps2 - float(accel[k]))
+                dv, da = abs(entry.ego_speed0_mps - float(speed[k])), abs(entry.ego_accel0_mps2 - float(accel[k]))
                 if entry.scene_id == scene_id or dv > speed_tolerance_mps or da > accel_tolerance_mps2:
                     continue
                 closeness = dv / max(speed_tolerance_mps, 1e-9) + da / max(accel_tolerance_mps2, 1e-9)
@@ -113,9 +127,11 @@ class DonorPool:
                 for queue in queues:
                     if queue and slot < M:
                         _, _, entry, j = queue.pop(0)
-                        x[k, slot], y[k, slot], chosen[k][slot] = entry.x_m[j], entry.y_m[j], entry.donors[j]
+                        for name in _CARRIED:
+                            paths[name][k, slot] = getattr(entry, name)[j]
+                        chosen[k][slot] = entry.donors[j]
                         slot += 1
-        return x, y, chosen
+        return paths, chosen
 
 
 def score_transplants(scenes, prepared: PreparedScenes, scene_ids: list[str], pool: DonorPool, *, config, rules,
@@ -132,13 +148,13 @@ def score_transplants(scenes, prepared: PreparedScenes, scene_ids: list[str], po
     from drivemrp.sim.scoring.api import GivenTrajectories, score_trajectories
 
     future_t = np.asarray(scenes.time_s[0], np.float64)[scenes.current_index + 1:]
-    x, y, donors = pool.draw(scene_ids, prepared, paths_per_scene, speed_tolerance_mps, accel_tolerance_mps2,
-                             len(future_t))
+    paths, donors = pool.draw(scene_ids, prepared, paths_per_scene, speed_tolerance_mps, accel_tolerance_mps2,
+                              len(future_t))
     flat = [d for row in donors for d in row]
     present = np.array([d is not None for d in flat])
     if not present.any():
         return {}, []
-    scores = score_trajectories(scenes, GivenTrajectories(time_s=future_t, x_m=x, y_m=y), rules=rules,
+    scores = score_trajectories(scenes, GivenTrajectories(time_s=future_t, **paths), rules=rules,
                                 config=config, scene_ids=scene_ids, prepared=prepared)
     a = scores.arrays
     donor_label = np.array([d.label if d is not None else -1 for d in flat])

@@ -31,7 +31,8 @@ def _arrays(scene_index, labels, steps=3):
     return {"scene_index": np.asarray(scene_index), "label": np.asarray(labels),
             "candidate_index": np.arange(n), "intent": np.asarray(labels), "logged_future": np.zeros(n, bool),
             "trajectory.x_m": np.arange(n)[:, None] + np.arange(steps)[None, :] * 1.0,
-            "trajectory.y_m": np.zeros((n, steps))}
+            "trajectory.y_m": np.zeros((n, steps)), "trajectory.heading_rad": np.zeros((n, steps)),
+            "trajectory.speed_mps": np.full((n, steps), 1.0)}
 
 
 NR, COL, ILC = int(RiskLabel.NO_RISK), int(RiskLabel.COLLISION), int(RiskLabel.ILLEGAL_LANE_CHANGE)
@@ -43,16 +44,17 @@ def test_a_scene_takes_paths_of_other_scenes_whose_ego_starts_alike():
     # d (10.2 m/s but braking 2 m/s2 harder): one no-risk. An acceleration label is never a donor.
     pool.add(_arrays([0, 0, 0, 1, 2, 3, 0], [NR, NR, COL, ILC, COL, NR, int(RiskLabel.ABNORMAL_ACCELERATION)]),
              ["a", "b", "c", "d"], _prepared([10.0, 10.4, 13.0, 10.2], [0.0, 0.1, 0.0, -2.0]))
-    x, _, donors = pool.draw(["a", "b", "e"], _prepared([10.0, 10.4, 10.1], [0.0, 0.1, 0.0]), paths_per_scene=3,
+    paths, donors = pool.draw(["a", "b", "e"], _prepared([10.0, 10.4, 10.1], [0.0, 0.1, 0.0]), paths_per_scene=3,
                              speed_tolerance_mps=0.5, accel_tolerance_mps2=0.5, num_steps=3)
     # Scene a gets b's lane change only (its own paths never; c too fast; d brakes too hard).
     assert [(d.scene_id, d.label) if d else None for d in donors[0]] == [("b", ILC), None, None]
     # Scene b gets a's: the labels take turns (a no-risk, the collision, then the second no-risk).
     assert [(d.scene_id, d.candidate_index) for d in donors[1]] == [("a", 0), ("a", 2), ("a", 1)]
-    np.testing.assert_array_equal(x[1, 1], [2.0, 3.0, 4.0])      # row 2's path, as stored
+    np.testing.assert_array_equal(paths["x_m"][1, 1], [2.0, 3.0, 4.0])      # row 2's path, as stored
+    np.testing.assert_array_equal(paths["speed_mps"][1, 1], [1.0, 1.0, 1.0])   # and its speed
     # Scene e (not in the pool) gets both scenes' paths, the nearest state first within a label.
     assert [(d.scene_id, d.label) for d in donors[2]] == [("a", NR), ("a", COL), ("b", ILC)]
-    np.testing.assert_array_equal(x[0, 1:], 0.0)                  # padding
+    np.testing.assert_array_equal(paths["x_m"][0, 1:], 0.0)                  # padding
 
 
 def test_the_pool_holds_the_last_scenes_only_and_skips_scenes_not_prepared():
@@ -63,7 +65,7 @@ def test_the_pool_holds_the_last_scenes_only_and_skips_scenes_not_prepared():
     assert [len(entry.donors) for entry in pool.scenes] == [1, 1]          # one per label and scene
     pool.add(_arrays([0], [NR]), ["d"], _prepared([5.0], [0.0], ok=[False]))
     assert [entry.scene_id for entry in pool.scenes] == ["b", "c"]
-    _, _, donors = pool.draw(["z"], _prepared([5.0], [0.0], ok=[False]), 4, 1.0, 1.0, 3)
+    _, donors = pool.draw(["z"], _prepared([5.0], [0.0], ok=[False]), 4, 1.0, 1.0, 3)
     assert donors == [[None] * 4]
 
 
@@ -92,9 +94,11 @@ def test_a_transplanted_path_keeps_its_poses_and_changes_its_label(transplanted)
         source = np.flatnonzero((np.asarray(batch.scene_ids) == donor.scene_id)
                                 & (batch.arrays["candidate_index"] == donor.candidate_index))
         assert len(source) == 1
-        for axis in ("x_m", "y_m"):
+        # The poses to the centimetre, and the heading and speed as drawn (not read back from the poses, whose
+        # filtered derivatives would give transplants a texture of their own: see the module docstring).
+        for axis, atol in (("x_m", 1e-4), ("y_m", 1e-4), ("heading_rad", 1e-5), ("speed_mps", 1e-4)):
             np.testing.assert_allclose(twins[f"trajectory.{axis}"][row], batch.arrays[f"trajectory.{axis}"][source[0]],
-                                       atol=1e-4)
+                                       atol=atol, err_msg=axis)
         target = int(twins["scene_index"][row])
         assert ids[target] != donor.scene_id
         assert twins["label"][row] != donor.label and twins["label"][row] in SCENE_LABELS
