@@ -89,9 +89,51 @@ def sideways_collision_budget(quota: dict[str, int], max_share: float) -> int:
     return int(np.floor(quota.get(LABEL_NAMES[RiskLabel.COLLISION], 0) * max_share + 1e-9))
 
 
+# Bin edges of the largest lateral offset that the balance below evens out across the scene labels, m.
+LATERAL_BALANCE_EDGES_M = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0)
+
+
+class LateralBalance:
+    """Running counts of the chosen samples' largest lateral offsets, per label and bin, within one work unit.
+
+    Why: the ego's sideways motion alone told the scene labels apart (collisions mostly in lane, illegal lane
+    changes far over, legal ones in between: a probe on that one number read them at 0.45, chance 1/3). Each
+    label takes, among a scene's candidates, those whose offset bin it holds least of so far against the
+    labels' mean share, so their offset histograms are drawn toward one another as the unit fills. An order,
+    not a filter: where a label has no candidate in a bin it needs, it takes what there is.
+
+    ``ranked`` names the labels so ordered; the others are counted only. The synth job leaves collisions out:
+    their sideways share is capped (``dataset.max_sideways_collision_share``), and ranked by the balance they
+    spent that budget on a unit's first scenes and then waited for in-lane ones (1.55 times the scenes,
+    67 against 100 samples/s), for a probe figure no better (0.439 against 0.443 with them counted only).
+    """
+
+    def __init__(self, labels, ranked=None, edges_m=LATERAL_BALANCE_EDGES_M):
+        self.labels, self.edges_m = tuple(int(x) for x in labels), np.asarray(edges_m, float)
+        self.ranked = self.labels if ranked is None else tuple(int(x) for x in ranked)
+        self.counts = np.zeros((len(self.labels), len(self.edges_m) + 1))   # (labels, bins)
+
+    def ranks(self, label) -> bool:
+        """Whether ``label``'s rows are ordered by the balance (every label in ``labels`` is counted)."""
+        return int(label) in self.ranked
+
+    def bins(self, offsets_m: np.ndarray) -> np.ndarray:
+        return np.searchsorted(self.edges_m, np.abs(np.asarray(offsets_m, float)), side="right")
+
+    def surplus(self, label, offsets_m: np.ndarray) -> np.ndarray:
+        """(n,) how much more of ``label``'s samples so far lie in each offset's bin than the labels' mean
+        share there (negative: the label lacks that bin). Add-one smoothed, so an empty unit ranks evenly."""
+        shares = (self.counts + 1.0) / (self.counts.sum(1, keepdims=True) + self.counts.shape[1])
+        gap = shares[self.labels.index(int(label))] - shares.mean(0)
+        return gap[self.bins(offsets_m)]
+
+    def add(self, label, offsets_m: np.ndarray) -> None:
+        np.add.at(self.counts[self.labels.index(int(label))], self.bins(offsets_m), 1.0)
+
+
 def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remaining: dict[str, int], cap: int,
-                         donor_label: np.ndarray | None = None, transplant_cap: int | None = None
-                         ) -> tuple[list[int], Counter]:
+                         donor_label: np.ndarray | None = None, transplant_cap: int | None = None,
+                         balance: LateralBalance | None = None) -> tuple[list[int], Counter]:
     """Pick rows of one scene (``rows`` in candidate order) against the ``remaining`` quotas (updated).
 
     ``remaining`` may hold a budget of sideways collisions under ``SIDEWAYS_COLLISIONS`` (updated too): once
@@ -99,8 +141,9 @@ def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remain
     a path drawn on this scene) marks transplanted twins by the label their path had where it was drawn: a label
     takes them first (after the single-flag ones) while its budget ``TRANSPLANTED + name`` lasts, none without,
     at most ``transplant_cap`` per label (default ``cap``) beside the ``cap`` drawn here, whose own budget is
-    ``DRAWN + name`` where given. Returns the chosen rows and the count of rows rejected for bad
-    values (non-finite trajectories).
+    ``DRAWN + name`` where given. With a ``balance`` (its counts updated), the labels it ranks order their
+    rows by it instead of the fixed preference (no-risk sideways, collisions in lane first). Returns the chosen rows and the count
+    of rows rejected for bad values (non-finite trajectories).
     """
     donor_label = (np.full(len(arrays["label"]), -1) if donor_label is None else np.asarray(donor_label))
     finite = np.ones(len(rows), bool)
@@ -120,32 +163,43 @@ def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remain
         # Samples whose primary label is their only flag first (a collision that also speeds up and crosses a
         # line teaches three things at once), then candidate order.
         extra_flags = arrays["flags"][mine].sum(-1) - (label != RiskLabel.NO_RISK)
-        # Against the ego-motion shortcut: no-risk samples that move sideways (lane-change twins) and
-        # collisions that stay in lane come first, so neither label is told by its lateral motion alone.
-        sideways = np.abs(arrays["feature.max_lateral_offset_m"][mine]) > SIDEWAYS_M \
-            if "feature.max_lateral_offset_m" in arrays else np.zeros(len(mine), bool)
-        motion_rank = {RiskLabel.NO_RISK: ~sideways, RiskLabel.COLLISION: sideways}.get(label, np.zeros(len(mine), bool))
+        # Against the ego-motion shortcut: without a balance, no-risk samples that move sideways (lane-change
+        # twins) and collisions that stay in lane come first, so neither label is told by its lateral motion.
+        offsets = (np.abs(arrays["feature.max_lateral_offset_m"][mine]) if "feature.max_lateral_offset_m" in arrays
+                   else np.zeros(len(mine)))
+        sideways = offsets > SIDEWAYS_M
+        # The balance reads the offset as the path shows it, in the ego frame at t0 (a bend of the road
+        # included), which is what a motion-only model meets; the sideways cap reads it from the lane.
+        shown = np.abs(arrays["trajectory.y_m"][mine]).max(-1) if "trajectory.y_m" in arrays else offsets
+        if balance is not None and balance.ranks(label):
+            motion_rank = balance.surplus(label, shown)
+        else:
+            motion_rank = {RiskLabel.NO_RISK: ~sideways, RiskLabel.COLLISION: sideways}.get(
+                label, np.zeros(len(mine), bool))
         twin = donor_label[mine] >= 0
         order = np.lexsort((arrays["candidate_index"][mine], motion_rank, ~twin, extra_flags))
-        mine, sideways, twin = mine[order], sideways[order], twin[order]
+        mine, sideways, twin, shown = mine[order], sideways[order], twin[order], shown[order]
         # Transplanted twins only while their budget lasts (none without one), within their own per-scene cap;
         # the paths drawn here within theirs (the same path is never both).
         twin_cap = min(remaining.get(TRANSPLANTED + name, 0), cap if transplant_cap is None else transplant_cap)
         allowed = np.where(twin, np.cumsum(twin) <= twin_cap,
                            np.cumsum(~twin) <= min(remaining.get(DRAWN + name, cap), cap))
-        mine, sideways, twin = mine[allowed], sideways[allowed], twin[allowed]
+        mine, sideways, twin, shown = mine[allowed], sideways[allowed], twin[allowed], shown[allowed]
         if label == RiskLabel.COLLISION and SIDEWAYS_COLLISIONS in remaining:
             # Sideways ones only while the budget lasts: the first ``budget`` of them in this order.
             allowed = np.cumsum(sideways) <= remaining[SIDEWAYS_COLLISIONS]
             keep = ~sideways | allowed
-            mine, sideways, twin = mine[keep][:take], sideways[keep][:take], twin[keep][:take]
+            mine, sideways, twin, shown = (mine[keep][:take], sideways[keep][:take], twin[keep][:take],
+                                           shown[keep][:take])
             remaining[SIDEWAYS_COLLISIONS] -= int(sideways.sum())
         else:
-            mine, twin = mine[:take], twin[:take]
+            mine, twin, shown = mine[:take], twin[:take], shown[:take]
         if TRANSPLANTED + name in remaining:
             remaining[TRANSPLANTED + name] -= int(twin.sum())
         if DRAWN + name in remaining:
             remaining[DRAWN + name] -= int((~twin).sum())
         remaining[name] -= len(mine)
+        if balance is not None and int(label) in balance.labels:
+            balance.add(label, shown)
         chosen.extend(int(r) for r in mine)
     return sorted(chosen, key=lambda r: int(arrays["candidate_index"][r])), rejected

@@ -40,6 +40,11 @@ class DatasetConfig:
         0.5, min=0.0, max=1.0,
         doc="at most this share of each unit's collision quota may move more than 1 m sideways (a collision "
             "then is not told by a lane change's motion; in-lane collisions fill the rest, 1.0: no cap)")
+    balance_lateral_offsets: bool = setting(
+        True, doc="no-risk and illegal-lane-change samples are chosen so that their largest lateral offsets (ego "
+                  "frame) spread over bins as the three scene labels' do together, collisions' included, within "
+                  "each unit: the sideways motion alone then tells the scene labels apart less (an order among a "
+                  "scene's candidates, not a filter)")
     work_units: int = setting(16, min=1, max=100000, doc="independent parts of the run (the unit of resume and "
                                                          "sharding); changing it changes the dataset")
     min_scenes_per_unit: int = setting(40, min=1, max=100_000_000,

@@ -34,12 +34,12 @@ from drivemrp.safe_paths import UnsafePathError, resolve_inside
 from drivemrp.sim.scene.files import SceneSkippedError
 from drivemrp.render.dataset_assembly import assemble_dataset
 from drivemrp.render.run_folder import load_unit, prepare_out_dir, unit_path
-from drivemrp.render.sample_selection import (DRAWN, SIDEWAYS_COLLISIONS, TRANSPLANTED, label_quotas, sample_id,
-                                              select_scene_samples, sideways_collision_budget, split_for_log,
-                                              transplant_budgets, unit_quotas)
+from drivemrp.render.sample_selection import (DRAWN, SIDEWAYS_COLLISIONS, TRANSPLANTED, LateralBalance, label_quotas,
+                                              sample_id, select_scene_samples, sideways_collision_budget,
+                                              split_for_log, transplant_budgets, unit_quotas)
 from drivemrp.render.sample_writer import SceneTask, init_worker, render_scene_task
 from drivemrp.render.synth_config import SynthConfig
-from drivemrp.risk_labels import LABELS_IN_ORDER
+from drivemrp.risk_labels import LABELS_IN_ORDER, RiskLabel
 from drivemrp.sim.scene.model import index_scene, stack_scenes
 from drivemrp.sim.scoring.foresight import collisions_at_constant_velocity, label_with_collision
 from drivemrp.sim.synthesis.kernel import synthesize
@@ -164,6 +164,9 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
         remaining.update(transplant_budgets(unit.quota, SCENE_LABELS, config.transplants.share))
         donor_pool = DonorPool(SCENE_LABELS, config.transplants.donors_per_scene_per_label,
                                config.transplants.pool_scenes)
+    # Collisions are counted, not ranked: their sideways budget already shapes them (see LateralBalance).
+    balance = (LateralBalance(SCENE_LABELS, ranked=[label for label in SCENE_LABELS if label != RiskLabel.COLLISION])
+               if ds.balance_lateral_offsets and not ds.logged_only else None)
     indices = source.unit_scene_indices(unit.index, num_units, ds.max_scenes_per_unit)
     while any(v > 0 for k, v in remaining.items() if not _is_budget(k)):
         waiting = any(k.startswith(DRAWN) for k in remaining)
@@ -244,7 +247,8 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
                 remaining["logged"] -= len(chosen)
             else:
                 chosen, rejected = select_scene_samples(arrays, rows, remaining, ds.max_samples_per_scene_per_label,
-                                                        donor_label, config.transplants.max_per_scene_per_label)
+                                                        donor_label, config.transplants.max_per_scene_per_label,
+                                                        balance)
             _add(unit.stats["selection_rejected"], rejected)
             if not chosen:
                 continue

@@ -14,9 +14,10 @@ import pytest
 
 from drivemrp.config import load_config
 from drivemrp.errors import ConfigError, DriveMRPError
-from drivemrp.render.sample_selection import (DRAWN, SIDEWAYS_COLLISIONS, TRANSPLANTED, label_quotas,
-                                              select_scene_samples, sideways_collision_budget, split_for_log,
-                                              transplant_budgets, unit_quotas)
+from drivemrp.render.sample_selection import (DRAWN, LATERAL_BALANCE_EDGES_M, SIDEWAYS_COLLISIONS, TRANSPLANTED,
+                                              LateralBalance, label_quotas, select_scene_samples,
+                                              sideways_collision_budget, split_for_log, transplant_budgets,
+                                              unit_quotas)
 from drivemrp.render.scene_sources import FolderSource, ProceduralSource
 from drivemrp.dataset_format import SPLITS
 from drivemrp.render.synth_config import SynthConfig
@@ -509,3 +510,79 @@ def test_foreseeability_only_keeps_the_samples_a_picture_of_t0_can_tell(tmp_path
         assert len(records) == 40
         mismatches[mode] = sum(r["label_at_constant_velocity"] != r["label"] for r in records)
     assert mismatches["only"] == 0 and mismatches["record"] > 0, mismatches
+
+
+def _lateral_rows(labels, offsets_m):
+    """Selection arrays whose paths reach ``offsets_m`` sideways (ego frame) and end there."""
+    labels, offsets = np.asarray(labels), np.asarray(offsets_m, float)
+    steps = np.linspace(0.0, 1.0, 5)
+    return {"label": labels, "candidate_index": np.arange(len(labels)),
+            "flags": np.eye(5, dtype=bool)[labels], "feature.max_lateral_offset_m": offsets,
+            "trajectory.x_m": np.zeros((len(labels), 5)), "trajectory.y_m": -offsets[:, None] * steps}
+
+
+def test_the_lateral_balance_takes_the_offset_a_label_lacks():
+    """Collisions so far all kept their lane while no-risk samples moved 3 m over: a scene offering each label
+    an in-lane and a 3.2 m path gives the collision the 3.2 m one and the no-risk sample the in-lane one; the
+    counts then hold what was taken. Without a balance the fixed preference takes the opposite."""
+    balance = LateralBalance([0, 1, 4])
+    balance.add(0, np.full(20, 3.1))
+    balance.add(1, np.full(20, 0.2))
+    balance.add(4, np.r_[np.full(10, 3.1), np.full(10, 0.2)])
+    arrays = _lateral_rows([0, 0, 1, 1], [0.2, 3.2, 0.2, 3.2])
+    before = balance.counts.copy()
+    chosen, _ = select_scene_samples(arrays, np.arange(4), {"no_risk": 1, "collision": 1}, cap=2, balance=balance)
+    assert chosen == [0, 3]
+    added = balance.counts - before
+    assert added[0, balance.bins([0.2])[0]] == 1 and added[1, balance.bins([3.2])[0]] == 1 and added.sum() == 2
+    chosen, _ = select_scene_samples(arrays, np.arange(4), {"no_risk": 1, "collision": 1}, cap=2)
+    assert chosen == [1, 2]
+    # A label counted but not ranked keeps the fixed preference (collisions in lane first) and is still counted.
+    counted = LateralBalance([0, 1, 4], ranked=[0, 4])
+    counted.add(1, np.full(20, 0.2))
+    chosen, _ = select_scene_samples(arrays, np.arange(4), {"collision": 1}, cap=2, balance=counted)
+    assert chosen == [2] and counted.counts[1].sum() == 21
+    # The offset read is the largest |y| of the path as drawn, not its end or sign.
+    assert balance.bins(np.abs(arrays["trajectory.y_m"]).max(-1)).tolist() == balance.bins([0.2, 3.2, 0.2, 3.2]).tolist()
+
+
+def test_the_lateral_balance_draws_the_labels_offset_histograms_together():
+    """Many scenes, each offering every scene label six paths whose offsets follow that label's own habit
+    (collisions mostly in lane, illegal changes far over, no risk in between) plus a few of any offset: the
+    labels' chosen histograms end much nearer one another with the balance than in candidate order (total
+    variation distance, the largest over label pairs), and a depth-3 decision tree (scikit-learn) on the offset
+    alone reads the label less well."""
+    from sklearn.tree import DecisionTreeClassifier
+
+    rng = np.random.default_rng(0)
+    habit = {0: (2.8, 0.6), 1: (0.4, 0.4), 4: (3.8, 0.6)}
+
+    def scene_rows():
+        labels, offsets = [], []
+        for label, (mean, spread) in habit.items():
+            own = np.abs(rng.normal(mean, spread, 6))
+            any_offset = rng.uniform(0.0, 5.0, 2)
+            labels += [label] * 8
+            offsets += list(rng.permutation(np.r_[own, any_offset]))
+        return _lateral_rows(labels, offsets)
+
+    def run(balance):
+        taken = {label: [] for label in habit}
+        for _ in range(300):
+            arrays = scene_rows()
+            remaining = {"no_risk": 1, "collision": 1, "illegal_lane_change": 1}
+            for row in select_scene_samples(arrays, np.arange(24), remaining, cap=1, balance=balance)[0]:
+                taken[int(arrays["label"][row])].append(float(arrays["feature.max_lateral_offset_m"][row]))
+        edges = np.r_[0.0, LATERAL_BALANCE_EDGES_M, np.inf]
+        shares = {k: np.histogram(v, edges)[0] / len(v) for k, v in taken.items()}
+        distance = max(0.5 * np.abs(shares[a] - shares[b]).sum() for a in habit for b in habit if a < b)
+        x = np.concatenate([v for v in taken.values()])[:, None]
+        y = np.concatenate([[k] * len(v) for k, v in taken.items()])
+        tree_accuracy = DecisionTreeClassifier(max_depth=3, random_state=0).fit(x, y).score(x, y)
+        return distance, tree_accuracy
+
+    plain_distance, plain_accuracy = run(None)
+    balanced_distance, balanced_accuracy = run(LateralBalance(list(habit)))
+    assert plain_distance > 0.6 and plain_accuracy > 0.75
+    assert balanced_distance < 0.5 * plain_distance, (balanced_distance, plain_distance)
+    assert balanced_accuracy < plain_accuracy - 0.15, (balanced_accuracy, plain_accuracy)
