@@ -5,7 +5,8 @@ Quotas: the dataset's ``num_samples`` split over labels by the normalised
 (the labels' remainders dealt round the units in turn, so unit totals differ by at most one).
 Within a scene at most ``max_samples_per_scene_per_label`` samples of a label
 are taken, in candidate order (candidates are already random draws), which
-spreads every label over many scenes.
+spreads every label over many scenes; before candidate order come single-flag samples, transplanted twins
+while their budget lasts, and an order against the ego-motion shortcut (``LateralBalance``).
 
 Splits go by log (``SceneMeta.log_name``): a hash of (seed, log) picks the
 split, so every scene of a log lands in the same split on every machine.
@@ -142,8 +143,8 @@ def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remain
     takes them first (after the single-flag ones) while its budget ``TRANSPLANTED + name`` lasts, none without,
     at most ``transplant_cap`` per label (default ``cap``) beside the ``cap`` drawn here, whose own budget is
     ``DRAWN + name`` where given. With a ``balance`` (its counts updated), the labels it ranks order their
-    rows by it instead of the fixed preference (no-risk sideways, collisions in lane first). Returns the chosen rows and the count
-    of rows rejected for bad values (non-finite trajectories).
+    rows by it instead of the fixed preference (no-risk sideways, collisions in lane first). Returns the
+    chosen rows and the count of rows rejected for bad values (non-finite trajectories).
     """
     donor_label = (np.full(len(arrays["label"]), -1) if donor_label is None else np.asarray(donor_label))
     finite = np.ones(len(rows), bool)

@@ -543,7 +543,8 @@ def test_the_lateral_balance_takes_the_offset_a_label_lacks():
     chosen, _ = select_scene_samples(arrays, np.arange(4), {"collision": 1}, cap=2, balance=counted)
     assert chosen == [2] and counted.counts[1].sum() == 21
     # The offset read is the largest |y| of the path as drawn, not its end or sign.
-    assert balance.bins(np.abs(arrays["trajectory.y_m"]).max(-1)).tolist() == balance.bins([0.2, 3.2, 0.2, 3.2]).tolist()
+    read = np.abs(arrays["trajectory.y_m"]).max(-1)
+    assert balance.bins(read).tolist() == balance.bins([0.2, 3.2, 0.2, 3.2]).tolist()
 
 
 def test_the_lateral_balance_draws_the_labels_offset_histograms_together():
