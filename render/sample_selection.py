@@ -6,7 +6,8 @@ Quotas: the dataset's ``num_samples`` split over labels by the normalised
 Within a scene at most ``max_samples_per_scene_per_label`` samples of a label
 are taken, in candidate order (candidates are already random draws), which
 spreads every label over many scenes; before candidate order come single-flag samples, transplanted twins
-while their budget lasts, and an order against the ego-motion shortcut (``LateralBalance``).
+while their budget lasts, and an order against the ego-motion shortcut (``LateralBalance``). Budgets within a
+label's quota hold back samples with several flags (``multi_flag_budgets``) and sideways collisions.
 
 Splits go by log (``SceneMeta.log_name``): a hash of (seed, log) picks the
 split, so every scene of a log lands in the same split on every machine.
@@ -83,6 +84,18 @@ def transplant_budgets(quota: dict[str, int], labels, share: float) -> dict[str,
         twins = int(np.floor(quota.get(name, 0) * share + 1e-9))
         budgets[TRANSPLANTED + name], budgets[DRAWN + name] = twins, quota.get(name, 0) - twins
     return budgets
+
+
+MULTI_FLAG = "multi_flag:"      # + a label name: how many of that label's samples may also carry another flag
+
+
+def multi_flag_budgets(quota: dict[str, int], min_single_flag_share: float) -> dict[str, int]:
+    """A unit's budgets of samples whose primary label is not their only flag: ``1 - min_single_flag_share`` of
+    each risky label's quota (no-risk samples carry no flag). A collision that also crosses a solid line is read
+    as the crossing (the pixel probe named 0.29 of those, 0.59 of single-flag collisions), so each label keeps at
+    least that share of samples that teach it alone."""
+    return {MULTI_FLAG + name: int(np.floor(quota.get(name, 0) * (1.0 - min_single_flag_share) + 1e-9))
+            for name in LABELS_IN_ORDER if name != LABEL_NAMES[RiskLabel.NO_RISK]}
 
 
 def sideways_collision_budget(quota: dict[str, int], max_share: float) -> int:
@@ -186,15 +199,22 @@ def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remain
         allowed = np.where(twin, np.cumsum(twin) <= twin_cap,
                            np.cumsum(~twin) <= min(remaining.get(DRAWN + name, cap), cap))
         mine, sideways, twin, shown = mine[allowed], sideways[allowed], twin[allowed], shown[allowed]
+        extra = extra_flags[order][allowed] > 0
+        if MULTI_FLAG + name in remaining:
+            # Samples with another flag only while the label's budget lasts (they come last in this order).
+            keep = ~extra | (np.cumsum(extra) <= remaining[MULTI_FLAG + name])
+            mine, sideways, twin, shown, extra = mine[keep], sideways[keep], twin[keep], shown[keep], extra[keep]
         if label == RiskLabel.COLLISION and SIDEWAYS_COLLISIONS in remaining:
             # Sideways ones only while the budget lasts: the first ``budget`` of them in this order.
             allowed = np.cumsum(sideways) <= remaining[SIDEWAYS_COLLISIONS]
             keep = ~sideways | allowed
-            mine, sideways, twin, shown = (mine[keep][:take], sideways[keep][:take], twin[keep][:take],
-                                           shown[keep][:take])
+            mine, sideways, twin, shown, extra = (mine[keep][:take], sideways[keep][:take], twin[keep][:take],
+                                                  shown[keep][:take], extra[keep][:take])
             remaining[SIDEWAYS_COLLISIONS] -= int(sideways.sum())
         else:
-            mine, twin, shown = mine[:take], twin[:take], shown[:take]
+            mine, twin, shown, extra = mine[:take], twin[:take], shown[:take], extra[:take]
+        if MULTI_FLAG + name in remaining:
+            remaining[MULTI_FLAG + name] -= int(extra.sum())
         if TRANSPLANTED + name in remaining:
             remaining[TRANSPLANTED + name] -= int(twin.sum())
         if DRAWN + name in remaining:

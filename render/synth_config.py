@@ -40,6 +40,14 @@ class DatasetConfig:
         0.5, min=0.0, max=1.0,
         doc="at most this share of each unit's collision quota may move more than 1 m sideways (a collision "
             "then is not told by a lane change's motion; in-lane collisions fill the rest, 1.0: no cap)")
+    min_single_flag_share: float = setting(
+        0.7, min=0.0, max=1.0,
+        doc="at least this share of each unit's samples of each risky label carry that label's flag alone (a "
+            "collision that also crosses a solid line is read as the crossing; 0.0: no floor)")
+    single_flag_patience_scenes: int = setting(
+        400, min=1, max=100_000_000,
+        doc="after this many scenes a unit stops holding back samples with several flags (a scene source with few "
+            "single-flag candidates; the metadata says where it happened)")
     balance_lateral_offsets: bool = setting(
         True, doc="no-risk and illegal-lane-change samples are chosen so that their largest lateral offsets (ego "
                   "frame) spread over bins as the three scene labels' do together, collisions' included, within "

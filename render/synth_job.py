@@ -34,9 +34,10 @@ from drivemrp.safe_paths import UnsafePathError, resolve_inside
 from drivemrp.sim.scene.files import SceneSkippedError
 from drivemrp.render.dataset_assembly import assemble_dataset
 from drivemrp.render.run_folder import load_unit, prepare_out_dir, unit_path
-from drivemrp.render.sample_selection import (DRAWN, SIDEWAYS_COLLISIONS, TRANSPLANTED, LateralBalance, label_quotas,
-                                              sample_id, select_scene_samples, sideways_collision_budget,
-                                              split_for_log, transplant_budgets, unit_quotas)
+from drivemrp.render.sample_selection import (DRAWN, MULTI_FLAG, SIDEWAYS_COLLISIONS, TRANSPLANTED, LateralBalance,
+                                              label_quotas, multi_flag_budgets, sample_id, select_scene_samples,
+                                              sideways_collision_budget, split_for_log, transplant_budgets,
+                                              unit_quotas)
 from drivemrp.render.sample_writer import SceneTask, init_worker, render_scene_task
 from drivemrp.render.synth_config import SynthConfig
 from drivemrp.risk_labels import LABELS_IN_ORDER, RiskLabel
@@ -101,7 +102,7 @@ def effective_work_units(config: SynthConfig, source) -> int:
 
 def _is_budget(key: str) -> bool:
     """Keys of ``remaining`` that are budgets within a label's quota, not quotas to fill."""
-    return key == SIDEWAYS_COLLISIONS or key.startswith((TRANSPLANTED, DRAWN))
+    return key == SIDEWAYS_COLLISIONS or key.startswith((TRANSPLANTED, DRAWN, MULTI_FLAG))
 
 
 def _with_transplants(batch, batch_scenes, prepared, metas, pool: DonorPool | None, config: SynthConfig, unit: _Unit):
@@ -159,6 +160,8 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
     remaining = {"logged": sum(unit.quota.values())} if ds.logged_only else dict(unit.quota)
     if not ds.logged_only and ds.max_sideways_collision_share < 1.0:
         remaining[SIDEWAYS_COLLISIONS] = sideways_collision_budget(unit.quota, ds.max_sideways_collision_share)
+    if not ds.logged_only and ds.min_single_flag_share > 0.0:
+        remaining.update(multi_flag_budgets(unit.quota, ds.min_single_flag_share))
     donor_pool = None
     if not ds.logged_only and config.transplants.share > 0:
         remaining.update(transplant_budgets(unit.quota, SCENE_LABELS, config.transplants.share))
@@ -174,6 +177,11 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
             # Too few transplanted twins come (a small or uniform scene source): drawn paths fill the rest.
             remaining = {k: v for k, v in remaining.items() if not k.startswith(DRAWN)}
             unit.stats["transplant_patience_reached"] = {"scenes": unit.stats["scenes_used"]}
+        holding = any(k.startswith(MULTI_FLAG) for k in remaining)
+        if holding and unit.stats["scenes_used"] >= ds.single_flag_patience_scenes:
+            # Too few single-flag candidates come: samples with several flags fill the rest of the quotas.
+            remaining = {k: v for k, v in remaining.items() if not k.startswith(MULTI_FLAG)}
+            unit.stats["single_flag_patience_reached"] = {"scenes": unit.stats["scenes_used"]}
         chunk = list(islice(indices, ds.scenes_per_batch))
         if not chunk:
             break

@@ -16,6 +16,8 @@ dataset:  # How many samples, which label mix, which splits.
   split_ratios: [0.8, 0.1, 0.1]  # train, val, test shares of the scenes (by log); [0.0, 1.0]
   max_samples_per_scene_per_label: 2  # spreads each label over scenes; [1, 10000]
   max_sideways_collision_share: 0.5  # at most this share of each unit's collision quota may move more than 1 m sideways (a collision then is not told by a lane change's motion; in-lane collisions fill the rest, 1.0: no cap); [0.0, 1.0]
+  min_single_flag_share: 0.7  # at least this share of each unit's samples of each risky label carry that label's flag alone (a collision that also crosses a solid line is read as the crossing; 0.0: no floor); [0.0, 1.0]
+  single_flag_patience_scenes: 400  # after this many scenes a unit stops holding back samples with several flags (a scene source with few single-flag candidates; the metadata says where it happened); [1, 100000000]
   balance_lateral_offsets: true  # no-risk and illegal-lane-change samples are chosen so that their largest lateral offsets (ego frame) spread over bins as the three scene labels' do together, collisions' included, within each unit: the sideways motion alone then tells the scene labels apart less (an order among a scene's candidates, not a filter)
   work_units: 16  # independent parts of the run (the unit of resume and sharding); changing it changes the dataset; [1, 100000]
   min_scenes_per_unit: 40  # a finite scene source gets fewer units, so that each has at least this many scenes to fill its quota from; [1, 100000000]

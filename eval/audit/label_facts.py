@@ -37,6 +37,8 @@ def label_facts(samples: list[AuditSample]) -> dict:
                                         for name in LABELS_IN_ORDER},
         # Over the risky labels: a sample whose primary label is its only flag.
         "single_flag_share": (sum(single[r] for r in RISKS) / risky) if risky else None,
+        # The floor is per label: the lowest risky label's share (collisions, whose paths cross lines most).
+        "single_flag_share_min_label": min((single[r] / counts[r] for r in RISKS if counts[r]), default=None),
         "collision_lateral_share": (sum(lateral) / len(lateral)) if lateral else None,
         # Transplanted twins (sim/synthesis/transplants.py): per label, how many paths were drawn on another scene,
         # by the label they had there.

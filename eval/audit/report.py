@@ -23,7 +23,8 @@ from drivemrp.risk_labels import LABELS_IN_ORDER
 # What a dataset free of the shortcut and legible to a model shows (issue targets; documented in the README).
 TARGETS = {"ego_motion_probe_accuracy_scene_labels": ("<=", 0.45), "pixel_probe_accuracy": (">=", 0.80),
            "pixel_probe_collision_recall": (">=", 0.70), "background_fraction_median": ("<=", 0.5),
-           "collision_lateral_share": ("<=", 0.5), "single_flag_share": (">=", 0.7)}
+           "collision_lateral_share": ("<=", 0.5), "single_flag_share": (">=", 0.7),
+           "single_flag_share_min_label": (">=", 0.7)}
 
 
 def _pixel_probe(samples: list[AuditSample], view: str, minutes: float, size_px: int, seed: int) -> dict:
@@ -123,6 +124,7 @@ def _summary_keys(result: dict) -> dict:
             "background_fraction_median": result["pictures"]["background_fraction_median"],
             "collision_lateral_share": result["labels"]["collision_lateral_share"],
             "single_flag_share": result["labels"]["single_flag_share"],
+            "single_flag_share_min_label": result["labels"]["single_flag_share_min_label"],
             "transplanted_share": result["labels"].get("transplanted_share"),
             "foreseeable_share": result["labels"].get("foreseeable_share"),
             "foreseeable_collision_share": (result["labels"].get("foreseeable_share_per_label") or {}).get("collision"),

@@ -42,6 +42,9 @@ def test_audit_numbers_match_a_direct_computation(tiny_dataset, capsys):
     risky = [r for _, _, r in rows if r["label"] != "no_risk"]
     single = sum(1 for r in risky if [k for k, v in r["labels"].items() if v and k != "no_risk"] == [r["label"]])
     assert summary["single_flag_share"] == pytest.approx(single / len(risky))
+    per_label = [np.mean([[k for k, v in r["labels"].items() if v] == [name] for r in risky if r["label"] == name])
+                 for name in {r["label"] for r in risky}]
+    assert summary["single_flag_share_min_label"] == pytest.approx(min(per_label))
     collisions = [r for _, _, r in rows if r["label"] == "collision"]
     lateral = sum(abs(r["features"]["max_lateral_offset_m"]) > 1.0 for r in collisions) / len(collisions)
     assert summary["collision_lateral_share"] == pytest.approx(lateral)

@@ -14,10 +14,10 @@ import pytest
 
 from drivemrp.config import load_config
 from drivemrp.errors import ConfigError, DriveMRPError
-from drivemrp.render.sample_selection import (DRAWN, LATERAL_BALANCE_EDGES_M, SIDEWAYS_COLLISIONS, TRANSPLANTED,
-                                              LateralBalance, label_quotas, select_scene_samples,
-                                              sideways_collision_budget, split_for_log, transplant_budgets,
-                                              unit_quotas)
+from drivemrp.render.sample_selection import (DRAWN, LATERAL_BALANCE_EDGES_M, MULTI_FLAG, SIDEWAYS_COLLISIONS,
+                                              TRANSPLANTED, LateralBalance, label_quotas, multi_flag_budgets,
+                                              select_scene_samples, sideways_collision_budget, split_for_log,
+                                              transplant_budgets, unit_quotas)
 from drivemrp.render.scene_sources import FolderSource, ProceduralSource
 from drivemrp.dataset_format import SPLITS
 from drivemrp.render.synth_config import SynthConfig
@@ -399,6 +399,47 @@ def test_sideways_collisions_stop_at_their_budget():
     assert chosen == [0, 1, 2]
     assert sideways_collision_budget({"collision": 75}, 0.5) == 37
     assert sideways_collision_budget({"collision": 75}, 1.0) == 75
+
+
+def test_collisions_with_another_flag_stop_at_their_budget():
+    """Four collisions in a scene, two of them also crossing a line or speeding up: with a budget of one such
+    sample the two single-flag ones and the first of the others are taken, and a later scene gets single-flag
+    ones only. The budget is 1 - min_single_flag_share of each risky label's quota; no-risk has none."""
+    flags = np.zeros((4, 5), bool)
+    flags[:, 1] = True
+    flags[1, 4] = flags[2, 2] = True               # + illegal lane change; + abnormal acceleration
+    arrays = {"label": np.ones(4, int), "candidate_index": np.arange(4), "flags": flags,
+              "feature.max_lateral_offset_m": np.zeros(4), "trajectory.x_m": np.zeros((4, 2))}
+    remaining = {"collision": 10, MULTI_FLAG + "collision": 1}
+    chosen, _ = select_scene_samples(arrays, np.arange(4), remaining, cap=4)
+    assert chosen == [0, 1, 3] and remaining == {"collision": 7, MULTI_FLAG + "collision": 0}
+    chosen, _ = select_scene_samples(arrays, np.arange(4), remaining, cap=4)
+    assert chosen == [0, 3] and remaining == {"collision": 5, MULTI_FLAG + "collision": 0}
+    chosen, _ = select_scene_samples(arrays, np.arange(4), {"collision": 10}, cap=4)
+    assert chosen == [0, 1, 2, 3]                   # no budget key: nothing held back (the share-0 setting)
+    budgets = multi_flag_budgets({"no_risk": 10, "collision": 10, "illegal_lane_change": 7}, 0.7)
+    assert budgets[MULTI_FLAG + "collision"] == 3 and budgets[MULTI_FLAG + "illegal_lane_change"] == 2
+    assert MULTI_FLAG + "no_risk" not in budgets and multi_flag_budgets({"collision": 10}, 0.0)[
+        MULTI_FLAG + "collision"] == 10
+
+
+@pytest.mark.slow   # two synth runs, about 20 s: the slow job (scripts/test.sh --slow)
+def test_a_synth_run_keeps_each_risky_label_mostly_single_flag(tmp_path):
+    """Through synth, read back from the samples' trajectory.json: with the floor at 0.7 each risky label's
+    samples carry its flag alone at least 0.7 of the time, where the same scenes without a floor give fewer
+    single-flag collisions."""
+    shares = {}
+    for floor in (0.0, 0.7):
+        config = small_config("dataset.num_samples=60", "dataset.work_units=1",
+                              f"dataset.min_single_flag_share={floor}")
+        run_synth(config, tmp_path / f"ds{floor}", ProceduralSource(config.procedural, 0), progress=False)
+        records = [json.loads(p.read_text()) for p in (tmp_path / f"ds{floor}").glob("*/*/trajectory.json")]
+        single = {}
+        for label in ("collision", "abnormal_acceleration", "abnormal_deceleration", "illegal_lane_change"):
+            mine = [r for r in records if r["label"] == label]
+            single[label] = np.mean([[k for k, v in r["labels"].items() if v] == [label] for r in mine])
+        shares[floor] = single
+    assert min(shares[0.7].values()) >= 0.7 and shares[0.0]["collision"] < 0.7, shares
 
 
 def test_transplanted_twins_fill_their_share_and_drawn_paths_the_rest():
