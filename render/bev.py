@@ -13,8 +13,9 @@ dashes along the line's arc length), solid, double solid (two strokes), road
 edge (thick, lighter), stop line (a thick bar). Road users are filled
 oriented boxes coloured by type with a heading mark, their track id, a
 velocity arrow and their past (the track of their centre and outlines at
-whole seconds back, from t0 and before only: nobody knows their future). The
-ego box is drawn again over the start of the path. Everything is anti-aliased
+whole seconds back, from t0 and before only: nobody knows their future); their
+boxes go back over the path (:class:`RoadUserLayer`), so a path runs under the
+road user it meets. The ego box is drawn again over the start of the path. Everything is anti-aliased
 at sub-pixel precision and deterministic (same input, same bytes).
 
 A scene's layout is drawn once (:func:`render_bev_base`) and each sample
@@ -287,6 +288,42 @@ def draw_type_legend(image: np.ndarray) -> None:
         cv2.putText(image, name, (width - 60, y + 2), cv2.FONT_HERSHEY_SIMPLEX, 0.3, palette.TEXT, 1, cv2.LINE_AA)
 
 
+@dataclasses.dataclass(frozen=True)
+class RoadUserLayer:
+    """Where a scene's BEV shows road users' t0 boxes and in which colours, to lay them again over a path.
+
+    Why: a path drawn over everything hid the road user it runs into (a car in the ego's lane half under a
+    3 px line is a sliver at the sizes a model sees). ``rows``, ``cols`` (M,) pixel indices; ``bgr`` (M, 3)
+    the base picture's colours there (box, heading mark and id as drawn)."""
+
+    rows: np.ndarray
+    cols: np.ndarray
+    bgr: np.ndarray
+
+    @staticmethod
+    def of(scene: Scene, config: BevConfig, base: np.ndarray, frame: BevFrame | None = None) -> "RoadUserLayer":
+        """The layer of ``scene``'s present road users in ``base`` (its :func:`render_bev_base` picture)."""
+        agents, now = scene.agents, scene.current_index
+        present = np.flatnonzero(np.asarray(agents.valid)[:, now])
+        mask = np.zeros(base.shape[:2], np.uint8)
+        if len(present):
+            canvas = BevCanvas(config, frame)
+            corners = canvas.to_fixed(box_corners(
+                np.asarray(agents.x_m, np.float64)[present, now], np.asarray(agents.y_m, np.float64)[present, now],
+                np.asarray(agents.heading_rad, np.float64)[present, now],
+                np.asarray(agents.length_m, np.float64)[present], np.asarray(agents.width_m, np.float64)[present]))
+            cv2.fillPoly(mask, list(corners), 255, cv2.LINE_8, _SHIFT)   # crisp: the box's own pixels only
+        rows, cols = np.nonzero(mask)
+        return RoadUserLayer(rows, cols, base[rows, cols].copy())
+
+    def draw(self, image: np.ndarray, alpha: float) -> None:
+        """Blend the boxes over ``image`` in place at ``alpha`` (1: opaque)."""
+        if alpha <= 0 or not len(self.rows):
+            return
+        under = image[self.rows, self.cols].astype(np.float32)
+        image[self.rows, self.cols] = np.rint(alpha * self.bgr + (1.0 - alpha) * under).astype(np.uint8)
+
+
 def render_bev_base(scene: Scene, config: BevConfig, frame: BevFrame | None = None) -> np.ndarray:
     """The scene's layout without a trajectory: BGR ``(height_px, width_px, 3)`` uint8 (``frame``: see
     :func:`fit_frame`; default the fixed frame)."""
@@ -388,13 +425,14 @@ def draw_footprint_band(image: np.ndarray, canvas: BevCanvas, xy_m: np.ndarray, 
 def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y_m: np.ndarray,
                         heading_rad: np.ndarray, speed_mps: np.ndarray, *, ego_length_m: float, ego_width_m: float,
                         rear_axle_to_center_m: float, time_s: np.ndarray | None = None,
-                        frame: BevFrame | None = None) -> None:
+                        frame: BevFrame | None = None, road_users: RoadUserLayer | None = None) -> None:
     """Draw a trajectory ``(F,)`` (rear-axle poses from t0's successor on) in place, coloured by speed.
 
     The path starts at the ego's rear axle at t0; each piece takes the colour of its mean speed; a dot
     marks every whole second of ``time_s`` (the poses' times after t0; default: a 0.1 s grid) and the ego's
     footprint is outlined at the last pose; the ego box at t0 is drawn again on top of the path's start.
     With ``footprint_band_alpha`` > 0, under the line the area the ego's body sweeps (:func:`draw_footprint_band`).
+    ``road_users`` (the scene's :class:`RoadUserLayer`) go back over the path at ``road_users_over_path_alpha``.
     """
     canvas = BevCanvas(config, frame)
     xy = np.stack([np.r_[0.0, x_m], np.r_[0.0, y_m]], -1)
@@ -414,6 +452,8 @@ def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y
     for k in np.flatnonzero((seconds[1:] > seconds[:-1]) & (seconds[1:] >= 1)) + 1:  # first pose of each second
         cv2.circle(image, tuple(points[k]), (config.trajectory_thickness_px + 1) * _SCALE,
                    tuple(int(c) for c in dots[k]), -1, cv2.LINE_AA, _SHIFT)
+    if road_users is not None:
+        road_users.draw(image, config.road_users_over_path_alpha)
     # The ego box at t0 over the path's start (the prompt calls it the green box), then the end footprint.
     _draw_box(image, canvas, rear_axle_to_center_m, 0.0, 0.0, ego_length_m, ego_width_m, EGO)
     last_heading = float(heading_rad[-1])

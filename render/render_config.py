@@ -42,6 +42,10 @@ class BevConfig:
     agent_velocity_arrow_s: float = setting(1.0, min=0.0, max=5.0,
                                             doc="road users' velocity as an arrow this many seconds long")
     draw_scale_bar: bool = setting(True, doc="a metre scale bar (the scale changes with the framing)")
+    road_users_over_path_alpha: float = setting(
+        0.75, min=0.0, max=1.0,
+        doc="road users' boxes drawn again over the path at this opacity: a path that runs into a car goes under "
+            "it instead of hiding it (0: the path over everything, as before 2026-12-21)")
     footprint_band_alpha: float = setting(
         0.0, min=0.0, max=1.0, doc="the area the ego's body sweeps along the path, tinted in the path's speed colours "
                                    "with its edge outlined, at this alpha (0: off; 0.35 reads well): a collision is "

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from drivemrp.render import palette
-from drivemrp.render.bev import BevCanvas, draw_trajectory_bev, fit_frame, render_bev_base
+from drivemrp.render.bev import BevCanvas, RoadUserLayer, draw_trajectory_bev, fit_frame, render_bev_base
 from drivemrp.render.render_config import BevConfig
 from drivemrp.render.speed_colours import speed_colours_bgr
 from drivemrp.sim.scene.model import scene_from_flat, scene_to_flat
@@ -86,6 +86,40 @@ def test_the_ego_box_stays_visible_over_the_path_start():
     canvas = BevCanvas(CONFIG)
     col, row = np.round(canvas.to_px(np.array([1.4, 0.6]))).astype(int)
     assert tuple(image[row, col]) == palette.EGO
+
+
+def test_a_path_into_a_road_user_runs_under_its_box():
+    """A standing car 20 m ahead in the ego's lane and a straight path through it: with the road users laid back
+    over the path the car's pixels are its own again (opaque) or mostly its own (the default 0.75), where the
+    path alone painted over them; the path outside the box is untouched, and the ego box stays on top."""
+    scene = straight_road_scene(with_agent=True)
+    base = render_bev_base(scene, CONFIG)
+    layer = RoadUserLayer.of(scene, CONFIG, base)
+    canvas = BevCanvas(CONFIG)
+    car = np.zeros(base.shape[:2], bool)
+    car[layer.rows, layer.cols] = True
+    col, row = np.round(canvas.to_px(np.array([[20.0, 0.0]]))[0]).astype(int)
+    assert car[row, col] and 120 < car.sum() < 200          # 4.5 x 1.9 m at 0.25 m/px: about 137 px
+    painted = (base == palette.VEHICLE).all(-1)              # the box's fill as the base drew it
+    assert painted.sum() > 40 and car[painted].all()          # (the rest: its outline, heading mark, edges)
+    t = np.arange(1, 31) * 0.1
+    kwargs = dict(ego_length_m=4.8, ego_width_m=2.0, rear_axle_to_center_m=1.4, time_s=t)
+    pictures = {}
+    for alpha in (0.0, 0.75, 1.0):
+        config = BevConfig(**{**CONFIG.__dict__, "road_users_over_path_alpha": alpha})
+        image = base.copy()
+        draw_trajectory_bev(image, config, 10.0 * t, np.zeros(30), np.zeros(30), np.full(30, 10.0), road_users=layer,
+                            **kwargs)
+        pictures[alpha] = image
+    over_path = np.abs(pictures[0.0].astype(int) - base.astype(int)).sum(-1) > 30     # what the path paints
+    hidden = over_path & car
+    assert hidden.sum() > 30                                 # the path alone hides part of the car
+    assert (pictures[1.0][hidden] == base[hidden]).all()     # opaque: the car's own pixels again
+    error = np.abs(pictures[0.75][hidden].astype(int) - base[hidden].astype(int)).sum(-1)
+    assert np.median(error) < 0.3 * np.median(np.abs(pictures[0.0][hidden].astype(int) - base[hidden].astype(int)).sum(-1))
+    assert (pictures[1.0][over_path & ~car] == pictures[0.0][over_path & ~car]).all()
+    ego_col, ego_row = np.round(canvas.to_px(np.array([1.4, 0.6]))).astype(int)
+    assert tuple(pictures[1.0][ego_row, ego_col]) == palette.EGO
 
 
 @pytest.mark.parametrize("speed_mps", [0.0, 2.0, 15.0, 40.0])
