@@ -18,7 +18,8 @@ def review_source_dataset(tmp_path_factory):
     out = tmp_path_factory.mktemp("review-dataset")
     config = load_config(SynthConfig, None, [
         "dataset.num_samples=30", "dataset.work_units=2", "dataset.scenes_per_batch=8",
-        "dataset.split_ratios=[0.6, 0.2, 0.2]", "simulator.categories.candidates_per_category=6", "workers=2"])
+        # 9 scenes: at 0.6 / 0.2 / 0.2 the test split held one scene or none, as the selection happened to go
+        "dataset.split_ratios=[0.4, 0.3, 0.3]", "simulator.categories.candidates_per_category=6", "workers=2"])
     run_synth(config, out, ProceduralSource(config.procedural, config.seed), progress=False)
     return out
 
