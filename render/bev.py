@@ -15,8 +15,9 @@ oriented boxes coloured by type with a heading mark, their track id, a
 velocity arrow and their past (the track of their centre and outlines at
 whole seconds back, from t0 and before only: nobody knows their future); their
 boxes go back over the path (:class:`RoadUserLayer`), so a path runs under the
-road user it meets. The ego box is drawn again over the start of the path. Everything is anti-aliased
-at sub-pixel precision and deterministic (same input, same bytes).
+road user it meets. The ego box is drawn again over the start of the path.
+Everything is anti-aliased at sub-pixel precision and deterministic (same
+input, same bytes).
 
 A scene's layout is drawn once (:func:`render_bev_base`) and each sample
 draws only its trajectory over a copy (:func:`draw_trajectory_bev`).
