@@ -191,34 +191,27 @@ def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remain
             motion_rank = {RiskLabel.NO_RISK: ~sideways, RiskLabel.COLLISION: sideways}.get(
                 label, np.zeros(len(mine), bool))
         twin = donor_label[mine] >= 0
-        order = np.lexsort((arrays["candidate_index"][mine], motion_rank, ~twin, extra_flags))
-        mine, sideways, twin, shown = mine[order], sideways[order], twin[order], shown[order]
+        extra = extra_flags > 0
+        # ``pick``: positions in ``mine``, in order of preference; each budget below keeps what fits in it.
+        pick = np.lexsort((arrays["candidate_index"][mine], motion_rank, ~twin, extra_flags))
         # Transplanted twins only while their budget lasts (none without one), within their own per-scene cap;
         # the paths drawn here within theirs (the same path is never both).
         twin_cap = min(remaining.get(TRANSPLANTED + name, 0), cap if transplant_cap is None else transplant_cap)
-        allowed = np.where(twin, np.cumsum(twin) <= twin_cap,
-                           np.cumsum(~twin) <= min(remaining.get(DRAWN + name, cap), cap))
-        mine, sideways, twin, shown = mine[allowed], sideways[allowed], twin[allowed], shown[allowed]
-        extra = extra_flags[order][allowed] > 0
-        if MULTI_FLAG + name in remaining:
-            # Samples with another flag only while the label's budget lasts (they come last in this order).
-            keep = ~extra | (np.cumsum(extra) <= remaining[MULTI_FLAG + name])
-            mine, sideways, twin, shown, extra = mine[keep], sideways[keep], twin[keep], shown[keep], extra[keep]
-        if label == RiskLabel.COLLISION and SIDEWAYS_COLLISIONS in remaining:
-            # Sideways ones only while the budget lasts: the first ``budget`` of them in this order.
-            allowed = np.cumsum(sideways) <= remaining[SIDEWAYS_COLLISIONS]
-            keep = ~sideways | allowed
-            mine, sideways, twin, shown, extra = (mine[keep][:take], sideways[keep][:take], twin[keep][:take],
-                                                  shown[keep][:take], extra[keep][:take])
-            remaining[SIDEWAYS_COLLISIONS] -= int(sideways.sum())
-        else:
-            mine, twin, shown, extra = mine[:take], twin[:take], shown[:take], extra[:take]
-        if MULTI_FLAG + name in remaining:
-            remaining[MULTI_FLAG + name] -= int(extra.sum())
-        if TRANSPLANTED + name in remaining:
-            remaining[TRANSPLANTED + name] -= int(twin.sum())
-        if DRAWN + name in remaining:
-            remaining[DRAWN + name] -= int((~twin).sum())
+        pick = pick[np.where(twin[pick], np.cumsum(twin[pick]) <= twin_cap,
+                             np.cumsum(~twin[pick]) <= min(remaining.get(DRAWN + name, cap), cap))]
+        # Samples with another flag only while the label's budget lasts (they come last in this order), and
+        # for collisions sideways ones only while theirs lasts.
+        budgets = [(MULTI_FLAG + name, extra)]
+        if label == RiskLabel.COLLISION:
+            budgets.append((SIDEWAYS_COLLISIONS, sideways))
+        for key, counted in budgets:
+            if key in remaining:
+                pick = pick[~counted[pick] | (np.cumsum(counted[pick]) <= remaining[key])]
+        pick = pick[:take]
+        for key, counted in budgets + [(TRANSPLANTED + name, twin), (DRAWN + name, ~twin)]:
+            if key in remaining:
+                remaining[key] -= int(counted[pick].sum())
+        mine, shown = mine[pick], shown[pick]
         remaining[name] -= len(mine)
         if balance is not None and int(label) in balance.labels:
             balance.add(label, shown)

@@ -172,16 +172,14 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
                if ds.balance_lateral_offsets and not ds.logged_only else None)
     indices = source.unit_scene_indices(unit.index, num_units, ds.max_scenes_per_unit)
     while any(v > 0 for k, v in remaining.items() if not _is_budget(k)):
-        waiting = any(k.startswith(DRAWN) for k in remaining)
-        if waiting and unit.stats["scenes_used"] >= config.transplants.patience_scenes:
-            # Too few transplanted twins come (a small or uniform scene source): drawn paths fill the rest.
-            remaining = {k: v for k, v in remaining.items() if not k.startswith(DRAWN)}
-            unit.stats["transplant_patience_reached"] = {"scenes": unit.stats["scenes_used"]}
-        holding = any(k.startswith(MULTI_FLAG) for k in remaining)
-        if holding and unit.stats["scenes_used"] >= ds.single_flag_patience_scenes:
-            # Too few single-flag candidates come: samples with several flags fill the rest of the quotas.
-            remaining = {k: v for k, v in remaining.items() if not k.startswith(MULTI_FLAG)}
-            unit.stats["single_flag_patience_reached"] = {"scenes": unit.stats["scenes_used"]}
+        # Budgets a unit stops keeping after their patience: too few transplanted twins come (a small or uniform
+        # scene source), so drawn paths fill the rest; too few single-flag candidates, so samples with several
+        # flags do.
+        for prefix, patience, stat in ((DRAWN, config.transplants.patience_scenes, "transplant_patience_reached"),
+                                       (MULTI_FLAG, ds.single_flag_patience_scenes, "single_flag_patience_reached")):
+            if unit.stats["scenes_used"] >= patience and any(k.startswith(prefix) for k in remaining):
+                remaining = {k: v for k, v in remaining.items() if not k.startswith(prefix)}
+                unit.stats[stat] = {"scenes": unit.stats["scenes_used"]}
         chunk = list(islice(indices, ds.scenes_per_batch))
         if not chunk:
             break
