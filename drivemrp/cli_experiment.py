@@ -19,10 +19,11 @@ def _cmd_ablation(args) -> int:
     result = run_ablation(config=config, out_dir=args.out, variants=args.variant or list(VARIANTS),
                           max_test_samples=args.max_test_samples, use_bertscore=not args.no_bertscore,
                           progress=not args.no_progress)
-    for row in result["rows"]:
+    for row in result["rows"] + result["baselines"]:
         print(f"{row['name']}: accuracy {row['accuracy']:.1f}, macro F1 {row['macro_f1']:.1f}, ROUGE-L "
               f"{row['rougeL']:.1f}")
-    print(f"table: {args.out / 'ablation.md'}")
+    print(result["ordering"].strip())
+    print(f"table: {args.out / 'ablation.md'}; plot: {result['plot']}")
     return 0
 
 

@@ -40,3 +40,42 @@ def markdown_table(rows: list[dict], *, first_column: str, quoted: list[dict] = 
 def metric_row(name: str, scores: dict) -> dict:
     """One table row from ``drivemrp eval``'s per-method scores."""
     return {"name": name, **{key: scores.get(key) for key, _ in COLUMNS}}
+
+
+def paired_difference(correct_a, correct_b) -> tuple[float, float]:
+    """Accuracy of A minus B on the same samples and the difference's standard error, in percent.
+
+    ``correct_a``, ``correct_b``: (N,) bool, whether each method got sample i right. The samples are shared,
+    so the difference is read per sample (d_i in {-1, 0, 1}): its mean and std(d) / sqrt(N), far tighter
+    than two independent accuracies' errors where the methods agree on most samples.
+    """
+    import numpy as np
+
+    d = np.asarray(correct_a, np.float64) - np.asarray(correct_b, np.float64)
+    if d.size < 2:
+        return 100.0 * float(d.mean()) if d.size else 0.0, float("inf")
+    return 100.0 * float(d.mean()), 100.0 * float(d.std(ddof=1) / np.sqrt(d.size))
+
+
+def ordering_sentence(correct: dict[str, list[bool]], *, separated_at_se: float = 2.0) -> str:
+    """What the accuracies order and what they separate: ``correct`` maps a row's name to its per-sample
+    correctness (the same samples, in the same order, for every row).
+
+    Rows are ordered by accuracy; each neighbouring pair is called separated when the paired difference
+    exceeds ``separated_at_se`` standard errors (about a 95 % two-sided test), otherwise within noise.
+    """
+    import numpy as np
+
+    order = sorted(correct, key=lambda name: -float(np.mean(correct[name])))
+    steps = []
+    for upper, lower in zip(order, order[1:]):
+        diff, se = paired_difference(correct[upper], correct[lower])
+        verdict = "separated" if abs(diff) > separated_at_se * se else "within noise"
+        steps.append(f"{upper} over {lower}: {diff:+.1f} points, paired standard error {se:.1f} ({verdict})")
+    accuracy = {name: 100 * float(np.mean(correct[name])) for name in order}
+    ranking = f"{order[0]} ({accuracy[order[0]]:.1f})" if order else ""
+    for upper, lower in zip(order, order[1:]):   # equal accuracies are written as such, not as an order
+        ranking += f" {'=' if np.isclose(accuracy[upper], accuracy[lower]) else '>'} {lower} ({accuracy[lower]:.1f})"
+    n = len(next(iter(correct.values()))) if correct else 0
+    return (f"Ordering by accuracy on the same {n} samples: {ranking}.\n\n"
+            + "".join(f"- {step}\n" for step in steps))

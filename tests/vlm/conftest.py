@@ -13,9 +13,11 @@ def dataset_dir(tmp_path_factory):
     from drivemrp.render.synth_job import run_synth
 
     out = tmp_path_factory.mktemp("vlm-dataset")
+    # Splits go by scene (11 here): 0.6 / 0.1 / 0.3 leaves 20 / 11 / 9 samples; at 0.6 / 0.2 / 0.2 the test
+    # split held one sample, too few for the ablation's paired comparison.
     config = load_config(SynthConfig, None, [
         "dataset.num_samples=40", "dataset.work_units=2", "dataset.scenes_per_batch=8",
-        "dataset.split_ratios=[0.6, 0.2, 0.2]", "dataset.write_plain_images=true",
+        "dataset.split_ratios=[0.6, 0.1, 0.3]", "dataset.write_plain_images=true",
         "simulator.categories.candidates_per_category=6", "workers=2"])
     run_synth(config, out, ProceduralSource(config.procedural, config.seed), progress=False)
     return out

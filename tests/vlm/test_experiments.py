@@ -5,6 +5,7 @@ files (rows by model, zero-shot first, scored as ``drivemrp eval`` scores them).
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -82,6 +83,13 @@ def test_ablation_trains_every_variant_writes_the_table_and_resumes(tiny_models,
     assert inputs["bev_front_no_projection"]["front_view_projection"] is False
     table = (out / "ablation.md").read_text()
     assert "| inputs | ROUGE-1 |" in table and "quoted from the paper, not measured here" in table
+    # The baselines on the same two samples, and the ordering over every row (variants and baselines).
+    assert [row["name"] for row in result["baselines"]] == ["majority baseline", "random baseline"]
+    assert "| majority baseline |" in table and "Ordering by accuracy on the same 2 samples: " in table
+    ordered = re.split(r" [>=] ", result["ordering"].splitlines()[0].split(": ", 1)[1].rstrip("."))
+    assert sorted(part.rsplit(" (", 1)[0] for part in ordered) == sorted(
+        row["name"] for row in result["rows"] + result["baselines"])
+    assert (out / "ablation.png").stat().st_size > 0 and all(m is not None for m in result["train_minutes"].values())
     capsys.readouterr()
     assert main(argv) == 0                                   # finished variants are not redone
     assert capsys.readouterr().out.count("done before, kept") == 4

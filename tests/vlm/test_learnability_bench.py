@@ -53,7 +53,14 @@ def test_learnability_bench_figures_match_its_files(dataset_dir, tmp_path, capsy
     assert 1 <= len(result["learning_curve"]) <= 2
     after = [p["accuracy_after_reference_analysis"] for p in result["learning_curve"]]
     assert all(0.0 <= a <= 1.0 for a in after) and result["accuracy_after_reference_analysis"] == after[-1]
-    assert result["verdict_agreement"] == {}   # the session dataset's captions are in the numbers style
+    # The session dataset's captions are in the verdicts style (synth's default): every fact scored on the
+    # predicted samples; the contact fact's risky share read straight off the reference captions.
+    agreement = result["verdict_agreement"]
+    assert set(agreement) == {"braking", "acceleration", "lateral", "contact"}
+    assert all(fact["samples"] == result["test_samples"] for fact in agreement.values())
+    captions = {s.sample_id: s.caption for s in read_split(dataset_dir, "test")}
+    hits = [" runs into " in captions[r["id"]].split("#Trajectory risk:")[0] for r in records]
+    assert agreement["contact"]["risky_share"] == pytest.approx(np.mean(hits))
     assert result["dims"] == "tiny_wide" and result["parameters"]["total"] > 500_000   # the bench's default widths
     assert_drawn_png(out / "learning_curve.png")
     assert (out / "report" / "report.md").is_file()
