@@ -62,7 +62,8 @@ def ordering_sentence(correct: dict[str, list[bool]], *, separated_at_se: float 
     correctness (the same samples, in the same order, for every row).
 
     Rows are ordered by accuracy; each neighbouring pair is called separated when the paired difference
-    exceeds ``separated_at_se`` standard errors (about a 95 % two-sided test), otherwise within noise.
+    exceeds ``separated_at_se`` standard errors (about a 95 % two-sided test), otherwise within noise. The
+    error is the test sample's only: training the same setting again moves a small model by more.
     """
     import numpy as np
 
@@ -78,4 +79,6 @@ def ordering_sentence(correct: dict[str, list[bool]], *, separated_at_se: float 
         ranking += f" {'=' if np.isclose(accuracy[upper], accuracy[lower]) else '>'} {lower} ({accuracy[lower]:.1f})"
     n = len(next(iter(correct.values()))) if correct else 0
     return (f"Ordering by accuracy on the same {n} samples: {ranking}.\n\n"
-            + "".join(f"- {step}\n" for step in steps))
+            + "".join(f"- {step}\n" for step in steps)
+            + ("\nThe errors are over the test samples: how surely these trained models differ, not how a new "
+               "training run would fall.\n" if steps else ""))

@@ -133,7 +133,7 @@ def _train_minutes(train_dir: Path) -> float | None:
 def _markdown(result: dict, config, num_samples: int) -> str:
     table = markdown_table(result["rows"] + result["baselines"], first_column="inputs",
                            quoted=[PAPER_ROWS["fine-tuned"]])
-    budget = "; ".join(f"{VARIANT_TITLES[v]}: {result['steps'][v]} steps"
+    budget = "; ".join(f"{VARIANT_TITLES[v]}: {result['steps'][v]:,} steps"
                        + (f", {result['train_minutes'][v]} min" if result["train_minutes"].get(v) is not None else "")
                        for v in result["variants"])
     return (f"# Input ablation (the paper's Table 4 layout)\n\nModel `{config.model}` (mode {config.mode}), data "

@@ -43,7 +43,8 @@ def test_the_ordering_ranks_by_accuracy_and_calls_close_rows_within_noise():
     names = [part.split(" (")[0] for part in first.split(": ", 1)[1].rstrip(".").split(" > ")]
     assert names == sorted(["floor", "close", "good"], key=lambda n: -{"floor": floor, "close": close,
                                                                         "good": good}[n].mean())
-    lines = text.splitlines()[2:]
+    lines = [line for line in text.splitlines() if line.startswith("- ")]
     assert len(lines) == 2 and "within noise" in lines[0] and lines[1].endswith("(separated)")
+    assert "not how a new training run would fall" in text      # the error is the test samples', said so
     tied = ordering_sentence({"A": [True, False, False], "B": [False, True, False], "C": [False] * 3})
     assert tied.splitlines()[0].endswith(": A (33.3) = B (33.3) > C (0.0).")
