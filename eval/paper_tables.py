@@ -67,16 +67,16 @@ def ordering_sentence(correct: dict[str, list[bool]], *, separated_at_se: float 
     """
     import numpy as np
 
-    order = sorted(correct, key=lambda name: -float(np.mean(correct[name])))
+    accuracy = {name: 100 * float(np.mean(values)) for name, values in correct.items()}
+    order = sorted(correct, key=lambda name: -accuracy[name])
+    ranking = f"{order[0]} ({accuracy[order[0]]:.1f})" if order else ""
     steps = []
     for upper, lower in zip(order, order[1:]):
+        # equal accuracies are written as such, not as an order
+        ranking += f" {'=' if np.isclose(accuracy[upper], accuracy[lower]) else '>'} {lower} ({accuracy[lower]:.1f})"
         diff, se = paired_difference(correct[upper], correct[lower])
         verdict = "separated" if abs(diff) > separated_at_se * se else "within noise"
         steps.append(f"{upper} over {lower}: {diff:+.1f} points, paired standard error {se:.1f} ({verdict})")
-    accuracy = {name: 100 * float(np.mean(correct[name])) for name in order}
-    ranking = f"{order[0]} ({accuracy[order[0]]:.1f})" if order else ""
-    for upper, lower in zip(order, order[1:]):   # equal accuracies are written as such, not as an order
-        ranking += f" {'=' if np.isclose(accuracy[upper], accuracy[lower]) else '>'} {lower} ({accuracy[lower]:.1f})"
     n = len(next(iter(correct.values()))) if correct else 0
     return (f"Ordering by accuracy on the same {n} samples: {ranking}.\n\n"
             + "".join(f"- {step}\n" for step in steps)
