@@ -264,7 +264,9 @@ def merge_adapter(model_path: str, adapter: str, out_dir: str | Path, *, dtype: 
     merged = attach_adapter(model, adapter).merge_and_unload()
     out_dir = Path(out_dir)
     merged.save_pretrained(out_dir)
-    load_processor(model_path).save_pretrained(out_dir)
+    # The adapter's processor where it has one: training saved it with the image budget it trained at, and
+    # the merged model must see the pictures at that size, as predict with the adapter does.
+    load_processor(adapter if has_processor_files(adapter) else model_path).save_pretrained(out_dir)
     return out_dir
 
 

@@ -221,8 +221,9 @@ def test_the_vision_tower_learns_only_in_the_modes_that_train_it(arch, mode, tin
 
 
 def test_the_adapters_processor_keeps_the_training_resolution(tiny_models, dataset_dir, tmp_path):
-    """image_max_pixels is saved with the adapter and predict resizes as training did: a BEV of 256 x 448 px
-    becomes 144 tokens with the tiny default and fewer under a 35,840 px cap; CLIP's fixed size refuses a cap."""
+    """image_max_pixels is saved with the adapter (and a model merged from it) and predict resizes as training
+    did: a BEV of 256 x 448 px becomes 144 tokens with the tiny default and fewer under a 35,840 px cap; CLIP's
+    fixed size refuses a cap."""
     from drivemrp.vlm.processors import load_processor, tokens_per_image
     from drivemrp.vlm.train import train
 
@@ -232,6 +233,11 @@ def test_the_adapters_processor_keeps_the_training_resolution(tiny_models, datas
                                       "optim.max_steps=1", "eval_split="), use_cpu=True)
     assert summary["tokens_per_image"]["bev.png"] == tokens_per_image(load_processor(summary["adapter"]), 256, 448)
     assert summary["tokens_per_image"]["bev.png"] < 144
+    # vlm merge keeps it too: the merged model reads the pictures at the size it was trained at.
+    from drivemrp.vlm.predict import merge_adapter
+
+    merged = merge_adapter(str(model), summary["adapter"], tmp_path / "merged")
+    assert tokens_per_image(load_processor(str(merged)), 256, 448) == summary["tokens_per_image"]["bev.png"]
     from drivemrp.errors import DriveMRPError as Error
 
     with pytest.raises(Error, match="fixed size"):
