@@ -2,7 +2,9 @@
 #   drivemrp vlm tiny --arch qwen2_5_vl --data runs/quickstart/dataset --out runs/tiny-qwen2_5_vl
 # Every weight is trained (mode full): a LoRA on random weights has little to adapt, and a frozen random
 # vision tower can never learn a visual feature. The trained model lands in OUTPUT_DIR/model.
-# Images: the tiny model's own budget, 256 x 448 px = 144 tokens per BEV or front view.
+# Images: capped at 28,672 px each, so a 256 x 448 BEV is read at 112 x 224 and a 448 x 252 front view at 224 x 112:
+# 32 tokens per picture (the tiny model's own budget, 144, trained half as many steps in 30 CPU minutes for the
+# same accuracy: README, bench learnability 2026-12-21). At that size the 3 px path is 1.5 px, a car 8 x 20 px.
 model: runs/tiny-qwen2_5_vl
 data: runs/quickstart/dataset
 output_dir: runs/train-tiny
@@ -23,6 +25,7 @@ optim:
   warmup_ratio: 0.0
   max_steps: 120
   batch_size: 4
+image_max_pixels: 28672
 dtype: fp32
 attention: sdpa
 eval_steps: 30
