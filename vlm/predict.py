@@ -214,7 +214,7 @@ def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Pa
     mine = rows[rank::world]
     todo = [row for row in mine if row["id"] not in done]
     # The adapter's own processor where training saved one: the images resized as in training.
-    processor = load_processor(adapter if has_processor_files(adapter) else model_path, padding_side="left")
+    processor = load_processor(trained_processor_folder(model_path, adapter), padding_side="left")
     model, notes = load_model(model_path, dtype=dtype)
     if adapter:
         model = attach_adapter(model, adapter)
@@ -258,15 +258,20 @@ def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Pa
             "fallbacks": notes, "out": str(out_path)}
 
 
+def trained_processor_folder(model_path: str, adapter: str | None) -> str:
+    """Where the processor the model was trained with lies: the adapter's folder where it has one (training saves
+    it there with its image budget, so predict and a merged model see the pictures at the trained size), else
+    the base model's."""
+    return adapter if has_processor_files(adapter) else model_path
+
+
 def merge_adapter(model_path: str, adapter: str, out_dir: str | Path, *, dtype: str = "fp32") -> Path:
     """Fold the LoRA into the base weights and save a plain model + processor (``drivemrp vlm merge``)."""
     model, _ = load_model(model_path, dtype=dtype)
     merged = attach_adapter(model, adapter).merge_and_unload()
     out_dir = Path(out_dir)
     merged.save_pretrained(out_dir)
-    # The adapter's processor where it has one: training saved it with the image budget it trained at, and
-    # the merged model must see the pictures at that size, as predict with the adapter does.
-    load_processor(adapter if has_processor_files(adapter) else model_path).save_pretrained(out_dir)
+    load_processor(trained_processor_folder(model_path, adapter)).save_pretrained(out_dir)
     return out_dir
 
 
