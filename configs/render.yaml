@@ -21,6 +21,9 @@ bev:  # The top-down layout: ego frame, heading up, fitted to each scene (or a f
   draw_scale_bar: true  # a metre scale bar (the scale changes with the framing)
   road_users_over_path_alpha: 0.75  # road users' boxes drawn again over the path at this opacity: a path that runs into a car goes under it instead of hiding it (0: the path over everything, as before 2026-12-21); [0.0, 1.0]
   footprint_band_alpha: 0.0  # the area the ego's body sweeps along the path, tinted in the path's speed colours with its edge outlined, at this alpha (0: off; 0.35 reads well): a collision is the body, not the rear axle's line, meeting a road user (off by default: neither the pixel probe nor the tiny VLM read collisions better with it); [0.0, 1.0]
+  closest_approach_within_m: 3.0  # for each road user the plan passes within this distance if it keeps its t0 velocity, the ego's and its outline at the moment of closest approach, joined to where it is now (0: off): contact with a moving road user is then two outlines touching, not timing to be read off the path against an arrow; [0.0, 50.0]
+  closest_approach_fill_alpha: 0.45  # the closest-approach outlines also filled at this alpha (0: outlines only): translucent, so where the two bodies overlap both colours show; [0.0, 1.0]
+  closest_approach_max_road_users: 2  # closest-approach marks for at most this many road users, nearest first; [1, 64]
 front_view:  # The front camera view: the scene image (or a synthetic one) with the trajectory projected in.
   width_px: 640  # output width; the camera is rescaled to it; [64, 8192]
   near_plane_m: 0.5  # geometry closer to the camera is clipped; [0.01, 10.0]

@@ -31,6 +31,7 @@ import cv2
 import numpy as np
 
 from drivemrp.render import palette
+from drivemrp.render.closest_approach import RoadUserForecast, closest_approaches, ego_body_boxes
 from drivemrp.render.render_config import BevConfig
 from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
 from drivemrp.sim.geometry import box_corners
@@ -423,10 +424,46 @@ def draw_footprint_band(image: np.ndarray, canvas: BevCanvas, xy_m: np.ndarray, 
     region[edge] = layer[edge]
 
 
+def draw_closest_approaches(image: np.ndarray, canvas: BevCanvas, forecast: RoadUserForecast, ego_boxes: np.ndarray,
+                            time_s: np.ndarray) -> None:
+    """In place: for each road user the plan (the ego's body ``ego_boxes (P, 5)`` at ``time_s (P,)``) passes within
+    ``closest_approach_within_m`` at constant velocity, its outline at that moment in its colour, joined by a line
+    to its box now, and the ego's outline then in green (see :mod:`drivemrp.render.closest_approach`)."""
+    config = canvas.config
+    for approach in closest_approaches(forecast, ego_boxes, time_s, within_m=config.closest_approach_within_m,
+                                       max_road_users=config.closest_approach_max_road_users):
+        colour = tuple(int(c) for c in forecast.colours[approach.road_user])
+        now = forecast.box[approach.road_user]
+        ends = canvas.to_fixed(np.stack([now[:2], approach.road_user_box[:2]]))
+        cv2.line(image, tuple(ends[0]), tuple(ends[1]), colour, 1, cv2.LINE_AA, _SHIFT)
+        for box, box_colour in ((approach.road_user_box, colour), (approach.ego_box, EGO)):
+            corners = canvas.to_fixed(box_corners(*box))
+            if config.closest_approach_fill_alpha > 0:
+                _blend_polygon(image, corners, box_colour, config.closest_approach_fill_alpha)
+            cv2.polylines(image, [corners], True, box_colour, 2, cv2.LINE_AA, _SHIFT)
+
+
+def _blend_polygon(image: np.ndarray, corners_fixed: np.ndarray, colour, alpha: float) -> None:
+    """Fill a polygon (fixed-point corners ``(4, 2)``) over ``image`` in place at ``alpha``: translucent, so
+    where two such bodies overlap both show (their colours mix)."""
+    height, width = image.shape[:2]
+    low = np.maximum(corners_fixed.min(0) // _SCALE - 1, 0)
+    high = np.minimum(corners_fixed.max(0) // _SCALE + 2, [width, height])
+    if (high <= low).any():
+        return
+    (x0, y0), (x1, y1) = low, high
+    mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    cv2.fillConvexPoly(mask, corners_fixed - np.array([x0, y0], np.int32) * _SCALE, 255, cv2.LINE_8, _SHIFT)
+    region = image[y0:y1, x0:x1]
+    inside = mask > 0
+    region[inside] = np.rint((1.0 - alpha) * region[inside] + alpha * np.asarray(colour, np.float32)).astype(np.uint8)
+
+
 def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y_m: np.ndarray,
                         heading_rad: np.ndarray, speed_mps: np.ndarray, *, ego_length_m: float, ego_width_m: float,
                         rear_axle_to_center_m: float, time_s: np.ndarray | None = None,
-                        frame: BevFrame | None = None, road_users: RoadUserLayer | None = None) -> None:
+                        frame: BevFrame | None = None, road_users: RoadUserLayer | None = None,
+                        forecast: RoadUserForecast | None = None) -> None:
     """Draw a trajectory ``(F,)`` (rear-axle poses from t0's successor on) in place, coloured by speed.
 
     The path starts at the ego's rear axle at t0; each piece takes the colour of its mean speed; a dot
@@ -434,6 +471,8 @@ def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y
     footprint is outlined at the last pose; the ego box at t0 is drawn again on top of the path's start.
     With ``footprint_band_alpha`` > 0, under the line the area the ego's body sweeps (:func:`draw_footprint_band`).
     ``road_users`` (the scene's :class:`RoadUserLayer`) go back over the path at ``road_users_over_path_alpha``.
+    With ``closest_approach_within_m`` > 0 and the scene's ``forecast``, the closest-approach marks
+    (:func:`draw_closest_approaches`).
     """
     canvas = BevCanvas(config, frame)
     xy = np.stack([np.r_[0.0, x_m], np.r_[0.0, y_m]], -1)
@@ -455,6 +494,10 @@ def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y
                    tuple(int(c) for c in dots[k]), -1, cv2.LINE_AA, _SHIFT)
     if road_users is not None:
         road_users.draw(image, config.road_users_over_path_alpha)
+    if forecast is not None and config.closest_approach_within_m > 0:
+        body = ego_body_boxes(xy[:, 0], xy[:, 1], np.r_[0.0, heading_rad], length_m=ego_length_m, width_m=ego_width_m,
+                              rear_axle_to_center_m=rear_axle_to_center_m)
+        draw_closest_approaches(image, canvas, forecast, body, times)
     # The ego box at t0 over the path's start (the prompt calls it the green box), then the end footprint.
     _draw_box(image, canvas, rear_axle_to_center_m, 0.0, 0.0, ego_length_m, ego_width_m, EGO)
     last_heading = float(heading_rad[-1])

@@ -51,6 +51,17 @@ class BevConfig:
                                    "with its edge outlined, at this alpha (0: off; 0.35 reads well): a collision is "
                                    "the body, not the rear axle's line, meeting a road user (off by default: "
                                    "neither the pixel probe nor the tiny VLM read collisions better with it)")
+    closest_approach_within_m: float = setting(
+        3.0, min=0.0, max=50.0,
+        doc="for each road user the plan passes within this distance if it keeps its t0 velocity, the ego's and its "
+            "outline at the moment of closest approach, joined to where it is now (0: off): contact with a moving "
+            "road user is then two outlines touching, not timing to be read off the path against an arrow")
+    closest_approach_fill_alpha: float = setting(
+        0.45, min=0.0, max=1.0, doc="the closest-approach outlines also filled at this alpha (0: outlines only): "
+                                   "translucent, so where the two bodies overlap both colours show")
+    closest_approach_max_road_users: int = setting(2, min=1, max=64,
+                                                   doc="closest-approach marks for at most this many road users, "
+                                                       "nearest first")
 
 
 @dataclasses.dataclass(frozen=True)

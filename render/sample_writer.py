@@ -19,7 +19,9 @@ import cv2
 import numpy as np
 
 from drivemrp.atomic_io import atomic_directory
-from drivemrp.render.bev import RoadUserLayer, draw_trajectory_bev, fit_frame, render_bev_base
+from drivemrp.render.bev import AGENT_COLOURS, RoadUserLayer, draw_trajectory_bev, fit_frame, render_bev_base
+from drivemrp.render.closest_approach import RoadUserForecast
+from drivemrp.render.palette import UNSET_AGENT
 from drivemrp.render.captions import template_caption
 from drivemrp.render.front_view import compose_front_base, draw_trajectory_front, render_front_base
 from drivemrp.render.sample_record import sample_record, scene_facts
@@ -97,7 +99,7 @@ def render_scene_task(task: SceneTask) -> list[dict]:
     """Write every sample of ``task``; returns summaries (``{"id", ...}``) and errors (``{"error", ...}``)."""
     config: SynthConfig = _STATE["config"]
     out_dir: Path = _STATE["out_dir"]
-    results, bev_base, front_base, facts, frame, road_users = [], None, None, None, None, None
+    results, bev_base, front_base, facts, frame, road_users, forecast = [], None, None, None, None, None, None
     scene, meta = task.scene, task.meta
     ego = scene.ego
     donors = task.donors or [None] * len(task.samples)
@@ -119,6 +121,7 @@ def render_scene_task(task: SceneTask) -> list[dict]:
                                   rear_axle_to_center_m=float(ego.rear_axle_to_center_m))
                 bev_base = render_bev_base(scene, config.bev, frame)
                 road_users = RoadUserLayer.of(scene, config.bev, bev_base, frame)
+                forecast = RoadUserForecast.of(scene, AGENT_COLOURS, UNSET_AGENT)
                 facts = scene_facts(scene, meta)
                 if task.front_view:
                     image = cv2.imread(task.image_path, cv2.IMREAD_COLOR) if task.image_path else None
@@ -130,7 +133,7 @@ def render_scene_task(task: SceneTask) -> list[dict]:
             draw_trajectory_bev(bev, config.bev, path.x_m, path.y_m, path.heading_rad, path.speed_mps,
                                 ego_length_m=float(ego.length_m), ego_width_m=float(ego.width_m),
                                 rear_axle_to_center_m=float(ego.rear_axle_to_center_m), time_s=task.future_time_s,
-                                frame=frame, road_users=road_users)
+                                frame=frame, road_users=road_users, forecast=forecast)
             front = None
             if front_base is not None:
                 front = draw_trajectory_front(front_base, config.front_view, path.x_m, path.y_m, path.heading_rad,

@@ -1,0 +1,97 @@
+"""Where the plan comes closest to each road user if it keeps its t0 velocity: the BEV's closest-approach marks.
+
+Why: a collision with a moving road user is a matter of timing. The BEV shows the path (its speed as colour,
+a dot each second) and each road user's past and velocity arrow; reading contact off that means setting the
+path's timing against every arrow, which neither the pixel probe nor the tiny VLM learned (they read contact
+with a car in the lane, not with a moving one). These marks put both bodies at the same instant in one place:
+for each road user that the plan passes within ``closest_approach_within_m`` (under the constant-velocity
+prediction, from what is known at t0 only: never a road user's future), the ego's outline and the road
+user's outline at the moment of closest approach, joined to where the road user is now. A contact is two
+outlines that touch; a pass that stays clear is two outlines apart. The marks choose road users by the
+distance only, so clear passes get them as well as contacts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from drivemrp.sim.geometry import box_distance
+
+CLOSING_M = 0.5  # a road user is marked only if the plan comes at least this much closer to it than at t0 (or touches it)
+
+
+@dataclasses.dataclass(frozen=True)
+class RoadUserForecast:
+    """A scene's present road users at t0, for the constant-velocity prediction.
+
+    ``box (A, 5)`` x, y, heading, length, width (ego frame, m, rad); ``velocity_mps (A, 2)``;
+    ``colours (A, 3)`` BGR, as the BEV draws them."""
+
+    box: np.ndarray
+    velocity_mps: np.ndarray
+    colours: np.ndarray
+
+    @staticmethod
+    def of(scene, colours_by_type: dict, default_colour) -> "RoadUserForecast":
+        from drivemrp.sim.scene.model import AgentType
+
+        agents, now = scene.agents, scene.current_index
+        present = np.flatnonzero(np.asarray(agents.valid)[:, now])
+        box = np.stack([np.asarray(agents.x_m, np.float64)[present, now],
+                        np.asarray(agents.y_m, np.float64)[present, now],
+                        np.asarray(agents.heading_rad, np.float64)[present, now],
+                        np.asarray(agents.length_m, np.float64)[present],
+                        np.asarray(agents.width_m, np.float64)[present]], -1).reshape(-1, 5)
+        velocity = np.nan_to_num(np.stack([np.asarray(agents.vx_mps, np.float64)[present, now],
+                                           np.asarray(agents.vy_mps, np.float64)[present, now]], -1)).reshape(-1, 2)
+        colours = np.array([colours_by_type.get(AgentType(int(t)), default_colour)
+                            for t in np.asarray(agents.agent_type)[present]], np.int64).reshape(-1, 3)
+        return RoadUserForecast(np.nan_to_num(box), velocity, colours)
+
+
+@dataclasses.dataclass(frozen=True)
+class ClosestApproach:
+    """One road user's closest approach: its index in the forecast, the pose index ``k`` and time ``time_s``
+    at which it happens, the gap ``gap_m`` (0: the bodies touch), the ego's body box and the road user's box
+    then ``(5,)``."""
+
+    road_user: int
+    k: int
+    time_s: float
+    gap_m: float
+    ego_box: np.ndarray
+    road_user_box: np.ndarray
+
+
+def ego_body_boxes(x_m: np.ndarray, y_m: np.ndarray, heading_rad: np.ndarray, *, length_m: float, width_m: float,
+                   rear_axle_to_center_m: float) -> np.ndarray:
+    """The ego's body ``(P, 5)`` at rear-axle poses ``(P,)``."""
+    heading = np.asarray(heading_rad, np.float64)
+    return np.stack([np.asarray(x_m, np.float64) + rear_axle_to_center_m * np.cos(heading),
+                     np.asarray(y_m, np.float64) + rear_axle_to_center_m * np.sin(heading), heading,
+                     np.full(heading.shape, length_m), np.full(heading.shape, width_m)], -1)
+
+
+def closest_approaches(forecast: RoadUserForecast, ego_boxes: np.ndarray, time_s: np.ndarray, *, within_m: float,
+                       max_road_users: int) -> list[ClosestApproach]:
+    """The road users whose constant-velocity boxes come within ``within_m`` of the ego's ``ego_boxes (P, 5)`` at
+    the poses' times ``time_s (P,)`` (s after t0; the first pose is t0), and closer than at t0 by
+    :data:`CLOSING_M` (or touching), nearest first, at most ``max_road_users``; for each, the first pose where
+    its gap is smallest."""
+    if not len(forecast.box) or not len(ego_boxes):
+        return []
+    t = np.asarray(time_s, np.float64)
+    moved = np.repeat(forecast.box[:, None, :], len(t), axis=1)                      # (A, P, 5)
+    moved[..., :2] += forecast.velocity_mps[:, None, :] * t[None, :, None]
+    gaps = box_distance(np.broadcast_to(ego_boxes[None], moved.shape), moved)        # (A, P)
+    nearest_k = np.argmin(gaps, axis=1)                                              # first pose of the minimum
+    nearest_gap = gaps[np.arange(len(gaps)), nearest_k]
+    # A road user the plan does not close in on (one alongside at a steady gap) gets no mark: it would only
+    # repeat its box next to the ego's.
+    closing = (nearest_gap <= 0.0) | (nearest_gap <= gaps[:, 0] - CLOSING_M)
+    chosen = [a for a in np.argsort(nearest_gap, kind="stable")
+              if nearest_gap[a] <= within_m and closing[a]][:max_road_users]
+    return [ClosestApproach(int(a), int(nearest_k[a]), float(t[nearest_k[a]]), float(nearest_gap[a]),
+                            ego_boxes[nearest_k[a]].copy(), moved[a, nearest_k[a]].copy()) for a in chosen]

@@ -1,0 +1,119 @@
+"""The BEV's closest-approach marks: the gap and the moment against shapely, t0 knowledge only, what is drawn."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from shapely.geometry import Polygon
+
+from drivemrp.render import palette
+from drivemrp.render.bev import (AGENT_COLOURS, BevCanvas, draw_trajectory_bev, render_bev_base)
+from drivemrp.render.closest_approach import (CLOSING_M, RoadUserForecast, closest_approaches, ego_body_boxes)
+from drivemrp.render.render_config import BevConfig
+from drivemrp.sim.scene.model import scene_from_flat, scene_to_flat
+from tests.render.scene_builders import straight_road_scene
+
+CONFIG = BevConfig(width_px=256, height_px=448, framing="fixed", metres_per_pixel=0.125, draw_legend=False,
+                   draw_agent_ids=False, draw_scale_bar=False, road_users_over_path_alpha=0.0,
+                   closest_approach_within_m=3.0)
+EGO = dict(length_m=4.8, width_m=2.0, rear_axle_to_center_m=1.4)
+
+
+def _polygon(box) -> Polygon:
+    x, y, heading, length, width = box
+    c, s = np.cos(heading), np.sin(heading)
+    corners = [(x + c * a - s * b, y + s * a + c * b) for a, b in
+               ((length / 2, width / 2), (-length / 2, width / 2), (-length / 2, -width / 2), (length / 2, -width / 2))]
+    return Polygon(corners)
+
+
+def _forecast(boxes, velocities) -> RoadUserForecast:
+    return RoadUserForecast(np.asarray(boxes, np.float64).reshape(-1, 5), np.asarray(velocities, np.float64).reshape(-1, 2),
+                            np.tile(np.array(palette.VEHICLE), (len(boxes), 1)))
+
+
+def _straight_path(speed_mps: float, steps: int = 30):
+    t = np.arange(0, steps + 1) * 0.1                       # t0 first, as draw_trajectory_bev passes it
+    return t, speed_mps * t, np.zeros_like(t), np.zeros_like(t)
+
+
+@settings(max_examples=40, deadline=None)
+@given(x0=st.floats(5, 40), y0=st.floats(-8, 8), vx=st.floats(-10, 10), vy=st.floats(-4, 4),
+       heading=st.floats(-np.pi, np.pi), speed=st.floats(0, 20))
+def test_the_gap_and_moment_are_shapelys_smallest_distance(x0, y0, vx, vy, heading, speed):
+    """For any road user at constant velocity and a straight plan, the chosen gap equals shapely's smallest
+    distance over the poses, at the first pose where it is smallest, and the boxes are those shapely measured."""
+    t, x, y, h = _straight_path(speed)
+    body = ego_body_boxes(x, y, h, **EGO)
+    box = (x0, y0, heading, 4.5, 1.9)
+    forecast = _forecast([box], [(vx, vy)])
+    gaps = np.array([_polygon(body[k]).distance(_polygon((x0 + vx * t[k], y0 + vy * t[k], heading, 4.5, 1.9)))
+                     for k in range(len(t))])
+    found = closest_approaches(forecast, body, t, within_m=50.0, max_road_users=1)
+    expected_k = int(np.flatnonzero(gaps <= gaps.min() + 1e-6)[0])
+    closing = gaps.min() <= 1e-9 or gaps.min() <= gaps[0] - CLOSING_M
+    if not closing:
+        assert found == []
+        return
+    (approach,) = found
+    assert approach.gap_m == pytest.approx(gaps.min(), abs=1e-6)
+    assert abs(approach.k - expected_k) <= 1 and gaps[approach.k] == pytest.approx(gaps.min(), abs=1e-6)
+    assert approach.time_s == pytest.approx(t[approach.k])
+    assert _polygon(approach.ego_box).distance(_polygon(approach.road_user_box)) == pytest.approx(gaps.min(), abs=1e-6)
+
+
+def test_nearest_first_within_the_distance_and_at_most_the_count():
+    t, x, y, h = _straight_path(10.0)
+    body = ego_body_boxes(x, y, h, **EGO)
+    boxes = [(25.0, 0.0, 0.0, 4.5, 1.9),     # standing in the lane: contact
+             (25.0, 3.8, 0.0, 4.5, 1.9),     # in the next lane, standing: passed about 1.85 m clear
+             (25.0, 9.0, 0.0, 4.5, 1.9),     # two lanes over: beyond 3 m
+             (-6.0, 3.8, 0.0, 4.5, 1.9)]     # alongside behind, keeping pace: no closer than at t0
+    forecast = _forecast(boxes, [(0, 0), (0, 0), (0, 0), (10.0, 0.0)])
+    found = closest_approaches(forecast, body, t, within_m=3.0, max_road_users=5)
+    assert [a.road_user for a in found] == [0, 1]
+    assert found[0].gap_m == 0.0 and found[1].gap_m == pytest.approx(3.8 - 0.95 - 1.0)
+    assert [a.road_user for a in closest_approaches(forecast, body, t, within_m=3.0, max_road_users=1)] == [0]
+
+
+def _crossing_scene(future_y_m: float):
+    """A car 20 m ahead in the next lane (y = 3.5 m) moving towards the ego's lane at 1.5 m/s, whose logged
+    future is ``future_y_m`` off to the side: the marks may read its t0 velocity only."""
+    flat = {k: v.copy() for k, v in scene_to_flat(straight_road_scene(with_agent=True)).items()}
+    now = int(np.flatnonzero(np.isclose(flat["time_s"], 0.0))[0])
+    flat["agents.valid"][0] = True
+    flat["agents.x_m"][0] = 20.0
+    flat["agents.y_m"][0] = 3.5 - 1.5 * flat["time_s"]
+    flat["agents.vx_mps"][0], flat["agents.vy_mps"][0] = 0.0, -1.5
+    flat["agents.y_m"][0, now + 1:] = future_y_m
+    return scene_from_flat(flat)
+
+
+def _drawn(scene, config=CONFIG):
+    base = render_bev_base(scene, config)
+    t = np.arange(1, 31) * 0.1
+    image = base.copy()
+    draw_trajectory_bev(image, config, 8.0 * t, np.zeros(30), np.zeros(30), np.full(30, 8.0), time_s=t,
+                        forecast=RoadUserForecast.of(scene, AGENT_COLOURS, palette.UNSET_AGENT), **{
+                            "ego_length_m": 4.8, "ego_width_m": 2.0, "rear_axle_to_center_m": 1.4})
+    return base, image
+
+
+def test_the_marks_read_t0_only_and_show_both_bodies_where_they_meet():
+    first_base, first = _drawn(_crossing_scene(future_y_m=40.0))
+    second_base, second = _drawn(_crossing_scene(future_y_m=-40.0))
+    assert (first_base == second_base).all() and (first == second).all()   # the logged future changes nothing
+    off = BevConfig(**{**CONFIG.__dict__, "closest_approach_within_m": 0.0})
+    _, without = _drawn(_crossing_scene(future_y_m=40.0), off)
+    marks = np.abs(first.astype(int) - without.astype(int)).sum(-1) > 30
+    canvas = BevCanvas(CONFIG)
+    rows, cols = np.nonzero(marks)
+    xy = np.stack([(canvas.ego_row - rows) * canvas.mpp, (canvas.centre_col - cols) * canvas.mpp], -1)
+    # The ego reaches x = 20 m (its body's front at the car's back, 17.75 m) at about 1.5-2.5 s; the car then is
+    # at y = 3.5 - 1.5 t: the marks lie around x = 16-24 m, both bodies in or beside the ego's lane.
+    assert marks.sum() > 100
+    assert (xy[:, 0] > 13).all() and (xy[:, 0] < 27).all() and (np.abs(xy[:, 1]) < 5).all()
+    green = (first[marks] == palette.EGO).all(-1).sum()
+    assert green > 20                                                       # the ego's outline then
