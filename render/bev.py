@@ -15,7 +15,9 @@ oriented boxes coloured by type with a heading mark, their track id, a
 velocity arrow and their past (the track of their centre and outlines at
 whole seconds back, from t0 and before only: nobody knows their future); their
 boxes go back over the path (:class:`RoadUserLayer`), so a path runs under the
-road user it meets. The ego box is drawn again over the start of the path.
+road user it meets. The ego box is drawn again over the start of the path. Where the plan closes in on a
+road user that keeps its t0 velocity, both bodies at the moment of closest approach are drawn translucent
+(:func:`draw_closest_approaches`, :mod:`drivemrp.render.closest_approach`).
 Everything is anti-aliased at sub-pixel precision and deterministic (same
 input, same bytes).
 
