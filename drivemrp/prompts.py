@@ -13,6 +13,8 @@ _BEV = ("a bird's-eye-view layout of a driving scene centred on the ego vehicle 
 _FRONT = "the ego's front camera view"
 _DRAWN = ("The ego's planned trajectory for the next {horizon} is drawn in {where}, coloured by speed (purple slow, "
           "yellow fast; see the scale). ")
+_MARKS = ("Where the plan closes in on a road user, translucent boxes in the first image show the ego (green) and "
+          "that road user where each would be when they come closest, if the road user keeps its current velocity. ")
 DEFAULT_HORIZON_S = 3.0  # 30 poses at 0.1 s, the scene format's default grid
 
 
@@ -26,10 +28,12 @@ TASK = ("Describe the scene, analyse the planned trajectory, and judge its risk 
 
 
 def risk_prompt(*, bev: bool = True, front_view: bool = True, waypoints_text: str | None = None,
-                horizon_s: float = DEFAULT_HORIZON_S, front_view_projection: bool = True) -> str:
+                horizon_s: float = DEFAULT_HORIZON_S, front_view_projection: bool = True,
+                closest_approach_marks: bool = False) -> str:
     """The prompt for the given images; ``waypoints_text`` replaces the drawn trajectory by numbers; the
     horizon follows the dataset's time grid; ``front_view_projection=False``: the front view is shown without
-    the trajectory (the ablation's "BEV + front view, no projection")."""
+    the trajectory (the ablation's "BEV + front view, no projection"); ``closest_approach_marks``: the BEV
+    carries them (``bev.closest_approach_within_m`` > 0; said only where the BEV shows the drawn plan)."""
     if bev and front_view:
         images = f"The first image is {_BEV}; the second is {_FRONT}. "
         where = "both" if front_view_projection else "the first"
@@ -46,4 +50,6 @@ def risk_prompt(*, bev: bool = True, front_view: bool = True, waypoints_text: st
                       f"y m left, speed m/s) in the ego frame: {waypoints_text}. ")
     else:
         trajectory = _DRAWN.format(where=where, horizon=horizon_words(horizon_s)) if where else ""
+        if bev and closest_approach_marks:
+            trajectory += _MARKS if front_view else _MARKS.replace(" in the first image", "")
     return images + trajectory + TASK

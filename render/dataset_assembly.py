@@ -15,7 +15,8 @@ from pathlib import Path
 
 from drivemrp.atomic_io import atomic_directory, atomic_write_text
 from drivemrp.errors import DriveMRPError
-from drivemrp.render.dataset_layout import write_gallery, write_llamafactory, write_metadata, write_split_files
+from drivemrp.render.dataset_layout import (closest_approach_marks_drawn, write_gallery, write_llamafactory,
+                                            write_metadata, write_split_files)
 from drivemrp.render.run_folder import RUN_FILE, load_unit, prepare_out_dir, unit_path
 from drivemrp.dataset_format import SPLITS, sample_folder
 from drivemrp.risk_labels import LABELS_IN_ORDER
@@ -42,8 +43,9 @@ def assemble_dataset(out_dir: Path, records: list[dict], run: dict, *, complete:
     samples = sorted((s for r in records for s in r["samples"]), key=lambda s: s["id"])
     errors = sorted((e for r in records for e in r["errors"]), key=lambda e: json.dumps(e, sort_keys=True))
     stats = _sum_stats(records)
-    write_split_files(out_dir, samples)
-    write_llamafactory(out_dir, samples)
+    marks = closest_approach_marks_drawn(run["config"])
+    write_split_files(out_dir, samples, marks=marks)
+    write_llamafactory(out_dir, samples, marks=marks)
     atomic_write_text(out_dir / ERRORS_FILE, "".join(json.dumps(e, sort_keys=True) + "\n" for e in errors))
     verdicts = sorted((v for r in records for v in r.get("logged_verdicts", [])), key=lambda v: v["scene_id"])
     atomic_write_text(out_dir / LOGGED_VERDICTS_FILE, "".join(json.dumps(v, sort_keys=True) + "\n" for v in verdicts))

@@ -52,7 +52,9 @@ def _rate(count: int, seconds: float) -> float:
 def run_render_bench(*, num_samples: int, as_json: bool) -> int:
     import cv2
 
-    from drivemrp.render.bev import draw_trajectory_bev, render_bev_base
+    from drivemrp.render.bev import AGENT_COLOURS, draw_trajectory_bev, render_bev_base
+    from drivemrp.render.closest_approach import RoadUserForecast
+    from drivemrp.render.palette import UNSET_AGENT
     from drivemrp.render.front_view import draw_trajectory_front, render_front_base
     from drivemrp.render.matplotlib_bev import render_bev_matplotlib
     from drivemrp.render.render_config import BevConfig, FrontViewConfig
@@ -66,9 +68,11 @@ def run_render_bench(*, num_samples: int, as_json: bool) -> int:
 
     def bev_trajectory(image, scene, row):  # draws in place on ``image``
         x, y, h, v = traj(row)
+        # The closest-approach marks as synth draws them (their road users' t0 states read per sample here).
         draw_trajectory_bev(image, bev_config, x, y, h, v, ego_length_m=float(scene.ego.length_m),
                             ego_width_m=float(scene.ego.width_m),
-                            rear_axle_to_center_m=float(scene.ego.rear_axle_to_center_m))
+                            rear_axle_to_center_m=float(scene.ego.rear_axle_to_center_m),
+                            forecast=RoadUserForecast.of(scene, AGENT_COLOURS, UNSET_AGENT))
         return image
 
     def bev_full(scene, row):

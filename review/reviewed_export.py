@@ -155,7 +155,7 @@ def export_reviewed(session, out_dir: str | Path) -> dict:
             text = "".join(json.dumps(r, sort_keys=True, ensure_ascii=False) + "\n"
                            for r in sorted(new_records[split], key=lambda r: r["id"]))
             atomic_write_text(split_index_path(tmp, split), text)
-        write_llamafactory(tmp, summaries)
+        write_llamafactory(tmp, summaries, marks=bool(session.metadata.get("closest_approach_marks", False)))
         export = {"kept": len(summaries), **dict(sorted(counts.items())), "relabelled": dict(sorted(relabelled.items())),
                   "undecided_policy": config.export_undecided, "disagreement_policy": config.export_disagreement}
         metadata = {**session.metadata, "num_samples": len(summaries), "counts": split_label_counts(summaries),

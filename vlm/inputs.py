@@ -44,13 +44,22 @@ class InputConfig:
                              "at all")
 
 
+def _metadata_value(data_dir: Path, key: str):
+    try:
+        return json.loads((data_dir / METADATA_FILE).read_text(encoding="utf-8")).get(key)
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
 def dataset_horizon_s(data_dir: Path) -> float:
     """The dataset's trajectory horizon from ``metadata.json`` (datasets made before it was recorded: 3 s)."""
-    try:
-        value = json.loads((data_dir / METADATA_FILE).read_text(encoding="utf-8")).get("horizon_s")
-    except (OSError, ValueError, AttributeError):
-        value = None
+    value = _metadata_value(data_dir, "horizon_s")
     return float(value) if isinstance(value, (int, float)) and value > 0 else DEFAULT_HORIZON_S
+
+
+def dataset_has_closest_approach_marks(data_dir: Path) -> bool:
+    """Whether the dataset's BEVs carry the closest-approach marks (``metadata.json``; older datasets: no)."""
+    return _metadata_value(data_dir, "closest_approach_marks") is True
 
 
 def _waypoints_text(folder: Path, every: int) -> str:
@@ -104,7 +113,7 @@ def read_split_rows(data_dir: str | Path, split: str, inputs: InputConfig, *, wi
         raise DriveMRPError(f"{data_dir}: {exc}") from None
     if not path.is_file():
         raise DriveMRPError(f"{path}: split file not found")
-    horizon_s = dataset_horizon_s(data_dir)
+    horizon_s, marks = dataset_horizon_s(data_dir), dataset_has_closest_approach_marks(data_dir)
     rows = []
     for number, record in iter_jsonl_records(path):
         if max_samples is not None and len(rows) >= max_samples:
@@ -119,7 +128,7 @@ def read_split_rows(data_dir: str | Path, split: str, inputs: InputConfig, *, wi
         chosen, has_front = _pick_images(data_dir, images, inputs, where)
         waypoints = (_waypoints_text(folder, inputs.waypoint_every) if inputs.trajectory == "waypoints" else None)
         prompt = risk_prompt(bev=inputs.bev, front_view=has_front, waypoints_text=waypoints, horizon_s=horizon_s,
-                             front_view_projection=inputs.front_view_projection)
+                             front_view_projection=inputs.front_view_projection, closest_approach_marks=marks)
         user = [{"type": "image"} for _ in chosen] + [{"type": "text", "text": prompt}]
         conversation = [{"role": "user", "content": user}]
         if with_answer:

@@ -25,6 +25,29 @@ def test_the_no_projection_variant_feeds_the_plain_front_view_and_says_so(datase
         InputConfig(bev=False, front_view_projection=False)
 
 
+def test_the_prompt_names_the_closest_approach_marks_where_the_bev_carries_them(dataset_dir, tmp_path):
+    """synth draws them by default: the dataset's JSONL, its LLaMA-Factory export and the training prompt say
+    so in the same words; numeric waypoints (a plain BEV) and a dataset without them do not."""
+    import shutil
+
+    stored = json.loads((dataset_dir / "train.jsonl").read_text().splitlines()[0])
+    drawn = read_split_rows(dataset_dir, "train", InputConfig())[0]
+    prompt = drawn["messages"][0]["content"][-1]["text"]
+    assert "translucent boxes in the first image" in prompt
+    assert prompt == stored["messages"][0]["content"][-1]["text"]
+    exported = json.loads((dataset_dir / "llamafactory" / "drivemrp_train.json").read_text())[0]
+    assert exported["messages"][0]["content"].endswith(prompt)
+    waypoints = read_split_rows(dataset_dir, "train", InputConfig(trajectory="waypoints"))[0]
+    assert "translucent" not in waypoints["messages"][0]["content"][-1]["text"]
+    copy = tmp_path / "without-marks"
+    shutil.copytree(dataset_dir, copy)
+    metadata = json.loads((copy / "metadata.json").read_text())
+    assert metadata["closest_approach_marks"] is True
+    (copy / "metadata.json").write_text(json.dumps({**metadata, "closest_approach_marks": False}))
+    unmarked = read_split_rows(copy, "train", InputConfig())[0]["messages"][0]["content"][-1]["text"]
+    assert unmarked == prompt.replace(prompt[prompt.index("Where the plan"):prompt.index("Describe")], "")
+
+
 def test_compare_lists_models_zero_shot_first_with_evals_scores_and_the_quoted_rows(dataset_dir, tmp_path, capsys):
     paths = {}
     for kind in ("rules", "majority", "random"):
