@@ -83,9 +83,17 @@ def closest_approaches(forecast: RoadUserForecast, ego_boxes: np.ndarray, time_s
     if not len(forecast.box) or not len(ego_boxes):
         return []
     t = np.asarray(time_s, np.float64)
-    moved = np.repeat(forecast.box[:, None, :], len(t), axis=1)                      # (A, P, 5)
-    moved[..., :2] += forecast.velocity_mps[:, None, :] * t[None, :, None]
-    gaps = box_distance(np.broadcast_to(ego_boxes[None], moved.shape), moved)        # (A, P)
+    centres = forecast.box[:, None, :2] + forecast.velocity_mps[:, None, :] * t[None, :, None]   # (A, P, 2)
+    # Bounding circles first: a road user whose centre stays farther than both half-diagonals plus
+    # ``within_m`` from the ego's at every pose cannot qualify; only the rest get the exact box distance.
+    reach = 0.5 * np.hypot(forecast.box[:, 3], forecast.box[:, 4])[:, None] + \
+        0.5 * np.hypot(ego_boxes[:, 3], ego_boxes[:, 4])[None, :]                            # (A, P)
+    near = np.flatnonzero((np.linalg.norm(centres - ego_boxes[None, :, :2], axis=-1) - reach <= within_m).any(1))
+    if not len(near):
+        return []
+    moved = np.repeat(forecast.box[near, None, :], len(t), axis=1)                   # (N, P, 5)
+    moved[..., :2] = centres[near]
+    gaps = box_distance(np.broadcast_to(ego_boxes[None], moved.shape), moved)        # (N, P)
     nearest_k = np.argmin(gaps, axis=1)                                              # first pose of the minimum
     nearest_gap = gaps[np.arange(len(gaps)), nearest_k]
     # A road user the plan does not close in on (one alongside at a steady gap) gets no mark: it would only
@@ -93,5 +101,5 @@ def closest_approaches(forecast: RoadUserForecast, ego_boxes: np.ndarray, time_s
     closing = (nearest_gap <= 0.0) | (nearest_gap <= gaps[:, 0] - CLOSING_M)
     chosen = [a for a in np.argsort(nearest_gap, kind="stable")
               if nearest_gap[a] <= within_m and closing[a]][:max_road_users]
-    return [ClosestApproach(int(a), int(nearest_k[a]), float(t[nearest_k[a]]), float(nearest_gap[a]),
+    return [ClosestApproach(int(near[a]), int(nearest_k[a]), float(t[nearest_k[a]]), float(nearest_gap[a]),
                             ego_boxes[nearest_k[a]].copy(), moved[a, nearest_k[a]].copy()) for a in chosen]

@@ -41,20 +41,23 @@ def _straight_path(speed_mps: float, steps: int = 30):
 
 @settings(max_examples=40, deadline=None)
 @given(x0=st.floats(5, 40), y0=st.floats(-8, 8), vx=st.floats(-10, 10), vy=st.floats(-4, 4),
-       heading=st.floats(-np.pi, np.pi), speed=st.floats(0, 20))
-def test_the_gap_and_moment_are_shapelys_smallest_distance(x0, y0, vx, vy, heading, speed):
+       heading=st.floats(-np.pi, np.pi), speed=st.floats(0, 20), within=st.floats(0.2, 50))
+def test_the_gap_and_moment_are_shapelys_smallest_distance(x0, y0, vx, vy, heading, speed, within):
     """For any road user at constant velocity and a straight plan, the chosen gap equals shapely's smallest
-    distance over the poses, at the first pose where it is smallest, and the boxes are those shapely measured."""
+    distance over the poses, at the first pose where it is smallest, and the boxes are those shapely measured;
+    it is chosen exactly when that distance is within ``within`` (the bounding-circle pre-filter loses none)."""
     t, x, y, h = _straight_path(speed)
     body = ego_body_boxes(x, y, h, **EGO)
     box = (x0, y0, heading, 4.5, 1.9)
     forecast = _forecast([box], [(vx, vy)])
     gaps = np.array([_polygon(body[k]).distance(_polygon((x0 + vx * t[k], y0 + vy * t[k], heading, 4.5, 1.9)))
                      for k in range(len(t))])
-    found = closest_approaches(forecast, body, t, within_m=50.0, max_road_users=1)
+    found = closest_approaches(forecast, body, t, within_m=within, max_road_users=1)
     expected_k = int(np.flatnonzero(gaps <= gaps.min() + 1e-6)[0])
     closing = gaps.min() <= 1e-9 or gaps.min() <= gaps[0] - CLOSING_M
-    if not closing:
+    if abs(gaps.min() - within) < 1e-6 or abs(gaps.min() - (gaps[0] - CLOSING_M)) < 1e-6:
+        return                                   # on a boundary: either answer is right to rounding
+    if not closing or gaps.min() > within:
         assert found == []
         return
     (approach,) = found
