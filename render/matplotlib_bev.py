@@ -15,8 +15,9 @@ from drivemrp.sim.geometry import box_corners
 from drivemrp.sim.scene.model import LineType, Scene, drivable_rings
 
 
-def render_bev_matplotlib(scene: Scene, config: BevConfig, x_m, y_m, speed_mps) -> np.ndarray:
-    """RGB ``(height_px, width_px, 3)`` uint8."""
+def render_bev_matplotlib(scene: Scene, config: BevConfig, x_m, y_m, speed_mps, heading_rad=None) -> np.ndarray:
+    """RGB ``(height_px, width_px, 3)`` uint8; with ``heading_rad`` (the poses' headings) and
+    ``closest_approach_within_m`` > 0 the closest-approach marks as the OpenCV BEV draws them."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -74,9 +75,35 @@ def render_bev_matplotlib(scene: Scene, config: BevConfig, x_m, y_m, speed_mps) 
     trajectory.set_array(0.5 * (speed[1:] + speed[:-1]))
     trajectory.set_clim(0, config.max_speed_mps)
     axes.add_collection(trajectory)
+    if heading_rad is not None and config.closest_approach_within_m > 0:
+        _closest_approach_marks(axes, canvas, scene, config, x_m, y_m, heading_rad)
     figure.colorbar(trajectory, cax=figure.add_axes((0.02, 0.7, 0.03, 0.25)))
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     agg = FigureCanvasAgg(figure)
     agg.draw()
     return np.asarray(agg.buffer_rgba())[..., :3].copy()
+
+
+def _closest_approach_marks(axes, canvas: BevCanvas, scene: Scene, config: BevConfig, x_m, y_m, heading_rad) -> None:
+    from matplotlib.collections import LineCollection, PolyCollection
+
+    from drivemrp.render.closest_approach import RoadUserForecast, closest_approaches, ego_body_boxes
+
+    ego = scene.ego
+    forecast = RoadUserForecast.of(scene, {}, (255, 140, 60))
+    body = ego_body_boxes(np.r_[0.0, x_m], np.r_[0.0, y_m], np.r_[0.0, heading_rad], length_m=float(ego.length_m),
+                          width_m=float(ego.width_m), rear_axle_to_center_m=float(ego.rear_axle_to_center_m))
+    approaches = closest_approaches(forecast, body, 0.1 * np.arange(len(body)), within_m=config.closest_approach_within_m,
+                                    max_road_users=config.closest_approach_max_road_users)
+    if not approaches:
+        return
+    polygons, colours, links = [], [], []
+    for approach in approaches:
+        polygons += [canvas.to_px(box_corners(*approach.road_user_box)), canvas.to_px(box_corners(*approach.ego_box))]
+        colours += [(0.24, 0.55, 1.0), (0.16, 0.82, 0.16)]
+        links.append(canvas.to_px(np.stack([forecast.box[approach.road_user, :2], approach.road_user_box[:2]])))
+    alpha = config.closest_approach_fill_alpha
+    axes.add_collection(PolyCollection(polygons, facecolors=[(*c, alpha) for c in colours], edgecolors=colours,
+                                       linewidths=2))
+    axes.add_collection(LineCollection(links, colors=colours[::2], linewidths=1))

@@ -106,9 +106,9 @@ def run_render_bench(*, num_samples: int, as_json: bool) -> int:
     render_bev_matplotlib(baseline_samples[0][0], bev_config, *traj(baseline_samples[0][1])[:2],
                           baseline_samples[0][1]["trajectory.speed_mps"])
     start = time.perf_counter()
-    for scene, row in baseline_samples:
+    for scene, row in baseline_samples:   # with the closest-approach marks, as the OpenCV BEV draws them
         render_bev_matplotlib(scene, bev_config, row["trajectory.x_m"], row["trajectory.y_m"],
-                              row["trajectory.speed_mps"])
+                              row["trajectory.speed_mps"], row["trajectory.heading_rad"])
     matplotlib_s = time.perf_counter() - start
 
     machine = describe_machine()
