@@ -79,7 +79,7 @@ def closest_approaches(forecast: RoadUserForecast, ego_boxes: np.ndarray, time_s
     """The road users whose constant-velocity boxes come within ``within_m`` of the ego's ``ego_boxes (P, 5)`` at
     the poses' times ``time_s (P,)`` (s after t0; the first pose is t0), and closer than at t0 by
     :data:`CLOSING_M` (or touching), nearest first, at most ``max_road_users``; for each, the first pose where
-    its gap is smallest."""
+    its gap is smallest (to a micron)."""
     if not len(forecast.box) or not len(ego_boxes):
         return []
     t = np.asarray(time_s, np.float64)
@@ -94,7 +94,9 @@ def closest_approaches(forecast: RoadUserForecast, ego_boxes: np.ndarray, time_s
     moved = np.repeat(forecast.box[near, None, :], len(t), axis=1)                   # (N, P, 5)
     moved[..., :2] = centres[near]
     gaps = box_distance(np.broadcast_to(ego_boxes[None], moved.shape), moved)        # (N, P)
-    nearest_k = np.argmin(gaps, axis=1)                                              # first pose of the minimum
+    # The first pose within a micron of the smallest gap: passing alongside, the gap is flat to rounding and
+    # a bare argmin would pick whichever pose rounding made smallest, not the first.
+    nearest_k = np.argmax(gaps <= gaps.min(axis=1, keepdims=True) + 1e-6, axis=1)     # (N,)
     nearest_gap = gaps[np.arange(len(gaps)), nearest_k]
     # A road user the plan does not close in on (one alongside at a steady gap) gets no mark: it would only
     # repeat its box next to the ego's.

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Polygon
 
@@ -40,6 +40,8 @@ def _straight_path(speed_mps: float, steps: int = 30):
 
 
 @settings(max_examples=40, deadline=None)
+@example(x0=7.0, y0=-2.0, vx=0.0, vy=0.0, heading=3.3e-15, speed=1.0, within=1.0)   # alongside a standing car:
+# the gap is flat over 20 poses to rounding (an argmin took the last of them)
 @given(x0=st.floats(5, 40), y0=st.floats(-8, 8), vx=st.floats(-10, 10), vy=st.floats(-4, 4),
        heading=st.floats(-np.pi, np.pi), speed=st.floats(0, 20), within=st.floats(0.2, 50))
 def test_the_gap_and_moment_are_shapelys_smallest_distance(x0, y0, vx, vy, heading, speed, within):
@@ -62,7 +64,8 @@ def test_the_gap_and_moment_are_shapelys_smallest_distance(x0, y0, vx, vy, headi
         return
     (approach,) = found
     assert approach.gap_m == pytest.approx(gaps.min(), abs=1e-6)
-    assert abs(approach.k - expected_k) <= 1 and gaps[approach.k] == pytest.approx(gaps.min(), abs=1e-6)
+    assert gaps[approach.k] == pytest.approx(gaps.min(), abs=2e-6)
+    assert (gaps[:approach.k] > gaps.min() + 0.9e-6).all() and approach.k <= expected_k + 1   # the first such pose
     assert approach.time_s == pytest.approx(t[approach.k])
     assert _polygon(approach.ego_box).distance(_polygon(approach.road_user_box)) == pytest.approx(gaps.min(), abs=1e-6)
 
