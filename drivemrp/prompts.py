@@ -13,7 +13,7 @@ _BEV = ("a bird's-eye-view layout of a driving scene centred on the ego vehicle 
 _FRONT = "the ego's front camera view"
 _DRAWN = ("The ego's planned trajectory for the next {horizon} is drawn in {where}, coloured by speed (purple slow, "
           "yellow fast; see the scale). ")
-_MARKS = ("Where the plan closes in on a road user, translucent boxes in the first image show the ego (green) and "
+_MARKS = ("Where the plan closes in on a road user, translucent boxes{where} show the ego (green) and "
           "that road user where each would be when they come closest, if the road user keeps its current velocity. ")
 DEFAULT_HORIZON_S = 3.0  # 30 poses at 0.1 s, the scene format's default grid
 
@@ -51,5 +51,5 @@ def risk_prompt(*, bev: bool = True, front_view: bool = True, waypoints_text: st
     else:
         trajectory = _DRAWN.format(where=where, horizon=horizon_words(horizon_s)) if where else ""
         if bev and closest_approach_marks:
-            trajectory += _MARKS if front_view else _MARKS.replace(" in the first image", "")
+            trajectory += _MARKS.format(where=" in the first image" if front_view else "")
     return images + trajectory + TASK

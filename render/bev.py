@@ -48,6 +48,16 @@ AGENT_COLOURS = {AgentType.VEHICLE: palette.VEHICLE, AgentType.PEDESTRIAN: palet
                  AgentType.UNSET: palette.UNSET_AGENT}
 
 
+def road_user_colour(agent_type) -> tuple[int, int, int]:
+    """The BGR colour a road user of ``agent_type`` (an :class:`AgentType` value) is drawn in."""
+    return AGENT_COLOURS.get(AgentType(int(agent_type)), AGENT_COLOURS[AgentType.UNSET])
+
+
+def road_user_forecast(scene: Scene) -> RoadUserForecast:
+    """The scene's road users at t0 for the closest-approach marks, in their BEV colours."""
+    return RoadUserForecast.of(scene, road_user_colour)
+
+
 @dataclasses.dataclass(frozen=True)
 class BevFrame:
     """Where the ego-frame origin (the rear axle at t0) sits in the picture, and the scale."""
@@ -352,8 +362,7 @@ def render_bev_base(scene: Scene, config: BevConfig, frame: BevFrame | None = No
     agents, now = scene.agents, scene.current_index
     present = np.flatnonzero(np.asarray(agents.valid)[:, now])
     if len(present):
-        colours = [AGENT_COLOURS.get(AgentType(int(t)), AGENT_COLOURS[AgentType.UNSET])
-                   for t in np.asarray(agents.agent_type)[present]]
+        colours = [road_user_colour(t) for t in np.asarray(agents.agent_type)[present]]
         _draw_agent_motion(image, canvas, scene, present, colours)
         _draw_boxes(image, canvas, np.asarray(agents.x_m, np.float64)[present, now],
                     np.asarray(agents.y_m, np.float64)[present, now],

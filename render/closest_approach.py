@@ -34,9 +34,8 @@ class RoadUserForecast:
     colours: np.ndarray
 
     @staticmethod
-    def of(scene, colours_by_type: dict, default_colour) -> "RoadUserForecast":
-        from drivemrp.sim.scene.model import AgentType
-
+    def of(scene, colour_of_type) -> "RoadUserForecast":
+        """``scene``'s road users present at t0; ``colour_of_type``: an agent type -> its BGR colour."""
         agents, now = scene.agents, scene.current_index
         present = np.flatnonzero(np.asarray(agents.valid)[:, now])
         box = np.stack([np.asarray(agents.x_m, np.float64)[present, now],
@@ -46,8 +45,8 @@ class RoadUserForecast:
                         np.asarray(agents.width_m, np.float64)[present]], -1).reshape(-1, 5)
         velocity = np.nan_to_num(np.stack([np.asarray(agents.vx_mps, np.float64)[present, now],
                                            np.asarray(agents.vy_mps, np.float64)[present, now]], -1)).reshape(-1, 2)
-        colours = np.array([colours_by_type.get(AgentType(int(t)), default_colour)
-                            for t in np.asarray(agents.agent_type)[present]], np.int64).reshape(-1, 3)
+        colours = np.array([colour_of_type(t) for t in np.asarray(agents.agent_type)[present]],
+                           np.int64).reshape(-1, 3)
         return RoadUserForecast(np.nan_to_num(box), velocity, colours)
 
 

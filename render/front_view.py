@@ -22,13 +22,12 @@ import cv2
 import numpy as np
 
 from drivemrp.render import palette
-from drivemrp.render.bev import (AGENT_COLOURS, ROAD_EDGE, STOP_LINE, WHITE, crosswalk_stripes,
-                                 painted_lines)
+from drivemrp.render.bev import ROAD_EDGE, STOP_LINE, WHITE, crosswalk_stripes, painted_lines, road_user_colour
 from drivemrp.render.camera_projection import PinholeCamera, clip_and_project_polygons
 from drivemrp.render.render_config import DASH_M, FrontViewConfig
 from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
 from drivemrp.sim.geometry import box_corners
-from drivemrp.sim.scene.model import AgentType, LineType, Scene, drivable_rings
+from drivemrp.sim.scene.model import LineType, Scene, drivable_rings
 
 _SHIFT = 4
 _SCALE = 1 << _SHIFT
@@ -133,8 +132,7 @@ def _draw_agents(camera, planes, scene: Scene, shape) -> tuple[np.ndarray, np.nd
     # Towards the light, camera frame (y down): from above, a little from the camera's side.
     light = np.array([0.3, -0.8, -0.5]) / np.linalg.norm([0.3, -0.8, -0.5])
     for i, corners in boxes:
-        base_colour = np.array(AGENT_COLOURS.get(AgentType(int(agents.agent_type[i])), AGENT_COLOURS[AgentType.UNSET]),
-                               np.float64)
+        base_colour = np.array(road_user_colour(agents.agent_type[i]), np.float64)
         centre = corners.mean(0)
         faces = []
         for face in _BOX_FACES:

@@ -88,10 +88,11 @@ def render_bev_matplotlib(scene: Scene, config: BevConfig, x_m, y_m, speed_mps, 
 def _closest_approach_marks(axes, canvas: BevCanvas, scene: Scene, config: BevConfig, x_m, y_m, heading_rad) -> None:
     from matplotlib.collections import LineCollection, PolyCollection
 
-    from drivemrp.render.closest_approach import RoadUserForecast, closest_approaches, ego_body_boxes
+    from drivemrp.render.bev import road_user_forecast
+    from drivemrp.render.closest_approach import closest_approaches, ego_body_boxes
 
     ego = scene.ego
-    forecast = RoadUserForecast.of(scene, {}, (255, 140, 60))
+    forecast = road_user_forecast(scene)
     body = ego_body_boxes(np.r_[0.0, x_m], np.r_[0.0, y_m], np.r_[0.0, heading_rad], length_m=float(ego.length_m),
                           width_m=float(ego.width_m), rear_axle_to_center_m=float(ego.rear_axle_to_center_m))
     approaches = closest_approaches(forecast, body, 0.1 * np.arange(len(body)), within_m=config.closest_approach_within_m,

@@ -52,9 +52,7 @@ def _rate(count: int, seconds: float) -> float:
 def run_render_bench(*, num_samples: int, as_json: bool) -> int:
     import cv2
 
-    from drivemrp.render.bev import AGENT_COLOURS, draw_trajectory_bev, render_bev_base
-    from drivemrp.render.closest_approach import RoadUserForecast
-    from drivemrp.render.palette import UNSET_AGENT
+    from drivemrp.render.bev import draw_trajectory_bev, render_bev_base, road_user_forecast
     from drivemrp.render.front_view import draw_trajectory_front, render_front_base
     from drivemrp.render.matplotlib_bev import render_bev_matplotlib
     from drivemrp.render.render_config import BevConfig, FrontViewConfig
@@ -72,7 +70,7 @@ def run_render_bench(*, num_samples: int, as_json: bool) -> int:
         draw_trajectory_bev(image, bev_config, x, y, h, v, ego_length_m=float(scene.ego.length_m),
                             ego_width_m=float(scene.ego.width_m),
                             rear_axle_to_center_m=float(scene.ego.rear_axle_to_center_m),
-                            forecast=RoadUserForecast.of(scene, AGENT_COLOURS, UNSET_AGENT))
+                            forecast=road_user_forecast(scene))
         return image
 
     def bev_full(scene, row):

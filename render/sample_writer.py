@@ -19,9 +19,7 @@ import cv2
 import numpy as np
 
 from drivemrp.atomic_io import atomic_directory
-from drivemrp.render.bev import AGENT_COLOURS, RoadUserLayer, draw_trajectory_bev, fit_frame, render_bev_base
-from drivemrp.render.closest_approach import RoadUserForecast
-from drivemrp.render.palette import UNSET_AGENT
+from drivemrp.render.bev import RoadUserLayer, draw_trajectory_bev, fit_frame, render_bev_base, road_user_forecast
 from drivemrp.render.captions import template_caption
 from drivemrp.render.front_view import compose_front_base, draw_trajectory_front, render_front_base
 from drivemrp.render.sample_record import sample_record, scene_facts
@@ -121,7 +119,7 @@ def render_scene_task(task: SceneTask) -> list[dict]:
                                   rear_axle_to_center_m=float(ego.rear_axle_to_center_m))
                 bev_base = render_bev_base(scene, config.bev, frame)
                 road_users = RoadUserLayer.of(scene, config.bev, bev_base, frame)
-                forecast = RoadUserForecast.of(scene, AGENT_COLOURS, UNSET_AGENT)
+                forecast = road_user_forecast(scene)
                 facts = scene_facts(scene, meta)
                 if task.front_view:
                     image = cv2.imread(task.image_path, cv2.IMREAD_COLOR) if task.image_path else None

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from shapely.geometry import Polygon
 
 from drivemrp.render import palette
-from drivemrp.render.bev import (AGENT_COLOURS, BevCanvas, draw_trajectory_bev, render_bev_base)
+from drivemrp.render.bev import BevCanvas, draw_trajectory_bev, render_bev_base, road_user_forecast
 from drivemrp.render.closest_approach import (CLOSING_M, RoadUserForecast, closest_approaches, ego_body_boxes)
 from drivemrp.render.render_config import BevConfig
 from drivemrp.sim.scene.model import scene_from_flat, scene_to_flat
@@ -102,7 +102,7 @@ def _drawn(scene, config=CONFIG):
     t = np.arange(1, 31) * 0.1
     image = base.copy()
     draw_trajectory_bev(image, config, 8.0 * t, np.zeros(30), np.zeros(30), np.full(30, 8.0), time_s=t,
-                        forecast=RoadUserForecast.of(scene, AGENT_COLOURS, palette.UNSET_AGENT), **{
+                        forecast=road_user_forecast(scene), **{
                             "ego_length_m": 4.8, "ego_width_m": 2.0, "rear_axle_to_center_m": 1.4})
     return base, image
 
