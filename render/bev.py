@@ -33,7 +33,7 @@ import cv2
 import numpy as np
 
 from drivemrp.render import palette
-from drivemrp.render.closest_approach import RoadUserForecast, closest_approaches, ego_body_boxes
+from drivemrp.render.closest_approach import RoadUserForecast, closest_approaches, contact_point_m, ego_body_boxes
 from drivemrp.render.render_config import BevConfig
 from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
 from drivemrp.sim.geometry import box_corners
@@ -452,6 +452,10 @@ def draw_closest_approaches(image: np.ndarray, canvas: BevCanvas, forecast: Road
             if config.closest_approach_fill_alpha > 0:
                 _blend_polygon(image, corners, box_colour, config.closest_approach_fill_alpha)
             cv2.polylines(image, [corners], True, box_colour, 2, cv2.LINE_AA, _SHIFT)
+        if approach.gap_m <= 0.0 and config.closest_approach_contact_ring_px > 0:
+            centre = canvas.to_fixed(contact_point_m(approach.ego_box, approach.road_user_box)[None])[0]
+            cv2.circle(image, tuple(int(c) for c in centre), config.closest_approach_contact_ring_px * _SCALE,
+                       palette.CONTACT, max(2, config.closest_approach_contact_ring_px // 3), cv2.LINE_AA, _SHIFT)
 
 
 def _blend_polygon(image: np.ndarray, corners_fixed: np.ndarray, colour, alpha: float) -> None:

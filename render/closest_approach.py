@@ -15,9 +15,10 @@ from __future__ import annotations
 
 import dataclasses
 
+import cv2
 import numpy as np
 
-from drivemrp.sim.geometry import box_distance
+from drivemrp.sim.geometry import box_corners, box_distance
 
 CLOSING_M = 0.5  # a road user is marked only if the plan comes at least this much closer to it than at t0 (or touches it)
 
@@ -104,3 +105,15 @@ def closest_approaches(forecast: RoadUserForecast, ego_boxes: np.ndarray, time_s
               if nearest_gap[a] <= within_m and closing[a]][:max_road_users]
     return [ClosestApproach(int(near[a]), int(nearest_k[a]), float(t[nearest_k[a]]), float(nearest_gap[a]),
                             ego_boxes[nearest_k[a]].copy(), moved[a, nearest_k[a]].copy()) for a in chosen]
+
+
+def contact_point_m(ego_box: np.ndarray, road_user_box: np.ndarray) -> np.ndarray:
+    """Where two touching boxes ``(5,)`` meet ``(2,)``, m: the centroid of their overlap (OpenCV's convex polygon
+    intersection), or, where they only touch (no area), halfway between their centres."""
+    ego = box_corners(*ego_box).astype(np.float32)
+    other = box_corners(*road_user_box).astype(np.float32)
+    area, polygon = cv2.intersectConvexConvex(ego, other)
+    if area > 1e-6 and polygon is not None and len(polygon) >= 3:
+        moments = cv2.moments(polygon.reshape(-1, 2))
+        return np.array([moments["m10"] / moments["m00"], moments["m01"] / moments["m00"]])
+    return 0.5 * (np.asarray(ego_box[:2], np.float64) + np.asarray(road_user_box[:2], np.float64))

@@ -30,6 +30,7 @@ PEDESTRIAN = (235, 235, 0)         # cyan
 BICYCLE = (200, 255, 150)          # mint
 STATIC_OBJECT = (0, 0, 255)        # red, as cones and barriers are: grey sank into the road edge beside them
 UNSET_AGENT = (120, 120, 120)
+CONTACT = (255, 255, 255)          # the ring where the closest-approach marks touch: the brightest thing on the road
 
 # The front view.
 SKY_TOP = (200, 150, 95)
@@ -44,5 +45,5 @@ LEGEND = {"ego": EGO, "vehicle": VEHICLE, "pedestrian": PEDESTRIAN, "cyclist": B
 def palette() -> dict[str, tuple[int, int, int]]:
     """Every non-trajectory colour by name (what the separation test and the audit check)."""
     names = ("BACKGROUND", "DRIVABLE", "CROSSWALK", "LANE_LINE", "ROAD_EDGE", "STOP_LINE", "TEXT", "EGO", "VEHICLE",
-             "PEDESTRIAN", "BICYCLE", "STATIC_OBJECT", "UNSET_AGENT", "SKY_TOP", "SKY_HORIZON", "GROUND", "ASPHALT")
+             "PEDESTRIAN", "BICYCLE", "STATIC_OBJECT", "UNSET_AGENT", "CONTACT", "SKY_TOP", "SKY_HORIZON", "GROUND", "ASPHALT")
     return {name.lower(): globals()[name] for name in names}

@@ -10,7 +10,8 @@ from shapely.geometry import Polygon
 
 from drivemrp.render import palette
 from drivemrp.render.bev import BevCanvas, draw_trajectory_bev, render_bev_base, road_user_forecast
-from drivemrp.render.closest_approach import (CLOSING_M, RoadUserForecast, closest_approaches, ego_body_boxes)
+from drivemrp.render.closest_approach import (CLOSING_M, RoadUserForecast, closest_approaches, contact_point_m,
+                                              ego_body_boxes)
 from drivemrp.render.render_config import BevConfig
 from drivemrp.sim.scene.model import scene_from_flat, scene_to_flat
 from tests.render.scene_builders import straight_road_scene
@@ -123,3 +124,48 @@ def test_the_marks_read_t0_only_and_show_both_bodies_where_they_meet():
     assert (xy[:, 0] > 13).all() and (xy[:, 0] < 27).all() and (np.abs(xy[:, 1]) < 5).all()
     green = (first[marks] == palette.EGO).all(-1).sum()
     assert green > 20                                                       # the ego's outline then
+
+
+@settings(max_examples=60, deadline=None)
+@given(dx=st.floats(-6, 6), dy=st.floats(-3, 3), heading=st.floats(-np.pi, np.pi), length=st.floats(0.5, 12),
+       width=st.floats(0.4, 3))
+def test_the_contact_point_is_shapelys_overlap_centroid(dx, dy, heading, length, width):
+    """Where the two bodies overlap, the ring's centre is the centroid of the overlap as shapely computes it;
+    where they do not (touching at most), halfway between the centres."""
+    ego, other = (1.4, 0.0, 0.0, 4.8, 2.0), (1.4 + dx, dy, heading, length, width)
+    overlap = _polygon(ego).intersection(_polygon(other))
+    point = contact_point_m(np.array(ego), np.array(other))
+    if overlap.area > 1e-3:
+        assert point == pytest.approx(np.array(overlap.centroid.coords[0]), abs=2e-3)
+    elif overlap.area == 0.0:
+        assert point == pytest.approx([1.4 + dx / 2, dy / 2], abs=1e-9)
+
+
+def _standing_scene(y_m: float):
+    """A car standing 25 m ahead at lateral offset ``y_m`` on the straight road."""
+    flat = {k: v.copy() for k, v in scene_to_flat(straight_road_scene(with_agent=True)).items()}
+    flat["agents.valid"][0] = True
+    flat["agents.x_m"][0], flat["agents.y_m"][0] = 25.0, y_m
+    flat["agents.vx_mps"][0], flat["agents.vy_mps"][0] = 0.0, 0.0
+    flat["agents.heading_rad"][0] = 0.0
+    return scene_from_flat(flat)
+
+
+@pytest.mark.parametrize("y_m, ring", [(0.0, True), (3.8, False)])
+def test_a_white_ring_marks_a_contact_and_only_a_contact(y_m, ring):
+    """A car standing in the lane (the plan runs into its back at x = 22.75 m): a ring around that place; one in
+    the next lane, passed 1.85 m clear: the marks but no ring."""
+    on = BevConfig(**{**CONFIG.__dict__, "closest_approach_contact_ring_px": 16})
+    _, without = _drawn(_standing_scene(y_m))
+    _, with_ring = _drawn(_standing_scene(y_m), on)
+    changed = np.abs(with_ring.astype(int) - without.astype(int)).sum(-1) > 30
+    if not ring:
+        assert not changed.any()
+        return
+    canvas = BevCanvas(on)
+    rows, cols = np.nonzero(changed)
+    x_m, y_px_m = (canvas.ego_row - rows) * canvas.mpp, (canvas.centre_col - cols) * canvas.mpp
+    radius_px = np.hypot(rows - rows.mean(), cols - cols.mean())
+    assert x_m.mean() == pytest.approx(22.75, abs=0.6) and abs(y_px_m.mean()) < 0.3   # centred where they meet
+    assert (np.abs(radius_px - 16) < 5).mean() > 0.95                                  # a ring, 16 px in radius
+    assert (with_ring[changed] >= 200).all(-1).mean() > 0.5                            # white
