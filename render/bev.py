@@ -289,16 +289,21 @@ def draw_scale_bar(image: np.ndarray, canvas: BevCanvas) -> None:
                 cv2.LINE_AA)
 
 
-def draw_type_legend(image: np.ndarray) -> None:
-    """Small swatches naming the road users' and the ego's colours, top right."""
+def draw_type_legend(image: np.ndarray, *, contact_rings: bool = True) -> None:
+    """Small swatches naming the road users' and the ego's colours, top right, and the contact ring where the
+    BEV draws them."""
     width = image.shape[1]
     if width < 200:
         return
+    entries = {name: colour for name, colour in palette.LEGEND.items() if contact_rings or colour != palette.CONTACT}
     # A backing panel: map lines running under the names would strike them through.
-    cv2.rectangle(image, (width - 75, 2), (width - 2, 8 + 12 * len(palette.LEGEND)), palette.BACKGROUND, -1)
-    for k, (name, colour) in enumerate(palette.LEGEND.items()):
+    cv2.rectangle(image, (width - 75, 2), (width - 2, 8 + 12 * len(entries)), palette.BACKGROUND, -1)
+    for k, (name, colour) in enumerate(entries.items()):
         y = 10 + 12 * k
-        cv2.rectangle(image, (width - 72, y - 6), (width - 64, y + 2), colour, -1)
+        if colour == palette.CONTACT:                                     # drawn as what it names: a ring
+            cv2.circle(image, (width - 68, y - 2), 4, colour, 1, cv2.LINE_AA)
+        else:
+            cv2.rectangle(image, (width - 72, y - 6), (width - 64, y + 2), colour, -1)
         cv2.putText(image, name, (width - 60, y + 2), cv2.FONT_HERSHEY_SIMPLEX, 0.3, palette.TEXT, 1, cv2.LINE_AA)
 
 
@@ -388,7 +393,8 @@ def render_bev_base(scene: Scene, config: BevConfig, frame: BevFrame | None = No
     _draw_box(image, canvas, rear_to_centre, 0.0, 0.0, float(ego.length_m), float(ego.width_m), EGO)
     if config.draw_legend:
         draw_speed_legend(image, max_speed_mps=config.max_speed_mps, top_left_px=(8, 18))
-        draw_type_legend(image)
+        draw_type_legend(image, contact_rings=config.closest_approach_within_m > 0
+                         and config.closest_approach_contact_ring_px > 0)
     if config.draw_scale_bar:
         draw_scale_bar(image, canvas)
     return image

@@ -15,8 +15,8 @@ from pathlib import Path
 
 from drivemrp.atomic_io import atomic_directory, atomic_write_text
 from drivemrp.errors import DriveMRPError
-from drivemrp.render.dataset_layout import (closest_approach_marks_drawn, write_gallery, write_llamafactory,
-                                            write_metadata, write_split_files)
+from drivemrp.prompts import BevMarks
+from drivemrp.render.dataset_layout import write_gallery, write_llamafactory, write_metadata, write_split_files
 from drivemrp.render.run_folder import RUN_FILE, load_unit, prepare_out_dir, unit_path
 from drivemrp.dataset_format import SPLITS, sample_folder
 from drivemrp.risk_labels import LABELS_IN_ORDER
@@ -43,7 +43,7 @@ def assemble_dataset(out_dir: Path, records: list[dict], run: dict, *, complete:
     samples = sorted((s for r in records for s in r["samples"]), key=lambda s: s["id"])
     errors = sorted((e for r in records for e in r["errors"]), key=lambda e: json.dumps(e, sort_keys=True))
     stats = _sum_stats(records)
-    marks = closest_approach_marks_drawn(run["config"])
+    marks = BevMarks.of_config(run["config"])
     write_split_files(out_dir, samples, marks=marks)
     write_llamafactory(out_dir, samples, marks=marks)
     atomic_write_text(out_dir / ERRORS_FILE, "".join(json.dumps(e, sort_keys=True) + "\n" for e in errors))

@@ -21,23 +21,17 @@ from pathlib import Path
 import numpy as np
 
 from drivemrp.atomic_io import atomic_write_bytes, atomic_write_text
-from drivemrp.prompts import DEFAULT_HORIZON_S, risk_prompt
+from drivemrp.prompts import DEFAULT_HORIZON_S, BevMarks, risk_prompt
 from drivemrp.risk_labels import LABEL_WORDS, LABELS_IN_ORDER
 from drivemrp.dataset_format import GALLERY_IMAGE, LLAMAFACTORY_FOLDER, METADATA_FILE, SPLITS, split_index_path
 
 DATASET_FORMAT = "drivemrp-dataset"
 DATASET_VERSION = 1
 
-def prompt_for(num_images: int, horizon_s: float = DEFAULT_HORIZON_S, marks: bool = False) -> str:
+def prompt_for(num_images: int, horizon_s: float = DEFAULT_HORIZON_S, marks: BevMarks = BevMarks()) -> str:
     """The dataset's prompt: BEV and front view, or the BEV alone where a sample has no front view;
-    ``marks``: the BEVs carry the closest-approach marks (:func:`closest_approach_marks_drawn`)."""
-    return risk_prompt(bev=True, front_view=num_images >= 2, horizon_s=horizon_s, closest_approach_marks=marks)
-
-
-def closest_approach_marks_drawn(config: dict) -> bool:
-    """Whether a synth config (as a plain dict, e.g. ``metadata.json``'s ``config``) draws the BEV's
-    closest-approach marks."""
-    return float((config.get("bev") or {}).get("closest_approach_within_m", 0.0) or 0.0) > 0.0
+    ``marks``: what the BEVs draw beyond the scene and the plan (:meth:`BevMarks.of_config`)."""
+    return risk_prompt(bev=True, front_view=num_images >= 2, horizon_s=horizon_s, marks=marks)
 
 
 def dataset_horizon_s(summaries: list[dict]) -> float:
@@ -51,7 +45,7 @@ def dataset_horizon_s(summaries: list[dict]) -> float:
     return horizons.pop() if horizons else DEFAULT_HORIZON_S
 
 
-def conversation(summary: dict, marks: bool = False) -> dict:
+def conversation(summary: dict, marks: BevMarks = BevMarks()) -> dict:
     images = summary["images"]
     prompt = prompt_for(len(images), summary.get("horizon_s", DEFAULT_HORIZON_S), marks)
     user = [{"type": "image"} for _ in images] + [{"type": "text", "text": prompt}]
@@ -64,13 +58,13 @@ def _jsonl(records) -> str:
     return "".join(json.dumps(r, sort_keys=True, ensure_ascii=False) + "\n" for r in records)
 
 
-def write_split_files(out_dir: Path, summaries: list[dict], *, marks: bool = False) -> None:
+def write_split_files(out_dir: Path, summaries: list[dict], *, marks: BevMarks = BevMarks()) -> None:
     for split in SPLITS:
         mine = [s for s in summaries if s["split"] == split]
         atomic_write_text(split_index_path(out_dir, split), _jsonl(conversation(s, marks) for s in mine))
 
 
-def write_llamafactory(out_dir: Path, summaries: list[dict], *, marks: bool = False) -> None:
+def write_llamafactory(out_dir: Path, summaries: list[dict], *, marks: BevMarks = BevMarks()) -> None:
     """ShareGPT-style files and ``dataset_info.json``; image paths relative to this folder's parent."""
     folder = out_dir / LLAMAFACTORY_FOLDER
     info = {}
@@ -107,9 +101,8 @@ def write_metadata(out_dir: Path, summaries: list[dict], *, config: dict, source
                 "caption_sources": dict(sorted(Counter(s["caption_source"] for s in summaries).items())),
                 "thresholds": config["rules"], "synthesis": stats,
                 "errors": {"count": len(errors), "by_kind": dict(sorted(error_kinds.items()))},
-                "prompt": prompt_for(2, dataset_horizon_s(summaries), closest_approach_marks_drawn(config)),
-                "horizon_s": dataset_horizon_s(summaries),
-                "closest_approach_marks": closest_approach_marks_drawn(config),
+                "prompt": prompt_for(2, dataset_horizon_s(summaries), BevMarks.of_config(config)),
+                "horizon_s": dataset_horizon_s(summaries), **BevMarks.of_config(config).metadata(),
                 "config": config}
     atomic_write_text(out_dir / METADATA_FILE, json.dumps(metadata, indent=2, sort_keys=True))
     return metadata

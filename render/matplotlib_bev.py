@@ -22,6 +22,7 @@ def render_bev_matplotlib(scene: Scene, config: BevConfig, x_m, y_m, speed_mps, 
 
     matplotlib.use("Agg")
     from matplotlib.collections import LineCollection, PolyCollection
+    from matplotlib.patches import Circle
     from matplotlib.figure import Figure
 
     canvas = BevCanvas(config)
@@ -87,9 +88,10 @@ def render_bev_matplotlib(scene: Scene, config: BevConfig, x_m, y_m, speed_mps, 
 
 def _closest_approach_marks(axes, canvas: BevCanvas, scene: Scene, config: BevConfig, x_m, y_m, heading_rad) -> None:
     from matplotlib.collections import LineCollection, PolyCollection
+    from matplotlib.patches import Circle
 
     from drivemrp.render.bev import road_user_forecast
-    from drivemrp.render.closest_approach import closest_approaches, ego_body_boxes
+    from drivemrp.render.closest_approach import closest_approaches, contact_point_m, ego_body_boxes
 
     ego = scene.ego
     forecast = road_user_forecast(scene)
@@ -108,3 +110,8 @@ def _closest_approach_marks(axes, canvas: BevCanvas, scene: Scene, config: BevCo
     axes.add_collection(PolyCollection(polygons, facecolors=[(*c, alpha) for c in colours], edgecolors=colours,
                                        linewidths=2))
     axes.add_collection(LineCollection(links, colors=colours[::2], linewidths=1))
+    radius_px = config.closest_approach_contact_ring_px
+    for approach in (a for a in approaches if a.gap_m <= 0.0 and radius_px > 0):
+        centre = canvas.to_px(contact_point_m(approach.ego_box, approach.road_user_box)[None])[0]
+        axes.add_patch(Circle(tuple(centre), radius_px, fill=False, edgecolor="white",
+                              linewidth=max(2, radius_px // 3) * 0.72))   # px to points at the figure's 100 dpi

@@ -39,7 +39,8 @@ GROUND = (70, 95, 80)
 ASPHALT = (92, 92, 96)
 
 # Legend entries (BEV and front view): name -> colour.
-LEGEND = {"ego": EGO, "vehicle": VEHICLE, "pedestrian": PEDESTRIAN, "cyclist": BICYCLE, "object": STATIC_OBJECT}
+LEGEND = {"ego": EGO, "vehicle": VEHICLE, "pedestrian": PEDESTRIAN, "cyclist": BICYCLE, "object": STATIC_OBJECT,
+          "contact": CONTACT}
 
 
 def palette() -> dict[str, tuple[int, int, int]]:

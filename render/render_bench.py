@@ -23,6 +23,9 @@ from drivemrp.machine import describe_machine, print_bench_report
 
 TARGET_BEV_SPEEDUP = 20.0
 TARGET_SAMPLES_PER_S = 100.0
+# Each side timed this many times, the best pass kept (timeit's rule): on a shared 2-core machine a single pass
+# of a second or two moved the ratio by a fifth between runs minutes apart.
+REPEATS = 3
 
 
 def _bench_samples(num_samples: int):
@@ -86,14 +89,18 @@ def run_render_bench(*, num_samples: int, as_json: bool) -> int:
                                      rear_axle_to_center_m=float(scene.ego.rear_axle_to_center_m))
 
     def timed(make_base, draw, *, cache_per_scene: bool) -> float:
-        """Seconds to draw every sample; the scene's base is drawn once per scene or once per sample."""
+        """Seconds to draw every sample, the best of ``REPEATS`` passes; the scene's base is drawn once per scene
+        or once per sample."""
         draw(make_base(samples[0][0]), *samples[0])      # warm-up outside the timing
-        start, cached = time.perf_counter(), {}
-        for scene, row in samples:
-            if not cache_per_scene or id(scene) not in cached:
-                cached = {id(scene): make_base(scene)}
-            draw(cached[id(scene)], scene, row)
-        return time.perf_counter() - start
+        passes = []
+        for _ in range(REPEATS):
+            start, cached = time.perf_counter(), {}
+            for scene, row in samples:
+                if not cache_per_scene or id(scene) not in cached:
+                    cached = {id(scene): make_base(scene)}
+                draw(cached[id(scene)], scene, row)
+            passes.append(time.perf_counter() - start)
+        return min(passes)
 
     bev_full_s = timed(lambda s: render_bev_base(s, bev_config), bev_draw, cache_per_scene=False)
     bev_cached_s = timed(lambda s: render_bev_base(s, bev_config), bev_draw, cache_per_scene=True)
@@ -103,11 +110,14 @@ def run_render_bench(*, num_samples: int, as_json: bool) -> int:
     baseline_samples = samples[: max(10, num_samples // 10)]
     render_bev_matplotlib(baseline_samples[0][0], bev_config, *traj(baseline_samples[0][1])[:2],
                           baseline_samples[0][1]["trajectory.speed_mps"])
-    start = time.perf_counter()
-    for scene, row in baseline_samples:   # with the closest-approach marks, as the OpenCV BEV draws them
-        render_bev_matplotlib(scene, bev_config, row["trajectory.x_m"], row["trajectory.y_m"],
-                              row["trajectory.speed_mps"], row["trajectory.heading_rad"])
-    matplotlib_s = time.perf_counter() - start
+    passes = []
+    for _ in range(REPEATS):                  # the best pass, as for OpenCV
+        start = time.perf_counter()
+        for scene, row in baseline_samples:   # with the closest-approach marks, as the OpenCV BEV draws them
+            render_bev_matplotlib(scene, bev_config, row["trajectory.x_m"], row["trajectory.y_m"],
+                                  row["trajectory.speed_mps"], row["trajectory.heading_rad"])
+        passes.append(time.perf_counter() - start)
+    matplotlib_s = min(passes)
 
     machine = describe_machine()
     bev_rate, mpl_rate = _rate(len(samples), bev_full_s), _rate(len(baseline_samples), matplotlib_s)

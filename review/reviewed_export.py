@@ -22,6 +22,7 @@ from drivemrp.atomic_io import atomic_directory, atomic_write_text
 from drivemrp.dataset_format import (CAPTION_FILE, METADATA_FILE, SPLITS, TRAJECTORY_FILE, iter_jsonl_records,
                                      sample_folder, split_index_path)
 from drivemrp.errors import DriveMRPError
+from drivemrp.prompts import BevMarks
 from drivemrp.render.captions import SECTIONS
 from drivemrp.risk_labels import LABEL_NAMES, LABEL_WORDS, PRIORITY, primary_from_flags
 from drivemrp.review.review_stats import final_outcome, review_statistics
@@ -155,7 +156,7 @@ def export_reviewed(session, out_dir: str | Path) -> dict:
             text = "".join(json.dumps(r, sort_keys=True, ensure_ascii=False) + "\n"
                            for r in sorted(new_records[split], key=lambda r: r["id"]))
             atomic_write_text(split_index_path(tmp, split), text)
-        write_llamafactory(tmp, summaries, marks=bool(session.metadata.get("closest_approach_marks", False)))
+        write_llamafactory(tmp, summaries, marks=BevMarks.of_metadata(session.metadata))
         export = {"kept": len(summaries), **dict(sorted(counts.items())), "relabelled": dict(sorted(relabelled.items())),
                   "undecided_policy": config.export_undecided, "disagreement_policy": config.export_disagreement}
         metadata = {**session.metadata, "num_samples": len(summaries), "counts": split_label_counts(summaries),

@@ -21,7 +21,7 @@ from drivemrp.dataset_format import (BEV_IMAGE, FRONT_VIEW_IMAGE, METADATA_FILE,
                                      iter_jsonl_records,
                                      plain_image_name, sample_folder, split_index_path)
 from drivemrp.errors import DriveMRPError
-from drivemrp.prompts import DEFAULT_HORIZON_S, risk_prompt
+from drivemrp.prompts import DEFAULT_HORIZON_S, BevMarks, risk_prompt
 from drivemrp.vlm.answer_mix import training_answer
 
 
@@ -57,9 +57,9 @@ def dataset_horizon_s(data_dir: Path) -> float:
     return float(value) if isinstance(value, (int, float)) and value > 0 else DEFAULT_HORIZON_S
 
 
-def dataset_has_closest_approach_marks(data_dir: Path) -> bool:
-    """Whether the dataset's BEVs carry the closest-approach marks (``metadata.json``; older datasets: no)."""
-    return _metadata_value(data_dir, "closest_approach_marks") is True
+def dataset_bev_marks(data_dir: Path) -> BevMarks:
+    """What the dataset's BEVs draw beyond the scene and the plan (``metadata.json``; older datasets: nothing)."""
+    return BevMarks.of_metadata({key: _metadata_value(data_dir, key) for key in BevMarks().metadata()})
 
 
 def _waypoints_text(folder: Path, every: int) -> str:
@@ -113,7 +113,7 @@ def read_split_rows(data_dir: str | Path, split: str, inputs: InputConfig, *, wi
         raise DriveMRPError(f"{data_dir}: {exc}") from None
     if not path.is_file():
         raise DriveMRPError(f"{path}: split file not found")
-    horizon_s, marks = dataset_horizon_s(data_dir), dataset_has_closest_approach_marks(data_dir)
+    horizon_s, marks = dataset_horizon_s(data_dir), dataset_bev_marks(data_dir)
     rows = []
     for number, record in iter_jsonl_records(path):
         if max_samples is not None and len(rows) >= max_samples:
@@ -128,7 +128,7 @@ def read_split_rows(data_dir: str | Path, split: str, inputs: InputConfig, *, wi
         chosen, has_front = _pick_images(data_dir, images, inputs, where)
         waypoints = (_waypoints_text(folder, inputs.waypoint_every) if inputs.trajectory == "waypoints" else None)
         prompt = risk_prompt(bev=inputs.bev, front_view=has_front, waypoints_text=waypoints, horizon_s=horizon_s,
-                             front_view_projection=inputs.front_view_projection, closest_approach_marks=marks)
+                             front_view_projection=inputs.front_view_projection, marks=marks)
         user = [{"type": "image"} for _ in chosen] + [{"type": "text", "text": prompt}]
         conversation = [{"role": "user", "content": user}]
         if with_answer:

@@ -26,7 +26,7 @@ from pathlib import Path
 from drivemrp.atomic_io import ensure_writable_dir
 from drivemrp.dataset_format import iter_jsonl_records
 from drivemrp.errors import DriveMRPError
-from drivemrp.prompts import risk_prompt
+from drivemrp.prompts import BevMarks, risk_prompt
 from drivemrp.risk_labels import LABEL_WORDS
 
 ARCHITECTURES = ("qwen2_5_vl", "llava")
@@ -52,7 +52,7 @@ LLAVA_CHAT_TEMPLATE = (
 
 def _builtin_corpus() -> list[str]:
     words = " ".join(LABEL_WORDS.values())
-    return [risk_prompt(), risk_prompt(front_view=False), risk_prompt(closest_approach_marks=True), words,
+    return [risk_prompt(), risk_prompt(front_view=False), risk_prompt(marks=BevMarks(True, True)), words,
             "#Scene description: The ego vehicle drives on a straight one-way road with 3 lanes. "
             "#Trajectory analysis: Over the next 3 seconds the planned trajectory slows down from 12.3 to 4.5 m/s. "
             "Its peak deceleration is 5.10 m/s². #Trajectory risk: It brakes hard. Risk: abnormal deceleration."]

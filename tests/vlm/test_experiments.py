@@ -25,7 +25,7 @@ def test_the_no_projection_variant_feeds_the_plain_front_view_and_says_so(datase
         InputConfig(bev=False, front_view_projection=False)
 
 
-def test_the_prompt_names_the_closest_approach_marks_where_the_bev_carries_them(dataset_dir, tmp_path):
+def test_the_prompt_names_the_closest_approach_marks_and_rings_where_the_bev_carries_them(dataset_dir, tmp_path):
     """synth draws them by default: the dataset's JSONL, its LLaMA-Factory export and the training prompt say
     so in the same words; numeric waypoints (a plain BEV) and a dataset without them do not."""
     import shutil
@@ -33,7 +33,7 @@ def test_the_prompt_names_the_closest_approach_marks_where_the_bev_carries_them(
     stored = json.loads((dataset_dir / "train.jsonl").read_text().splitlines()[0])
     drawn = read_split_rows(dataset_dir, "train", InputConfig())[0]
     prompt = drawn["messages"][0]["content"][-1]["text"]
-    assert "translucent boxes in the first image" in prompt
+    assert "translucent boxes in the first image" in prompt and "A white ring marks where" in prompt
     assert prompt == stored["messages"][0]["content"][-1]["text"]
     exported = json.loads((dataset_dir / "llamafactory" / "drivemrp_train.json").read_text())[0]
     assert exported["messages"][0]["content"].endswith(prompt)
@@ -43,6 +43,11 @@ def test_the_prompt_names_the_closest_approach_marks_where_the_bev_carries_them(
     shutil.copytree(dataset_dir, copy)
     metadata = json.loads((copy / "metadata.json").read_text())
     assert metadata["closest_approach_marks"] is True
+    (copy / "metadata.json").write_text(json.dumps({**metadata, "closest_approach_marks": False}))
+    assert metadata["contact_rings"] is True
+    (copy / "metadata.json").write_text(json.dumps({**metadata, "contact_rings": False}))
+    ringless = read_split_rows(copy, "train", InputConfig())[0]["messages"][0]["content"][-1]["text"]
+    assert ringless == prompt.replace(prompt[prompt.index("A white ring"):prompt.index("Describe")], "")
     (copy / "metadata.json").write_text(json.dumps({**metadata, "closest_approach_marks": False}))
     unmarked = read_split_rows(copy, "train", InputConfig())[0]["messages"][0]["content"][-1]["text"]
     assert unmarked == prompt.replace(prompt[prompt.index("Where the plan"):prompt.index("Describe")], "")
