@@ -50,7 +50,7 @@ AGENT_COLOURS = {AgentType.VEHICLE: palette.VEHICLE, AgentType.PEDESTRIAN: palet
 
 def road_user_colour(agent_type) -> tuple[int, int, int]:
     """The BGR colour a road user of ``agent_type`` (an :class:`AgentType` value) is drawn in."""
-    return AGENT_COLOURS.get(AgentType(int(agent_type)), AGENT_COLOURS[AgentType.UNSET])
+    return AGENT_COLOURS.get(int(agent_type), palette.UNSET_AGENT)   # an IntEnum key matches its int
 
 
 def road_user_forecast(scene: Scene) -> RoadUserForecast:
@@ -108,12 +108,18 @@ class BevCanvas:
     def to_px(self, xy_m: np.ndarray) -> np.ndarray:
         """Float pixel (col, row) ``(..., 2)`` of ego-frame points ``(..., 2)``."""
         xy_m = np.asarray(xy_m, np.float64)
-        return np.stack([self.centre_col - xy_m[..., 1] / self.mpp, self.ego_row - xy_m[..., 0] / self.mpp], -1)
+        px = np.empty(xy_m.shape)
+        np.subtract(self.centre_col, xy_m[..., 1] / self.mpp, out=px[..., 0])
+        np.subtract(self.ego_row, xy_m[..., 0] / self.mpp, out=px[..., 1])
+        return px
 
     def to_fixed(self, xy_m: np.ndarray) -> np.ndarray:
         """Fixed-point int32 pixel coordinates for cv2 drawing with ``shift=_SHIFT``."""
-        px = np.clip(self.to_px(xy_m), -1e5, 1e5)
-        return np.round(px * _SCALE).astype(np.int32)
+        px = self.to_px(xy_m)
+        np.minimum(px, 1e5, out=px)                   # np.clip, without its wrappers (25 calls per BEV)
+        np.maximum(px, -1e5, out=px)
+        px *= _SCALE
+        return np.rint(px, out=px).astype(np.int32)
 
     def visible_extent_m(self) -> tuple[float, float, float, float]:
         """(x_min, x_max, y_min, y_max) of the ego frame that the image shows."""
@@ -208,13 +214,19 @@ def crosswalk_stripes(polygon: np.ndarray, stripe_m: float = 0.5, period_m: floa
     return np.stack([base - reach * across, tip - reach * across, tip + reach * across, base + reach * across], 1)
 
 
+def _distinct_colours(colours: np.ndarray) -> list[tuple[int, ...]]:
+    """The distinct rows of ``colours (N, 3)`` in ascending order (``np.unique(axis=0)``'s order, which sets
+    which colour is drawn over which; a fifth of its cost on a handful of rows)."""
+    return sorted(set(map(tuple, colours.tolist())))
+
+
 def _draw_boxes(image, canvas: BevCanvas, x, y, heading, length, width, colours, *, fill=True) -> None:
     """Oriented boxes ``(N,)`` with heading marks; ``colours (N, 3)``; one cv2 call per distinct colour."""
     corners = canvas.to_fixed(box_corners(x, y, heading, length, width))          # (N, 4, 2)
     centres = canvas.to_fixed(np.stack([x, y], -1))
     noses = canvas.to_fixed(np.stack([x + 0.5 * length * np.cos(heading), y + 0.5 * length * np.sin(heading)], -1))
     colours = np.asarray(colours, np.int64).reshape(-1, 3)
-    for colour in np.unique(colours, axis=0):
+    for colour in _distinct_colours(colours):
         mine = np.flatnonzero((colours == colour).all(-1))
         colour = tuple(int(c) for c in colour)
         outline = tuple(int(c * 0.55) for c in colour) if fill else colour
@@ -225,8 +237,15 @@ def _draw_boxes(image, canvas: BevCanvas, x, y, heading, length, width, colours,
 
 
 def _draw_box(image, canvas: BevCanvas, x, y, heading, length, width, colour, *, fill=True) -> None:
-    _draw_boxes(image, canvas, np.array([x]), np.array([y]), np.array([heading]), np.array([length]),
-                np.array([width]), [colour], fill=fill)
+    """One box, drawn as :func:`_draw_boxes` draws it (the same pixels) without its per-colour batching: the
+    ego is drawn three times per BEV, and the batching's set-up cost more than the drawing."""
+    corners = canvas.to_fixed(box_corners(x, y, heading, length, width))                  # (4, 2)
+    mark = canvas.to_fixed(np.array([[x, y], [x + 0.5 * length * np.cos(heading), y + 0.5 * length * np.sin(heading)]]))
+    colour = tuple(int(c) for c in colour)
+    outline = tuple(int(c * 0.55) for c in colour) if fill else colour
+    if fill:
+        cv2.fillPoly(image, [corners], colour, cv2.LINE_AA, _SHIFT)
+    cv2.polylines(image, [corners, mark], True, outline, 1, cv2.LINE_AA, _SHIFT)
 
 
 _BACKGROUNDS: dict = {}
@@ -265,7 +284,7 @@ def _draw_agent_motion(image, canvas: BevCanvas, scene: Scene, present: np.ndarr
         arrows = canvas.to_fixed(np.stack([tip + head * (back + 0.5 * side), tip, tip + head * (back - 0.5 * side),
                                            tip, base], 1))
         arrows = np.where((np.linalg.norm(velocity, axis=-1) > 0.5)[:, None, None], arrows, 0)
-    for colour in np.unique(colours, axis=0):
+    for colour in _distinct_colours(colours):
         mine = np.flatnonzero((colours == colour).all(-1))
         colour = tuple(int(c) for c in colour)
         for marks, closed in (([tracks[k] for k in mine if len(tracks) and len(tracks[k]) > 1]
@@ -505,9 +524,9 @@ def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y
                             width_m=ego_width_m, rear_axle_to_center_m=rear_axle_to_center_m,
                             alpha=config.footprint_band_alpha)
     points = canvas.to_fixed(xy)
+    ends, piece_colours = points.tolist(), colours.tolist()       # plain ints: cv2 takes them without conversion
     for k in range(len(points) - 1):
-        cv2.line(image, tuple(points[k]), tuple(points[k + 1]), tuple(int(c) for c in colours[k]),
-                 config.trajectory_thickness_px, cv2.LINE_AA, _SHIFT)
+        cv2.line(image, ends[k], ends[k + 1], piece_colours[k], config.trajectory_thickness_px, cv2.LINE_AA, _SHIFT)
     times = np.r_[0.0, time_s] if time_s is not None else 0.1 * np.arange(len(points))
     seconds = np.floor(times + 1e-6)
     for k in np.flatnonzero((seconds[1:] > seconds[:-1]) & (seconds[1:] >= 1)) + 1:  # first pose of each second

@@ -23,8 +23,8 @@ from drivemrp.machine import describe_machine, print_bench_report
 
 TARGET_BEV_SPEEDUP = 20.0
 TARGET_SAMPLES_PER_S = 100.0
-# Each side timed this many times, the best pass kept (timeit's rule): on a shared 2-core machine a single pass
-# of a second or two moved the ratio by a fifth between runs minutes apart.
+# Each measurement timed this many times, interleaved, the best pass kept (timeit's rule): on a shared 2-core
+# machine a single pass of a second or two moved the ratio by a fifth between runs minutes apart.
 REPEATS = 3
 
 
@@ -88,36 +88,46 @@ def run_render_bench(*, num_samples: int, as_json: bool) -> int:
                                      ego_length_m=float(scene.ego.length_m),
                                      rear_axle_to_center_m=float(scene.ego.rear_axle_to_center_m))
 
-    def timed(make_base, draw, *, cache_per_scene: bool) -> float:
-        """Seconds to draw every sample, the best of ``REPEATS`` passes; the scene's base is drawn once per scene
-        or once per sample."""
-        draw(make_base(samples[0][0]), *samples[0])      # warm-up outside the timing
-        passes = []
-        for _ in range(REPEATS):
-            start, cached = time.perf_counter(), {}
-            for scene, row in samples:
-                if not cache_per_scene or id(scene) not in cached:
-                    cached = {id(scene): make_base(scene)}
-                draw(cached[id(scene)], scene, row)
-            passes.append(time.perf_counter() - start)
-        return min(passes)
-
-    bev_full_s = timed(lambda s: render_bev_base(s, bev_config), bev_draw, cache_per_scene=False)
-    bev_cached_s = timed(lambda s: render_bev_base(s, bev_config), bev_draw, cache_per_scene=True)
-    front_full_s = timed(lambda s: render_front_base(s, front_config), front_draw, cache_per_scene=False)
-    front_cached_s = timed(lambda s: render_front_base(s, front_config), front_draw, cache_per_scene=True)
+    def one_pass(make_base, draw, *, cache_per_scene: bool) -> float:
+        """Seconds to draw every sample; the scene's base is drawn once per scene or once per sample."""
+        start, cached = time.perf_counter(), {}
+        for scene, row in samples:
+            if not cache_per_scene or id(scene) not in cached:
+                cached = {id(scene): make_base(scene)}
+            draw(cached[id(scene)], scene, row)
+        return time.perf_counter() - start
 
     baseline_samples = samples[: max(10, num_samples // 10)]
-    render_bev_matplotlib(baseline_samples[0][0], bev_config, *traj(baseline_samples[0][1])[:2],
-                          baseline_samples[0][1]["trajectory.speed_mps"])
-    passes = []
-    for _ in range(REPEATS):                  # the best pass, as for OpenCV
+
+    def matplotlib_pass() -> float:
         start = time.perf_counter()
         for scene, row in baseline_samples:   # with the closest-approach marks, as the OpenCV BEV draws them
             render_bev_matplotlib(scene, bev_config, row["trajectory.x_m"], row["trajectory.y_m"],
                                   row["trajectory.speed_mps"], row["trajectory.heading_rad"])
-        passes.append(time.perf_counter() - start)
-    matplotlib_s = min(passes)
+        return time.perf_counter() - start
+
+    def bev_base(scene):
+        return render_bev_base(scene, bev_config)
+
+    def front_base(scene):
+        return render_front_base(scene, front_config)
+
+    passes = {"bev_full": lambda: one_pass(bev_base, bev_draw, cache_per_scene=False),
+              "matplotlib": matplotlib_pass,
+              "bev_cached": lambda: one_pass(bev_base, bev_draw, cache_per_scene=True),
+              "front_full": lambda: one_pass(front_base, front_draw, cache_per_scene=False),
+              "front_cached": lambda: one_pass(front_base, front_draw, cache_per_scene=True)}
+    bev_draw(bev_base(samples[0][0]), *samples[0])               # warm-ups outside the timing
+    front_draw(front_base(samples[0][0]), *samples[0])
+    matplotlib_pass()
+    # The passes interleaved, the best of each kept: the machine's pace drifts over the seconds a bench takes,
+    # and the ratio compares the two sides at the same moments.
+    best = {name: float("inf") for name in passes}
+    for _ in range(REPEATS):
+        for name, run in passes.items():
+            best[name] = min(best[name], run())
+    bev_full_s, bev_cached_s, matplotlib_s = best["bev_full"], best["bev_cached"], best["matplotlib"]
+    front_full_s, front_cached_s = best["front_full"], best["front_cached"]
 
     machine = describe_machine()
     bev_rate, mpl_rate = _rate(len(samples), bev_full_s), _rate(len(baseline_samples), matplotlib_s)
