@@ -24,7 +24,7 @@ bev:  # The top-down layout: ego frame, heading up, fitted to each scene (or a f
   closest_approach_within_m: 3.0  # for each road user the plan passes within this distance if it keeps its t0 velocity, the ego's and its outline at the moment of closest approach, joined to where it is now (0: off): contact with a moving road user is then two outlines touching, not timing to be read off the path against an arrow; [0.0, 50.0]
   closest_approach_fill_alpha: 0.45  # the closest-approach outlines also filled at this alpha (0: outlines only): translucent, so where the two bodies overlap both colours show; [0.0, 1.0]
   closest_approach_max_road_users: 2  # closest-approach marks for at most this many road users, nearest first; [1, 64]
-  closest_approach_contact_ring_px: 14  # where the marks' two bodies touch (a contact if the road user keeps its t0 velocity), a white ring this wide in radius around the place they meet (0: off): at the size a model sees the picture, touching and a metre apart look alike; [0, 256]
+  closest_approach_contact_ring_px: 14  # where the marks' two bodies touch (a contact if the road user keeps its t0 velocity), a white ring of this radius (px; a third as thick) around the place they meet (0: off): at the size a model sees the picture, touching and a metre apart look alike; [0, 256]
 front_view:  # The front camera view: the scene image (or a synthetic one) with the trajectory projected in.
   width_px: 640  # output width; the camera is rescaled to it; [64, 8192]
   near_plane_m: 0.5  # geometry closer to the camera is clipped; [0.01, 10.0]

@@ -16,8 +16,8 @@ velocity arrow and their past (the track of their centre and outlines at
 whole seconds back, from t0 and before only: nobody knows their future); their
 boxes go back over the path (:class:`RoadUserLayer`), so a path runs under the
 road user it meets. The ego box is drawn again over the start of the path. Where the plan closes in on a
-road user that keeps its t0 velocity, both bodies at the moment of closest approach are drawn translucent
-(:func:`draw_closest_approaches`, :mod:`drivemrp.render.closest_approach`).
+road user that keeps its t0 velocity, both bodies at the moment of closest approach are drawn translucent,
+with a white ring where they touch (:func:`draw_closest_approaches`, :mod:`drivemrp.render.closest_approach`).
 Everything is anti-aliased at sub-pixel precision and deterministic (same
 input, same bytes).
 
@@ -314,12 +314,12 @@ def draw_type_legend(image: np.ndarray, *, contact_rings: bool = True) -> None:
     width = image.shape[1]
     if width < 200:
         return
-    entries = {name: colour for name, colour in palette.LEGEND.items() if contact_rings or colour != palette.CONTACT}
+    entries = {name: colour for name, colour in palette.LEGEND.items() if contact_rings or name != "contact"}
     # A backing panel: map lines running under the names would strike them through.
     cv2.rectangle(image, (width - 75, 2), (width - 2, 8 + 12 * len(entries)), palette.BACKGROUND, -1)
     for k, (name, colour) in enumerate(entries.items()):
         y = 10 + 12 * k
-        if colour == palette.CONTACT:                                     # drawn as what it names: a ring
+        if name == "contact":                                             # drawn as what it names: a ring
             cv2.circle(image, (width - 68, y - 2), 4, colour, 1, cv2.LINE_AA)
         else:
             cv2.rectangle(image, (width - 72, y - 6), (width - 64, y + 2), colour, -1)

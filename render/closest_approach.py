@@ -8,7 +8,8 @@ for each road user that the plan passes within ``closest_approach_within_m`` (un
 prediction, from what is known at t0 only: never a road user's future), the ego's outline and the road
 user's outline at the moment of closest approach, joined to where the road user is now. A contact is two
 outlines that touch; a pass that stays clear is two outlines apart. The marks choose road users by the
-distance only, so clear passes get them as well as contacts.
+distance only, so clear passes get them as well as contacts. Where the two touch, the BEV rings the place
+(:func:`contact_point_m`): at the size a model sees the picture, touching and a metre apart look alike.
 """
 
 from __future__ import annotations

@@ -64,8 +64,9 @@ class BevConfig:
                                                        "nearest first")
     closest_approach_contact_ring_px: int = setting(
         14, min=0, max=256, doc="where the marks' two bodies touch (a contact if the road user keeps its t0 "
-                               "velocity), a white ring this wide in radius around the place they meet (0: off): "
-                               "at the size a model sees the picture, touching and a metre apart look alike")
+                               "velocity), a white ring of this radius (px; a third as thick) around the place "
+                               "they meet (0: off): at the size a model sees the picture, touching and a metre "
+                               "apart look alike")
 
 
 @dataclasses.dataclass(frozen=True)
