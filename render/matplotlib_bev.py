@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from drivemrp.render import palette
 from drivemrp.render.bev import BevCanvas, dash_pieces, line_arc_starts
 from drivemrp.render.render_config import BevConfig
 from drivemrp.sim.geometry import box_corners
@@ -22,7 +23,6 @@ def render_bev_matplotlib(scene: Scene, config: BevConfig, x_m, y_m, speed_mps, 
 
     matplotlib.use("Agg")
     from matplotlib.collections import LineCollection, PolyCollection
-    from matplotlib.patches import Circle
     from matplotlib.figure import Figure
 
     canvas = BevCanvas(config)
@@ -86,6 +86,11 @@ def render_bev_matplotlib(scene: Scene, config: BevConfig, x_m, y_m, speed_mps, 
     return np.asarray(agg.buffer_rgba())[..., :3].copy()
 
 
+def _rgb(bgr) -> tuple[float, float, float]:
+    """A palette colour (BGR, 0-255) as matplotlib's RGB fractions."""
+    return tuple(float(c) / 255.0 for c in bgr[::-1])
+
+
 def _closest_approach_marks(axes, canvas: BevCanvas, scene: Scene, config: BevConfig, x_m, y_m, heading_rad) -> None:
     from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.patches import Circle
@@ -104,7 +109,7 @@ def _closest_approach_marks(axes, canvas: BevCanvas, scene: Scene, config: BevCo
     polygons, colours, links = [], [], []
     for approach in approaches:
         polygons += [canvas.to_px(box_corners(*approach.road_user_box)), canvas.to_px(box_corners(*approach.ego_box))]
-        colours += [(0.24, 0.55, 1.0), (0.16, 0.82, 0.16)]
+        colours += [_rgb(forecast.colours[approach.road_user]), _rgb(palette.EGO)]
         links.append(canvas.to_px(np.stack([forecast.box[approach.road_user, :2], approach.road_user_box[:2]])))
     alpha = config.closest_approach_fill_alpha
     axes.add_collection(PolyCollection(polygons, facecolors=[(*c, alpha) for c in colours], edgecolors=colours,
