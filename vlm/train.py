@@ -28,7 +28,7 @@ from drivemrp.config import config_to_dict, load_config
 from drivemrp.dataset_format import split_index_path
 from drivemrp.errors import DriveMRPError
 from drivemrp.vlm.inputs import load_split_dataset
-from drivemrp.vlm.processors import load_model, load_processor, set_image_pixels, tokens_per_image
+from drivemrp.vlm.processors import image_token_id, load_model, load_processor, set_image_pixels, tokens_per_image
 from drivemrp.vlm.train_config import TrainConfig
 from drivemrp.vlm.training_modes import parameter_counts, peft_config_for
 
@@ -105,9 +105,23 @@ def build_trainer(config: TrainConfig, *, use_cpu: bool | None = None, callbacks
         from drivemrp.vlm.risk_weighted_loss import risk_header_ids, risk_weighted_loss
 
         loss_func = risk_weighted_loss(risk_header_ids(processor.tokenizer), config.risk_loss_weight)
-    trainer = SFTTrainer(model=model, args=args, train_dataset=train, eval_dataset=evaluation,
-                         processing_class=processor, peft_config=lora, callbacks=callbacks,
-                         compute_loss_func=loss_func)
+    trainer_class = SFTTrainer
+    if config.vision_label_loss_weight > 0 and config.mode == "lora":
+        raise DriveMRPError("vision_label_loss_weight with mode lora: the vision tower is frozen under lora, so the "
+                            "label loss could not teach it; use mode lora_vision or full, or set the weight to 0")
+    if config.vision_label_loss_weight > 0:
+        from drivemrp.vlm.vision_label_loss import vision_label_trainer_class
+
+        trainer_class = vision_label_trainer_class()
+    trainer = trainer_class(model=model, args=args, train_dataset=train, eval_dataset=evaluation,
+                            processing_class=processor, peft_config=lora, callbacks=callbacks,
+                            compute_loss_func=loss_func)
+    if config.vision_label_loss_weight > 0:
+        try:
+            trainer.setup_vision_label_loss(weight=config.vision_label_loss_weight,
+                                            image_token_id=image_token_id(processor), seed=config.seed)
+        except ValueError as exc:
+            raise DriveMRPError(f"vision_label_loss_weight: {exc}") from None
     trainer.drivemrp_notes = notes
     trainer.drivemrp_tokens_per_image = _tokens_per_image(processor, train)
     return trainer

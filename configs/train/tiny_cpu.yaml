@@ -26,6 +26,10 @@ optim:
   max_steps: 120
   batch_size: 4
 image_max_pixels: 28672
+# A linear head on the pooled image features asks the pictures for the label directly (dropped after training):
+# the tower learns the scene facts that a handful of answer tokens could not teach it (bench learnability on the
+# 10,000-sample ring data, 30 CPU minutes: 0.572 / macro F1 0.597 against 0.448 / 0.469 without; README).
+vision_label_loss_weight: 1.0
 dtype: fp32
 attention: sdpa
 eval_steps: 30
