@@ -69,12 +69,14 @@ def test_the_label_is_read_from_the_answer_tokens(tiny_models):
         LABELS_IN_ORDER.index("collision"), LABELS_IN_ORDER.index("illegal_lane_change"), IGNORE_INDEX]
 
 
-def test_the_label_loss_reaches_the_vision_tower_and_changes_the_loss(tiny_models, dataset_dir, tmp_path):
-    """On a real batch of the tiny Qwen: the trainer's loss is the SFT loss plus weight x the head's
+@pytest.mark.parametrize("arch", ["qwen2_5_vl", "llava"])
+def test_the_label_loss_reaches_the_vision_tower_and_changes_the_loss(arch, tiny_models, dataset_dir, tmp_path):
+    """On a real batch of each tiny model: the trainer's loss is the SFT loss plus weight x the head's
     cross-entropy, and that term alone has a gradient in the vision tower's weights."""
     from drivemrp.vlm.train import build_trainer
+    from drivemrp.vlm.training_modes import vision_module_names
 
-    config = tiny_train_config(tiny_models["qwen2_5_vl"], dataset_dir, tmp_path / "run", "mode=full",
+    config = tiny_train_config(tiny_models[arch], dataset_dir, tmp_path / "run", "mode=full",
                                "vision_label_loss_weight=2.0", "optim.max_steps=1")
     trainer = build_trainer(config, use_cpu=True)
     batch = next(iter(trainer.get_train_dataloader()))
@@ -97,7 +99,7 @@ def test_the_label_loss_reaches_the_vision_tower_and_changes_the_loss(tiny_model
     assert (targets >= 0).all()
     torch.nn.functional.cross_entropy(trainer.vision_label_head(pooled_image_features(embeds, slots)),
                                       targets).backward()
-    visual = trainer.model.model.visual
+    visual = trainer.model.get_submodule(vision_module_names(trainer.model)[0])
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in visual.parameters())
     assert all(p.grad is None or p.grad.abs().sum() == 0 for p in trainer.model.lm_head.parameters())
 
