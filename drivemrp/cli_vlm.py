@@ -214,7 +214,8 @@ def add_commands(commands, bench_commands) -> None:
     learn.add_argument("--schedule", choices=SCHEDULES, default="constant",
                        help="learning rate over the budget: constant = the config's rate throughout (default; "
                             "0.390 vs 0.202 for linear on the tiny Qwen in 30 minutes), linear = the config's "
-                            "rate falling to zero at the budget's end")
+                            "rate falling to zero at the budget's end, hold_decay = held, then falling to zero "
+                            "over the budget's last fifth")
     learn.add_argument("--dims", choices=["tiny", "tiny_wide"], default="tiny_wide",
                        help="qwen2_5_vl: the tiny model's widths (default tiny_wide: 0.420 / 0.426 accuracy vs 0.384 "
                             "/ 0.386 for tiny, two same-day pairs); a model folder in OUT is reused only at these")

@@ -7,13 +7,18 @@ noisy draw at full rate. Used by the pixel probe and by ``bench learnability``.
 
 from __future__ import annotations
 
-# bench learnability's --schedule: the config's rate throughout, or falling as budget_lr_factor says.
-SCHEDULES = ("constant", "linear")
+# bench learnability's --schedule: the config's rate throughout, falling as budget_lr_factor says from the start
+# (linear), or held and falling over the budget's last fifth only (hold_decay: warmup-stable-decay without the
+# warm-up; a model that needs the full rate for most of its budget keeps it, and still stops on settled weights).
+SCHEDULES = ("constant", "linear", "hold_decay")
+DECAY_SHARE = {"linear": 1.0, "hold_decay": 0.2}
 
 
-def budget_lr_factor(elapsed_s: float, budget_s: float) -> float:
-    """The share of the initial learning rate at ``elapsed_s`` of a ``budget_s`` wall-clock budget: 1 at the
-    start, falling linearly to 0 at the end (never below 0; a budget of 0 or less keeps the full rate)."""
+def budget_lr_factor(elapsed_s: float, budget_s: float, decay_share: float = 1.0) -> float:
+    """The share of the initial learning rate at ``elapsed_s`` of a ``budget_s`` wall-clock budget: 1 until the
+    last ``decay_share`` of the budget, then falling linearly to 0 at its end (never below 0; a budget of 0 or
+    less keeps the full rate). ``decay_share=1``: falling from the start."""
     if budget_s <= 0:
         return 1.0
-    return max(0.0, 1.0 - elapsed_s / budget_s)
+    decay_s = max(1e-9, min(1.0, decay_share) * budget_s)
+    return max(0.0, min(1.0, (budget_s - elapsed_s) / decay_s))

@@ -31,7 +31,7 @@ from pathlib import Path
 from drivemrp.atomic_io import atomic_write_text
 from drivemrp.errors import DriveMRPError
 from drivemrp.machine import describe_machine, print_bench_report
-from drivemrp.vlm.budget_schedule import SCHEDULES, budget_lr_factor
+from drivemrp.vlm.budget_schedule import DECAY_SHARE, SCHEDULES, budget_lr_factor
 from drivemrp.vlm.tiny_models import TOY_WIDTHS
 
 # The tiny Qwen's widths the bench builds: tiny_wide beat tiny in both same-day pairs (README, 2026-12-20).
@@ -125,8 +125,8 @@ def _budget_callback(minutes: float, curve_at_min: list[float], measure, schedul
 
     class TrainingBudget(TrainerCallback):
         """Stops training after ``minutes`` of training time; ``measure(model, minutes, step)`` at each curve
-        point, its own time not counted. ``schedule="linear"``: the trainer's (constant) schedule is made to
-        scale every learning rate by the share of the budget left, read from the clock at each step."""
+        point, its own time not counted. ``schedule="linear"`` / ``"hold_decay"``: the trainer's (constant) schedule
+        is made to scale every learning rate by :func:`budget_lr_factor`, read from the clock at each step."""
 
         def __init__(self):
             self.start = None
@@ -139,16 +139,16 @@ def _budget_callback(minutes: float, curve_at_min: list[float], measure, schedul
             return (time.perf_counter() - self.start - self.paused_s) / 60
 
         def lr_factor(self) -> float:
-            return budget_lr_factor(60.0 * self.training_minutes(), 60.0 * minutes)
+            return budget_lr_factor(60.0 * self.training_minutes(), 60.0 * minutes, DECAY_SHARE.get(schedule, 1.0))
 
         def on_train_begin(self, args, state, control, lr_scheduler=None, **kwargs):
             self.start = time.perf_counter()
-            if schedule == "linear":
+            if schedule in DECAY_SHARE:
                 # The trainer's LambdaLR (Accelerate may wrap it) steps after every optimiser step; its
                 # factors become the budget's, so the logged learning rate is the one used.
                 inner = getattr(lr_scheduler, "scheduler", lr_scheduler)
                 if not hasattr(inner, "lr_lambdas"):
-                    raise DriveMRPError(f"--schedule linear needs the trainer's LambdaLR schedule, got "
+                    raise DriveMRPError(f"--schedule {schedule} needs the trainer's LambdaLR schedule, got "
                                         f"{type(inner).__name__}; use --schedule constant")
                 inner.lr_lambdas = [lambda _step: self.lr_factor() for _ in inner.lr_lambdas]
 

@@ -73,8 +73,8 @@ class TrainConfig:
         0.0, min=0.0, max=100.0,
         doc="weight of an auxiliary loss: a linear head on the pooled image features the decoder receives "
             "predicts the sample's label (read from its answer), teaching the vision tower the risk's causes "
-            "directly; the head is dropped after training (0 = off). What lets a tiny random model read the "
-            "scene facts (vlm/vision_label_loss.py)")
+            "directly; the head is dropped after training (0 = off; 1 in tiny_cpu.yaml, measured in the README; "
+            "vlm/vision_label_loss.py)")
     eval_steps: int = setting(200, min=1, max=10_000_000)
     save_steps: int = setting(200, min=1, max=10_000_000)
     save_total_limit: int = setting(3, min=1, max=1000)

@@ -92,6 +92,16 @@ def test_the_linear_schedule_scales_the_trainers_rate_by_the_budget_left():
     assert constant.get_last_lr()[0] == pytest.approx(0.01)
 
 
+@pytest.mark.parametrize("elapsed, expected", [(0.0, 1.0), (60.0, 1.0), (96.0, 1.0), (108.0, 0.5), (120.0, 0.0),
+                                               (150.0, 0.0)])
+def test_hold_decay_keeps_the_rate_until_the_last_fifth_of_the_budget(elapsed, expected):
+    from drivemrp.vlm.learnability_bench import _budget_callback
+
+    budget = _budget_callback(2.0, [], measure=None, schedule="hold_decay")
+    budget.start, budget.paused_s = time.perf_counter() - elapsed, 0.0
+    assert budget.lr_factor() == pytest.approx(expected, abs=1e-4)
+
+
 def test_the_reference_prefix_ends_at_the_risk_header(dataset_dir):
     from drivemrp.vlm.inputs import InputConfig, read_split_rows
     from drivemrp.vlm.learnability_bench import reference_analysis_prefix
