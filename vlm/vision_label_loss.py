@@ -147,6 +147,10 @@ def vision_label_trainer_class():
             logits = self.vision_label_head(pooled_image_features(embeds.float(), slots))
             extra = torch.nn.functional.cross_entropy(logits, targets, ignore_index=IGNORE_INDEX)
             self._metrics["train"]["vision_label_loss"].append(float(extra.detach()))
+            # A per-micro-batch mean: where the trainer leaves gradient accumulation to the loss (it does when it
+            # counts the batch's tokens), it is averaged over the accumulation steps, as TRL does its MoE aux loss.
+            if num_items_in_batch is not None:
+                extra = extra / max(1, getattr(self, "current_gradient_accumulation_steps", 1))
             if return_outputs:
                 loss, outputs = result
                 return loss + self.vision_label_weight * extra, outputs
