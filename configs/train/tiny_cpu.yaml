@@ -28,8 +28,8 @@ optim:
 image_max_pixels: 28672
 # A linear head on the pooled image features asks the pictures for the label directly (dropped after training):
 # the tower learns the scene facts that a handful of answer tokens could not teach it (bench learnability on the
-# 10,000-sample ring data, 30 CPU minutes: 0.572 / macro F1 0.597 and 0.452 / 0.456 in two runs, against 0.448 /
-# 0.469 without; weight 3 collapsed to one answer; README).
+# 10,000-sample ring data, 30 CPU minutes: 0.572 / macro F1 0.597 and 0.452 / 0.456 in two runs (0.564 / 0.594
+# with --schedule hold_decay), against 0.448 / 0.469 without; weight 3 collapsed to one answer; README).
 vision_label_loss_weight: 1.0
 dtype: fp32
 attention: sdpa
