@@ -317,6 +317,7 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
         "train_minutes": round(budget.stopped_at_min or 0.0, 2),
         "budget_minutes": minutes, "schedule": schedule, "global_step": summary["global_step"],
         "vision_label_loss_weight": config.vision_label_loss_weight,
+        "decoder_label_loss_weight": config.decoder_label_loss_weight,
         "dims": dims if arch == "qwen2_5_vl" else None,
         "train_samples_seen": summary["global_step"] * config.optim.batch_size * config.optim.gradient_accumulation,
         "tokens_per_image": summary["tokens_per_image"], "parameters": summary["parameters"],
@@ -352,7 +353,9 @@ def run_learnability_bench(*, as_json: bool, **kwargs) -> int:
         + f" ({result['mode']}, {result['parameters']['trainable']:,} trainable parameters, "
         f"learning rate {result['schedule']}"
         + (f", label loss on the image features x{result['vision_label_loss_weight']:g}"
-           if result.get("vision_label_loss_weight") else "") + "), "
+           if result.get("vision_label_loss_weight") else "")
+        + (f", label loss on the decoder's answer states x{result['decoder_label_loss_weight']:g}"
+           if result.get("decoder_label_loss_weight") else "") + "), "
         f"{result['train_minutes']} training minutes, {result['global_step']} steps, tokens per image: {tokens}",
         f"test ({result['test_samples']} samples): accuracy {result['accuracy']:.3f}, macro recall "
         f"{result['macro_recall']:.3f}, macro F1 {result['macro_f1']:.3f}, ROUGE-L {result['rougeL']:.1f}, BERTScore "

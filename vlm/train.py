@@ -109,19 +109,21 @@ def build_trainer(config: TrainConfig, *, use_cpu: bool | None = None, callbacks
     if config.vision_label_loss_weight > 0 and config.mode == "lora":
         raise DriveMRPError("vision_label_loss_weight with mode lora: the vision tower is frozen under lora, so the "
                             "label loss could not teach it; use mode lora_vision or full, or set the weight to 0")
-    if config.vision_label_loss_weight > 0:
+    label_losses = config.vision_label_loss_weight > 0 or config.decoder_label_loss_weight > 0
+    if label_losses:
         from drivemrp.vlm.vision_label_loss import vision_label_trainer_class
 
         trainer_class = vision_label_trainer_class()
     trainer = trainer_class(model=model, args=args, train_dataset=train, eval_dataset=evaluation,
                             processing_class=processor, peft_config=lora, callbacks=callbacks,
                             compute_loss_func=loss_func)
-    if config.vision_label_loss_weight > 0:
+    if label_losses:
         try:
-            trainer.setup_vision_label_loss(weight=config.vision_label_loss_weight,
-                                            image_token_id=image_token_id(processor), seed=config.seed)
+            trainer.setup_label_losses(vision_weight=config.vision_label_loss_weight,
+                                       decoder_weight=config.decoder_label_loss_weight,
+                                       image_token_id=image_token_id(processor), seed=config.seed)
         except ValueError as exc:
-            raise DriveMRPError(f"vision_label_loss_weight: {exc}") from None
+            raise DriveMRPError(f"vision_label_loss_weight / decoder_label_loss_weight: {exc}") from None
     trainer.drivemrp_notes = notes
     trainer.drivemrp_tokens_per_image = _tokens_per_image(processor, train)
     return trainer

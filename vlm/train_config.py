@@ -75,6 +75,12 @@ class TrainConfig:
             "predicts the sample's label (read from its answer), teaching the vision tower the risk's causes "
             "directly; the head is dropped after training (0 = off; 1 in tiny_cpu.yaml, measured in the README; "
             "vlm/vision_label_loss.py)")
+    decoder_label_loss_weight: float = setting(
+        0.0, min=0.0, max=100.0,
+        doc="weight of an auxiliary loss: a linear head on the decoder's last hidden state predicts the sample's "
+            "label at every position that predicts an answer token, so the decoder's attention learns to carry "
+            "what the pictures show to where it writes the verdicts; the head is dropped after training (0 = "
+            "off; vlm/decoder_label_loss.py)")
     eval_steps: int = setting(200, min=1, max=10_000_000)
     save_steps: int = setting(200, min=1, max=10_000_000)
     save_total_limit: int = setting(3, min=1, max=1000)

@@ -15,6 +15,9 @@ contiguous runs of image tokens, in order: BEV, then front view) is mean-pooled 
 side. The label is read from the answer tokens themselves (``labels``, decoded and parsed by the metric's own
 parser), so the data collator needs no extra column; a sample whose answer names no label adds nothing.
 
+The trainer here carries this loss and, where ``decoder_label_loss_weight`` is on, the one on the decoder's
+answer states (:mod:`drivemrp.vlm.decoder_label_loss`), each head with its own weight and checkpoint file.
+
 The head is a training aid, not part of the model: it is not saved with the model or the adapter (its weights
 go into each checkpoint folder as ``vision_label_head.safetensors`` so a resumed run continues it).
 """
@@ -72,7 +75,8 @@ def answer_label_indices(labels, tokenizer):
 def language_model_of(model):
     """The decoder that takes ``inputs_embeds`` inside a (possibly PEFT-wrapped) VLM: ``language_model`` on the
     model or on its inner ``model`` (transformers' VLMs), PEFT's wrappers forwarding to both."""
-    for inner in (model, getattr(model, "model", None)):
+    base = model.get_base_model() if hasattr(model, "get_base_model") else model    # PEFT: the wrapped VLM
+    for inner in (model, getattr(model, "model", None), base, getattr(base, "model", None)):
         decoder = getattr(inner, "language_model", None) if inner is not None else None
         if decoder is not None and hasattr(decoder, "register_forward_pre_hook"):
             return decoder
@@ -116,52 +120,101 @@ class InputsEmbedsCatcher:
 
 
 def vision_label_trainer_class():
-    """``SFTTrainer`` with the auxiliary label loss (``vision_label_weight``, ``vision_label_head`` set on it)."""
+    """``SFTTrainer`` with the auxiliary label losses: on the pooled image features (this module) and on the
+    decoder's states at the answer positions (:mod:`drivemrp.vlm.decoder_label_loss`), each with its own head and
+    weight (``setup_label_losses``)."""
     import torch
     from trl import SFTTrainer
 
+    from drivemrp.vlm import decoder_label_loss as decoder_loss
+
     class VisionLabelSFTTrainer(SFTTrainer):
-        def setup_vision_label_loss(self, *, weight: float, image_token_id: int, seed: int) -> None:
-            self.vision_label_weight = float(weight)
+        def setup_label_losses(self, *, vision_weight: float, decoder_weight: float, image_token_id: int,
+                               seed: int) -> None:
+            self.vision_label_weight = float(vision_weight)
+            self.decoder_label_weight = float(decoder_weight)
             self.vision_label_image_token_id = int(image_token_id)
-            self.vision_label_head = make_head(feature_width(self.model), seed=seed).to(self.model.device)
-            self.vision_label_catcher = InputsEmbedsCatcher(language_model_of(self.model))
+            decoder = language_model_of(self.model)
+            width = feature_width(self.model)
+            # name -> (head, checkpoint file); a head exists only where its weight is on.
+            self.label_heads = {}
+            self.vision_label_catcher = self.decoder_label_catcher = None
+            if self.vision_label_weight > 0:
+                self.label_heads["vision_label_loss"] = (make_head(width, seed=seed).to(self.model.device), HEAD_FILE)
+                self.vision_label_catcher = InputsEmbedsCatcher(decoder)
+            if self.decoder_label_weight > 0:
+                head = make_head(width, seed=seed + 1, max_images=1).to(self.model.device)
+                self.label_heads["decoder_label_loss"] = (head, decoder_loss.HEAD_FILE)
+                self.decoder_label_catcher = decoder_loss.LastHiddenStateCatcher(decoder)
+
+        @property
+        def vision_label_head(self):
+            return self.label_heads["vision_label_loss"][0]
+
+        @property
+        def decoder_label_head(self):
+            return self.label_heads["decoder_label_loss"][0]
+
+        def _label_head_parameters(self):
+            return [parameter for head, _ in self.label_heads.values() for parameter in head.parameters()]
 
         def create_optimizer(self, model=None):
             optimizer = super().create_optimizer(model)
             # Added before the scheduler is made (create_optimizer_and_scheduler), so the schedule covers it too.
-            optimizer.add_param_group({"params": list(self.vision_label_head.parameters()), "weight_decay": 0.0,
+            optimizer.add_param_group({"params": self._label_head_parameters(), "weight_decay": 0.0,
                                        "lr": self.args.learning_rate})
             return optimizer
+
+        def _label_terms(self, inputs):
+            """{loss name: (weight, scalar)} for this forward pass's caught tensors."""
+            embeds = self.vision_label_catcher.take() if self.vision_label_catcher else None
+            hidden = self.decoder_label_catcher.take() if self.decoder_label_catcher else None
+            if "labels" not in inputs:
+                return {}
+            targets = answer_label_indices(inputs["labels"], self.processing_class.tokenizer)
+            if not bool((targets != IGNORE_INDEX).any()):
+                return {}
+            terms = {}
+            if embeds is not None:
+                slots = image_slots(inputs["input_ids"], self.vision_label_image_token_id)
+                logits = self.vision_label_head(pooled_image_features(embeds.float(), slots))
+                terms["vision_label_loss"] = (self.vision_label_weight, torch.nn.functional.cross_entropy(
+                    logits, targets, ignore_index=IGNORE_INDEX))
+            if hidden is not None:
+                positions = decoder_loss.answer_prediction_positions(inputs["labels"])
+                terms["decoder_label_loss"] = (self.decoder_label_weight, decoder_loss.per_position_label_loss(
+                    hidden.float(), positions, targets, self.decoder_label_head))
+            return terms
 
         def compute_loss(self, model, inputs, return_outputs=False, num_items_in_batch=None):
             result = super().compute_loss(model, inputs, return_outputs=return_outputs,
                                           num_items_in_batch=num_items_in_batch)
-            embeds = self.vision_label_catcher.take()
-            if not model.training or embeds is None or "labels" not in inputs:
+            if not model.training:
+                for catcher in (self.vision_label_catcher, self.decoder_label_catcher):
+                    if catcher is not None:
+                        catcher.take()
                 return result
-            targets = answer_label_indices(inputs["labels"], self.processing_class.tokenizer)
-            if not bool((targets != IGNORE_INDEX).any()):
+            extra = 0.0
+            for name, (weight, term) in self._label_terms(inputs).items():
+                self._metrics["train"][name].append(float(term.detach()))
+                extra = extra + weight * term
+            if isinstance(extra, float):
                 return result
-            slots = image_slots(inputs["input_ids"], self.vision_label_image_token_id)
-            logits = self.vision_label_head(pooled_image_features(embeds.float(), slots))
-            extra = torch.nn.functional.cross_entropy(logits, targets, ignore_index=IGNORE_INDEX)
-            self._metrics["train"]["vision_label_loss"].append(float(extra.detach()))
             # A per-micro-batch mean: where the trainer leaves gradient accumulation to the loss (it does when it
             # counts the batch's tokens), it is averaged over the accumulation steps, as TRL does its MoE aux loss.
             if num_items_in_batch is not None:
                 extra = extra / max(1, getattr(self, "current_gradient_accumulation_steps", 1))
             if return_outputs:
                 loss, outputs = result
-                return loss + self.vision_label_weight * extra, outputs
-            return result + self.vision_label_weight * extra
+                return loss + extra, outputs
+            return result + extra
 
         def training_step(self, *args, **kwargs):
             loss = super().training_step(*args, **kwargs)
-            # The head is outside the DDP wrapper: average its gradients here (after every backward, which stays
-            # right under gradient accumulation: the mean of the running sums is the running sum of the means).
+            # The heads are outside the DDP wrapper: average their gradients here (after every backward, which
+            # stays right under gradient accumulation: the mean of the running sums is the running sum of the means).
             if self.args.world_size > 1 and torch.distributed.is_initialized():
-                for parameter in self.vision_label_head.parameters():
+                for parameter in self._label_head_parameters():
                     if parameter.grad is not None:
                         torch.distributed.all_reduce(parameter.grad)   # SUM: gloo (CPU) has no AVG
                         parameter.grad /= self.args.world_size
@@ -174,15 +227,17 @@ def vision_label_trainer_class():
 
             folder = Path(self._get_output_dir(trial=trial)) / f"{PREFIX_CHECKPOINT_DIR}-{self.state.global_step}"
             if self.is_world_process_zero() and folder.is_dir():
-                save_file({k: v.detach().cpu().contiguous() for k, v in self.vision_label_head.state_dict().items()},
-                          str(folder / HEAD_FILE))
+                for head, file_name in self.label_heads.values():
+                    save_file({k: v.detach().cpu().contiguous() for k, v in head.state_dict().items()},
+                              str(folder / file_name))
 
         def _load_from_checkpoint(self, resume_from_checkpoint, model=None):
             super()._load_from_checkpoint(resume_from_checkpoint, model)
-            path = Path(resume_from_checkpoint) / HEAD_FILE
-            if path.is_file():
-                from safetensors.torch import load_file
+            from safetensors.torch import load_file
 
-                self.vision_label_head.load_state_dict(load_file(str(path)))
+            for head, file_name in self.label_heads.values():
+                path = Path(resume_from_checkpoint) / file_name
+                if path.is_file():
+                    head.load_state_dict(load_file(str(path)))
 
     return VisionLabelSFTTrainer

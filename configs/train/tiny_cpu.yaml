@@ -31,6 +31,10 @@ image_max_pixels: 28672
 # 10,000-sample ring data, 30 CPU minutes: 0.572 / macro F1 0.597 and 0.452 / 0.456 in two runs (0.564 / 0.594
 # with --schedule hold_decay), against 0.448 / 0.469 without; weight 3 collapsed to one answer; README).
 vision_label_loss_weight: 1.0
+# A second head on the decoder's last states asks for the label at every answer position, so the decoder carries
+# what the pictures show to where it writes the verdicts (its hit verdict had stayed near chance with the first
+# head alone): 0.744 / macro F1 0.772 with both heads and --schedule hold_decay (README, 2026-12-21 night).
+decoder_label_loss_weight: 1.0
 dtype: fp32
 attention: sdpa
 eval_steps: 30

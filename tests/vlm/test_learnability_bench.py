@@ -38,6 +38,7 @@ def test_learnability_bench_figures_match_its_files(dataset_dir, tmp_path, capsy
     assert 0.1 <= result["train_minutes"] < 0.5 and result["global_step"] >= 1
     assert result["tokens_per_image"] == {"bev.png": 32, "front_view.png": 32}   # tiny_cpu.yaml: 112 x 224 px
     assert result["vision_label_loss_weight"] == 1.0   # tiny_cpu.yaml: the label loss on the image features
+    assert result["decoder_label_loss_weight"] == 1.0  # and on the decoder's answer states
     records = [json.loads(line) for line in (out / "preds" / "tiny_qwen2_5_vl.jsonl").read_text().splitlines()]
     truth_by_id = {s.sample_id: s.label for s in read_split(dataset_dir, "test")}
     assert len(records) == result["test_samples"] == min(6, len(truth_by_id))
