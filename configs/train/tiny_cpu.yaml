@@ -33,7 +33,8 @@ image_max_pixels: 28672
 vision_label_loss_weight: 1.0
 # A second head on the decoder's last states asks for the label at every answer position, so the decoder carries
 # what the pictures show to where it writes the verdicts (its hit verdict had stayed near chance with the first
-# head alone): 0.744 / macro F1 0.772 with both heads and --schedule hold_decay (README, 2026-12-21 night).
+# head alone): bench learnability 0.620 / macro F1 0.654 with both heads (0.744 / 0.772 with --schedule
+# hold_decay; README, 2026-12-21 night).
 decoder_label_loss_weight: 1.0
 dtype: fp32
 attention: sdpa
