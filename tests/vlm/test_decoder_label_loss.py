@@ -64,7 +64,7 @@ def test_both_label_losses_sum_in_and_the_decoder_term_teaches_attention_and_tow
     plain = super(type(trainer), trainer).compute_loss(trainer.model, dict(batch))
     trainer.vision_label_catcher.take()
     trainer.decoder_label_catcher.take()
-    assert float(total) == pytest.approx(float(plain) + 2.0 * vision + 3.0 * decoder, rel=1e-4)
+    assert float(total.detach()) == pytest.approx(float(plain.detach()) + 2.0 * vision + 3.0 * decoder, rel=1e-4)
 
     # The caught states are what the language-model head reads: its logits are the model's.
     trainer.model.zero_grad()
