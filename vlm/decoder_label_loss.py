@@ -54,7 +54,12 @@ class LastHiddenStateCatcher:
         self.handle = decoder.register_forward_hook(self)
 
     def __call__(self, module, args, output):
-        self.hidden = output[0] if isinstance(output, tuple) else output.last_hidden_state
+        import torch
+
+        # Only passes that can learn: TRL's extra no-grad metrics pass, eval and generation leave the caught
+        # training states alone (and hold no tensors of their own).
+        if torch.is_grad_enabled():
+            self.hidden = output[0] if isinstance(output, tuple) else output.last_hidden_state
         return None
 
     def take(self):

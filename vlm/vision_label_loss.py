@@ -108,7 +108,10 @@ class InputsEmbedsCatcher:
         self.handle = decoder.register_forward_pre_hook(self, with_kwargs=True)
 
     def __call__(self, module, args, kwargs):
-        self.inputs_embeds = kwargs.get("inputs_embeds")
+        import torch
+
+        if torch.is_grad_enabled():   # only passes that can learn (see LastHiddenStateCatcher)
+            self.inputs_embeds = kwargs.get("inputs_embeds")
         return None
 
     def take(self):

@@ -66,6 +66,11 @@ def test_both_label_losses_sum_in_and_the_decoder_term_teaches_attention_and_tow
     trainer.decoder_label_catcher.take()
     assert float(total.detach()) == pytest.approx(float(plain.detach()) + 2.0 * vision + 3.0 * decoder, rel=1e-4)
 
+    # A pass that cannot learn (TRL's no-grad metrics pass, eval, generation) catches nothing.
+    with torch.no_grad():
+        trainer.model(**{key: value for key, value in batch.items() if key != "labels"})
+    assert trainer.decoder_label_catcher.take() is None and trainer.vision_label_catcher.take() is None
+
     # The caught states are what the language-model head reads: its logits are the model's.
     trainer.model.zero_grad()
     outputs = trainer.model(**{key: value for key, value in batch.items() if key != "labels"})
