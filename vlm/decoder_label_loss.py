@@ -19,6 +19,8 @@ from the answer tokens as for the image-feature loss.
 
 from __future__ import annotations
 
+from drivemrp.vlm.vision_label_loss import TensorCatcher
+
 IGNORE_INDEX = -100
 HEAD_FILE = "decoder_label_head.safetensors"
 
@@ -46,25 +48,12 @@ def per_position_label_loss(hidden, positions, targets, head):
     return torch.nn.functional.cross_entropy(logits, row_targets)
 
 
-class LastHiddenStateCatcher:
-    """A forward hook that keeps the decoder's last ``last_hidden_state`` (with its graph)."""
+class LastHiddenStateCatcher(TensorCatcher):
+    """A forward hook keeping the decoder's output ``last_hidden_state``."""
 
     def __init__(self, decoder):
-        self.hidden = None
-        self.handle = decoder.register_forward_hook(self)
+        super().__init__(decoder.register_forward_hook(self))
 
     def __call__(self, module, args, output):
-        import torch
-
-        # Only passes that can learn: TRL's extra no-grad metrics pass, eval and generation leave the caught
-        # training states alone (and hold no tensors of their own).
-        if torch.is_grad_enabled():
-            self.hidden = output[0] if isinstance(output, tuple) else output.last_hidden_state
+        self.keep(output[0] if isinstance(output, tuple) else output.last_hidden_state)
         return None
-
-    def take(self):
-        caught, self.hidden = self.hidden, None
-        return caught
-
-    def remove(self) -> None:
-        self.handle.remove()

@@ -100,26 +100,39 @@ def make_head(width: int, *, seed: int, max_images: int = MAX_IMAGES_PER_SAMPLE)
     return head
 
 
-class InputsEmbedsCatcher:
-    """A forward pre-hook that keeps the last ``inputs_embeds`` the decoder was given (with their graph)."""
+class TensorCatcher:
+    """Keeps the last tensor a hook on the decoder caught (with its graph), for the label losses to take.
 
-    def __init__(self, decoder):
-        self.inputs_embeds = None
-        self.handle = decoder.register_forward_pre_hook(self, with_kwargs=True)
+    Only passes that can learn are caught: TRL's extra no-grad metrics pass, eval and generation leave the
+    training tensors alone (and hold none of their own). Subclasses register the hook and say what to keep."""
 
-    def __call__(self, module, args, kwargs):
+    def __init__(self, handle):
+        self.caught = None
+        self.handle = handle
+
+    def keep(self, tensor) -> None:
         import torch
 
-        if torch.is_grad_enabled():   # only passes that can learn (see LastHiddenStateCatcher)
-            self.inputs_embeds = kwargs.get("inputs_embeds")
-        return None
+        if torch.is_grad_enabled():
+            self.caught = tensor
 
     def take(self):
-        caught, self.inputs_embeds = self.inputs_embeds, None
+        caught, self.caught = self.caught, None
         return caught
 
     def remove(self) -> None:
         self.handle.remove()
+
+
+class InputsEmbedsCatcher(TensorCatcher):
+    """A forward pre-hook keeping the ``inputs_embeds`` the decoder was given."""
+
+    def __init__(self, decoder):
+        super().__init__(decoder.register_forward_pre_hook(self, with_kwargs=True))
+
+    def __call__(self, module, args, kwargs):
+        self.keep(kwargs.get("inputs_embeds"))
+        return None
 
 
 def vision_label_trainer_class():
@@ -192,10 +205,7 @@ def vision_label_trainer_class():
         def compute_loss(self, model, inputs, return_outputs=False, num_items_in_batch=None):
             result = super().compute_loss(model, inputs, return_outputs=return_outputs,
                                           num_items_in_batch=num_items_in_batch)
-            if not model.training:
-                for catcher in (self.vision_label_catcher, self.decoder_label_catcher):
-                    if catcher is not None:
-                        catcher.take()
+            if not model.training:   # eval runs without gradients: nothing was caught (TensorCatcher)
                 return result
             extra = 0.0
             for name, (weight, term) in self._label_terms(inputs).items():
