@@ -1,4 +1,4 @@
-# Risk-rule thresholds (DESIGN.md: risk taxonomy), anchored on nuPlan's ego_is_comfortable and
+# Risk-rule thresholds (docs/risk-rules.md: the taxonomy), anchored on nuPlan's ego_is_comfortable and
 # drivable-area metrics. Units are in the key names.
 collision_margin_m: 0.3  # ego footprint within this distance of an agent box = contact; [0.0, 5.0]
 # Which contacts make the collision label, by nuPlan's classes (sim/rules/collision_class.py): the default

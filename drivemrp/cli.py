@@ -164,15 +164,21 @@ CONFIG_KINDS = {
 }
 
 
-def _cmd_config_show(args) -> int:
+def _load_config_show(args):
+    """(config, origins) of ``config show KIND``."""
     import importlib
 
-    from drivemrp.config import config_to_dict, load_config_with_origins
+    from drivemrp.config import load_config_with_origins
 
     module, name, default = CONFIG_KINDS[args.kind]
     cls = getattr(importlib.import_module(module), name)
-    config, origins = load_config_with_origins(cls, config_file(args.config, REPO_CONFIGS / default),
-                                               args.overrides)
+    return load_config_with_origins(cls, config_file(args.config, REPO_CONFIGS / default), args.overrides)
+
+
+def _cmd_config_show(args) -> int:
+    from drivemrp.config import config_to_dict
+
+    config, origins = _load_config_show(args)
     if not args.origins:
         return _print_config(config)
     import json
@@ -193,12 +199,17 @@ def _cmd_bench_scenes(args) -> int:
                            as_json=args.json)
 
 
-def _cmd_simulate(args) -> int:
-    from drivemrp.sim.synthesis.simulate_job import exit_code, simulate_folder, summary_lines
+def _load_simulate_configs(args):
     from drivemrp.sim.synthesis.config import load_simulator_configs
 
-    config, rules = load_simulator_configs(config_file(args.config, REPO_CONFIGS / "sim.yaml"),
-                                           config_file(args.rules, REPO_CONFIGS / "rules.yaml"), args.overrides)
+    return load_simulator_configs(config_file(args.config, REPO_CONFIGS / "sim.yaml"),
+                                  config_file(args.rules, REPO_CONFIGS / "rules.yaml"), args.overrides)
+
+
+def _cmd_simulate(args) -> int:
+    from drivemrp.sim.synthesis.simulate_job import exit_code, simulate_folder, summary_lines
+
+    config, rules = _load_simulate_configs(args)
     devices = None
     if args.all_devices:
         import jax
@@ -276,7 +287,8 @@ def build_parser() -> argparse.ArgumentParser:
     generate.add_argument("--num-shards", type=int, default=1, help="machines sharing the run")
     generate.add_argument("--no-progress", action="store_true", help="no progress bar")
     generate.add_argument("--print-config", action="store_true", help="print the resolved config and exit")
-    config_arguments(generate, DEFAULT_SCENES_CONFIG)
+    config_arguments(generate, DEFAULT_SCENES_CONFIG, example="layout.lanes_ego_direction=[2,3]",
+                     loader=_load_scenes_config)
     generate.set_defaults(handler=_cmd_scenes_generate)
 
     show = scene_commands.add_parser("show", help="draw a top-down preview PNG of one scene",
@@ -324,7 +336,8 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--all-devices", action="store_true", help="shard the scene axis over every local device")
     simulate.add_argument("--no-progress", action="store_true")
     simulate.add_argument("--rules", type=Path, default=REPO_CONFIGS / "rules.yaml", help="rule thresholds")
-    config_arguments(simulate, REPO_CONFIGS / "sim.yaml")
+    config_arguments(simulate, REPO_CONFIGS / "sim.yaml", example="rules.collision_margin_m=0.5",
+                     loader=_load_simulate_configs)
     simulate.set_defaults(handler=_cmd_simulate)
 
     evaluate = commands.add_parser(
@@ -365,7 +378,8 @@ def build_parser() -> argparse.ArgumentParser:
                                   ", ".join(f"{k} {v[2]}" for k, v in CONFIG_KINDS.items()) + ")")
     config_show.add_argument("--origins", action="store_true",
                              help="one line per value: dotted key, value, and the file or --set it came from")
-    config_arguments(config_show, None)
+    config_arguments(config_show, None, example="collision_margin_m=0.5 (with KIND rules)",
+                     loader=_load_config_show)
     config_show.set_defaults(handler=_cmd_config_show)
 
     bench = commands.add_parser("bench", help="measure throughput against a baseline in the same run")
@@ -377,7 +391,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench_scenes.add_argument("--num", type=int, default=2000, help="scenes per measurement")
     bench_scenes.add_argument("--workers", type=int, default=None)
     bench_scenes.add_argument("--json", action="store_true", help="print one JSON object on the last line")
-    config_arguments(bench_scenes, DEFAULT_SCENES_CONFIG)
+    config_arguments(bench_scenes, DEFAULT_SCENES_CONFIG, example="layout.lanes_ego_direction=[2,3]",
+                     loader=_load_scenes_config)
     bench_scenes.set_defaults(handler=_cmd_bench_scenes)
     bench_eval = bench_commands.add_parser(
         "eval", help="every metric for N samples, vs unbatched BERTScore",

@@ -4,16 +4,36 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
 
 REPO_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
 
-def config_arguments(parser: argparse.ArgumentParser, default: Path | None) -> None:
+def config_arguments(parser: argparse.ArgumentParser, default: Path | None, *, example: str,
+                     loader: Callable[[argparse.Namespace], object]) -> None:
+    """``--config`` and ``--set`` for a command whose config ``loader(args)`` resolves (the handler's own
+    loading, so ``drivemrp`` can check a command line's ``--set`` keys without running it: see
+    :func:`check_config_of`). ``example`` is a ``KEY=VALUE`` valid for this command, shown in its help."""
     shown = default.relative_to(REPO_CONFIGS.parent) if default else "built-in defaults"
     parser.add_argument("--config", type=Path, default=default, help=f"YAML config file (default: {shown})")
+    set_argument(parser, f"override one config key, e.g. --set {example}; repeatable", example=example,
+                 loader=loader)
+
+
+def set_argument(parser: argparse.ArgumentParser, help_text: str, *, example: str,
+                 loader: Callable[[argparse.Namespace], object]) -> None:
+    """The ``--set KEY=VALUE`` argument alone, for a command that names its config files itself."""
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                        help="override one config key, e.g. --set layout.lanes_ego_direction=[2,3]; repeatable")
+                        help=help_text)
+    parser.set_defaults(config_loader=loader, set_example=example)
+
+
+def check_config_of(args: argparse.Namespace) -> object | None:
+    """Resolve the config a parsed command line would run with (defaults, files, ``--set``), doing no work;
+    raises ``ConfigError`` for an unknown key or a bad value. None for a command without a config."""
+    loader = getattr(args, "config_loader", None)
+    return None if loader is None else loader(args)
 
 
 def config_file(path: Path | None, default: Path) -> Path | None:

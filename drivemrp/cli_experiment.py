@@ -5,17 +5,22 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from drivemrp.cli_common import REPO_CONFIGS, config_file
+from drivemrp.cli_common import REPO_CONFIGS, config_file, set_argument
 
 DEFAULT_TRAIN_CONFIG = REPO_CONFIGS / "train" / "tiny_cpu.yaml"
 
 
-def _cmd_ablation(args) -> int:
-    from drivemrp.vlm.ablation import VARIANTS, run_ablation
+def _ablation_config_of(args):
     from drivemrp.vlm.train import load_train_config
 
     overrides = [*args.overrides, f"data={args.data}"] + ([f"model={args.model}"] if args.model else [])
-    config = load_train_config(config_file(args.config, DEFAULT_TRAIN_CONFIG), overrides)
+    return load_train_config(config_file(args.config, DEFAULT_TRAIN_CONFIG), overrides)
+
+
+def _cmd_ablation(args) -> int:
+    from drivemrp.vlm.ablation import VARIANTS, run_ablation
+
+    config = _ablation_config_of(args)
     result = run_ablation(config=config, out_dir=args.out, variants=args.variant or list(VARIANTS),
                           max_test_samples=args.max_test_samples, use_bertscore=not args.no_bertscore,
                           progress=not args.no_progress)
@@ -56,8 +61,8 @@ def add_commands(commands, bench_commands) -> None:
     ablation.add_argument("--model", default=None, help="base model folder or hub id (default: the config's)")
     ablation.add_argument("--config", type=Path, default=DEFAULT_TRAIN_CONFIG,
                           help="train config (default: configs/train/tiny_cpu.yaml)")
-    ablation.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                          help="override a train-config key for every variant; repeatable")
+    set_argument(ablation, "override a train-config key for every variant, e.g. --set optim.max_steps=600; repeatable",
+                 example="optim.max_steps=600", loader=_ablation_config_of)
     ablation.add_argument("--variant", action="append", default=None, help="run only these variants; repeatable")
     ablation.add_argument("--out", type=Path, default=Path("runs/ablation"))
     ablation.add_argument("--max-test-samples", type=int, default=None, help="score the first N test samples")

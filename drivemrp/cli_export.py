@@ -11,13 +11,18 @@ DEFAULT_EXPORT_CONFIG = REPO_CONFIGS / "scenes" / "export.yaml"
 EXIT_SOMETHING_SKIPPED = 3
 
 
-def _cmd_export(args) -> int:
+def _export_config_of(args):
     from drivemrp.config import load_config
-    from drivemrp.errors import DriveMRPError
     from drivemrp.sim.sources.export_config import SceneExportConfig
+
+    return load_config(SceneExportConfig, config_file(args.config, DEFAULT_EXPORT_CONFIG), args.overrides)
+
+
+def _cmd_export(args) -> int:
+    from drivemrp.errors import DriveMRPError
     from drivemrp.sim.sources.export_summary import summary_lines
 
-    config = load_config(SceneExportConfig, config_file(args.config, DEFAULT_EXPORT_CONFIG), args.overrides)
+    config = _export_config_of(args)
     if args.source == "av2":
         from drivemrp.sim.sources.av2.export import export_av2
 
@@ -78,5 +83,5 @@ def add_export_command(scene_commands) -> None:
     # Export reads the logs where they lie and writes its scene files into --out: both on every node.
     add_ray_arguments(export, output_modes=False)
     export.add_argument("--no-progress", action="store_true")
-    config_arguments(export, DEFAULT_EXPORT_CONFIG)
+    config_arguments(export, DEFAULT_EXPORT_CONFIG, example="locations=[las_vegas]", loader=_export_config_of)
     export.set_defaults(handler=_cmd_export)

@@ -14,12 +14,17 @@ DEFAULT_REVIEW_CONFIG = REPO_CONFIGS / "review.yaml"
 TOKEN_ENV = "DRIVEMRP_REVIEW_TOKEN"
 
 
-def _session(args, progress: bool = True):
+def _review_config_of(args):
     from drivemrp.config import load_config
     from drivemrp.review.review_config import ReviewConfig
+
+    return load_config(ReviewConfig, config_file(args.config, DEFAULT_REVIEW_CONFIG), args.overrides)
+
+
+def _session(args, progress: bool = True):
     from drivemrp.review.session import ReviewSession
 
-    config = load_config(ReviewConfig, config_file(args.config, DEFAULT_REVIEW_CONFIG), args.overrides)
+    config = _review_config_of(args)
     return ReviewSession(args.dataset, config, db_path=args.db, progress=progress)
 
 
@@ -122,7 +127,7 @@ def _dataset_arguments(parser) -> None:
     parser.add_argument("dataset", type=Path, help="the dataset folder (drivemrp synth / score --render wrote it)")
     parser.add_argument("--db", type=Path, default=None,
                         help="the review state (default: DATASET/review.sqlite)")
-    config_arguments(parser, DEFAULT_REVIEW_CONFIG)
+    config_arguments(parser, DEFAULT_REVIEW_CONFIG, example="double_review_share=0.2", loader=_review_config_of)
 
 
 def add_commands(commands, bench_commands) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from drivemrp.cli_common import REPO_CONFIGS, config_file
+from drivemrp.cli_common import REPO_CONFIGS, config_file, set_argument
 
 DEFAULT_SCORE_CONFIG = REPO_CONFIGS / "score.yaml"
 
@@ -80,9 +80,9 @@ def add_commands(commands, bench_commands) -> None:
                        help="scoring config (default: configs/score.yaml)")
     score.add_argument("--sim-config", type=Path, default=None, help="map indexes (default: configs/sim.yaml)")
     score.add_argument("--rules-config", type=Path, default=None, help="rule thresholds (default: configs/rules.yaml)")
-    score.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                       help="override a key: rules.KEY and sim.KEY go to those configs, others to the scoring "
-                            "config, e.g. --set rules.collision_margin_m=0.5; repeatable")
+    set_argument(score, "override a key: rules.KEY and sim.KEY go to those configs, others to the scoring config, "
+                        "e.g. --set rules.collision_margin_m=0.5; repeatable", example="rules.collision_margin_m=0.5",
+                 loader=load_score_configs)
     score.add_argument("--no-progress", action="store_true")
     score.set_defaults(handler=_cmd_score)
 

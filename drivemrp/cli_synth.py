@@ -39,6 +39,10 @@ def _source(args, config):
     raise DriveMRPError(f"--source {' '.join(args.source)}: expected 'procedural' or 'scenes DIR'")
 
 
+def _synth_config_of(args):
+    return load_synth_config(args.config, args.overrides)
+
+
 def _cmd_synth(args) -> int:
     config = load_synth_config(args.config, args.overrides, num_samples=args.num_samples, workers=args.workers,
                                caption_llm=args.caption_llm, caption_model=args.caption_model)
@@ -120,7 +124,7 @@ def add_commands(commands, bench_commands) -> None:
         description="The main job. Draws scenes (procedural, or scene files), synthesizes and auto-labels risky "
                     "and safe trajectories, renders each sample as a BEV layout and a front view with the "
                     "trajectory coloured by speed, writes chain-of-thought captions and the dataset folder "
-                    "(DESIGN.md): {train,val,test}/<id>/, {split}.jsonl for TRL, llamafactory/, metadata.json, "
+                    "(docs/reference/dataset-format.md): {train,val,test}/<id>/, {split}.jsonl for TRL, llamafactory/, metadata.json, "
                     "errors.jsonl and gallery.png. Resumable (rerun the same command) and shardable "
                     "(--shard-index/--num-shards, then 'drivemrp dataset merge'). Example: drivemrp synth "
                     "--out runs/dataset --num-samples 10000")
@@ -142,7 +146,7 @@ def add_commands(commands, bench_commands) -> None:
                        help="shard each simulator batch's scene axis over every local JAX device (GPUs)")
     synth.add_argument("--print-config", action="store_true", help="print the resolved config and exit")
     add_ray_arguments(synth)
-    config_arguments(synth, DEFAULT_SYNTH_CONFIG)
+    config_arguments(synth, DEFAULT_SYNTH_CONFIG, example="bev.width_px=512", loader=_synth_config_of)
     synth.set_defaults(handler=_cmd_synth)
 
     dataset = commands.add_parser("dataset", help="work with dataset folders")
@@ -187,5 +191,5 @@ def add_commands(commands, bench_commands) -> None:
     bench_synth.add_argument("--out", type=Path, default=None, help="keep the dataset here (default: temporary)")
     bench_synth.add_argument("--json", action="store_true")
     add_ray_arguments(bench_synth)   # --ray: local processes vs Ray tasks on the same run (overhead, same bytes)
-    config_arguments(bench_synth, DEFAULT_SYNTH_CONFIG)
+    config_arguments(bench_synth, DEFAULT_SYNTH_CONFIG, example="bev.width_px=512", loader=_synth_config_of)
     bench_synth.set_defaults(handler=_cmd_bench_synth)

@@ -26,11 +26,16 @@ def _cmd_vlm_merge(args) -> int:
     return 0
 
 
-def _cmd_train(args) -> int:
-    from drivemrp.vlm.train import load_train_config, outcome_line, train
+def load_train_config_of(args):
+    from drivemrp.vlm.train import load_train_config
 
-    config = load_train_config(config_file(args.config, DEFAULT_TRAIN_CONFIG), args.overrides)
-    print(outcome_line(train(config)))
+    return load_train_config(config_file(args.config, DEFAULT_TRAIN_CONFIG), args.overrides)
+
+
+def _cmd_train(args) -> int:
+    from drivemrp.vlm.train import outcome_line, train
+
+    print(outcome_line(train(load_train_config_of(args))))
     return 0
 
 
@@ -137,7 +142,7 @@ def add_commands(commands, bench_commands) -> None:
                     "accelerate launch --config_file configs/accelerate/multi_gpu_ddp.yaml -m drivemrp.vlm.train "
                     "--config ... Example: drivemrp train --config configs/train/tiny_cpu.yaml "
                     "--set data=runs/dataset")
-    config_arguments(train, DEFAULT_TRAIN_CONFIG)
+    config_arguments(train, DEFAULT_TRAIN_CONFIG, example="optim.max_steps=600", loader=load_train_config_of)
     train.set_defaults(handler=_cmd_train)
 
     predict = commands.add_parser(
@@ -205,19 +210,18 @@ def add_commands(commands, bench_commands) -> None:
     learn.add_argument("--num-samples", type=int, default=10_000, help="size of the dataset made here")
     learn.add_argument("--out", type=Path, default=Path("runs/bench-learnability"))
     learn.add_argument("--arch", choices=["qwen2_5_vl", "llava"], default="qwen2_5_vl")
-    config_arguments(learn, DEFAULT_TRAIN_CONFIG)
+    config_arguments(learn, DEFAULT_TRAIN_CONFIG, example="optim.max_steps=600", loader=load_train_config_of)
     learn.add_argument("--curve-points", type=int, default=4, help="learning-curve measurements")
     learn.add_argument("--max-test-samples", type=int, default=500, help="test samples predicted and scored")
     learn.add_argument("--seed", type=int, default=0)
     learn.add_argument("--workers", type=int, default=None, help="render workers when making the dataset")
     learn.add_argument("--no-bertscore", action="store_true", help="skip BERTScore (faster)")
     learn.add_argument("--schedule", choices=SCHEDULES, default="constant",
-                       help="learning rate over the budget: constant = the config's rate throughout (default; "
-                            "0.390 vs 0.202 for linear on the tiny Qwen in 30 minutes), linear = the config's "
-                            "rate falling to zero at the budget's end, hold_decay = held, then falling to zero "
-                            "over the budget's last fifth")
+                       help="learning rate over the budget: constant = the config's rate throughout (default), "
+                            "linear = the config's rate falling to zero at the budget's end, hold_decay = held, "
+                            "then falling to zero over the budget's last fifth (docs/lab-notes.md compares them)")
     learn.add_argument("--dims", choices=["tiny", "tiny_wide"], default="tiny_wide",
-                       help="qwen2_5_vl: the tiny model's widths (default tiny_wide: 0.420 / 0.426 accuracy vs 0.384 "
-                            "/ 0.386 for tiny, two same-day pairs); a model folder in OUT is reused only at these")
+                       help="qwen2_5_vl: the tiny model's widths (default tiny_wide, which learns the risk faster "
+                            "than tiny in the same minutes); a model folder in OUT is reused only at these")
     learn.add_argument("--json", action="store_true")
     learn.set_defaults(handler=_cmd_bench_learnability)

@@ -288,7 +288,8 @@ def config_from_dict(cls: type[C], data: Mapping, *, source: str, prefix: str = 
                           f"{exc}") from None
 
 
-def _describe(field_type: Any, metadata: Mapping) -> str:
+def describe_type(field_type: Any, metadata: Mapping) -> str:
+    """What a field accepts, in words (error messages and the configs reference page)."""
     origin = typing.get_origin(field_type)
     if origin is typing.Literal:
         return "one of " + ", ".join(repr(a) for a in typing.get_args(field_type))
@@ -299,7 +300,7 @@ def _describe(field_type: Any, metadata: Mapping) -> str:
     if origin is tuple:
         args = typing.get_args(field_type)
         plural = {int: "integers", float: "numbers", bool: "booleans (true / false)", str: "strings"}
-        inner = plural.get(args[0]) or f"values ({_describe(args[0], {})})"
+        inner = plural.get(args[0]) or f"values ({describe_type(args[0], {})})"
         count = "any number of" if (len(args) == 2 and args[1] is Ellipsis) else f"{len(args)}"
         order = " (low <= high)" if metadata.get("ordered") else ""
         return f"a list of {count} {inner}{bounds}{order}"
@@ -313,7 +314,7 @@ def _coerce(value: Any, field_type: Any, metadata: Mapping, key: str, source: st
     def fail(reason: str = "") -> typing.NoReturn:
         shown = repr(value) if not isinstance(value, str) else f"'{value}'"
         extra = f" ({reason})" if reason else ""
-        raise ConfigError(f"{source}: key '{key}': expected {_describe(field_type, metadata)}, got {shown}{extra}")
+        raise ConfigError(f"{source}: key '{key}': expected {describe_type(field_type, metadata)}, got {shown}{extra}")
 
     origin = typing.get_origin(field_type)
     if origin in (typing.Union, types.UnionType):

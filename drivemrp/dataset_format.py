@@ -1,4 +1,4 @@
-"""The dataset folder's names, in one place (DESIGN.md: the dataset folder).
+"""The dataset folder's names, in one place (docs/reference/dataset-format.md).
 
 ::
 

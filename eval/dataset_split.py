@@ -1,6 +1,6 @@
 """Read one split of a DriveMRP dataset folder: the reference answers and labels per sample.
 
-Layout (DESIGN.md): ``<data>/<split>.jsonl`` lists the samples (one JSON object
+Layout (docs/reference/dataset-format.md): ``<data>/<split>.jsonl`` lists the samples (one JSON object
 per line with an ``id``); ``<data>/<split>/<id>/caption.txt`` holds the
 reference answer, ``trajectory.json`` its ``label`` (and ``labels``: every
 rule's flag), ``bev.png`` / ``front_view.png`` the images.

@@ -106,9 +106,6 @@ def build_trainer(config: TrainConfig, *, use_cpu: bool | None = None, callbacks
 
         loss_func = risk_weighted_loss(risk_header_ids(processor.tokenizer), config.risk_loss_weight)
     trainer_class = SFTTrainer
-    if config.vision_label_loss_weight > 0 and config.mode == "lora":
-        raise DriveMRPError("vision_label_loss_weight with mode lora: the vision tower is frozen under lora, so the "
-                            "label loss could not teach it; use mode lora_vision or full, or set the weight to 0")
     label_losses = config.vision_label_loss_weight > 0 or config.decoder_label_loss_weight > 0
     if label_losses:
         from drivemrp.vlm.vision_label_loss import vision_label_trainer_class

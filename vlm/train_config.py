@@ -73,7 +73,7 @@ class TrainConfig:
         0.0, min=0.0, max=100.0,
         doc="weight of an auxiliary loss: a linear head on the pooled image features the decoder receives "
             "predicts the sample's label (read from its answer), teaching the vision tower the risk's causes "
-            "directly; the head is dropped after training (0 = off; 1 in tiny_cpu.yaml, measured in the README; "
+            "directly; the head is dropped after training (0 = off; 1 in tiny_cpu.yaml; "
             "vlm/vision_label_loss.py)")
     decoder_label_loss_weight: float = setting(
         0.0, min=0.0, max=100.0,
@@ -89,3 +89,11 @@ class TrainConfig:
     resume: bool = setting(True, doc="continue from the last checkpoint in output_dir if there is one")
     seed: int = setting(0, min=0, max=2**31 - 1)
     dataloader_workers: int = setting(0, min=0, max=64)
+
+    def __post_init__(self):
+        # The image-feature head teaches the vision tower, which mode lora freezes: under lora it would train
+        # a head on features that never change, so the combination is refused when the config is read.
+        if self.vision_label_loss_weight > 0 and self.mode == "lora":
+            raise ValueError("vision_label_loss_weight > 0 with mode lora: the vision tower is frozen under lora, "
+                             "so the label loss could not teach it; use mode lora_vision or full, or also "
+                             "--set vision_label_loss_weight=0")

@@ -1,4 +1,4 @@
-# drivemrp synth: scenes -> simulator -> render -> captions -> the dataset folder (DESIGN.md).
+# drivemrp synth: scenes -> simulator -> render -> captions -> the dataset folder (docs/reference/dataset-format.md).
 # Its own keys have their defaults here; override any key with --set KEY=VALUE (e.g. --set dataset.num_samples=500).
 # The stage sections come from their own files (one home per setting); this file holds only the job's
 # own settings and its deliberate overrides. `drivemrp config show synth --origins` shows where each value came from.

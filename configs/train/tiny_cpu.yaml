@@ -3,8 +3,8 @@
 # Every weight is trained (mode full): a LoRA on random weights has little to adapt, and a frozen random
 # vision tower can never learn a visual feature. The trained model lands in OUTPUT_DIR/model.
 # Images: capped at 28,672 px each, so a 256 x 448 BEV is read at 112 x 224 and a 448 x 252 front view at 224 x 112:
-# 32 tokens per picture (the tiny model's own budget, 144, trained half as many steps in 30 CPU minutes for the
-# same accuracy: README, bench learnability 2026-12-21). At that size the 3 px path is 1.5 px, a car 8 x 20 px.
+# 32 tokens per picture, twice the steps per CPU minute of the tiny model's own 144 for the same accuracy
+# (docs/lab-notes.md). At that size the 3 px path is 1.5 px, a car 8 x 20 px, dashed and solid lines still apart.
 model: runs/tiny-qwen2_5_vl
 data: runs/quickstart/dataset
 output_dir: runs/train-tiny
@@ -27,14 +27,12 @@ optim:
   batch_size: 4
 image_max_pixels: 28672
 # A linear head on the pooled image features asks the pictures for the label directly (dropped after training):
-# the tower learns the scene facts that a handful of answer tokens could not teach it (bench learnability on the
-# 10,000-sample ring data, 30 CPU minutes: 0.572 / macro F1 0.597 and 0.452 / 0.456 in two runs (0.564 / 0.594
-# with --schedule hold_decay), against 0.448 / 0.469 without; weight 3 collapsed to one answer; README).
+# in SFT only a handful of answer tokens need the pictures, too few to teach a random vision tower the scene facts
+# (a contact, the line under a crossing); weight 3 lets the head's gradient dominate and the decoder collapses.
 vision_label_loss_weight: 1.0
 # A second head on the decoder's last states asks for the label at every answer position, so the decoder carries
-# what the pictures show to where it writes the verdicts (its hit verdict had stayed near chance with the first
-# head alone): bench learnability 0.620 / macro F1 0.654 with both heads (0.744 / 0.772 with --schedule
-# hold_decay; README, 2026-12-21 night).
+# what the pictures show to where it writes the verdicts: with the image-feature head alone the features held the
+# contact, yet the decoder wrote its hit verdict from the text before it.
 decoder_label_loss_weight: 1.0
 dtype: fp32
 attention: sdpa

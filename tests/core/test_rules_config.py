@@ -13,12 +13,12 @@ from tests.conftest import REPO_ROOT
 
 RULES_YAML = REPO_ROOT / "configs" / "rules.yaml"
 
-# nuPlan (../shared/reference/nuplan-format.md, metric table): ego_lon_acceleration -4.05 < a < 2.40 m/s2,
+# nuPlan (docs/nuplan-format.md, metric thresholds): ego_lon_acceleration -4.05 < a < 2.40 m/s2,
 # drivable_area_compliance max_violation_threshold 0.3 m, at-fault collision classes.
 NUPLAN_DEFAULTS = {"max_longitudinal_accel_mps2": 2.40, "min_longitudinal_accel_mps2": -4.05,
                    "drivable_tolerance_m": 0.3,
                    "collision_label_classes": ("stopped_track", "active_front", "active_lateral_multi_lane")}
-# DESIGN.md's risk rules: sustained at least 0.5 s; contact within 0.3 m; solid, double solid and the
+# The risk rules (docs/risk-rules.md): sustained at least 0.5 s; contact within 0.3 m; solid, double solid and the
 # road edge are not to be crossed. The feasibility filter's limits and no reversing.
 DESIGN_DEFAULTS = {"accel_min_duration_s": 0.5, "collision_margin_m": 0.3,
                    "illegal_line_types": ("solid", "double_solid", "road_edge"), "feasible_max_accel_mps2": 8.0,

@@ -563,7 +563,7 @@ def test_primary_label_follows_the_priority():
 
 def test_every_flag_combination_labels_by_the_written_priority():
     """All 16 combinations of the four rule flags, in JAX (label_flags, primary_label) and in plain Python
-    (primary_from_flags), against DESIGN.md's order written out here."""
+    (primary_from_flags), against the documented order (docs/risk-rules.md) written out here."""
     import itertools
 
     from drivemrp.risk_labels import LABEL_WORDS, LABELS_IN_ORDER, primary_from_flags

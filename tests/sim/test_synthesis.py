@@ -125,7 +125,7 @@ def _recheck(scene, batch, index, rules):
 
 
 def _expected_label(check) -> RiskLabel:
-    """The label priority (DESIGN.md), written out: collision, lane, deceleration, acceleration, none."""
+    """The label priority (docs/risk-rules.md), written out: collision, lane, deceleration, acceleration, none."""
     if check["collision"]:
         return RiskLabel.COLLISION
     if check["crossed"] or check["departure_m"] > RULES.drivable_tolerance_m:

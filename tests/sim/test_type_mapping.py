@@ -36,7 +36,7 @@ AV2_OBJECT_TYPES = {"vehicle": V, "pedestrian": P, "motorcyclist": B, "cyclist":
                     "background": S, "construction": S, "riderless_bicycle": S, "unknown": S}
 
 # nuPlan's category.name values and the devkit's TrackedObjectType split into agents and static objects
-# (../shared/reference/nuplan-format.md); StopLineType by stop_polygon_type_fid.
+# (docs/nuplan-format.md); StopLineType by stop_polygon_type_fid.
 NUPLAN_CATEGORIES = {"vehicle": V, "pedestrian": P, "bicycle": B, "traffic_cone": S, "barrier": S,
                      "czone_sign": S, "generic_object": S}
 NUPLAN_STOP_LINE_TYPES = {"ped_crossing": 0, "stop_sign": 1, "traffic_light": 2, "turn_stop": 3, "yield": 4,

@@ -3,7 +3,7 @@
 Tokens are 8-byte BLOBs (bound as bytes, shown as hex); timestamps are
 microseconds; ``ego_pose`` and ``lidar_box`` are in the global (UTM) frame;
 ego velocities and accelerations are in the ego frame (see
-``../shared/reference/nuplan-format.md`` §1).
+``docs/nuplan-format.md``, the log DB).
 """
 
 from __future__ import annotations
