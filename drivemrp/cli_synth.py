@@ -86,11 +86,11 @@ def _cmd_dataset_audit(args) -> int:
 
     from drivemrp.eval.audit.report import TARGETS, run_audit
 
-    if args.minutes <= 0 or args.size_px < 16:
-        raise DriveMRPError(f"--minutes {args.minutes} / --size-px {args.size_px}: expected minutes > 0 and "
-                            f"a size of at least 16 px")
+    if args.minutes <= 0 or args.size_px < 16 or (args.probe_steps is not None and args.probe_steps < 1):
+        raise DriveMRPError(f"--minutes {args.minutes} / --size-px {args.size_px} / --probe-steps {args.probe_steps}: "
+                            f"expected minutes > 0, a size of at least 16 px and at least 1 step")
     result = run_audit(args.dataset, args.out, minutes=args.minutes, views=tuple(args.views), size_px=args.size_px,
-                       seed=args.seed)
+                       seed=args.seed, probe_steps=args.probe_steps)
     for key, value in result["summary"].items():
         target = TARGETS.get(key)
         shown = "n/a" if value is None else (f"{value:.3f}" if isinstance(value, float) else value)
@@ -168,6 +168,9 @@ def add_commands(commands, bench_commands) -> None:
     audit.add_argument("dataset", type=Path, help="a dataset folder made by 'drivemrp synth'")
     audit.add_argument("--out", type=Path, default=None, help="report folder (default: DATASET/audit)")
     audit.add_argument("--minutes", type=float, default=5.0, help="pixel-probe training budget per view (CPU)")
+    audit.add_argument("--probe-steps", type=int, default=None,
+                       help="train the pixel probe for this many steps instead of --minutes (the same result on "
+                            "any machine)")
     audit.add_argument("--views", nargs="+", choices=["bev", "front", "both"], default=["both"],
                        help="pictures the pixel probe sees (the last one is the headline figure)")
     audit.add_argument("--size-px", type=int, default=112, help="pixel-probe input size (square)")

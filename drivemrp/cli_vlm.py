@@ -98,7 +98,8 @@ def _cmd_bench_learnability(args) -> int:
     from drivemrp.vlm.learnability_bench import run_learnability_bench
 
     return run_learnability_bench(
-        as_json=args.json, out_dir=args.out, minutes=args.minutes, data=args.data, num_samples=args.num_samples,
+        as_json=args.json, out_dir=args.out, minutes=30.0 if args.minutes is None and args.steps is None else args.minutes,
+        steps=args.steps, data=args.data, num_samples=args.num_samples,
         arch=args.arch, config_path=config_file(args.config, DEFAULT_TRAIN_CONFIG), overrides=args.overrides,
         curve_points=args.curve_points, max_test_samples=args.max_test_samples, seed=args.seed,
         workers=args.workers, use_bertscore=not args.no_bertscore, schedule=args.schedule, dims=args.dims)
@@ -205,7 +206,11 @@ def add_commands(commands, bench_commands) -> None:
                     "paused meanwhile), predicts the test split and scores it with 'drivemrp eval' beside the "
                     "majority and random baselines. Writes OUT/learnability.json, OUT/learning_curve.png and "
                     "OUT/report/. Example: drivemrp bench learnability --minutes 30 --json")
-    learn.add_argument("--minutes", type=float, default=30.0, help="training budget in minutes (default 30)")
+    budget = learn.add_mutually_exclusive_group()
+    budget.add_argument("--minutes", type=float, default=None,
+                        help="training budget in minutes of training time (default 30; what a CPU budget buys)")
+    budget.add_argument("--steps", type=int, default=None,
+                        help="training budget in optimiser steps instead (the same work on any machine)")
     learn.add_argument("--data", type=Path, default=None, help="an existing dataset folder (default: make one)")
     learn.add_argument("--num-samples", type=int, default=10_000, help="size of the dataset made here")
     learn.add_argument("--out", type=Path, default=Path("runs/bench-learnability"))

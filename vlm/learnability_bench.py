@@ -4,16 +4,14 @@
    folder and reused by later runs with the same size and seed.
 2. A tiny random Qwen2.5-VL (or LLaVA) built offline, its vocabulary from the dataset's texts.
 3. Training with the train config (``configs/train/tiny_cpu.yaml`` unless ``--config``) for ``--minutes``
-   of training time: the run stops at the first step past the budget. The learning rate stays the config's
-   (``--schedule constant``, the default) or falls linearly to zero over the budget's minutes (``--schedule
-   linear``, a budget-aware schedule: the step count of a time budget is not known in advance, its length in
-   minutes is); no warm-up. Measured on the tiny Qwen2.5-VL, 10,000 samples, 30 minutes: constant 0.390
-   accuracy, linear 0.202 (the tiny model only starts to read the risk after about 20 minutes at the full
-   rate, where the linear one is down to a third). At ``--curve-points`` moments the accuracy on a fixed slice of
-   the test split is measured by generation (the clock is paused meanwhile): the learning curve. Beside it,
-   the accuracy when the model continues each sample's *reference* answer from its risk header: the gap
-   between the two is the error made in the model's own scene description and analysis (measured on the
-   0.390 model: 0.37 after its own analysis, 0.57 after the reference's).
+   of training time (the run stops at the first step past the budget: what a CPU budget buys) or for
+   ``--steps`` optimiser steps (the same work on any machine, however busy: what the tests use). The learning
+   rate stays the config's (``--schedule constant``, the default) or falls to zero over the budget
+   (``--schedule linear`` / ``hold_decay``, budget-aware schedules: the step count of a time budget is not known
+   in advance, its length in minutes is); no warm-up. At ``--curve-points`` moments the accuracy on a fixed
+   slice of the test split is measured by generation (the clock is paused meanwhile): the learning curve. Beside
+   it, the accuracy when the model continues each sample's *reference* answer from its risk header: the gap
+   between the two is the error made in the model's own scene description and analysis.
 4. Prediction on the test split (``--max-test-samples``) and the DriveMRP metric (``drivemrp eval``: ROUGE,
    BERTScore, accuracy / macro recall / F1) next to the majority and random baselines scored in the same run.
 
@@ -34,7 +32,7 @@ from drivemrp.machine import describe_machine, print_bench_report
 from drivemrp.vlm.budget_schedule import DECAY_SHARE, SCHEDULES, budget_lr_factor
 from drivemrp.vlm.tiny_models import TOY_WIDTHS
 
-# The tiny Qwen's widths the bench builds: tiny_wide beat tiny in both same-day pairs (README, 2026-12-20).
+# The tiny Qwen's widths the bench builds: the wider one learns the risk faster in the same CPU minutes.
 DEFAULT_DIMS = "tiny_wide"
 
 CURVE_SLICE = 48
@@ -120,26 +118,32 @@ def slice_accuracy(model, processor, rows: list[dict], *, max_new_tokens: int, b
             "accuracy_after_reference_analysis": right_after / len(continued) if continued else None}
 
 
-def _budget_callback(minutes: float, curve_at_min: list[float], measure, schedule: str = "constant"):
+def _budget_callback(minutes: float | None, steps: int | None, curve_points: int, measure,
+                     schedule: str = "constant"):
+    """The training budget: ``minutes`` of training time or ``steps`` optimiser steps (exactly one is given)."""
     from transformers import TrainerCallback
 
     class TrainingBudget(TrainerCallback):
-        """Stops training after ``minutes`` of training time; ``measure(model, minutes, step)`` at each curve
-        point, its own time not counted. ``schedule="linear"`` / ``"hold_decay"``: the trainer's (constant) schedule
-        is made to scale every learning rate by :func:`budget_lr_factor`, read from the clock at each step."""
+        """Stops training when the budget is used up (a step budget is the trainer's own ``max_steps``);
+        ``measure(model)`` at each of ``curve_points`` even shares of the budget, its own time not counted.
+        ``schedule="linear"`` / ``"hold_decay"``: the trainer's (constant) schedule is made to scale every learning
+        rate by :func:`budget_lr_factor` of the budget's used share (the clock's, or the step count's)."""
 
         def __init__(self):
             self.start = None
             self.paused_s = 0.0
-            self.pending = list(curve_at_min)
+            self.pending = [(k + 1) / curve_points for k in range(curve_points)]
             self.curve: list[dict] = []
             self.stopped_at_min = None
 
         def training_minutes(self) -> float:
             return (time.perf_counter() - self.start - self.paused_s) / 60
 
-        def lr_factor(self) -> float:
-            return budget_lr_factor(60.0 * self.training_minutes(), 60.0 * minutes, DECAY_SHARE.get(schedule, 1.0))
+        def used_share(self, step: int) -> float:
+            return step / steps if steps else self.training_minutes() / minutes
+
+        def lr_factor(self, step: int) -> float:
+            return budget_lr_factor(self.used_share(step), 1.0, DECAY_SHARE.get(schedule, 1.0))
 
         def on_train_begin(self, args, state, control, lr_scheduler=None, **kwargs):
             self.start = time.perf_counter()
@@ -150,7 +154,7 @@ def _budget_callback(minutes: float, curve_at_min: list[float], measure, schedul
                 if not hasattr(inner, "lr_lambdas"):
                     raise DriveMRPError(f"--schedule {schedule} needs the trainer's LambdaLR schedule, got "
                                         f"{type(inner).__name__}; use --schedule constant")
-                inner.lr_lambdas = [lambda _step: self.lr_factor() for _ in inner.lr_lambdas]
+                inner.lr_lambdas = [lambda step: self.lr_factor(step) for _ in inner.lr_lambdas]
 
         def on_train_end(self, args, state, control, **kwargs):
             if self.stopped_at_min is None:   # ended by its step count before the budget
@@ -158,11 +162,12 @@ def _budget_callback(minutes: float, curve_at_min: list[float], measure, schedul
 
         def on_step_end(self, args, state, control, model=None, **kwargs):
             elapsed = self.training_minutes()
-            if elapsed >= minutes:
+            used = self.used_share(state.global_step)
+            if used >= 1.0:
                 control.should_training_stop = True
                 self.stopped_at_min = elapsed
-            if self.pending and (elapsed >= self.pending[0] or control.should_training_stop):
-                while self.pending and self.pending[0] <= elapsed:
+            if self.pending and (used >= self.pending[0] or control.should_training_stop):
+                while self.pending and self.pending[0] <= used:
                     self.pending.pop(0)
                 if control.should_training_stop:
                     self.pending.clear()
@@ -236,10 +241,10 @@ def split_verdict_agreement(predictions: Path, data_dir: Path, inputs, split: st
     return verdict_agreement({k: v for k, v in generated.items() if k in reference}, reference)
 
 
-def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_samples: int, arch: str,
+def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None, num_samples: int, arch: str,
                      config_path: Path | None, overrides: list[str], curve_points: int, max_test_samples: int,
                      seed: int, workers: int | None, use_bertscore: bool = True, schedule: str = "constant",
-                     dims: str = DEFAULT_DIMS) -> dict:
+                     dims: str = DEFAULT_DIMS, steps: int | None = None) -> dict:
     from drivemrp.config import load_config
     from drivemrp.eval.baselines import baseline_predictions, write_predictions
     from drivemrp.eval.report import evaluate
@@ -249,8 +254,12 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
     from drivemrp.vlm.train import train
     from drivemrp.vlm.train_config import TrainConfig
 
-    if minutes <= 0:
+    if (minutes is None) == (steps is None):
+        raise DriveMRPError("give one training budget: --minutes or --steps")
+    if minutes is not None and minutes <= 0:
         raise DriveMRPError(f"--minutes {minutes}: expected a positive training budget")
+    if steps is not None and steps < 1:
+        raise DriveMRPError(f"--steps {steps}: expected a positive number of training steps")
     if schedule not in SCHEDULES:
         raise DriveMRPError(f"--schedule {schedule!r}: expected one of {', '.join(SCHEDULES)}")
     if curve_points < 1:
@@ -268,7 +277,7 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
     train_dir = out_dir / "train"
     shutil.rmtree(train_dir, ignore_errors=True)   # a budget is measured from scratch, never resumed
     config = load_config(TrainConfig, config_path, [
-        f"model={model_dir}", f"data={data_dir}", f"output_dir={train_dir}", "optim.max_steps=10000000",
+        f"model={model_dir}", f"data={data_dir}", f"output_dir={train_dir}", f"optim.max_steps={steps or 10000000}",
         "optim.scheduler=constant", "optim.warmup_ratio=0.0", "eval_split=", "report_to=none", "save_steps=10000000",
         "resume=false", f"seed={seed}", *overrides])
     from drivemrp.vlm.processors import load_processor
@@ -277,13 +286,12 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
     curve_rows = _curve_rows(data_dir, config.inputs)
     if not curve_rows:
         raise DriveMRPError(f"{data_dir}: the test split is empty")
-    marks = [minutes * (k + 1) / curve_points for k in range(curve_points)]
     holder = {}
 
     def measure(model):
         return slice_accuracy(model, holder["processor"], curve_rows, max_new_tokens=max_new_tokens)
 
-    budget = _budget_callback(minutes, marks, measure, schedule)
+    budget = _budget_callback(minutes, steps, curve_points, measure, schedule)
 
     from transformers import TrainerCallback
 
@@ -315,7 +323,7 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
         "benchmark": "learnability", "machine": describe_machine(), "arch": arch, "mode": config.mode,
         "data": str(data_dir), "test_samples": report["num_samples"],
         "train_minutes": round(budget.stopped_at_min or 0.0, 2),
-        "budget_minutes": minutes, "schedule": schedule, "global_step": summary["global_step"],
+        "budget_minutes": minutes, "budget_steps": steps, "schedule": schedule, "global_step": summary["global_step"],
         "vision_label_loss_weight": config.vision_label_loss_weight,
         "decoder_label_loss_weight": config.decoder_label_loss_weight,
         "dims": dims if arch == "qwen2_5_vl" else None,
@@ -338,7 +346,8 @@ def run_learnability(*, out_dir: Path, minutes: float, data: Path | None, num_sa
         "verdict_agreement": verdicts,
         "report": str(out_dir / "report" / "report.md"), "plot": str(out_dir / "learning_curve.png")}
     _plot(budget.curve, result["majority_accuracy"], out_dir / "learning_curve.png",
-          f"bench learnability: tiny {arch}, mode {config.mode}, {minutes:g} min budget")
+          f"bench learnability: tiny {arch}, mode {config.mode}, "
+          + (f"{minutes:g} min budget" if steps is None else f"{steps} step budget"))
     atomic_write_text(out_dir / "learnability.json", json.dumps(result, indent=1))
     return result
 

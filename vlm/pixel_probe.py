@@ -50,8 +50,12 @@ def _network(in_channels: int, classes: int):
 
 
 def run_pixel_probe(train_x: np.ndarray, train_y: np.ndarray, test_x: np.ndarray, test_y: np.ndarray, *,
-                    minutes: float, seed: int = 0, batch_size: int = 32, learning_rate: float = 2e-3) -> dict:
-    """Train for ``minutes`` of wall clock, then score; labels are indices into ``LABELS_IN_ORDER``."""
+                    minutes: float | None = None, steps: int | None = None, seed: int = 0, batch_size: int = 32,
+                    learning_rate: float = 2e-3) -> dict:
+    """Train for ``minutes`` of wall clock (what a CPU budget buys) or for ``steps`` optimiser steps (the same
+    result on any machine, however busy), then score; labels are indices into ``LABELS_IN_ORDER``."""
+    if (minutes is None) == (steps is None):
+        raise ValueError("run_pixel_probe: give one budget, minutes or steps")
     import torch
     from sklearn.metrics import accuracy_score, confusion_matrix, f1_score, recall_score
 
@@ -65,11 +69,14 @@ def run_pixel_probe(train_x: np.ndarray, train_y: np.ndarray, test_x: np.ndarray
         return torch.from_numpy(x.astype(np.float32) / 127.5 - 1.0)
 
     start = time.perf_counter()
-    budget_s = 60.0 * minutes
-    deadline = start + budget_s
-    epochs, steps = 0, 0
+    budget_s = 60.0 * minutes if minutes is not None else 0.0
+
+    def used_share(done: int) -> float:   # of the budget, by the clock or by the step count
+        return done / steps if steps is not None else (time.perf_counter() - start) / budget_s
+
+    epochs, done = 0, 0
     model.train()
-    while time.perf_counter() < deadline or steps == 0:
+    while used_share(done) < 1.0 or done == 0:
         order = rng.permutation(len(train_x))
         for first in range(0, len(order), batch_size):
             chosen = order[first:first + batch_size]
@@ -78,15 +85,15 @@ def run_pixel_probe(train_x: np.ndarray, train_y: np.ndarray, test_x: np.ndarray
             # The learning rate falls linearly to zero over the wall-clock budget (a budget-aware schedule):
             # at a constant rate the weights the clock happens to stop on were a noisy draw, and the same
             # data scored 0.44 or 0.64 from one run to the next.
-            rate = learning_rate * budget_lr_factor(time.perf_counter() - start, budget_s)
+            rate = learning_rate * budget_lr_factor(used_share(done), 1.0)
             for group in optimiser.param_groups:
                 group["lr"] = rate
             optimiser.zero_grad()
             loss = loss_fn(model(batch(train_x[chosen])), torch.from_numpy(train_y[chosen]).long())
             loss.backward()
             optimiser.step()
-            steps += 1
-            if time.perf_counter() >= deadline:
+            done += 1
+            if used_share(done) >= 1.0:
                 break
         epochs += 1
     model.eval()
@@ -101,5 +108,6 @@ def run_pixel_probe(train_x: np.ndarray, train_y: np.ndarray, test_x: np.ndarray
             "macro_f1": float(f1_score(test_y, predicted, labels=labels, average="macro", zero_division=0)),
             "recall": {LABELS_IN_ORDER[k]: float(r) for k, r in enumerate(recall)},
             "confusion": confusion_matrix(test_y, predicted, labels=labels).tolist(),
-            "predicted": predicted.tolist(), "epochs": epochs, "steps": steps, "train_minutes": minutes,
+            "predicted": predicted.tolist(), "epochs": epochs, "steps": done,
+            "train_minutes": round((time.perf_counter() - start) / 60, 3) if minutes is None else minutes,
             "samples_train": int(len(train_x)), "samples_test": int(len(test_x))}

@@ -27,7 +27,8 @@ TARGETS = {"ego_motion_probe_accuracy_scene_labels": ("<=", 0.45), "pixel_probe_
            "single_flag_share_min_label": (">=", 0.7)}
 
 
-def _pixel_probe(samples: list[AuditSample], view: str, minutes: float, size_px: int, seed: int) -> dict:
+def _pixel_probe(samples: list[AuditSample], view: str, minutes: float | None, size_px: int, seed: int,
+                 steps: int | None = None) -> dict:
     from drivemrp.vlm.pixel_probe import load_pictures, run_pixel_probe
 
     def paths(s: AuditSample) -> list:
@@ -43,7 +44,8 @@ def _pixel_probe(samples: list[AuditSample], view: str, minutes: float, size_px:
     load_s = time.perf_counter() - start
     y = {name: k for k, name in enumerate(LABELS_IN_ORDER)}
     result = run_pixel_probe(train_x, np.array([y[s.label] for s in train]), test_x,
-                             np.array([y[s.label] for s in test]), minutes=minutes, seed=seed)
+                             np.array([y[s.label] for s in test]), minutes=None if steps else minutes,
+                             steps=steps, seed=seed)
     # Collision recall over the collisions a picture of t0 can foresee (their label at constant velocity is a
     # collision too): the share of the probe's misses that no picture could have caught is left out.
     predicted = result.pop("predicted")
@@ -208,8 +210,9 @@ def _markdown(result: dict, keys: dict) -> str:
 
 def run_audit(data_dir: str | Path, out_dir: str | Path | None = None, *, minutes: float = 5.0,
               views: tuple[str, ...] = ("both",), size_px: int = 112, seed: int = 0,
-              max_picture_samples: int = 2000) -> dict:
-    """Audit ``data_dir``; returns the result (``summary`` holds the headline keys) and writes the report."""
+              max_picture_samples: int = 2000, probe_steps: int | None = None) -> dict:
+    """Audit ``data_dir``; returns the result (``summary`` holds the headline keys) and writes the report. The
+    pixel probe trains for ``minutes`` per view, or for ``probe_steps`` optimiser steps where given."""
     from drivemrp.render import palette
     from drivemrp.render.speed_colours import speed_scale_lut
 
@@ -226,7 +229,7 @@ def run_audit(data_dir: str | Path, out_dir: str | Path | None = None, *, minute
               "pictures": picture_stats(samples, bev_config, background_bgr=palette.BACKGROUND,
                                         max_samples=max_picture_samples),
               "colour_separation": colour_separation(palette.palette(), speed_scale_lut()),
-              "pixel_probe": {view: _pixel_probe(samples, view, minutes, size_px, seed) for view in views},
+              "pixel_probe": {view: _pixel_probe(samples, view, minutes, size_px, seed, probe_steps) for view in views},
               "pixel_probe_main_view": views[-1] if views else None}
     motion = result["motion_probe"]
     for key in ("all", "scene_labels"):

@@ -33,7 +33,7 @@ def _records(folder):
 
 
 def test_audit_numbers_match_a_direct_computation(tiny_dataset, capsys):
-    assert main(["dataset", "audit", str(tiny_dataset), "--minutes", "0.02", "--views", "bev", "--json"]) == 0
+    assert main(["dataset", "audit", str(tiny_dataset), "--probe-steps", "3", "--views", "bev", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     audit = json.loads((tiny_dataset / "audit" / "audit.json").read_text())
     rows = _records(tiny_dataset)

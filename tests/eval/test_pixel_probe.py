@@ -18,6 +18,10 @@ def test_the_rate_falls_linearly_to_zero_over_the_budget(budget_s, a, b):
     assert budget_lr_factor(2.0 * budget_s, budget_s) == 0.0
 
 
+# A step budget, never a wall-clock one: the same training on a busy machine as on an idle one.
+STEPS = 60
+
+
 def _quadrant_pictures(n: int, rng) -> tuple[np.ndarray, np.ndarray]:
     """Label k = a bright square at the k-th of five places on a noisy grey picture."""
     y = rng.integers(0, len(LABELS_IN_ORDER), n)
@@ -28,13 +32,13 @@ def _quadrant_pictures(n: int, rng) -> tuple[np.ndarray, np.ndarray]:
     return x, y
 
 
-def test_the_probe_learns_a_plainly_visible_label_within_seconds():
+def test_the_probe_learns_a_plainly_visible_label_in_a_few_hundred_steps():
     rng = np.random.default_rng(0)
     train_x, train_y = _quadrant_pictures(400, rng)
     test_x, test_y = _quadrant_pictures(200, rng)
-    result = run_pixel_probe(train_x, train_y, test_x, test_y, minutes=0.08, seed=0)
+    result = run_pixel_probe(train_x, train_y, test_x, test_y, steps=STEPS, seed=0)
     assert result["accuracy"] >= 0.9, result
-    assert result["steps"] >= 10
+    assert result["steps"] == STEPS
     assert np.asarray(result["confusion"]).sum() == 200
     # the per-sample predictions are those the figures were computed from
     predicted = np.asarray(result["predicted"])

@@ -27,7 +27,7 @@ def test_learnability_bench_figures_match_its_files(dataset_dir, tmp_path, capsy
     from drivemrp.cli import main
 
     out = tmp_path / "bench"
-    code = main(["bench", "learnability", "--data", str(dataset_dir), "--out", str(out), "--minutes", "0.1",
+    code = main(["bench", "learnability", "--data", str(dataset_dir), "--out", str(out), "--steps", "6",
                  "--curve-points", "2", "--max-test-samples", "6", "--no-bertscore", "--json",
                  "--set", "optim.batch_size=2", "--set", "mode=full", "--set", "optim.learning_rate=0.001"])
     assert code == 0
@@ -35,7 +35,7 @@ def test_learnability_bench_figures_match_its_files(dataset_dir, tmp_path, capsy
     for key in ("accuracy", "macro_f1", "majority_accuracy", "train_minutes", "tokens_per_image"):
         assert key in result
     assert result == json.loads((out / "learnability.json").read_text())
-    assert 0.1 <= result["train_minutes"] < 0.5 and result["global_step"] >= 1
+    assert result["global_step"] == result["budget_steps"] == 6 and result["train_minutes"] > 0
     assert result["tokens_per_image"] == {"bev.png": 32, "front_view.png": 32}   # tiny_cpu.yaml: 112 x 224 px
     assert result["vision_label_loss_weight"] == 1.0   # tiny_cpu.yaml: the label loss on the image features
     assert result["decoder_label_loss_weight"] == 1.0  # and on the decoder's answer states
@@ -51,8 +51,7 @@ def test_learnability_bench_figures_match_its_files(dataset_dir, tmp_path, capsy
     best = max(train_labels.count(label) for label in train_labels)
     majority = next(label for label in train_labels if train_labels.count(label) == best)   # ties: first seen
     assert result["majority_accuracy"] == pytest.approx(accuracy_score(truth, [majority] * len(truth)))
-    assert [p["step"] for p in result["learning_curve"]] == sorted(p["step"] for p in result["learning_curve"])
-    assert 1 <= len(result["learning_curve"]) <= 2
+    assert [p["step"] for p in result["learning_curve"]] == [3, 6]   # two even shares of the six steps
     after = [p["accuracy_after_reference_analysis"] for p in result["learning_curve"]]
     assert all(0.0 <= a <= 1.0 for a in after) and result["accuracy_after_reference_analysis"] == after[-1]
     # The session dataset's captions are in the verdicts style (synth's default): every fact scored on the
@@ -77,7 +76,7 @@ def test_the_linear_schedule_scales_the_trainers_rate_by_the_budget_left():
     weights = torch.nn.Parameter(torch.zeros(3))
     optimiser = torch.optim.AdamW([weights], lr=0.01)
     scheduler = get_constant_schedule(optimiser)
-    budget = _budget_callback(2.0, [], measure=None, schedule="linear")
+    budget = _budget_callback(2.0, None, 1, measure=None, schedule="linear")
     budget.on_train_begin(None, None, None, lr_scheduler=scheduler)
     for left in (1.0, 0.75, 0.25, 0.0):
         budget.start = time.perf_counter() - 120.0 * (1.0 - left)   # as if that share had run
@@ -86,8 +85,8 @@ def test_the_linear_schedule_scales_the_trainers_rate_by_the_budget_left():
         assert scheduler.get_last_lr()[0] == pytest.approx(0.01 * left, abs=1e-5)
         assert optimiser.param_groups[0]["lr"] == pytest.approx(0.01 * left, abs=1e-5)
     constant = get_constant_schedule(torch.optim.AdamW([weights], lr=0.01))
-    _budget_callback(2.0, [], measure=None, schedule="constant").on_train_begin(None, None, None,
-                                                                             lr_scheduler=constant)
+    _budget_callback(2.0, None, 1, measure=None, schedule="constant").on_train_begin(None, None, None,
+                                                                                   lr_scheduler=constant)
     constant.optimizer.step()
     constant.step()
     assert constant.get_last_lr()[0] == pytest.approx(0.01)
@@ -98,9 +97,13 @@ def test_the_linear_schedule_scales_the_trainers_rate_by_the_budget_left():
 def test_hold_decay_keeps_the_rate_until_the_last_fifth_of_the_budget(elapsed, expected):
     from drivemrp.vlm.learnability_bench import _budget_callback
 
-    budget = _budget_callback(2.0, [], measure=None, schedule="hold_decay")
+    budget = _budget_callback(2.0, None, 1, measure=None, schedule="hold_decay")
     budget.start, budget.paused_s = time.perf_counter() - elapsed, 0.0
-    assert budget.lr_factor() == pytest.approx(expected, abs=1e-4)
+    assert budget.lr_factor(step=0) == pytest.approx(expected, abs=1e-4)
+    # a step budget: the same shares read from the step count, never the clock
+    steps = _budget_callback(None, 120, 1, measure=None, schedule="hold_decay")
+    steps.start, steps.paused_s = time.perf_counter() - 1e6, 0.0
+    assert steps.lr_factor(step=int(elapsed)) == pytest.approx(expected, abs=1e-4)
 
 
 def test_the_reference_prefix_ends_at_the_risk_header(dataset_dir):
