@@ -42,11 +42,23 @@ def _scorer(model: str, num_layers: int, batch_size: int):
 def bertscore_f1(predictions: list[str], references: list[str], *, model: str | None = None,
                  num_layers: int = DEFAULT_BERTSCORE_LAYERS, batch_size: int = 64) -> np.ndarray:
     """Per-pair BERTScore F1 (no baseline rescaling); 0 where the prediction or reference is empty."""
+    return bertscore_f1_of_methods([predictions], references, model=model, num_layers=num_layers,
+                                   batch_size=batch_size)[0]
+
+
+def bertscore_f1_of_methods(predictions_per_method: list[list[str]], references: list[str], *,
+                            model: str | None = None, num_layers: int = DEFAULT_BERTSCORE_LAYERS,
+                            batch_size: int = 64) -> list[np.ndarray]:
+    """Per-pair BERTScore F1 of several methods against the same references, in one bert-score call: it embeds
+    each distinct sentence once, so the references (the long texts) are encoded once for all methods instead of
+    once per method. The scores are those of separate calls (each pair's F1 depends on that pair alone)."""
     model = model or default_bertscore_model()
-    scores = np.zeros(len(predictions))
-    rows = [i for i, (p, r) in enumerate(zip(predictions, references)) if p.strip() and r.strip()]
-    if rows:
+    pairs = [(m, i) for m, predictions in enumerate(predictions_per_method)
+             for i, (p, r) in enumerate(zip(predictions, references)) if p.strip() and r.strip()]
+    scores = [np.zeros(len(predictions)) for predictions in predictions_per_method]
+    if pairs:
         scorer = _scorer(model, num_layers, batch_size)
-        _, _, f1 = scorer.score([predictions[i] for i in rows], [references[i] for i in rows])
-        scores[rows] = f1.numpy()
+        _, _, f1 = scorer.score([predictions_per_method[m][i] for m, i in pairs], [references[i] for _, i in pairs])
+        for (m, i), value in zip(pairs, f1.numpy()):
+            scores[m][i] = value
     return scores

@@ -115,6 +115,22 @@ def test_bertscore_equals_its_definition_on_the_default_model():
     assert ours[0] > ours[1]
 
 
+def test_several_methods_scored_in_one_call_equal_each_method_scored_alone():
+    """evaluate embeds each reference once for all methods; every pair's score stays the one a call of its own
+    gives, wherever the method's texts are empty, repeated or shared with another method."""
+    from drivemrp.eval.text_metrics import bertscore_f1_of_methods
+
+    references = ["the ego brakes hard behind the truck", "a cyclist crosses ahead", "the lane ends at the ramp"]
+    methods = [["the ego brakes behind a truck", "", "the ramp lane ends"],
+               ["risk: no risk"] * 3,
+               ["a cyclist crosses ahead", "a cyclist crosses ahead", "   "]]
+    together = bertscore_f1_of_methods(methods, references)
+    for predictions, joint in zip(methods, together):
+        assert joint == pytest.approx(bertscore_f1(predictions, references), abs=1e-5)
+    assert together[0][1] == 0.0 and together[2][2] == 0.0
+    assert together[2][1] == pytest.approx(1.0, abs=1e-5)   # a prediction equal to its reference
+
+
 def test_risk_metrics_on_one_sample_and_on_none():
     one = risk_metrics(["collision"], ["collision"])
     assert one["accuracy"] == 100.0
@@ -164,6 +180,19 @@ def test_report_compares_methods_and_lists_problems(dataset, tmp_path):
     for name in ("confusion_rules.png", "confusion_noisy.png", "per_class_f1.png"):
         assert_drawn_png(tmp_path / "report" / name)
     assert json.loads((tmp_path / "report" / "report.json").read_text())["bertscore_model"]
+
+
+def test_the_report_counts_degenerate_answers_per_method(dataset, tmp_path):
+    records = baseline_predictions("rules", dataset, "test")
+    looping = [dict(r, text="#Scene description: " + "The ego's 1. " * 4 + "\n" + r["text"])
+               if k % 5 == 0 else r for k, r in enumerate(records)]
+    write_predictions(looping, tmp_path / "looping.jsonl")
+    write_predictions(records, tmp_path / "clean.jsonl")
+    report = evaluate([tmp_path / "looping.jsonl", tmp_path / "clean.jsonl"], dataset, "test", tmp_path / "r",
+                      use_bertscore=False)
+    assert report["methods"]["looping"]["degenerate_answers"] == len(range(0, len(records), 5))
+    assert report["methods"]["clean"]["degenerate_answers"] == 0
+    assert "Degenerate answers (one sentence written 3 or more times): 5" in (tmp_path / "r" / "report.md").read_text()
 
 
 def test_majority_and_random_baselines(dataset):
