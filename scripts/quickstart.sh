@@ -8,7 +8,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-runs/quickstart}"
-num="${2:-NUM_DEFAULT}"
+num="${2:-2000}"
 bash scripts/setup_env.sh all
 export JAX_PLATFORMS="${JAX_PLATFORMS:-cpu}"
 dm=.venv/bin/drivemrp
