@@ -13,6 +13,8 @@ theme:
   palette:
     - scheme: default
       primary: indigo
+extra_css:
+  - stylesheets/extra.css
 markdown_extensions:
   - admonition
   - tables
