@@ -49,6 +49,9 @@ def _cmd_predict(args) -> int:
         if args.adapter:
             raise DriveMRPError("--adapter with --endpoint: a served model carries its own weights; serve the "
                                 "merged model ('drivemrp vlm merge') or let the server load the LoRA")
+        if args.cut_repeats:
+            raise DriveMRPError("--cut-repeats with --endpoint: it applies to local models only; score a served "
+                                "model's answers as it wrote them")
         from drivemrp.vlm.endpoint_predict import predict_with_endpoint
 
         summary = predict_with_endpoint(args.endpoint, args.model, str(args.data), args.split, args.out,
@@ -70,10 +73,11 @@ def _cmd_predict(args) -> int:
                             adapter=str(args.adapter) if args.adapter else None, inputs=inputs,
                             batch_size=args.batch_size, max_new_tokens=args.max_new_tokens, dtype=args.dtype,
                             max_samples=args.max_samples, progress=not args.no_progress,
-                            label_completion=not args.no_label_completion)
+                            label_completion=not args.no_label_completion, cut_repeats=args.cut_repeats)
     who = f"process {summary['rank']} of {summary['processes']}: " if summary["processes"] > 1 else ""
+    cut = f"{summary['cut_at_repeat']} cut at a repeated sentence, " if args.cut_repeats else ""
     print(f"{who}{summary['out']}: {summary['predicted']} predicted ({summary['samples_per_s']} samples/s; "
-          f"{summary['label_completed']} completed with the most likely label sentence), "
+          f"{cut}{summary['label_completed']} completed with the most likely label sentence), "
           f"{summary['already_done']} already there, {summary['total']} in the split")
     return 0
 
@@ -182,6 +186,10 @@ def add_commands(commands, bench_commands) -> None:
     predict.add_argument("--no-label-completion", action="store_true",
                          help="keep answers that name no risk as they are (default: completed with the label "
                               "sentence the model finds most likely, marked label_source=likelihood)")
+    predict.add_argument("--cut-repeats", action="store_true",
+                         help="local models: end each answer before the first sentence it writes a second time "
+                              "(a greedy decoding loop; no caption repeats a sentence), marked cut_at_repeat=true; "
+                              "the report counts them")
     predict.add_argument("--no-progress", action="store_true")
     predict.set_defaults(handler=_cmd_predict)
 

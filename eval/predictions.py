@@ -17,6 +17,7 @@ class Predictions:
     texts: dict[str, str]
     model: str | None
     problems: list[str]
+    cut_at_repeat: set[str] = dataclasses.field(default_factory=set)   # ids predict --cut-repeats cut
 
 
 def read_predictions(path: str | Path) -> Predictions:
@@ -29,6 +30,7 @@ def read_predictions(path: str | Path) -> Predictions:
         raise DriveMRPError(f"{path}: cannot read ({exc.strerror or exc})") from None
     texts: dict[str, str] = {}
     problems: list[str] = []
+    cut: set[str] = set()
     model = None
     for number, raw in enumerate(raw_lines, start=1):
         if not raw.strip():
@@ -56,5 +58,7 @@ def read_predictions(path: str | Path) -> Predictions:
         if not text.strip():
             problems.append(f"{path.name}:{number}: empty text for '{sample_id}'")
         texts[sample_id] = text
+        if record.get("cut_at_repeat") is True:
+            cut.add(sample_id)
         model = model or record.get("model")
-    return Predictions(path=path, texts=texts, model=model, problems=problems)
+    return Predictions(path=path, texts=texts, model=model, problems=problems, cut_at_repeat=cut)

@@ -4,16 +4,11 @@ ROUGE still gives such a text credit for the words it repeats."""
 
 from __future__ import annotations
 
-import re
 from collections import Counter
 
+from drivemrp.sentences import sentences
+
 DEGENERATE_REPEATS = 3   # a sentence written this many times or more makes the answer degenerate
-_SENTENCE_END = re.compile(r"(?<=[.!?])\s+|\n+")
-
-
-def sentences(text: str) -> list[str]:
-    """The text's sentences, split after . ! ? and at line breaks, whitespace-normalised, empty ones dropped."""
-    return [" ".join(part.split()) for part in _SENTENCE_END.split(text) if part.strip()]
 
 
 def most_repeated_sentence_count(text: str) -> int:

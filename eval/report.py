@@ -91,7 +91,7 @@ def evaluate(prediction_paths: list[str | Path], data_dir: str | Path, split: st
         scores = score_method(samples, predictions.texts, bertscore_model=model_name, use_bertscore=use_bertscore,
                               bertscore=bert)
         scores.update(problems=problems, model=predictions.model, file=str(path), missing=len(missing),
-                      extra=len(extra))
+                      extra=len(extra), cut_at_repeat=len(predictions.cut_at_repeat & split_ids))
         methods[name] = scores
     report = {"split": split, "data": str(data_dir), "num_samples": len(samples),
               "bertscore_model": shown_model if use_bertscore else None,
@@ -127,7 +127,9 @@ def _markdown(report: dict, samples: list[ReferenceSample], out_dir: Path) -> st
                   + (f" (model {_md_code(m['model'])})" if m["model"] else ""),
                   f"Unparseable answers: {m['unparsed']}",
                   f"Degenerate answers (one sentence written {DEGENERATE_REPEATS} or more times): "
-                  f"{m.get('degenerate_answers', 0)}", "", "| label | precision | recall | F1 | support |",
+                  f"{m.get('degenerate_answers', 0)}"
+                  + (f"; cut where they began repeating a sentence (predict --cut-repeats): {m['cut_at_repeat']}"
+                     if m.get("cut_at_repeat") else ""), "", "| label | precision | recall | F1 | support |",
                   "|---|---|---|---|---|"]
         for label, c in m["per_class"].items():
             lines.append(f"| {label} | {c['precision']:.2f} | {c['recall']:.2f} | {c['f1']:.2f} | {c['support']} |")

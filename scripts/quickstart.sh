@@ -21,7 +21,7 @@ $dm train --config configs/train/quickstart_cpu.yaml --set model="$out/tiny-qwen
 mkdir -p "$out/preds"
 # 280 new tokens: the longest reference answer of the tiny model's vocabulary is about 250.
 $dm predict --model "$out/train/model" --data "$out/dataset" --split test \
-  --out "$out/preds/tiny_qwen2_5_vl.jsonl" --max-new-tokens 280 --batch-size 16
+  --out "$out/preds/tiny_qwen2_5_vl.jsonl" --max-new-tokens 280 --batch-size 16 --cut-repeats
 $dm baseline majority --data "$out/dataset" --split test --out "$out/preds/majority.jsonl"
 $dm baseline random --data "$out/dataset" --split test --out "$out/preds/random.jsonl"
 $dm eval --pred "$out/preds/tiny_qwen2_5_vl.jsonl" --pred "$out/preds/majority.jsonl" \

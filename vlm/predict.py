@@ -28,6 +28,7 @@ from drivemrp.config import config_to_dict
 from drivemrp.dataset_format import split_index_path
 from drivemrp.errors import DriveMRPError
 from drivemrp.run_contract import claim_run, files_digest
+from drivemrp.sentences import cut_at_repeated_sentence
 from drivemrp.vlm.inputs import InputConfig, read_split_rows
 from drivemrp.vlm.processors import has_processor_files, load_model, load_processor
 
@@ -50,7 +51,8 @@ def model_identity(model_path: str) -> dict:
 
 
 def prediction_fingerprint(model_path: str, adapter: str | None, data_dir: str, split: str, inputs: InputConfig,
-                           max_new_tokens: int, dtype: str, label_completion: bool = True) -> dict:
+                           max_new_tokens: int, dtype: str, label_completion: bool = True,
+                           cut_repeats: bool = False) -> dict:
     """What decides a predictions file: the model and adapter (by content), the split file, the inputs and the
     generation settings. The batch size only changes speed and stays out."""
     adapter_files = {}
@@ -60,7 +62,7 @@ def prediction_fingerprint(model_path: str, adapter: str | None, data_dir: str, 
             "adapter_files": adapter_files, "split": split,
             "split_file": files_digest([split_index_path(data_dir, split)]), "inputs": config_to_dict(inputs),
             "max_new_tokens": max_new_tokens, "dtype": dtype, "decoding": "greedy",
-            "label_completion": "likelihood" if label_completion else "none"}
+            "label_completion": "likelihood" if label_completion else "none", "cut_repeats": cut_repeats}
 
 
 def run_record_path(out_path: Path) -> Path:
@@ -183,8 +185,10 @@ def generate_texts(model, processor, rows: list[dict], *, max_new_tokens: int, d
 def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Path, *, adapter: str | None = None,
                   inputs: InputConfig = InputConfig(), batch_size: int = 8, max_new_tokens: int = 256,
                   dtype: str = "fp32", max_samples: int | None = None, progress: bool = True,
-                  label_completion: bool = True) -> dict:
-    """Predict every sample of the split not yet in ``out_path``; returns counts and samples/s."""
+                  label_completion: bool = True, cut_repeats: bool = False) -> dict:
+    """Predict every sample of the split not yet in ``out_path``; returns counts and samples/s. With
+    ``cut_repeats`` each answer ends before the first sentence it writes a second time (a decoding loop;
+    no caption repeats a sentence), before any label completion."""
     if batch_size < 1:
         raise DriveMRPError(f"--batch-size {batch_size}: expected an integer >= 1")
     if max_new_tokens < 1:
@@ -199,7 +203,7 @@ def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Pa
     if adapter and not Path(adapter).is_dir():
         raise DriveMRPError(f"{adapter}: adapter folder not found")
     fingerprint = prediction_fingerprint(model_path, adapter, data_dir, split, inputs, max_new_tokens, dtype,
-                                         label_completion)
+                                         label_completion, cut_repeats)
     if out_path.exists() and out_path.stat().st_size and not run_record_path(out_path).exists():
         raise DriveMRPError(f"{out_path}: predictions made without a run record (another tool or an older "
                             f"version); use another --out or remove it")
@@ -226,19 +230,23 @@ def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Pa
     from drivemrp.vlm.label_completion import complete_unparsed
 
     start = time.perf_counter()
-    completed = 0
+    completed = cut = 0
     with target.open("a", encoding="utf-8") as handle, tqdm(total=len(todo), unit="sample",
                                                             desc="predict" if world == 1 else f"predict {rank}",
                                                             disable=not progress, position=rank) as bar:
         for first in range(0, len(todo), batch_size):
             chunk = todo[first:first + batch_size]
             answers = generate_texts(model, processor, chunk, max_new_tokens=max_new_tokens)
+            cuts = [cut_at_repeated_sentence(text) if cut_repeats else (text, False) for text in answers]
+            answers = [text for text, _ in cuts]
             finished = (complete_unparsed(model, processor, chunk, answers) if label_completion
                         else [(text, "generated") for text in answers])
-            for row, (text, source) in zip(chunk, finished, strict=True):
+            for row, (text, source), (_, was_cut) in zip(chunk, finished, cuts, strict=True):
                 completed += source == "likelihood"
+                cut += was_cut
                 handle.write(json.dumps({"id": row["id"], "text": text, "model": model_path, "adapter": adapter,
-                                         "label_source": source}, ensure_ascii=False) + "\n")
+                                         "label_source": source, "cut_at_repeat": was_cut},
+                                        ensure_ascii=False) + "\n")
             handle.flush()
             bar.update(len(chunk))
     seconds = time.perf_counter() - start
@@ -251,7 +259,8 @@ def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Pa
         if missing:
             raise DriveMRPError(f"{out_path}: {missing} sample(s) missing after merging {world} shards")
     # Counts of this process's share (all of the split in one process).
-    return {"predicted": len(todo), "label_completed": completed, "already_done": len(mine) - len(todo),
+    return {"predicted": len(todo), "label_completed": completed, "cut_at_repeat": cut,
+            "already_done": len(mine) - len(todo),
             "total": len(rows), "rank": rank,
             "processes": world,
             "seconds": round(seconds, 2), "samples_per_s": round(len(todo) / seconds, 2) if seconds > 0 else 0.0,

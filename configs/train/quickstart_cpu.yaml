@@ -13,10 +13,10 @@ inputs:
   front_view: true
   trajectory: drawing
 optim:
-  learning_rate: 0.002  # twice tiny_cpu.yaml's: a short budget needs bigger steps (3e-3 collapsed to one answer)
+  learning_rate: 0.001  # tiny_cpu.yaml's: larger steps learn sooner but some answers start repeating a sentence
   scheduler: cosine     # falls to zero at the last step: the model stops on settled weights
   warmup_ratio: 0.0
-  max_steps: 600
+  max_steps: 1100       # 4,400 samples, about 2.7 passes over the 1,635 training samples
   batch_size: 4
 image_max_pixels: 28672
 vision_label_loss_weight: 1.0

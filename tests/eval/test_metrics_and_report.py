@@ -195,6 +195,19 @@ def test_the_report_counts_degenerate_answers_per_method(dataset, tmp_path):
     assert "Degenerate answers (one sentence written 3 or more times): 5" in (tmp_path / "r" / "report.md").read_text()
 
 
+def test_the_report_counts_answers_predict_cut_at_a_repeat(dataset, tmp_path):
+    records = baseline_predictions("rules", dataset, "test")
+    marked = [dict(r, cut_at_repeat=k < 3) for k, r in enumerate(records)]
+    marked.append(dict(records[0], id="not-in-the-split", cut_at_repeat=True))   # counted only within the split
+    write_predictions(marked, tmp_path / "cut.jsonl")
+    write_predictions(records, tmp_path / "plain.jsonl")
+    report = evaluate([tmp_path / "cut.jsonl", tmp_path / "plain.jsonl"], dataset, "test", tmp_path / "r",
+                      use_bertscore=False)
+    assert report["methods"]["cut"]["cut_at_repeat"] == 3 and report["methods"]["plain"]["cut_at_repeat"] == 0
+    markdown = (tmp_path / "r" / "report.md").read_text()
+    assert markdown.count("cut where they began repeating a sentence (predict --cut-repeats): 3") == 1
+
+
 def test_majority_and_random_baselines(dataset):
     majority = baseline_predictions("majority", dataset, "test")
     assert len({r["text"] for r in majority}) == 1

@@ -248,3 +248,14 @@ def test_the_verdicts_read_back_from_a_caption_are_the_ones_written(records):
         assert (read["acceleration"] == "harsh") == flags["abnormal_acceleration"]
         assert (read["lateral"] in ("across_illegal_line", "corner_over_illegal_line")) == rules["line"]["crossed"]
         assert set(read_verdicts(template_caption(record, facts, "numbers")).values()) <= {None, "in_lane"}
+
+
+def test_no_caption_writes_a_sentence_twice(records):
+    # predict --cut-repeats ends an answer at its first repeated sentence: that must never touch a caption.
+    from drivemrp.render.captions import ANALYSIS_STYLES
+    from drivemrp.sentences import cut_at_repeated_sentence
+
+    for record, facts in records:
+        for style in ANALYSIS_STYLES:
+            caption = template_caption(record, facts, style)
+            assert cut_at_repeated_sentence(caption) == (caption, False), caption

@@ -53,6 +53,29 @@ def test_another_model_or_setting_is_refused_naming_it(tiny_models, dataset_dir,
                       progress=False)
 
 
+def test_cut_repeats_cuts_each_answer_as_the_sentence_rule_says(tiny_models, dataset_dir, tmp_path, monkeypatch):
+    from drivemrp.sentences import cut_at_repeated_sentence
+    from drivemrp.vlm import predict
+
+    # The random model's own answers, every second one ending in a loop as a half-trained model writes them.
+    generated = predict.generate_texts
+    monkeypatch.setattr(predict, "generate_texts", lambda *a, **k: [
+        text + ("\nThe risk is collision. The risk is collision." if k % 2 else "")
+        for k, text in enumerate(generated(*a, **k))])
+    plain, cut = tmp_path / "plain.jsonl", tmp_path / "cut.jsonl"
+    _predict(tiny_models["qwen2_5_vl"], dataset_dir, plain, label_completion=False)
+    summary = _predict(tiny_models["qwen2_5_vl"], dataset_dir, cut, label_completion=False, cut_repeats=True)
+    plain_rows = {r["id"]: r for r in map(json.loads, plain.read_text().splitlines())}
+    cut_rows = [json.loads(line) for line in cut.read_text().splitlines()]
+    assert len(cut_rows) == len(plain_rows) and summary["cut_at_repeat"] == sum(r["cut_at_repeat"] for r in cut_rows)
+    for row in cut_rows:   # greedy decoding: the same answers, each cut by the rule
+        assert (row["text"], row["cut_at_repeat"]) == cut_at_repeated_sentence(plain_rows[row["id"]]["text"])
+        assert plain_rows[row["id"]]["cut_at_repeat"] is False
+    assert summary["cut_at_repeat"] >= len(cut_rows) // 4
+    with pytest.raises(DriveMRPError, match="differs in: .*cut_repeats"):
+        _predict(tiny_models["qwen2_5_vl"], dataset_dir, cut, label_completion=False)
+
+
 def _cli(*args):
     return subprocess.run([sys.executable, "-m", "drivemrp.cli", *map(str, args)], capture_output=True, text=True,
                           timeout=300)
