@@ -6,21 +6,41 @@ policy for what is worth retrying: 429 and 5xx (honouring ``Retry-After``), a ti
 reset connection, and an answer that is not a chat completion. Any other 4xx is the request's own
 fault and is not retried; 401 / 403 mean the key is wrong for every request.
 
+Redirects are never followed: urllib's default would send the key to wherever a 3xx points and turn the
+POST into a bodiless GET, whose answer would then be saved as a prediction. A redirect is an error for that
+sample naming where it pointed. ``timeout_s`` bounds each socket read and the whole answer body (a server
+trickling bytes cannot hold a request longer), and a torn or garbled HTTP answer is retried like a dropped
+connection.
+
 Stdlib only (``urllib``): the callers run it from threads, one request per thread.
 """
 
 from __future__ import annotations
 
+import http.client
 import json
 import random
 import socket
 import time
 import urllib.error
+import urllib.parse
 import urllib.request
 from dataclasses import dataclass
 
 # Retry-After beyond this is capped: a server asking for minutes should be retried, not waited out blindly.
 MAX_RETRY_AFTER_S = 30.0
+# A chat completion is kilobytes; an answer beyond this is not one and is not read into memory.
+MAX_ANSWER_BYTES = 64 * 1024 * 1024
+
+
+class _RefuseRedirects(urllib.request.HTTPRedirectHandler):
+    """No 3xx is followed: urllib then raises the 3xx as an HTTPError, which ``post`` reports."""
+
+    def redirect_request(self, req, fp, code, msg, headers, newurl):
+        return None
+
+
+_OPENER = urllib.request.build_opener(_RefuseRedirects)
 
 
 class EndpointError(Exception):
@@ -37,12 +57,32 @@ class EndpointAuthError(EndpointError):
     """401 / 403: the key (or its absence) is refused; no request will succeed."""
 
 
+def _read_body(response, deadline: float) -> bytes:
+    """The whole body, one socket read at a time, raising TimeoutError past ``deadline`` (monotonic s)."""
+    chunks, size = [], 0
+    while True:
+        if time.monotonic() > deadline:
+            raise TimeoutError
+        chunk = response.read1(65536)
+        if not chunk:
+            return b"".join(chunks)
+        size += len(chunk)
+        if size > MAX_ANSWER_BYTES:
+            raise EndpointError(f"the answer is over {MAX_ANSWER_BYTES // 2**20} MiB; not a chat completion",
+                                retryable=False)
+        chunks.append(chunk)
+
+
 def chat_completions_url(base_url: str) -> str:
     """``http://host:8000/v1`` -> ``.../v1/chat/completions``; a URL already ending so is kept."""
     url = base_url.rstrip("/")
     if not url.startswith(("http://", "https://")):
         raise ValueError(f"{base_url!r}: expected an http:// or https:// URL of an OpenAI-compatible server "
                          f"(e.g. http://127.0.0.1:8000/v1)")
+    if "@" in urllib.parse.urlsplit(url).netloc:
+        # The URL is written to run.json and every error line; a password in it would be too.
+        raise ValueError("credentials in the endpoint URL (user:password@host) are not supported: they would be "
+                         "written to the run record; pass the key through --api-key-env")
     return url if url.endswith("/chat/completions") else url + "/chat/completions"
 
 
@@ -85,11 +125,16 @@ class ChatEndpoint:
             headers["Authorization"] = f"Bearer {self.api_key}"
         request = urllib.request.Request(self.url, data=json.dumps(body).encode("utf-8"), headers=headers,
                                          method="POST")
+        deadline = time.monotonic() + self.timeout_s
         try:
-            with urllib.request.urlopen(request, timeout=self.timeout_s) as response:  # noqa: S310 (user's URL)
-                raw = response.read()
+            with _OPENER.open(request, timeout=self.timeout_s) as response:  # noqa: S310 (user's URL)
+                raw = _read_body(response, deadline)
         except urllib.error.HTTPError as exc:
             status = exc.code
+            if 300 <= status < 400:
+                raise EndpointError(f"HTTP {status} from {self.url}: redirected to {exc.headers.get('Location')!r}; "
+                                    f"redirects are not followed (the key would go with them): pass the final "
+                                    f"URL as --endpoint", retryable=False, status=status) from None
             detail = exc.read(300).decode("utf-8", "replace").strip().replace("\n", " ")
             message = f"HTTP {status} from {self.url}" + (f": {detail}" if detail else "")
             if status in (401, 403):
@@ -98,6 +143,9 @@ class ChatEndpoint:
                                 retry_after_s=_retry_after(exc.headers)) from None
         except (TimeoutError, socket.timeout):
             raise EndpointError(f"no answer from {self.url} within {self.timeout_s:g} s", retryable=True) from None
+        except http.client.HTTPException as exc:   # IncompleteRead, BadStatusLine, ...: a torn answer
+            raise EndpointError(f"a broken HTTP answer from {self.url} ({type(exc).__name__})",
+                                retryable=True) from None
         except (urllib.error.URLError, ConnectionError, OSError) as exc:
             reason = getattr(exc, "reason", exc)
             if isinstance(reason, (TimeoutError, socket.timeout)):

@@ -45,7 +45,7 @@ def _cmd_predict(args) -> int:
 
     inputs = InputConfig(bev=not args.no_bev, front_view=not args.no_front_view, trajectory=args.trajectory,
                          front_view_projection=not args.no_front_view_projection)
-    if args.endpoint:
+    if args.endpoint is not None:   # an empty --endpoint is a mistake, not a request for the local model
         if args.adapter:
             raise DriveMRPError("--adapter with --endpoint: a served model carries its own weights; serve the "
                                 "merged model ('drivemrp vlm merge') or let the server load the LoRA")

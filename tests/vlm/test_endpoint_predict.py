@@ -226,7 +226,10 @@ def test_cli_exit_code_3_when_samples_fail_and_one_line_errors(dataset_dir, tmp_
     assert code == 3 and "1 sample(s) failed" in captured.out and len(_records(out)) == 2
     for argv, message in ((["--endpoint", "ftp://host/v1"], "expected an http:// or https:// URL"),
                           (["--endpoint", "http://127.0.0.1:9/v1", "--concurrency", "0"], "--concurrency 0"),
-                          (["--endpoint", "http://127.0.0.1:9/v1", "--adapter", str(tmp_path)], "--adapter")):
+                          (["--endpoint", "http://127.0.0.1:9/v1", "--adapter", str(tmp_path)], "--adapter"),
+                          (["--endpoint", ""], "expected an http:// or https:// URL"),   # not the local model
+                          (["--endpoint", "http://u:pw@127.0.0.1:9/v1"], "credentials in the endpoint URL"),
+                          (["--endpoint", "http://127.0.0.1:9/v1", "--cut-repeats"], "--cut-repeats")):
         code = cli_main(["predict", "--model", "m", "--data", str(dataset_dir), "--out", str(tmp_path / "x.jsonl"),
                          "--no-progress", *argv])
         err = capsys.readouterr().err.strip().splitlines()
