@@ -14,6 +14,7 @@ not imported twice; one on a sample that changed since the tasks were written is
 
 from __future__ import annotations
 
+import datetime
 import json
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -90,24 +91,83 @@ def _annotator(annotation: dict) -> str:
     return f"ls:{text[:60]}"
 
 
-def _read_result(result: list) -> dict:
-    """{from_name: value} for the controls the import reads."""
+VERDICTS = ("accept", "reject")
+
+
+class _Malformed(Exception):
+    """A task or annotation the import cannot read; the message names the field and what was expected."""
+
+
+def _choice(value, control: str) -> str:
+    if not isinstance(value, dict):
+        raise _Malformed(f"'{control}' value is {type(value).__name__}, expected an object with 'choices'")
+    choices = value.get("choices")
+    if isinstance(choices, str):   # a lone choice written as a string means that choice
+        choices = [choices]
+    if not (isinstance(choices, list) and len(choices) == 1 and isinstance(choices[0], str)):
+        raise _Malformed(f"'{control}' choices {choices!r}: expected exactly one choice")
+    return choices[0]
+
+
+def _text(value, control: str) -> str | None:
+    text = value.get("text") if isinstance(value, dict) else None
+    if text is None or text == [] or text == "":
+        return None
+    if isinstance(text, list) and all(isinstance(line, str) for line in text):
+        return "\n".join(text)
+    if isinstance(text, str):
+        return text
+    raise _Malformed(f"'{control}' text {text!r}: expected a string or a list of strings")
+
+
+def _read_result(result) -> dict:
+    """{control: value} for the controls the import reads, each checked against what the config allows."""
+    if result is None:
+        return {}
+    if not isinstance(result, list):
+        raise _Malformed(f"'result' is {type(result).__name__}, expected a list of result items")
     found = {}
-    for item in result or []:
+    for item in result:
         if not isinstance(item, dict):
-            continue
-        value = item.get("value") or {}
-        if item.get("from_name") in ("verdict", "risk") and value.get("choices"):
-            found[item["from_name"]] = value["choices"][0]
-        elif item.get("from_name") in ("reason", "caption_edit") and value.get("text"):
-            text = value["text"]
-            found[item["from_name"]] = "\n".join(text) if isinstance(text, list) else str(text)
+            raise _Malformed(f"a 'result' item is {type(item).__name__}, expected an object")
+        control = item.get("from_name")
+        if control in ("verdict", "risk"):
+            found[control] = _choice(item.get("value"), control)
+        elif control in ("reason", "caption_edit"):
+            text = _text(item.get("value"), control)
+            if text is not None:
+                found[control] = text
+    if found.get("verdict", "accept") not in VERDICTS:
+        raise _Malformed(f"verdict {found['verdict']!r}: expected one of {', '.join(VERDICTS)}")
+    if found.get("risk", LABELS_IN_ORDER[0]) not in LABELS_IN_ORDER:
+        raise _Malformed(f"risk {found['risk']!r}: expected one of {', '.join(LABELS_IN_ORDER)}")
     return found
 
 
-def import_label_studio(session, path: str | Path) -> dict:
-    """Read a Label Studio JSON export into the review log; returns counts (imported, skipped, refused)."""
-    path = Path(path)
+def _created_at(annotation: dict) -> str | None:
+    """The annotation's time as the store writes times (UTC, ISO 8601), or None (then: the import's time)."""
+    value = annotation.get("created_at")
+    if value is None:
+        return None
+    try:
+        moment = datetime.datetime.fromisoformat(value) if isinstance(value, str) else None
+    except ValueError:
+        moment = None
+    if moment is None:
+        raise _Malformed(f"created_at {value!r}: expected an ISO 8601 time such as 2026-12-17T10:00:00Z")
+    if moment.tzinfo is None:
+        moment = moment.replace(tzinfo=datetime.timezone.utc)
+    return moment.astimezone(datetime.timezone.utc).isoformat(timespec="milliseconds")
+
+
+def _marker(task: dict, number: int, annotation: dict, position: int) -> str:
+    """What identifies an annotation across imports: its id, else its place in its task."""
+    ident = annotation.get("id")
+    which = f"{ident}" if isinstance(ident, (int, str)) and str(ident) else f"#{position} (no id)"
+    return f"label-studio annotation {which} of task {task.get('id', number)}"
+
+
+def _tasks(path: Path) -> list:
     try:
         tasks = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -118,40 +178,75 @@ def import_label_studio(session, path: str | Path) -> dict:
     if not isinstance(tasks, list):
         raise DriveMRPError(f"{path}: expected a list of tasks (Label Studio's JSON export), got "
                             f"{type(tasks).__name__}")
+    return tasks
+
+
+def _annotations_of(task, number: int) -> tuple[dict, list]:
+    """``(data, annotations)`` of one task, or _Malformed naming the field."""
+    if not isinstance(task, dict):
+        raise _Malformed(f"task {number} is {type(task).__name__}, expected an object")
+    data, annotations = task.get("data") or {}, task.get("annotations") or []
+    if not isinstance(data, dict):
+        raise _Malformed(f"task {number}: 'data' is {type(data).__name__}, expected an object")
+    if not isinstance(annotations, list):
+        raise _Malformed(f"task {number}: 'annotations' is {type(annotations).__name__}, expected a list")
+    return data, annotations
+
+
+def _decision(found: dict, machine: str) -> tuple[str, str | None]:
+    risk = found.get("risk", machine)
+    if found["verdict"] == "reject":
+        return "reject", None
+    return ("relabel", risk) if risk != machine else ("accept", None)
+
+
+def import_label_studio(session, path: str | Path) -> dict:
+    """Read a Label Studio JSON export into the review log; returns counts (imported, skipped, refused,
+    malformed) and a problem line per refused or malformed annotation."""
+    path = Path(path)
+    tasks = _tasks(path)
     done = {event.note for event in session.store.events() if event.origin == "label-studio"}
-    counts = {"imported": 0, "already imported": 0, "cancelled or empty": 0, "refused": 0}
+    counts = {"imported": 0, "already imported": 0, "cancelled or empty": 0, "refused": 0, "malformed": 0}
     problems = []
     for number, task in enumerate(tasks):
-        data = (task or {}).get("data") or {}
-        sample_id = data.get("sample_id")
-        for annotation in (task or {}).get("annotations") or []:
-            marker = f"label-studio annotation {annotation.get('id')} of task {task.get('id', number)}"
-            if marker in done:
-                counts["already imported"] += 1
-                continue
-            found = _read_result(annotation.get("result"))
-            if annotation.get("was_cancelled") or "verdict" not in found:
-                counts["cancelled or empty"] += 1
-                continue
-            try:
-                position = session.position(sample_id)
-                machine = str(session.index.label[position])
-                risk = found.get("risk", machine)
-                if found["verdict"] == "reject":
-                    decision, label = "reject", None
-                elif risk != machine:
-                    decision, label = "relabel", risk
-                else:
-                    decision, label = "accept", None
-                session.decide(sample_id, reviewer=_annotator(annotation), decision=decision, label=label,
-                               reason=found.get("reason") or ("rejected in Label Studio" if decision == "reject"
-                                                              else None),
-                               caption=found.get("caption_edit"), note=marker,
-                               fingerprint=data.get("fingerprint"), origin="label-studio",
-                               time_utc=annotation.get("created_at"))
-                counts["imported"] += 1
-                done.add(marker)
-            except ReviewRefused as exc:
-                counts["refused"] += 1
-                problems.append(f"{path}: task {number} ({sample_id!r}): {exc}")
+        try:
+            data, annotations = _annotations_of(task, number)
+        except _Malformed as exc:
+            counts["malformed"] += 1
+            problems.append(f"{path}: {exc}")
+            continue
+        for position, annotation in enumerate(annotations):
+            outcome = _import_one(session, path, number, task, data, position, annotation, done)
+            counts[outcome[0]] += 1
+            problems += outcome[1:]
     return {**counts, "problems": problems}
+
+
+def _import_one(session, path: Path, number: int, task: dict, data: dict, position: int, annotation,
+                done: set[str]) -> tuple[str, ...]:
+    """One annotation into the log: ``(count key, *problem lines)``."""
+    sample_id = data.get("sample_id")
+    where = f"{path}: task {number} ({sample_id!r}), annotation {position}"
+    if not isinstance(annotation, dict):
+        return "malformed", f"{where}: is {type(annotation).__name__}, expected an object"
+    marker = _marker(task, number, annotation, position)
+    if marker in done:
+        return ("already imported",)
+    try:
+        found = _read_result(annotation.get("result"))
+        time_utc = _created_at(annotation)
+    except _Malformed as exc:
+        return "malformed", f"{where}: {exc}"
+    if annotation.get("was_cancelled") or "verdict" not in found:
+        return ("cancelled or empty",)
+    try:
+        machine = str(session.index.label[session.position(sample_id)])
+        decision, label = _decision(found, machine)
+        session.decide(sample_id, reviewer=_annotator(annotation), decision=decision, label=label,
+                       reason=found.get("reason") or ("rejected in Label Studio" if decision == "reject" else None),
+                       caption=found.get("caption_edit"), note=marker, fingerprint=data.get("fingerprint"),
+                       origin="label-studio", time_utc=time_utc)
+    except ReviewRefused as exc:
+        return "refused", f"{path}: task {number} ({sample_id!r}): {exc}"
+    done.add(marker)
+    return ("imported",)
