@@ -57,6 +57,14 @@ def sample_folder(data_dir: str | Path, split: str, sample_id: object, *, where:
     return Path(data_dir) / check_split(split) / str(sample_id)
 
 
+def sample_file(data_dir: str | Path, split: str, sample_id: object, name: str, *, where: str) -> Path:
+    """``<data>/<split>/<sample_id>/<name>`` resolved: a link that leads out of the dataset folder is refused
+    (UnsafePathError), so nothing outside it is read, served or exported as a sample's file."""
+    folder = sample_folder(data_dir, split, sample_id, where=where)
+    return resolve_inside(data_dir, f"{folder.parent.name}/{folder.name}/{name}",
+                          what=f"file {name!r} of sample '{sample_id}'", where=where)
+
+
 def dataset_file(data_dir: str | Path, relative: str, *, what: str, where: str) -> Path:
     """A path read from a dataset file (e.g. an image in a split record), resolved inside the dataset folder."""
     return resolve_inside(data_dir, relative, what=what, where=where)

@@ -20,12 +20,13 @@ from pathlib import Path
 
 from drivemrp.atomic_io import atomic_directory, atomic_write_text
 from drivemrp.dataset_format import (CAPTION_FILE, METADATA_FILE, SPLITS, TRAJECTORY_FILE, iter_jsonl_records,
-                                     sample_folder, split_index_path)
+                                     sample_file, sample_folder, split_index_path)
 from drivemrp.errors import DriveMRPError
 from drivemrp.prompts import BevMarks
 from drivemrp.render.captions import SECTIONS
 from drivemrp.risk_labels import LABEL_NAMES, LABEL_WORDS, PRIORITY, primary_from_flags
 from drivemrp.review.review_stats import final_outcome, review_statistics
+from drivemrp.safe_paths import UnsafePathError
 
 RISK_SECTION = SECTIONS[-1]   # the captions' own "#Trajectory risk:" header
 
@@ -117,14 +118,24 @@ def export_reviewed(session, out_dir: str | Path) -> dict:
                 counts["left out: rejected"] += 1
                 continue
             source = sample_folder(session.data_dir, split, sample_id, where="the review index")
+            try:   # every file resolved: one linking out of the dataset is neither read nor exported
+                files = {item.name: sample_file(session.data_dir, split, sample_id, item.name,
+                                                where="the review index")
+                         for item in source.iterdir() if item.is_file()}
+            except UnsafePathError:
+                counts["left out: a file links outside the dataset"] += 1
+                continue
+            missing = [name for name in (TRAJECTORY_FILE, CAPTION_FILE) if name not in files]
+            if missing:
+                raise DriveMRPError(f"{source}: {missing[0]} missing; the sample cannot be exported")
             target = sample_folder(tmp, split, sample_id, where="the review index")
             target.mkdir(parents=True)
-            record = json.loads((source / TRAJECTORY_FILE).read_text(encoding="utf-8"))
-            caption = (source / CAPTION_FILE).read_text(encoding="utf-8")
+            record = json.loads(files[TRAJECTORY_FILE].read_text(encoding="utf-8"))
+            caption = files[CAPTION_FILE].read_text(encoding="utf-8")
             label = machine
-            for item in source.iterdir():   # a sample nobody decided is linked whole, byte for byte
-                if item.is_file() and (kind != "decided" or item.name not in (TRAJECTORY_FILE, CAPTION_FILE)):
-                    _link_or_copy(item, target / item.name)
+            for name, path in files.items():   # a sample nobody decided is linked whole, byte for byte
+                if kind != "decided" or name not in (TRAJECTORY_FILE, CAPTION_FILE):
+                    _link_or_copy(path, target / name)
             if kind == "decided":
                 label = value.label if value.decision == "relabel" else machine
                 if value.caption is not None:

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from drivemrp.dataset_format import (CAPTION_FILE, METADATA_FILE, SPLITS, TRAJECTORY_FILE, iter_jsonl_records,
-                                     sample_folder, split_index_path)
+                                     sample_file, split_index_path)
 from drivemrp.errors import DriveMRPError
 from drivemrp.risk_labels import LABELS_IN_ORDER
 
@@ -58,9 +58,9 @@ def fingerprint_bytes(trajectory: bytes, caption: bytes) -> str:
 
 def read_sample_files(data_dir: Path, split: str, sample_id: str, *, where: str) -> tuple[bytes, bytes]:
     """The raw ``trajectory.json`` and ``caption.txt`` of one sample (a one-line error naming the missing file)."""
-    folder = sample_folder(data_dir, split, sample_id, where=where)
     try:
-        return (folder / TRAJECTORY_FILE).read_bytes(), (folder / CAPTION_FILE).read_bytes()
+        return tuple(sample_file(data_dir, split, sample_id, name, where=where).read_bytes()
+                     for name in (TRAJECTORY_FILE, CAPTION_FILE))
     except FileNotFoundError as exc:
         raise DriveMRPError(f"{exc.filename}: missing for sample '{sample_id}' listed in {where}") from None
 

@@ -26,12 +26,13 @@ from fastapi import FastAPI, Request
 from fastapi.responses import FileResponse, JSONResponse, RedirectResponse, Response
 from pydantic import BaseModel, ConfigDict
 
-from drivemrp.dataset_format import sample_folder
+from drivemrp.dataset_format import sample_file
+from drivemrp.errors import DriveMRPError
 from drivemrp.risk_labels import LABEL_WORDS, LABELS_IN_ORDER
 from drivemrp.review.review_stats import review_statistics
 from drivemrp.review.sample_view import SERVED_IMAGES, sample_view
 from drivemrp.review.session import ReviewRefused, ReviewSession
-from drivemrp.safe_paths import resolve_inside
+from drivemrp.safe_paths import UnsafePathError
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 STATIC_FILES = {"review.js": "text/javascript", "review.css": "text/css"}
@@ -105,6 +106,12 @@ def create_app(session: ReviewSession, *, token: str | None = None, default_revi
     async def refused(request: Request, exc: ReviewRefused):
         return JSONResponse({"detail": str(exc)}, status_code=exc.status)
 
+    @app.exception_handler(DriveMRPError)
+    async def unreadable(request: Request, exc: DriveMRPError):
+        # A sample's files on disk are not what the dataset promises (a link out of it, a corrupt file):
+        # the reviewer gets the reason, not a bare 500.
+        return JSONResponse({"detail": str(exc)}, status_code=403 if isinstance(exc, UnsafePathError) else 422)
+
     @app.get("/", include_in_schema=False)
     def page():
         return FileResponse(STATIC_DIR / "index.html", media_type="text/html")
@@ -143,9 +150,7 @@ def create_app(session: ReviewSession, *, token: str | None = None, default_revi
         if name not in SERVED_IMAGES:
             return JSONResponse({"detail": f"image {name!r}: expected one of {', '.join(SERVED_IMAGES)}"},
                                 status_code=404)
-        folder = sample_folder(session.data_dir, str(session.index.split[position]), sample_id, where="request")
-        path = resolve_inside(session.data_dir, str(folder.relative_to(session.data_dir) / name), what="image",
-                              where="request")
+        path = sample_file(session.data_dir, str(session.index.split[position]), sample_id, name, where="request")
         if not path.is_file():
             return JSONResponse({"detail": f"sample '{sample_id}' has no {name}"}, status_code=404)
         return FileResponse(path, media_type="image/png", headers={"Cache-Control": "private, max-age=3600"})
