@@ -21,11 +21,13 @@ def _review_config_of(args):
     return load_config(ReviewConfig, config_file(args.config, DEFAULT_REVIEW_CONFIG), args.overrides)
 
 
-def _session(args, progress: bool = True):
+def _session(args, progress: bool = True, *, exclusive: bool = False):
+    """``exclusive``: this command writes decisions (serve, import); a second such command on the same store
+    is refused, since each would act on its own view of the log."""
     from drivemrp.review.session import ReviewSession
 
     config = _review_config_of(args)
-    return ReviewSession(args.dataset, config, db_path=args.db, progress=progress)
+    return ReviewSession(args.dataset, config, db_path=args.db, progress=progress, exclusive=exclusive)
 
 
 def _is_loopback(host: str) -> bool:
@@ -54,7 +56,7 @@ def _cmd_serve(args) -> int:
                             f"{args.token_env})")
     if args.reviewer:
         check_reviewer(args.reviewer)
-    session = _session(args)
+    session = _session(args, exclusive=True)
     app = create_app(session, token=token, default_reviewer=args.reviewer or "")
     shown = "localhost" if _is_loopback(args.host) else args.host
     print(f"reviewing {session.data_dir} ({len(session.index)} samples, {session.queue.num_doubt} in doubt; "
@@ -106,7 +108,7 @@ def _cmd_export(args) -> int:
 def _cmd_import(args) -> int:
     from drivemrp.review.label_studio import import_label_studio
 
-    session = _session(args)
+    session = _session(args, exclusive=True)
     try:
         counts = import_label_studio(session, args.file)
     finally:

@@ -43,13 +43,13 @@ def check_reviewer(name: object) -> str:
 
 class ReviewSession:
     def __init__(self, data_dir: str | Path, config: ReviewConfig | None = None, *, db_path: str | Path | None = None,
-                 progress: bool = False):
+                 progress: bool = False, exclusive: bool = False):
         self.data_dir = Path(data_dir).resolve()
         if not self.data_dir.is_dir():
             raise DriveMRPError(f"{data_dir}: not a folder; expected a DriveMRP dataset folder")
         self.config = config or ReviewConfig()
         self.metadata = read_metadata(self.data_dir)
-        self.store = ReviewStore(db_path or default_db_path(self.data_dir))
+        self.store = ReviewStore(db_path or default_db_path(self.data_dir), exclusive=exclusive)
         self.lock = self.store.lock
         digest = split_files_digest(self.data_dir)
         rows = self.store.sample_rows() if self.store.meta("dataset_digest") == digest else []

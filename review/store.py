@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import fcntl
 import json
+import os
 import sqlite3
 import threading
 from pathlib import Path
@@ -85,11 +87,33 @@ def utc_now() -> str:
     return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="milliseconds")
 
 
-class ReviewStore:
-    """One connection, used under one lock (the web server's worker threads share it)."""
+def _hold_writer_lock(db_path: Path):
+    """An open ``<db>.lock`` holding an exclusive flock (released when closed, or when the process dies), or
+    DriveMRPError naming the process that holds it."""
+    lock_path = db_path.with_name(db_path.name + ".lock")
+    handle = open(lock_path, "a+", encoding="utf-8")   # noqa: SIM115 (held open for the store's life)
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.seek(0)
+        holder = handle.read().strip() or "another process"
+        handle.close()
+        raise DriveMRPError(f"{db_path}: in use by another review server or import ({holder}); stop it first, "
+                            f"or review another dataset") from None
+    handle.seek(0)
+    handle.truncate()
+    handle.write(f"pid {os.getpid()}")
+    handle.flush()
+    return handle
 
-    def __init__(self, path: str | Path):
+
+class ReviewStore:
+    """One connection, used under one lock (the web server's worker threads share it). ``exclusive``: hold
+    the store's writer lock, so that two servers (or a server and an import) never run on one log."""
+
+    def __init__(self, path: str | Path, *, exclusive: bool = False):
         self.path = Path(path)
+        self._writer_lock = _hold_writer_lock(self.path) if exclusive else None
         try:
             self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None, timeout=30.0)
             self._db.execute("PRAGMA journal_mode=WAL")
@@ -97,6 +121,8 @@ class ReviewStore:
             self._db.execute("PRAGMA foreign_keys=ON")
             self._db.executescript(SCHEMA)
         except sqlite3.DatabaseError as exc:
+            if self._writer_lock is not None:
+                self._writer_lock.close()
             raise DriveMRPError(f"{self.path}: not a review database ({exc}); move it away to start afresh") \
                 from None
         self.lock = threading.RLock()
@@ -110,6 +136,9 @@ class ReviewStore:
     def close(self) -> None:
         with self.lock:
             self._db.close()
+            if self._writer_lock is not None:
+                self._writer_lock.close()
+                self._writer_lock = None
 
     # meta
     def meta(self, key: str) -> str | None:
