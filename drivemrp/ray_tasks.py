@@ -39,19 +39,33 @@ def import_ray():
     return ray
 
 
+# The client preface of HTTP/2 (RFC 9113, 3.4); a gRPC server (Ray's GCS is one) answers with a SETTINGS frame.
+_HTTP2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n"
+_HTTP2_SETTINGS_FRAME = 0x4
+
+
 def probe_address(address: str, timeout_s: float = 5.0) -> None:
-    """A TCP connection to the head's ``HOST:PORT`` first: Ray itself retries an unreachable GCS for minutes."""
+    """Check ``HOST:PORT`` before Ray does, since Ray retries a head it cannot talk to for minutes: the port in
+    range, a TCP connection, and an HTTP/2 answer (the GCS speaks gRPC; any other service is refused here)."""
     import socket
 
     host, _, port = address.removeprefix("ray://").rpartition(":")
     if not host or not port.isdigit():
         raise DriveMRPError(f"--ray {address}: expected HOST:PORT (or 'auto', or nothing for a local Ray)")
+    if not 1 <= int(port) <= 65535:
+        raise DriveMRPError(f"--ray {address}: port {port} is not a TCP port (expected 1-65535)")
     try:
-        with socket.create_connection((host, int(port)), timeout=timeout_s):
-            pass
+        with socket.create_connection((host, int(port)), timeout=timeout_s) as connection:
+            connection.sendall(_HTTP2_PREFACE)
+            head = connection.recv(9)   # a frame header: length (3 bytes), type, flags, stream id
+    except (TimeoutError, socket.timeout):
+        head = b""
     except OSError as exc:
         raise DriveMRPError(f"--ray {address}: cannot reach the Ray cluster ({exc.strerror or exc}); is "
                             f"'ray start --head' running there?") from None
+    if len(head) < 4 or head[3] != _HTTP2_SETTINGS_FRAME:
+        raise DriveMRPError(f"--ray {address}: something listens there but it is not a Ray head (no gRPC "
+                            f"answer within {timeout_s:g} s); give the port 'ray start --head' printed")
 
 
 def connect(options: RayOptions):

@@ -94,6 +94,30 @@ def test_a_cluster_that_cannot_be_reached_or_lacks_a_resource_is_one_line(tmp_pa
     assert "Traceback" not in unreachable.stderr
 
 
+def test_an_address_that_is_no_ray_head_is_refused_before_ray_tries_it():
+    """A port out of range is not wrapped to another one; a listening service that does not speak gRPC (an HTTP
+    server, a socket that never answers) is refused at once instead of Ray retrying it for minutes."""
+    import http.server
+    import socket
+    import threading
+
+    from drivemrp.errors import DriveMRPError
+    from drivemrp.ray_tasks import probe_address
+
+    with pytest.raises(DriveMRPError, match="port 99999 is not a TCP port"):
+        probe_address("127.0.0.1:99999")
+    web = http.server.ThreadingHTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
+    threading.Thread(target=web.serve_forever, daemon=True).start()
+    silent = socket.create_server(("127.0.0.1", 0))   # listens, never answers
+    try:
+        for port in (web.server_address[1], silent.getsockname()[1]):
+            with pytest.raises(DriveMRPError, match="not a Ray head"):
+                probe_address(f"127.0.0.1:{port}", timeout_s=1.0)
+    finally:
+        web.shutdown()
+        silent.close()
+
+
 def test_a_missing_gpu_is_one_line(local_ray, tmp_path, capsys):
     from drivemrp.cli import main
 
