@@ -17,7 +17,7 @@ from drivemrp.atomic_io import atomic_open_binary, atomic_write_text, ensure_wri
 from drivemrp.eval.audit.label_facts import collision_recall_by_kind, label_facts
 from drivemrp.eval.audit.motion_probe import SCENE_LABELS, run_motion_probe
 from drivemrp.eval.audit.picture_stats import colour_separation, picture_stats
-from drivemrp.eval.audit.samples import AuditSample, read_metadata, read_samples
+from drivemrp.eval.audit.samples import AuditSample, check_pictures, read_metadata, read_samples
 from drivemrp.risk_labels import LABELS_IN_ORDER
 
 # What a dataset free of the shortcut and legible to a model shows (issue targets; documented in the README).
@@ -219,10 +219,10 @@ def run_audit(data_dir: str | Path, out_dir: str | Path | None = None, *, minute
     start = time.perf_counter()
     data_dir = Path(data_dir)
     out_dir = Path(out_dir) if out_dir else data_dir / "audit"
+    samples = read_samples(data_dir)   # the dataset is checked whole before anything is written or trained
+    bev_config = read_metadata(data_dir)["config"]["bev"]
+    check_pictures(samples)
     ensure_writable_dir(out_dir, "audit folder")
-    metadata = read_metadata(data_dir)
-    samples = read_samples(data_dir)
-    bev_config = metadata["config"]["bev"]
     result = {"dataset": str(data_dir), "num_samples": len(samples),
               "motion_probe": run_motion_probe(samples, seed=seed),
               "labels": label_facts(samples),

@@ -43,14 +43,47 @@ class AuditSample:
         return self.folder / FRONT_VIEW_IMAGE
 
 
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
 def read_metadata(data_dir: Path) -> dict:
     path = data_dir / METADATA_FILE
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        metadata = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise DriveMRPError(f"{path}: not found; audit a dataset folder made by 'drivemrp synth'") from None
     except (OSError, ValueError) as exc:
         raise DriveMRPError(f"{path}: unreadable ({exc})") from None
+    bev = (metadata.get("config") or {}).get("bev") if isinstance(metadata, dict) else None
+    if not isinstance(bev, dict):
+        raise DriveMRPError(f"{path}: field 'config.bev' missing; expected the render settings 'drivemrp synth' "
+                            f"writes there (the audit measures the pictures against them)")
+    return metadata
+
+
+def check_pictures(samples: list[AuditSample]) -> None:
+    """Every picture the audit reads is there and is a PNG, checked before any long work starts; one line
+    naming the first bad file and how many samples have one."""
+    bad = []
+    for sample in samples:
+        for path in (sample.bev_path, sample.front_path if sample.has_front_view else None):
+            if path is None:
+                continue
+            try:
+                with path.open("rb") as handle:
+                    ok = handle.read(len(PNG_SIGNATURE)) == PNG_SIGNATURE
+                problem = None if ok else "not a PNG file"
+            except FileNotFoundError:
+                problem = "missing"
+            except OSError as exc:
+                problem = f"unreadable ({exc.strerror or exc})"
+            if problem:
+                bad.append((path, problem, sample.sample_id))
+                break
+    if bad:
+        path, problem, sample_id = bad[0]
+        more = f" ({len(bad) - 1} more samples have a missing or bad picture)" if len(bad) > 1 else ""
+        raise DriveMRPError(f"{path}: {problem}, for sample '{sample_id}'{more}; the audit reads every picture")
 
 
 def _collision_partner(data: dict) -> dict | None:

@@ -102,3 +102,38 @@ def test_audit_numbers_match_a_direct_computation(tiny_dataset, capsys):
     for name in ("motion_probe_confusion.png", "flag_cooccurrence.png", "pixel_probe_bev_confusion.png"):
         assert_drawn_png(tiny_dataset / "audit" / name)
     assert summary["min_palette_delta_e"] >= 20
+
+
+def _copy(dataset, tmp_path):
+    import shutil
+
+    copy = tmp_path / "ds"
+    shutil.copytree(dataset, copy, ignore=shutil.ignore_patterns("audit"))
+    return copy
+
+
+def _first_sample(folder):
+    split_line = (folder / "train.jsonl").read_text().splitlines()[0]
+    return folder / "train" / json.loads(split_line)["id"]
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda ds: (_first_sample(ds) / "bev.png").unlink(), "bev.png: missing, for sample"),
+    (lambda ds: (_first_sample(ds) / "front_view.png").write_bytes(b"GIF89a not a png"), "not a PNG file"),
+    (lambda ds: (ds / "metadata.json").write_text(json.dumps(
+        {k: v for k, v in json.loads((ds / "metadata.json").read_text()).items() if k != "config"})),
+     "field 'config.bev' missing"),
+], ids=["deleted-picture", "not-a-png", "metadata-without-config"])
+def test_a_damaged_dataset_is_one_line_before_any_work(tiny_dataset, tmp_path, capsys, damage, message):
+    dataset = _copy(tiny_dataset, tmp_path)
+    damage(dataset)
+    assert main(["dataset", "audit", str(dataset), "--probe-steps", "3", "--views", "bev"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not (dataset / "audit").exists()           # refused before anything was written
+
+
+def test_auditing_a_folder_that_is_not_there_creates_nothing(tmp_path, capsys):
+    assert main(["dataset", "audit", str(tmp_path / "typo"), "--probe-steps", "3"]) == 2
+    assert "dataset folder not found" in capsys.readouterr().err
+    assert not (tmp_path / "typo").exists()
