@@ -33,6 +33,8 @@ from drivemrp.sim.synthesis.config import SimulatorConfig
 LOGGED_CANDIDATE = "logged"
 _RECORD_KEYS = ("label", "labels", "reasons", "rules", "features")
 SCENES_PER_BATCH = 64
+# A candidate spans seconds: a pose this far from the ego at t0 is a frame or unit mistake, whatever it scores.
+MAX_REACH_M = 10_000.0
 
 
 @dataclasses.dataclass
@@ -150,6 +152,8 @@ def score_candidates(scenes_dir: str | Path, candidates_path: str | Path | None,
     if out_format not in ("jsonl", "parquet"):
         raise DriveMRPError(f"--format {out_format}: expected 'jsonl' or 'parquet'")
     out_path = Path(out_path)
+    if out_path.is_dir():
+        raise DriveMRPError(f"{out_path}: is a folder; --out names the records file (e.g. scores.jsonl)")
     ensure_writable_dir(out_path.parent, "output folder")   # before the work, not after it
     source = FolderSource(scenes_dir)
     index_of = {sid: i for i, sid in enumerate(sid for ids in scene_ids_of_files(source.files) for sid in ids)}
@@ -159,6 +163,10 @@ def score_candidates(scenes_dir: str | Path, candidates_path: str | Path | None,
         raise DriveMRPError("score: give --trajectories FILE or --logged")
     else:
         candidates, errors = read_candidates(candidates_path)
+    if not candidates and not errors:
+        raise DriveMRPError(f"{scenes_dir}: no scene has a logged future to score" if logged else
+                            f"{candidates_path}: holds no candidate; expected one JSON record per line "
+                            f"(docs/candidate-format.md)")
     scenes_by_id: dict = {}
     usable = []
     for candidate in candidates:
@@ -175,6 +183,11 @@ def score_candidates(scenes_dir: str | Path, candidates_path: str | Path | None,
                               f"ego_pose_global; procedural scenes have none); give its candidates in the ego frame")
                 continue
             candidate = to_ego_frame(candidate, pose)
+        reach = float(np.max(np.hypot(candidate.x_m, candidate.y_m)))
+        if reach > MAX_REACH_M:
+            errors.append(f"{candidate.where}: a pose {reach:g} m from the ego at t0; a candidate spans seconds "
+                          f"(at most {MAX_REACH_M:g} m); wrong frame or unit? (--frame {frame})")
+            continue
         offset = start_offset_m(candidate.t_s, candidate.x_m, candidate.y_m)
         if offset > scoring.max_start_offset_m:
             errors.append(f"{candidate.where}: starts {offset:.2f} m from the ego's rear axle at t0 (more than "

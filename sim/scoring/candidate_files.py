@@ -48,13 +48,29 @@ class Candidate:
         return (tuple(np.round(self.t_s, 6).tolist()), self.heading_rad is not None, self.speed_mps is not None)
 
 
+# What a candidate can hold: seconds around t0 and metres in any map frame (UTM northings reach 1e7 m). Past
+# these a value is a unit or frame mistake, and the float arithmetic of the rules would lose its metres.
+MAX_ABS_TIME_S = 3600.0
+MAX_ABS_COORDINATE_M = 1e8
+
+
+def _is_number(value) -> bool:
+    """int or float, not bool (JSON true is not 1.0) and not a string ("1.5" is not 1.5)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
 def _array(record: dict, name: str, where: str, length: int | None) -> np.ndarray:
     value = record[name]
     if not isinstance(value, (list, tuple, np.ndarray)) or isinstance(value, str):
         raise DriveMRPError(f"{where}: field '{name}' is {type(value).__name__}; expected a list of numbers")
+    kinds_ok = (value.dtype.kind in "iuf") if isinstance(value, np.ndarray) else all(map(_is_number, value))
+    if not kinds_ok:
+        first = next((v for v in value if not _is_number(v)), None) if not isinstance(value, np.ndarray) else None
+        raise DriveMRPError(f"{where}: field '{name}' holds {first!r} ({type(first).__name__}); expected a list of "
+                            f"numbers")
     try:
         array = np.asarray(value, np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise DriveMRPError(f"{where}: field '{name}' holds a non-number; expected a list of numbers") from None
     if array.ndim != 1:
         raise DriveMRPError(f"{where}: field '{name}' has shape {array.shape}; expected a flat list")
@@ -63,6 +79,11 @@ def _array(record: dict, name: str, where: str, length: int | None) -> np.ndarra
     bad = ~np.isfinite(array)
     if bad.any():
         raise DriveMRPError(f"{where}: field '{name}' is not finite at index {int(np.flatnonzero(bad)[0])}")
+    limit, unit = (MAX_ABS_TIME_S, "s") if name == "t_s" else (MAX_ABS_COORDINATE_M, "")
+    if name in ("t_s", "x_m", "y_m") and (np.abs(array) > limit).any():
+        k = int(np.flatnonzero(np.abs(array) > limit)[0])
+        raise DriveMRPError(f"{where}: field '{name}' is {array[k]:g} at index {k}; expected at most {limit:g}{unit} "
+                            f"in magnitude (a unit or frame mistake?)")
     return array
 
 
@@ -95,15 +116,19 @@ def candidate_from_record(record, where: str) -> Candidate:
 
 
 def _jsonl_records(path: Path):
-    with open(path, encoding="utf-8") as handle:
-        for number, line in enumerate(handle, 1):
-            if not line.strip():
+    with open(path, "rb") as handle:   # bytes: a line that is not UTF-8 is that line's error, not the file's
+        for number, raw in enumerate(handle, 1):
+            if not raw.strip():
                 continue
             where = f"{path}:{number}"
             try:
-                yield json.loads(line), where
+                yield json.loads(raw.decode("utf-8")), where
+            except UnicodeDecodeError as exc:
+                yield DriveMRPError(f"{where}: not UTF-8 ({exc.reason} at byte {exc.start})"), where
             except json.JSONDecodeError as exc:
                 yield DriveMRPError(f"{where}: not JSON ({exc.msg} at column {exc.colno})"), where
+            except RecursionError:
+                yield DriveMRPError(f"{where}: nested too deeply to be a candidate"), where
 
 
 def _parquet_records(path: Path):

@@ -166,3 +166,46 @@ def test_reader_refuses_duplicates_and_unknown_fields(tmp_path):
     assert errors[0].startswith(f"{path}:2: candidate 1 of scene a repeats {path}:1")
     assert errors[1].startswith(f"{path}:3: unknown field(s) ['yaw']")
     assert errors[2].startswith(f"{path}:4: field 'x_m' has 1 values; t_s has 2")
+
+
+def test_a_corpus_of_bad_candidate_records_each_gets_its_own_line(planner_run, tmp_path, capsys):
+    """Every wrong record seen when the command was attacked: one error line each, naming the field; the good
+    record beside them is still scored."""
+    root, records, _ = planner_run
+    good = records[0]
+    n = len(good["t_s"])
+    bad = {
+        "time 1e300": dict(good, candidate_id="t", t_s=[0.0] + [1e300] * (n - 1)),
+        "pose at 1e300": dict(good, candidate_id="x", x_m=good["x_m"][:-1] + [1e300]),
+        "pose 50 km away": dict(good, candidate_id="far", x_m=good["x_m"][:-1] + [50_000.0]),
+        "strings as numbers": dict(good, candidate_id="s", x_m=[str(v) for v in good["x_m"]]),
+        "booleans as numbers": dict(good, candidate_id="b", y_m=[True] + good["y_m"][1:]),
+    }
+    path = tmp_path / "plans.jsonl"
+    lines = [json.dumps(good)] + [json.dumps(r) for r in bad.values()]
+    path.write_bytes(("\n".join(lines) + "\n").encode() + b'{"scene_id": "caf\xe9"}\n')   # a non-UTF-8 line
+    out = tmp_path / "scores.jsonl"
+    assert main(["score", "--scenes", str(root / "scenes"), "--trajectories", str(path), "--out", str(out),
+                 "--no-progress"]) == 0
+    errors = (tmp_path / "scores.jsonl.errors.txt").read_text().splitlines()
+    assert len(errors) == len(bad) + 1, errors
+    for number, message in [(2, "'t_s' is 1e+300"), (3, "'x_m' is 1e+300"), (4, "a pose 50000 m from the ego"),
+                            (5, "holds '"), (6, "holds True"), (7, "not UTF-8")]:
+        assert any(e.startswith(f"{path}:{number}:") and message in e for e in errors), (number, errors)
+    assert [json.loads(line)["candidate_id"] for line in out.read_text().splitlines()] == [good["candidate_id"]]
+
+
+def test_nothing_to_score_and_an_out_folder_are_one_line_errors(planner_run, tmp_path, capsys):
+    root, records, _ = planner_run
+    empty = tmp_path / "empty.jsonl"
+    empty.write_text("")
+    plans = tmp_path / "plans.jsonl"
+    _write_jsonl(plans, records[:1])
+    procedural_scenes_have_no_logged_future = ["--logged"]
+    for argv, message in [(["--trajectories", str(empty), "--out", str(tmp_path / "a.jsonl")], "holds no candidate"),
+                          ([*procedural_scenes_have_no_logged_future, "--out", str(tmp_path / "b.jsonl")],
+                           "no scene has a logged future"),
+                          (["--trajectories", str(plans), "--out", str(tmp_path)], "is a folder")]:
+        assert main(["score", "--scenes", str(root / "scenes"), *argv, "--no-progress"]) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], (argv, err)
