@@ -127,11 +127,10 @@ def test_the_head_is_left_out_of_the_model_and_kept_in_checkpoints(tiny_models, 
     json.dumps(summary, default=str)
 
 
-def test_plain_lora_is_refused_with_the_reason(tiny_models, dataset_dir, tmp_path):
+def test_plain_lora_is_refused_with_the_reason_when_the_config_is_read(tiny_models, dataset_dir, tmp_path):
     from drivemrp.errors import DriveMRPError
-    from drivemrp.vlm.train import build_trainer
 
-    config = tiny_train_config(tiny_models["qwen2_5_vl"], dataset_dir, tmp_path / "run", "mode=lora",
-                               "vision_label_loss_weight=1.0")
+    # Refused with the config, before any model is loaded: the combination can never train the tower.
     with pytest.raises(DriveMRPError, match="vision tower is frozen under lora"):
-        build_trainer(config, use_cpu=True)
+        tiny_train_config(tiny_models["qwen2_5_vl"], dataset_dir, tmp_path / "run", "mode=lora",
+                          "vision_label_loss_weight=1.0")
