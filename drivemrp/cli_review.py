@@ -45,9 +45,14 @@ def _cmd_serve(args) -> int:
     from drivemrp.review.session import check_reviewer
     from drivemrp.review.web_app import create_app
 
+    if not 1 <= args.port <= 65535:
+        raise DriveMRPError(f"--port {args.port}: expected a TCP port, 1-65535")
     token = None
     if args.token:
         token = os.environ.get(args.token_env, "")
+        if not (token.isascii() and token.isprintable()) or any(c.isspace() for c in token):
+            raise DriveMRPError(f"--token: the secret in {args.token_env} must be printable ASCII without spaces "
+                                f"(it travels in a header and a cookie)")
         if len(token) < 16:
             raise DriveMRPError(f"--token: set the environment variable {args.token_env} to a secret of at least 16 "
                                 f"characters (it is read from the environment, never from the command line)")
@@ -83,6 +88,9 @@ def _cmd_stats(args) -> int:
 
 
 def _cmd_export(args) -> int:
+    from drivemrp.review.reviewed_export import check_export_folder
+
+    check_export_folder(Path(args.out), Path(args.dataset))   # before the dataset is indexed
     session = _session(args)
     try:
         if args.format == "label-studio":

@@ -23,6 +23,7 @@ from drivemrp.atomic_io import atomic_write_text
 from drivemrp.dataset_format import BEV_IMAGE, FRONT_VIEW_IMAGE
 from drivemrp.errors import DriveMRPError
 from drivemrp.risk_labels import LABELS_IN_ORDER
+from drivemrp.review.reviewed_export import check_export_folder
 from drivemrp.review.sample_index import read_sample_files
 from drivemrp.review.sample_view import rule_rows
 from drivemrp.review.session import ReviewRefused
@@ -59,9 +60,13 @@ def labeling_config(reject_reasons: tuple[str, ...]) -> str:
 
 
 def export_label_studio(session, out_dir: str | Path, *, image_url_prefix: str) -> dict:
-    """Write ``label_studio_tasks.json`` and ``labeling_config.xml`` into ``out_dir``."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    """Write ``label_studio_tasks.json`` and ``labeling_config.xml`` into ``out_dir`` (a new or empty folder
+    outside the dataset: an earlier export is never overwritten)."""
+    out_dir = check_export_folder(Path(out_dir), session.data_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DriveMRPError(f"{out_dir}: cannot create the export folder ({exc.strerror or exc})") from None
     tasks = []
     for position in session.queue.order:   # tasks in review order: doubt first
         position = int(position)

@@ -88,15 +88,24 @@ def _with_caption(record: dict, caption: str, label: str) -> dict:
     return {**record, "label": label, "messages": messages}
 
 
+def check_export_folder(out_dir: Path, data_dir: Path) -> Path:
+    """An export goes to a new or empty folder outside the dataset under review (inside it, the export would
+    be read back as part of the dataset, or overwrite it)."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise DriveMRPError(f"{out_dir}: is a file; --out names a new folder for the export")
+    if out_dir.exists() and any(out_dir.iterdir()):
+        raise DriveMRPError(f"{out_dir}: exists and is not empty; export to a new folder (nothing is overwritten)")
+    resolved, data = out_dir.resolve(), Path(data_dir).resolve()
+    if resolved == data or data in resolved.parents:
+        raise DriveMRPError(f"{out_dir}: is inside the dataset under review; export to a folder outside it")
+    return out_dir
+
+
 def export_reviewed(session, out_dir: str | Path) -> dict:
     """Write the reviewed dataset to ``out_dir`` (must not exist or be empty); returns the export summary."""
     from drivemrp.render.dataset_layout import split_label_counts, write_llamafactory
 
-    out_dir = Path(out_dir)
-    if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):
-        raise DriveMRPError(f"{out_dir}: exists and is not empty; the reviewed dataset goes to a new folder")
-    if out_dir.resolve() == session.data_dir:
-        raise DriveMRPError(f"{out_dir}: is the dataset under review; export to a new folder")
+    out_dir = check_export_folder(Path(out_dir), session.data_dir)
     if out_dir.exists():
         out_dir.rmdir()
     config = session.config

@@ -37,6 +37,7 @@ from drivemrp.safe_paths import UnsafePathError
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 STATIC_FILES = {"review.js": "text/javascript", "review.css": "text/css"}
 TOKEN_COOKIE = "drivemrp_review_token"
+MAX_BODY_BYTES = 1024 * 1024   # a decision is a few hundred bytes; an edited caption a few KiB
 
 
 class DecisionIn(BaseModel):
@@ -77,6 +78,13 @@ def create_app(session: ReviewSession, *, token: str | None = None, default_revi
                   docs_url=None, redoc_url=None)   # the docs page loads scripts from a CDN: none here
 
     @app.middleware("http")
+    async def harden(request: Request, call_next):
+        response = await guard(request, call_next)
+        # Never inside another site's frame (clickjacking of the decision buttons).
+        response.headers["X-Frame-Options"] = "DENY"
+        response.headers["Content-Security-Policy"] = "frame-ancestors 'none'"
+        return response
+
     async def guard(request: Request, call_next):
         path = request.scope.get("raw_path", b"").decode("latin-1")
         if ".." in path or "%2f" in path.lower() or "%5c" in path.lower():
@@ -93,6 +101,11 @@ def create_app(session: ReviewSession, *, token: str | None = None, default_revi
                 return JSONResponse({"detail": "a token is required: open /?token=... once, or send "
                                                "'Authorization: Bearer <token>'"}, status_code=401)
         if request.method not in ("GET", "HEAD"):
+            length = request.headers.get("content-length")
+            if length is None or not length.isdigit():
+                return JSONResponse({"detail": "a request body needs a Content-Length"}, status_code=411)
+            if int(length) > MAX_BODY_BYTES:
+                return JSONResponse({"detail": f"request body over {MAX_BODY_BYTES // 1024} KiB"}, status_code=413)
             if request.headers.get("content-type", "").split(";")[0].strip().lower() != "application/json":
                 return JSONResponse({"detail": "expected Content-Type: application/json"}, status_code=415)
             if not _same_origin(request):
