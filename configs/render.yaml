@@ -19,7 +19,7 @@ bev:  # The top-down layout: ego frame, heading up, fitted to each scene (or a f
   agent_history_s: 2.0  # road users' past over this long: their centre's track and their outline a second back (t0 and before only: nobody knows their future); [0.0, 10.0]
   agent_velocity_arrow_s: 1.0  # road users' velocity as an arrow this many seconds long; [0.0, 5.0]
   draw_scale_bar: true  # a metre scale bar (the scale changes with the framing)
-  road_users_over_path_alpha: 0.75  # road users' boxes drawn again over the path at this opacity: a path that runs into a car goes under it instead of hiding it (0: the path over everything, as before 2026-12-21); [0.0, 1.0]
+  road_users_over_path_alpha: 0.75  # road users' boxes drawn again over the path at this opacity: a path that runs into a car goes under it instead of hiding it (0: the path over everything); [0.0, 1.0]
   footprint_band_alpha: 0.0  # the area the ego's body sweeps along the path, tinted in the path's speed colours with its edge outlined, at this alpha (0: off; 0.35 reads well): a collision is the body, not the rear axle's line, meeting a road user (off by default: neither the pixel probe nor the tiny VLM read collisions better with it); [0.0, 1.0]
   closest_approach_within_m: 3.0  # for each road user the plan passes within this distance if it keeps its t0 velocity, the ego's and its outline at the moment of closest approach, joined to where it is now (0: off): contact with a moving road user is then two outlines touching, not timing to be read off the path against an arrow; [0.0, 50.0]
   closest_approach_fill_alpha: 0.45  # the closest-approach outlines also filled at this alpha (0: outlines only): translucent, so where the two bodies overlap both colours show; [0.0, 1.0]

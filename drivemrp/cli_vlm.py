@@ -139,7 +139,7 @@ def add_commands(commands, bench_commands) -> None:
     merge.set_defaults(handler=_cmd_vlm_merge)
 
     train = commands.add_parser(
-        "train", help="fine-tune a VLM on a dataset: TRL SFT, LoRA / LoRA + vision / full (multi-GPU: see README)",
+        "train", help="fine-tune a VLM on a dataset: TRL SFT, LoRA / LoRA + vision / full (multi-GPU: docs/training.md)",
         description="Loss on the answer only; mode lora (LoRA on the language model's linear layers, vision "
                     "tower frozen; the paper's), lora_vision (plus the vision tower and projector trained fully) or "
                     "full (every weight; the tiny config's); image_min_pixels / image_max_pixels saved with the "

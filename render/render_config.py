@@ -45,7 +45,7 @@ class BevConfig:
     road_users_over_path_alpha: float = setting(
         0.75, min=0.0, max=1.0,
         doc="road users' boxes drawn again over the path at this opacity: a path that runs into a car goes under "
-            "it instead of hiding it (0: the path over everything, as before 2026-12-21)")
+            "it instead of hiding it (0: the path over everything)")
     footprint_band_alpha: float = setting(
         0.0, min=0.0, max=1.0, doc="the area the ego's body sweeps along the path, tinted in the path's speed colours "
                                    "with its edge outlined, at this alpha (0: off; 0.35 reads well): a collision is "

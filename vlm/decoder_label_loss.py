@@ -5,7 +5,7 @@ Why: with the label loss on the image features (:mod:`drivemrp.vlm.vision_label_
 features hold the risk (a linear head reads the five labels from them), yet its decoder still writes the
 contact verdict from the text before it: asked to continue the *reference* analysis at the contact sentence, the
 0.572 model of bench learnability wrote "runs into" for 12 of 78 collisions and for 27 of 231 samples without
-one (README, 2026-12-21 evening). Nothing but that one verdict token per sample teaches the decoder's attention to
+one (the lab notes' learnability runs). Nothing but that one verdict token per sample teaches the decoder's attention to
 carry what the pictures show into the text stream. So here a linear head on the decoder's last hidden state
 predicts the sample's label at *every* position that predicts an answer token (the generation prompt's last
 position and the answer's tokens but the last), and its mean cross-entropy over those positions is added with

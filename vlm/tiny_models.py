@@ -14,8 +14,8 @@ on a random model can move the loss within a few CPU steps.
 
 Image size: the Qwen processor keeps each image within ``TINY_QWEN_MAX_PIXELS``
 (256 x 448 px, the BEV's own size): 144 visual tokens per BEV or front view, so
-a 3 px trajectory and the agents survive (at 112 x 112 px, the old default, the
-path was below one pixel). LLaVA's CLIP tower takes a fixed 112 x 112 px.
+a 3 px trajectory and the agents survive (at 112 x 112 px the
+path falls below one pixel). LLaVA's CLIP tower takes a fixed 112 x 112 px.
 """
 
 from __future__ import annotations
@@ -110,7 +110,7 @@ def _finish(model, tokenizer, processor, out_dir: Path) -> Path:
 
 DIMENSIONS = ("tiny", "tiny_wide", "qwen2_5_vl_7b")
 # (decoder hidden, decoder MLP, vision hidden, vision MLP) of the toy sizes. tiny_wide: the 807k-weight model that
-# bench learnability builds (0.426 and 0.420 accuracy in 30 CPU minutes against 0.386 and 0.384 for tiny, README).
+# bench learnability builds (0.426 and 0.420 accuracy in 30 CPU minutes against 0.386 and 0.384 for tiny; the lab notes).
 TOY_WIDTHS = {"tiny": (64, 128, 32, 64), "tiny_wide": (128, 256, 64, 128)}
 
 

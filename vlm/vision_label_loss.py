@@ -3,8 +3,7 @@
 Why: in SFT the vision tower learns only through the few answer tokens that need the pictures (whether a road
 user is hit, whether the crossed line is solid), a handful of a ~150-token caption. A tiny random model's tower
 then never learns the scene facts in a CPU budget, although the same tower, asked for the label through a
-linear head on its pooled tokens, reads the five labels at 0.67 in 5 CPU minutes (README, bench learnability
-2026-12-21). So, beside the language-model loss, a linear head on the pooled image features the language model
+linear head on its pooled tokens, reads the five labels at 0.67 in 5 CPU minutes (the lab notes' learnability runs). So, beside the language-model loss, a linear head on the pooled image features the language model
 receives predicts the sample's label, and its cross-entropy is added with this weight: the tower is taught the
 risk's causes directly and the decoder only has to learn to say what its features hold.
 

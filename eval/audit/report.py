@@ -20,7 +20,7 @@ from drivemrp.eval.audit.picture_stats import colour_separation, picture_stats
 from drivemrp.eval.audit.samples import AuditSample, check_pictures, read_metadata, read_samples
 from drivemrp.risk_labels import LABELS_IN_ORDER
 
-# What a dataset free of the shortcut and legible to a model shows (issue targets; documented in the README).
+# What a dataset free of the shortcut and legible to a model shows (the targets; docs/datasets.md, "dataset audit").
 TARGETS = {"ego_motion_probe_accuracy_scene_labels": ("<=", 0.45), "pixel_probe_accuracy": (">=", 0.80),
            "pixel_probe_collision_recall": (">=", 0.70), "background_fraction_median": ("<=", 0.5),
            "collision_lateral_share": ("<=", 0.5), "single_flag_share": (">=", 0.7),

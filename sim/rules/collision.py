@@ -10,7 +10,7 @@ distance (centre distance minus both bounding radii, at window centres every
 ``top_k`` nearest agents get the exact test at every step. An agent absent at a
 window centre is placed at its nearest present step and its reach widened by
 the steps between, so the bound holds for tracks that start, end or drop out
-mid-window too (it used to rank them as far: a lower bound no longer, up to
+mid-window too (ranking such an agent as far would break the bound: up to
 17 m over the true distance on tracks with gaps). An agent outside the
 top-k has a lower bound at least that of all k checked agents, so a
 collision can be missed only when k agents all come within the margin by the
