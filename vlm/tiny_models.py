@@ -143,6 +143,9 @@ def build_tiny_qwen2_5_vl(out_dir: Path, texts: list[str], *, seed: int, vocab_s
             text_config={"vocab_size": len(tokenizer), "hidden_size": text_hidden, "intermediate_size": text_mlp,
                          "num_hidden_layers": 2, "num_attention_heads": 4, "num_key_value_heads": 2,
                          "max_position_embeddings": 8192, "initializer_range": 0.1,
+                         # The small vocabulary's own ids: Qwen's defaults (151643 / 151645) lie outside it.
+                         # (pad stays unset here: a padding_idx would zero its embedding row at init.)
+                         "bos_token_id": None, "eos_token_id": tokenizer.convert_tokens_to_ids("<|im_end|>"),
                          # M-RoPE: temporal, height, width sections summing to head_dim / 2.
                          "rope_parameters": {"rope_type": "default", "rope_theta": 10000.0,
                                              "mrope_section": [2, 3, head_dim // 2 - 5]}},

@@ -85,3 +85,15 @@ def test_the_readmes_plain_trl_recipe_trains_on_our_data_without_drivemrp(tiny_m
     assert done.returncode == 0, done.stderr[-3000:]
     assert (out / "adapter_model.safetensors").is_file() and (out / "adapter_config.json").is_file()
     assert "'loss'" in done.stdout + done.stderr or '"loss"' in done.stdout + done.stderr
+
+
+def test_a_tiny_qwen_builds_without_token_id_warnings(dataset_dir, tmp_path, capfd):
+    # Qwen's default bos / eos ids (151643 / 151645) lie outside the tiny vocabulary: transformers warned about
+    # them on every 'vlm tiny', the first thing the quickstart prints.
+    from drivemrp.vlm.tiny_models import build_tiny_model
+
+    folder = build_tiny_model("qwen2_5_vl", tmp_path / "qwen", data_dir=dataset_dir, seed=0)
+    captured = capfd.readouterr()
+    assert "within the vocabulary" not in captured.err + captured.out
+    config = json.loads((folder / "config.json").read_text())
+    assert config["text_config"]["eos_token_id"] < config["text_config"]["vocab_size"]
