@@ -23,6 +23,7 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse, RedirectResponse, Response
 from pydantic import BaseModel, ConfigDict
 
@@ -118,6 +119,14 @@ def create_app(session: ReviewSession, *, token: str | None = None, default_revi
     @app.exception_handler(ReviewRefused)
     async def refused(request: Request, exc: ReviewRefused):
         return JSONResponse({"detail": str(exc)}, status_code=exc.status)
+
+    @app.exception_handler(RequestValidationError)
+    async def invalid(request: Request, exc: RequestValidationError):
+        # FastAPI's own answer echoes the input, and an input holding NaN or Infinity (which Python's JSON
+        # reader accepts) cannot be written back as JSON: a bare 500. Say where and what, never the input.
+        problems = [f"{'.'.join(str(part) for part in error.get('loc', ()))}: {error.get('msg', 'invalid')}"
+                    for error in exc.errors()]
+        return JSONResponse({"detail": problems}, status_code=422)
 
     @app.exception_handler(DriveMRPError)
     async def unreadable(request: Request, exc: DriveMRPError):

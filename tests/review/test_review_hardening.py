@@ -73,3 +73,18 @@ def test_an_export_never_overwrites_and_never_lands_in_the_dataset(dataset, tmp_
         assert len(err) == 1 and message in err[0], (fmt, err)
     assert a_file.read_text() == "keep me" and (used / "earlier.json").read_text() == "an earlier export"
     assert not (dataset / "sub").exists()
+
+
+@pytest.mark.parametrize("body", ['{"reviewer": "a", "decision": NaN}', '{"reviewer": NaN, "decision": "accept"}',
+                                  '{"reviewer": "a", "decision": "accept", "note": Infinity}', "[NaN]"])
+def test_nan_in_a_body_is_a_422_naming_the_field_not_a_bare_500(dataset, body):
+    from fastapi.testclient import TestClient
+
+    from drivemrp.review.web_app import create_app
+
+    session = open_session(dataset)
+    client = TestClient(create_app(session), raise_server_exceptions=False)
+    response = client.post(f"/api/samples/{session.index.ids[0]}/decisions", content=body,
+                           headers={"Content-Type": "application/json"})
+    assert response.status_code == 422 and response.json()["detail"][0].startswith("body")
+    assert session.store.events() == []
