@@ -116,8 +116,8 @@ def _cmd_scenes_validate(args) -> int:
 
     total, bad, bad_scenes = 0, 0, 0
     paths = _scene_paths(args.paths)
-    try:
-        scene_ids_of_files(paths)
+    try:   # ids shared between files; an unreadable file is reported once, by its reader below
+        scene_ids_of_files(paths, skip_unreadable=True)
     except DriveMRPError as exc:
         bad += 1
         print(f"invalid: {exc}", file=sys.stderr)

@@ -88,6 +88,18 @@ def test_scenes_validate_names_each_bad_scene_and_fails(tmp_path, procedural_sce
     assert "2 valid scenes; 1 invalid scenes; 0 invalid files" in result.stdout
 
 
+def test_scenes_validate_reports_a_truncated_file_once(tmp_path, procedural_scenes):
+    _write(tmp_path / "good.npz", list(procedural_scenes[:2]))
+    _write(tmp_path / "cut.npz", list(procedural_scenes[2:4]))
+    whole = (tmp_path / "cut.npz").read_bytes()
+    (tmp_path / "cut.npz").write_bytes(whole[: len(whole) // 2])
+    result = _cli("scenes", "validate", str(tmp_path))
+    assert result.returncode == 1
+    assert [line for line in result.stderr.splitlines() if "cut.npz" in line and line.startswith("invalid")] \
+        and len([line for line in result.stderr.splitlines() if "cut.npz" in line]) == 1, result.stderr
+    assert "2 valid scenes; 0 invalid scenes; 1 invalid files" in result.stdout
+
+
 def test_synth_never_writes_outside_its_output_folder(tmp_path, procedural_scenes):
     from drivemrp.config import load_config
     from drivemrp.render.scene_sources import FolderSource
