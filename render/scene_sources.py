@@ -57,11 +57,23 @@ class FolderSource:
         self.files = list_scene_files(self.folder)
         if not self.files:
             raise DriveMRPError(f"{self.folder}: no scene files (*.npz)")
-        self.counts = [len(ids) for ids in scene_ids_of_files(self.files)]  # refuses ids shared by two files
+        # Refuses ids shared by two files. A file whose header cannot be read (a truncated copy) takes one
+        # index whose read fails, so the job logs it in errors.jsonl and goes on with the other files.
+        self.counts = [len(ids) or self._unreadable(path)
+                       for path, ids in zip(self.files, scene_ids_of_files(self.files, skip_unreadable=True))]
         self.offsets = np.cumsum([0] + self.counts)
         self.image_root = Path(image_root) if image_root else self._manifest_image_root() or self.folder
         self._cached: tuple[int, object] | None = None
         self._digests: dict[str, str] | None = None
+
+    @staticmethod
+    def _unreadable(path: Path) -> int:
+        """1 for a file whose header cannot be read, 0 for a readable file that holds no scene."""
+        try:
+            scene_ids_of_files([path])
+        except DriveMRPError:
+            return 1
+        return 0
 
     def _manifest_image_root(self) -> Path | None:
         """The image root an exporter recorded (e.g. nuPlan's sensor_blobs), if any."""

@@ -100,6 +100,28 @@ def test_scenes_validate_reports_a_truncated_file_once(tmp_path, procedural_scen
     assert "2 valid scenes; 0 invalid scenes; 1 invalid files" in result.stdout
 
 
+def test_synth_logs_a_truncated_scene_file_and_goes_on_with_the_others(tmp_path, procedural_scenes):
+    from drivemrp.config import load_config
+    from drivemrp.render.scene_sources import FolderSource
+    from drivemrp.render.synth_config import SynthConfig
+    from drivemrp.render.synth_job import run_synth
+
+    scenes_dir, out = tmp_path / "scenes", tmp_path / "out"
+    scenes_dir.mkdir()
+    _write(scenes_dir / "b-good.npz", list(procedural_scenes[:4]))
+    _write(scenes_dir / "a-cut.npz", list(procedural_scenes[4:6]))
+    whole = (scenes_dir / "a-cut.npz").read_bytes()
+    (scenes_dir / "a-cut.npz").write_bytes(whole[: len(whole) // 2])   # the zip's directory is gone
+    config = load_config(SynthConfig, None, ["dataset.num_samples=4", "dataset.work_units=1", "workers=1",
+                                             "dataset.scenes_per_batch=4", "bev.width_px=96", "bev.height_px=96",
+                                             "front_view.width_px=96",
+                                             "simulator.categories.candidates_per_category=4"])
+    run_synth(config, out, FolderSource(scenes_dir), progress=False)
+    errors = [json.loads(line) for line in (out / "errors.jsonl").read_text().splitlines()]
+    assert any(e["reason"] == "scene unreadable" and "a-cut.npz" in e["error"] for e in errors), errors
+    assert (out / "train.jsonl").exists() and (out / "metadata.json").exists()
+
+
 def test_synth_never_writes_outside_its_output_folder(tmp_path, procedural_scenes):
     from drivemrp.config import load_config
     from drivemrp.render.scene_sources import FolderSource
