@@ -39,8 +39,9 @@ BAD_ANNOTATIONS = {   # annotation -> what its problem line must name
 def _tasks(session):
     from drivemrp.review.label_studio import export_label_studio
 
-    export_label_studio(session, session.data_dir / "ls", image_url_prefix="/files/")
-    return json.loads((session.data_dir / "ls" / "label_studio_tasks.json").read_text())
+    out = session.data_dir.parent / "ls"   # beside the dataset: an export never goes inside it
+    export_label_studio(session, out, image_url_prefix="/files/")
+    return json.loads((out / "label_studio_tasks.json").read_text())
 
 
 @pytest.mark.parametrize("case", sorted(BAD_ANNOTATIONS))
