@@ -142,9 +142,9 @@ def _read_result(result) -> dict:
             text = _text(item.get("value"), control)
             if text is not None:
                 found[control] = text
-    if found.get("verdict", "accept") not in VERDICTS:
+    if "verdict" in found and found["verdict"] not in VERDICTS:
         raise _Malformed(f"verdict {found['verdict']!r}: expected one of {', '.join(VERDICTS)}")
-    if found.get("risk", LABELS_IN_ORDER[0]) not in LABELS_IN_ORDER:
+    if "risk" in found and found["risk"] not in LABELS_IN_ORDER:
         raise _Malformed(f"risk {found['risk']!r}: expected one of {', '.join(LABELS_IN_ORDER)}")
     return found
 
