@@ -62,7 +62,8 @@ def _cmd_serve(args) -> int:
     if args.reviewer:
         check_reviewer(args.reviewer)
     session = _session(args, exclusive=True)
-    app = create_app(session, token=token, default_reviewer=args.reviewer or "")
+    app = create_app(session, token=token, default_reviewer=args.reviewer or "",
+                     served_host=args.host)
     shown = "localhost" if _is_loopback(args.host) else args.host
     print(f"reviewing {session.data_dir} ({len(session.index)} samples, {session.queue.num_doubt} in doubt; "
           f"state in {session.store.path})")

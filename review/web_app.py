@@ -62,6 +62,22 @@ def _same_secret(given: str, token: str) -> bool:
     return hmac.compare_digest(given.encode("utf-8", "surrogateescape"), token.encode("utf-8"))
 
 
+LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
+
+
+def _host_name(host_header: str) -> str:
+    """``Host`` header -> the name without the port: ``localhost:8765`` -> ``localhost``, ``[::1]:80`` -> ``::1``."""
+    return (urlsplit(f"//{host_header}").hostname or "") if host_header else ""
+
+
+def _allowed_host(request: Request, served_host: str) -> bool:
+    """Without a token the Host header is what stands between the API and a DNS-rebinding page (a name of the
+    attacker's that resolves to 127.0.0.1 makes the browser call this server "same-origin"): only the
+    loopback names and the address the server was bound to are answered."""
+    name = _host_name(request.headers.get("host", ""))
+    return bool(name) and (name in LOOPBACK_NAMES or name.endswith(".localhost") or name == served_host)
+
+
 def _same_origin(request: Request) -> bool:
     site = request.headers.get("sec-fetch-site")
     if site is not None and site not in ("same-origin", "none"):
@@ -73,7 +89,10 @@ def _same_origin(request: Request) -> bool:
     return urlsplit(origin).netloc == host
 
 
-def create_app(session: ReviewSession, *, token: str | None = None, default_reviewer: str = "") -> FastAPI:
+def create_app(session: ReviewSession, *, token: str | None = None, default_reviewer: str = "",
+               served_host: str = "127.0.0.1") -> FastAPI:
+    """The app over one review session. ``token``: the secret every request must carry (None: none, and then
+    only requests naming a loopback host or ``served_host`` in their Host header are answered)."""
     app = FastAPI(title="DriveMRP review", version="1",
                   description="Accept, reject and relabel the samples of a DriveMRP dataset.",
                   docs_url=None, redoc_url=None)   # the docs page loads scripts from a CDN: none here
@@ -90,6 +109,9 @@ def create_app(session: ReviewSession, *, token: str | None = None, default_revi
         path = request.scope.get("raw_path", b"").decode("latin-1")
         if ".." in path or "%2f" in path.lower() or "%5c" in path.lower():
             return JSONResponse({"detail": "path refused: no '..' or encoded slashes"}, status_code=400)
+        if token is None and not _allowed_host(request, served_host):
+            return JSONResponse({"detail": "Host refused: without a token only localhost is served"},
+                                status_code=421)
         if token is not None:
             given = request.headers.get("authorization", "").removeprefix("Bearer ").strip() or \
                 request.cookies.get(TOKEN_COOKIE, "")

@@ -49,4 +49,4 @@ def client_for(session, **kwargs):
 
     from drivemrp.review.web_app import create_app
 
-    return TestClient(create_app(session, **kwargs))
+    return TestClient(create_app(session, **kwargs), base_url="http://127.0.0.1:8765")

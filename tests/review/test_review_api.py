@@ -229,7 +229,7 @@ def test_paths_tokens_content_type_and_origin(dataset):
                         headers={"Origin": "http://evil.example"})
     assert cross.status_code == 403
     same = client.post(f"/api/samples/{sample_id}/decisions", json={"reviewer": "a", "decision": "accept"},
-                       headers={"Origin": "http://testserver"})
+                       headers={"Origin": "http://127.0.0.1:8765"})
     assert same.status_code == 200
     assert client.get("/api/queue/next", params={"reviewer": "no spaces"}).status_code == 400
 
@@ -241,4 +241,28 @@ def test_paths_tokens_content_type_and_origin(dataset):
     login = guarded.get("/?token=s3cret-token-0123456789", follow_redirects=False)
     assert login.status_code == 303 and "httponly" in login.headers["set-cookie"].lower()
     assert guarded.get("/api/stats").status_code == 200      # the cookie now travels
+    session.close()
+
+
+def test_dns_rebinding_host_refused_without_a_token(dataset):
+    """A page on evil.example whose name is made to resolve to 127.0.0.1 sends Host and Origin both
+    evil.example:PORT: "same-origin" to the browser. Without a token only loopback Host names are answered."""
+    session = open_session(dataset)
+    client = client_for(session)
+    sample_id = session.index.ids[0]
+    rebound = {"Host": "evil.example:8765", "Origin": "http://evil.example:8765"}
+    decided = client.post(f"/api/samples/{sample_id}/decisions", json={"reviewer": "a", "decision": "accept"},
+                          headers=rebound)
+    assert decided.status_code == 421
+    assert client.get("/api/stats", headers={"Host": "evil.example:8765"}).status_code == 421
+    assert client.get(f"/api/samples/{sample_id}", headers={"Host": "attacker.test"}).status_code == 421
+    assert session.store.events() == []
+    for host in ("localhost:8765", "127.0.0.1:8765", "[::1]:8765", "review.localhost:8765"):
+        assert client.get("/api/stats", headers={"Host": host}).status_code == 200, host
+    bound = client_for(session, served_host="10.1.2.3")
+    assert bound.get("/api/stats", headers={"Host": "10.1.2.3:8765"}).status_code == 200
+    # With a token the token is the guard (a rebinding page does not have it); any Host name is answered.
+    guarded = client_for(session, token="s3cret-token-0123456789")
+    assert guarded.get("/api/stats", headers={"Host": "review.example.org",
+                                              "Authorization": "Bearer s3cret-token-0123456789"}).status_code == 200
     session.close()

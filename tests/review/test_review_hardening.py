@@ -83,7 +83,7 @@ def test_nan_in_a_body_is_a_422_naming_the_field_not_a_bare_500(dataset, body):
     from drivemrp.review.web_app import create_app
 
     session = open_session(dataset)
-    client = TestClient(create_app(session), raise_server_exceptions=False)
+    client = TestClient(create_app(session), raise_server_exceptions=False, base_url="http://127.0.0.1:8765")
     response = client.post(f"/api/samples/{session.index.ids[0]}/decisions", content=body,
                            headers={"Content-Type": "application/json"})
     assert response.status_code == 422 and response.json()["detail"][0].startswith("body")
