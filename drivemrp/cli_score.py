@@ -42,11 +42,11 @@ def _cmd_score(args) -> int:
     print(summary.table())
     for line in summary.errors[:10]:
         print(line)
-    if len(summary.errors) > 10:
-        print(f"... and {len(summary.errors) - 10} more")
-    print(f"{args.out}: {len(summary.records)} scored candidate(s)"
-          + (f"; dataset for 'drivemrp predict' in {args.render}" if args.render and summary.records else ""))
-    return 0 if summary.records or not summary.errors else 1
+    if summary.num_errors > 10:
+        print(f"... and {summary.num_errors - 10} more")
+    print(f"{args.out}: {summary.num_scored} scored candidate(s)"
+          + (f"; dataset for 'drivemrp predict' in {args.render}" if args.render and summary.num_scored else ""))
+    return 0 if summary.num_scored or not summary.num_errors else 1
 
 
 def _cmd_bench_score(args) -> int:

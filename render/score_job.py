@@ -6,18 +6,25 @@ time grid together) and writes one JSON record per candidate: the label, every f
 rule's values (the ``trajectory.json`` record's ``rules``), feasibility with its reasons and how much of the
 horizon was scored. A bad record is one error line (file and line) and the rest is scored. ``render_dir``
 also writes the scored candidates as a dataset-layout folder (split ``test``) that ``drivemrp predict`` reads.
+
+The job streams: candidates are read, scored and written a chunk at a time (records and errors go to
+temporary files renamed into place at the end), and only a bounded number of scenes is held, so a file of
+millions of candidates runs in the memory of one chunk.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import functools
 import json
 from collections import Counter
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import numpy as np
 
-from drivemrp.atomic_io import atomic_write_text, ensure_writable_dir
+from drivemrp.atomic_io import atomic_open_binary, ensure_writable_dir
 from drivemrp.errors import DriveMRPError
 from drivemrp.render.sample_record import sample_record
 from drivemrp.render.scene_sources import FolderSource
@@ -26,20 +33,26 @@ from drivemrp.sim.rules.config import RulesConfig
 from drivemrp.sim.scene.files import scene_ids_of_files
 from drivemrp.sim.scene.model import stack_scenes
 from drivemrp.sim.scoring.api import GivenTrajectories, score_trajectories, start_offset_m
-from drivemrp.sim.scoring.candidate_files import Candidate, read_candidates, to_ego_frame
+from drivemrp.sim.scoring.candidate_files import Candidate, iter_candidates, to_ego_frame
 from drivemrp.sim.scoring.config import ScoringConfig
 from drivemrp.sim.synthesis.config import SimulatorConfig
 
 LOGGED_CANDIDATE = "logged"
 _RECORD_KEYS = ("label", "labels", "reasons", "rules", "features")
 SCENES_PER_BATCH = 64
+CANDIDATES_PER_CHUNK = 4096
+SCENES_HELD = 256          # scenes kept read between chunks (candidates usually come grouped by scene)
+ERRORS_SHOWN = 100         # error lines kept for the summary; every one is in the errors file
 # A candidate spans seconds: a pose this far from the ego at t0 is a frame or unit mistake, whatever it scores.
 MAX_REACH_M = 10_000.0
 
 
 @dataclasses.dataclass
 class ScoreSummary:
-    records: list[dict]
+    """What a score job did. ``errors``: the first ERRORS_SHOWN error lines (all of them in the errors file)."""
+
+    num_scored: int
+    num_errors: int
     errors: list[str]
     counts: dict[str, int]
     infeasible: int
@@ -47,7 +60,7 @@ class ScoreSummary:
     out_path: Path
 
     def table(self) -> str:
-        total = len(self.records)
+        total = self.num_scored
         lines = [f"{'label':<24}{'candidates':>11}{'share':>8}"]
         for name in LABELS_IN_ORDER:
             count = self.counts.get(name, 0)
@@ -56,8 +69,8 @@ class ScoreSummary:
         lines.append(f"{'infeasible':<24}{self.infeasible:>11}")
         if self.skipped_scenes:
             lines.append("not scored (scene skipped): " + ", ".join(f"{k} {v}" for k, v in self.skipped_scenes.items()))
-        if self.errors:
-            lines.append(f"{len(self.errors)} bad record(s), see {error_path(self.out_path)}")
+        if self.num_errors:
+            lines.append(f"{self.num_errors} bad record(s), see {error_path(self.out_path)}")
         return "\n".join(lines)
 
 
@@ -65,9 +78,8 @@ def error_path(out_path: Path) -> Path:
     return out_path.with_name(out_path.name + ".errors.txt")
 
 
-def logged_candidates(source: FolderSource) -> list[Candidate]:
+def logged_candidates(source: FolderSource) -> Iterator[Candidate]:
     """Every scene's logged future as a candidate: the drive exactly as it was driven (poses and headings)."""
-    out = []
     for index in range(source.num_scenes):
         scene, meta = source.scene(index)
         valid = np.asarray(scene.ego.future_valid)
@@ -77,12 +89,11 @@ def logged_candidates(source: FolderSource) -> list[Candidate]:
         if last < 2:
             continue
         t = np.asarray(scene.time_s, np.float64)[scene.current_index + 1:][:last]
-        out.append(Candidate(scene_id=meta.scene_id, candidate_id=LOGGED_CANDIDATE, t_s=t,
-                             x_m=np.asarray(scene.ego.future_x_m, np.float64)[:last],
-                             y_m=np.asarray(scene.ego.future_y_m, np.float64)[:last],
-                             heading_rad=np.unwrap(np.asarray(scene.ego.future_heading_rad, np.float64)[:last]),
-                             speed_mps=None, where=f"{meta.scene_id} (logged future)"))
-    return out
+        yield Candidate(scene_id=meta.scene_id, candidate_id=LOGGED_CANDIDATE, t_s=t,
+                        x_m=np.asarray(scene.ego.future_x_m, np.float64)[:last],
+                        y_m=np.asarray(scene.ego.future_y_m, np.float64)[:last],
+                        heading_rad=np.unwrap(np.asarray(scene.ego.future_heading_rad, np.float64)[:last]),
+                        speed_mps=None, where=f"{meta.scene_id} (logged future)")
 
 
 def _scored_record(scores, row: int, candidate: Candidate, scene, meta, rules: RulesConfig) -> dict:
@@ -138,6 +149,147 @@ def _score_batch(batch: dict[str, list[Candidate]], scenes_by_id: dict, config, 
     return out, skipped
 
 
+class _Scenes:
+    """The scenes of a folder by id, read on first use; the SCENES_HELD most recently used are kept."""
+
+    def __init__(self, source: FolderSource):
+        self.source = source
+        self.index_of = {sid: i for i, sid in enumerate(sid for ids in scene_ids_of_files(source.files) for sid in ids)}
+        self.get = functools.lru_cache(maxsize=SCENES_HELD)(lambda sid: source.scene(self.index_of[sid]))
+
+
+def _usable(candidate: Candidate, scenes: _Scenes, *, frame: str, scoring: ScoringConfig, scenes_dir) -> Candidate | str:
+    """The candidate in the ego frame, or the line saying why it cannot be scored."""
+    if candidate.scene_id not in scenes.index_of:
+        return f"{candidate.where}: unknown scene id '{candidate.scene_id}' (not in {scenes_dir})"
+    if frame == "global":
+        pose = (scenes.get(candidate.scene_id)[1].attributes or {}).get("ego_pose_global")
+        if pose is None:
+            return (f"{candidate.where}: scene {candidate.scene_id} has no global pose (attribute ego_pose_global; "
+                    f"procedural scenes have none); give its candidates in the ego frame")
+        candidate = to_ego_frame(candidate, pose)
+    reach = float(np.max(np.hypot(candidate.x_m, candidate.y_m)))
+    if reach > MAX_REACH_M:
+        return (f"{candidate.where}: a pose {reach:g} m from the ego at t0; a candidate spans seconds "
+                f"(at most {MAX_REACH_M:g} m); wrong frame or unit? (--frame {frame})")
+    offset = start_offset_m(candidate.t_s, candidate.x_m, candidate.y_m)
+    if offset > scoring.max_start_offset_m:
+        return (f"{candidate.where}: starts {offset:.2f} m from the ego's rear axle at t0 (more than "
+                f"max_start_offset_m={scoring.max_start_offset_m}); wrong frame? (--frame {frame})")
+    return candidate
+
+
+def _chunks(items: Iterable, size: int) -> Iterator[list]:
+    chunk = []
+    for item in items:
+        chunk.append(item)
+        if len(chunk) == size:
+            yield chunk
+            chunk = []
+    if chunk:
+        yield chunk
+
+
+class _ErrorLog:
+    """Error lines to a file as they come; the first ERRORS_SHOWN kept for the summary."""
+
+    def __init__(self, handle):
+        self.handle, self.count, self.shown = handle, 0, []
+
+    def add(self, line: str) -> None:
+        self.handle.write((line + "\n").encode("utf-8"))
+        self.count += 1
+        if len(self.shown) < ERRORS_SHOWN:
+            self.shown.append(line)
+
+
+class _RecordWriter:
+    """Records appended as JSONL lines, or as Parquet row groups (flat columns to filter on, and each whole
+    record as JSON text so nested rule values stay intact)."""
+
+    def __init__(self, handle, out_format: str):
+        self.handle, self.out_format, self.parquet = handle, out_format, None
+
+    def write(self, records: list[dict]) -> None:
+        if not records:
+            return
+        if self.out_format == "jsonl":
+            self.handle.write("".join(json.dumps(r, sort_keys=True) + "\n" for r in records).encode("utf-8"))
+            return
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.table({"scene_id": [r["scene_id"] for r in records],
+                          "candidate_id": [r["candidate_id"] for r in records],
+                          "label": [r["label"] for r in records], "feasible": [r["feasible"] for r in records],
+                          **{f"flag_{name}": [r["labels"][name] for r in records] for name in LABELS_IN_ORDER},
+                          "reasons": [r["reasons"] for r in records],
+                          "record_json": [json.dumps(r, sort_keys=True) for r in records]})
+        if self.parquet is None:
+            self.parquet = pq.ParquetWriter(self.handle, table.schema)
+        self.parquet.write_table(table)
+
+    def close(self) -> None:
+        if self.parquet is not None:
+            self.parquet.close()
+        elif self.out_format == "parquet":   # no record: still a readable file, with the columns
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            columns = {"scene_id": pa.string(), "candidate_id": pa.string(), "label": pa.string(),
+                       "feasible": pa.bool_(), **{f"flag_{name}": pa.bool_() for name in LABELS_IN_ORDER},
+                       "reasons": pa.list_(pa.string()), "record_json": pa.string()}
+            pq.write_table(pa.table({k: pa.array([], t) for k, t in columns.items()}), self.handle)
+
+
+def _check_arguments(frame: str, out_format: str, out_path: Path, logged: bool, candidates_path) -> None:
+    if frame not in ("ego", "global"):
+        raise DriveMRPError(f"--frame {frame}: expected 'ego' or 'global'")
+    if out_format not in ("jsonl", "parquet"):
+        raise DriveMRPError(f"--format {out_format}: expected 'jsonl' or 'parquet'")
+    if out_path.is_dir():
+        raise DriveMRPError(f"{out_path}: is a folder; --out names the records file (e.g. scores.jsonl)")
+    if not logged and candidates_path is None:
+        raise DriveMRPError("score: give --trajectories FILE or --logged")
+    ensure_writable_dir(out_path.parent, "output folder")   # before the work, not after it
+
+
+@dataclasses.dataclass
+class _Tally:
+    read: int = 0
+    scored: int = 0
+    infeasible: int = 0
+    counts: Counter = dataclasses.field(default_factory=Counter)
+    skipped: Counter = dataclasses.field(default_factory=Counter)
+
+
+def _score_chunk(chunk: list, scenes: _Scenes, errors: _ErrorLog, *, frame, config, rules, scoring, scenes_dir):
+    """One chunk of read items -> its (candidate, scores, row) triples in input order, and skipped counts."""
+    usable = []
+    for item in chunk:
+        item = item if isinstance(item, str) else _usable(item, scenes, frame=frame, scoring=scoring,
+                                                          scenes_dir=scenes_dir)
+        if isinstance(item, str):
+            errors.add(item)
+        else:
+            usable.append(item)
+    scored, skipped = [], Counter()
+    held = {sid: scenes.get(sid) for sid in {c.scene_id for c in usable}}
+    for batch in _batches(usable):
+        try:
+            rows, batch_skipped = _score_batch(batch, held, config, rules, scoring)
+        except DriveMRPError as exc:   # e.g. a grid that ends before the first rules step
+            for cs in batch.values():
+                for c in cs:
+                    errors.add(f"{c.where}: {exc}")
+            continue
+        skipped.update(batch_skipped)
+        scored.extend(rows)
+    order = {id(c): k for k, c in enumerate(usable)}
+    scored.sort(key=lambda item: order[id(item[0])])
+    return scored, skipped, held
+
+
 def score_candidates(scenes_dir: str | Path, candidates_path: str | Path | None, out_path: str | Path, *,
                      logged: bool = False, frame: str = "ego", config: SimulatorConfig | None = None,
                      rules: RulesConfig | None = None, scoring: ScoringConfig | None = None, out_format: str = "jsonl",
@@ -147,98 +299,40 @@ def score_candidates(scenes_dir: str | Path, candidates_path: str | Path | None,
     from tqdm import tqdm
 
     config, rules, scoring = config or SimulatorConfig(), rules or RulesConfig(), scoring or ScoringConfig()
-    if frame not in ("ego", "global"):
-        raise DriveMRPError(f"--frame {frame}: expected 'ego' or 'global'")
-    if out_format not in ("jsonl", "parquet"):
-        raise DriveMRPError(f"--format {out_format}: expected 'jsonl' or 'parquet'")
     out_path = Path(out_path)
-    if out_path.is_dir():
-        raise DriveMRPError(f"{out_path}: is a folder; --out names the records file (e.g. scores.jsonl)")
-    ensure_writable_dir(out_path.parent, "output folder")   # before the work, not after it
+    _check_arguments(frame, out_format, out_path, logged, candidates_path)
     source = FolderSource(scenes_dir)
-    index_of = {sid: i for i, sid in enumerate(sid for ids in scene_ids_of_files(source.files) for sid in ids)}
-    if logged:
-        candidates, errors = logged_candidates(source), []
-    elif candidates_path is None:
-        raise DriveMRPError("score: give --trajectories FILE or --logged")
-    else:
-        candidates, errors = read_candidates(candidates_path)
-    if not candidates and not errors:
-        raise DriveMRPError(f"{scenes_dir}: no scene has a logged future to score" if logged else
-                            f"{candidates_path}: holds no candidate; expected one JSON record per line "
-                            f"(docs/candidate-format.md)")
-    scenes_by_id: dict = {}
-    usable = []
-    for candidate in candidates:
-        if candidate.scene_id not in index_of:
-            errors.append(f"{candidate.where}: unknown scene id '{candidate.scene_id}' (not in {scenes_dir})")
-            continue
-        if candidate.scene_id not in scenes_by_id:
-            scenes_by_id[candidate.scene_id] = source.scene(index_of[candidate.scene_id])
-        meta = scenes_by_id[candidate.scene_id][1]
-        if frame == "global":
-            pose = (meta.attributes or {}).get("ego_pose_global")
-            if pose is None:
-                errors.append(f"{candidate.where}: scene {candidate.scene_id} has no global pose (attribute "
-                              f"ego_pose_global; procedural scenes have none); give its candidates in the ego frame")
-                continue
-            candidate = to_ego_frame(candidate, pose)
-        reach = float(np.max(np.hypot(candidate.x_m, candidate.y_m)))
-        if reach > MAX_REACH_M:
-            errors.append(f"{candidate.where}: a pose {reach:g} m from the ego at t0; a candidate spans seconds "
-                          f"(at most {MAX_REACH_M:g} m); wrong frame or unit? (--frame {frame})")
-            continue
-        offset = start_offset_m(candidate.t_s, candidate.x_m, candidate.y_m)
-        if offset > scoring.max_start_offset_m:
-            errors.append(f"{candidate.where}: starts {offset:.2f} m from the ego's rear axle at t0 (more than "
-                          f"max_start_offset_m={scoring.max_start_offset_m}); wrong frame? (--frame {frame})")
-            continue
-        usable.append(candidate)
-    scored, skipped = [], Counter()
-    batches = list(_batches(usable))
-    with tqdm(total=len(usable), unit="candidate", desc="score", disable=not progress, dynamic_ncols=True) as bar:
-        for batch in batches:
-            try:
-                rows, batch_skipped = _score_batch(batch, scenes_by_id, config, rules, scoring)
-            except DriveMRPError as exc:   # e.g. a grid that ends before the first rules step
-                errors.extend(f"{c.where}: {exc}" for cs in batch.values() for c in cs)
-                bar.update(sum(len(cs) for cs in batch.values()))
-                continue
-            skipped.update(batch_skipped)
-            scored.extend(rows)
-            bar.update(sum(len(cs) for cs in batch.values()))
-    order = {(c.scene_id, c.candidate_id): k for k, c in enumerate(usable)}
-    scored.sort(key=lambda item: order[(item[0].scene_id, item[0].candidate_id)])
-    records = [_scored_record(scores, row, c, *scenes_by_id[c.scene_id], rules) for c, scores, row in scored]
-    _write_records(out_path, records, out_format)
-    atomic_write_text(error_path(out_path), "".join(e + "\n" for e in errors))
-    summary = ScoreSummary(records=records, errors=errors, counts=dict(Counter(r["label"] for r in records)),
-                           infeasible=sum(not r["feasible"] for r in records), skipped_scenes=dict(skipped),
-                           out_path=out_path)
-    if render_dir is not None and scored:
-        from drivemrp.render.scored_dataset import write_scored_dataset
+    scenes = _Scenes(source)
+    stream = logged_candidates(source) if logged else iter_candidates(candidates_path)
+    tally, renderer = _Tally(), None
+    settings = {"frame": frame, "config": config, "rules": rules, "scoring": scoring, "scenes_dir": scenes_dir}
+    with contextlib.ExitStack() as stack:
+        records = _RecordWriter(stack.enter_context(atomic_open_binary(out_path)), out_format)
+        errors = _ErrorLog(stack.enter_context(atomic_open_binary(error_path(out_path))))
+        bar = stack.enter_context(tqdm(unit="candidate", desc="score", disable=not progress, dynamic_ncols=True))
+        for chunk in _chunks(stream, CANDIDATES_PER_CHUNK):
+            scored, skipped, held = _score_chunk(chunk, scenes, errors, **settings)
+            chunk_records = [_scored_record(scores, row, c, *held[c.scene_id], rules) for c, scores, row in scored]
+            records.write(chunk_records)
+            tally.read += len(chunk)
+            tally.scored += len(chunk_records)
+            tally.skipped.update(skipped)
+            tally.counts.update(r["label"] for r in chunk_records)
+            tally.infeasible += sum(not r["feasible"] for r in chunk_records)
+            if render_dir is not None and scored:
+                from drivemrp.render.scored_dataset import ScoredDatasetWriter
 
-        write_scored_dataset(render_dir, scored, scenes_by_id, source, synth_config)
-    return summary
+                renderer = renderer or ScoredDatasetWriter(render_dir, source, synth_config)
+                renderer.add(scored, held)
+            bar.update(len(chunk))
+        if not tally.read:   # raised inside: neither file is written
+            raise DriveMRPError(f"{scenes_dir}: no scene has a logged future to score" if logged else
+                                f"{candidates_path}: holds no candidate; expected one JSON record per line "
+                                f"(docs/candidate-format.md)")
+        records.close()
+    if renderer is not None:
+        renderer.finish()
+    return ScoreSummary(num_scored=tally.scored, num_errors=errors.count, errors=errors.shown,
+                        counts=dict(tally.counts), infeasible=tally.infeasible, skipped_scenes=dict(tally.skipped),
+                        out_path=out_path)
 
-
-def _write_records(out_path: Path, records: list[dict], out_format: str) -> None:
-    if out_format == "jsonl":
-        atomic_write_text(out_path, "".join(json.dumps(r, sort_keys=True) + "\n" for r in records))
-        return
-    import io
-
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from drivemrp.atomic_io import atomic_write_bytes
-
-    # Flat columns to filter on, and each whole record as JSON text (nested rule values stay intact).
-    table = pa.table({"scene_id": [r["scene_id"] for r in records], "candidate_id": [r["candidate_id"] for r in records],
-                      "label": [r["label"] for r in records], "feasible": [r["feasible"] for r in records],
-                      **{f"flag_{name}": [r["labels"][name] for r in records] for name in LABELS_IN_ORDER},
-                      "reasons": [r["reasons"] for r in records],
-                      "record_json": [json.dumps(r, sort_keys=True) for r in records]})
-    buffer = io.BytesIO()
-    pq.write_table(table, buffer)
-    atomic_write_bytes(out_path, buffer.getvalue())

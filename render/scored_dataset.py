@@ -37,38 +37,58 @@ def _image_path(source, scene, meta) -> str | None:
     return str(path) if path.is_file() else None
 
 
-def write_scored_dataset(out_dir: str | Path, scored: list, scenes_by_id: dict, source, synth_config=None) -> dict:
-    """Write ``scored`` ((candidate, scores, row) triples of :mod:`drivemrp.render.score_job`) to ``out_dir``."""
-    from drivemrp.config import config_to_dict
-    from drivemrp.render.dataset_assembly import assemble_dataset
-    from drivemrp.render.sample_writer import SceneTask, init_worker, render_scene_task
-    from drivemrp.render.synth_config import SynthConfig
+class ScoredDatasetWriter:
+    """Draws scored candidates as samples as they come (:meth:`add`), then writes the dataset's index
+    (:meth:`finish`); only each sample's small result record is held between the two."""
 
-    config = synth_config or SynthConfig()
-    out_dir = Path(out_dir)
-    ensure_writable_dir(out_dir, what="--render folder")
-    by_scene: dict[str, list] = {}
-    for candidate, scores, row in scored:
-        by_scene.setdefault(candidate.scene_id, []).append((candidate, scores, row))
-    init_worker(config, str(out_dir))
-    samples, errors = [], []
-    for scene_id, items in by_scene.items():
-        scene, meta = scenes_by_id[scene_id]
-        # One task per time grid: a task's samples share the time axis their poses are drawn on.
-        for scores in {id(s): s for _, s, _ in items}.values():
-            mine = [(c, r) for c, s, r in items if s is scores]
-            image = _image_path(source, scene, meta)
-            task = SceneTask(scene=scene, meta=meta, split=SPLIT,
-                             sample_ids=[scored_sample_id(scene_id, c.candidate_id) for c, _ in mine],
-                             samples=[scores.sample(r) for _, r in mine], future_time_s=scores.future_time_s,
-                             front_view=bool(np.asarray(scene.camera.present)), image_path=image)
-            for result in render_scene_task(task):
-                (errors if "error" in result else samples).append(result)
-    counts = Counter(s["label"] for s in samples)
-    stats = {"scenes_used": len(by_scene), "generated": dict(counts), "kept_by_rules": dict(counts), "dropped": {},
-             "selection_rejected": {}, "shortfall": {}}
-    run = {"config": config_to_dict(config), "source": {"source": "scored candidates", "folder": str(source.folder)},
-           "shard_index": 0, "num_shards": 1}
-    if not samples and errors:
-        raise DriveMRPError(f"{out_dir}: no scored candidate could be drawn; first error: {errors[0]['error']}")
-    return assemble_dataset(out_dir, [{"samples": samples, "errors": errors, "stats": stats}], run, complete=True)
+    def __init__(self, out_dir: str | Path, source, synth_config=None):
+        from drivemrp.render.sample_writer import init_worker
+        from drivemrp.render.synth_config import SynthConfig
+
+        self.config = synth_config or SynthConfig()
+        self.out_dir = Path(out_dir)
+        self.source = source
+        ensure_writable_dir(self.out_dir, what="--render folder")
+        init_worker(self.config, str(self.out_dir))
+        self.samples: list[dict] = []
+        self.errors: list[dict] = []
+        self.scene_ids: set[str] = set()
+
+    def add(self, scored: list, scenes_by_id: dict) -> None:
+        """``scored``: (candidate, scores, row) triples of :mod:`drivemrp.render.score_job`; ``scenes_by_id``
+        holds their scenes as (scene, meta)."""
+        from drivemrp.render.sample_writer import SceneTask, render_scene_task
+
+        by_scene: dict[str, list] = {}
+        for candidate, scores, row in scored:
+            by_scene.setdefault(candidate.scene_id, []).append((candidate, scores, row))
+        for scene_id, items in by_scene.items():
+            scene, meta = scenes_by_id[scene_id]
+            self.scene_ids.add(scene_id)
+            # One task per time grid: a task's samples share the time axis their poses are drawn on.
+            for scores in {id(s): s for _, s, _ in items}.values():
+                mine = [(c, r) for c, s, r in items if s is scores]
+                task = SceneTask(scene=scene, meta=meta, split=SPLIT,
+                                 sample_ids=[scored_sample_id(scene_id, c.candidate_id) for c, _ in mine],
+                                 samples=[scores.sample(r) for _, r in mine], future_time_s=scores.future_time_s,
+                                 front_view=bool(np.asarray(scene.camera.present)),
+                                 image_path=_image_path(self.source, scene, meta))
+                for result in render_scene_task(task):
+                    (self.errors if "error" in result else self.samples).append(result)
+
+    def finish(self) -> dict:
+        from drivemrp.config import config_to_dict
+        from drivemrp.render.dataset_assembly import assemble_dataset
+
+        counts = Counter(s["label"] for s in self.samples)
+        stats = {"scenes_used": len(self.scene_ids), "generated": dict(counts), "kept_by_rules": dict(counts),
+                 "dropped": {}, "selection_rejected": {}, "shortfall": {}}
+        run = {"config": config_to_dict(self.config),
+               "source": {"source": "scored candidates", "folder": str(self.source.folder)},
+               "shard_index": 0, "num_shards": 1}
+        if not self.samples and self.errors:
+            raise DriveMRPError(f"{self.out_dir}: no scored candidate could be drawn; first error: "
+                                f"{self.errors[0]['error']}")
+        return assemble_dataset(self.out_dir, [{"samples": self.samples, "errors": self.errors, "stats": stats}], run,
+                                complete=True)
+

@@ -22,7 +22,7 @@ from drivemrp.sim.rules.config import RulesConfig
 from drivemrp.sim.rules.feasibility import Infeasible
 from drivemrp.sim.scene.model import Scene
 from drivemrp.sim.scoring.config import ScoringConfig
-from drivemrp.sim.scoring.kinematics import kinematic_maps
+from drivemrp.sim.scoring.kinematics import fine_grid_start, kinematic_maps, resample_to_grid
 from drivemrp.sim.synthesis.config import SimulatorConfig
 from drivemrp.sim.synthesis.prepare import PreparedScenes, SkipReason, prepare_scenes
 from drivemrp.sim.synthesis.sample_values import SynthSample
@@ -201,19 +201,19 @@ def score_trajectories(scenes: Scene, trajectories: GivenTrajectories, *, rules:
     if last_step < 1:
         raise DriveMRPError(f"trajectories: the time grid ends at {times[-1]:g} s, before the first rules step "
                             f"({future_t[0]:g} s)")
-    fine = tuple(float(k * dt_s) for k in range(first_step, last_step + 1))
-    # Rows from t0 on: the derivatives are filtered over the whole span (history included), then only t0 and
-    # the future steps are kept (the rules read nothing earlier).
-    maps = kinematic_maps(tuple(times.tolist()), fine, dt_s, scoring.smoothing_window_s,
-                          scoring.smoothing_polyorder)[:, -first_step:]
-    given = {"x_m": x.astype(np.float32), "y_m": y.astype(np.float32)}
+    # The derivatives are filtered over the fine grid (history included, as far back as the rows from t0 on
+    # read), then only t0 and the future steps are kept (the rules read nothing earlier).
+    start = fine_grid_start(first_step, dt_s, scoring.smoothing_window_s)
+    fine_t = np.arange(start, last_step + 1) * dt_s
+    maps = kinematic_maps(len(fine_t), -start, dt_s, scoring.smoothing_window_s, scoring.smoothing_polyorder)
+    kept_t = fine_t[-start:]
+    given = {"x_m": resample_to_grid(times, x, fine_t).astype(np.float32),
+             "y_m": resample_to_grid(times, y, fine_t).astype(np.float32)}
     shared = {"maps": jnp.asarray(maps)}
     if heading is not None:
-        given["heading_rad"] = heading.astype(np.float32)
+        given["heading_rad"] = resample_to_grid(times, heading, kept_t).astype(np.float32)
     if speed is not None:
-        given["speed_mps"] = speed.astype(np.float32)
-    if heading is not None or speed is not None:
-        shared["resample"] = jnp.asarray(maps[0])
+        given["speed_mps"] = resample_to_grid(times, speed, kept_t).astype(np.float32)
     prepared = _trim_edges(prepared if prepared is not None else prepare_scenes(scenes, config, rules))
     kernel = compiled_score_kernel(config, rules, scoring, dt_s, last_step)
     out = {name: np.asarray(value) for name, value in kernel(prepared, given, shared).items()}

@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -131,26 +132,40 @@ def _jsonl_records(path: Path):
                 yield DriveMRPError(f"{where}: nested too deeply to be a candidate"), where
 
 
+PARQUET_ROWS_PER_BATCH = 4096
+
+
 def _parquet_records(path: Path):
+    """Wide files (list columns, one candidate a row) are read a batch of rows at a time; long files (one
+    pose a row) are read whole, since a candidate's rows may lie anywhere in the file."""
     import pyarrow.parquet as pq
     import pyarrow.types as pat
 
     try:
-        table = pq.read_table(path)
+        parquet = pq.ParquetFile(path)
+        schema = parquet.schema_arrow
     except Exception as exc:  # pyarrow raises its own hierarchy for a damaged file
         raise DriveMRPError(f"{path}: not a readable Parquet file ({exc})") from exc
-    missing = [name for name in REQUIRED if name not in table.column_names]
+    missing = [name for name in REQUIRED if name not in schema.names]
     if missing:
         raise DriveMRPError(f"{path}: missing column(s) {missing}; a candidate file needs {list(REQUIRED)}")
-    columns = [c for c in table.column_names if c in REQUIRED + OPTIONAL]
-    unknown = sorted(set(table.column_names) - set(columns))
+    columns = [c for c in schema.names if c in REQUIRED + OPTIONAL]
+    unknown = sorted(set(schema.names) - set(columns))
     if unknown:
         raise DriveMRPError(f"{path}: unknown column(s) {unknown}; expected {list(REQUIRED + OPTIONAL)}")
-    data = table.select(columns).to_pydict()
-    if pat.is_list(table.schema.field("t_s").type) or pat.is_large_list(table.schema.field("t_s").type):
-        for row in range(table.num_rows):   # wide: one candidate per row
-            yield {name: data[name][row] for name in columns}, f"{path}: row {row}"
-        return
+    time_type = schema.field("t_s").type
+    try:
+        if pat.is_list(time_type) or pat.is_large_list(time_type):
+            row = 0
+            for batch in parquet.iter_batches(batch_size=PARQUET_ROWS_PER_BATCH, columns=columns):
+                data = batch.to_pydict()
+                for k in range(batch.num_rows):   # wide: one candidate per row
+                    yield {name: data[name][k] for name in columns}, f"{path}: row {row}"
+                    row += 1
+            return
+        data = parquet.read(columns=columns).to_pydict()
+    except OSError as exc:   # a row group that cannot be decoded
+        raise DriveMRPError(f"{path}: not a readable Parquet file ({exc})") from exc
     groups: dict[tuple, list[int]] = {}     # long: one pose per row, grouped in file order
     for row, key in enumerate(zip(data["scene_id"], data["candidate_id"])):
         groups.setdefault(key, []).append(row)
@@ -164,17 +179,22 @@ def _parquet_records(path: Path):
         yield record, f"{path}: rows of scene {scene_id} candidate {candidate_id}"
 
 
-def read_candidates(path: str | Path) -> tuple[list[Candidate], list[str]]:
-    """Every good candidate of a JSONL (``.jsonl``) or Parquet (``.parquet``) file, and one line per bad record
-    (``FILE:LINE: what is wrong``). A duplicate (scene, candidate) pair is an error on its second record."""
+def iter_candidates(path: str | Path) -> Iterator[Candidate | str]:
+    """Each record of a JSONL (``.jsonl``) or Parquet (``.parquet``) file in order, as a Candidate or, for a
+    bad record, one line ``FILE:LINE: what is wrong`` (str). A duplicate (scene, candidate) pair is an error on
+    its second record. The file is read as it is consumed (long Parquet files excepted), so a file of millions
+    of candidates is scored in bounded memory."""
     path = Path(path)
     if not path.is_file():
         raise DriveMRPError(f"{path}: no such candidate file")
     suffix = path.suffix.lower()
     if suffix not in (".jsonl", ".parquet"):
         raise DriveMRPError(f"{path}: unknown candidate file type '{suffix}'; expected .jsonl or .parquet")
-    records = _jsonl_records(path) if suffix == ".jsonl" else _parquet_records(path)
-    candidates, errors, seen = [], [], {}
+    return _checked(_jsonl_records(path) if suffix == ".jsonl" else _parquet_records(path))
+
+
+def _checked(records):
+    seen: dict[tuple[str, str], str] = {}
     for record, where in records:
         try:
             if isinstance(record, DriveMRPError):
@@ -185,9 +205,16 @@ def read_candidates(path: str | Path) -> tuple[list[Candidate], list[str]]:
                 raise DriveMRPError(f"{where}: candidate {candidate.candidate_id} of scene {candidate.scene_id} "
                                     f"repeats {seen[key]}")
             seen[key] = where
-            candidates.append(candidate)
+            yield candidate
         except DriveMRPError as exc:
-            errors.append(str(exc))
+            yield str(exc)
+
+
+def read_candidates(path: str | Path) -> tuple[list[Candidate], list[str]]:
+    """Every good candidate of a file and one line per bad record (:func:`iter_candidates`, all at once)."""
+    candidates, errors = [], []
+    for item in iter_candidates(path):
+        (errors if isinstance(item, str) else candidates).append(item)
     return candidates, errors
 
 

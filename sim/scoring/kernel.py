@@ -97,8 +97,7 @@ def _exact_drivable(p: PreparedScenes, corners, step_valid, *, origin_xy, resolu
 def _score_scene(p: PreparedScenes, given: dict, *, scored_steps: int, config: SimulatorConfig,
                  rules: RulesConfig, scoring: ScoringConfig, dt_s: float) -> dict:
     """Every rule on one scene's given trajectories (N, ...)."""
-    kin = given_kinematics(given["maps"], given["x_m"], given["y_m"], heading_maps=given.get("resample"),
-                           heading_rad=given.get("heading_rad"), speed_mps=given.get("speed_mps"),
+    kin = given_kinematics(given["maps"], given["x_m"], given["y_m"], heading_rad=given.get("heading_rad"), speed_mps=given.get("speed_mps"),
                            initial_heading_rad=0.0,   # the ego frame's x axis: the heading at t0, the first row
                            standstill_speed_mps=scoring.standstill_speed_mps,
                            curvature_min_speed_mps=scoring.curvature_min_speed_mps)

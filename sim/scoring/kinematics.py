@@ -1,19 +1,22 @@
 """Given poses -> kinematics on the rules' grid, without any refit.
 
 Two linear steps, then the nonlinear rest (shape symbols: ``M`` trajectories, ``Ts`` given samples, ``Tf``
-samples of the fine grid, which is the rules' ``dt_s`` grid over the span the samples cover; the kernel keeps
-the rows from t0 on):
+samples of the fine grid, which is the rules' ``dt_s`` grid over the span the samples cover, trimmed to what the
+kept rows read; ``Tk`` the kept rows, t0 and the scored steps):
 
-1. **Resampling**: an interpolating cubic spline through the given samples (``scipy.interpolate.CubicSpline``,
-   not-a-knot ends; two samples give a straight line), read at the fine grid. It passes through every given
-   pose exactly; nothing is extrapolated: fine samples outside the given span are not scored.
+1. **Resampling** (:func:`resample_to_grid`, on the host): an interpolating cubic spline through the given
+   samples (``scipy.interpolate.CubicSpline``, not-a-knot ends; two samples give a straight line), read at the
+   fine grid. It passes through every given pose exactly; nothing is extrapolated: fine samples outside the
+   given span are not scored. Applied to the values themselves, its cost and memory are linear in the poses
+   (a spline's linear map would be ``Ts x Ts``: 80 GB at 100,000 poses).
 2. **Derivatives**: Savitzky-Golay filters (``scipy.signal.savgol_filter``, window ``smoothing_window_s``,
    order ``smoothing_polyorder``, polynomial fits over the window's ends) give velocity and acceleration;
    jerk is the filtered derivative of the filtered acceleration. A noisy log (AV2 poses jitter by
    centimetres) would make a second difference meaningless: over +-0.05 s a 1 cm error is a 4 m/s2 error.
-
-Both are linear in the positions, so they are built once per grid as matrices (``(Tf, Ts)``) and applied
-in the jitted kernel as one matrix product per quantity.
+   They are linear in the fine positions, so they are built once per grid as matrices (``(4, Tk, Tf)``,
+   :func:`kinematic_maps`) and applied in the jitted kernel as one matrix product per quantity. A kept row
+   reads the fine grid at most two half-windows before it (jerk filters a filtered value), so the fine grid
+   starts there (:func:`fine_grid_start`): a logged history of an hour costs what one of a second does.
 
 3. **Heading**: the given one where there is one (resampled, unwrapped); else the direction of travel,
    held below ``standstill_speed_mps`` (a standing car's jitter would otherwise spin it), starting from the
@@ -47,30 +50,42 @@ def _savgol_matrix(count: int, window: int, polyorder: int, deriv: int, dt_s: fl
     return savgol_filter(np.eye(count), window, order, deriv=deriv, delta=dt_s, axis=0, mode="interp")
 
 
-@functools.lru_cache(maxsize=64)
-def kinematic_maps(source_t: tuple[float, ...], fine_t: tuple[float, ...], dt_s: float, window_s: float,
-                   polyorder: int) -> np.ndarray:
-    """``(4, Tf, Ts)`` float32: position, velocity, acceleration and jerk at the fine grid as linear maps
-    of the given samples at ``source_t`` (increasing)."""
+def smoothing_window_steps(dt_s: float, window_s: float) -> int:
+    """The Savitzky-Golay window in grid steps: odd, at least 3."""
+    return max(3, int(round(window_s / dt_s)) | 1)
+
+
+def fine_grid_start(first_step: int, dt_s: float, window_s: float) -> int:
+    """The first fine-grid step the rows from t0 on read (see the module docstring, 2): two half-windows
+    before t0, or ``first_step`` where the given samples start later."""
+    return max(first_step, -2 * (smoothing_window_steps(dt_s, window_s) // 2))
+
+
+def resample_to_grid(source_t: np.ndarray, values: np.ndarray, fine_t: np.ndarray) -> np.ndarray:
+    """Values ``(..., Ts)`` at ``source_t`` (Ts,), increasing -> ``(..., Tf)`` at ``fine_t`` within its span: the
+    cubic spline through them (two samples: the straight line). Memory and time linear in ``Ts``."""
     from scipy.interpolate import CubicSpline
 
     source, fine = np.asarray(source_t, np.float64), np.asarray(fine_t, np.float64)
+    values = np.asarray(values, np.float64)
     if len(source) >= 3:
-        resample = CubicSpline(source, np.eye(len(source)), axis=0, bc_type="not-a-knot")(fine)
-    else:
-        resample = np.stack([np.interp(fine, source, row) for row in np.eye(len(source))], -1)
-    window = max(3, int(round(window_s / dt_s)) | 1)
-    d1, d2 = (_savgol_matrix(len(fine), window, polyorder, k, dt_s) for k in (1, 2))
-    return np.stack([resample, d1 @ resample, d2 @ resample, d1 @ d2 @ resample]).astype(np.float32)
+        return CubicSpline(source, values, axis=-1, bc_type="not-a-knot")(fine)
+    w = (fine - source[0]) / (source[1] - source[0])
+    return values[..., :1] * (1 - w) + values[..., 1:2] * w
 
 
-def resample_map(source_t: tuple[float, ...], fine_t: tuple[float, ...]) -> np.ndarray:
-    """``(Tf, Ts)``: the cubic-spline resampling alone (for given headings and speeds)."""
-    return kinematic_maps(source_t, fine_t, 1.0, 3.0, 1)[0]
+@functools.lru_cache(maxsize=64)
+def kinematic_maps(num_fine: int, kept_from: int, dt_s: float, window_s: float, polyorder: int) -> np.ndarray:
+    """``(4, num_fine - kept_from, num_fine)`` float32: position, velocity, acceleration and jerk at the fine
+    rows from ``kept_from`` on, as linear maps of the positions on the whole (trimmed) fine grid."""
+    window = smoothing_window_steps(dt_s, window_s)
+    d1, d2 = (_savgol_matrix(num_fine, window, polyorder, k, dt_s) for k in (1, 2))
+    maps = np.stack([np.eye(num_fine), d1, d2, d1 @ d2])[:, kept_from:]
+    return maps.astype(np.float32)
 
 
 def _apply(maps, values):
-    """(K, Tf, Ts) maps on (M, Ts) values -> (K, M, Tf)."""
+    """(K, Tk, Tf) maps on (M, Tf) values -> (K, M, Tk)."""
     return jnp.einsum("kfs,ms->kmf", maps, values)
 
 
@@ -115,24 +130,22 @@ def path_heading(vx, vy, speed, *, initial_rad, standstill_speed_mps: float):
     return jnp.arctan2(sin_h, cos_h), cos_h, sin_h, moving & odd
 
 
-def given_kinematics(maps, x_m, y_m, *, heading_maps=None, heading_rad=None, speed_mps=None, initial_heading_rad=0.0,
+def given_kinematics(maps, x_m, y_m, *, heading_rad=None, speed_mps=None, initial_heading_rad=0.0,
                      standstill_speed_mps: float, curvature_min_speed_mps: float) -> dict:
-    """Kinematics ``(M, Tf)`` of trajectories given as samples ``(M, Ts)`` (JAX).
+    """Kinematics ``(M, Tk)`` of trajectories resampled onto the fine grid, positions ``(M, Tf)`` (JAX).
 
     Args:
-      maps: (4, Tf, Ts) from :func:`kinematic_maps` (any subset of its rows).
-      heading_rad, speed_mps: (M, Ts) where given (heading unwrapped along each row), else None;
-        ``heading_maps`` (Tf, Ts) resamples them.
+      maps: (4, Tk, Tf) from :func:`kinematic_maps`.
+      heading_rad, speed_mps: (M, Tk) at the kept rows where given (heading unwrapped along each row), else None.
       initial_heading_rad: (M,) or scalar, the heading held until the path first moves.
-    Returns dict of (M, Tf): x_m, y_m, heading_rad, cos_heading, sin_heading, speed_mps, accel_lon_mps2,
+    Returns dict of (M, Tk): x_m, y_m, heading_rad, cos_heading, sin_heading, speed_mps, accel_lon_mps2,
       accel_lat_mps2, jerk_mps3, jerk_lon_mps3, curvature_per_m, reversing (bool).
     """
     px, vx, ax, jx = _apply(maps, x_m)
     py, vy, ay, jy = _apply(maps, y_m)
     travel_speed = jnp.hypot(vx, vy)
     if heading_rad is not None:
-        heading = heading_maps @ heading_rad.T
-        heading = heading.T
+        heading = heading_rad
         cos_h, sin_h = jnp.cos(heading), jnp.sin(heading)
         reversing = (vx * cos_h + vy * sin_h) < -standstill_speed_mps
         heading = wrap_angle(heading, xp=jnp)
@@ -143,7 +156,7 @@ def given_kinematics(maps, x_m, y_m, *, heading_maps=None, heading_rad=None, spe
     accel_lat = -ax * sin_h + ay * cos_h
     # A given speed is reported as given; the rules read accelerations from the positions either way, so
     # a speed that disagrees with the path cannot hide what the path does.
-    speed = (heading_maps @ speed_mps.T).T if speed_mps is not None else travel_speed
+    speed = speed_mps if speed_mps is not None else travel_speed
     moving = travel_speed > curvature_min_speed_mps
     safe = jnp.maximum(travel_speed, 1e-6)
     curvature = jnp.where(moving, (vx * ay - vy * ax) / safe ** 3, 0.0)

@@ -209,3 +209,60 @@ def test_nothing_to_score_and_an_out_folder_are_one_line_errors(planner_run, tmp
         assert main(["score", "--scenes", str(root / "scenes"), *argv, "--no-progress"]) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and message in err[0], (argv, err)
+
+
+def test_chunked_stream_writes_what_one_chunk_writes(planner_run, monkeypatch):
+    """The job streams a chunk at a time with a bounded scene cache: chunks of 5 candidates, 2 scenes held and
+    2 error lines kept give the same records in the same (input) order, every error in the file, and the
+    Parquet output one row group per chunk with the same rows."""
+    import pyarrow.parquet as pq
+
+    from drivemrp.render import score_job
+
+    root, records, _ = planner_run
+    # Interleaved scenes and bad records, so chunks cut scenes apart and scenes leave the cache and come back.
+    mixed = [records[k] for k in np.argsort([i % 4 * 100 + i for i in range(len(records))])[::-1]]
+    path = root / "mixed.jsonl"
+    _write_jsonl(path, mixed, _bad_lines(records[0]))
+    whole = score_job.score_candidates(root / "scenes", path, root / "whole.jsonl", progress=False)
+    monkeypatch.setattr(score_job, "CANDIDATES_PER_CHUNK", 5)
+    monkeypatch.setattr(score_job, "SCENES_HELD", 2)
+    monkeypatch.setattr(score_job, "ERRORS_SHOWN", 2)
+    chunked = score_job.score_candidates(root / "scenes", path, root / "chunked.jsonl", progress=False)
+    assert (root / "whole.jsonl").read_text() == (root / "chunked.jsonl").read_text()
+    order = [(r["scene_id"], r["candidate_id"]) for r in map(json.loads, (root / "chunked.jsonl").open())]
+    assert order == [(r["scene_id"], r["candidate_id"]) for r in mixed]
+    assert chunked.num_scored == whole.num_scored == len(mixed)
+    assert chunked.num_errors == whole.num_errors == 6 and len(chunked.errors) == 2
+    assert (root / "chunked.jsonl.errors.txt").read_text() == (root / "whole.jsonl.errors.txt").read_text()
+    assert chunked.counts == whole.counts
+    score_job.score_candidates(root / "scenes", path, root / "chunked.parquet", out_format="parquet", progress=False)
+    table = pq.ParquetFile(root / "chunked.parquet")
+    assert table.num_row_groups > 1
+    assert table.read().column("record_json").to_pylist() == [
+        json.dumps(json.loads(line), sort_keys=True) for line in (root / "whole.jsonl").read_text().splitlines()]
+
+
+def test_a_failed_job_leaves_no_partial_output(planner_run, monkeypatch):
+    """Records are written as they are scored, into a temporary file: a job that fails midway leaves neither
+    the records file nor the errors file (a partial records file would read as a whole one)."""
+    from drivemrp.render import score_job
+
+    root, records, _ = planner_run
+    path = root / "fail.jsonl"
+    _write_jsonl(path, records)
+    monkeypatch.setattr(score_job, "CANDIDATES_PER_CHUNK", 4)
+    calls = []
+    real = score_job._scored_record
+
+    def failing(*args, **kwargs):
+        calls.append(1)
+        if len(calls) > 6:
+            raise RuntimeError("disk gone")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(score_job, "_scored_record", failing)
+    with pytest.raises(RuntimeError):
+        score_job.score_candidates(root / "scenes", path, root / "fail-out.jsonl", progress=False)
+    assert not (root / "fail-out.jsonl").exists() and not (root / "fail-out.jsonl.errors.txt").exists()
+    assert not list(root.glob(".fail-out.jsonl*"))

@@ -239,3 +239,28 @@ def test_largest_k_indices_order_as_top_k():
         np.testing.assert_array_equal(np.asarray(_largest_k_indices(values, k)),
                                       np.asarray(jax.lax.top_k(values, k)[1]))
     np.testing.assert_array_equal(np.asarray(_largest_k_indices(values, 30)), np.broadcast_to(np.arange(30), values.shape))
+
+
+def test_a_candidate_of_200000_poses_scores_in_linear_memory():
+    """A spline's linear map is Ts x Ts (320 GB at 200,000 poses): resampling is applied to the values, so the
+    host side of scoring one candidate of 200,000 poses allocates tens of MB (tracemalloc sees numpy's
+    buffers), and its verdict and kinematics are those of the same path given at the rules' 0.1 s grid."""
+    import tracemalloc
+
+    from drivemrp.sim.scoring.kinematics import fine_grid_start, kinematic_maps, resample_to_grid
+
+    dense_t = np.linspace(-2.0, 8.0, 200_001)
+    x = 8.0 * dense_t + 0.4 * dense_t ** 2
+    y = 0.5 * np.sin(dense_t)
+    tracemalloc.start()
+    start = fine_grid_start(-20, 0.1, 0.5)
+    fine_t = np.arange(start, 81) * 0.1
+    fine_x = resample_to_grid(dense_t, x[None], fine_t)
+    maps = kinematic_maps(len(fine_t), -start, 0.1, 0.5, 3)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert peak < 100e6, peak
+    assert maps.shape == (4, 81, len(fine_t)) and start == -2 * (5 // 2)
+    velocity = (maps[1] @ fine_x[0])
+    np.testing.assert_allclose(fine_x[0, -start:], 8.0 * fine_t[-start:] + 0.4 * fine_t[-start:] ** 2, atol=1e-6)
+    np.testing.assert_allclose(velocity[5:-5], 8.0 + 0.8 * fine_t[-start:][5:-5], atol=1e-3)

@@ -160,9 +160,10 @@ def test_logged_drives_given_in_the_city_frame_score_the_same(logged_scores, tmp
     (tmp_path / "city.jsonl").write_text("\n".join(lines) + "\n")
     summary = score_candidates(root / "scenes", tmp_path / "city.jsonl", tmp_path / "out.jsonl", frame="global",
                                progress=False)
-    assert not summary.errors
-    assert {r["scene_id"]: r["label"] for r in summary.records} == {r["scene_id"]: r["label"] for r in records}
+    assert not summary.errors and summary.num_scored == len(records)
+    city = [json.loads(line) for line in (tmp_path / "out.jsonl").read_text().splitlines()]
+    assert {r["scene_id"]: r["label"] for r in city} == {r["scene_id"]: r["label"] for r in records}
     by_id = {r["scene_id"]: r for r in records}
-    for record in summary.records:
+    for record in city:
         assert record["rules"]["collision"]["min_distance_m"] == pytest.approx(
             by_id[record["scene_id"]]["rules"]["collision"]["min_distance_m"], abs=0.01)
