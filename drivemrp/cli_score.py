@@ -50,9 +50,18 @@ def _cmd_score(args) -> int:
 
 
 def _cmd_bench_score(args) -> int:
+    import json
+
+    from drivemrp.render.score_job_bench import job_lines, run_score_job_bench
     from drivemrp.sim.scoring.bench import run_score_bench
 
-    return run_score_bench(quick=args.quick, as_json=args.json)
+    report = run_score_bench(quick=args.quick)
+    report["job"] = run_score_job_bench(quick=args.quick)
+    for line in job_lines(report["job"]):
+        print(line)
+    if args.json:
+        print(json.dumps(report))
+    return 0
 
 
 def add_commands(commands, bench_commands) -> None:
@@ -90,7 +99,9 @@ def add_commands(commands, bench_commands) -> None:
         "score", help="given candidates scored per second vs a per-trajectory shapely check",
         description="Candidates scored with every rule per second at 64 agents x 30 steps x 512 segments (the "
                     "'bench sim' setting), compile time apart, against a per-trajectory shapely check of the same "
-                    "candidates in the same run. Example: drivemrp bench score --quick --json")
-    bench.add_argument("--quick", action="store_true", help="small batches and baseline (< 1 min)")
+                    "candidates in the same run; then the score command itself in a child process: its peak "
+                    "memory on two candidate files four times apart (streamed: it should not grow) and on one "
+                    "candidate of 100,000 poses. Example: drivemrp bench score --quick --json")
+    bench.add_argument("--quick", action="store_true", help="small batches, baseline and files (a few minutes)")
     bench.add_argument("--json", action="store_true", help="print one JSON object on the last line")
     bench.set_defaults(handler=_cmd_bench_score)

@@ -10,6 +10,7 @@ the data supports), so a record is the same bytes on every run.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -32,6 +33,11 @@ def _round(value, digits: int = 3):
         return int(value)
     value = float(value)
     return round(value, digits) if np.isfinite(value) else None
+
+
+def _rounded_list(values, digits: int = 3) -> list:
+    """``_round`` over an array ``(T,)`` (the same values; one ``tolist`` instead of a numpy scalar each)."""
+    return [round(v, digits) if math.isfinite(v) else None for v in np.asarray(values, np.float64).tolist()]
 
 
 def _agent(scene: Scene, index: int) -> dict | None:
@@ -111,14 +117,14 @@ def sample_record(sample_id: str, sample: SynthSample, scene: Scene, meta: Scene
     rule_values["drivable"]["first_departure_time_s"] = event_time_s(
         "drivable", sample.drivable.first_departure_step, future_time_s)
     path = sample.trajectory
-    trajectory = {"t_s": [_round(t, 2) for t in future_time_s],
-                  "waypoints_m": [[_round(x), _round(y)] for x, y in zip(path.x_m, path.y_m)],
-                  "heading_rad": [_round(v, 4) for v in path.heading_rad],
-                  "speed_mps": [_round(v) for v in path.speed_mps],
-                  "accel_lon_mps2": [_round(v) for v in path.accel_lon_mps2],
-                  "accel_lat_mps2": [_round(v) for v in path.accel_lat_mps2],
-                  "jerk_lon_mps3": [_round(v) for v in path.jerk_lon_mps3],
-                  "curvature_per_m": [_round(v, 5) for v in path.curvature_per_m]}
+    trajectory = {"t_s": _rounded_list(future_time_s, 2),
+                  "waypoints_m": [list(xy) for xy in zip(_rounded_list(path.x_m), _rounded_list(path.y_m))],
+                  "heading_rad": _rounded_list(path.heading_rad, 4),
+                  "speed_mps": _rounded_list(path.speed_mps),
+                  "accel_lon_mps2": _rounded_list(path.accel_lon_mps2),
+                  "accel_lat_mps2": _rounded_list(path.accel_lat_mps2),
+                  "jerk_lon_mps3": _rounded_list(path.jerk_lon_mps3),
+                  "curvature_per_m": _rounded_list(path.curvature_per_m, 5)}
     camera = None
     if bool(np.asarray(scene.camera.present)):
         camera = {"intrinsics": np.asarray(scene.camera.intrinsics, np.float64).round(4).tolist(),

@@ -121,23 +121,31 @@ def _batches(candidates: list[Candidate]):
             yield {sid: by_scene[sid] for sid in scene_ids[start:start + SCENES_PER_BATCH]}
 
 
+def _bucket(count: int) -> int:
+    """``count`` rounded up to a power of two: batches of a few shapes share the kernel's compilations."""
+    return 1 << max(count - 1, 0).bit_length()
+
+
 def _score_batch(batch: dict[str, list[Candidate]], scenes_by_id: dict, config, rules, scoring):
-    """Score one batch; returns (candidate, scores, row) triples and the skipped scenes' reasons."""
+    """Score one batch; returns (candidate, scores, row) triples and the skipped scenes' reasons. Scenes and
+    candidates per scene are padded to powers of two (repeats of the first, dropped below): a stream of
+    batches of every size would otherwise compile the kernel anew for most of them."""
     ids = list(batch)
-    scenes = stack_scenes([scenes_by_id[sid][0] for sid in ids])
-    width = max(len(c) for c in batch.values())
+    padded_ids = ids + [ids[0]] * (_bucket(len(ids)) - len(ids))
+    scenes = stack_scenes([scenes_by_id[sid][0] for sid in padded_ids])
+    width = _bucket(max(len(c) for c in batch.values()))
     first = next(iter(batch.values()))[0]
 
     def stacked(name):
         if getattr(first, name) is None:
             return None
         rows = [[getattr(c, name) for c in batch[sid]] + [getattr(batch[sid][0], name)] * (width - len(batch[sid]))
-                for sid in ids]   # short scenes padded with their first candidate (dropped below)
+                for sid in padded_ids]
         return np.asarray(rows, np.float64)
 
     given = GivenTrajectories(time_s=first.t_s, x_m=stacked("x_m"), y_m=stacked("y_m"),
                               heading_rad=stacked("heading_rad"), speed_mps=stacked("speed_mps"))
-    scores = score_trajectories(scenes, given, rules=rules, config=config, scoring=scoring, scene_ids=ids)
+    scores = score_trajectories(scenes, given, rules=rules, config=config, scoring=scoring, scene_ids=padded_ids)
     out, skipped = [], Counter()
     for b, sid in enumerate(ids):
         reason = scores.scene_skip_reasons[b]

@@ -11,7 +11,6 @@ per-trajectory shapely check of nuPlan and NAVSIM (``bench sim``'s) on the same 
 
 from __future__ import annotations
 
-import json
 import time
 
 import jax
@@ -31,7 +30,8 @@ TARGET_CANDIDATES_PER_S = 100_000
 TARGET_SPEEDUP_VS_SHAPELY = 100
 
 
-def run_score_bench(*, quick: bool, as_json: bool) -> int:
+def run_score_bench(*, quick: bool) -> dict:
+    """Print the kernel's figures; return them (the command adds the job's and prints the JSON)."""
     machine = describe_machine()
     config = load_config(SimulatorConfig, None, [f"categories.candidates_per_category={CANDIDATES_PER_CATEGORY}"])
     rules, scoring = RulesConfig(), ScoringConfig()
@@ -95,6 +95,4 @@ def run_score_bench(*, quick: bool, as_json: bool) -> int:
     print(f"labels equal to the synthesis kernel's on the same paths: {agreement:.2%}")
     print(f"best {best['candidates_per_s']:.0f} candidates/s vs target {TARGET_CANDIDATES_PER_S}: "
           f"{best['candidates_per_s'] / TARGET_CANDIDATES_PER_S:.2f}x")
-    if as_json:
-        print(json.dumps(report))
-    return 0
+    return report

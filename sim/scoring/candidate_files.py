@@ -16,6 +16,7 @@ the source's own frame (AV2 city, nuPlan map UTM), converted with the scene's ``
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 from collections.abc import Iterator
@@ -193,14 +194,19 @@ def iter_candidates(path: str | Path) -> Iterator[Candidate | str]:
     return _checked(_jsonl_records(path) if suffix == ".jsonl" else _parquet_records(path))
 
 
+def _pair_key(scene_id: str, candidate_id: str) -> bytes:
+    """16 bytes standing for a (scene, candidate) pair: what the duplicate check holds per candidate read."""
+    return hashlib.blake2b(f"{scene_id}\0{candidate_id}".encode("utf-8", "surrogatepass"), digest_size=16).digest()
+
+
 def _checked(records):
-    seen: dict[tuple[str, str], str] = {}
+    seen: dict[bytes, str] = {}
     for record, where in records:
         try:
             if isinstance(record, DriveMRPError):
                 raise record
             candidate = candidate_from_record(record, where)
-            key = (candidate.scene_id, candidate.candidate_id)
+            key = _pair_key(candidate.scene_id, candidate.candidate_id)
             if key in seen:
                 raise DriveMRPError(f"{where}: candidate {candidate.candidate_id} of scene {candidate.scene_id} "
                                     f"repeats {seen[key]}")
