@@ -18,7 +18,7 @@ def _ablation_config_of(args):
 
 
 def _cmd_ablation(args) -> int:
-    from drivemrp.vlm.ablation import VARIANTS, run_ablation
+    from drivemrp.experiments.ablation import VARIANTS, run_ablation
 
     config = _ablation_config_of(args)
     result = run_ablation(config=config, out_dir=args.out, variants=args.variant or list(VARIANTS),

@@ -99,7 +99,7 @@ def _cmd_bench_train(args) -> int:
 
 
 def _cmd_bench_learnability(args) -> int:
-    from drivemrp.vlm.learnability_bench import run_learnability_bench
+    from drivemrp.experiments.learnability_bench import run_learnability_bench
 
     return run_learnability_bench(
         as_json=args.json, out_dir=args.out, minutes=30.0 if args.minutes is None and args.steps is None else args.minutes,
@@ -203,7 +203,7 @@ def add_commands(commands, bench_commands) -> None:
     bench_train.add_argument("--json", action="store_true")
     bench_train.set_defaults(handler=_cmd_bench_train)
 
-    from drivemrp.vlm.budget_schedule import SCHEDULES
+    from drivemrp.budget_schedule import SCHEDULES
 
     learn = bench_commands.add_parser(
         "learnability", help="train the tiny VLM for a CPU budget, then accuracy / macro F1 / ROUGE-L / BERTScore "

@@ -21,7 +21,7 @@ import numpy as np
 from drivemrp.atomic_io import atomic_write_text
 from drivemrp.errors import DriveMRPError
 from drivemrp.eval.dataset_split import ReferenceSample, read_split
-from drivemrp.eval.label_parser import parse_risk_label
+from drivemrp.label_parser import parse_risk_label
 from drivemrp.eval.predictions import read_predictions
 from drivemrp.eval.repetition import DEGENERATE_REPEATS, is_degenerate
 from drivemrp.eval.risk_metrics import risk_metrics

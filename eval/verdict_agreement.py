@@ -10,7 +10,7 @@ that floor with no risky case named has not read the fact off the pictures at al
 
 from __future__ import annotations
 
-from drivemrp.render.captions import SECTIONS, read_verdicts
+from drivemrp.caption_format import SECTIONS, read_verdicts
 
 # Per fact, the verdicts that make it risky (the rest, and no sentence at all, are "not").
 RISKY_VERDICTS = {

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from drivemrp.atomic_io import atomic_write_text
 from drivemrp.chat_endpoint import ChatEndpoint, EndpointError, backoff_s
-from drivemrp.render.captions import SECTIONS
+from drivemrp.caption_format import SECTIONS
 from drivemrp.risk_labels import LABEL_WORDS
 from drivemrp.safe_paths import check_safe_name
 from drivemrp.render.synth_config import CaptionLlmConfig

@@ -14,10 +14,10 @@ from __future__ import annotations
 import random
 import zlib
 
+from drivemrp.caption_format import SECTIONS, VERDICT_WORDS
 from drivemrp.prompts import DEFAULT_HORIZON_S, horizon_words
 from drivemrp.risk_labels import LABEL_WORDS
 
-SECTIONS = ("#Scene description:", "#Trajectory analysis:", "#Trajectory risk:")
 
 
 def _pick(rng: random.Random, options: list[str], **values) -> str:
@@ -148,29 +148,6 @@ NOT_AT_FAULT_WORDS = {
     "stopped_ego": "while the ego stands still",
     "active_lateral_in_lane": "side-on inside the ego's lane",
 }
-
-# The ``verdicts`` analysis's words, by fact and verdict: the writer below says them, :func:`read_verdicts` finds
-# them again in a model's answer.
-VERDICT_WORDS = {
-    "braking": {"harsh": "It brakes harshly", "within_limits": "It brakes within the limits"},
-    "acceleration": {"harsh": "It accelerates harshly", "within_limits": "It accelerates within the limits"},
-    "lateral": {"across_illegal_line": ", across a ", "corner_over_illegal_line": "a corner crosses a ",
-                "off_drivable_area": "It leaves the drivable area",
-                "legal_move": "crossing no solid line and no road edge", "in_lane": "It stays in its lane"},
-    "contact": {"hits": "It runs into ", "touched_not_at_fault": " touches it ",
-                "clear": "It stays clear of every road user"},
-}
-
-
-def read_verdicts(analysis: str) -> dict[str, str | None]:
-    """The verdict per fact (``VERDICT_WORDS`` keys) found in a ``verdicts``-style analysis text, None where the
-    text says none (no braking sentence, or an answer in another style). The first verdict found wins."""
-    found = {}
-    for fact, verdicts in VERDICT_WORDS.items():
-        hits = [(analysis.find(words), verdict) for verdict, words in verdicts.items() if words in analysis]
-        found[fact] = min(hits)[1] if hits else None
-    return found
-
 
 def _analysis_with_verdicts(record: dict, rng: random.Random) -> str:
     """``verdicts`` style (see :func:`analyse_trajectory`); every verdict word is read from the record's flags."""

@@ -23,7 +23,7 @@ from drivemrp.dataset_format import (CAPTION_FILE, METADATA_FILE, SPLITS, TRAJEC
                                      sample_file, sample_folder, split_index_path)
 from drivemrp.errors import DriveMRPError
 from drivemrp.prompts import BevMarks
-from drivemrp.render.captions import SECTIONS
+from drivemrp.caption_format import SECTIONS
 from drivemrp.risk_labels import LABEL_NAMES, LABEL_WORDS, PRIORITY, primary_from_flags
 from drivemrp.review.review_stats import final_outcome, review_statistics
 from drivemrp.safe_paths import UnsafePathError

@@ -1,4 +1,5 @@
-"""Shared fixtures: small procedural scenes built on the fly (no data on disk needed)."""
+"""Shared fixtures: small procedural scenes built on the fly (no data on disk needed); a small dataset folder
+(made by the real synth job) and the two tiny models, once per session, for the vlm and experiments tests."""
 
 from __future__ import annotations
 
@@ -55,3 +56,30 @@ def pytest_runtest_setup(item):
             if os.environ.get("CI") == "true":
                 pytest.fail(f"CI=true and {message}")
             pytest.skip(message)
+
+
+@pytest.fixture(scope="session")
+def dataset_dir(tmp_path_factory):
+    from drivemrp.config import load_config
+    from drivemrp.render.scene_sources import ProceduralSource
+    from drivemrp.render.synth_config import SynthConfig
+    from drivemrp.render.synth_job import run_synth
+
+    out = tmp_path_factory.mktemp("vlm-dataset")
+    # Splits go by scene (11 here): 0.6 / 0.1 / 0.3 leaves 20 / 11 / 9 samples; at 0.6 / 0.2 / 0.2 the test
+    # split held one sample, too few for the ablation's paired comparison.
+    config = load_config(SynthConfig, None, [
+        "dataset.num_samples=40", "dataset.work_units=2", "dataset.scenes_per_batch=8",
+        "dataset.split_ratios=[0.6, 0.1, 0.3]", "dataset.write_plain_images=true",
+        "simulator.categories.candidates_per_category=6", "workers=2"])
+    run_synth(config, out, ProceduralSource(config.procedural, config.seed), progress=False)
+    return out
+
+
+@pytest.fixture(scope="session")
+def tiny_models(tmp_path_factory, dataset_dir):
+    from drivemrp.vlm.tiny_models import build_tiny_model
+
+    folder = tmp_path_factory.mktemp("tiny-models")
+    return {arch: build_tiny_model(arch, folder / arch, data_dir=dataset_dir, seed=0)
+            for arch in ("qwen2_5_vl", "llava")}

@@ -21,7 +21,7 @@ from drivemrp.vlm.label_completion import RISK_HEADER
 
 def caption_risk_section(caption: str) -> str | None:
     """``caption`` from its last ``#Trajectory risk:`` header on (the header kept), or None without one. Our own
-    captions only (the exact header); a model's answers are read by :mod:`drivemrp.eval.label_parser`."""
+    captions only (the exact header); a model's answers are read by :mod:`drivemrp.label_parser`."""
     at = caption.rfind(RISK_HEADER)
     return None if at < 0 else caption[at:]
 

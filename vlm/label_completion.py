@@ -10,8 +10,8 @@ the metric reads. Each record says which answers were completed (``label_source`
 
 from __future__ import annotations
 
-from drivemrp.eval.label_parser import parse_risk_label
-from drivemrp.render.captions import SECTIONS
+from drivemrp.label_parser import parse_risk_label
+from drivemrp.caption_format import SECTIONS
 from drivemrp.risk_labels import LABEL_WORDS, LABELS_IN_ORDER
 
 RISK_HEADER = SECTIONS[-1]   # the captions' own "#Trajectory risk:" header

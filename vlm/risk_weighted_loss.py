@@ -10,7 +10,7 @@ without it is weighted 1 throughout.
 
 from __future__ import annotations
 
-from drivemrp.render.captions import SECTIONS
+from drivemrp.caption_format import SECTIONS
 
 IGNORE_INDEX = -100
 

@@ -61,7 +61,7 @@ def answer_label_indices(labels, tokenizer):
     where it names none. ``labels`` (B, T) are the trainer's targets (-100 outside the answer)."""
     import torch
 
-    from drivemrp.eval.label_parser import parse_risk_label
+    from drivemrp.label_parser import parse_risk_label
 
     out = []
     for row in labels.tolist():

@@ -29,7 +29,7 @@ TARGETS = {"ego_motion_probe_accuracy_scene_labels": ("<=", 0.45), "pixel_probe_
 
 def _pixel_probe(samples: list[AuditSample], view: str, minutes: float | None, size_px: int, seed: int,
                  steps: int | None = None) -> dict:
-    from drivemrp.vlm.pixel_probe import load_pictures, run_pixel_probe
+    from drivemrp.eval.audit.pixel_probe import load_pictures, run_pixel_probe
 
     def paths(s: AuditSample) -> list:
         front = s.front_path if s.has_front_view else None

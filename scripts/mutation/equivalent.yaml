@@ -64,7 +64,7 @@
   mutated: ["pick = lambda values: jnp.take_along_axis(values, slot[:, None], -1)[:, 1]  # noqa: E731", "pick = lambda values: jnp.take_along_axis(values, slot[:, None], -1)[:, -1]  # noqa: E731"]
   reason: "the gathered axis has length 1: index -1 is index 0, and JAX clamps the out-of-range index 1 to 0"
 
-- module: eval/label_parser.py
+- module: drivemrp/label_parser.py
   operator: ReplaceOrWithAnd
   line: "if not text or not text.strip():"
   reason: "whitespace-only text then reaches the search, where no pattern matches whitespace: None either way"
@@ -435,11 +435,11 @@
   operator: ReplaceComparisonOperator_Eq_LtE
   line: 'return {"feasible": reason == Infeasible.FEASIBLE, "reason": reason.astype(jnp.int32),'
   reason: "FEASIBLE is 0, the smallest reason: <= 0 and == 0 agree"
-- module: eval/label_parser.py
+- module: drivemrp/label_parser.py
   operator: ReplaceComparisonOperator_Eq_LtE
   line: 'if label == "no_risk" and match.group(0).lower().startswith(("no", "none")):'
   reason: "only no_risk's patterns match text starting with 'no': the other labels, all below 'no_risk' in order, never reach the second test"
-- module: eval/label_parser.py
+- module: drivemrp/label_parser.py
   operator: ReplaceComparisonOperator_Eq_GtE
   line: 'if label == "no_risk" and match.group(0).lower().startswith(("no", "none")):'
   reason: "no label sorts above 'no_risk': >= and == pick the same one"

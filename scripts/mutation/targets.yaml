@@ -45,11 +45,11 @@ targets:
     modules: [sim/rules/feasibility.py]
     tests: [tests/sim/test_feasibility.py]
   - name: label_parser
-    modules: [eval/label_parser.py]
-    tests: [tests/eval/test_label_parser.py]
+    modules: [drivemrp/label_parser.py]
+    tests: [tests/core/test_label_parser.py]
   - name: labels
     modules: [sim/rules/labels.py, drivemrp/risk_labels.py]
-    tests: [tests/sim/test_rules.py, -k, "label or priority", tests/eval/test_label_parser.py]
+    tests: [tests/sim/test_rules.py, -k, "label or priority", tests/core/test_label_parser.py]
   - name: text_metrics
     modules: [eval/text_metrics.py]
     tests: [tests/eval/test_metrics_and_report.py, -k, "rouge or bertscore"]

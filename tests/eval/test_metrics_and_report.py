@@ -230,7 +230,7 @@ def test_cli_baseline_then_eval(dataset, tmp_path, capsys):
 
 
 def test_caption_templates_parse_to_their_label():
-    from drivemrp.eval.label_parser import parse_risk_label
+    from drivemrp.label_parser import parse_risk_label
 
     rng = np.random.default_rng(0)
     for label in LABELS_IN_ORDER:

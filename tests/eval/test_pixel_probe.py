@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, strategies as st
 
 from drivemrp.risk_labels import LABELS_IN_ORDER
-from drivemrp.vlm.budget_schedule import budget_lr_factor
-from drivemrp.vlm.pixel_probe import run_pixel_probe
+from drivemrp.budget_schedule import budget_lr_factor
+from drivemrp.eval.audit.pixel_probe import run_pixel_probe
 
 
 @given(st.floats(0.1, 1e4), st.floats(0.0, 1.0), st.floats(0.0, 1.0))

@@ -3,7 +3,7 @@
 import pytest
 
 from drivemrp.eval.verdict_agreement import RISKY_VERDICTS, analysis_section, verdict_agreement
-from drivemrp.render.captions import VERDICT_WORDS
+from drivemrp.caption_format import VERDICT_WORDS
 
 CLEAR = "It stays clear of every road user; the closest is vehicle 3, 4.0 m away."
 HITS = "It runs into vehicle 3."

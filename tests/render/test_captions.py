@@ -4,9 +4,10 @@ import threading
 
 import pytest
 
-from drivemrp.eval.label_parser import parse_risk_label
+from drivemrp.label_parser import parse_risk_label
 from drivemrp.render.caption_llm import CaptionRewriter, keeps_sections_and_label
-from drivemrp.render.captions import SECTIONS, read_verdicts, template_caption
+from drivemrp.caption_format import SECTIONS, read_verdicts
+from drivemrp.render.captions import template_caption
 from drivemrp.render.sample_record import sample_record, scene_facts
 from drivemrp.render.synth_config import CaptionLlmConfig
 from drivemrp.risk_labels import LABELS_IN_ORDER

@@ -306,7 +306,7 @@ def test_the_verdict_analysis_setting_reaches_the_written_captions(tmp_path):
         assert any(words in analysis for words in ("stays clear of every road user", "It runs into", "touches it"))
     # The bench's agreement reads the verdicts back: answers that are the reference captions agree on every fact.
     from drivemrp.vlm.inputs import InputConfig
-    from drivemrp.vlm.learnability_bench import split_verdict_agreement
+    from drivemrp.experiments.learnability_bench import split_verdict_agreement
 
     split = next(name for name in SPLITS if (tmp_path / "ds" / f"{name}.jsonl").read_text().strip())
     rows = [json.loads(line) for line in (tmp_path / "ds" / f"{split}.jsonl").read_text().splitlines()]

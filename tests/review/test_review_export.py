@@ -31,7 +31,7 @@ def _decide_some(session):
 
 def test_export_leaves_out_rejects_and_disagreements_and_carries_human_labels(dataset, tmp_path):
     from drivemrp.eval.dataset_split import read_split
-    from drivemrp.eval.label_parser import parse_risk_label
+    from drivemrp.label_parser import parse_risk_label
     from drivemrp.review.reviewed_export import export_reviewed
     from drivemrp.risk_labels import primary_from_flags
     from drivemrp.vlm.inputs import InputConfig, read_split_rows

@@ -8,7 +8,7 @@ import json
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivemrp.eval.label_parser import parse_risk_label
+from drivemrp.label_parser import parse_risk_label
 from drivemrp.vlm.answer_mix import caption_risk_section, takes_risk_only_answer, training_answer
 from drivemrp.vlm.inputs import InputConfig, read_split_rows
 

@@ -15,7 +15,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 import pytest
 
 from drivemrp.cli import main as cli_main
-from drivemrp.eval.label_parser import parse_risk_label
+from drivemrp.label_parser import parse_risk_label
 from drivemrp.vlm.endpoint_predict import errors_path, predict_with_endpoint
 from drivemrp.vlm.inputs import InputConfig, read_split_rows
 from drivemrp.vlm.predict import run_record_path

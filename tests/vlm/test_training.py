@@ -251,7 +251,7 @@ def test_an_answer_without_a_label_is_completed_with_the_models_most_likely_labe
     import torch
     from PIL import Image
 
-    from drivemrp.eval.label_parser import parse_risk_label
+    from drivemrp.label_parser import parse_risk_label
     from drivemrp.risk_labels import LABELS_IN_ORDER
     from drivemrp.vlm.inputs import InputConfig, read_split_rows
     from drivemrp.vlm.label_completion import (complete_unparsed, completion_stem, label_log_likelihoods,

@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from drivemrp.risk_labels import LABELS_IN_ORDER
-from drivemrp.vlm.budget_schedule import budget_lr_factor
+from drivemrp.budget_schedule import budget_lr_factor
 
 VIEWS = ("bev", "front", "both")
 

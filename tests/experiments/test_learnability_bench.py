@@ -11,7 +11,7 @@ import pytest
 from sklearn.metrics import accuracy_score, f1_score
 
 from drivemrp.eval.dataset_split import read_split
-from drivemrp.eval.label_parser import parse_risk_label
+from drivemrp.label_parser import parse_risk_label
 from drivemrp.risk_labels import LABELS_IN_ORDER
 from tests.image_checks import assert_drawn_png
 
@@ -71,7 +71,7 @@ def test_the_linear_schedule_scales_the_trainers_rate_by_the_budget_left():
     import torch
     from transformers import get_constant_schedule
 
-    from drivemrp.vlm.learnability_bench import _budget_callback
+    from drivemrp.experiments.learnability_bench import _budget_callback
 
     weights = torch.nn.Parameter(torch.zeros(3))
     optimiser = torch.optim.AdamW([weights], lr=0.01)
@@ -95,7 +95,7 @@ def test_the_linear_schedule_scales_the_trainers_rate_by_the_budget_left():
 @pytest.mark.parametrize("elapsed, expected", [(0.0, 1.0), (60.0, 1.0), (96.0, 1.0), (108.0, 0.5), (120.0, 0.0),
                                                (150.0, 0.0)])
 def test_hold_decay_keeps_the_rate_until_the_last_fifth_of_the_budget(elapsed, expected):
-    from drivemrp.vlm.learnability_bench import _budget_callback
+    from drivemrp.experiments.learnability_bench import _budget_callback
 
     budget = _budget_callback(2.0, None, 1, measure=None, schedule="hold_decay")
     budget.start, budget.paused_s = time.perf_counter() - elapsed, 0.0
@@ -108,7 +108,7 @@ def test_hold_decay_keeps_the_rate_until_the_last_fifth_of_the_budget(elapsed, e
 
 def test_the_reference_prefix_ends_at_the_risk_header(dataset_dir):
     from drivemrp.vlm.inputs import InputConfig, read_split_rows
-    from drivemrp.vlm.learnability_bench import reference_analysis_prefix
+    from drivemrp.experiments.learnability_bench import reference_analysis_prefix
 
     rows = read_split_rows(dataset_dir, "test", InputConfig())
     assert rows
@@ -152,7 +152,7 @@ def test_a_continued_answer_starts_where_the_model_itself_would_go_on(tiny_model
 
 def test_a_reused_model_folder_must_have_the_widths_asked_for(tmp_path):
     from drivemrp.errors import DriveMRPError
-    from drivemrp.vlm.learnability_bench import _check_reused_widths
+    from drivemrp.experiments.learnability_bench import _check_reused_widths
 
     (tmp_path / "config.json").write_text(json.dumps({"text_config": {"hidden_size": 64}}))
     _check_reused_widths(tmp_path, "tiny")

@@ -29,7 +29,7 @@ from pathlib import Path
 from drivemrp.atomic_io import atomic_write_text
 from drivemrp.errors import DriveMRPError
 from drivemrp.machine import describe_machine, print_bench_report
-from drivemrp.vlm.budget_schedule import DECAY_SHARE, SCHEDULES, budget_lr_factor
+from drivemrp.budget_schedule import DECAY_SHARE, SCHEDULES, budget_lr_factor
 from drivemrp.vlm.tiny_models import TOY_WIDTHS
 
 # The tiny Qwen's widths the bench builds: the wider one learns the risk faster in the same CPU minutes.
@@ -89,7 +89,7 @@ def slice_accuracy(model, processor, rows: list[dict], *, max_new_tokens: int, b
     ``accuracy_after_reference_analysis``: the share of rows with a ``reference_prefix`` whose risk the model
     names right when it continues that prefix. The gap between the two is the part of the error made in the
     model's own scene description and analysis; what the second misses, it misses with the reference text."""
-    from drivemrp.eval.label_parser import parse_risk_label
+    from drivemrp.label_parser import parse_risk_label
     from drivemrp.vlm.label_completion import RISK_HEADER
     from drivemrp.vlm.predict import generate_texts
 

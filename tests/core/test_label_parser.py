@@ -1,6 +1,6 @@
 import pytest
 
-from drivemrp.eval.label_parser import parse_risk_label
+from drivemrp.label_parser import parse_risk_label
 
 CASES = [
     ("#Scene description: road.\n#Trajectory analysis: fast.\n#Trajectory risk: collision", "collision"),
