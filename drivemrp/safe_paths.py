@@ -52,8 +52,9 @@ def resolve_inside(root: str | Path, relative: str, *, what: str, where: str) ->
 
 
 def is_safe_relative_path(text: object) -> bool:
-    """A non-empty relative POSIX path with no ``..`` part, no backslash and no empty or absolute start."""
+    """A relative POSIX path naming something below its root: no ``..`` part, no backslash, not absolute, not
+    the root itself (``.``)."""
     if not isinstance(text, str) or not text or "\\" in text or "\x00" in text:
         return False
     parts = PurePosixPath(text).parts
-    return not PurePosixPath(text).is_absolute() and ".." not in parts and not Path(text).is_absolute()
+    return bool(parts) and not PurePosixPath(text).is_absolute() and ".." not in parts and not Path(text).is_absolute()

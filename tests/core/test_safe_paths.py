@@ -46,6 +46,22 @@ def test_no_accepted_id_or_relative_path_leaves_its_root(tmp_path_factory, text)
         assert resolve_inside(root, text, what="p", where="t") == target
 
 
+@pytest.mark.parametrize("text", ["..", "../x", "a/..", "a/../b", "a/../../b", "./../x", "a/b/../../..", "x/./../y",
+                                  "a/b/c/../../../../d"])
+def test_a_relative_path_with_a_parent_step_is_refused(text):
+    """Data paths may not climb at all, even where they would land back inside (``a/../b``): the rule is checked
+    on the text, before any root is known."""
+    assert not is_safe_relative_path(text)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.sampled_from(["a", "b", ".", "/", "\\", "..", "../", "/..", "\x00"]), max_size=10).map("".join))
+def test_an_accepted_relative_path_has_no_parent_step_and_no_root(text):
+    if is_safe_relative_path(text):
+        parts = Path(text).parts
+        assert ".." not in parts and not text.startswith("/") and "\\" not in text and parts
+
+
 def test_a_symlink_out_of_the_root_is_refused(tmp_path):
     (tmp_path / "root").mkdir()
     os.symlink(tmp_path, tmp_path / "root" / "link")

@@ -6,6 +6,7 @@ import numpy as np
 
 from drivemrp.eval.audit.motion_probe import run_motion_probe
 from drivemrp.eval.audit.samples import AuditSample
+from drivemrp.risk_labels import LABELS_IN_ORDER
 
 SCENE = ("no_risk", "collision", "illegal_lane_change")
 
@@ -15,8 +16,14 @@ def _sample(k: int, label: str, split: str, lateral_m: float, rng) -> AuditSampl
     # The sign of the lateral offset is random: the probe reads its size, left or right alike.
     y = np.sign(rng.uniform(-1, 1)) * lateral_m * np.sin(np.pi * t / 6.0)
     x = rng.uniform(5, 10) * t
-    return AuditSample(sample_id=f"s{k}", split=split, folder=Path("."), label=label, flags={}, features={},
-                       waypoints_m=np.stack([x, y], -1), speed_mps=np.gradient(x, t), has_front_view=False)
+    # Everything a real sample carries besides its motion says the label (the flags, the label with road users
+    # at constant velocity, the partner of a collision): a probe that read any of it would beat chance.
+    flags = {name: name == label for name in LABELS_IN_ORDER}
+    partner = {"type": "vehicle", "speed_mps": 5.0, "x_m": 10.0, "y_m": 0.0} if label == "collision" else None
+    return AuditSample(sample_id=f"s{k}", split=split, folder=Path("."), label=label, flags=flags,
+                       features={"distance_travelled_m": float(x[-1])}, waypoints_m=np.stack([x, y], -1),
+                       speed_mps=np.gradient(x, t), has_front_view=False, label_at_constant_velocity=label,
+                       collision_partner=partner)
 
 
 def _samples(lateral_for_label, n=600, seed=0):
@@ -36,7 +43,9 @@ def test_the_lateral_probe_reads_the_lateral_extent():
 
 
 def test_no_probe_beats_chance_where_motion_carries_no_label():
+    """The probes read the ego's motion and nothing else: where it carries no label, every probe is at chance,
+    however plainly the rest of each sample gives its label away."""
     result = run_motion_probe(_samples(lambda label, rng: rng.uniform(0.0, 3.0)))
-    for key in ("scene_labels", "lateral_only"):
+    for key in ("all", "scene_labels", "lateral_only"):
         # 180 test samples of three balanced labels: chance is 1/3, and 0.45 is 2.9 standard errors above it.
         assert result[key]["accuracy"] < 0.45, key

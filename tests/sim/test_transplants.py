@@ -57,6 +57,18 @@ def test_a_scene_takes_paths_of_other_scenes_whose_ego_starts_alike():
     np.testing.assert_array_equal(paths["x_m"][0, 1:], 0.0)                  # padding
 
 
+@pytest.mark.parametrize("speed_tolerance_mps, accel_tolerance_mps2, taken", [(0.5, 1.5, ["a"]), (1.5, 0.5, ["s"]),
+                                                                           (1.5, 1.5, ["s", "a"]), (0.5, 0.5, [])])
+def test_each_tolerance_bounds_its_own_quantity(speed_tolerance_mps, accel_tolerance_mps2, taken):
+    """Donor s starts 1 m/s faster, donor a brakes 1 m/s2 harder: each tolerance decides its own donor (with
+    the two tolerances told apart, a swapped comparison takes the wrong one)."""
+    pool = DonorPool(SCENE_LABELS, per_scene_per_label=2, max_scenes=10)
+    pool.add(_arrays([0, 1], [NR, COL]), ["s", "a"], _prepared([11.0, 10.0], [0.0, -1.0]))
+    _, donors = pool.draw(["x"], _prepared([10.0], [0.0]), paths_per_scene=2, speed_tolerance_mps=speed_tolerance_mps,
+                          accel_tolerance_mps2=accel_tolerance_mps2, num_steps=3)
+    assert sorted(d.scene_id for d in donors[0] if d is not None) == sorted(taken)
+
+
 def test_the_pool_holds_the_last_scenes_only_and_skips_scenes_not_prepared():
     pool = DonorPool(SCENE_LABELS, per_scene_per_label=1, max_scenes=2)
     for k, name in enumerate("abc"):
