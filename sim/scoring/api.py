@@ -22,7 +22,8 @@ from drivemrp.sim.rules.config import RulesConfig
 from drivemrp.sim.rules.feasibility import Infeasible
 from drivemrp.sim.scene.model import Scene
 from drivemrp.sim.scoring.config import ScoringConfig
-from drivemrp.sim.scoring.kinematics import fine_grid_start, kinematic_maps, resample_to_grid
+from drivemrp.sim.scoring.kinematics import (MAX_MAPPED_SAMPLES, fine_grid_start, kinematic_maps,
+                                              mapped_kinematic_maps, resample_to_grid)
 from drivemrp.sim.synthesis.config import SimulatorConfig
 from drivemrp.sim.synthesis.prepare import PreparedScenes, SkipReason, prepare_scenes
 from drivemrp.sim.synthesis.sample_values import SynthSample
@@ -205,19 +206,39 @@ def score_trajectories(scenes: Scene, trajectories: GivenTrajectories, *, rules:
     # read), then only t0 and the future steps are kept (the rules read nothing earlier).
     start = fine_grid_start(first_step, dt_s, scoring.smoothing_window_s)
     fine_t = np.arange(start, last_step + 1) * dt_s
-    maps = kinematic_maps(len(fine_t), -start, dt_s, scoring.smoothing_window_s, scoring.smoothing_polyorder)
-    kept_t = fine_t[-start:]
-    given = {"x_m": resample_to_grid(times, x, fine_t).astype(np.float32),
-             "y_m": resample_to_grid(times, y, fine_t).astype(np.float32)}
-    shared = {"maps": jnp.asarray(maps)}
-    if heading is not None:
-        given["heading_rad"] = resample_to_grid(times, heading, kept_t).astype(np.float32)
-    if speed is not None:
-        given["speed_mps"] = resample_to_grid(times, speed, kept_t).astype(np.float32)
+    given, shared = _on_fine_grid(times, fine_t, -start, x, y, heading, speed, dt_s, scoring)
     prepared = _trim_edges(prepared if prepared is not None else prepare_scenes(scenes, config, rules))
     kernel = compiled_score_kernel(config, rules, scoring, dt_s, last_step)
     out = {name: np.asarray(value) for name, value in kernel(prepared, given, shared).items()}
     return _collect(out, prepared, scene_ids, future_t)
+
+
+def _on_fine_grid(times, fine_t, kept_from: int, x, y, heading, speed, dt_s: float, scoring: ScoringConfig):
+    """The kernel's inputs: positions and the maps that read kinematics from them (see :mod:`.kinematics`),
+    headings and speeds at the kept rows. Few samples: the given ones with the spline folded into the maps;
+    many: the values resampled here and the derivative maps alone."""
+    import jax.numpy as jnp
+
+    window_s, order = scoring.smoothing_window_s, scoring.smoothing_polyorder
+    if len(times) <= MAX_MAPPED_SAMPLES:
+        maps, at_kept = mapped_kinematic_maps(tuple(times.tolist()), tuple(fine_t.tolist()), kept_from, dt_s,
+                                              window_s, order)
+        given = {"x_m": x.astype(np.float32), "y_m": y.astype(np.float32)}
+
+        def kept(values):
+            return (values @ at_kept.T).astype(np.float32)
+    else:
+        maps = kinematic_maps(len(fine_t), kept_from, dt_s, window_s, order)
+        given = {"x_m": resample_to_grid(times, x, fine_t).astype(np.float32),
+                 "y_m": resample_to_grid(times, y, fine_t).astype(np.float32)}
+
+        def kept(values):
+            return resample_to_grid(times, values, fine_t[kept_from:]).astype(np.float32)
+    if heading is not None:
+        given["heading_rad"] = kept(heading)
+    if speed is not None:
+        given["speed_mps"] = kept(speed)
+    return given, {"maps": jnp.asarray(maps)}
 
 
 def _score_apart(scenes, trajectories: GivenTrajectories, group, *, scene_ids, prepared, **settings) -> TrajectoryScores:

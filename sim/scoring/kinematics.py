@@ -7,8 +7,10 @@ kept rows read; ``Tk`` the kept rows, t0 and the scored steps):
 1. **Resampling** (:func:`resample_to_grid`, on the host): an interpolating cubic spline through the given
    samples (``scipy.interpolate.CubicSpline``, not-a-knot ends; two samples give a straight line), read at the
    fine grid. It passes through every given pose exactly; nothing is extrapolated: fine samples outside the
-   given span are not scored. Applied to the values themselves, its cost and memory are linear in the poses
-   (a spline's linear map would be ``Ts x Ts``: 80 GB at 100,000 poses).
+   given span are not scored. The spline is linear in the samples: up to ``MAX_MAPPED_SAMPLES`` its map
+   (``(Tf, Ts)``, built through a ``Ts x Ts`` identity) joins the derivative maps below, so the kernel reads the
+   given samples in one matrix product; past it the values themselves are resampled on the host (memory linear
+   in the poses; the map would be 80 GB at 100,000 poses).
 2. **Derivatives**: Savitzky-Golay filters (``scipy.signal.savgol_filter``, window ``smoothing_window_s``,
    order ``smoothing_polyorder``, polynomial fits over the window's ends) give velocity and acceleration;
    jerk is the filtered derivative of the filtered acceleration. A noisy log (AV2 poses jitter by
@@ -59,6 +61,28 @@ def fine_grid_start(first_step: int, dt_s: float, window_s: float) -> int:
     """The first fine-grid step the rows from t0 on read (see the module docstring, 2): two half-windows
     before t0, or ``first_step`` where the given samples start later."""
     return max(first_step, -2 * (smoothing_window_steps(dt_s, window_s) // 2))
+
+
+MAX_MAPPED_SAMPLES = 1024
+
+
+@functools.lru_cache(maxsize=64)
+def mapped_kinematic_maps(source_t: tuple[float, ...], fine_t: tuple[float, ...], kept_from: int, dt_s: float,
+                          window_s: float, polyorder: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(4, Tk, Ts)`` float32: :func:`kinematic_maps` composed with the spline's map, read on the given samples
+    directly; and ``(Tk, Ts)`` float64, the spline's map at the kept rows (for given headings and speeds).
+    For at most ``MAX_MAPPED_SAMPLES`` samples."""
+    from scipy.interpolate import CubicSpline
+
+    source, fine = np.asarray(source_t, np.float64), np.asarray(fine_t, np.float64)
+    if len(source) >= 3:
+        resample = CubicSpline(source, np.eye(len(source)), axis=0, bc_type="not-a-knot")(fine)
+    else:
+        resample = resample_to_grid(source, np.eye(len(source)), fine).T
+    window = smoothing_window_steps(dt_s, window_s)
+    d1, d2 = (_savgol_matrix(len(fine), window, polyorder, k, dt_s) for k in (1, 2))
+    maps = np.stack([resample, d1 @ resample, d2 @ resample, d1 @ (d2 @ resample)])[:, kept_from:]
+    return maps.astype(np.float32), resample[kept_from:]
 
 
 def resample_to_grid(source_t: np.ndarray, values: np.ndarray, fine_t: np.ndarray) -> np.ndarray:

@@ -264,3 +264,22 @@ def test_a_candidate_of_200000_poses_scores_in_linear_memory():
     velocity = (maps[1] @ fine_x[0])
     np.testing.assert_allclose(fine_x[0, -start:], 8.0 * fine_t[-start:] + 0.4 * fine_t[-start:] ** 2, atol=1e-6)
     np.testing.assert_allclose(velocity[5:-5], 8.0 + 0.8 * fine_t[-start:][5:-5], atol=1e-3)
+
+
+@pytest.mark.parametrize("heading", [True, False])
+def test_resampled_values_score_as_the_folded_spline_map(synthesized, monkeypatch, heading):
+    """Few samples go through the spline's map folded into the derivative maps; many are resampled first. The
+    two are the same linear operation: the same labels and kinematics to float32 rounding, with and without
+    given headings, with a history before t0."""
+    from drivemrp.sim.scoring import api
+
+    scenes, batch, rows = synthesized
+    given = _given(batch, rows[:6], heading=heading)
+    scenes = stack_scenes([index_scene(scenes, s) for s in range(6)])
+    folded = score_trajectories(scenes, given, config=CONFIG, scoring=ScoringConfig(use_history=True))
+    monkeypatch.setattr(api, "MAX_MAPPED_SAMPLES", 0)
+    resampled = score_trajectories(scenes, given, config=CONFIG, scoring=ScoringConfig(use_history=True))
+    np.testing.assert_array_equal(folded.labels, resampled.labels)
+    for name in ("trajectory.x_m", "trajectory.heading_rad", "trajectory.speed_mps", "trajectory.accel_lon_mps2",
+                 "trajectory.jerk_lon_mps3", "feature.speed_max_mps"):
+        np.testing.assert_allclose(folded.arrays[name], resampled.arrays[name], atol=2e-3, err_msg=name)
