@@ -61,6 +61,7 @@ def prepare_out_dir(out_dir: Path, run: dict) -> None:
         if (existing.get("shard_index"), existing.get("num_shards")) != (run["shard_index"], run["num_shards"]):
             raise DriveMRPError(f"{out_dir}: holds shard {existing.get('shard_index')}/{existing.get('num_shards')}, "
                                 f"not {run['shard_index']}/{run['num_shards']}; use another --out")
-    atomic_write_text(path, json.dumps(run, indent=2, sort_keys=True))
+    else:   # a resume keeps the record of the run that made the folder (another --workers changes no byte)
+        atomic_write_text(path, json.dumps(run, indent=2, sort_keys=True))
     for split in SPLITS:
         remove_stale_temp_dirs(out_dir / split)

@@ -121,9 +121,12 @@ def test_the_eval_stage_reads_the_dataset(reference):
 
 
 def test_rerun_resumes_and_changes_nothing(reference, tmp_path):
+    """A rerun, with another worker count (a speed setting), writes nothing: not even run.json."""
+    import dataclasses
+
     out, _ = reference
     before = tree_digest(out)
-    config = small_config()
+    config = dataclasses.replace(small_config(), workers=1)
     summary = run_synth(config, out, ProceduralSource(config.procedural, config.seed), progress=False)
     assert summary["samples_written_now"] == 0
     assert tree_digest(out) == before
