@@ -64,3 +64,13 @@ def add_ray_arguments(parser, *, output_modes: bool = True) -> None:
     parser.add_argument("--ray-cpus-per-unit", type=float, default=1.0, help="CPUs a unit task asks for")
     parser.add_argument("--ray-gpus-per-unit", type=float, default=0.0,
                         help="GPUs a unit task asks for (the JAX kernel then runs on the cluster's GPUs)")
+
+
+def print_config(config) -> int:
+    """Print a resolved config as YAML (``--print-config``, ``config show``); exit code 0."""
+    import yaml
+
+    from drivemrp.config import config_to_dict
+
+    print(yaml.safe_dump(config_to_dict(config), sort_keys=False), end="")
+    return 0

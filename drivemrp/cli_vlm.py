@@ -109,7 +109,7 @@ def _cmd_bench_learnability(args) -> int:
         workers=args.workers, use_bertscore=not args.no_bertscore, schedule=args.schedule, dims=args.dims)
 
 
-def add_commands(commands, bench_commands) -> None:
+def _add_vlm_commands(commands) -> None:
     vlm = commands.add_parser("vlm", help="models for training: tiny offline models, adapter merging")
     vlm_commands = vlm.add_subparsers(dest="vlm_command", metavar="ACTION", required=True)
     tiny = vlm_commands.add_parser(
@@ -138,6 +138,8 @@ def add_commands(commands, bench_commands) -> None:
     merge.add_argument("--out", type=Path, required=True)
     merge.set_defaults(handler=_cmd_vlm_merge)
 
+
+def _add_train_command(commands) -> None:
     train = commands.add_parser(
         "train", help="fine-tune a VLM on a dataset: TRL SFT, LoRA / LoRA + vision / full (multi-GPU: docs/training.md)",
         description="Loss on the answer only; mode lora (LoRA on the language model's linear layers, vision "
@@ -150,6 +152,8 @@ def add_commands(commands, bench_commands) -> None:
     config_arguments(train, DEFAULT_TRAIN_CONFIG, example="optim.max_steps=600", loader=load_train_config_of)
     train.set_defaults(handler=_cmd_train)
 
+
+def _add_predict_command(commands) -> None:
     predict = commands.add_parser(
         "predict", help="batched generation over a dataset split into a predictions JSONL (resumable)",
         description="A local model (folder or hub id, optionally with a LoRA adapter), or with --endpoint any "
@@ -193,6 +197,8 @@ def add_commands(commands, bench_commands) -> None:
     predict.add_argument("--no-progress", action="store_true")
     predict.set_defaults(handler=_cmd_predict)
 
+
+def _add_benches(bench_commands) -> None:
     bench_train = bench_commands.add_parser(
         "train", help="training samples/s, tokens/s and peak memory per batch size (tiny model, this machine)",
         description="Example: drivemrp bench train --json")
@@ -238,3 +244,10 @@ def add_commands(commands, bench_commands) -> None:
                             "than tiny in the same minutes); a model folder in OUT is reused only at these")
     learn.add_argument("--json", action="store_true")
     learn.set_defaults(handler=_cmd_bench_learnability)
+
+
+def add_commands(commands, bench_commands) -> None:
+    _add_vlm_commands(commands)
+    _add_train_command(commands)
+    _add_predict_command(commands)
+    _add_benches(bench_commands)

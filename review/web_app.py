@@ -96,7 +96,15 @@ def create_app(session: ReviewSession, *, token: str | None = None, default_revi
     app = FastAPI(title="DriveMRP review", version="1",
                   description="Accept, reject and relabel the samples of a DriveMRP dataset.",
                   docs_url=None, redoc_url=None)   # the docs page loads scripts from a CDN: none here
+    _add_guards(app, token=token, served_host=served_host)
+    _add_error_handlers(app)
+    _add_page(app)
+    _add_api(app, session, default_reviewer)
+    return app
 
+
+def _add_guards(app: FastAPI, *, token: str | None, served_host: str) -> None:
+    """Every request through the checks of the module docstring; every answer unframeable and uncached."""
     @app.middleware("http")
     async def harden(request: Request, call_next):
         response = await guard(request, call_next)
@@ -138,6 +146,8 @@ def create_app(session: ReviewSession, *, token: str | None = None, default_revi
         response.headers["Cache-Control"] = response.headers.get("Cache-Control", "no-store")
         return response
 
+
+def _add_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(ReviewRefused)
     async def refused(request: Request, exc: ReviewRefused):
         return JSONResponse({"detail": str(exc)}, status_code=exc.status)
@@ -156,6 +166,8 @@ def create_app(session: ReviewSession, *, token: str | None = None, default_revi
         # the reviewer gets the reason, not a bare 500.
         return JSONResponse({"detail": str(exc)}, status_code=403 if isinstance(exc, UnsafePathError) else 422)
 
+
+def _add_page(app: FastAPI) -> None:
     @app.get("/", include_in_schema=False)
     def page():
         return FileResponse(STATIC_DIR / "index.html", media_type="text/html")
@@ -166,6 +178,12 @@ def create_app(session: ReviewSession, *, token: str | None = None, default_revi
             return JSONResponse({"detail": f"no static file {name!r}"}, status_code=404)
         return FileResponse(STATIC_DIR / name, media_type=STATIC_FILES[name])
 
+    @app.get("/favicon.ico", include_in_schema=False)
+    def favicon():
+        return Response(status_code=204)
+
+
+def _add_api(app: FastAPI, session: ReviewSession, default_reviewer: str) -> None:
     @app.get("/api/health")
     def health():
         return {"ok": True}
@@ -215,9 +233,3 @@ def create_app(session: ReviewSession, *, token: str | None = None, default_revi
     @app.get("/api/stats")
     def stats():
         return review_statistics(session)
-
-    @app.get("/favicon.ico", include_in_schema=False)
-    def favicon():
-        return Response(status_code=204)
-
-    return app
