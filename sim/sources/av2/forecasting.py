@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from drivemrp.errors import DriveMRPError
-from drivemrp.sim.sources.agent_slots import assign_agent_slots
+from drivemrp.sim.sources.agent_slots import assign_agent_slots, write_agent_slots
 from drivemrp.sim.sources.locations import global_pose, location_name
 from drivemrp.sim.sources.av2.log_reader import AV2_EGO, read_columns
 from drivemrp.sim.geometry import wrap_angle
@@ -179,14 +179,10 @@ class Av2ForecastScenario:
                                                position[track, step, 1], limits.num_history_steps, limits.max_agents)
         sel = slot >= 0
         s, t, k = slot[sel], step[sel], track[sel]
-        flat["agents.x_m"][s, t], flat["agents.y_m"][s, t] = position[k, t, 0], position[k, t, 1]
-        flat["agents.heading_rad"][s, t] = heading[k, t]
-        flat["agents.vx_mps"][s, t], flat["agents.vy_mps"][s, t] = velocity[k, t, 0], velocity[k, t, 1]
-        flat["agents.valid"][s, t] = True
         chosen_types = [str(self.object_type[track[r]]) for r in ref]
         sizes = np.array([ESTIMATED_SIZE_M.get(name, STATIC_SIZE_M) for name in chosen_types]).reshape(-1, 3)
-        n = len(chosen)
-        flat["agents.length_m"][:n], flat["agents.width_m"][:n], flat["agents.height_m"][:n] = sizes.T
-        flat["agents.agent_type"][:n] = [int(object_agent_type(name)) for name in chosen_types]
-        flat["agents.track_id"][:n] = np.arange(1, n + 1)
+        write_agent_slots(flat, s, t, x_m=position[k, t, 0], y_m=position[k, t, 1], heading_rad=heading[k, t],
+                          vx_mps=velocity[k, t, 0], vy_mps=velocity[k, t, 1], length_m=sizes[:, 0],
+                          width_m=sizes[:, 1], height_m=sizes[:, 2],
+                          agent_type=[int(object_agent_type(name)) for name in chosen_types])
         return [str(self.track_ids[track[r]]) for r in ref]

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from drivemrp.errors import DriveMRPError
-from drivemrp.sim.sources.agent_slots import assign_agent_slots, steps_of_boxes
+from drivemrp.sim.sources.agent_slots import assign_agent_slots, steps_of_boxes, write_agent_slots
 from drivemrp.sim.sources.locations import global_pose, location_name
 from drivemrp.sim.geometry import wrap_angle
 from drivemrp.sim.frames import quaternion_to_matrix, quaternion_yaw, rotate_vectors, transform_points
@@ -285,10 +285,11 @@ class Av2Log:
         chosen, ref, slot = assign_agent_slots(inverse, step, xy[:, 0], xy[:, 1], limits.num_history_steps,
                                                limits.max_agents)
         sel = slot >= 0
-        flat["agents.x_m"][slot[sel], step[sel]] = xy[sel, 0]
-        flat["agents.y_m"][slot[sel], step[sel]] = xy[sel, 1]
-        flat["agents.heading_rad"][slot[sel], step[sel]] = heading[sel]
-        flat["agents.valid"][slot[sel], step[sel]] = True
+        categories = b["category"][keep]
+        write_agent_slots(flat, slot[sel], step[sel], x_m=xy[sel, 0], y_m=xy[sel, 1], heading_rad=heading[sel],
+                          length_m=b["length_m"][keep][ref], width_m=b["width_m"][keep][ref],
+                          height_m=b["height_m"][keep][ref],
+                          agent_type=[int(category_agent_type(cat)) for cat in categories[ref]])
         # Velocities from position differences on the grid (central inside, one-sided at a track's ends).
         valid = flat["agents.valid"]
         pair = valid[:, 1:] & valid[:, :-1]
@@ -302,12 +303,4 @@ class Av2Log:
                                     np.where(has_next, ahead, np.where(has_prev, behind, 0.0)))
         # A lone observation has no velocity: it is not a usable state and stays invalid.
         flat["agents.valid"][:] = valid & (has_next | has_prev)
-        n = len(chosen)
-        categories = b["category"][keep]
-        flat["agents.length_m"][:n] = b["length_m"][keep][ref]
-        flat["agents.width_m"][:n] = b["width_m"][keep][ref]
-        flat["agents.height_m"][:n] = b["height_m"][keep][ref]
-        flat["agents.agent_type"][:n] = [int(category_agent_type(cat))
-                                         for cat in categories[ref]]
-        flat["agents.track_id"][:n] = np.arange(1, n + 1)
         return [str(u) for u in uuids[chosen]]

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from drivemrp.errors import DriveMRPError
-from drivemrp.sim.sources.agent_slots import assign_agent_slots, steps_of_boxes
+from drivemrp.sim.sources.agent_slots import assign_agent_slots, steps_of_boxes, write_agent_slots
 from drivemrp.sim.sources.locations import global_pose, location_name
 from drivemrp.sim.geometry import wrap_angle
 from drivemrp.sim.frames import quaternion_yaw, rotate_vectors, transform_points
@@ -175,14 +175,8 @@ def _fill_agents(boxes, track_types, nearest, step_valid, origin, yaw0, limits, 
     finite = np.isfinite(np.stack([b[k] for k in ("x", "y", "yaw", "vx", "vy")])).all(0)
     keep = (slot >= 0) & finite                 # a NaN box stays invalid at its step
     s, k = slot[keep], step[keep]
-    flat["agents.x_m"][s, k], flat["agents.y_m"][s, k] = xy[keep, 0], xy[keep, 1]
-    flat["agents.heading_rad"][s, k] = wrap_angle(b["yaw"][keep] - yaw0)
-    flat["agents.vx_mps"][s, k], flat["agents.vy_mps"][s, k] = velocity[keep, 0], velocity[keep, 1]
-    flat["agents.valid"][s, k] = True
-    n = len(chosen)
-    flat["agents.length_m"][:n] = b["length"][reference]
-    flat["agents.width_m"][:n] = b["width"][reference]
-    flat["agents.height_m"][:n] = b["height"][reference]
-    flat["agents.agent_type"][:n] = track_types[tracks[chosen]]
-    flat["agents.track_id"][:n] = np.arange(1, n + 1)
+    write_agent_slots(flat, s, k, x_m=xy[keep, 0], y_m=xy[keep, 1], heading_rad=wrap_angle(b["yaw"][keep] - yaw0),
+                      vx_mps=velocity[keep, 0], vy_mps=velocity[keep, 1], length_m=b["length"][reference],
+                      width_m=b["width"][reference], height_m=b["height"][reference],
+                      agent_type=track_types[tracks[chosen]])
     return [boxes["tracks"][int(t)].hex() for t in tracks[chosen]]

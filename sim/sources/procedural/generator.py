@@ -10,6 +10,7 @@ import numpy as np
 
 from drivemrp.sim.geometry import wrap_angle
 from drivemrp.sim.frames import rotate_vectors, transform_points
+from drivemrp.sim.sources.agent_slots import write_agent_slots
 from drivemrp.sim.sources.procedural.config import LAYOUTS, ProceduralSceneConfig
 from drivemrp.sim.sources.procedural.ego_camera import ego_history, front_camera, sample_ego_motion
 from drivemrp.sim.sources.procedural.road_layouts import BUILDERS, RoadLayout
@@ -100,17 +101,11 @@ def _fill_agents(flat, agents: AgentTracks, origin, origin_heading) -> None:
         return
     points = transform_points(np.stack([agents.x, agents.y], axis=-1), origin, origin_heading)
     velocity = rotate_vectors(np.stack([agents.vx, agents.vy], axis=-1), -origin_heading)
-    flat["agents.x_m"][:n] = points[..., 0]
-    flat["agents.y_m"][:n] = points[..., 1]
-    flat["agents.heading_rad"][:n] = wrap_angle(agents.heading - origin_heading)
-    flat["agents.vx_mps"][:n] = velocity[..., 0]
-    flat["agents.vy_mps"][:n] = velocity[..., 1]
-    flat["agents.valid"][:n] = True
-    flat["agents.length_m"][:n] = agents.length
-    flat["agents.width_m"][:n] = agents.width
-    flat["agents.height_m"][:n] = agents.height
-    flat["agents.agent_type"][:n] = agents.agent_type
-    flat["agents.track_id"][:n] = np.arange(1, n + 1)
+    slot, step = np.indices(points.shape[:2]).reshape(2, -1)         # every agent at every step
+    write_agent_slots(flat, slot, step, x_m=points[..., 0].ravel(), y_m=points[..., 1].ravel(),
+                      heading_rad=wrap_angle(agents.heading - origin_heading).ravel(),
+                      vx_mps=velocity[..., 0].ravel(), vy_mps=velocity[..., 1].ravel(), length_m=agents.length,
+                      width_m=agents.width, height_m=agents.height, agent_type=agents.agent_type)
 
 
 def _resample_polyline(points: np.ndarray, count: int) -> np.ndarray:
