@@ -182,6 +182,25 @@ def generate_texts(model, processor, rows: list[dict], *, max_new_tokens: int, d
     return [t.strip() for t in processor.batch_decode(new_tokens, skip_special_tokens=True)]
 
 
+def _check_numbers(batch_size: int, max_new_tokens: int, max_samples: int | None) -> None:
+    """One line for the first bad number, before the split is read."""
+    if batch_size < 1:
+        raise DriveMRPError(f"--batch-size {batch_size}: expected an integer >= 1")
+    if max_new_tokens < 1:
+        raise DriveMRPError(f"--max-new-tokens {max_new_tokens}: expected an integer >= 1")
+    if max_samples is not None and max_samples < 1:
+        raise DriveMRPError(f"--max-samples {max_samples}: expected an integer >= 1")
+
+
+def _check_outputs(out_path: Path, adapter: str | None) -> None:
+    """One line for an unusable output or adapter, before the model is loaded."""
+    if out_path.is_dir():
+        raise DriveMRPError(f"{out_path}: is a folder; --out names the predictions file (e.g. preds.jsonl)")
+    ensure_writable_dir(out_path.parent, "predictions folder")
+    if adapter and not Path(adapter).is_dir():
+        raise DriveMRPError(f"{adapter}: adapter folder not found")
+
+
 def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Path, *, adapter: str | None = None,
                   inputs: InputConfig = InputConfig(), batch_size: int = 8, max_new_tokens: int = 256,
                   dtype: str = "fp32", max_samples: int | None = None, progress: bool = True,
@@ -189,19 +208,10 @@ def predict_split(model_path: str, data_dir: str, split: str, out_path: str | Pa
     """Predict every sample of the split not yet in ``out_path``; returns counts and samples/s. With
     ``cut_repeats`` each answer ends before the first sentence it writes a second time (a decoding loop;
     no caption repeats a sentence), before any label completion."""
-    if batch_size < 1:
-        raise DriveMRPError(f"--batch-size {batch_size}: expected an integer >= 1")
-    if max_new_tokens < 1:
-        raise DriveMRPError(f"--max-new-tokens {max_new_tokens}: expected an integer >= 1")
-    if max_samples is not None and max_samples < 1:
-        raise DriveMRPError(f"--max-samples {max_samples}: expected an integer >= 1")
+    _check_numbers(batch_size, max_new_tokens, max_samples)
     rows = read_split_rows(data_dir, split, inputs, with_answer=False, max_samples=max_samples)
     out_path = Path(out_path)
-    if out_path.is_dir():
-        raise DriveMRPError(f"{out_path}: is a folder; --out names the predictions file (e.g. preds.jsonl)")
-    ensure_writable_dir(out_path.parent, "predictions folder")
-    if adapter and not Path(adapter).is_dir():
-        raise DriveMRPError(f"{adapter}: adapter folder not found")
+    _check_outputs(out_path, adapter)
     fingerprint = prediction_fingerprint(model_path, adapter, data_dir, split, inputs, max_new_tokens, dtype,
                                          label_completion, cut_repeats)
     if out_path.exists() and out_path.stat().st_size and not run_record_path(out_path).exists():

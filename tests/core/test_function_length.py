@@ -18,7 +18,6 @@ STILL_LONG = {
     "sim/scene/validation.py:validate_scene",
     "render/render_bench.py:run_render_bench",
     "review/reviewed_export.py:export_reviewed",
-    "vlm/predict.py:predict_split",
 }
 
 
