@@ -11,8 +11,14 @@ from pathlib import Path
 
 from tests.conftest import REPO_ROOT
 
-STAGE_FOLDERS = {"drivemrp": "drivemrp", "drivemrp.sim": "sim", "drivemrp.render": "render",
-                 "drivemrp.vlm": "vlm", "drivemrp.eval": "eval", "drivemrp.review": "review"}
+PROJECT = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())
+STAGE_FOLDERS = PROJECT["tool"]["setuptools"]["package-dir"]     # package -> its folder at the top of the tree
+
+
+def test_every_top_level_package_folder_is_mapped():
+    """A stage folder (a folder at the top of the tree holding __init__.py) is in the package-dir mapping."""
+    folders = {path.parent.name for path in REPO_ROOT.glob("*/__init__.py")} - {"tests"}
+    assert folders == set(STAGE_FOLDERS.values())
 
 
 def _packages_on_disk() -> set[str]:
