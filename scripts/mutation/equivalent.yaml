@@ -51,7 +51,7 @@
   reason: "the slot arrays are (N, k) by the function's contract (check_collisions' slots): axis 1 is the last axis"
 - module: sim/rules/collision_class.py
   operator: ReplaceUnaryOperator_Delete_USub
-  line: 'return {"collision": is_labelled.any(-1), "any_contact": hit.any(-1),'
+  line: 'return CollisionVerdict(collision=is_labelled.any(-1), any_contact=hit.any(-1),'
   reason: "the slot arrays are (N, k) by the function's contract (check_collisions' slots): axis 1 is the last axis"
 - module: sim/rules/collision_class.py
   operator: NumberReplacer
@@ -105,7 +105,7 @@
   reason: "distances are below _FAR_M (1000 km) or exactly _FAR_M where no agent is valid: < and != agree"
 - module: sim/rules/collision.py
   operator: ReplaceComparisonOperator_Lt_LtE
-  line: 'out["prefilter_saturated"] = ((agent_bound < margin_m).sum(-1) >= k) & ~any_hit'
+  line: 'saturated = ((agent_bound < margin_m).sum(-1) >= k) & ~contacts.collision'
   reason: "differs only where a float32 bound equals the margin to the last bit"
 - module: sim/rules/collision.py
   operator: ReplaceUnaryOperator_Delete_USub
@@ -125,7 +125,7 @@
   reason: "per_agent_min is (N, k): axis 1 is the last axis"
 - module: sim/rules/collision.py
   operator: ReplaceUnaryOperator_Delete_USub
-  line: '"closest_agent": jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 0], -1),'
+  line: 'closest_agent=jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 0], -1),'
   reason: "nearest is (N, k): axis 1 is the last axis"
 - module: sim/rules/collision.py
   operator: NumberReplacer
@@ -134,7 +134,7 @@
   reason: "the gathered axis has length 1: index -1 is index 0, and JAX clamps the out-of-range index 1 to 0"
 - module: sim/rules/collision.py
   operator: NumberReplacer
-  line: '"closest_agent": jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 0], -1),'
+  line: 'closest_agent=jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 0], -1),'
   mutated: ["\"closest_agent\": jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 1], -1),", "\"closest_agent\": jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, -1], -1),"]
   reason: "the gathered axis has length 1: index -1 is index 0, and JAX clamps the out-of-range index 1 to 0"
 - module: sim/rules/collision.py
@@ -186,15 +186,15 @@
   reason: "distances are (N, F) by the function's contract (corners (N, F, 4, 2)): axis 1 is the last axis"
 - module: sim/rules/drivable_area.py
   operator: ReplaceUnaryOperator_Delete_USub
-  line: 'return {"departed": departed, "max_departure_m": distance.max(-1),'
+  line: 'return DrivableResult(departed=departed, max_departure_m=distance.max(-1),'
   reason: "distances are (N, F) by the function's contract: axis 1 is the last axis"
 - module: sim/rules/drivable_area.py
   operator: ReplaceUnaryOperator_Delete_USub
-  line: '"first_departure_step": jnp.where(departed, jnp.argmax(over, -1), -1), "step_departure_m": distance}'
+  line: 'first_departure_step=jnp.where(departed, jnp.argmax(over, -1), -1),'
   reason: "distances are (N, F) by the function's contract: axis 1 is the last axis"
 - module: sim/rules/collision.py
   operator: ReplaceComparisonOperator_Lt_NotEq
-  line: '"slot_first_step": jnp.where(first_per_agent < num_steps, first_per_agent, -1)}'
+  line: 'slot_first_step=jnp.where(first_per_agent < num_steps, first_per_agent, -1))'
   reason: "first_per_agent is a minimum over values that are at most num_steps: < and != agree"
 - module: sim/rules/collision.py
   operator: ReplaceComparisonOperator_LtE_Eq
@@ -207,8 +207,8 @@
   reason: "the gathered axis has length 1: index -1 is index 0, and JAX clamps the out-of-range index 1 to 0"
 - module: sim/rules/collision.py
   operator: NumberReplacer
-  line: "collision_agent = jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, 0], -1)"
-  mutated: ["collision_agent = jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, 1], -1)", "collision_agent = jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, -1], -1)"]
+  line: "collision_agent=jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, 0], -1),"
+  mutated: ["collision_agent=jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, 1], -1),", "collision_agent=jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, -1], -1),"]
   reason: "the gathered axis has length 1: index -1 is index 0, and JAX clamps the out-of-range index 1 to 0"
 - module: sim/rules/collision.py
   operator: NumberReplacer
@@ -395,11 +395,11 @@
   reason: "the window is even (8, the kernels' and the default): window / 2 is window // 2"
 - module: sim/rules/collision.py
   operator: ReplaceUnaryOperator_Delete_USub
-  line: "collision_agent = jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, 0], -1)"
+  line: "collision_agent=jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, 0], -1),"
   reason: "nearest is (N, k): axis 1 is the last axis"
 - module: sim/rules/collision.py
   operator: ReplaceUnaryOperator_Delete_USub
-  line: 'out["prefilter_saturated"] = ((agent_bound < margin_m).sum(-1) >= k) & ~any_hit'
+  line: 'saturated = ((agent_bound < margin_m).sum(-1) >= k) & ~contacts.collision'
   reason: "agent_bound is (N, A): axis 1 is the last axis"
 - module: sim/rules/collision.py
   operator: NumberReplacer
@@ -433,7 +433,7 @@
   reason: "agent_valid is (A, F) by the function's contract: axis 1 is the last axis"
 - module: sim/rules/feasibility.py
   operator: ReplaceComparisonOperator_Eq_LtE
-  line: 'return {"feasible": reason == Infeasible.FEASIBLE, "reason": reason.astype(jnp.int32),'
+  line: 'return FeasibilityResult(feasible=reason == Infeasible.FEASIBLE, reason=reason.astype(jnp.int32),'
   reason: "FEASIBLE is 0, the smallest reason: <= 0 and == 0 agree"
 - module: drivemrp/label_parser.py
   operator: ReplaceComparisonOperator_Eq_LtE

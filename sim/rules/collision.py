@@ -28,34 +28,19 @@ import jax.numpy as jnp
 import numpy as np
 
 from drivemrp.sim.geometry import box_distance_and_overlap_parts
+from drivemrp.sim.rules.results import Contacts
 
 _FAR_M = 1e6
 
 
-def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 8,
-                     report_saturation: bool = True, ego_cos_sin=None, ego_valid=None, report_bound: bool = False):
-    """Args:
-      ego_box: (N, F, 5) ego footprint (centre x, y, heading, length, width) per candidate and step.
-      agent_box: (A, F, 5); agent_valid: (A, F).
-      ego_cos_sin: the ego headings' (cos, sin), each (N, F), when the caller has them.
-      ego_valid: (N, F) bool, the steps to check (a given trajectory shorter than the horizon holds its last
-        pose on the rest, which keeps the pre-filter's bound valid); None: every step.
-    Returns dict of (N, ,): collision (bool, any contact), min_distance_m, closest_agent (index, -1 none),
-      closest_step (when the closest approach happens, -1 none),
-      first_collision_step (-1 none), collision_agent (index, -1 none) and, with ``report_saturation``,
-      prefilter_saturated (candidates whose verdict the pre-filter cannot vouch for); and of (N, k), per
-      exactly checked agent: slot_agent (index) and slot_first_step (its first contact, -1 none), from which
-      :mod:`drivemrp.sim.rules.collision_class` classifies every contact. With ``report_bound`` (diagnostics and
-      tests), prefilter_bound_m (N, A): the pre-filter's lower bound of each agent's distance over the horizon.
-    """
+def prefilter_bounds(ego_box, agent_box, agent_valid, *, window: int):
+    """``(N, A)``: a lower bound of each agent's distance to each candidate's footprint over the horizon (see
+    the module docstring). Boxes as :func:`check_collisions` takes them."""
     num_steps = ego_box.shape[1]
-    num_agents = agent_box.shape[0]
-    # Box fields as separate arrays: the long axes (steps, agents) stay innermost, where XLA vectorises;
-    # a trailing axis of 5 fields would not.
-    ego_x, ego_y, ego_heading = ego_box[..., 0], ego_box[..., 1], ego_box[..., 2]             # (N, F)
-    agent_x, agent_y, agent_heading = agent_box[..., 0], agent_box[..., 1], agent_box[..., 2]  # (A, F)
-    # Pre-filter on window centres every `window` steps: within half a window of a centre, the
-    # distance can shrink by at most both boxes' largest per-step motion times the offset.
+    ego_x, ego_y = ego_box[..., 0], ego_box[..., 1]                                          # (N, F)
+    agent_x, agent_y = agent_box[..., 0], agent_box[..., 1]                                  # (A, F)
+    # Window centres every `window` steps: within half a window of a centre, the distance can shrink by at
+    # most both boxes' largest per-step motion times the offset.
     centres = np.arange(min(window // 2, num_steps - 1), num_steps, window)
     reach_steps = float(window // 2)
     ego_move = jnp.sqrt(jnp.diff(ego_x, axis=1) ** 2 + jnp.diff(ego_y, axis=1) ** 2).max(-1, initial=0.0)  # (N, ,)
@@ -80,10 +65,16 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
     agent_slack = (radius_agent + (reach_steps + gap) * agent_move[:, None]).T               # (Nw, A)
     bound = jnp.sqrt(dx * dx + dy * dy) - radius_ego[..., None] - agent_slack[None]
     bound = jnp.where(agent_valid.any(-1)[None, None, :], bound, _FAR_M)
-    agent_bound = bound.min(1) - reach_steps * ego_move[:, None]                             # (N, A)
-    # Shape: (N, k) -> the k agents with the smallest bound over time.
-    k = min(top_k, num_agents)
-    _, nearest = jax.lax.top_k(-agent_bound, k)
+    return bound.min(1) - reach_steps * ego_move[:, None]                                    # (N, A)
+
+
+def exact_contacts(ego_box, agent_box, agent_valid, nearest, *, margin_m: float, ego_cos_sin=None, ego_valid=None):
+    """The exact box distance of each candidate to its ``nearest`` agents ``(N, k)`` at every step, and the
+    contacts: ``(distance_m, hit)``, each ``(N, k, F)`` (distance _FAR_M where a step is not checked)."""
+    # Box fields as separate arrays: the long axes (steps, agents) stay innermost, where XLA vectorises;
+    # a trailing axis of 5 fields would not.
+    ego_x, ego_y, ego_heading = ego_box[..., 0], ego_box[..., 1], ego_box[..., 2]             # (N, F)
+    agent_x, agent_y, agent_heading = agent_box[..., 0], agent_box[..., 1], agent_box[..., 2]  # (A, F)
 
     def pick(field):  # (A, F) -> (N, k, F)
         return jnp.asarray(field).at[nearest].get(mode="promise_in_bounds")
@@ -98,7 +89,13 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
         valid = valid & ego_valid[:, None, :]
     exact, overlap = box_distance_and_overlap_parts(ego_parts, agent_parts, xp=jnp)          # (N, k, F)
     exact = jnp.where(valid, exact, _FAR_M)
-    hit = ((exact < margin_m) | overlap) & valid
+    return exact, ((exact < margin_m) | overlap) & valid
+
+
+def first_contacts(exact, hit, nearest) -> Contacts:
+    """The first contact, the closest approach and each checked agent's first contact, from
+    :func:`exact_contacts`' ``(N, k, F)`` arrays and the checked agents ``nearest`` ``(N, k)``."""
+    num_steps, k = exact.shape[2], exact.shape[1]
     # Integer min-reductions instead of argmax/gathers over (N, k, F): the first hit step per checked
     # agent, then the earliest over agents (ties: the lower slot).
     steps = jnp.arange(num_steps, dtype=jnp.int32)
@@ -114,21 +111,43 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
     # When the closest approach happens: the first step at which the closest agent is at that distance.
     closest_row = jnp.take_along_axis(exact, best[:, None, None], axis=1)[:, 0]             # (N, F)
     closest_step = jnp.where(closest_row <= min_distance[:, None], steps, num_steps).min(-1)
-    first_step = jnp.where(any_hit, first_step, -1)
-    collision_agent = jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, 0], -1)
     has_agent = min_distance < _FAR_M
-    out = {"collision": any_hit,
-           "min_distance_m": jnp.where(has_agent, min_distance, jnp.inf),
-           "closest_step": jnp.where(has_agent, closest_step, -1),
-           "closest_agent": jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 0], -1),
-           "first_collision_step": first_step,
-           "collision_agent": collision_agent,
-           "slot_agent": nearest.astype(jnp.int32),
-           "slot_first_step": jnp.where(first_per_agent < num_steps, first_per_agent, -1)}
-    if report_bound:
-        out["prefilter_bound_m"] = agent_bound
+    return Contacts(
+        collision=any_hit, min_distance_m=jnp.where(has_agent, min_distance, jnp.inf),
+        closest_step=jnp.where(has_agent, closest_step, -1),
+        closest_agent=jnp.where(has_agent, jnp.take_along_axis(nearest, best[:, None], -1)[:, 0], -1),
+        first_collision_step=jnp.where(any_hit, first_step, -1),
+        collision_agent=jnp.where(any_hit, jnp.take_along_axis(nearest, collision_slot[:, None], -1)[:, 0], -1),
+        slot_agent=nearest.astype(jnp.int32),
+        slot_first_step=jnp.where(first_per_agent < num_steps, first_per_agent, -1))
+
+
+def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k: int, window: int = 8,
+                     report_saturation: bool = True, ego_cos_sin=None, ego_valid=None,
+                     report_bound: bool = False) -> Contacts:
+    """The pre-filter bound, the exact contacts of the ``top_k`` nearest agents, the first contact.
+
+    Args:
+      ego_box: (N, F, 5) ego footprint (centre x, y, heading, length, width) per candidate and step.
+      agent_box: (A, F, 5); agent_valid: (A, F).
+      ego_cos_sin: the ego headings' (cos, sin), each (N, F), when the caller has them.
+      ego_valid: (N, F) bool, the steps to check (a given trajectory shorter than the horizon holds its last
+        pose on the rest, which keeps the pre-filter's bound valid); None: every step.
+    Returns :class:`Contacts`; with ``report_saturation`` its ``prefilter_saturated`` (candidates whose verdict
+      the pre-filter cannot vouch for), with ``report_bound`` (diagnostics and tests) its ``prefilter_bound_m``.
+      :mod:`drivemrp.sim.rules.collision_class` classifies every contact from ``slot_agent`` and
+      ``slot_first_step``.
+    """
+    agent_bound = prefilter_bounds(ego_box, agent_box, agent_valid, window=window)           # (N, A)
+    # Shape: (N, k) -> the k agents with the smallest bound over time.
+    k = min(top_k, agent_box.shape[0])
+    _, nearest = jax.lax.top_k(-agent_bound, k)
+    exact, hit = exact_contacts(ego_box, agent_box, agent_valid, nearest, margin_m=margin_m,
+                                ego_cos_sin=ego_cos_sin, ego_valid=ego_valid)
+    contacts = first_contacts(exact, hit, nearest)
+    saturated = None
     if report_saturation:
         # The k-th smallest bound is below the margin exactly when k or more bounds are: a count, which
         # fuses with the bound itself (reading top_k's values, or gathering them, is several times slower).
-        out["prefilter_saturated"] = ((agent_bound < margin_m).sum(-1) >= k) & ~any_hit
-    return out
+        saturated = ((agent_bound < margin_m).sum(-1) >= k) & ~contacts.collision
+    return contacts.replace(prefilter_saturated=saturated, prefilter_bound_m=agent_bound if report_bound else None)

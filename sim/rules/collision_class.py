@@ -31,6 +31,7 @@ import enum
 import jax.numpy as jnp
 
 from drivemrp.sim.geometry import box_distance_and_overlap_parts
+from drivemrp.sim.rules.results import CollisionVerdict
 from drivemrp.sim.scene.model import AgentType
 
 
@@ -101,30 +102,30 @@ def corners_in_several_lanes(corner_d_m, lane_width_m):
     return lane.max(-1) != lane.min(-1)
 
 
-def collision_verdict(contacts: dict, ego: dict, agent_box, agent_speed_mps, agent_type, *, margin_m: float,
-                      labelled, several_lanes_at):
+def collision_verdict(slot_agent, slot_first_step, ego: dict, agent_box, agent_speed_mps, agent_type, *,
+                      margin_m: float, labelled, several_lanes_at) -> CollisionVerdict:
     """Classify every contact of :func:`~drivemrp.sim.rules.collision.check_collisions` and label from the classes.
 
     Args:
-      contacts: its output (``slot_agent``, ``slot_first_step`` (N, k), ...).
+      slot_agent, slot_first_step: (N, k), its :class:`~drivemrp.sim.rules.results.Contacts`' checked agents and
+        each one's first contact (-1 none).
       ego: dict of (N, F) arrays: ``rear_x``, ``rear_y``, ``x``, ``y``, ``cos``, ``sin``, ``speed_mps``; and
         ``half_length``, ``half_width`` (scalars).
       agent_box: (A, F, 5); agent_speed_mps: (A, F); agent_type: (A,).
       labelled: bool (len(CollisionClass),) from :func:`labelled_class_mask`.
       several_lanes_at: ``(steps (N, k)) -> bool (N, k)``, whether the ego is in several lanes or off the
         drivable area at those steps.
-    Returns dict of (N, ,): collision (a labelled contact), any_contact, collision_class (of the reported
-      contact: the first labelled one, else the first; NONE without contact), ego_multi_lane (at it),
+    Returns :class:`CollisionVerdict` (N,): collision (a labelled contact), any_contact, collision_class (of the
+      reported contact: the first labelled one, else the first; NONE without contact), ego_multi_lane (at it),
       first_collision_step and collision_agent (of the reported contact, -1 none).
     """
-    step = contacts["slot_first_step"]                                                      # (N, k)
+    step = slot_first_step                                                                  # (N, k)
     hit = step >= 0
     safe_step = jnp.maximum(step, 0)
 
     def ego_at(name):
         return jnp.take_along_axis(ego[name], safe_step, axis=1)
 
-    slot_agent = contacts["slot_agent"]
     box = agent_box[slot_agent, safe_step]                                                  # (N, k, 5)
     multi_lane = several_lanes_at(safe_step)
     classes = classify_contacts(
@@ -146,11 +147,11 @@ def collision_verdict(contacts: dict, ego: dict, agent_box, agent_speed_mps, age
     found = key < num_steps * k
     slot = key % k
     pick = lambda values: jnp.take_along_axis(values, slot[:, None], -1)[:, 0]  # noqa: E731
-    return {"collision": is_labelled.any(-1), "any_contact": hit.any(-1),
-            "collision_class": jnp.where(found, pick(classes), CollisionClass.NONE).astype(jnp.int32),
-            "ego_multi_lane": found & pick(multi_lane),
-            "first_collision_step": jnp.where(found, key // k, -1),
-            "collision_agent": jnp.where(found, pick(slot_agent), -1)}
+    return CollisionVerdict(collision=is_labelled.any(-1), any_contact=hit.any(-1),
+                            collision_class=jnp.where(found, pick(classes), CollisionClass.NONE).astype(jnp.int32),
+                            ego_multi_lane=found & pick(multi_lane),
+                            first_collision_step=jnp.where(found, key // k, -1),
+                            collision_agent=jnp.where(found, pick(slot_agent), -1))
 
 
 def footprint_in_several_lanes(d_m, relative_heading_rad, curvature_per_m, *, rear_to_center_m, length_m, width_m,

@@ -12,6 +12,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from drivemrp.sim.rules.results import DrivableResult
+
 _OUTSIDE_WINDOW_M = 1e3
 
 
@@ -38,13 +40,14 @@ def distance_outside(raster, points_xy, *, origin_xy: tuple[float, float], resol
 
 
 def check_drivable_area(raster, corners, *, origin_xy, resolution_m: float, tolerance_m: float):
-    """Args: raster (HR, WR); corners (N, F, 4, 2). Returns dict of (N, ,): departed, max_departure_m,
-    first_departure_step (-1 none); and ``step_departure_m`` (N, F), the farthest corner per step."""
+    """Args: raster (HR, WR); corners (N, F, 4, 2). Returns :class:`DrivableResult`: departed, max_departure_m,
+    first_departure_step (-1 none), each (N,); and ``step_departure_m`` (N, F), the farthest corner per step."""
     distance = distance_outside(raster, corners, origin_xy=origin_xy, resolution_m=resolution_m).max(-1)  # (N, F)
     over = distance > tolerance_m
     departed = over.any(-1)
-    return {"departed": departed, "max_departure_m": distance.max(-1),
-            "first_departure_step": jnp.where(departed, jnp.argmax(over, -1), -1), "step_departure_m": distance}
+    return DrivableResult(departed=departed, max_departure_m=distance.max(-1),
+                          first_departure_step=jnp.where(departed, jnp.argmax(over, -1), -1),
+                          step_departure_m=distance)
 
 
 def exact_distance_outside(edges, points_xy):

@@ -11,6 +11,8 @@ import enum
 
 import jax.numpy as jnp
 
+from drivemrp.sim.rules.results import FeasibilityResult
+
 
 class Infeasible(enum.IntEnum):
     FEASIBLE = 0
@@ -23,7 +25,8 @@ class Infeasible(enum.IntEnum):
 def check_feasibility(kinematics: dict, progress_rate_mps, *, max_accel_mps2: float, max_jerk_mps3: float,
                       max_curvature_per_m: float, allow_reversing: bool):
     """Args: kinematics dict of (N, F) arrays (frenet_to_cartesian); progress_rate_mps (N, F).
-    Returns dict of (N, ,): feasible, reason (Infeasible), max_abs_accel_mps2, max_jerk_mps3, max_curvature_per_m."""
+    Returns :class:`FeasibilityResult` (N,): feasible, reason (Infeasible), max_abs_accel_mps2, max_jerk_mps3,
+    max_curvature_per_m."""
     total_accel = jnp.hypot(kinematics["accel_lon_mps2"], kinematics["accel_lat_mps2"]).max(-1)
     jerk = kinematics["jerk_mps3"].max(-1)
     curvature = jnp.abs(kinematics["curvature_per_m"]).max(-1)
@@ -32,5 +35,5 @@ def check_feasibility(kinematics: dict, progress_rate_mps, *, max_accel_mps2: fl
              jnp.where(jerk > max_jerk_mps3, Infeasible.JERK,
              jnp.where(curvature > max_curvature_per_m, Infeasible.CURVATURE,
              jnp.where(reversing, Infeasible.REVERSING, Infeasible.FEASIBLE))))
-    return {"feasible": reason == Infeasible.FEASIBLE, "reason": reason.astype(jnp.int32),
-            "max_abs_accel_mps2": total_accel, "max_jerk_mps3": jerk, "max_curvature_per_m": curvature}
+    return FeasibilityResult(feasible=reason == Infeasible.FEASIBLE, reason=reason.astype(jnp.int32),
+                             max_abs_accel_mps2=total_accel, max_jerk_mps3=jerk, max_curvature_per_m=curvature)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from drivemrp.sim.geometry import segments_cross
+from drivemrp.sim.rules.results import LineCrossingResult
 
 
 _EMPTY_SLOT_M = 1e6  # empty bin slots hold a degenerate segment this far away: it can never be crossed
@@ -36,8 +37,8 @@ def check_line_crossings(corners, ego_s, bin_segments, bin_types, *, bin_m: floa
       corners: (N, F + 1, 4, 2) footprint corners at t0 and every future step.
       ego_s: (N, F + 1) rear-axle arc length on the reference line.
       bin_segments: (NB, M, 4) segment (x0, y0, x1, y1) per bin slot; bin_types: (NB, M), -1 empty.
-    Returns dict of (N, ,): crossed (bool), first_cross_step (index of the step the crossing ends at, -1),
-      crossed_line_type (-1).
+    Returns :class:`LineCrossingResult` (N,): crossed, first_cross_step (index of the step the crossing ends
+      at, -1), crossed_line_type (-1).
     """
     num_bins = bin_segments.shape[0]
     bin_index = jnp.clip(jnp.floor(ego_s[:, :-1] / bin_m), 0, num_bins - 1).astype(jnp.int32)   # (N, F)
@@ -53,6 +54,5 @@ def check_line_crossings(corners, ego_s, bin_segments, bin_types, *, bin_m: floa
     crossed = first_key < steps * slots
     first, slot = jnp.minimum(first_key // slots, steps - 1), first_key % slots
     first_bin = jnp.take_along_axis(bin_index, first[:, None], axis=1)[:, 0]
-    return {"crossed": crossed,
-            "first_cross_step": jnp.where(crossed, first + 1, -1),
-            "crossed_line_type": jnp.where(crossed, bin_types[first_bin, slot], -1)}
+    return LineCrossingResult(crossed=crossed, first_cross_step=jnp.where(crossed, first + 1, -1),
+                              crossed_line_type=jnp.where(crossed, bin_types[first_bin, slot], -1))

@@ -13,6 +13,8 @@ import math
 
 import jax.numpy as jnp
 
+from drivemrp.sim.rules.results import LongitudinalResult
+
 
 def run_lengths(mask):
     """For each position, the length of the run of True ending there (0 where False); last axis.
@@ -50,11 +52,11 @@ def min_run_samples(min_duration_s: float, dt_s: float) -> int:
 
 def check_longitudinal(accel_lon_mps2, *, dt_s: float, max_accel_mps2: float, min_accel_mps2: float,
                        min_duration_s: float):
-    """Args: accel_lon_mps2 (N, F). Returns dict of (N, ,) values."""
+    """Args: accel_lon_mps2 (N, F). Returns :class:`LongitudinalResult` (N,)."""
     samples = min_run_samples(min_duration_s, dt_s)
     accel_fired, accel_start, accel_run = sustained(accel_lon_mps2 > max_accel_mps2, samples)
     decel_fired, decel_start, decel_run = sustained(accel_lon_mps2 < min_accel_mps2, samples)
-    return {"abnormal_acceleration": accel_fired, "abnormal_deceleration": decel_fired,
-            "peak_accel_mps2": accel_lon_mps2.max(-1), "peak_decel_mps2": accel_lon_mps2.min(-1),
-            "accel_over_s": accel_run * dt_s, "decel_over_s": decel_run * dt_s,
-            "accel_start_step": accel_start, "decel_start_step": decel_start}
+    return LongitudinalResult(abnormal_acceleration=accel_fired, abnormal_deceleration=decel_fired,
+                              peak_accel_mps2=accel_lon_mps2.max(-1), peak_decel_mps2=accel_lon_mps2.min(-1),
+                              accel_over_s=accel_run * dt_s, decel_over_s=decel_run * dt_s,
+                              accel_start_step=accel_start, decel_start_step=decel_start)

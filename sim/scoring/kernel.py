@@ -24,6 +24,7 @@ from drivemrp.sim.rules.feasibility import check_feasibility
 from drivemrp.sim.rules.labels import label_flags, primary_label
 from drivemrp.sim.rules.lane_crossing import check_line_crossings
 from drivemrp.sim.rules.longitudinal import check_longitudinal
+from drivemrp.sim.rules.results import result_columns
 from drivemrp.sim.scoring.config import ScoringConfig
 from drivemrp.sim.scoring.kinematics import given_kinematics
 from drivemrp.sim.synthesis.config import SimulatorConfig
@@ -71,7 +72,7 @@ def _exact_drivable(p: PreparedScenes, corners, step_valid, *, origin_xy, resolu
     corner-steps (its ``points / 4`` farthest steps, every corner of each), the boundary edges give their
     exact distances (:func:`exact_distance_outside`), whose largest is the reported departure and decides the
     flag. Scenes whose boundary did not fit ``drivable_edges`` keep the raster's values (error under a cell).
-    Corners (N, F, 4, 2); returns check_drivable_area's dict."""
+    Corners (N, F, 4, 2); returns a :class:`DrivableResult`."""
     drivable = check_drivable_area(p.drivable_distance, corners, origin_xy=origin_xy, resolution_m=resolution_m,
                                    tolerance_m=tolerance_m)
     if points == 0:
@@ -82,16 +83,17 @@ def _exact_drivable(p: PreparedScenes, corners, step_valid, *, origin_xy, resolu
     # anyway). Ranking steps, not corner-steps, keeps the selection short (30 values, not 120). A held
     # (unscored) step ranks last and is picked only when fewer steps are scored than slots; it holds the last
     # scored pose, so its exact distance is one already counted.
-    raster = jnp.where(step_valid, drivable["step_departure_m"], -1.0)                       # (N, F)
+    raster = jnp.where(step_valid, drivable.step_departure_m, -1.0)                       # (N, F)
     steps = _largest_k_indices(raster, -(-points // C))                                       # (N, k)
     points = jnp.take_along_axis(corners, steps[:, :, None, None], axis=1).reshape(N, -1, 2)  # (N, 4k, 2)
     per_point = exact_distance_outside(p.drivable_edges, points)                            # (N, 4k)
     exact = per_point.max(-1)
     farthest = jnp.take_along_axis(steps, (jnp.argmax(per_point, axis=-1) // C)[:, None], axis=1)[:, 0]
-    departed = jnp.where(p.drivable_edges_ok, exact > tolerance_m, drivable["departed"])
-    first = jnp.where(drivable["first_departure_step"] >= 0, drivable["first_departure_step"], farthest)
-    return {"departed": departed, "max_departure_m": jnp.where(p.drivable_edges_ok, exact, drivable["max_departure_m"]),
-            "first_departure_step": jnp.where(departed, first, -1), "step_departure_m": drivable["step_departure_m"]}
+    departed = jnp.where(p.drivable_edges_ok, exact > tolerance_m, drivable.departed)
+    first = jnp.where(drivable.first_departure_step >= 0, drivable.first_departure_step, farthest)
+    return drivable.replace(departed=departed,
+                            max_departure_m=jnp.where(p.drivable_edges_ok, exact, drivable.max_departure_m),
+                            first_departure_step=jnp.where(departed, first, -1))
 
 
 def _score_scene(p: PreparedScenes, given: dict, *, scored_steps: int, config: SimulatorConfig,
@@ -122,9 +124,9 @@ def _score_scene(p: PreparedScenes, given: dict, *, scored_steps: int, config: S
     x0, y0, resolution = raster_geometry(config)
     drivable = _exact_drivable(p, corners[:, 1:], step_valid, origin_xy=(x0, y0), resolution_m=resolution,
                                tolerance_m=rules.drivable_tolerance_m, points=scoring.exact_drivable_points)
-    several_lanes = several_lanes_per_step(p, s, d, heading, drivable.pop("step_departure_m"), config=config,
+    several_lanes = several_lanes_per_step(p, s, d, heading, drivable.step_departure_m, config=config,
                                            rules=rules)
-    collision = classified_collisions(p, contacts, future, several_lanes, rules=rules)
+    collision, collision_columns = classified_collisions(p, contacts, future, several_lanes, rules=rules)
     longitudinal = check_longitudinal(future["accel_lon_mps2"], dt_s=dt_s,
                                       max_accel_mps2=rules.max_longitudinal_accel_mps2,
                                       min_accel_mps2=rules.min_longitudinal_accel_mps2,
@@ -135,8 +137,8 @@ def _score_scene(p: PreparedScenes, given: dict, *, scored_steps: int, config: S
                                     max_jerk_mps3=rules.feasible_max_jerk_mps3,
                                     max_curvature_per_m=rules.feasible_max_curvature_per_m,
                                     allow_reversing=rules.allow_reversing)
-    flags = label_flags(collision["collision"], crossing["crossed"] | drivable["departed"],
-                        longitudinal["abnormal_deceleration"], longitudinal["abnormal_acceleration"])
+    flags = label_flags(collision.collision, crossing.crossed | drivable.departed,
+                        longitudinal.abnormal_deceleration, longitudinal.abnormal_acceleration)
     label = primary_label(flags)
     speed = traj["speed_mps"]
     step_length = jnp.hypot(jnp.diff(traj["x_m"], axis=1), jnp.diff(traj["y_m"], axis=1))
@@ -147,14 +149,12 @@ def _score_scene(p: PreparedScenes, given: dict, *, scored_steps: int, config: S
     n = label.shape[0]
     return {"intent": label, "target_ok": jnp.broadcast_to(p.ok, (n,)), "target_agent": jnp.full(n, -1, jnp.int32),
             "target_time_s": jnp.full(n, jnp.nan), "logged_future": jnp.zeros(n, bool),
-            "label": label, "flags": flags, "feasible": feasibility["feasible"],
-            "infeasible_reason": feasibility["reason"], "scored_steps": jnp.full(n, scored_steps, jnp.int32),
+            "label": label, "flags": flags, "feasible": feasibility.feasible,
+            "infeasible_reason": feasibility.reason, "scored_steps": jnp.full(n, scored_steps, jnp.int32),
             "reversing": future["reversing"].any(-1),
-            **{f"collision.{k}": v for k, v in collision.items()},
-            **{f"longitudinal.{k}": v for k, v in longitudinal.items()},
-            **{f"line.{k}": v for k, v in crossing.items()},
-            **{f"drivable.{k}": v for k, v in drivable.items()},
-            **{f"feasibility.{k}": v for k, v in feasibility.items() if k not in ("feasible", "reason")},
+            **collision_columns, **result_columns("longitudinal", longitudinal), **result_columns("line", crossing),
+            **result_columns("drivable", drivable, skip=("step_departure_m",)),
+            **result_columns("feasibility", feasibility, skip=("feasible", "reason")),
             **{f"feature.{k}": v for k, v in features.items()},
             **{f"trajectory.{k}": future[k] for k in TRAJECTORY_FIELDS}}
 

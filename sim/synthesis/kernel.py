@@ -33,6 +33,7 @@ from drivemrp.risk_labels import LABEL_NAMES, RiskLabel
 from drivemrp.sim.rules.labels import label_flags, primary_label
 from drivemrp.sim.rules.lane_crossing import check_line_crossings
 from drivemrp.sim.rules.longitudinal import check_longitudinal
+from drivemrp.sim.rules.results import CollisionVerdict, Contacts, result_columns
 from drivemrp.sim.rules.config import RulesConfig
 from drivemrp.sim.scene.model import Scene
 from drivemrp.sim.synthesis.prepare import PreparedScenes, SkipReason, prepare_scenes, raster_geometry
@@ -79,8 +80,10 @@ def several_lanes_per_step(p: PreparedScenes, s, d, heading, step_departure_m, *
     return lanes | (step_departure_m > rules.drivable_tolerance_m)
 
 
-def classified_collisions(p: PreparedScenes, contacts: dict, future: dict, several_lanes, *, rules: RulesConfig) -> dict:
-    """:func:`check_collisions`' contacts with their nuPlan classes and the labelled verdict (one scene).
+def classified_collisions(p: PreparedScenes, contacts: Contacts, future: dict, several_lanes, *,
+                          rules: RulesConfig) -> tuple[CollisionVerdict, dict]:
+    """:func:`check_collisions`' contacts with their nuPlan classes and the labelled verdict (one scene): the
+    verdict, and the columns of both as the record holds them (``collision.*``; the verdict's contact wins).
 
     ``future``: the ego's kinematics (N, F) after t0 (``x_m``, ``y_m``, ``centre_x_m``, ``centre_y_m``,
     ``cos_heading``, ``sin_heading``, ``speed_mps``); ``several_lanes`` (N, F) from :func:`several_lanes_per_step`.
@@ -88,12 +91,12 @@ def classified_collisions(p: PreparedScenes, contacts: dict, future: dict, sever
     ego = {"rear_x": future["x_m"], "rear_y": future["y_m"], "x": future["centre_x_m"], "y": future["centre_y_m"],
            "cos": future["cos_heading"], "sin": future["sin_heading"], "speed_mps": future["speed_mps"],
            "half_length": p.ego_length / 2, "half_width": p.ego_width / 2}
-    verdict = collision_verdict(contacts, ego, p.agent_box, p.agent_speed, p.agent_type,
+    verdict = collision_verdict(contacts.slot_agent, contacts.slot_first_step, ego, p.agent_box, p.agent_speed, p.agent_type,
                                 margin_m=rules.collision_margin_m,
                                 labelled=labelled_class_mask(rules.collision_label_classes),
                                 several_lanes_at=lambda steps: jnp.take_along_axis(several_lanes, steps, axis=1))
-    kept = {k: v for k, v in contacts.items() if not k.startswith("slot_")}
-    return {**kept, **verdict}
+    columns = result_columns("collision", contacts, skip=("slot_agent", "slot_first_step", "prefilter_bound_m"))
+    return verdict, {**columns, **result_columns("collision", verdict)}
 
 
 def _scene_rules(p: PreparedScenes, stage1: dict, *, config: SimulatorConfig, rules: RulesConfig, dt_s: float):
@@ -115,9 +118,9 @@ def _scene_rules(p: PreparedScenes, stage1: dict, *, config: SimulatorConfig, ru
     x0, y0, resolution = raster_geometry(config)
     drivable = check_drivable_area(p.drivable_distance, corners[:, 1:], origin_xy=(x0, y0), resolution_m=resolution,
                                    tolerance_m=rules.drivable_tolerance_m)
-    several_lanes = several_lanes_per_step(p, s, d, heading, drivable.pop("step_departure_m"), config=config,
+    several_lanes = several_lanes_per_step(p, s, d, heading, drivable.step_departure_m, config=config,
                                            rules=rules)
-    collision = classified_collisions(p, contacts, future, several_lanes, rules=rules)
+    collision, collision_columns = classified_collisions(p, contacts, future, several_lanes, rules=rules)
     longitudinal = check_longitudinal(future["accel_lon_mps2"], dt_s=dt_s,
                                       max_accel_mps2=rules.max_longitudinal_accel_mps2,
                                       min_accel_mps2=rules.min_longitudinal_accel_mps2,
@@ -128,8 +131,8 @@ def _scene_rules(p: PreparedScenes, stage1: dict, *, config: SimulatorConfig, ru
                                     max_jerk_mps3=rules.feasible_max_jerk_mps3,
                                     max_curvature_per_m=rules.feasible_max_curvature_per_m,
                                     allow_reversing=rules.allow_reversing)
-    flags = label_flags(collision["collision"], crossing["crossed"] | drivable["departed"],
-                        longitudinal["abnormal_deceleration"], longitudinal["abnormal_acceleration"])
+    flags = label_flags(collision.collision, crossing.crossed | drivable.departed,
+                        longitudinal.abnormal_deceleration, longitudinal.abnormal_acceleration)
     label = primary_label(flags)
     speed = kin["speed_mps"]
     features = {"speed_initial_mps": speed[:, 0], "speed_min_mps": speed.min(-1), "speed_max_mps": speed.max(-1),
@@ -139,13 +142,11 @@ def _scene_rules(p: PreparedScenes, stage1: dict, *, config: SimulatorConfig, ru
     return {"intent": stage1["intent"], "target_ok": stage1["target_ok"] & p.ok,
             "target_agent": stage1["target_agent"], "target_time_s": stage1["target_time_s"],
             "logged_future": stage1["logged_future"],
-            "label": label, "flags": flags, "feasible": feasibility["feasible"],
-            "infeasible_reason": feasibility["reason"],
-            **{f"collision.{k}": v for k, v in collision.items()},
-            **{f"longitudinal.{k}": v for k, v in longitudinal.items()},
-            **{f"line.{k}": v for k, v in crossing.items()},
-            **{f"drivable.{k}": v for k, v in drivable.items()},
-            **{f"feasibility.{k}": v for k, v in feasibility.items() if k not in ("feasible", "reason")},
+            "label": label, "flags": flags, "feasible": feasibility.feasible,
+            "infeasible_reason": feasibility.reason,
+            **collision_columns, **result_columns("longitudinal", longitudinal), **result_columns("line", crossing),
+            **result_columns("drivable", drivable, skip=("step_departure_m",)),
+            **result_columns("feasibility", feasibility, skip=("feasible", "reason")),
             **{f"feature.{k}": v for k, v in features.items()},
             **{f"trajectory.{k}": future[k] for k in TRAJECTORY_FIELDS}}
 

@@ -13,7 +13,6 @@ STILL_LONG = {
     "vlm/vision_label_loss.py:vision_label_trainer_class",
     "experiments/learnability_bench.py:run_learnability",
     "sim/synthesis/prepare.py:_prepare_one",
-    "sim/rules/collision.py:check_collisions",
     "vlm/endpoint_predict.py:predict_with_endpoint",
     "sim/scene/validation.py:validate_scene",
     "render/render_bench.py:run_render_bench",

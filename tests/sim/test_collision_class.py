@@ -161,7 +161,7 @@ def test_the_reported_contact_is_the_first_labelled_one_else_the_first():
     speed[[2, 3]] = 7.0
     slot_agent = np.array([[0, 2, 3], [2, 3, 1], [2, 3, 0], [1, 0, 2], [0, 1, 2], [1, 2, 3]], np.int32)
     slot_step = np.array([[5, 2, -1], [1, 4, 6], [3, 3, -1], [4, 4, 2], [-1, -1, -1], [0, -1, -1]], np.int32)
-    out = collision_verdict({"slot_agent": jnp.asarray(slot_agent), "slot_first_step": jnp.asarray(slot_step)}, ego,
+    out = collision_verdict(jnp.asarray(slot_agent), jnp.asarray(slot_step), ego,
                             jnp.asarray(agent_box), jnp.asarray(speed),
                             jnp.asarray([int(AgentType.VEHICLE)] * agents, jnp.int32), margin_m=MARGIN_M,
                             labelled=labelled_class_mask(AT_FAULT_CLASSES),
@@ -170,26 +170,26 @@ def test_the_reported_contact_is_the_first_labelled_one_else_the_first():
     labelled = np.asarray(labelled_class_mask(AT_FAULT_CLASSES))
     for row, chosen in enumerate(_verdict_reference(slot_step, cls, labelled)):
         if chosen is None:
-            assert int(out["collision_class"][row]) == CollisionClass.NONE
-            assert int(out["first_collision_step"][row]) == -1 and int(out["collision_agent"][row]) == -1
-            assert not bool(out["any_contact"][row]) and not bool(out["collision"][row])
-            assert not bool(out["ego_multi_lane"][row])
+            assert int(out.collision_class[row]) == CollisionClass.NONE
+            assert int(out.first_collision_step[row]) == -1 and int(out.collision_agent[row]) == -1
+            assert not bool(out.any_contact[row]) and not bool(out.collision[row])
+            assert not bool(out.ego_multi_lane[row])
             continue
         step, slot = chosen
-        assert int(out["first_collision_step"][row]) == step
-        assert int(out["collision_agent"][row]) == slot_agent[row, slot]
-        assert int(out["collision_class"][row]) == cls[row, slot]
-        assert bool(out["collision"][row]) == bool(labelled[cls[row, slot]])
-        assert bool(out["any_contact"][row])
-        assert bool(out["ego_multi_lane"][row]) == (step >= 4)
+        assert int(out.first_collision_step[row]) == step
+        assert int(out.collision_agent[row]) == slot_agent[row, slot]
+        assert int(out.collision_class[row]) == cls[row, slot]
+        assert bool(out.collision[row]) == bool(labelled[cls[row, slot]])
+        assert bool(out.any_contact[row])
+        assert bool(out.ego_multi_lane[row]) == (step >= 4)
     # Row 0: the labelled contact at step 5 wins over the earlier unlabelled one at step 2.
-    assert int(out["first_collision_step"][0]) == 5 and int(out["collision_agent"][0]) == 0
+    assert int(out.first_collision_step[0]) == 5 and int(out.collision_agent[0]) == 0
     # Row 2: a tie at step 3 between two unlabelled contacts goes to the lower slot.
-    assert int(out["collision_agent"][2]) == 2
+    assert int(out.collision_agent[2]) == 2
     # Row 5: a contact at the very first step counts.
-    assert bool(out["collision"][5]) and int(out["first_collision_step"][5]) == 0
+    assert bool(out.collision[5]) and int(out.first_collision_step[5]) == 0
     for key in ("collision_class", "first_collision_step", "collision_agent"):
-        assert np.asarray(out[key]).dtype == np.int32, key
+        assert np.asarray(getattr(out, key)).dtype == np.int32, key
 
 
 def test_verdict_classes_agree_with_the_reference_on_random_boxes():
@@ -204,19 +204,18 @@ def test_verdict_classes_agree_with_the_reference_on_random_boxes():
                       half_width=1.0)
     boxes = np.stack([agent["x"], agent["y"], agent["heading"], 2 * agent["half_length"], 2 * agent["half_width"]],
                      -1)[:, None].astype(np.float32)                                           # (A=N, F=1, 5)
-    contacts = {"slot_agent": jnp.arange(n, dtype=jnp.int32)[:, None], "slot_first_step": jnp.zeros((n, 1), jnp.int32)}
-    out = collision_verdict(contacts, kernel_ego, jnp.asarray(boxes), jnp.asarray(agent["speed_mps"][:, None],
+    out = collision_verdict(jnp.arange(n, dtype=jnp.int32)[:, None], jnp.zeros((n, 1), jnp.int32), kernel_ego, jnp.asarray(boxes), jnp.asarray(agent["speed_mps"][:, None],
                                                                                   jnp.float32),
                             jnp.asarray(agent["agent_type"], jnp.int32), margin_m=MARGIN_M,
                             labelled=labelled_class_mask(AT_FAULT_CLASSES),
                             several_lanes_at=lambda steps: jnp.asarray(ego["multi_lane"])[:, None])
     want = np.array([int(_reference_class({k: v[i] for k, v in ego.items()}, {k: v[i] for k, v in agent.items()}))
                      for i in range(n)])
-    got = np.asarray(out["collision_class"])
+    got = np.asarray(out.collision_class)
     assert set(want.tolist()) == set(range(1, len(CollisionClass)))
     assert (got != want).sum() <= 2, np.flatnonzero(got != want)[:10]
     labelled = np.isin(want, [int(CollisionClass[name.upper()]) for name in AT_FAULT_CLASSES])
-    assert (np.asarray(out["collision"]) == labelled).mean() > 0.998
+    assert (np.asarray(out.collision) == labelled).mean() > 0.998
 
 
 @pytest.mark.parametrize("offsets, several", [

@@ -1,6 +1,8 @@
 """The feasibility filter on hand-made kinematics: each limit just under, exactly on and just over, the
 order of the drop reasons, and every output field."""
 
+import dataclasses
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -25,7 +27,7 @@ def _kinematics(lon=0.0, lat=0.0, jerk=0.0, curvature=0.0, at=3):
 def _check(kinematics, progress=None, allow_reversing=False):
     progress = jnp.ones((1, FRAMES)) if progress is None else jnp.asarray(progress, jnp.float32)[None]
     out = check_feasibility(kinematics, progress, allow_reversing=allow_reversing, **LIMITS)
-    return {k: np.asarray(v)[0] for k, v in out.items()}
+    return {k: np.asarray(v)[0] for k, v in dataclasses.asdict(out).items()}
 
 
 @pytest.mark.parametrize("kinematics, reason", [
@@ -78,8 +80,8 @@ def test_reversing_is_dropped_last_and_only_when_not_allowed():
 def test_candidates_are_judged_apart():
     kinematics = {k: jnp.concatenate([a, jnp.zeros_like(a)]) for k, a in _kinematics(jerk=30.0).items()}
     out = check_feasibility(kinematics, jnp.ones((2, FRAMES)), allow_reversing=False, **LIMITS)
-    assert np.asarray(out["reason"]).tolist() == [Infeasible.JERK, Infeasible.FEASIBLE]
-    assert np.asarray(out["reason"]).dtype == np.int32
+    assert np.asarray(out.reason).tolist() == [Infeasible.JERK, Infeasible.FEASIBLE]
+    assert np.asarray(out.reason).dtype == np.int32
 
 
 def test_drop_reason_codes_are_the_stored_ones():

@@ -1,9 +1,11 @@
 """Rule kernels against shapely and against hand-made profiles."""
 
+import dataclasses
 import types
 
 import jax
 import jax.numpy as jnp
+
 import numpy as np
 import pytest
 
@@ -42,29 +44,29 @@ def test_collision_rule_agrees_with_shapely(margin):
     overlap = shapely.area(shapely.intersection(ego_poly[:, None], agent_poly[None])) > 0
     hit = ((distance < margin) | overlap) & valid[None]
     assert 0.1 < hit.any((1, 2)).mean() < 0.95
-    np.testing.assert_array_equal(np.asarray(out["collision"]), hit.any((1, 2)))
+    np.testing.assert_array_equal(np.asarray(out.collision), hit.any((1, 2)))
     nearest = np.where(valid[None], distance, np.inf).min((1, 2))
-    np.testing.assert_allclose(np.asarray(out["min_distance_m"]), nearest, atol=1e-4)
+    np.testing.assert_allclose(np.asarray(out.min_distance_m), nearest, atol=1e-4)
     first = np.where(hit.any((1, 2)), np.argmax(hit.any(1), -1), -1)
-    np.testing.assert_array_equal(np.asarray(out["first_collision_step"]), first)
+    np.testing.assert_array_equal(np.asarray(out.first_collision_step), first)
     # Which agent, and when: compared where the reference has one answer (no tie within float32 noise).
     per_agent = np.where(valid[None], distance, np.inf).min(-1)                 # (C, A)
     ranked = np.sort(per_agent, -1)
     unique_nearest = ranked[:, 1] - ranked[:, 0] > 1e-3
     closest = per_agent.argmin(-1)
-    np.testing.assert_array_equal(np.asarray(out["closest_agent"])[unique_nearest], closest[unique_nearest])
+    np.testing.assert_array_equal(np.asarray(out.closest_agent)[unique_nearest], closest[unique_nearest])
     row = np.where(valid[None], distance, np.inf)[np.arange(C), closest]          # (C, F)
     ranked_steps = np.sort(row, -1)
     unique_step = unique_nearest & (ranked_steps[:, 1] - ranked_steps[:, 0] > 1e-3)
-    np.testing.assert_array_equal(np.asarray(out["closest_step"])[unique_step], row.argmin(-1)[unique_step])
+    np.testing.assert_array_equal(np.asarray(out.closest_step)[unique_step], row.argmin(-1)[unique_step])
     hitting_at_first = hit[np.arange(C), :, np.maximum(first, 0)]                  # (C, A)
     one_hitter = (first >= 0) & (hitting_at_first.sum(-1) == 1)
     assert unique_nearest.mean() > 0.3 and unique_step.mean() > 0.3 and one_hitter.mean() > 0.1
-    np.testing.assert_array_equal(np.asarray(out["collision_agent"])[one_hitter],
+    np.testing.assert_array_equal(np.asarray(out.collision_agent)[one_hitter],
                                   hitting_at_first.argmax(-1)[one_hitter])
-    assert (np.asarray(out["collision_agent"])[first < 0] == -1).all()
+    assert (np.asarray(out.collision_agent)[first < 0] == -1).all()
     # Every agent checked (top_k = A): the slots hold each agent once, with its own first contact step.
-    slot_agent, slot_step = np.asarray(out["slot_agent"]), np.asarray(out["slot_first_step"])
+    slot_agent, slot_step = np.asarray(out.slot_agent), np.asarray(out.slot_first_step)
     assert (np.sort(slot_agent, -1) == np.arange(A)).all()
     agent_first = np.where(hit.any(-1), hit.argmax(-1), -1)                         # (C, A)
     np.testing.assert_array_equal(slot_step, np.take_along_axis(agent_first, slot_agent, -1))
@@ -74,11 +76,11 @@ def test_no_valid_agent_means_no_closest_agent():
     ego = jnp.zeros((2, 4, 5)).at[..., 3:].set(2.0)
     agents = jnp.zeros((3, 4, 5)).at[..., 3:].set(2.0)
     out = check_collisions(ego, agents, jnp.zeros((3, 4), bool), margin_m=0.3, top_k=3)
-    assert np.isinf(np.asarray(out["min_distance_m"])).all()
+    assert np.isinf(np.asarray(out.min_distance_m)).all()
     for key in ("closest_agent", "closest_step", "first_collision_step", "collision_agent"):
-        assert (np.asarray(out[key]) == -1).all(), key
-    assert not np.asarray(out["collision"]).any() and not np.asarray(out["prefilter_saturated"]).any()
-    assert "prefilter_bound_m" not in out     # an (N, A) diagnostic, kept out of the kernels unless asked for
+        assert (np.asarray(getattr(out, key)) == -1).all(), key
+    assert not np.asarray(out.collision).any() and not np.asarray(out.prefilter_saturated).any()
+    assert out.prefilter_bound_m is None     # an (N, A) diagnostic, kept out of the kernels unless asked for
 
 
 def _straight(frames, start_xy, step_xy, length=4.8, width=2.0, heading=0.0):
@@ -109,8 +111,8 @@ def test_prefilter_never_drops_a_collision_it_does_not_flag(scene):
     valid = jnp.ones((2, frames), bool)
     full = check_collisions(jnp.asarray(ego), jnp.asarray(agents), valid, margin_m=0.3, top_k=2)
     one = check_collisions(jnp.asarray(ego), jnp.asarray(agents), valid, margin_m=0.3, top_k=1)
-    assert bool(full["collision"][0]) and int(full["collision_agent"][0]) == 1
-    assert bool(one["prefilter_saturated"][0]) or (bool(one["collision"][0]) and int(one["collision_agent"][0]) == 1)
+    assert bool(full.collision[0]) and int(full.collision_agent[0]) == 1
+    assert bool(one.prefilter_saturated[0]) or (bool(one.collision[0]) and int(one.collision_agent[0]) == 1)
 
 
 def test_prefilter_bound_never_exceeds_the_true_distance():
@@ -133,7 +135,7 @@ def test_prefilter_bound_never_exceeds_the_true_distance():
     distance = shapely.distance(footprints(*np.moveaxis(ego, -1, 0))[:, None],
                                 footprints(*np.moveaxis(agents, -1, 0))[None])                 # (C, A, F)
     true_min = np.where(valid[None], distance, np.inf).min(-1)
-    bound = np.asarray(out["prefilter_bound_m"])
+    bound = np.asarray(out.prefilter_bound_m)
     assert bound.shape == (C, A)
     assert (bound <= true_min + 1e-3).all()
     assert (true_min - bound < 15).mean() > 0.5          # and not vacuous: most bounds within 15 m
@@ -177,7 +179,7 @@ def test_prefilter_bound_value(case, expected_m):
         agent[0, [4, 12], :2] = 500.0
     out = check_collisions(jnp.asarray(ego), jnp.asarray(agent), jnp.asarray(valid), margin_m=0.3,
                            top_k=1, report_bound=True)
-    assert float(out["prefilter_bound_m"][0, 0]) == pytest.approx(expected_m, abs=1e-4)
+    assert float(out.prefilter_bound_m[0, 0]) == pytest.approx(expected_m, abs=1e-4)
 
 
 def test_only_steps_both_ego_and_agent_have_are_checked():
@@ -195,14 +197,14 @@ def test_only_steps_both_ego_and_agent_have_are_checked():
     agent_valid[1, 2] = False
     out = check_collisions(jnp.asarray(ego), agents, jnp.asarray(agent_valid), margin_m=0.3, top_k=2,
                            ego_valid=ego_valid)
-    assert not bool(out["collision"][0])
+    assert not bool(out.collision[0])
     # min distance over the steps both have: the parked agent at step 2, 8 - 2 - 4.8 m (two 4.8 m boxes).
-    assert float(out["min_distance_m"][0]) == pytest.approx(8.0 - 2.0 - 4.8, abs=1e-4)
-    assert int(out["closest_agent"][0]) == 0 and int(out["closest_step"][0]) == 2
+    assert float(out.min_distance_m[0]) == pytest.approx(8.0 - 2.0 - 4.8, abs=1e-4)
+    assert int(out.closest_agent[0]) == 0 and int(out.closest_step[0]) == 2
     # The whole horizon given: within the 0.3 m margin of the parked agent at step 3 (8 - 3 - 4.8 = 0.2 m).
     whole = check_collisions(jnp.asarray(ego), agents, jnp.asarray(agent_valid), margin_m=0.3, top_k=2)
-    assert bool(whole["collision"][0]) and int(whole["collision_agent"][0]) == 0
-    assert int(whole["first_collision_step"][0]) == 3
+    assert bool(whole.collision[0]) and int(whole.collision_agent[0]) == 0
+    assert int(whole.first_collision_step[0]) == 3
 
 
 def test_saturation_counts_the_agents_that_might_touch():
@@ -217,8 +219,8 @@ def test_saturation_counts_the_agents_that_might_touch():
     def saturated(agents, k):
         out = check_collisions(ego, jnp.asarray(np.stack(agents)), jnp.ones((len(agents), frames), bool),
                                margin_m=0.3, top_k=k)
-        assert not bool(out["collision"][0])
-        return bool(out["prefilter_saturated"][0])
+        assert not bool(out.collision[0])
+        return bool(out.prefilter_saturated[0])
 
     assert saturated(sweepers[:2] + parked, 2)          # two might, two checked: cannot vouch
     assert saturated(sweepers + parked, 2)              # three might
@@ -241,11 +243,11 @@ def test_collision_prefilter_keeps_the_answer():
     valid = np.ones((A, F), bool)
     full = check_collisions(jnp.asarray(ego), jnp.asarray(agents), jnp.asarray(valid), margin_m=0.3, top_k=A)
     few = check_collisions(jnp.asarray(ego), jnp.asarray(agents), jnp.asarray(valid), margin_m=0.3, top_k=4)
-    assert 0.2 < np.asarray(full["collision"]).mean() < 0.9
-    saturated = np.asarray(few["prefilter_saturated"])
+    assert 0.2 < np.asarray(full.collision).mean() < 0.9
+    saturated = np.asarray(few.prefilter_saturated)
     assert saturated.mean() < 0.5  # conservative: most saturated candidates still get the right verdict
     for key in ("collision", "first_collision_step"):
-        differ = np.asarray(few[key]) != np.asarray(full[key])
+        differ = np.asarray(getattr(few, key)) != np.asarray(getattr(full, key))
         assert not (differ & ~saturated).any(), key
         assert differ.mean() < 0.02, key
 
@@ -254,8 +256,8 @@ def test_touching_is_not_a_collision_without_margin():
     ego = jnp.asarray([[[0.0, 0.0, 0.0, 4.0, 2.0]]])
     agent = jnp.asarray([[[4.0, 0.0, 0.0, 4.0, 2.0]]])
     valid = jnp.ones((1, 1), bool)
-    assert not bool(check_collisions(ego, agent, valid, margin_m=0.0, top_k=1)["collision"][0])
-    assert bool(check_collisions(ego, agent, valid, margin_m=0.01, top_k=1)["collision"][0])
+    assert not bool(check_collisions(ego, agent, valid, margin_m=0.0, top_k=1).collision[0])
+    assert bool(check_collisions(ego, agent, valid, margin_m=0.01, top_k=1).collision[0])
 
 
 @pytest.mark.parametrize("gap_m, contact", [(0.29, True), (0.2999, True), (0.3, False), (0.31, False)])
@@ -265,8 +267,8 @@ def test_contact_margin_just_under_on_and_over(gap_m, contact):
     ego = jnp.asarray([[[0.0, 0.0, 0.0, 4.0, 2.0]]])
     agent = jnp.asarray([[[4.0 + gap_m, 0.0, 0.0, 4.0, 2.0]]], jnp.float32)
     out = check_collisions(ego, agent, jnp.ones((1, 1), bool), margin_m=0.3, top_k=1)
-    assert bool(out["collision"][0]) == contact
-    assert float(out["min_distance_m"][0]) == pytest.approx(gap_m, abs=1e-5)
+    assert bool(out.collision[0]) == contact
+    assert float(out.min_distance_m[0]) == pytest.approx(gap_m, abs=1e-5)
 
 
 def _profile(values, total=30):
@@ -290,11 +292,11 @@ def _profile(values, total=30):
 def test_longitudinal_rules_on_hand_made_profiles(values, expect_accel, expect_decel):
     out = check_longitudinal(_profile(values), dt_s=0.1, max_accel_mps2=2.40, min_accel_mps2=-4.05,
                              min_duration_s=0.5)
-    assert bool(out["abnormal_acceleration"][0]) == expect_accel
-    assert bool(out["abnormal_deceleration"][0]) == expect_decel
+    assert bool(out.abnormal_acceleration[0]) == expect_accel
+    assert bool(out.abnormal_deceleration[0]) == expect_decel
     if expect_accel:
-        assert int(out["accel_start_step"][0]) == 3
-        assert float(out["accel_over_s"][0]) == pytest.approx(0.1 * len(values))
+        assert int(out.accel_start_step[0]) == 3
+        assert float(out.accel_over_s[0]) == pytest.approx(0.1 * len(values))
 
 
 @pytest.mark.parametrize("dt_s, run_samples, fires", [
@@ -307,8 +309,8 @@ def test_sustained_duration_is_never_shorter_than_promised(dt_s, run_samples, fi
     let a 0.4 s run fire the 0.5 s rule)."""
     out = check_longitudinal(_profile([-6.0] * run_samples), dt_s=dt_s, max_accel_mps2=2.40, min_accel_mps2=-4.05,
                              min_duration_s=0.5)
-    assert bool(out["abnormal_deceleration"][0]) == fires
-    assert float(out["decel_over_s"][0]) == pytest.approx(run_samples * dt_s)
+    assert bool(out.abnormal_deceleration[0]) == fires
+    assert float(out.decel_over_s[0]) == pytest.approx(run_samples * dt_s)
 
 
 @settings(max_examples=60, deadline=None)
@@ -348,10 +350,10 @@ def test_longitudinal_values_on_a_batch_of_batches_equal_each_row_alone():
     batched = check_longitudinal(jnp.asarray(accel), **kwargs)
     for index in np.ndindex(2, 3):
         alone = check_longitudinal(jnp.asarray(accel[index][None]), **kwargs)
-        for key, value in alone.items():
-            np.testing.assert_array_equal(np.asarray(batched[key])[index], np.asarray(value)[0], err_msg=key)
+        for key, value in dataclasses.asdict(alone).items():
+            np.testing.assert_array_equal(np.asarray(getattr(batched, key))[index], np.asarray(value)[0], err_msg=key)
     quiet = check_longitudinal(jnp.asarray(accel[0, 1][None]), **kwargs)
-    assert int(quiet["accel_start_step"][0]) == -1 and int(quiet["decel_start_step"][0]) == -1
+    assert int(quiet.accel_start_step[0]) == -1 and int(quiet.decel_start_step[0]) == -1
 
 
 def test_start_steps_durations_and_peaks_are_exact():
@@ -362,18 +364,18 @@ def test_start_steps_durations_and_peaks_are_exact():
     accel[0, 13] = -7.25
     out = check_longitudinal(jnp.asarray(accel), dt_s=0.1, max_accel_mps2=2.40, min_accel_mps2=-4.05,
                              min_duration_s=0.5)
-    assert int(out["accel_start_step"][0]) == 2 and int(out["decel_start_step"][0]) == 11
-    assert float(out["accel_over_s"][0]) == pytest.approx(0.7) and float(out["decel_over_s"][0]) == pytest.approx(0.6)
-    assert float(out["peak_accel_mps2"][0]) == 3.5 and float(out["peak_decel_mps2"][0]) == -7.25
+    assert int(out.accel_start_step[0]) == 2 and int(out.decel_start_step[0]) == 11
+    assert float(out.accel_over_s[0]) == pytest.approx(0.7) and float(out.decel_over_s[0]) == pytest.approx(0.6)
+    assert float(out.peak_accel_mps2[0]) == 3.5 and float(out.peak_decel_mps2[0]) == -7.25
 
 
 def test_a_zero_duration_fires_on_one_sample_and_never_on_none():
     kwargs = dict(dt_s=0.1, max_accel_mps2=2.40, min_accel_mps2=-4.05, min_duration_s=0.0)
     one = check_longitudinal(_profile([2.5]), **kwargs)
-    assert bool(one["abnormal_acceleration"][0]) and int(one["accel_start_step"][0]) == 3
+    assert bool(one.abnormal_acceleration[0]) and int(one.accel_start_step[0]) == 3
     none = check_longitudinal(_profile([1.0]), **kwargs)
-    assert not bool(none["abnormal_acceleration"][0]) and not bool(none["abnormal_deceleration"][0])
-    assert int(none["accel_start_step"][0]) == -1
+    assert not bool(none.abnormal_acceleration[0]) and not bool(none.abnormal_deceleration[0])
+    assert int(none.accel_start_step[0]) == -1
 
 
 @pytest.mark.parametrize("batch", [(), (3,), (3, 4)])
@@ -389,11 +391,12 @@ def test_longitudinal_rule_vmaps_over_any_batch(batch):
         fn = jax.vmap(fn)
     batched = fn(accel)
     flat = rule(accel.reshape(-1, 30))
-    for key in batched:
-        np.testing.assert_array_equal(np.asarray(batched[key]).reshape(-1), np.asarray(flat[key]).reshape(-1))
+    for key in dataclasses.asdict(batched):
+        np.testing.assert_array_equal(np.asarray(getattr(batched, key)).reshape(-1),
+                                      np.asarray(getattr(flat, key)).reshape(-1))
     jitted = jax.jit(fn)(accel)
-    for key in batched:
-        np.testing.assert_array_equal(np.asarray(jitted[key]), np.asarray(batched[key]))
+    for key in dataclasses.asdict(batched):
+        np.testing.assert_array_equal(np.asarray(getattr(jitted, key)), np.asarray(getattr(batched, key)))
 
 
 def test_line_crossing_agrees_with_shapely_on_random_polylines():
@@ -413,7 +416,7 @@ def test_line_crossing_agrees_with_shapely_on_random_polylines():
     paths = shapely.linestrings(np.moveaxis(corners, 2, 1).reshape(C * 4, F + 1, 2))
     hits = shapely.intersects(paths[:, None], lines[None]).reshape(C, 4, S).any((1, 2))
     assert 0.2 < hits.mean() < 0.98
-    np.testing.assert_array_equal(np.asarray(out["crossed"]), hits)
+    np.testing.assert_array_equal(np.asarray(out.crossed), hits)
 
 
 def _star(rng, centre, count=12):
@@ -450,13 +453,13 @@ def test_drivable_area_agrees_with_shapely_outside_the_raster_band(with_hole):
     else:
         union = shapely.union_all([shapely.Polygon(p) for p in polygons])
     distance = shapely.distance(union, shapely.points(points))
-    ours = np.asarray(out["max_departure_m"])
+    ours = np.asarray(out.max_departure_m)
     band = resolution  # documented raster error: about half a cell, tested at one cell
     clear = np.abs(distance - 0.3) > band
     assert clear.mean() > 0.9 and (distance > 0.3).mean() > 0.2
     np.testing.assert_array_equal(ours[clear] > 0.3, distance[clear] > 0.3)
     # The flag is the tolerance's verdict (not any departure): a corner 0.1-0.2 m out is not departed.
-    np.testing.assert_array_equal(np.asarray(out["departed"])[clear], distance[clear] > 0.3)
+    np.testing.assert_array_equal(np.asarray(out.departed)[clear], distance[clear] > 0.3)
     near = distance < 2.0  # where the value decides a label; farther out every reading is a departure
     np.testing.assert_allclose(ours[near], distance[near], atol=band)
 
@@ -543,13 +546,13 @@ def test_drivable_first_departure_step_and_per_step_distances():
     out = check_drivable_area(jnp.asarray(raster), jnp.asarray(corners), origin_xy=(x0, y0), resolution_m=resolution,
                               tolerance_m=0.3)
     # Within one cell (the raster's documented error is about half a cell; it reads a little short here).
-    np.testing.assert_allclose(np.asarray(out["step_departure_m"])[0], np.maximum(fronts - 10.0, 0.0),
+    np.testing.assert_allclose(np.asarray(out.step_departure_m)[0], np.maximum(fronts - 10.0, 0.0),
                                atol=resolution)
-    assert int(out["first_departure_step"][0]) == 3 and bool(out["departed"][0])
-    assert float(out["max_departure_m"][0]) == pytest.approx(2.0, abs=resolution)
+    assert int(out.first_departure_step[0]) == 3 and bool(out.departed[0])
+    assert float(out.max_departure_m[0]) == pytest.approx(2.0, abs=resolution)
     inside = check_drivable_area(jnp.asarray(raster), jnp.asarray(corners[:, :2]), origin_xy=(x0, y0),
                                  resolution_m=resolution, tolerance_m=0.3)
-    assert int(inside["first_departure_step"][0]) == -1 and not bool(inside["departed"][0])
+    assert int(inside.first_departure_step[0]) == -1 and not bool(inside.departed[0])
 
 
 def test_primary_label_follows_the_priority():
@@ -616,10 +619,10 @@ def test_line_crossing_reports_the_first_step_and_the_type_of_the_line_crossed()
     table, kinds = bin_segment_table(seg_start, seg_end, seg_type, np.array([[1, 0]], np.int32))  # solid first
     out = check_line_crossings(jnp.asarray(corners), jnp.zeros((1, 8)), jnp.asarray(table), jnp.asarray(kinds),
                                bin_m=1000.0)
-    assert bool(out["crossed"][0])
+    assert bool(out.crossed[0])
     # The leading corner (x + 0.3) passes x = 2.5 between t = 2 (2.3) and t = 3 (3.3): the crossing ends at 3.
-    assert int(out["first_cross_step"][0]) == 3
-    assert int(out["crossed_line_type"][0]) == int(LineType.DASHED)
+    assert int(out.first_cross_step[0]) == 3
+    assert int(out.crossed_line_type[0]) == int(LineType.DASHED)
 
 
 @pytest.mark.parametrize("bins, line_x, expect", [
@@ -640,18 +643,18 @@ def test_line_crossing_reads_the_bin_of_each_step(bins, line_x, expect):
     table, kinds = bin_segment_table(seg_start, seg_end, seg_type, np.array(bins, np.int32))
     ego_s = jnp.asarray(np.arange(8, dtype=np.float32)[None])
     out = check_line_crossings(jnp.asarray(corners), ego_s, jnp.asarray(table), jnp.asarray(kinds), bin_m=4.0)
-    assert (bool(out["crossed"][0]), int(out["first_cross_step"][0]), int(out["crossed_line_type"][0])) == \
+    assert (bool(out.crossed[0]), int(out.first_cross_step[0]), int(out.crossed_line_type[0])) == \
         (expect[0], expect[1], int(expect[2]))
     # Beyond the last bin the last bin is read (the arc length clipped, not wrapped).
     far = check_line_crossings(jnp.asarray(corners), ego_s + 100.0, jnp.asarray(table), jnp.asarray(kinds),
                                bin_m=4.0)
     in_last_bin = [seg for seg in bins[-1] if seg >= 0]
-    assert bool(far["crossed"][0]) == bool(in_last_bin)
+    assert bool(far.crossed[0]) == bool(in_last_bin)
     # Behind the reference's start (negative arc length) the first bin is read, not wrapped to the last.
     behind = check_line_crossings(jnp.asarray(corners), ego_s - 100.0, jnp.asarray(table), jnp.asarray(kinds),
                                   bin_m=4.0)
     in_first_bin = [seg for seg in bins[0] if seg >= 0]
-    assert bool(behind["crossed"][0]) == bool(in_first_bin)
+    assert bool(behind.crossed[0]) == bool(in_first_bin)
 
 
 def test_empty_slots_never_cross_and_tables_mark_them():
