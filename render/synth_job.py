@@ -152,9 +152,19 @@ def _labels_at_constant_velocity(batch_scenes, prepared, arrays, rows: np.ndarra
     return out
 
 
-def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progress, max_outstanding: int,
-               outstanding: deque, num_units: int, devices=None) -> None:
-    """Simulate the unit's scenes batch by batch and queue their render tasks."""
+def read_scene(source, index: int):
+    """``(scene, meta)`` of ``index``, or the error record saying why it cannot be used."""
+    try:
+        return source.scene(index)
+    except SceneSkippedError as exc:
+        return {"scene_index": int(index), "reason": "scene invalid", "error": str(exc)}
+    except (DriveMRPError, ValueError, OSError) as exc:
+        return {"scene_index": int(index), "reason": "scene unreadable", "error": str(exc)}
+
+
+def _unit_budgets(unit: _Unit, config: SynthConfig):
+    """What the unit must fill (its label quotas) and the budgets within them; the donor pool and the lateral
+    balance where the config asks for them."""
     ds = config.dataset
     # A logged-only set has one quota, the unit's total: each scene gives its logged drive, whatever its label.
     remaining = {"logged": sum(unit.quota.values())} if ds.logged_only else dict(unit.quota)
@@ -170,101 +180,132 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
     # Collisions are counted, not ranked: their sideways budget already shapes them (see LateralBalance).
     balance = (LateralBalance(SCENE_LABELS, ranked=[label for label in SCENE_LABELS if label != RiskLabel.COLLISION])
                if ds.balance_lateral_offsets and not ds.logged_only else None)
+    return remaining, donor_pool, balance
+
+
+def _past_patience(unit: _Unit, remaining: dict, config: SynthConfig) -> dict:
+    """Budgets a unit stops keeping after their patience: too few transplanted twins come (a small or uniform
+    scene source), so drawn paths fill the rest; too few single-flag candidates, so samples with several
+    flags do."""
+    for prefix, patience, stat in ((DRAWN, config.transplants.patience_scenes, "transplant_patience_reached"),
+                                   (MULTI_FLAG, config.dataset.single_flag_patience_scenes,
+                                    "single_flag_patience_reached")):
+        if unit.stats["scenes_used"] >= patience and any(k.startswith(prefix) for k in remaining):
+            remaining = {k: v for k, v in remaining.items() if not k.startswith(prefix)}
+            unit.stats[stat] = {"scenes": unit.stats["scenes_used"]}
+    return remaining
+
+
+def _usable_scenes(read: list, source, ds, unit: _Unit):
+    """The batch's readable scenes with their front-view setting and camera image: (scenes, metas, fronts,
+    images); each scene left out is an error record of the unit."""
+    scenes, metas, fronts, images = [], [], [], []
+    for item in read:
+        if isinstance(item, dict):
+            unit.errors.append(item)
+            continue
+        scene, meta = item
+        front, image_path = bool(np.asarray(scene.camera.present)), None
+        if front and meta.camera_image_path:
+            root = Path(source.image_root or ".")
+            try:  # the scene file's path may not leave the image root
+                candidate = resolve_inside(root, meta.camera_image_path, what="camera_image_path",
+                                           where=f"scene {meta.scene_id}")
+            except UnsafePathError as exc:
+                unit.errors.append({"scene_id": meta.scene_id, "reason": "scene invalid", "error": str(exc)})
+                continue
+            if candidate.is_file():
+                image_path = str(candidate)
+            elif ds.missing_camera_image == "skip":
+                unit.errors.append({"scene_id": meta.scene_id, "reason": "camera image missing",
+                                    "error": f"{candidate}: no such file (dataset.missing_camera_image=skip)"})
+                continue
+            else:
+                front = False
+                unit.errors.append({"scene_id": meta.scene_id, "reason": "camera image missing, no front view",
+                                    "error": f"{candidate}: no such file"})
+        scenes.append(scene)
+        metas.append(meta)
+        fronts.append(front)
+        images.append(image_path)
+    return scenes, metas, fronts, images
+
+
+def _simulate(scenes, metas, config: SynthConfig, donor_pool, unit: _Unit, devices):
+    """Synthesis and the transplanted twins on one batch; the unit's counts updated. Returns the stacked
+    scenes, their preparation, the batch, and its rows with each row's donor label and donor."""
+    ds = config.dataset
+    batch_scenes = stack_scenes(scenes)
+    prepared = prepare_scenes(batch_scenes, config.simulator, config.rules)
+    # The simulator's public entry point, as `drivemrp simulate` calls it (devices: --all-devices).
+    batch = synthesize(batch_scenes, config.simulator, config.rules, seed=config.seed,
+                       scene_ids=[m.scene_id for m in metas], devices=devices, pad_to=ds.scenes_per_batch,
+                       logged_only=ds.logged_only, prepared=prepared)
+    arrays, donor_label, donors = _with_transplants(batch, batch_scenes, prepared, metas, donor_pool, config, unit)
+    unit.stats["scenes_used"] += len(scenes)
+    _add(unit.stats["generated"], batch.stats["generated"])
+    _add(unit.stats["kept_by_rules"], batch.stats["kept"])
+    _add(unit.stats["dropped"], batch.stats["dropped"])
+    _add(unit.stats["logged_future"], batch.stats.get("logged_future", {}))
+    # Every logged drive's verdict, kept or not (the kept ones are also samples).
+    unit.logged_verdicts.extend(v for v in batch.stats.get("logged_verdicts", []) if v is not None)
+    return batch_scenes, prepared, batch, arrays, donor_label, donors
+
+
+def _choose(metas, batch, arrays, donor_label, donors, foreseen: dict, remaining: dict, balance, config: SynthConfig,
+            unit: _Unit) -> list:
+    """Each scene's samples as the quotas and budgets allow: ``(scene k, meta, rows, sample ids)`` per scene."""
+    ds = config.dataset
+    scene_index = arrays["scene_index"]
+    picks = []
+    for k, meta in enumerate(metas):
+        if batch.scene_skip_reasons[k] is not None:
+            unit.errors.append({"scene_id": meta.scene_id, "reason": f"simulator skipped: {batch.scene_skip_reasons[k]}"})
+            continue
+        rows = np.flatnonzero(scene_index == k)
+        if foreseen:   # dataset.foreseeability=only: the rows whose label a picture of t0 can foresee
+            rows = rows[np.array([foreseen[r] for r in rows], int) == arrays["label"][rows]]
+        if ds.logged_only:
+            chosen, rejected = [int(r) for r in rows[:max(remaining["logged"], 0)]], {}
+            remaining["logged"] -= len(chosen)
+        else:
+            chosen, rejected = select_scene_samples(arrays, rows, remaining, ds.max_samples_per_scene_per_label,
+                                                    donor_label, config.transplants.max_per_scene_per_label, balance)
+        _add(unit.stats["selection_rejected"], rejected)
+        if not chosen:
+            continue
+        names = [sample_id(meta.scene_id, LABELS_IN_ORDER[int(arrays["label"][r])], int(arrays["candidate_index"][r]))
+                 for r in chosen]
+        for r in chosen:
+            if donors[r] is not None:
+                unit.stats["transplanted_samples"][f"{LABELS_IN_ORDER[donors[r].label]} -> "
+                                                   f"{LABELS_IN_ORDER[int(arrays['label'][r])]}"] += 1
+        picks.append((k, meta, chosen, names))
+    return picks
+
+
+def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progress, max_outstanding: int,
+               outstanding: deque, num_units: int, devices=None) -> None:
+    """Simulate the unit's scenes batch by batch and queue their render tasks."""
+    ds = config.dataset
+    remaining, donor_pool, balance = _unit_budgets(unit, config)
     indices = source.unit_scene_indices(unit.index, num_units, ds.max_scenes_per_unit)
     while any(v > 0 for k, v in remaining.items() if not _is_budget(k)):
-        # Budgets a unit stops keeping after their patience: too few transplanted twins come (a small or uniform
-        # scene source), so drawn paths fill the rest; too few single-flag candidates, so samples with several
-        # flags do.
-        for prefix, patience, stat in ((DRAWN, config.transplants.patience_scenes, "transplant_patience_reached"),
-                                       (MULTI_FLAG, ds.single_flag_patience_scenes, "single_flag_patience_reached")):
-            if unit.stats["scenes_used"] >= patience and any(k.startswith(prefix) for k in remaining):
-                remaining = {k: v for k, v in remaining.items() if not k.startswith(prefix)}
-                unit.stats[stat] = {"scenes": unit.stats["scenes_used"]}
-        chunk = list(islice(indices, ds.scenes_per_batch))
-        if not chunk:
+        remaining = _past_patience(unit, remaining, config)
+        read = [read_scene(source, index) for index in islice(indices, ds.scenes_per_batch)]
+        if not read:
             break
-        scenes, metas, fronts, images = [], [], [], []
-        for index in chunk:
-            try:
-                scene, meta = source.scene(index)
-            except SceneSkippedError as exc:
-                unit.errors.append({"scene_index": int(index), "reason": "scene invalid", "error": str(exc)})
-                continue
-            except (DriveMRPError, ValueError, OSError) as exc:
-                unit.errors.append({"scene_index": int(index), "reason": "scene unreadable", "error": str(exc)})
-                continue
-            front, image_path = bool(np.asarray(scene.camera.present)), None
-            if front and meta.camera_image_path:
-                root = Path(source.image_root or ".")
-                try:  # the scene file's path may not leave the image root
-                    candidate = resolve_inside(root, meta.camera_image_path, what="camera_image_path",
-                                               where=f"scene {meta.scene_id}")
-                except UnsafePathError as exc:
-                    unit.errors.append({"scene_id": meta.scene_id, "reason": "scene invalid", "error": str(exc)})
-                    continue
-                if candidate.is_file():
-                    image_path = str(candidate)
-                elif ds.missing_camera_image == "skip":
-                    unit.errors.append({"scene_id": meta.scene_id, "reason": "camera image missing",
-                                        "error": f"{candidate}: no such file (dataset.missing_camera_image=skip)"})
-                    continue
-                else:
-                    front = False
-                    unit.errors.append({"scene_id": meta.scene_id, "reason": "camera image missing, no front view",
-                                        "error": f"{candidate}: no such file"})
-            scenes.append(scene)
-            metas.append(meta)
-            fronts.append(front)
-            images.append(image_path)
+        scenes, metas, fronts, images = _usable_scenes(read, source, ds, unit)
         if not scenes:
             continue
-        batch_scenes = stack_scenes(scenes)
-        prepared = prepare_scenes(batch_scenes, config.simulator, config.rules)
-        # The simulator's public entry point, as `drivemrp simulate` calls it (devices: --all-devices).
-        batch = synthesize(batch_scenes, config.simulator, config.rules, seed=config.seed,
-                           scene_ids=[m.scene_id for m in metas], devices=devices, pad_to=ds.scenes_per_batch,
-                           logged_only=ds.logged_only, prepared=prepared)
-        arrays, donor_label, donors = _with_transplants(batch, batch_scenes, prepared, metas, donor_pool, config,
-                                                           unit)
-        unit.stats["scenes_used"] += len(scenes)
-        _add(unit.stats["generated"], batch.stats["generated"])
-        _add(unit.stats["kept_by_rules"], batch.stats["kept"])
-        _add(unit.stats["dropped"], batch.stats["dropped"])
-        _add(unit.stats["logged_future"], batch.stats.get("logged_future", {}))
-        # Every logged drive's verdict, kept or not (the kept ones are also samples).
-        unit.logged_verdicts.extend(v for v in batch.stats.get("logged_verdicts", []) if v is not None)
-        scene_index = arrays["scene_index"]
+        batch_scenes, prepared, batch, arrays, donor_label, donors = _simulate(scenes, metas, config, donor_pool,
+                                                                              unit, devices)
         # dataset.foreseeability: every row's label at constant velocity where only the rows it keeps may be
         # chosen, the chosen rows' alone (after the selection) where it is only recorded.
         only_foreseeable = ds.foreseeability == "only" and not ds.logged_only
-        foreseen = (_labels_at_constant_velocity(batch_scenes, prepared, arrays, np.arange(len(scene_index)),
+        foreseen = (_labels_at_constant_velocity(batch_scenes, prepared, arrays, np.arange(len(arrays["label"])),
                                                  batch.future_time_s, config) if only_foreseeable else {})
-        picks = []
-        for k, meta in enumerate(metas):
-            if batch.scene_skip_reasons[k] is not None:
-                unit.errors.append({"scene_id": meta.scene_id,
-                                    "reason": f"simulator skipped: {batch.scene_skip_reasons[k]}"})
-                continue
-            rows = np.flatnonzero(scene_index == k)
-            if only_foreseeable:
-                rows = rows[np.array([foreseen[r] for r in rows], int) == arrays["label"][rows]]
-            if ds.logged_only:
-                chosen, rejected = [int(r) for r in rows[:max(remaining["logged"], 0)]], {}
-                remaining["logged"] -= len(chosen)
-            else:
-                chosen, rejected = select_scene_samples(arrays, rows, remaining, ds.max_samples_per_scene_per_label,
-                                                        donor_label, config.transplants.max_per_scene_per_label,
-                                                        balance)
-            _add(unit.stats["selection_rejected"], rejected)
-            if not chosen:
-                continue
-            names = [sample_id(meta.scene_id, LABELS_IN_ORDER[int(arrays["label"][r])],
-                               int(arrays["candidate_index"][r])) for r in chosen]
-            for r in chosen:
-                if donors[r] is not None:
-                    unit.stats["transplanted_samples"][f"{LABELS_IN_ORDER[donors[r].label]} -> "
-                                                       f"{LABELS_IN_ORDER[int(arrays['label'][r])]}"] += 1
-            picks.append((k, meta, chosen, names))
+        picks = _choose(metas, batch, arrays, donor_label, donors, foreseen, remaining, balance, config, unit)
         if ds.foreseeability == "record":
             foreseen = _labels_at_constant_velocity(batch_scenes, prepared, arrays,
                                                     np.array([r for p in picks for r in p[2]], int),

@@ -9,7 +9,6 @@ REPO = Path(__file__).resolve().parents[2]
 SOURCE_FOLDERS = ("drivemrp", "sim", "render", "vlm", "eval", "review", "experiments")
 MAX_LINES = 80
 STILL_LONG = {
-    "render/synth_job.py:_draw_unit",
     "vlm/vision_label_loss.py:vision_label_trainer_class",
     "experiments/learnability_bench.py:run_learnability",
     "sim/synthesis/prepare.py:_prepare_one",
