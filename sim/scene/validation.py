@@ -33,6 +33,30 @@ def validate_scene(scene: Scene, source: str | None = None) -> None:
     def fail(field: str, problem: str) -> None:
         raise SceneValidationError(field, problem, source)
 
+    arrays, sizes = _checked_shapes(scene, fail)
+    H, T = sizes["H"], sizes["T"]
+    if T <= H:
+        fail("agents.x_m", f"{T} time steps but the ego history alone has {H}: no future steps")
+    if sizes.get("F", T - H) != T - H:
+        fail("ego.future_x_m", f"{sizes['F']} future steps, expected {T - H} (the agents' steps after t0)")
+    _check_finite(scene, arrays, fail)
+    _check_time_and_headings(arrays, H, fail)
+    _check_ego_frame(arrays, H, fail)
+    agent_exists = arrays["agents.valid"].any(axis=-1)
+    for name in ("agents.length_m", "agents.width_m"):
+        bad = agent_exists & ~(arrays[name] > 0)
+        if bad.any():
+            fail(name, f"must be > 0 for every used agent slot (slot {_entry(bad.shape, int(np.flatnonzero(bad)[0]))})")
+    _check_enum(arrays, "agents.agent_type", AgentType, fail)
+    _check_enum(arrays, "road_map.line_type", LineType, fail)
+    _check_enum(arrays, "road_map.lane_traffic_light", TrafficLightState, fail)
+    _check_map(arrays, fail)
+    _check_camera(arrays, fail)
+
+
+def _checked_shapes(scene: Scene, fail) -> tuple[dict, dict[str, int]]:
+    """Every field present with its dtype and a shape agreeing with the others: the arrays by field name and
+    the size of each shape symbol."""
     arrays = {}
     sizes: dict[str, int] = {}
     batch_shape: tuple[int, ...] | None = None
@@ -57,14 +81,11 @@ def validate_scene(scene: Scene, source: str | None = None) -> None:
                 fail(name, f"shape {array.shape}: size of '{symbol}' is {size}, expected {expected} "
                            f"as in the other fields")
         arrays[name] = array
+    return arrays, sizes
 
-    H, T = sizes["H"], sizes["T"]
-    if T <= H:
-        fail("agents.x_m", f"{T} time steps but the ego history alone has {H}: no future steps")
-    if sizes.get("F", T - H) != T - H:
-        fail("ego.future_x_m", f"{sizes['F']} future steps, expected {T - H} (the agents' steps after t0)")
 
-    # Finite where valid.
+def _check_finite(scene: Scene, arrays: dict, fail) -> None:
+    """Every float finite where its validity mask says the entry is used."""
     for name, _, (kind, symbols, mask_name) in iter_field_arrays(scene):
         if kind != "f":
             continue
@@ -79,12 +100,13 @@ def validate_scene(scene: Scene, source: str | None = None) -> None:
             index = int(np.flatnonzero(bad)[0])
             fail(name, f"non-finite value {array.flat[index]} in a valid entry at {_entry(array.shape, index)}")
 
+
+def _check_time_and_headings(arrays: dict, H: int, fail) -> None:
     time_s = arrays["time_s"]
     if (np.diff(time_s, axis=-1) <= 0).any():
         fail("time_s", "must be strictly increasing")
     if np.abs(time_s[..., H - 1]).max(initial=0.0) > 1e-6:
         fail("time_s", f"t0 (index {H - 1}, the last history step) must be 0")
-
     for name, mask_name in (("ego.heading_rad", "ego.valid"), ("agents.heading_rad", "agents.valid")):
         heading = np.where(arrays[mask_name], arrays[name], 0.0)
         out = np.abs(heading) > math.pi + _HEADING_SLACK_RAD
@@ -93,8 +115,10 @@ def validate_scene(scene: Scene, source: str | None = None) -> None:
             fail(name, f"heading {heading.flat[index]:.4f} rad at {_entry(heading.shape, index)} "
                        f"is outside [-pi, pi]")
 
-    ego_valid_t0 = arrays["ego.valid"][..., H - 1]
-    if not ego_valid_t0.all():
+
+def _check_ego_frame(arrays: dict, H: int, fail) -> None:
+    """The ego valid at t0, at the origin with heading 0 there (the ego frame at t0), with a positive size."""
+    if not arrays["ego.valid"][..., H - 1].all():
         fail("ego.valid", f"the ego must be valid at t0 (index {H - 1})")
     for name, tolerance, unit in (("ego.x_m", _FRAME_TOLERANCE_M, "m"), ("ego.y_m", _FRAME_TOLERANCE_M, "m"),
                                   ("ego.heading_rad", _FRAME_TOLERANCE_RAD, "rad")):
@@ -106,15 +130,8 @@ def validate_scene(scene: Scene, source: str | None = None) -> None:
         if not (arrays[name] > 0).all():
             fail(name, "must be > 0")
 
-    agent_exists = arrays["agents.valid"].any(axis=-1)
-    for name in ("agents.length_m", "agents.width_m"):
-        bad = agent_exists & ~(arrays[name] > 0)
-        if bad.any():
-            fail(name, f"must be > 0 for every used agent slot (slot {_entry(bad.shape, int(np.flatnonzero(bad)[0]))})")
-    _check_enum(arrays, "agents.agent_type", AgentType, fail)
-    _check_enum(arrays, "road_map.line_type", LineType, fail)
-    _check_enum(arrays, "road_map.lane_traffic_light", TrafficLightState, fail)
 
+def _check_map(arrays: dict, fail) -> None:
     has_map = (arrays["road_map.line_valid"].any(axis=-1)
                | arrays["road_map.lane_centerline_valid"].any(axis=(-1, -2))
                | arrays["road_map.drivable_valid"].any(axis=(-1, -2)))
@@ -123,8 +140,6 @@ def validate_scene(scene: Scene, source: str | None = None) -> None:
     lane_used = arrays["road_map.lane_centerline_valid"].sum(axis=-1)
     if ((lane_used == 1)).any():
         fail("road_map.lane_centerline_valid", "a lane with a single valid point cannot define a direction")
-
-    _check_camera(arrays, fail)
 
 
 def _check_enum(arrays, name, enum_cls, fail) -> None:

@@ -13,7 +13,6 @@ STILL_LONG = {
     "experiments/learnability_bench.py:run_learnability",
     "sim/synthesis/prepare.py:_prepare_one",
     "vlm/endpoint_predict.py:predict_with_endpoint",
-    "sim/scene/validation.py:validate_scene",
     "render/render_bench.py:run_render_bench",
     "review/reviewed_export.py:export_reviewed",
 }
