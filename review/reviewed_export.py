@@ -101,10 +101,91 @@ def check_export_folder(out_dir: Path, data_dir: Path) -> Path:
     return out_dir
 
 
-def export_reviewed(session, out_dir: str | Path) -> dict:
-    """Write the reviewed dataset to ``out_dir`` (must not exist or be empty); returns the export summary."""
+_LEFT_OUT = {"undecided": "left out: not reviewed", "disagreement": "left out: reviewers disagree",
+             "reject": "left out: rejected"}
+
+
+def _left_out(kind: str, value, config) -> str | None:
+    """Why a sample with this outcome is left out of the export (None: it is exported)."""
+    if kind == "undecided" and config.export_undecided == "drop":
+        return _LEFT_OUT["undecided"]
+    if kind == "disagreement":
+        return _LEFT_OUT["disagreement"]
+    if kind == "decided" and value.decision == "reject":
+        return _LEFT_OUT["reject"]
+    return None
+
+
+def _export_sample(session, tmp: Path, split: str, sample_id: str, machine: str, kind: str, value, verdicts,
+                   counts: Counter, relabelled: Counter):
+    """One kept sample into ``tmp``: undecided ones linked whole, decided ones with their record and caption as
+    the review left them. Returns (record, caption, label), or None where a file links out of the dataset."""
+    source = sample_folder(session.data_dir, split, sample_id, where="the review index")
+    try:   # every file resolved: one linking out of the dataset is neither read nor exported
+        files = {item.name: sample_file(session.data_dir, split, sample_id, item.name, where="the review index")
+                 for item in source.iterdir() if item.is_file()}
+    except UnsafePathError:
+        counts["left out: a file links outside the dataset"] += 1
+        return None
+    missing = [name for name in (TRAJECTORY_FILE, CAPTION_FILE) if name not in files]
+    if missing:
+        raise DriveMRPError(f"{source}: {missing[0]} missing; the sample cannot be exported")
+    target = sample_folder(tmp, split, sample_id, where="the review index")
+    target.mkdir(parents=True)
+    record = json.loads(files[TRAJECTORY_FILE].read_text(encoding="utf-8"))
+    caption = files[CAPTION_FILE].read_text(encoding="utf-8")
+    for name, path in files.items():   # a sample nobody decided is linked whole, byte for byte
+        if kind != "decided" or name not in (TRAJECTORY_FILE, CAPTION_FILE):
+            _link_or_copy(path, target / name)
+    if kind != "decided":
+        counts["kept: not reviewed"] += 1
+        return record, caption, machine
+    label = value.label if value.decision == "relabel" else machine
+    if value.caption is not None:
+        caption = value.caption if value.caption.endswith("\n") else value.caption + "\n"
+        counts["caption edited"] += 1
+    elif label != machine:
+        caption = rewritten_caption(caption, record, label, value.reason)
+    if label != machine:
+        relabelled[f"{machine} -> {label}"] += 1
+        record["rule_labels"] = record.get("labels") or {}
+        record["labels"] = consistent_flags(record["rule_labels"], label)
+    record["label"] = label
+    record["review"] = {"decision": value.decision, "machine_label": machine, "reviewers": sorted(verdicts),
+                        "event_id": value.event_id, "time_utc": value.time_utc,
+                        "caption_edited": value.caption is not None}
+    counts["kept: reviewed"] += 1
+    atomic_write_text(target / TRAJECTORY_FILE, json.dumps(record, indent=1, sort_keys=True))
+    atomic_write_text(target / CAPTION_FILE, caption)
+    return record, caption, label
+
+
+def _write_indexes(session, tmp: Path, summaries: list, new_records: dict, export: dict) -> None:
+    """The split files, the LLaMA-Factory copy, metadata.json (with the review's statistics) and the gallery."""
     from drivemrp.render.dataset_layout import split_label_counts, write_llamafactory
 
+    for split in SPLITS:
+        text = "".join(json.dumps(r, sort_keys=True, ensure_ascii=False) + "\n"
+                       for r in sorted(new_records[split], key=lambda r: r["id"]))
+        atomic_write_text(split_index_path(tmp, split), text)
+    write_llamafactory(tmp, summaries, marks=BevMarks.of_metadata(session.metadata))
+    metadata = {**session.metadata, "num_samples": len(summaries), "counts": split_label_counts(summaries),
+                "scenes_per_split": {split: len({s["scene_id"] for s in summaries if s["split"] == split})
+                                     for split in SPLITS},
+                "reviewed_from": {"dataset": str(session.data_dir),
+                                  "dataset_digest": session.store.meta("dataset_digest")},
+                "review": {**review_statistics(session), "export": export}}
+    atomic_write_text(tmp / METADATA_FILE, json.dumps(metadata, indent=2, sort_keys=True))
+    try:
+        from drivemrp.render.dataset_layout import write_gallery
+
+        write_gallery(tmp, summaries)
+    except ImportError:   # no OpenCV in a review-only install: the gallery is a convenience
+        pass
+
+
+def export_reviewed(session, out_dir: str | Path) -> dict:
+    """Write the reviewed dataset to ``out_dir`` (must not exist or be empty); returns the export summary."""
     out_dir = check_export_folder(Path(out_dir), session.data_dir)
     if out_dir.exists():
         out_dir.rmdir()
@@ -117,54 +198,15 @@ def export_reviewed(session, out_dir: str | Path) -> dict:
             with session.lock:
                 verdicts = session.state.live_verdicts(position)
             kind, value = final_outcome(verdicts, machine, config.export_disagreement)
-            if kind == "undecided" and config.export_undecided == "drop":
-                counts["left out: not reviewed"] += 1
+            reason = _left_out(kind, value, config)
+            if reason is not None:
+                counts[reason] += 1
                 continue
-            if kind == "disagreement":
-                counts["left out: reviewers disagree"] += 1
+            exported = _export_sample(session, tmp, split, sample_id, machine, kind, value, verdicts, counts,
+                                      relabelled)
+            if exported is None:
                 continue
-            if kind == "decided" and value.decision == "reject":
-                counts["left out: rejected"] += 1
-                continue
-            source = sample_folder(session.data_dir, split, sample_id, where="the review index")
-            try:   # every file resolved: one linking out of the dataset is neither read nor exported
-                files = {item.name: sample_file(session.data_dir, split, sample_id, item.name,
-                                                where="the review index")
-                         for item in source.iterdir() if item.is_file()}
-            except UnsafePathError:
-                counts["left out: a file links outside the dataset"] += 1
-                continue
-            missing = [name for name in (TRAJECTORY_FILE, CAPTION_FILE) if name not in files]
-            if missing:
-                raise DriveMRPError(f"{source}: {missing[0]} missing; the sample cannot be exported")
-            target = sample_folder(tmp, split, sample_id, where="the review index")
-            target.mkdir(parents=True)
-            record = json.loads(files[TRAJECTORY_FILE].read_text(encoding="utf-8"))
-            caption = files[CAPTION_FILE].read_text(encoding="utf-8")
-            label = machine
-            for name, path in files.items():   # a sample nobody decided is linked whole, byte for byte
-                if kind != "decided" or name not in (TRAJECTORY_FILE, CAPTION_FILE):
-                    _link_or_copy(path, target / name)
-            if kind == "decided":
-                label = value.label if value.decision == "relabel" else machine
-                if value.caption is not None:
-                    caption = value.caption if value.caption.endswith("\n") else value.caption + "\n"
-                    counts["caption edited"] += 1
-                elif label != machine:
-                    caption = rewritten_caption(caption, record, label, value.reason)
-                if label != machine:
-                    relabelled[f"{machine} -> {label}"] += 1
-                    record["rule_labels"] = record.get("labels") or {}
-                    record["labels"] = consistent_flags(record["rule_labels"], label)
-                record["label"] = label
-                record["review"] = {"decision": value.decision, "machine_label": machine,
-                                    "reviewers": sorted(verdicts), "event_id": value.event_id,
-                                    "time_utc": value.time_utc, "caption_edited": value.caption is not None}
-                counts["kept: reviewed"] += 1
-                atomic_write_text(target / TRAJECTORY_FILE, json.dumps(record, indent=1, sort_keys=True))
-                atomic_write_text(target / CAPTION_FILE, caption)
-            else:
-                counts["kept: not reviewed"] += 1
+            record, caption, label = exported
             new_records[split].append(_with_caption(split_records[sample_id], caption, label))
             summaries.append({"id": sample_id, "split": split, "label": label, "caption": caption,
                               "images": split_records[sample_id].get("images", []),
@@ -172,24 +214,7 @@ def export_reviewed(session, out_dir: str | Path) -> dict:
                               "horizon_s": session.index.horizon_s})
         if not summaries:
             raise DriveMRPError(f"{session.data_dir}: the review leaves no sample to export")
-        for split in SPLITS:
-            text = "".join(json.dumps(r, sort_keys=True, ensure_ascii=False) + "\n"
-                           for r in sorted(new_records[split], key=lambda r: r["id"]))
-            atomic_write_text(split_index_path(tmp, split), text)
-        write_llamafactory(tmp, summaries, marks=BevMarks.of_metadata(session.metadata))
         export = {"kept": len(summaries), **dict(sorted(counts.items())), "relabelled": dict(sorted(relabelled.items())),
                   "undecided_policy": config.export_undecided, "disagreement_policy": config.export_disagreement}
-        metadata = {**session.metadata, "num_samples": len(summaries), "counts": split_label_counts(summaries),
-                    "scenes_per_split": {split: len({s["scene_id"] for s in summaries if s["split"] == split})
-                                         for split in SPLITS},
-                    "reviewed_from": {"dataset": str(session.data_dir),
-                                      "dataset_digest": session.store.meta("dataset_digest")},
-                    "review": {**review_statistics(session), "export": export}}
-        atomic_write_text(tmp / METADATA_FILE, json.dumps(metadata, indent=2, sort_keys=True))
-        try:
-            from drivemrp.render.dataset_layout import write_gallery
-
-            write_gallery(tmp, summaries)
-        except ImportError:   # no OpenCV in a review-only install: the gallery is a convenience
-            pass
+        _write_indexes(session, tmp, summaries, new_records, export)
     return export

@@ -14,7 +14,6 @@ STILL_LONG = {
     "sim/synthesis/prepare.py:_prepare_one",
     "vlm/endpoint_predict.py:predict_with_endpoint",
     "render/render_bench.py:run_render_bench",
-    "review/reviewed_export.py:export_reviewed",
 }
 
 
