@@ -94,12 +94,7 @@ class _InOrderWriter:
         return written
 
 
-def predict_with_endpoint(base_url: str, model: str, data_dir: str, split: str, out_path: str | Path, *,
-                          inputs: InputConfig = InputConfig(), api_key_env: str = "OPENAI_API_KEY",
-                          concurrency: int = 4, timeout_s: float = 120.0, max_retries: int = 5,
-                          max_new_tokens: int = 256, max_samples: int | None = None, progress: bool = True,
-                          sleep: Callable[[float], None] = time.sleep) -> dict:
-    """Ask the server for every sample of the split not yet in ``out_path``; returns the counts."""
+def _check_numbers(concurrency: int, timeout_s: float, max_retries: int, max_new_tokens: int) -> None:
     if concurrency < 1:
         raise DriveMRPError(f"--concurrency {concurrency}: expected an integer >= 1")
     if timeout_s <= 0:
@@ -108,6 +103,52 @@ def predict_with_endpoint(base_url: str, model: str, data_dir: str, split: str, 
         raise DriveMRPError(f"--max-retries {max_retries}: expected an integer >= 0")
     if max_new_tokens < 1:
         raise DriveMRPError(f"--max-new-tokens {max_new_tokens}: expected an integer >= 1")
+
+
+def _ask_all(pool, ask, todo: list, concurrency: int, writer, error_log, bar, failures: list, stop, max_retries: int):
+    """Every row asked on ``pool``, answers written in split order, failures logged; a refused key stops the
+    run. Returns (answers written, the refusal or None)."""
+    written, auth_error = 0, None
+    pending: dict[Future, dict] = {}
+    queue = iter(todo)
+    # At most 2 x concurrency requests built at a time: the data URLs of a whole split stay off the heap.
+    for row in queue:
+        pending[pool.submit(ask, row)] = row
+        if len(pending) >= 2 * concurrency:
+            break
+    while pending:
+        finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+        for future in finished:
+            row = pending.pop(future)
+            try:
+                record = future.result()
+            except EndpointAuthError as exc:
+                auth_error, record = exc, None
+                stop.set()
+            except EndpointError as exc:
+                record = None
+                if not stop.is_set():
+                    failure = {"id": row["id"], "error": str(exc), "status": exc.status,
+                               "tries": 1 + (max_retries if exc.retryable else 0)}
+                    failures.append(failure)
+                    error_log.write(json.dumps(failure, ensure_ascii=False) + "\n")
+                    error_log.flush()
+            written += writer.put(row["id"], record)
+            bar.update(1)
+            if not stop.is_set():
+                for next_row in queue:
+                    pending[pool.submit(ask, next_row)] = next_row
+                    break
+    return written, auth_error
+
+
+def predict_with_endpoint(base_url: str, model: str, data_dir: str, split: str, out_path: str | Path, *,
+                          inputs: InputConfig = InputConfig(), api_key_env: str = "OPENAI_API_KEY",
+                          concurrency: int = 4, timeout_s: float = 120.0, max_retries: int = 5,
+                          max_new_tokens: int = 256, max_samples: int | None = None, progress: bool = True,
+                          sleep: Callable[[float], None] = time.sleep) -> dict:
+    """Ask the server for every sample of the split not yet in ``out_path``; returns the counts."""
+    _check_numbers(concurrency, timeout_s, max_retries, max_new_tokens)
     try:
         url = chat_completions_url(base_url)
     except ValueError as exc:
@@ -146,43 +187,12 @@ def predict_with_endpoint(base_url: str, model: str, data_dir: str, split: str, 
     from tqdm import tqdm
 
     start = time.perf_counter()
-    written = 0
-    auth_error: EndpointAuthError | None = None
     with out_path.open("a", encoding="utf-8") as handle, \
             errors_path(out_path).open("a", encoding="utf-8") as error_log, \
             tqdm(total=len(todo), unit="sample", desc="predict (endpoint)", disable=not progress) as bar, \
             ThreadPoolExecutor(max_workers=concurrency, thread_name_prefix="endpoint") as pool:
-        writer = _InOrderWriter(handle, [row["id"] for row in todo])
-        pending: dict[Future, dict] = {}
-        queue = iter(todo)
-        # At most 2 x concurrency requests built at a time: the data URLs of a whole split stay off the heap.
-        for row in queue:
-            pending[pool.submit(ask, row)] = row
-            if len(pending) >= 2 * concurrency:
-                break
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in finished:
-                row = pending.pop(future)
-                try:
-                    record = future.result()
-                except EndpointAuthError as exc:
-                    auth_error, record = exc, None
-                    stop.set()
-                except EndpointError as exc:
-                    record = None
-                    if not stop.is_set():
-                        failure = {"id": row["id"], "error": str(exc), "status": exc.status,
-                                   "tries": 1 + (max_retries if exc.retryable else 0)}
-                        failures.append(failure)
-                        error_log.write(json.dumps(failure, ensure_ascii=False) + "\n")
-                        error_log.flush()
-                written += writer.put(row["id"], record)
-                bar.update(1)
-                if not stop.is_set():
-                    for next_row in queue:
-                        pending[pool.submit(ask, next_row)] = next_row
-                        break
+        written, auth_error = _ask_all(pool, ask, todo, concurrency, _InOrderWriter(handle, [row["id"] for row in todo]),
+                                       error_log, bar, failures, stop, max_retries)
     if errors_path(out_path).exists() and not errors_path(out_path).stat().st_size:
         errors_path(out_path).unlink()
     if auth_error is not None:
