@@ -52,17 +52,11 @@ def _rate(count: int, seconds: float) -> float:
     return count / seconds if seconds > 0 else float("inf")
 
 
-def run_render_bench(*, num_samples: int, as_json: bool) -> int:
-    import cv2
-
+def _render_passes(samples: list, baseline_samples: list, bev_config, front_config) -> dict:
+    """Each timed pass by name (a callable returning its seconds), warmed up once outside any timing."""
     from drivemrp.render.bev import draw_trajectory_bev, render_bev_base, road_user_forecast
     from drivemrp.render.front_view import draw_trajectory_front, render_front_base
     from drivemrp.render.matplotlib_bev import render_bev_matplotlib
-    from drivemrp.render.render_config import BevConfig, FrontViewConfig
-
-    cv2.setNumThreads(1)
-    bev_config, front_config = BevConfig(), FrontViewConfig()
-    samples = _bench_samples(num_samples)
 
     def traj(row):
         return row["trajectory.x_m"], row["trajectory.y_m"], row["trajectory.heading_rad"], row["trajectory.speed_mps"]
@@ -97,8 +91,6 @@ def run_render_bench(*, num_samples: int, as_json: bool) -> int:
             draw(cached[id(scene)], scene, row)
         return time.perf_counter() - start
 
-    baseline_samples = samples[: max(10, num_samples // 10)]
-
     def matplotlib_pass() -> float:
         start = time.perf_counter()
         for scene, row in baseline_samples:   # with the closest-approach marks, as the OpenCV BEV draws them
@@ -120,6 +112,19 @@ def run_render_bench(*, num_samples: int, as_json: bool) -> int:
     bev_draw(bev_base(samples[0][0]), *samples[0])               # warm-ups outside the timing
     front_draw(front_base(samples[0][0]), *samples[0])
     matplotlib_pass()
+    return passes
+
+
+def run_render_bench(*, num_samples: int, as_json: bool) -> int:
+    import cv2
+
+    from drivemrp.render.render_config import BevConfig, FrontViewConfig
+
+    cv2.setNumThreads(1)
+    bev_config, front_config = BevConfig(), FrontViewConfig()
+    samples = _bench_samples(num_samples)
+    baseline_samples = samples[: max(10, num_samples // 10)]
+    passes = _render_passes(samples, baseline_samples, bev_config, front_config)
     # The passes interleaved, the best of each kept: the machine's pace drifts over the seconds a bench takes,
     # and the ratio compares the two sides at the same moments.
     best = {name: float("inf") for name in passes}

@@ -12,7 +12,6 @@ STILL_LONG = {
     "vlm/vision_label_loss.py:vision_label_trainer_class",
     "experiments/learnability_bench.py:run_learnability",
     "sim/synthesis/prepare.py:_prepare_one",
-    "render/render_bench.py:run_render_bench",
 }
 
 
