@@ -153,6 +153,8 @@ def _drivable_edges(road, max_edges: int) -> tuple[np.ndarray, bool]:
 
 
 def _prepare_one(scene: Scene, config: SimulatorConfig, illegal: np.ndarray) -> dict:
+    """One scene's reference line, its ego state on it, the line bins, the lines beside and ahead, the
+    drivable raster and edges, the agents' Frenet positions (or only ``skip_reason``)."""
     ref_cfg = config.reference
     road, ego, agents = scene.road_map, scene.ego, scene.agents
     out: dict = {"skip_reason": SkipReason.OK}
@@ -198,14 +200,31 @@ def _prepare_one(scene: Scene, config: SimulatorConfig, illegal: np.ndarray) -> 
                ego_s_dot0=speed * np.cos(relative_heading) / stretch, ego_d_dot0=speed * np.sin(relative_heading),
                ego_s_ddot0=accel_lon, ego_speed0=speed, lane_width=float(road.lane_width_m[lane]))
 
-    # Line segments: Frenet s-range of each, then per-bin lists of the illegal ones (nearest first).
+    road, ref_xy, ref_heading = scene.road_map, out["ref_xy"], out["ref_heading"]
     starts, ends = np.asarray(road.line_start_xy_m, np.float64), np.asarray(road.line_end_xy_m, np.float64)
-    types, valid = np.asarray(road.line_type), np.asarray(road.line_valid)
     probe = np.stack([starts, (starts + ends) / 2, ends], axis=1)  # (S, 3, 2)
-    s_probe, d_probe = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, probe)
+    s_probe, d_probe = project_to_path(ref_xy, ref_heading, config.reference.step_m, probe)
+    types, valid = np.asarray(road.line_type), np.asarray(road.line_valid)
     is_illegal = valid & illegal[types] & (np.abs(d_probe).min(-1) <= config.map_index.line_lateral_reach_m)
+    out["seg_bins"] = _line_bins(scene, config, s_probe, d_probe, is_illegal)
+    out.update(_lines_beside_and_ahead(out["ego_s0"], out["ego_d0"], s_probe, d_probe, types, valid, is_illegal))
+    out["drivable_distance"] = _drivable_raster(road, config)
+    out["drivable_edges"], out["drivable_edges_ok"] = _drivable_edges(road, config.map_index.drivable_edges)
+    current = scene.current_index
+    centres = np.stack([agents.x_m[:, current + 1:], agents.y_m[:, current + 1:]], -1)
+    agent_s, agent_d = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, np.nan_to_num(centres))
+    out["agent_sd"] = np.stack([agent_s, agent_d], -1)
+    # The logged future, scored exactly as driven in synthesize() (sim/scoring), needs the whole horizon.
+    out["logged_ok"] = bool(future_valid.size >= 3 and future_valid.all())
+    return out
+
+
+def _line_bins(scene: Scene, config: SimulatorConfig, s_probe, d_probe, is_illegal) -> np.ndarray:
+    """``(bins, M)``: per bin of the reference line, the illegal line segments a footprint there can reach
+    (nearest first, -1 padding), from each segment's Frenet ``s_probe`` / ``d_probe`` ``(S, 3)``."""
+    ego, ref_cfg = scene.ego, config.reference
     bin_m = config.map_index.line_bin_m
-    num_bins = int(np.ceil(R * ref_cfg.step_m / bin_m))
+    num_bins = int(np.ceil(ref_cfg.num_points * ref_cfg.step_m / bin_m))
     M = config.map_index.segments_per_bin
     # A bin is looked up by the rear axle's s; the footprint reaches from the rear overhang to the front
     # bumper, and one step of motion at most 4.5 m further.
@@ -221,9 +240,13 @@ def _prepare_one(scene: Scene, config: SimulatorConfig, illegal: np.ndarray) -> 
         if len(members) > M:
             members = members[np.argsort(lateral[members], kind="stable")[:M]]
         bins[b, :len(members)] = members
-    out["seg_bins"] = bins
+    return bins
 
-    # Lines beside the ego (for legal lane changes) and the nearest illegal ones ahead on each side.
+
+def _lines_beside_and_ahead(s0: float, d0: float, s_probe, d_probe, types, valid, is_illegal) -> dict:
+    """The nearest line beside the ego on each side (for legal lane changes) and the nearest illegal one ahead
+    on each side: their lateral offsets and types, (2,) each (left, right)."""
+    seg_lo, seg_hi = s_probe.min(-1), s_probe.max(-1)
     mid_s, mid_d = s_probe[:, 1], d_probe[:, 1]
     beside = valid & (seg_lo <= s0 + 2.0) & (seg_hi >= s0 - 2.0) & (types != LineType.STOP_LINE)
     ahead = is_illegal & (mid_s >= s0 - 5.0) & (mid_s <= s0 + 40.0)
@@ -244,17 +267,8 @@ def _prepare_one(scene: Scene, config: SimulatorConfig, illegal: np.ndarray) -> 
         if mask.any():
             k_line = np.flatnonzero(mask)[np.argmin(np.abs(mid_d[mask] - d0))]
             illegal_d[side], illegal_kind[side] = mid_d[k_line], types[k_line]
-    out.update(side_line_d=side_d, side_line_type=side_type, illegal_line_d=illegal_d,
-               illegal_line_type=illegal_kind)
-    out["drivable_distance"] = _drivable_raster(road, config)
-    out["drivable_edges"], out["drivable_edges_ok"] = _drivable_edges(road, config.map_index.drivable_edges)
-    current = scene.current_index
-    centres = np.stack([agents.x_m[:, current + 1:], agents.y_m[:, current + 1:]], -1)
-    agent_s, agent_d = project_to_path(ref_xy, ref_heading, ref_cfg.step_m, np.nan_to_num(centres))
-    out["agent_sd"] = np.stack([agent_s, agent_d], -1)
-    # The logged future, scored exactly as driven in synthesize() (sim/scoring), needs the whole horizon.
-    out["logged_ok"] = bool(future_valid.size >= 3 and future_valid.all())
-    return out
+    return {"side_line_d": side_d, "side_line_type": side_type, "illegal_line_d": illegal_d,
+            "illegal_line_type": illegal_kind}
 
 
 def prepare_scenes(scenes: Scene, config: SimulatorConfig, rules: RulesConfig) -> PreparedScenes:

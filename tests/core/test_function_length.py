@@ -11,7 +11,6 @@ MAX_LINES = 80
 STILL_LONG = {
     "vlm/vision_label_loss.py:vision_label_trainer_class",
     "experiments/learnability_bench.py:run_learnability",
-    "sim/synthesis/prepare.py:_prepare_one",
 }
 
 
