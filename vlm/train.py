@@ -108,9 +108,9 @@ def build_trainer(config: TrainConfig, *, use_cpu: bool | None = None, callbacks
     trainer_class = SFTTrainer
     label_losses = config.vision_label_loss_weight > 0 or config.decoder_label_loss_weight > 0
     if label_losses:
-        from drivemrp.vlm.vision_label_loss import vision_label_trainer_class
+        from drivemrp.vlm.label_loss_trainer import LabelLossSFTTrainer
 
-        trainer_class = vision_label_trainer_class()
+        trainer_class = LabelLossSFTTrainer
     trainer = trainer_class(model=model, args=args, train_dataset=train, eval_dataset=evaluation,
                             processing_class=processor, peft_config=lora, callbacks=callbacks,
                             compute_loss_func=loss_func)

@@ -9,7 +9,6 @@ REPO = Path(__file__).resolve().parents[2]
 SOURCE_FOLDERS = ("drivemrp", "sim", "render", "vlm", "eval", "review", "experiments")
 MAX_LINES = 80
 STILL_LONG = {
-    "vlm/vision_label_loss.py:vision_label_trainer_class",
     "experiments/learnability_bench.py:run_learnability",
 }
 
