@@ -241,19 +241,7 @@ def split_verdict_agreement(predictions: Path, data_dir: Path, inputs, split: st
     return verdict_agreement({k: v for k, v in generated.items() if k in reference}, reference)
 
 
-def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None, num_samples: int, arch: str,
-                     config_path: Path | None, overrides: list[str], curve_points: int, max_test_samples: int,
-                     seed: int, workers: int | None, use_bertscore: bool = True, schedule: str = "constant",
-                     dims: str = DEFAULT_DIMS, steps: int | None = None) -> dict:
-    from drivemrp.config import load_config
-    from drivemrp.eval.baselines import baseline_predictions, write_predictions
-    from drivemrp.eval.report import evaluate
-    from drivemrp.eval.split_view import split_view
-    from drivemrp.vlm.predict import predict_split
-    from drivemrp.vlm.tiny_models import build_tiny_model
-    from drivemrp.vlm.train import train
-    from drivemrp.vlm.train_config import TrainConfig
-
+def _check_arguments(minutes, steps, schedule: str, curve_points: int, dims: str) -> None:
     if (minutes is None) == (steps is None):
         raise DriveMRPError("give one training budget: --minutes or --steps")
     if minutes is not None and minutes <= 0:
@@ -266,6 +254,45 @@ def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None,
         raise DriveMRPError(f"--curve-points {curve_points}: expected an integer >= 1")
     if dims not in TOY_WIDTHS:
         raise DriveMRPError(f"--dims {dims!r}: expected one of {', '.join(TOY_WIDTHS)}")
+
+
+def _predict_and_score(summary: dict, arch: str, data_dir: Path, out_dir: Path, config, max_new_tokens: int,
+                       max_test_samples: int, seed: int, use_bertscore: bool):
+    """The trained model's predictions on the test split, the majority and random baselines on the same
+    samples, and eval's report of the three: (predictions file, predict's counts, the report)."""
+    from drivemrp.eval.baselines import baseline_predictions, write_predictions
+    from drivemrp.eval.report import evaluate
+    from drivemrp.eval.split_view import split_view
+    from drivemrp.vlm.predict import predict_split
+
+    preds_dir = out_dir / "preds"
+    shutil.rmtree(preds_dir, ignore_errors=True)
+    preds_dir.mkdir()
+    model_preds = preds_dir / f"tiny_{arch}.jsonl"
+    predicted = predict_split(summary["predict_model"], str(data_dir), "test", model_preds,
+                              adapter=summary["adapter"], inputs=config.inputs, batch_size=8,
+                              max_new_tokens=max_new_tokens, max_samples=max_test_samples, progress=True)
+    # The baselines on the same test samples as the model.
+    kept = {json.loads(line)["id"] for line in model_preds.read_text(encoding="utf-8").splitlines()}
+    scored_split = split_view(data_dir, "test", kept, out_dir / "scored")
+    for kind in ("majority", "random"):
+        records = baseline_predictions(kind, scored_split, "test", seed=seed)
+        write_predictions(records, preds_dir / f"{kind}.jsonl")
+    report = evaluate([model_preds, preds_dir / "majority.jsonl", preds_dir / "random.jsonl"], scored_split, "test",
+                      out_dir / "report", use_bertscore=use_bertscore)
+    return model_preds, predicted, report
+
+
+def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None, num_samples: int, arch: str,
+                     config_path: Path | None, overrides: list[str], curve_points: int, max_test_samples: int,
+                     seed: int, workers: int | None, use_bertscore: bool = True, schedule: str = "constant",
+                     dims: str = DEFAULT_DIMS, steps: int | None = None) -> dict:
+    from drivemrp.config import load_config
+    from drivemrp.vlm.tiny_models import build_tiny_model
+    from drivemrp.vlm.train import train
+    from drivemrp.vlm.train_config import TrainConfig
+
+    _check_arguments(minutes, steps, schedule, curve_points, dims)
     out_dir.mkdir(parents=True, exist_ok=True)
     data_dir = _dataset(out_dir, data, num_samples, seed, workers)
     model_dir = out_dir / f"model-{arch}"
@@ -300,23 +327,9 @@ def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None,
             holder["processor"] = processing_class
 
     summary = train(config, callbacks=[GrabProcessor(), budget])
-    preds_dir = out_dir / "preds"
-    shutil.rmtree(preds_dir, ignore_errors=True)
-    preds_dir.mkdir()
-    model_preds = preds_dir / f"tiny_{arch}.jsonl"
-    predicted = predict_split(summary["predict_model"], str(data_dir), "test", model_preds,
-                              adapter=summary["adapter"], inputs=config.inputs, batch_size=8,
-                              max_new_tokens=max_new_tokens, max_samples=max_test_samples, progress=True)
-    # The baselines on the same test samples as the model.
-    kept = {json.loads(line)["id"] for line in model_preds.read_text(encoding="utf-8").splitlines()}
-    scored_split = split_view(data_dir, "test", kept, out_dir / "scored")
-    for kind in ("majority", "random"):
-        records = baseline_predictions(kind, scored_split, "test", seed=seed)
-        write_predictions(records, preds_dir / f"{kind}.jsonl")
-    report = evaluate([model_preds, preds_dir / "majority.jsonl", preds_dir / "random.jsonl"], scored_split, "test",
-                      out_dir / "report", use_bertscore=use_bertscore)
-    methods = list(report["methods"].values())
-    model_scores, majority, random_scores = methods
+    model_preds, predicted, report = _predict_and_score(summary, arch, data_dir, out_dir, config, max_new_tokens,
+                                                        max_test_samples, seed, use_bertscore)
+    model_scores, majority, random_scores = report["methods"].values()
     verdicts = split_verdict_agreement(model_preds, data_dir, config.inputs)
     parsed = sum(1 for s in model_scores["per_sample"] if s["predicted"] is not None)
     result = {

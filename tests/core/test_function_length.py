@@ -1,6 +1,4 @@
-"""No function over 80 lines: a reader should see a function whole. The functions still over it are listed
-here by name (each to be cut into named steps); a new one fails the test, and so does a listed one that has
-been cut (so the list only shrinks)."""
+"""No function over 80 lines: a reader should see a function whole (cut a longer one into named steps)."""
 
 import ast
 from pathlib import Path
@@ -8,9 +6,6 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 SOURCE_FOLDERS = ("drivemrp", "sim", "render", "vlm", "eval", "review", "experiments")
 MAX_LINES = 80
-STILL_LONG = {
-    "experiments/learnability_bench.py:run_learnability",
-}
 
 
 def long_functions(source: str, name: str, max_lines: int = MAX_LINES) -> set[str]:
@@ -20,13 +15,12 @@ def long_functions(source: str, name: str, max_lines: int = MAX_LINES) -> set[st
             and node.end_lineno - node.lineno + 1 > max_lines}
 
 
-def test_no_new_function_over_80_lines():
+def test_no_function_over_80_lines():
     found = set()
     for folder in SOURCE_FOLDERS:
         for path in (REPO / folder).rglob("*.py"):
             found |= long_functions(path.read_text(encoding="utf-8"), str(path.relative_to(REPO)))
-    assert found - STILL_LONG == set(), "over 80 lines; cut into named steps"
-    assert STILL_LONG - found == set(), "now short: take it off STILL_LONG"
+    assert found == set(), "over 80 lines; cut into named steps"
 
 
 def test_the_counter_sees_a_long_function():
