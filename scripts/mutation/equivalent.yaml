@@ -501,3 +501,9 @@
   operator: NumberReplacer
   line: "unroll=8)"
   reason: "the scan's unroll factor changes how the loop over edges is compiled, not what it computes"
+
+- module: drivemrp/safe_paths.py
+  operator: ReplaceOrWithAnd
+  line: 'if PurePosixPath(relative).is_absolute() or Path(relative).is_absolute() or "\\" in relative:'
+  mutated: 'if PurePosixPath(relative).is_absolute() and Path(relative).is_absolute() or "\\" in relative:'
+  reason: "on POSIX Path is PurePosixPath's concrete twin: the two tests agree, so 'and' and 'or' of them agree (the Path test is there for Windows drive paths)"

@@ -59,3 +59,6 @@ targets:
   - name: type_mapping
     modules: [sim/sources/av2/type_mapping.py, sim/sources/nuplan/type_mapping.py]
     tests: [tests/sim/test_type_mapping.py]
+  - name: safe_paths
+    modules: [drivemrp/safe_paths.py]
+    tests: [tests/core/test_safe_paths.py]

@@ -116,3 +116,22 @@ def test_a_non_utf8_byte_in_a_split_file_is_a_one_line_error(tmp_path, reader):
             read_split(tmp_path, "test")
         else:
             read_split_rows(tmp_path, "test", InputConfig())
+
+
+@pytest.mark.parametrize("text, safe", [("a/b.png", True), ("images/front.jpg", True), ("x", True),
+                                        ("/etc/passwd", False), ("", False), (None, False), (5, False),
+                                        (b"a/b.png", False), ("a\\b.png", False), ("a\x00b", False)])
+def test_which_relative_paths_are_safe(text, safe):
+    assert is_safe_relative_path(text) is safe
+
+
+def test_resolve_inside_returns_the_path_inside_and_refuses_the_rest(tmp_path):
+    root = tmp_path / "root"
+    (root / "a").mkdir(parents=True)
+    assert resolve_inside(root, "a/b.png", what="image", where="t") == (root / "a" / "b.png").resolve()
+    assert resolve_inside(root, "a", what="image", where="t") == (root / "a").resolve()
+    for bad, reason in (("", "not a relative path"), (5, "not a relative path"), (None, "not a relative path"),
+                        ("a\x00b", "not a relative path"), ("/etc/passwd", "absolute"), ("a\\b.png", "absolute"),
+                        ("../x", "leaves")):
+        with pytest.raises(UnsafePathError, match=reason):
+            resolve_inside(root, bad, what="image", where="t")
