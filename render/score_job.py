@@ -211,9 +211,25 @@ class _ErrorLog:
             self.shown.append(line)
 
 
+def _records_table(records: list[dict]):
+    """Records as a Parquet table: flat columns to filter on, and each whole record as JSON text (nested rule
+    values stay intact). The schema is fixed, so an empty table has the same columns."""
+    import pyarrow as pa
+
+    flags = {f"flag_{name}": pa.bool_() for name in LABELS_IN_ORDER}
+    schema = pa.schema({"scene_id": pa.string(), "candidate_id": pa.string(), "label": pa.string(),
+                        "feasible": pa.bool_(), **flags, "reasons": pa.list_(pa.string()),
+                        "record_json": pa.string()})
+    columns = {"scene_id": [r["scene_id"] for r in records], "candidate_id": [r["candidate_id"] for r in records],
+               "label": [r["label"] for r in records], "feasible": [r["feasible"] for r in records],
+               **{f"flag_{name}": [r["labels"][name] for r in records] for name in LABELS_IN_ORDER},
+               "reasons": [r["reasons"] for r in records],
+               "record_json": [json.dumps(r, sort_keys=True) for r in records]}
+    return pa.table(columns, schema=schema)
+
+
 class _RecordWriter:
-    """Records appended as JSONL lines, or as Parquet row groups (flat columns to filter on, and each whole
-    record as JSON text so nested rule values stay intact)."""
+    """Records appended as JSONL lines, or as Parquet row groups (:func:`_records_table`)."""
 
     def __init__(self, handle, out_format: str):
         self.handle, self.out_format, self.parquet = handle, out_format, None
@@ -224,30 +240,22 @@ class _RecordWriter:
         if self.out_format == "jsonl":
             self.handle.write("".join(json.dumps(r, sort_keys=True) + "\n" for r in records).encode("utf-8"))
             return
-        import pyarrow as pa
         import pyarrow.parquet as pq
 
-        table = pa.table({"scene_id": [r["scene_id"] for r in records],
-                          "candidate_id": [r["candidate_id"] for r in records],
-                          "label": [r["label"] for r in records], "feasible": [r["feasible"] for r in records],
-                          **{f"flag_{name}": [r["labels"][name] for r in records] for name in LABELS_IN_ORDER},
-                          "reasons": [r["reasons"] for r in records],
-                          "record_json": [json.dumps(r, sort_keys=True) for r in records]})
+        table = _records_table(records)
         if self.parquet is None:
             self.parquet = pq.ParquetWriter(self.handle, table.schema)
         self.parquet.write_table(table)
 
     def close(self) -> None:
-        if self.parquet is not None:
-            self.parquet.close()
-        elif self.out_format == "parquet":   # no record: still a readable file, with the columns
-            import pyarrow as pa
-            import pyarrow.parquet as pq
+        if self.out_format != "parquet":
+            return
+        import pyarrow.parquet as pq
 
-            columns = {"scene_id": pa.string(), "candidate_id": pa.string(), "label": pa.string(),
-                       "feasible": pa.bool_(), **{f"flag_{name}": pa.bool_() for name in LABELS_IN_ORDER},
-                       "reasons": pa.list_(pa.string()), "record_json": pa.string()}
-            pq.write_table(pa.table({k: pa.array([], t) for k, t in columns.items()}), self.handle)
+        if self.parquet is None:   # no record: still a readable file, with the columns
+            pq.write_table(_records_table([]), self.handle)
+        else:
+            self.parquet.close()
 
 
 def _check_arguments(frame: str, out_format: str, out_path: Path, logged: bool, candidates_path) -> None:

@@ -54,17 +54,18 @@ def _write_long_candidate(scenes_dir: Path, path: Path, poses: int) -> None:
 def _run_score(scenes_dir: Path, candidates: Path, out: Path) -> dict:
     """``drivemrp score`` in a child process: its seconds and peak resident memory (MB, that child's own:
     ``os.wait4`` returns the resources of the one process it waited for)."""
+    log = out.with_name(out.name + ".log")
     start = time.perf_counter()
-    child = subprocess.Popen([sys.executable, "-m", "drivemrp.cli", "score", "--scenes", str(scenes_dir),
-                              "--trajectories", str(candidates), "--out", str(out), "--no-progress"],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                             env={**os.environ, "JAX_PLATFORMS": os.environ.get("JAX_PLATFORMS", "cpu")})
-    _, status, usage = os.wait4(child.pid, 0)
+    with open(log, "wb") as stderr:   # a file, not a pipe: nothing reads a pipe while wait4 waits
+        child = subprocess.Popen([sys.executable, "-m", "drivemrp.cli", "score", "--scenes", str(scenes_dir),
+                                  "--trajectories", str(candidates), "--out", str(out), "--no-progress"],
+                                 stdout=subprocess.DEVNULL, stderr=stderr,
+                                 env={**os.environ, "JAX_PLATFORMS": os.environ.get("JAX_PLATFORMS", "cpu")})
+        _, status, usage = os.wait4(child.pid, 0)
     seconds = time.perf_counter() - start
     child.returncode = os.waitstatus_to_exitcode(status)
     if child.returncode != 0:
-        raise RuntimeError(f"drivemrp score exited {child.returncode}: {child.stderr.read().decode()[-2000:]}")
-    child.stderr.close()
+        raise RuntimeError(f"drivemrp score exited {child.returncode}: {log.read_text(errors='replace')[-2000:]}")
     with open(out) as handle:
         scored = sum(1 for _ in handle)
     return {"seconds": round(seconds, 2), "peak_rss_mb": round(usage.ru_maxrss / 1024, 1), "scored": scored}

@@ -101,18 +101,14 @@ def check_export_folder(out_dir: Path, data_dir: Path) -> Path:
     return out_dir
 
 
-_LEFT_OUT = {"undecided": "left out: not reviewed", "disagreement": "left out: reviewers disagree",
-             "reject": "left out: rejected"}
-
-
 def _left_out(kind: str, value, config) -> str | None:
     """Why a sample with this outcome is left out of the export (None: it is exported)."""
     if kind == "undecided" and config.export_undecided == "drop":
-        return _LEFT_OUT["undecided"]
+        return "left out: not reviewed"
     if kind == "disagreement":
-        return _LEFT_OUT["disagreement"]
+        return "left out: reviewers disagree"
     if kind == "decided" and value.decision == "reject":
-        return _LEFT_OUT["reject"]
+        return "left out: rejected"
     return None
 
 

@@ -63,28 +63,6 @@ def fine_grid_start(first_step: int, dt_s: float, window_s: float) -> int:
     return max(first_step, -2 * (smoothing_window_steps(dt_s, window_s) // 2))
 
 
-MAX_MAPPED_SAMPLES = 1024
-
-
-@functools.lru_cache(maxsize=64)
-def mapped_kinematic_maps(source_t: tuple[float, ...], fine_t: tuple[float, ...], kept_from: int, dt_s: float,
-                          window_s: float, polyorder: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(4, Tk, Ts)`` float32: :func:`kinematic_maps` composed with the spline's map, read on the given samples
-    directly; and ``(Tk, Ts)`` float64, the spline's map at the kept rows (for given headings and speeds).
-    For at most ``MAX_MAPPED_SAMPLES`` samples."""
-    from scipy.interpolate import CubicSpline
-
-    source, fine = np.asarray(source_t, np.float64), np.asarray(fine_t, np.float64)
-    if len(source) >= 3:
-        resample = CubicSpline(source, np.eye(len(source)), axis=0, bc_type="not-a-knot")(fine)
-    else:
-        resample = resample_to_grid(source, np.eye(len(source)), fine).T
-    window = smoothing_window_steps(dt_s, window_s)
-    d1, d2 = (_savgol_matrix(len(fine), window, polyorder, k, dt_s) for k in (1, 2))
-    maps = np.stack([resample, d1 @ resample, d2 @ resample, d1 @ (d2 @ resample)])[:, kept_from:]
-    return maps.astype(np.float32), resample[kept_from:]
-
-
 def resample_to_grid(source_t: np.ndarray, values: np.ndarray, fine_t: np.ndarray) -> np.ndarray:
     """Values ``(..., Ts)`` at ``source_t`` (Ts,), increasing -> ``(..., Tf)`` at ``fine_t`` within its span: the
     cubic spline through them (two samples: the straight line). Memory and time linear in ``Ts``."""
@@ -98,14 +76,33 @@ def resample_to_grid(source_t: np.ndarray, values: np.ndarray, fine_t: np.ndarra
     return values[..., :1] * (1 - w) + values[..., 1:2] * w
 
 
-@functools.lru_cache(maxsize=64)
-def kinematic_maps(num_fine: int, kept_from: int, dt_s: float, window_s: float, polyorder: int) -> np.ndarray:
-    """``(4, num_fine - kept_from, num_fine)`` float32: position, velocity, acceleration and jerk at the fine
-    rows from ``kept_from`` on, as linear maps of the positions on the whole (trimmed) fine grid."""
+def _derivative_maps(num_fine: int, dt_s: float, window_s: float, polyorder: int) -> np.ndarray:
+    """``(4, Tf, Tf)`` float64: position (the identity), velocity, acceleration and jerk on the fine grid as
+    linear maps of the positions there."""
     window = smoothing_window_steps(dt_s, window_s)
     d1, d2 = (_savgol_matrix(num_fine, window, polyorder, k, dt_s) for k in (1, 2))
-    maps = np.stack([np.eye(num_fine), d1, d2, d1 @ d2])[:, kept_from:]
-    return maps.astype(np.float32)
+    return np.stack([np.eye(num_fine), d1, d2, d1 @ d2])
+
+
+@functools.lru_cache(maxsize=64)
+def kinematic_maps(num_fine: int, kept_from: int, dt_s: float, window_s: float, polyorder: int) -> np.ndarray:
+    """``(4, num_fine - kept_from, num_fine)`` float32: the derivative maps at the fine rows from ``kept_from``
+    on, read on positions already resampled onto the whole (trimmed) fine grid."""
+    return _derivative_maps(num_fine, dt_s, window_s, polyorder)[:, kept_from:].astype(np.float32)
+
+
+MAX_MAPPED_SAMPLES = 1024
+
+
+@functools.lru_cache(maxsize=64)
+def mapped_kinematic_maps(source_t: tuple[float, ...], fine_t: tuple[float, ...], kept_from: int, dt_s: float,
+                          window_s: float, polyorder: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(4, Tk, Ts)`` float32: the derivative maps composed with the spline's map (built through a ``Ts x Ts``
+    identity), read on the given samples directly; and ``(Tk, Ts)`` float64, the spline's map at the kept rows
+    (for given headings and speeds). For at most ``MAX_MAPPED_SAMPLES`` samples."""
+    resample = resample_to_grid(source_t, np.eye(len(source_t)), fine_t).T                      # (Tf, Ts)
+    maps = _derivative_maps(len(fine_t), dt_s, window_s, polyorder) @ resample
+    return maps[:, kept_from:].astype(np.float32), resample[kept_from:]
 
 
 def _apply(maps, values):

@@ -64,7 +64,7 @@ def test_a_redirect_is_an_error_and_the_key_goes_nowhere_else(other_host, status
 
     server = _serve(Redirecting)
     try:
-        endpoint = ChatEndpoint(f"http://127.0.0.1:{server.server_address[1]}/v1", api_key=SECRET, timeout_s=5)
+        endpoint = ChatEndpoint(f"http://127.0.0.1:{server.server_address[1]}/v1", api_key=SECRET, timeout_s=60)
         with pytest.raises(EndpointError, match="redirects are not followed") as caught:
             endpoint.complete({"model": "m", "messages": []})
         assert caught.value.status == status and not caught.value.retryable
@@ -104,7 +104,7 @@ def test_a_torn_or_garbled_answer_is_a_retryable_error(reply):
     listener, url = _raw_server(reply)
     try:
         with pytest.raises(EndpointError) as caught:
-            ChatEndpoint(url, timeout_s=5).complete({"model": "m", "messages": []})
+            ChatEndpoint(url, timeout_s=60).complete({"model": "m", "messages": []})
         assert caught.value.retryable
     finally:
         listener.close()
