@@ -473,17 +473,17 @@ def _track_overlaps(tracks: AgentTracks, margin_m: float = 0.1) -> list[tuple[in
     reach = np.hypot(tracks.length, tracks.width) / 2 + margin_m
     # Shape: (N, N, T) centre distances against the sum of the bounding radii.
     close = np.hypot(x[:, None] - x[None], y[:, None] - y[None]) < (reach[:, None] + reach[None])[..., None]
-    close &= ~np.eye(len(tracks), dtype=bool)[..., None]
-    pairs = []
-    for i, j in zip(*np.nonzero(np.triu(close.any(-1)))):
-        steps = np.flatnonzero(close[i, j])
-        box_i = np.stack([x[i, steps], y[i, steps], tracks.heading[i, steps],
-                          np.full(len(steps), tracks.length[i]), np.full(len(steps), tracks.width[i])], -1)
-        box_j = np.stack([x[j, steps], y[j, steps], tracks.heading[j, steps],
-                          np.full(len(steps), tracks.length[j]), np.full(len(steps), tracks.width[j])], -1)
-        if boxes_overlap(box_i, box_j, margin_m=margin_m).any():
-            pairs.append((int(i), int(j)))
-    return pairs
+    close &= np.triu(np.ones((len(tracks), len(tracks)), dtype=bool), k=1)[..., None]
+    # Every close (i, j, step) in one exact test, then per pair: any step overlapping.
+    i, j, step = np.nonzero(close)
+    if len(i) == 0:
+        return []
+    box_i = np.stack([x[i, step], y[i, step], tracks.heading[i, step], tracks.length[i], tracks.width[i]], -1)
+    box_j = np.stack([x[j, step], y[j, step], tracks.heading[j, step], tracks.length[j], tracks.width[j]], -1)
+    hit = boxes_overlap(box_i, box_j, margin_m=margin_m)
+    pair_index = i * len(tracks) + j
+    overlapping = np.unique(pair_index[hit])   # ascending: the order the pairs were found in before
+    return [(int(k // len(tracks)), int(k % len(tracks))) for k in overlapping]
 
 
 def _resolve_track_conflicts(tracks: AgentTracks, parts: list[dict], layout: RoadLayout) -> np.ndarray:
