@@ -1,4 +1,5 @@
-"""``drivemrp scenes export``: real datasets on disk (nuPlan, Argoverse 2) -> scene files, and ``bench export``."""
+"""``drivemrp scenes export``: real datasets on disk (nuPlan, Argoverse 2, CommonRoad) -> scene files, and
+``bench export``."""
 
 from __future__ import annotations
 
@@ -15,7 +16,8 @@ def _export_config_of(args):
     from drivemrp.config import load_config
     from drivemrp.sim.sources.export_config import SceneExportConfig
 
-    return load_config(SceneExportConfig, config_file(args.config, DEFAULT_EXPORT_CONFIG), args.overrides)
+    overrides = list(args.overrides) + ([f"commonroad_ego={args.ego}"] if getattr(args, "ego", None) else [])
+    return load_config(SceneExportConfig, config_file(args.config, DEFAULT_EXPORT_CONFIG), overrides)
 
 
 def _cmd_export(args) -> int:
@@ -23,7 +25,16 @@ def _cmd_export(args) -> int:
     from drivemrp.sim.sources.export_summary import summary_lines
 
     config = _export_config_of(args)
-    if args.source == "av2":
+    if args.ego and args.source != "commonroad":
+        raise DriveMRPError(f"--ego is for --source commonroad (the {args.source} logs record their own ego)")
+    if args.source == "commonroad":
+        from drivemrp.sim.sources.commonroad.export import export_commonroad
+
+        if not args.data_root:
+            raise DriveMRPError("--source commonroad needs --data-root (a folder of CommonRoad .xml scenarios)")
+        summary = export_commonroad(args.data_root, args.out, config, workers=args.workers,
+                                    progress=not args.no_progress, ray=ray_options(args))
+    elif args.source == "av2":
         from drivemrp.sim.sources.av2.export import export_av2
 
         if not args.data_root:
@@ -72,11 +83,16 @@ def add_export_command(scene_commands) -> None:
                     "frame at t0. Parallel over logs, resumable (finished logs are kept), one bad log is logged "
                     "and skipped; exit code 3 when anything was skipped. Example: drivemrp scenes export --source "
                     "nuplan --data-root /data/sets/nuplan --maps-root /data/sets/nuplan/maps --out runs/nuplan-scenes "
-                    "--set locations=[las_vegas] --set require_camera=true")
-    export.add_argument("--source", choices=["nuplan", "av2"], required=True)
+                    "--set locations=[las_vegas] --set require_camera=true; drivemrp scenes export --source commonroad "
+                    "--data-root data/commonroad --ego all --out runs/commonroad-scenes")
+    export.add_argument("--source", choices=["nuplan", "av2", "commonroad"], required=True)
     export.add_argument("--data-root", default=None, help="nuPlan: the data root (default: $NUPLAN_DATA_ROOT); "
                                                           "av2: a folder of sensor / scenario-mining log folders "
-                                                          "and motion-forecasting scenario folders")
+                                                          "and motion-forecasting scenario folders; "
+                                                          "commonroad: a folder of .xml scenarios (or one file)")
+    export.add_argument("--ego", choices=["longest", "all"], default=None,
+                        help="commonroad: build the scenes around the recorded vehicle observed longest (default, "
+                             "config commonroad_ego) or around every vehicle in turn")
     export.add_argument("--maps-root", default=None, help="nuPlan: the maps root (default: $NUPLAN_MAPS_ROOT)")
     export.add_argument("--out", type=Path, required=True, help="folder of scene files")
     export.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")

@@ -17,5 +17,14 @@ if [ "$(cat "$stamp" 2>/dev/null || true)" != "$want" ]; then
   # torch is named here, pinned, in the same step as the rest: a range elsewhere would pull a CUDA build.
   "$venv/bin/python" -m pip install --quiet --disable-pip-version-check \
     -c requirements/constraints.txt "torch==2.13.0" -e ".[$extra]" 2> >(grep -v "is ignored: it is neither a file nor a directory" >&2)
+  case "$extra" in
+    all|dev|mutation|sim|render)
+      # The CommonRoad scene source reads scenarios with commonroad-io, whose pin protobuf==3.20.2 conflicts with
+      # Ray's protobuf>=3.20.3: installed without its dependencies (its XML reader needs only lxml, iso3166 and
+      # omegaconf, which the sim extra brings; it never imports protobuf).
+      "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps \
+        "$(grep -i '^commonroad-io==' requirements/constraints.txt)" 2> >(grep -v "is ignored: it is neither" >&2)
+      ;;
+  esac
   echo "$want" > "$stamp"
 fi

@@ -1,7 +1,10 @@
-"""``drivemrp scenes export`` settings (``configs/scenes/export.yaml``), shared by the nuPlan and AV2 readers.
+"""``drivemrp scenes export`` settings (``configs/scenes/export.yaml``), shared by the nuPlan, AV2 and CommonRoad
+readers.
 
 AV2 reads ``limits``, ``anchor_every_s``, ``map_radius_m``, ``step_tolerance_s``, ``logs`` and
-``require_camera``; ``scenario_types``, ``locations``, ``camera_channel`` and ``boundary_types`` are nuPlan's.
+``require_camera``; ``scenario_types``, ``locations``, ``camera_channel`` and ``boundary_types`` are nuPlan's;
+CommonRoad reads ``limits``, ``anchor_every_s``, ``map_radius_m``, ``logs`` (file names without ``.xml``) and
+its own ``commonroad_ego`` and ``commonroad_min_history_s``.
 """
 
 from __future__ import annotations
@@ -33,6 +36,12 @@ class SceneExportConfig:
         {"0": 1.0, "2": 2.0}, doc="boundaries.boundary_type_fid -> LineType value (1 dashed, 2 solid, 3 double "
                                   "solid, 0 virtual); undocumented by the devkit: 0 dashed, 2 solid, others virtual")
 
+    commonroad_ego: Literal["longest", "all"] = setting(
+        "longest", doc="CommonRoad: the recorded vehicle each scene is built around: the one observed longest, or "
+                       "every vehicle in turn (--ego)")
+    commonroad_min_history_s: float = setting(1.0, min=0.0, max=60.0,
+                                              doc="CommonRoad: an anchor needs at least this much history (the "
+                                                  "scenarios are often 4-6 s long); earlier steps are invalid")
     stop_line_types: tuple[Literal["ped_crossing", "stop_sign", "traffic_light", "turn_stop", "yield", "unknown"],
                            ...] = setting(("stop_sign", "traffic_light"),
                                           doc="stop_polygons whose stop_polygon_type_fid (devkit StopLineType) "

@@ -89,8 +89,9 @@ def _fill_lanes(vmap, circle, to_ego, limits, lights, flat) -> dict:
     import shapely
 
     pieces = []
-    for index in vmap.near("centerlines", circle):
-        clipped = to_ego(shapely.intersection(vmap.centerlines[index], circle))
+    indices = vmap.near("centerlines", circle)
+    # One vectorised clip and move for all the lanes near (the same GEOS operations, one call each).
+    for index, clipped in zip(indices, to_ego(shapely.intersection(vmap.centerlines[indices], circle))):
         for part in getattr(clipped, "geoms", [clipped]):
             if part.geom_type == "LineString" and part.length > 1.0:
                 pieces.append((part.distance(shapely.Point(0, 0)), int(index), part))
@@ -188,9 +189,11 @@ def _fill_lines(vmap, circle, to_ego, limits, flat) -> None:
     import shapely
 
     segments, types, ids = [], [], []
-    for index in vmap.near("boundaries", circle):
-        clipped = to_ego(shapely.intersection(vmap.boundaries[index], circle))
-        pieces = _segments(shapely.simplify(clipped, LINE_SIMPLIFY_M, preserve_topology=False))
+    indices = vmap.near("boundaries", circle)
+    clipped = shapely.simplify(to_ego(shapely.intersection(vmap.boundaries[indices], circle)), LINE_SIMPLIFY_M,
+                               preserve_topology=False)
+    for index, simplified in zip(indices, clipped):
+        pieces = _segments(simplified)
         segments.append(pieces)
         types.append(np.full(len(pieces), int(vmap.boundary_types[index])))
         ids.append(np.full(len(pieces), int(index)))

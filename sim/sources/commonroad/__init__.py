@@ -1,0 +1,1 @@
+"""CommonRoad scenarios (XML, read with commonroad-io) as a scene source."""
