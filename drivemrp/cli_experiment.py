@@ -1,8 +1,11 @@
-"""The paper's experiments as commands: ``experiment ablation`` (Table 4's input variants) and ``experiment
-compare`` (Tables 1 / 3: zero-shot vs fine-tuned models from prediction files)."""
+"""The paper's experiments as commands: ``experiment ablation`` (Table 4's input variants), ``experiment
+compare`` (Tables 1 / 3: zero-shot vs fine-tuned models from prediction files) and ``experiment generalization``
+(the zero-shot real-world experiment: procedural training, real-scene tests, false alarms on expert drives)."""
 
 from __future__ import annotations
 
+import json
+import os
 from pathlib import Path
 
 from drivemrp.cli_common import REPO_CONFIGS, config_file, set_argument
@@ -40,6 +43,45 @@ def _cmd_compare(args) -> int:
     for row in result["rows"]:
         print(f"{row['name']}: accuracy {row['accuracy']:.1f}, macro F1 {row['macro_f1']:.1f}")
     print(f"table: {args.out / 'comparison.md'}")
+    return 0
+
+
+def _generalization_config_of(args):
+    from drivemrp.vlm.train import load_train_config
+
+    return load_train_config(config_file(args.config, DEFAULT_TRAIN_CONFIG), list(args.overrides))
+
+
+def _real_folders(args) -> list[Path]:
+    if args.real:
+        return list(args.real)
+    return [Path(p) for p in os.environ.get("DRIVEMRP_REAL_DATA", "").split(os.pathsep) if p]
+
+
+def _cmd_generalization(args) -> int:
+    from drivemrp.experiments.generalization import MODEL_TITLES, run_generalization
+
+    result = run_generalization(
+        out_dir=args.out, real=_real_folders(args), data=args.data, num_samples=args.num_samples,
+        minutes=30.0 if args.minutes is None and args.steps is None else args.minutes, steps=args.steps,
+        real_samples=args.real_samples, max_test_samples=args.max_test_samples, seed=args.seed,
+        workers=args.workers, use_bertscore=not args.no_bertscore,
+        config_path=config_file(args.config, DEFAULT_TRAIN_CONFIG), overrides=args.overrides,
+        progress=not args.no_progress)
+    if args.json:
+        keys = ("in_domain_accuracy", "real_scene_accuracy", "real_scene_macro_f1", "real_scene_samples",
+                "transfer_gap", "expert_false_alarm_rate", "expert_drives", "train_minutes", "train_steps",
+                "test_sets", "machine", "table")
+        print(json.dumps({k: result[k] for k in keys}))
+        return 0
+    for model, row in result["rows"].items():
+        alarms = row["expert"]
+        print(f"{MODEL_TITLES[model]}: in-domain accuracy {row['in_domain']['accuracy']:.1f}, real scenes "
+              f"{row['real']['accuracy']:.1f} (macro F1 {row['real']['macro_f1']:.1f}, {row['real']['samples']} "
+              f"samples), false alarms on expert drives "
+              + ("n/a" if alarms["false_alarm_rate"] is None else
+                 f"{100 * alarms['false_alarm_rate']:.1f} % of {alarms['expert_drives']}"))
+    print(f"table: {result['table']}")
     return 0
 
 
@@ -85,3 +127,37 @@ def add_commands(commands, bench_commands) -> None:
     compare.add_argument("--no-bertscore", action="store_true")
     compare.add_argument("--no-paper-rows", action="store_true", help="leave the paper's quoted rows out")
     compare.set_defaults(handler=_cmd_compare)
+
+    general = actions.add_parser(
+        "generalization", help="train on procedural scenes, test zero-shot on real scenes and on expert drives",
+        description="Trains the tiny Qwen on a procedural dataset (made in OUT/in_domain/dataset, or --data) for "
+                    "--minutes of training time, exports each --real folder (CommonRoad *.xml scenarios with every "
+                    "recorded car as the ego, or Argoverse 2 logs), makes a real-scene test set of about "
+                    "--real-samples from them (labels balanced where the scenes allow) and the expert set (each "
+                    "logged drive scored as driven; those without risk by the rules count), and scores the base "
+                    "and the fine-tuned model on the in-domain test split, each real set and the expert drives. "
+                    "Writes OUT/generalization.md (the paper's real-world table layout) and "
+                    "OUT/generalization.json; resumable. Example: drivemrp experiment generalization --real "
+                    "data/commonroad --real data/av2 --minutes 30 --json")
+    general.add_argument("--real", type=Path, action="append", default=None,
+                         help="a folder of real scenes: CommonRoad *.xml or Argoverse 2 logs; repeatable (default: "
+                              "the folders in $DRIVEMRP_REAL_DATA, separated by ':')")
+    general.add_argument("--data", type=Path, default=None, help="procedural training dataset (default: make one)")
+    general.add_argument("--num-samples", type=int, default=10_000, help="size of the training dataset made here")
+    budget = general.add_mutually_exclusive_group()
+    budget.add_argument("--minutes", type=float, default=None, help="training minutes (default 30)")
+    budget.add_argument("--steps", type=int, default=None, help="optimiser steps instead (the same on any machine)")
+    general.add_argument("--real-samples", type=int, default=1000, help="real-scene test samples made in all")
+    general.add_argument("--max-test-samples", type=int, default=None,
+                         help="predict at most this many samples of each test set (default: all; in domain 500)")
+    general.add_argument("--config", type=Path, default=DEFAULT_TRAIN_CONFIG,
+                         help="train config (default: configs/train/tiny_cpu.yaml)")
+    set_argument(general, "override a train-config key, e.g. --set optim.batch_size=4; repeatable",
+                 example="optim.batch_size=4", loader=_generalization_config_of)
+    general.add_argument("--out", type=Path, default=Path("runs/generalization"))
+    general.add_argument("--seed", type=int, default=0)
+    general.add_argument("--workers", type=int, default=None, help="processes for export and synth")
+    general.add_argument("--no-bertscore", action="store_true")
+    general.add_argument("--no-progress", action="store_true")
+    general.add_argument("--json", action="store_true", help="print one line of JSON with the headline figures")
+    general.set_defaults(handler=_cmd_generalization)

@@ -357,7 +357,10 @@ def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None,
                                               if budget.curve else None),
         # verdict-style captions only: per fact, the share of answers deciding it as the reference does
         "verdict_agreement": verdicts,
-        "report": str(out_dir / "report" / "report.md"), "plot": str(out_dir / "learning_curve.png")}
+        "report": str(out_dir / "report" / "report.md"), "plot": str(out_dir / "learning_curve.png"),
+        # what later steps predict with (experiment generalization): the untrained and the trained model
+        "base_model": str(model_dir), "trained_model": summary["predict_model"], "adapter": summary["adapter"],
+        "max_new_tokens": max_new_tokens}
     _plot(budget.curve, result["majority_accuracy"], out_dir / "learning_curve.png",
           f"bench learnability: tiny {arch}, mode {config.mode}, "
           + (f"{minutes:g} min budget" if steps is None else f"{steps} step budget"))

@@ -168,7 +168,6 @@ def score_trajectories(scenes: Scene, trajectories: GivenTrajectories, *, rules:
     ``config`` supplies the map indexes (reference line, line bins, drivable raster); ``prepared`` reuses a
     :func:`prepare_scenes` result of the same scenes. Raises DriveMRPError for bad input, naming it.
     """
-    import jax.numpy as jnp
 
     from drivemrp.sim.scoring.kernel import compiled_score_kernel
 
@@ -178,6 +177,9 @@ def score_trajectories(scenes: Scene, trajectories: GivenTrajectories, *, rules:
     if np.shape(trajectories.x_m)[0] != B:
         raise DriveMRPError(f"trajectories: {np.shape(trajectories.x_m)[0]} scenes of candidates for {B} scenes")
     scene_ids = scene_ids or [f"scene-{i}" for i in range(B)]
+    if B & (B - 1):
+        return _padded_to_power_of_two(scenes, trajectories, scene_ids, prepared, rules=rules, config=config,
+                                       scoring=scoring)
     whole_history = np.asarray(scenes.ego.valid).all(-1)
     if scoring.use_history and whole_history.any() and not whole_history.all():
         # Scenes with and without a whole history take different source grids: score them apart, so that a
@@ -241,29 +243,54 @@ def _on_fine_grid(times, fine_t, kept_from: int, x, y, heading, speed, dt_s: flo
     return given, {"maps": jnp.asarray(maps)}
 
 
-def _score_apart(scenes, trajectories: GivenTrajectories, group, *, scene_ids, prepared, **settings) -> TrajectoryScores:
-    """:func:`score_trajectories` on the scenes where ``group`` (B,) holds and on the rest, put back in order."""
+def _rows_of(scenes, trajectories: GivenTrajectories, prepared, index: np.ndarray):
+    """The scenes ``index`` (K,) of a batch with their trajectories and preparation (repeats allowed)."""
     import jax
 
+    pick = functools.partial(lambda leaf, i: leaf[i], i=index)
+    given = GivenTrajectories(time_s=trajectories.time_s, **{
+        name: None if getattr(trajectories, name) is None else np.asarray(getattr(trajectories, name))[index]
+        for name in ("x_m", "y_m", "heading_rad", "speed_mps")})
+    return (jax.tree_util.tree_map(pick, scenes), given,
+            None if prepared is None else jax.tree_util.tree_map(pick, prepared))
+
+
+def _padded_to_power_of_two(scenes, trajectories: GivenTrajectories, scene_ids, prepared, **settings) -> TrajectoryScores:
+    """:func:`score_trajectories` on the batch padded with copies of its first scene to a power of two, the copies
+    dropped: batches of a few sizes share the kernel's compilations (tracing and lowering it again costs
+    seconds per new size; a scene's scores do not depend on the rest of its batch)."""
+    B = len(scene_ids)
+    padded = np.concatenate([np.arange(B), np.zeros((1 << (B - 1).bit_length()) - B, np.int64)])
+    some_scenes, given, some_prepared = _rows_of(scenes, trajectories, prepared, padded)
+    scores = score_trajectories(some_scenes, given, scene_ids=[scene_ids[i] for i in padded], prepared=some_prepared,
+                                **settings)
+    rows = B * scores.num_candidates
+    return TrajectoryScores(arrays={name: value[:rows] for name, value in scores.arrays.items()},
+                            scene_ids=list(scene_ids), future_time_s=scores.future_time_s,
+                            scene_skip_reasons=scores.scene_skip_reasons[:B], num_candidates=scores.num_candidates)
+
+
+def _score_apart(scenes, trajectories: GivenTrajectories, group, *, scene_ids, prepared, **settings) -> TrajectoryScores:
+    """:func:`score_trajectories` on the scenes where ``group`` (B,) holds and on the rest, put back in order."""
     parts = []
+    B = len(group)
     for mask in (group, ~group):
         index = np.flatnonzero(mask)
-        pick = functools.partial(lambda leaf, i: leaf[i], i=index)
-        given = GivenTrajectories(time_s=trajectories.time_s, **{
-            name: None if getattr(trajectories, name) is None else np.asarray(getattr(trajectories, name))[index]
-            for name in ("x_m", "y_m", "heading_rad", "speed_mps")})
-        part = score_trajectories(jax.tree_util.tree_map(pick, scenes), given, scene_ids=[scene_ids[i] for i in index],
-                                  prepared=None if prepared is None else jax.tree_util.tree_map(pick, prepared),
-                                  **settings)
+        # Each part padded to the batch's size with copies of its first scene: two kernel shapes per batch size
+        # instead of one per split of it (every split recompiled the kernel, seconds each); a scene's scores do
+        # not depend on the rest of its batch, and the copies' are dropped below.
+        padded = np.concatenate([index, np.full(B - len(index), index[0])])
+        some_scenes, given, some_prepared = _rows_of(scenes, trajectories, prepared, padded)
+        part = score_trajectories(some_scenes, given, scene_ids=[scene_ids[i] for i in padded],
+                                  prepared=some_prepared, **settings)
         parts.append((index, part))
     N = parts[0][1].num_candidates
-    B = len(group)
     arrays = {}
     for name in parts[0][1].arrays:
         first = parts[0][1].arrays[name]
         merged = np.zeros((B, N) + first.shape[1:], first.dtype)
         for index, part in parts:
-            merged[index] = part.arrays[name].reshape((len(index), N) + first.shape[1:])
+            merged[index] = part.arrays[name].reshape((B, N) + first.shape[1:])[:len(index)]
         arrays[name] = merged.reshape((B * N,) + first.shape[1:])
     arrays["scene_index"] = np.repeat(np.arange(B), N)
     reasons: list = [None] * B
