@@ -507,3 +507,33 @@
   line: 'if PurePosixPath(relative).is_absolute() or Path(relative).is_absolute() or "\\" in relative:'
   mutated: 'if PurePosixPath(relative).is_absolute() and Path(relative).is_absolute() or "\\" in relative:'
   reason: "on POSIX Path is PurePosixPath's concrete twin: the two tests agree, so 'and' and 'or' of them agree (the Path test is there for Windows drive paths)"
+
+- module: review/store.py
+  operator: ReplaceComparisonOperator_NotEq_Lt
+  line: "if isinstance(value, float) and value != value:  # NaN -> NULL"
+  reason: "Python's sqlite3 binds a float NaN as NULL itself: the explicit NaN -> None only says so (the test reads NULL either way)"
+- module: review/store.py
+  operator: ReplaceComparisonOperator_NotEq_Gt
+  line: "if isinstance(value, float) and value != value:  # NaN -> NULL"
+  reason: "Python's sqlite3 binds a float NaN as NULL itself: the explicit NaN -> None only says so (the test reads NULL either way)"
+- module: review/store.py
+  operator: AddNot
+  line: "if isinstance(value, float) and value != value:  # NaN -> NULL"
+  reason: "a non-float is never != itself (the rule values are floats, ints or strings): nothing changes; NaN floats are bound as NULL by sqlite3 anyway"
+- module: review/store.py
+  operator: AddNot
+  line: "if self._writer_lock is not None:"
+  reason: "on a file that is not SQLite the half-built store is dropped with the error and CPython closes its lock file at once, releasing the flock the test then takes"
+- module: review/store.py
+  operator: NumberReplacer
+  line: "self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None, timeout=30.0)"
+  reason: "how long a connection waits for another's write lock (29, 30 or 31 s): only a run with a writer holding the database that long could tell"
+- module: review/store.py
+  operator: NumberReplacer
+  line: "return row[0] if row else None"
+  reason: "the query selects one column: row[0] and row[-1] are the same value"
+
+- module: eval/audit/motion_probe.py
+  operator: NumberReplacer
+  line: "model = HistGradientBoostingClassifier(max_iter=200, learning_rate=0.1, random_state=seed)"
+  reason: "one boosting round more or less (199, 200, 201): the probe's capacity, not a rule; its accuracies move by a rounding, which no fixed expectation can pin without pinning scikit-learn's internals"

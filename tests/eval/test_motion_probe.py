@@ -49,3 +49,36 @@ def test_no_probe_beats_chance_where_motion_carries_no_label():
     for key in ("all", "scene_labels", "lateral_only"):
         # 180 test samples of three balanced labels: chance is 1/3, and 0.45 is 2.9 standard errors above it.
         assert result[key]["accuracy"] < 0.45, key
+
+
+def test_the_motion_features_are_the_waypoints_speeds_and_their_steps():
+    from drivemrp.eval.audit.motion_probe import motion_features
+
+    sample = AuditSample(sample_id="s", split="train", folder=Path("."), label="no_risk", flags={}, features={},
+                         waypoints_m=np.array([[1.0, -2.0], [3.0, -1.0], [6.0, 1.5]]),
+                         speed_mps=np.array([4.0, 5.0, 7.0]), has_front_view=False)
+    # x, y, v, then x and y steps from the origin (the ego at t0) and speed steps from the first speed.
+    expected = [1, 3, 6, -2, -1, 1.5, 4, 5, 7, 1, 2, 3, -2, 1, 2.5, 0, 1, 2]
+    np.testing.assert_allclose(motion_features(sample), expected)
+
+
+def test_val_and_test_are_scored_and_train_is_fitted():
+    rng = np.random.default_rng(1)
+    samples = [_sample(k, SCENE[k % 3], ("train", "val", "test")[k % 5 % 3], rng.uniform(0, 3), rng)
+               for k in range(150)]
+    result = run_motion_probe(samples)["scene_labels"]
+    assert result["samples_train"] == sum(s.split == "train" for s in samples)
+    assert result["samples_test"] == sum(s.split in ("val", "test") for s in samples)
+
+
+def test_a_probe_needs_two_labels_to_fit_and_something_to_score():
+    rng = np.random.default_rng(2)
+    two = [_sample(k, SCENE[k % 2], "train" if k < 60 else "test", rng.uniform(0, 3), rng) for k in range(90)]
+    fitted = run_motion_probe(two)["scene_labels"]
+    assert fitted["accuracy"] is not None and fitted["samples_test"] == 30
+    # A label the test split lacks has recall 0, not 1.
+    assert fitted["recall"]["illegal_lane_change"] == 0.0
+    one = [_sample(k, "collision", "train" if k < 60 else "test", rng.uniform(0, 3), rng) for k in range(90)]
+    assert run_motion_probe(one)["scene_labels"]["accuracy"] is None
+    only_train = [s for s in two if s.split == "train"]
+    assert run_motion_probe(only_train)["scene_labels"] == {"accuracy": None, "samples_train": 60, "samples_test": 0}

@@ -4,6 +4,7 @@ can use it for ``review/store.py``."""
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import fcntl
 import math
@@ -177,3 +178,17 @@ def test_times_are_utc_to_the_millisecond():
 
 def test_the_store_lives_in_the_dataset_folder(tmp_path):
     assert default_db_path(tmp_path) == tmp_path / "review.sqlite"
+
+
+def test_events_are_immutable_records(store):
+    event = store.append(sample_id="s", fingerprint="f", reviewer="r", decision="accept")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        event.decision = "reject"
+
+
+def test_the_previous_state_is_stored_with_sorted_keys(store):
+    """The log's text is canonical: the same state is always the same bytes (diffs and digests of the log)."""
+    store.append(sample_id="s", fingerprint="f", reviewer="r", decision="accept", previous={"z": 1, "a": {"c": 2, "b": 3}})
+    with store.lock:
+        (stored,) = store._db.execute("SELECT previous_json FROM events").fetchone()
+    assert stored == '{"a": {"b": 3, "c": 2}, "z": 1}'
