@@ -60,6 +60,14 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_bench_export(args) -> int:
+    from drivemrp.errors import DriveMRPError
+
+    if args.source == "commonroad":
+        from drivemrp.sim.sources.commonroad.export_bench import run_commonroad_export_bench
+
+        if not args.data_root:
+            raise DriveMRPError("bench export --source commonroad needs --data-root (a folder of .xml scenarios)")
+        return run_commonroad_export_bench(args.data_root, as_json=args.json)
     from drivemrp.sim.sources.nuplan.export_bench import run_export_bench
 
     return run_export_bench(as_json=args.json)
@@ -67,9 +75,14 @@ def _cmd_bench_export(args) -> int:
 
 def add_export_bench(bench_commands) -> None:
     bench = bench_commands.add_parser(
-        "export", help="nuPlan scene export scenes/s per core from a warm log, vs brute-force map queries",
-        description="On a synthetic log in nuPlan's format (60 s, 33 tracked objects) and a 1,501-road map. "
-                    "Example: drivemrp bench export --json")
+        "export", help="scene export scenes/s per core (nuPlan from a warm log, or CommonRoad files), vs brute-force "
+                       "map queries",
+        description="nuPlan (default): a synthetic log in nuPlan's format (60 s, 33 tracked objects) and a "
+                    "1,501-road map. --source commonroad --data-root DIR: every CommonRoad file under DIR, every car "
+                    "as the ego, reading included. Example: drivemrp bench export --json; drivemrp bench export "
+                    "--source commonroad --data-root data/commonroad")
+    bench.add_argument("--source", choices=["nuplan", "commonroad"], default="nuplan")
+    bench.add_argument("--data-root", type=Path, default=None, help="commonroad: a folder of .xml scenarios")
     bench.add_argument("--json", action="store_true")
     bench.set_defaults(handler=_cmd_bench_export)
 

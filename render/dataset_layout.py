@@ -98,6 +98,9 @@ def write_metadata(out_dir: Path, summaries: list[dict], *, config: dict, source
                 "scenes_per_split": {split: len({s["scene_id"] for s in summaries if s["split"] == split})
                                      for split in SPLITS},
                 "samples_without_front_view": sum(1 for s in summaries if len(s["images"]) < 2),
+                # where each sample's scene came from (procedural, nuplan, av2, commonroad), per split
+                "scene_sources": {split: dict(sorted(Counter(s.get("scene_source", "unknown") for s in summaries
+                                                             if s["split"] == split).items())) for split in SPLITS},
                 "caption_sources": dict(sorted(Counter(s["caption_source"] for s in summaries).items())),
                 "thresholds": config["rules"], "synthesis": stats,
                 "errors": {"count": len(errors), "by_kind": dict(sorted(error_kinds.items()))},

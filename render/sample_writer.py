@@ -64,7 +64,7 @@ def _summary(sample_id: str, split: str, meta: SceneMeta, label: str, caption: s
              caption_source: str, horizon_s: float) -> dict:
     images = sample_image_paths(split, sample_id, front)
     return {"id": sample_id, "split": split, "label": label, "scene_id": meta.scene_id, "log_name": meta.log_name,
-            "images": images, "caption": caption, "caption_source": caption_source,
+            "scene_source": meta.source, "images": images, "caption": caption, "caption_source": caption_source,
             "horizon_s": round(float(horizon_s), 3)}
 
 

@@ -54,6 +54,8 @@ def test_dataset_layout_counts_and_splits(reference):
     metadata = json.loads((out / "metadata.json").read_text())
     totals = {name: sum(metadata["counts"][s][name] for s in SPLITS) for name in LABELS_IN_ORDER}
     assert totals == {name: 6 for name in LABELS_IN_ORDER}         # the balanced mix, exactly
+    assert metadata["scene_sources"] == {s: ({"procedural": sum(metadata["counts"][s].values())}
+                                             if sum(metadata["counts"][s].values()) else {}) for s in SPLITS}
     scenes_by_split = {}
     for split in SPLITS:
         lines = (out / f"{split}.jsonl").read_text().splitlines()
