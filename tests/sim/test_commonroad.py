@@ -275,3 +275,21 @@ def test_bad_files_are_one_line_errors_naming_the_file(tmp_path):
         find_commonroad_files(tmp_path / "out", SceneExportConfig())
     with pytest.raises(DriveMRPError, match="CommonRoad data root not found"):
         find_commonroad_files(tmp_path / "absent", SceneExportConfig())
+
+
+def test_circle_and_polygon_obstacles_become_boxes_of_their_size():
+    from commonroad.geometry.obstacle_shapes.circle_obstacle_shape import CircleObstacleShape
+    from commonroad.geometry.obstacle_shapes.polygon_obstacle_shape import PolygonObstacleShape
+    from commonroad.geometry.obstacle_shapes.rect_obstacle_shape import RectObstacleShape
+    from commonroad.scenario.state import InitialState
+
+    from drivemrp.sim.sources.commonroad.scenario_reader import _box
+
+    state = InitialState(time_step=0, position=np.array([10.0, 5.0]), orientation=0.5, velocity=1.0)
+    assert np.allclose(_box(CircleObstacleShape(radius=1.5), state), (10.0, 5.0, 0.5, 3.0, 3.0))
+    polygon = PolygonObstacleShape(vertices=np.array([[-2.0, -1.0], [2.0, -1.0], [2.0, 1.0], [-2.0, 1.0]]))
+    assert np.allclose(_box(polygon, state), (10.0, 5.0, 0.5, 4.0, 2.0))
+    # A rectangle whose reference point is its rear axle: the box centre lies ahead of the position.
+    shifted = RectObstacleShape(width=1.8, length=4.5, origin_x_shift=-1.2)
+    x, y, heading, length, width = _box(shifted, state)
+    assert np.allclose((x, y), (10.0 + 1.2 * np.cos(0.5), 5.0 + 1.2 * np.sin(0.5))) and (length, width) == (4.5, 1.8)

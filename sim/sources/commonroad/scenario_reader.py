@@ -171,7 +171,7 @@ def _intersection_groups(network, inside: set[int]) -> list[set[int]]:
 def _box(shape, state) -> tuple[float, float, float, float, float]:
     """``(x, y, heading, length, width)`` of an obstacle's box at ``state``: the occupancy commonroad-io
     computes (the centre, with the shape's origin shift), sized by its shape."""
-    import shapely
+    from shapely import affinity
 
     occupancy = shape.compute_occupancy_for_state(state)
     heading = float(state.orientation) if getattr(state, "orientation", None) is not None else 0.0
@@ -181,7 +181,7 @@ def _box(shape, state) -> tuple[float, float, float, float, float]:
     outline = occupancy.shapely_object
     if hasattr(shape, "radius"):
         return outline.centroid.x, outline.centroid.y, heading, 2 * float(shape.radius), 2 * float(shape.radius)
-    rotated = shapely.affinity.rotate(outline, -heading, origin=outline.centroid, use_radians=True)
+    rotated = affinity.rotate(outline, -heading, origin=outline.centroid, use_radians=True)
     x0, y0, x1, y1 = rotated.bounds
     return outline.centroid.x, outline.centroid.y, heading, x1 - x0, y1 - y0
 
