@@ -216,7 +216,7 @@ def _obstacle(obstacle_id, xs, ys, headings, speed):
             f"</dynamicObstacle>")
 
 
-def write_lane_change_scenario(path, marking: str):
+def write_lane_change_scenario(path, marking: str, declare_neighbours: bool = True):
     steps = np.arange(61)
     t = steps * 0.1
     x = 10.0 * t
@@ -224,10 +224,12 @@ def write_lane_change_scenario(path, marking: str):
     y = -1.75 + 3.5 * (1 - np.cos(np.pi * progress)) / 2
     dy = np.where((t > 2.5) & (t < 5.5), 3.5 * np.pi / 6.0 * np.sin(np.pi * progress), 0.0)
     heading = np.arctan2(dy, 10.0)
+    left_of_1 = '<adjacentLeft drivingDir="same" ref="2"/>' if declare_neighbours else ""
+    right_of_2 = '<adjacentRight drivingDir="same" ref="1"/>' if declare_neighbours else ""
     lanes = (f'<lanelet id="1">{_bound("leftBound", 0.0, marking)}{_bound("rightBound", -3.5, "solid")}'
-             f'<adjacentLeft drivingDir="same" ref="2"/><laneletType>urban</laneletType></lanelet>'
+             f'{left_of_1}<laneletType>urban</laneletType></lanelet>'
              f'<lanelet id="2">{_bound("leftBound", 3.5, "solid")}{_bound("rightBound", 0.0, marking)}'
-             f'<adjacentRight drivingDir="same" ref="1"/><laneletType>urban</laneletType></lanelet>')
+             f'{right_of_2}<laneletType>urban</laneletType></lanelet>')
     ahead = _obstacle(101, 150.0 + x, np.full(61, 1.75), np.zeros(61), 10.0)
     xml = ('<?xml version="1.0" ?><commonRoad author="drivemrp tests" affiliation="-" source="hand-written" '
            'benchmarkID="DEU_Test-1_1_T-1" commonRoadVersion="2020a" date="2026-12-24" timeStepSize="0.1">'
@@ -237,15 +239,19 @@ def write_lane_change_scenario(path, marking: str):
     path.write_text(xml, encoding="utf-8")
 
 
-@pytest.mark.parametrize("marking, label", [("solid", "illegal_lane_change"), ("dashed", "no_risk")])
-def test_a_lane_change_over_a_solid_marking_is_illegal_and_over_a_dashed_one_is_not(tmp_path, marking, label):
+@pytest.mark.parametrize("marking, label, declared", [("solid", "illegal_lane_change", True), ("dashed", "no_risk", True),
+                                                      ("dashed", "no_risk", False)])
+def test_a_lane_change_over_a_solid_marking_is_illegal_and_over_a_dashed_one_is_not(tmp_path, marking, label,
+                                                                                      declared):
+    """``declared=False``: the file names no neighbours; the line between the lanes still runs inside the road
+    (not along its outline), so it keeps its paint instead of becoming a road edge."""
     from drivemrp.render.score_job import score_candidates
     from drivemrp.sim.scene.model import LineType
     from drivemrp.sim.sources.commonroad.export import export_commonroad
     from drivemrp.sim.sources.export_config import SceneExportConfig
     from drivemrp.sim.scene.files import list_scene_files, read_scene_shard
 
-    write_lane_change_scenario(tmp_path / "lane_change.xml", marking)
+    write_lane_change_scenario(tmp_path / "lane_change.xml", marking, declare_neighbours=declared)
     summary = export_commonroad(tmp_path / "lane_change.xml", tmp_path / "scenes", SceneExportConfig(),
                                 workers=1, progress=False)
     assert summary["by_status"] == {"written": 1}, summary

@@ -4,7 +4,8 @@ What becomes what:
 
 - **map**: every lanelet's centre line is a lane (lanes side by side in one direction share a lane group),
   its left and right bounds are typed lines (``type_mapping.line_type``; a bound two lanelets share is one
-  line), the union of the drivable lanelets' polygons is the drivable area, crosswalk lanelets are crosswalks,
+  line; a bound with no neighbour named is a road edge only along the drivable area's outline), the union of
+  the drivable lanelets' polygons (slivers between them closed) is the drivable area, crosswalk lanelets are crosswalks,
   and the lanelets an intersection's incomings lead into (with those typed ``intersection``) are its area.
   Speed limits and traffic lights are not read (lanes get speed limit 0, unknown, and no light).
 - **agents**: dynamic obstacles with their recorded states (the box centre the library computes for each
@@ -125,6 +126,10 @@ def lanelet_vector_map(network) -> VectorMap:
     inside = _intersection_lanelets(network)
     roles = {l.lanelet_id: lanelet_role({t.name for t in l.lanelet_type}) for l in network.lanelets}
     lanes = [l for l in network.lanelets if roles[l.lanelet_id] == "lane"]
+    polygons = {l.lanelet_id: shapely.make_valid(shapely.Polygon(np.concatenate(
+        [l.left_vertices, l.right_vertices[::-1]]))) for l in network.lanelets}
+    drivable = _drivable_area([polygons[i] for i, role in roles.items() if role in ("lane", "drivable")])
+    outline = drivable.boundary
     lines: dict[bytes, tuple[np.ndarray, int]] = {}
     for lanelet in network.lanelets:
         if roles[lanelet.lanelet_id] not in ("lane", "drivable"):
@@ -133,15 +138,15 @@ def lanelet_vector_map(network) -> VectorMap:
                                                lanelet.adj_left),
                                               (lanelet.right_vertices, lanelet.line_marking_right_vertices,
                                                lanelet.adj_right)):
-            kind = line_type(marking.name, neighbour is not None, lanelet.lanelet_id in inside)
-            key = _line_key(np.asarray(vertices, float))
+            vertices = np.asarray(vertices, float)
+            # A side with no lanelet named beside it may still have road beyond it (lanelets crossing a junction
+            # that no intersection element lists, merges): only where the road ends is it an edge.
+            beside = neighbour is not None or not _on_outline(vertices, outline)
+            kind = line_type(marking.name, beside, lanelet.lanelet_id in inside)
+            key = _line_key(vertices)
             if key in lines:
                 kind = stricter(kind, lines[key][1])
-            lines[key] = (np.asarray(vertices, float), int(kind))
-    polygons = {l.lanelet_id: shapely.make_valid(shapely.Polygon(np.concatenate(
-        [l.left_vertices, l.right_vertices[::-1]]))) for l in network.lanelets}
-    drivable = shapely.union_all([polygons[i] for i, role in roles.items() if role in ("lane", "drivable")])
-    drivable = shapely.make_valid(drivable) if not drivable.is_empty else shapely.MultiPolygon()
+            lines[key] = (vertices, int(kind))
     intersections = [shapely.union_all([polygons[i] for i in group if i in polygons])
                      for group in _intersection_groups(network, inside)]
     widths = [float(np.mean(np.linalg.norm(np.asarray(l.left_vertices) - np.asarray(l.right_vertices), axis=1)))
@@ -154,6 +159,35 @@ def lanelet_vector_map(network) -> VectorMap:
         boundary_types=np.array([k for _, k in lines.values()], np.int64), drivable=drivable,
         crosswalks=np.array([polygons[i] for i, role in roles.items() if role == "crosswalk"], dtype=object),
         intersections=np.array([p for p in intersections if not p.is_empty], dtype=object))
+
+
+CLOSE_SLIVERS_M = 0.25   # gaps narrower than twice this between neighbouring lanelets' polygons are closed
+ON_OUTLINE_M = 0.1       # a bound this close to the drivable area's outline runs along it
+
+
+def _drivable_area(polygons: list):
+    """The lanelets' union with the slivers between them closed (a morphological closing, mitred so that corners
+    stay): recorded lanelets meet with centimetre gaps, which would be holes, and road edges, inside a lane."""
+    import shapely
+
+    if not polygons:
+        return shapely.MultiPolygon()
+    union = shapely.make_valid(shapely.union_all(polygons))
+    closed = union.buffer(CLOSE_SLIVERS_M, join_style="mitre").buffer(-CLOSE_SLIVERS_M, join_style="mitre")
+    return shapely.make_valid(closed) if not closed.is_empty else union
+
+
+def _on_outline(vertices: np.ndarray, outline) -> bool:
+    """Whether a lanelet bound (``vertices (P, 2)``) runs along the drivable area's outline: most of nine points
+    on it lie within ``ON_OUTLINE_M`` of the outline. A bound inside the area (lanelets beside it that the file
+    does not name as neighbours, a merging taper, lanelets crossing a junction) is no road edge."""
+    import shapely
+
+    line = shapely.LineString(vertices)
+    if line.length < 1e-6 or outline.is_empty:
+        return False
+    points = shapely.line_interpolate_point(line, np.linspace(0.05, 0.95, 9), normalized=True)
+    return int((shapely.distance(points, outline) <= ON_OUTLINE_M).sum()) >= 5
 
 
 def _intersection_groups(network, inside: set[int]) -> list[set[int]]:

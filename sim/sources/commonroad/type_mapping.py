@@ -6,8 +6,9 @@ that none is missing), by name, so that this module imports without the library.
 Line markings: the dashed kinds (``BROAD_DASHED``, ``DASHED_DASHED``) may be crossed; the solid kinds may not;
 ``SOLID_SOLID`` is a double solid; a mixed ``SOLID_DASHED`` / ``DASHED_SOLID`` reads as solid (the conservative
 reading: one side may not cross, as for Argoverse 2's ``SOLID_DASH_*``); kerbs are road edges; ``UNKNOWN`` and
-``NO_MARKING`` are virtual (no rule fires on them). A lanelet boundary with no lanelet beside it and outside an
-intersection is a road edge whatever its paint (the carriageway ends there).
+``NO_MARKING`` are virtual (no rule fires on them). A lanelet boundary with no lanelet beside it, outside an
+intersection (and, the reader checks, along the drivable area's outline) is a road edge whatever its paint (the
+carriageway ends there).
 """
 
 from __future__ import annotations
