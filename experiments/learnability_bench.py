@@ -283,14 +283,27 @@ def _predict_and_score(summary: dict, arch: str, data_dir: Path, out_dir: Path, 
     return model_preds, predicted, report
 
 
+def _train_config(out_dir: Path, model_dir: Path, data_dir: Path, config_path: Path | None, overrides: list[str],
+                  steps: int | None, seed: int):
+    """The train config of a budgeted run, its output folder emptied (a budget is measured from scratch, never
+    resumed)."""
+    from drivemrp.config import load_config
+    from drivemrp.vlm.train_config import TrainConfig
+
+    train_dir = out_dir / "train"
+    shutil.rmtree(train_dir, ignore_errors=True)
+    return load_config(TrainConfig, config_path, [
+        f"model={model_dir}", f"data={data_dir}", f"output_dir={train_dir}", f"optim.max_steps={steps or 10000000}",
+        "optim.scheduler=constant", "optim.warmup_ratio=0.0", "eval_split=", "report_to=none", "save_steps=10000000",
+        "resume=false", f"seed={seed}", *overrides])
+
+
 def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None, num_samples: int, arch: str,
                      config_path: Path | None, overrides: list[str], curve_points: int, max_test_samples: int,
                      seed: int, workers: int | None, use_bertscore: bool = True, schedule: str = "constant",
                      dims: str = DEFAULT_DIMS, steps: int | None = None) -> dict:
-    from drivemrp.config import load_config
     from drivemrp.vlm.tiny_models import build_tiny_model
     from drivemrp.vlm.train import train
-    from drivemrp.vlm.train_config import TrainConfig
 
     _check_arguments(minutes, steps, schedule, curve_points, dims)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -301,12 +314,7 @@ def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None,
         build_tiny_model(arch, model_dir, data_dir=data_dir, seed=seed, dims=dims if arch == "qwen2_5_vl" else "tiny")
     elif arch == "qwen2_5_vl":
         _check_reused_widths(model_dir, dims)
-    train_dir = out_dir / "train"
-    shutil.rmtree(train_dir, ignore_errors=True)   # a budget is measured from scratch, never resumed
-    config = load_config(TrainConfig, config_path, [
-        f"model={model_dir}", f"data={data_dir}", f"output_dir={train_dir}", f"optim.max_steps={steps or 10000000}",
-        "optim.scheduler=constant", "optim.warmup_ratio=0.0", "eval_split=", "report_to=none", "save_steps=10000000",
-        "resume=false", f"seed={seed}", *overrides])
+    config = _train_config(out_dir, model_dir, data_dir, config_path, overrides, steps, seed)
     from drivemrp.vlm.processors import load_processor
 
     max_new_tokens = _caption_tokens(load_processor(str(model_dir)).tokenizer, data_dir, config.inputs) + 16
