@@ -30,6 +30,12 @@ def claim_export_folder(out_dir: Path, *, source: str, config: dict, inputs: dic
                      **roots, "config": config})
 
 
+def new_log_result(name: str) -> dict:
+    """A log's result before its export (see the module docstring)."""
+    return {"log": name, "status": "written", "scenes": 0, "locations": {}, "types": {}, "skipped": {},
+            "map_build_s": 0.0, "export_s": 0.0}
+
+
 def summarize_export(results: list[dict], out_dir: Path, seconds: float) -> dict:
     failed = [r for r in results if r["status"] == "failed"]
     warnings = [{"log": r["log"], "warning": w} for r in results for w in r.get("warnings", [])]

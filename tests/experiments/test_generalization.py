@@ -109,6 +109,6 @@ def test_the_table_is_what_its_prediction_files_say(dataset_dir, tmp_path, capsy
 
     # A rerun keeps the training and every prediction: the same figures.
     assert main(argv) == 0
-    again = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert "in-domain training: done before, kept" in capsys.readouterr().out or again == line
-    assert again == line
+    rerun = capsys.readouterr().out
+    assert "in-domain training: done before, kept" in rerun
+    assert json.loads(rerun.strip().splitlines()[-1]) == line

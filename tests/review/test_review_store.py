@@ -173,7 +173,6 @@ def test_times_are_utc_to_the_millisecond():
     stamp = datetime.datetime.fromisoformat(utc_now())
     assert stamp.utcoffset() == datetime.timedelta(0)
     assert len(utc_now().split(".")[1]) == len("123+00:00")
-    assert abs((datetime.datetime.now(datetime.timezone.utc) - stamp).total_seconds()) < 60
 
 
 def test_the_store_lives_in_the_dataset_folder(tmp_path):

@@ -19,7 +19,8 @@ from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.export_config import SceneExportConfig
 from drivemrp.sim.sources.export_runner import run_over_logs
 from drivemrp.run_contract import sampled_file_digest
-from drivemrp.sim.sources.export_summary import claim_export_folder, summarize_export, write_log_scenes
+from drivemrp.sim.sources.export_summary import (claim_export_folder, new_log_result, summarize_export,
+                                                  write_log_scenes)
 
 
 def find_av2_logs(data_root: Path, config: SceneExportConfig) -> list[Path]:
@@ -49,8 +50,7 @@ def export_av2_log(folder: Path, out_dir: Path, config: SceneExportConfig, image
     from drivemrp.sim.sources.av2.forecasting import Av2ForecastScenario, find_scenario_file
     from drivemrp.sim.sources.av2.log_reader import Av2Log, read_vector_map
 
-    result = {"log": folder.name, "status": "written", "scenes": 0, "locations": {}, "types": {}, "skipped": {},
-              "map_build_s": 0.0, "export_s": 0.0}
+    result = new_log_result(folder.name)
     target = out_dir / f"{folder.name}.npz"
     if target.is_file():
         result["status"] = "kept"

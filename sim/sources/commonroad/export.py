@@ -17,7 +17,8 @@ from drivemrp.errors import DriveMRPError
 from drivemrp.run_contract import sampled_file_digest
 from drivemrp.sim.sources.export_config import SceneExportConfig
 from drivemrp.sim.sources.export_runner import run_over_logs
-from drivemrp.sim.sources.export_summary import claim_export_folder, summarize_export, write_log_scenes
+from drivemrp.sim.sources.export_summary import (claim_export_folder, new_log_result, summarize_export,
+                                                  write_log_scenes)
 
 
 def find_commonroad_files(data_root: Path, config: SceneExportConfig) -> list[Path]:
@@ -43,8 +44,7 @@ def find_commonroad_files(data_root: Path, config: SceneExportConfig) -> list[Pa
 def export_commonroad_file(path: Path, out_dir: Path, config: SceneExportConfig) -> dict:
     from drivemrp.sim.sources.commonroad.scenario_reader import CommonRoadScenario
 
-    result = {"log": path.stem, "status": "written", "scenes": 0, "locations": {}, "types": {}, "skipped": {},
-              "map_build_s": 0.0, "export_s": 0.0}
+    result = new_log_result(path.stem)
     target = out_dir / f"{path.stem}.npz"
     if target.is_file():
         result["status"] = "kept"

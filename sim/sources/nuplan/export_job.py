@@ -19,7 +19,8 @@ from drivemrp.errors import DriveMRPError
 from drivemrp.sim.sources.export_config import SceneExportConfig
 from drivemrp.sim.sources.export_runner import run_over_logs
 from drivemrp.run_contract import sampled_file_digest
-from drivemrp.sim.sources.export_summary import claim_export_folder, summarize_export, write_log_scenes
+from drivemrp.sim.sources.export_summary import (claim_export_folder, new_log_result, summarize_export,
+                                                  write_log_scenes)
 
 _MAPS: dict = {}
 
@@ -73,8 +74,7 @@ def export_log(path: Path, maps_root: Path, out_dir: Path, config: SceneExportCo
     from drivemrp.sim.sources.nuplan.scene_builder import LogCamera, anchor_indices, build_scene, check_categories
 
     target = out_dir / f"{path.stem}.npz"
-    result = {"log": path.stem, "status": "written", "scenes": 0, "locations": {}, "types": {}, "skipped": {},
-              "map_build_s": 0.0, "export_s": 0.0}
+    result = new_log_result(path.stem)
     if target.is_file():
         result["status"] = "kept"
         return result
