@@ -33,3 +33,4 @@ front_view:  # The front camera view: the scene image (or a synthetic one) with 
   ribbon_alpha: 0.6  # over a camera image the marking under the ribbon shows through; synthetic views draw markings over it; [0.0, 1.0]
   max_speed_mps: 30.0  # [1.0, 100.0]
   draw_legend: true
+  virtual_camera: true  # scenes recorded without a camera (CommonRoad, Argoverse 2 forecasting) get the synthetic view from a standard front camera (the middle of the procedural camera's ranges), as procedural scenes do; false: their samples have the BEV only

@@ -27,6 +27,7 @@ from drivemrp.render.camera_projection import PinholeCamera, clip_and_project_po
 from drivemrp.render.render_config import DASH_M, FrontViewConfig
 from drivemrp.render.speed_colours import draw_speed_legend, speed_colours_bgr
 from drivemrp.sim.geometry import box_corners
+from drivemrp.sim.scene.front_camera import standard_front_camera
 from drivemrp.sim.scene.model import LineType, Scene, drivable_rings
 
 _SHIFT = 4
@@ -155,6 +156,14 @@ def _draw_agents(camera, planes, scene: Scene, shape) -> tuple[np.ndarray, np.nd
                 cv2.polylines(layer, [poly], True, tuple(int(c * 0.5) for c in colour), 1, cv2.LINE_AA, _SHIFT)
                 cv2.fillPoly(mask, [poly], 255, cv2.LINE_8, _SHIFT)
     return layer, mask
+
+
+def with_front_camera(scene: Scene, config: FrontViewConfig) -> Scene:
+    """``scene`` given :func:`standard_front_camera` where it has no camera and ``config.virtual_camera`` asks for
+    one (its front view is then synthesised from the map and the road users, as for procedural scenes)."""
+    if bool(np.asarray(scene.camera.present)) or not config.virtual_camera:
+        return scene
+    return scene.replace(camera=standard_front_camera())
 
 
 def render_front_base(scene: Scene, config: FrontViewConfig, image: np.ndarray | None = None) -> FrontViewBase:

@@ -81,6 +81,10 @@ class FrontViewConfig:
                                                              "through; synthetic views draw markings over it")
     max_speed_mps: float = setting(30.0, min=1.0, max=100.0)
     draw_legend: bool = setting(True)
+    virtual_camera: bool = setting(True, doc="scenes recorded without a camera (CommonRoad, Argoverse 2 forecasting) "
+                                             "get the synthetic view from a standard front camera (the middle of "
+                                             "the procedural camera's ranges), as procedural scenes do; false: "
+                                             "their samples have the BEV only")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,7 +1,8 @@
 """Scored candidates as a dataset-layout folder (``drivemrp score --render OUT``): the DriveMRP-Agent use.
 
-Each scored candidate becomes a sample of split ``test`` (BEV, front view where the scene has a camera,
-``trajectory.json`` with the rules' verdict, ``caption.txt``), drawn by the same writer as ``synth``, so
+Each scored candidate becomes a sample of split ``test`` (BEV, front view where the scene has a camera or
+``front_view.virtual_camera`` gives it one, ``trajectory.json`` with the rules' verdict, ``caption.txt``), drawn by
+the same writer as ``synth``, so
 ``drivemrp predict OUT`` runs a fine-tuned VLM on a planner's candidates as it does on a synthesized test set:
 a risk judge beside the planner, whose answers can be checked against the rules.
 """
@@ -15,6 +16,7 @@ import numpy as np
 
 from drivemrp.atomic_io import ensure_writable_dir
 from drivemrp.errors import DriveMRPError
+from drivemrp.render.front_view import with_front_camera
 from drivemrp.safe_paths import UnsafePathError, resolve_inside
 
 SPLIT = "test"
@@ -64,6 +66,7 @@ class ScoredDatasetWriter:
             by_scene.setdefault(candidate.scene_id, []).append((candidate, scores, row))
         for scene_id, items in by_scene.items():
             scene, meta = scenes_by_id[scene_id]
+            scene = with_front_camera(scene, self.config.front_view)
             self.scene_ids.add(scene_id)
             # One task per time grid: a task's samples share the time axis their poses are drawn on.
             for scores in {id(s): s for _, s, _ in items}.values():

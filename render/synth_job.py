@@ -33,6 +33,7 @@ from drivemrp.errors import DriveMRPError
 from drivemrp.safe_paths import UnsafePathError, resolve_inside
 from drivemrp.sim.scene.files import SceneSkippedError
 from drivemrp.render.dataset_assembly import assemble_dataset
+from drivemrp.render.front_view import with_front_camera
 from drivemrp.render.run_folder import load_unit, prepare_out_dir, unit_path
 from drivemrp.render.sample_selection import (DRAWN, MULTI_FLAG, SIDEWAYS_COLLISIONS, TRANSPLANTED, LateralBalance,
                                               label_quotas, multi_flag_budgets, sample_id, select_scene_samples,
@@ -196,15 +197,18 @@ def _past_patience(unit: _Unit, remaining: dict, config: SynthConfig) -> dict:
     return remaining
 
 
-def _usable_scenes(read: list, source, ds, unit: _Unit):
+def _usable_scenes(read: list, source, config: SynthConfig, unit: _Unit):
     """The batch's readable scenes with their front-view setting and camera image: (scenes, metas, fronts,
-    images); each scene left out is an error record of the unit."""
+    images); each scene left out is an error record of the unit. Scenes without a camera get the standard one
+    where ``front_view.virtual_camera`` asks for it."""
+    ds = config.dataset
     scenes, metas, fronts, images = [], [], [], []
     for item in read:
         if isinstance(item, dict):
             unit.errors.append(item)
             continue
         scene, meta = item
+        scene = with_front_camera(scene, config.front_view)
         front, image_path = bool(np.asarray(scene.camera.present)), None
         if front and meta.camera_image_path:
             root = Path(source.image_root or ".")
@@ -295,7 +299,7 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
         read = [read_scene(source, index) for index in islice(indices, ds.scenes_per_batch)]
         if not read:
             break
-        scenes, metas, fronts, images = _usable_scenes(read, source, ds, unit)
+        scenes, metas, fronts, images = _usable_scenes(read, source, config, unit)
         if not scenes:
             continue
         batch_scenes, prepared, batch, arrays, donor_label, donors = _simulate(scenes, metas, config, donor_pool,

@@ -232,3 +232,35 @@ def test_projection_edges_empty_input_default_near_plane_and_tiny_resizes():
     assert camera.resized(2).height_px == 1 and camera.resized(1).height_px == 1
     strip = PinholeCamera(camera.intrinsics, np.zeros(5), np.eye(4), 1280, 100)
     assert strip.resized(2).height_px == 1                                       # never 0 rows (0.16 rounds to 0)
+
+
+def test_standard_front_camera_sits_where_its_constants_say_and_projects_as_opencv_does():
+    from drivemrp.sim.scene import front_camera as fc
+
+    camera = fc.standard_front_camera()
+    assert bool(camera.present) and tuple(np.asarray(camera.image_size_px)) == fc.STANDARD_IMAGE_SIZE_PX
+    camera_from_ego = np.asarray(camera.camera_from_ego, np.float64)
+    ego_from_camera = np.linalg.inv(camera_from_ego)
+    np.testing.assert_allclose(ego_from_camera[:3, 3], [fc.STANDARD_MOUNT_X_M, 0.0, fc.STANDARD_MOUNT_HEIGHT_M],
+                               atol=1e-5)
+    pitch = np.deg2rad(fc.STANDARD_PITCH_DOWN_DEG)
+    # The optical axis (camera z) looks forward, tipped down by the pitch; camera x points to the ego's right.
+    np.testing.assert_allclose(ego_from_camera[:3, 2], [np.cos(pitch), 0.0, -np.sin(pitch)], atol=1e-6)
+    np.testing.assert_allclose(ego_from_camera[:3, 0], [0.0, -1.0, 0.0], atol=1e-6)
+    intrinsics = np.asarray(camera.intrinsics, np.float64)
+    width, height = fc.STANDARD_IMAGE_SIZE_PX
+    half_fov = np.arctan((width / 2) / intrinsics[0, 0])
+    assert np.rad2deg(2 * half_fov) == pytest.approx(fc.STANDARD_HORIZONTAL_FOV_DEG, abs=1e-3)
+    # Points in the ego frame through OpenCV's own projection: far ahead at the camera's height lands on the
+    # centre column, above the centre row by f tan(pitch); a point on the ground 20 m ahead below it.
+    points = np.array([[1e4, 0.0, fc.STANDARD_MOUNT_HEIGHT_M], [20.0 + fc.STANDARD_MOUNT_X_M, 0.0, 0.0]])
+    rvec, _ = cv2.Rodrigues(camera_from_ego[:3, :3])
+    pixels, _ = cv2.projectPoints(points, rvec, camera_from_ego[:3, 3], intrinsics, np.zeros(5))
+    pixels = pixels.reshape(-1, 2)
+    assert pixels[0] == pytest.approx([width / 2, height / 2 - intrinsics[1, 1] * np.tan(pitch)], abs=0.05)
+    assert pixels[1, 0] == pytest.approx(width / 2, abs=0.05)
+    ground_angle = np.arctan2(fc.STANDARD_MOUNT_HEIGHT_M, 20.0) - pitch   # below the optical axis
+    assert pixels[1, 1] == pytest.approx(height / 2 + intrinsics[1, 1] * np.tan(ground_angle), abs=0.05)
+    ours, in_front = PinholeCamera.from_scene_camera(camera).project_ego_points(points)
+    assert in_front.all()
+    np.testing.assert_allclose(ours, pixels, atol=0.05)

@@ -275,6 +275,38 @@ def test_missing_camera_images_skip_or_write_without_front_view(tmp_path, proced
         assert len(record["images"]) == 1 and [c["type"] for c in record["messages"][0]["content"]] == ["image", "text"]
 
 
+def test_scenes_recorded_without_a_camera_get_the_standard_one_unless_turned_off(tmp_path, procedural_scenes):
+    from drivemrp.sim.scene.files import write_scene_shard
+    from drivemrp.sim.scene.front_camera import standard_front_camera
+    from drivemrp.sim.scene.model import stack_scenes
+
+    # CommonRoad and Argoverse 2 forecasting scenes have no camera: procedural scenes with theirs taken away.
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    pairs = procedural_scenes[:4]
+    bare = [scene.replace(camera=scene.camera.replace(present=np.asarray(False),
+                                                      intrinsics=np.zeros_like(scene.camera.intrinsics)))
+            for scene, _ in pairs]
+    write_scene_shard(folder / "scenes-00000.npz", stack_scenes(bare), [meta for _, meta in pairs])
+    extra = ["dataset.num_samples=5", "dataset.work_units=1"]
+    run_synth(small_config(*extra), tmp_path / "virtual", FolderSource(folder), progress=False)
+    standard = standard_front_camera()
+    samples = [p.parent for p in (tmp_path / "virtual").rglob("trajectory.json")]
+    assert len(samples) == 5
+    for sample in samples:
+        assert (sample / "front_view.png").is_file()
+        camera = json.loads((sample / "trajectory.json").read_text())["camera"]
+        np.testing.assert_allclose(camera["intrinsics"], np.asarray(standard.intrinsics), atol=1e-3)
+        np.testing.assert_allclose(camera["camera_from_ego"], np.asarray(standard.camera_from_ego), atol=1e-5)
+    front = cv2.imread(str(samples[0] / "front_view.png"))
+    assert front.shape[:2] == (90, 160)   # the standard camera's 16:9 at front_view.width_px
+    run_synth(small_config(*extra, "front_view.virtual_camera=false"), tmp_path / "bev-only", FolderSource(folder),
+              progress=False)
+    metadata = json.loads((tmp_path / "bev-only" / "metadata.json").read_text())
+    assert metadata["samples_without_front_view"] == 5
+    assert not list((tmp_path / "bev-only").rglob("front_view.png"))
+
+
 def test_real_camera_images_are_drawn_on(tmp_path, procedural_scenes):
     folder = tmp_path / "scenes"
     folder.mkdir()

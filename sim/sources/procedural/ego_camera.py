@@ -1,9 +1,10 @@
-"""The ego's t0 state and history on its lane, and the front camera model."""
+"""The ego's t0 state and history on its lane, and its front camera drawn from the configured ranges."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from drivemrp.sim.scene.front_camera import forward_camera
 from drivemrp.sim.sources.procedural.config import CameraConfig, EgoConfig
 from drivemrp.sim.sources.procedural.road_curve import RoadCurve
 
@@ -53,23 +54,12 @@ def ego_history(strip: RoadCurve, lane_d_m: float, s0_m: float, speed_mps: float
 
 
 def front_camera(rng, config: CameraConfig) -> dict[str, np.ndarray]:
-    """A forward camera like nuPlan's CAM_F0: intrinsics, zero distortion, camera_from_ego (4, 4)."""
-    width, height = config.image_width_px, config.image_height_px
+    """A forward camera like nuPlan's CAM_F0, drawn from the configured ranges: intrinsics, zero distortion,
+    camera_from_ego (4, 4) (see :func:`drivemrp.sim.scene.front_camera.forward_camera`)."""
     fov = np.deg2rad(rng.uniform(*config.horizontal_fov_deg))
-    focal = (width / 2) / np.tan(fov / 2)
-    intrinsics = np.array([[focal, 0.0, width / 2 + rng.uniform(-8, 8)],
-                           [0.0, focal, height / 2 + rng.uniform(-8, 8)],
-                           [0.0, 0.0, 1.0]])
+    principal_offset = (rng.uniform(-8, 8), rng.uniform(-8, 8))
     pitch = np.deg2rad(rng.uniform(*config.pitch_down_deg))
-    # Columns: the camera's x (right), y (down), z (forward) axes in the ego frame, before pitch.
-    level = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-    # Pitching down rotates about the ego's +y axis (a positive angle tips the forward axis to -z).
-    pitch_rotation = np.array([[np.cos(pitch), 0.0, np.sin(pitch)], [0.0, 1.0, 0.0],
-                               [-np.sin(pitch), 0.0, np.cos(pitch)]])
-    ego_from_camera_rotation = pitch_rotation @ level
-    position = np.array([rng.uniform(*config.mount_x_m), 0.0, rng.uniform(*config.mount_height_m)])
-    camera_from_ego = np.eye(4)
-    camera_from_ego[:3, :3] = ego_from_camera_rotation.T
-    camera_from_ego[:3, 3] = -ego_from_camera_rotation.T @ position
-    return {"intrinsics": intrinsics, "distortion": np.zeros(5), "camera_from_ego": camera_from_ego,
-            "image_size_px": np.array([width, height]), "horizontal_fov_deg": float(np.rad2deg(fov))}
+    mount_x = rng.uniform(*config.mount_x_m)
+    return forward_camera(width_px=config.image_width_px, height_px=config.image_height_px, horizontal_fov_rad=fov,
+                          principal_offset_px=principal_offset, pitch_down_rad=pitch, mount_x_m=mount_x,
+                          mount_height_m=rng.uniform(*config.mount_height_m))
