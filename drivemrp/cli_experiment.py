@@ -65,7 +65,7 @@ def _cmd_generalization(args) -> int:
         out_dir=args.out, real=_real_folders(args), data=args.data, num_samples=args.num_samples,
         minutes=30.0 if args.minutes is None and args.steps is None else args.minutes, steps=args.steps,
         real_samples=args.real_samples, max_test_samples=args.max_test_samples, seed=args.seed,
-        workers=args.workers, use_bertscore=not args.no_bertscore,
+        workers=args.workers, anchor_every_s=args.anchor_every_s, use_bertscore=not args.no_bertscore,
         config_path=config_file(args.config, DEFAULT_TRAIN_CONFIG), overrides=args.overrides,
         progress=not args.no_progress)
     if args.json:
@@ -132,7 +132,8 @@ def add_commands(commands, bench_commands) -> None:
         "generalization", help="train on procedural scenes, test zero-shot on real scenes and on expert drives",
         description="Trains the tiny Qwen on a procedural dataset (made in OUT/in_domain/dataset, or --data) for "
                     "--minutes of training time, exports each --real folder (CommonRoad *.xml scenarios with every "
-                    "recorded car as the ego, or Argoverse 2 logs), makes a real-scene test set of about "
+                    "recorded car as the ego, Argoverse 2 logs, or nuPlan log DBs with their maps in FOLDER/maps "
+                    "or $NUPLAN_MAPS_ROOT), makes a real-scene test set of about "
                     "--real-samples from them (labels balanced where the scenes allow) and the expert set (each "
                     "logged drive scored as driven; those without risk by the rules count), and scores the base "
                     "and the fine-tuned model on the in-domain test split, each real set and the expert drives. "
@@ -140,7 +141,8 @@ def add_commands(commands, bench_commands) -> None:
                     "OUT/generalization.json; resumable. Example: drivemrp experiment generalization --real "
                     "data/commonroad --real data/av2 --minutes 30 --json")
     general.add_argument("--real", type=Path, action="append", default=None,
-                         help="a folder of real scenes: CommonRoad *.xml or Argoverse 2 logs; repeatable (default: "
+                         help="a folder of real scenes: CommonRoad *.xml, Argoverse 2 logs or nuPlan *.db; repeatable "
+                              "(default: "
                               "the folders in $DRIVEMRP_REAL_DATA, separated by ':')")
     general.add_argument("--data", type=Path, default=None, help="procedural training dataset (default: make one)")
     general.add_argument("--num-samples", type=int, default=10_000, help="size of the training dataset made here")
@@ -148,6 +150,9 @@ def add_commands(commands, bench_commands) -> None:
     budget.add_argument("--minutes", type=float, default=None, help="training minutes (default 30)")
     budget.add_argument("--steps", type=int, default=None, help="optimiser steps instead (the same on any machine)")
     general.add_argument("--real-samples", type=int, default=1000, help="real-scene test samples made in all")
+    general.add_argument("--anchor-every-s", type=float, default=0.5,
+                         help="one real scene every this many seconds of a recording (default 0.5: the shared "
+                              "recordings are seconds long)")
     general.add_argument("--max-test-samples", type=int, default=None,
                          help="predict at most this many samples of each test set (default: all; in domain 500)")
     general.add_argument("--config", type=Path, default=DEFAULT_TRAIN_CONFIG,

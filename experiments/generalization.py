@@ -5,7 +5,11 @@ The paper's zero-shot real-world experiment on public data, and the false-alarm 
 1. **In domain**: the tiny Qwen trained on a procedural dataset for a CPU budget, its own test split predicted
    and scored (``bench learnability``'s run, in ``OUT/in_domain/``; the dataset made there or ``--data``).
 2. **Real scenes**: each ``--real`` folder exported by what it holds (``*.xml``: CommonRoad, every recorded car
-   in turn as the ego; Argoverse 2 log or scenario folders: AV2) into ``OUT/real/<name>/scenes``.
+   in turn as the ego; Argoverse 2 log or scenario folders: AV2; nuPlan log DBs ``*.db`` with their maps in
+   ``<folder>/maps`` or ``$NUPLAN_MAPS_ROOT``) into ``OUT/real/<name>/scenes``, one anchor every
+   ``--anchor-every-s`` (the shared recordings are seconds long). Scenes without a camera get the standard front
+   camera and the synthetic front view (``front_view.virtual_camera``), as procedural scenes have; a nuPlan scene
+   whose photo is absent gets the synthetic view through its own camera.
 3. **A real-scene test set** per folder (``OUT/real/<name>/risk``): ``synth`` on its scenes, every sample in the
    test split, the five labels balanced where the scenes allow; ``--real-samples`` in all, shared by the
    folders in proportion to their scenes.
@@ -38,10 +42,13 @@ MODEL_TITLES = {"base": "base model (the tiny Qwen before training)", "fine-tune
 METRICS = ("accuracy", "macro_recall", "macro_f1", "rougeL")
 METRIC_TITLES = {"accuracy": "Acc", "macro_recall": "Recall", "macro_f1": "F1", "rougeL": "ROUGE-L"}
 NO_RISK = LABELS_IN_ORDER[0]
+# The shared CommonRoad recordings are 4-6 s long, so a car gives one or two anchors a second apart; at one a
+# second the four files and four AV2 logs cannot fill 1,000 samples with the labels balanced.
+DEFAULT_ANCHOR_EVERY_S = 0.5
 
 
 def real_kind(folder: Path) -> str:
-    """``commonroad`` or ``av2`` by what ``folder`` holds; DriveMRPError naming what was expected."""
+    """``commonroad``, ``av2`` or ``nuplan`` by what ``folder`` holds; DriveMRPError naming what was expected."""
     if not folder.is_dir():
         raise DriveMRPError(f"--real {folder}: no such folder")
     if next(folder.rglob("*.xml"), None) is not None:
@@ -50,23 +57,42 @@ def real_kind(folder: Path) -> str:
     if any(next(folder.rglob(name), None) is not None for name in markers) or \
             next(folder.rglob("scenario_*.parquet"), None) is not None:
         return "av2"
-    raise DriveMRPError(f"--real {folder}: neither CommonRoad scenarios (*.xml) nor Argoverse 2 logs "
-                        f"(city_SE3_egovehicle.feather, scenario_*.parquet)")
+    if next(folder.rglob("*.db"), None) is not None:
+        return "nuplan"
+    raise DriveMRPError(f"--real {folder}: neither CommonRoad scenarios (*.xml), Argoverse 2 logs "
+                        f"(city_SE3_egovehicle.feather, scenario_*.parquet) nor nuPlan log DBs (*.db)")
 
 
-def _export(folder: Path, kind: str, scenes_dir: Path, workers: int | None, progress: bool) -> None:
+def nuplan_maps_root(folder: Path) -> Path:
+    """A nuPlan --real folder's maps: ``<folder>/maps``, else ``$NUPLAN_MAPS_ROOT``."""
+    import os
+
+    if (folder / "maps").is_dir():
+        return folder / "maps"
+    if os.environ.get("NUPLAN_MAPS_ROOT"):
+        return Path(os.environ["NUPLAN_MAPS_ROOT"])
+    raise DriveMRPError(f"--real {folder}: nuPlan log DBs, but no maps: put them in {folder / 'maps'} or set "
+                        f"NUPLAN_MAPS_ROOT")
+
+
+def _export(folder: Path, kind: str, scenes_dir: Path, anchor_every_s: float, workers: int | None,
+            progress: bool) -> None:
     from drivemrp.sim.sources.export_config import SceneExportConfig
 
-    config = SceneExportConfig()
+    config = dataclasses.replace(SceneExportConfig(), anchor_every_s=anchor_every_s)
     if kind == "commonroad":
         from drivemrp.sim.sources.commonroad.export import export_commonroad
 
         export_commonroad(folder, scenes_dir, dataclasses.replace(config, commonroad_ego="all"), workers=workers,
                           progress=progress)
-    else:
+    elif kind == "av2":
         from drivemrp.sim.sources.av2.export import export_av2
 
         export_av2(folder, scenes_dir, config, workers=workers, progress=progress)
+    else:
+        from drivemrp.sim.sources.nuplan.export_job import export_nuplan
+
+        export_nuplan(folder, nuplan_maps_root(folder), scenes_dir, config, workers=workers, progress=progress)
 
 
 def _scene_count(scenes_dir: Path) -> int:
@@ -85,7 +111,8 @@ def _real_dataset(scenes_dir: Path, out: Path, *, num_samples: int, logged_only:
     from drivemrp.render.synth_job import run_synth
 
     overrides = [f"dataset.num_samples={num_samples}", "dataset.split_ratios=[0.0, 0.0, 1.0]", f"seed={seed}",
-                 f"dataset.logged_only={'true' if logged_only else 'false'}", "dataset.work_units=4"]
+                 f"dataset.logged_only={'true' if logged_only else 'false'}", "dataset.work_units=4",
+                 "dataset.missing_camera_image=synthetic", "front_view.virtual_camera=true"]
     if workers:
         overrides.append(f"workers={workers}")
     run_synth(load_config(SynthConfig, None, overrides), out, FolderSource(scenes_dir), progress=progress)
@@ -184,12 +211,14 @@ def _table(rows: dict, sets: list[str], in_domain: dict) -> str:
 
 def run_generalization(*, out_dir: Path, real: list[Path], data: Path | None, num_samples: int,
                        minutes: float | None, steps: int | None, real_samples: int, max_test_samples: int | None,
-                       seed: int, workers: int | None, use_bertscore: bool = True, config_path: Path | None = None,
+                       seed: int, workers: int | None, anchor_every_s: float = DEFAULT_ANCHOR_EVERY_S, use_bertscore: bool = True, config_path: Path | None = None,
                        overrides: list[str] = (), progress: bool = True) -> dict:
     """Every step of the module docstring; returns the result written to ``OUT/generalization.json``."""
     if not real:
         raise DriveMRPError("give at least one --real folder of real scenes (CommonRoad *.xml scenarios or "
                             "Argoverse 2 logs), or set DRIVEMRP_REAL_DATA")
+    if not 0.1 <= anchor_every_s <= 600.0:
+        raise DriveMRPError(f"--anchor-every-s {anchor_every_s}: expected 0.1 to 600 seconds")
     if real_samples < 5:
         raise DriveMRPError(f"--real-samples {real_samples}: expected at least 5 (one per label)")
     names = [folder.name for folder in real]
@@ -204,7 +233,7 @@ def run_generalization(*, out_dir: Path, real: list[Path], data: Path | None, nu
     scene_dirs = {}
     for folder, kind in zip(real, kinds):
         scene_dirs[folder.name] = out_dir / "real" / folder.name / "scenes"
-        _export(folder, kind, scene_dirs[folder.name], workers, progress)
+        _export(folder, kind, scene_dirs[folder.name], anchor_every_s, workers, progress)
     counts = {name: _scene_count(path) for name, path in scene_dirs.items()}
     if not sum(counts.values()):
         raise DriveMRPError(f"--real {', '.join(map(str, real))}: no scenes exported (see the errors.jsonl files "

@@ -60,8 +60,9 @@ class DatasetConfig:
                                            "this many scenes to fill its quota from")
     max_scenes_per_unit: int = setting(100000, min=1, max=100_000_000, doc="a unit stops here even if short")
     scenes_per_batch: int = setting(16, min=1, max=4096, doc="scenes per simulator call")
-    missing_camera_image: Literal["skip", "no_front_view"] = setting(
-        "skip", doc="a scene whose camera image file is missing: skip it, or write samples without a front view")
+    missing_camera_image: Literal["skip", "no_front_view", "synthetic"] = setting(
+        "skip", doc="a scene whose camera image file is missing: skip it, write samples without a front view, or "
+                    "draw the synthetic view from the scene's own camera (as for procedural scenes)")
     png_compression: int = setting(1, min=0, max=9, doc="PNG zlib level (1 = fast, 9 = small)")
     logged_only: bool = setting(False, doc="a real-world risk set: each scene's logged drive itself, with the label "
                                            "the rules give it (hard braking, pull-aways, line clips as driven); "

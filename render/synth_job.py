@@ -220,6 +220,8 @@ def _usable_scenes(read: list, source, config: SynthConfig, unit: _Unit):
                 continue
             if candidate.is_file():
                 image_path = str(candidate)
+            elif ds.missing_camera_image == "synthetic":
+                pass    # no photo: the view is synthesised from the map through the scene's own camera
             elif ds.missing_camera_image == "skip":
                 unit.errors.append({"scene_id": meta.scene_id, "reason": "camera image missing",
                                     "error": f"{candidate}: no such file (dataset.missing_camera_image=skip)"})

@@ -23,7 +23,7 @@ dataset:  # How many samples, which label mix, which splits.
   min_scenes_per_unit: 40  # a finite scene source gets fewer units, so that each has at least this many scenes to fill its quota from; [1, 100000000]
   max_scenes_per_unit: 100000  # a unit stops here even if short; [1, 100000000]
   scenes_per_batch: 16  # scenes per simulator call; [1, 4096]
-  missing_camera_image: skip  # a scene whose camera image file is missing: skip it, or write samples without a front view
+  missing_camera_image: skip  # a scene whose camera image file is missing: skip it, write samples without a front view, or draw the synthetic view from the scene's own camera (as for procedural scenes)
   png_compression: 1  # PNG zlib level (1 = fast, 9 = small); [0, 9]
   write_plain_images: false  # also bev_plain.png / front_view_plain.png without the trajectory (for training on numeric waypoints instead of the drawing)
   caption_analysis: verdicts  # the captions' trajectory analysis: verdicts (each fact the label rests on first in words read from the rule flags: brakes harshly or within the limits, across a solid line or not, runs into a road user or stays clear; then its number: a tiny VLM learns the risk better from them); numbers (the measured values only)

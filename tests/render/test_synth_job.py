@@ -273,6 +273,14 @@ def test_missing_camera_images_skip_or_write_without_front_view(tmp_path, proced
     assert len(lines) == 5
     for record in map(json.loads, lines):
         assert len(record["images"]) == 1 and [c["type"] for c in record["messages"][0]["content"]] == ["image", "text"]
+    summary = run_synth(small_config(*extra, "dataset.missing_camera_image=synthetic"), tmp_path / "synthetic",
+                        FolderSource(folder), progress=False)
+    assert summary["num_samples"] == 5
+    metadata = json.loads((tmp_path / "synthetic" / "metadata.json").read_text())
+    assert metadata["samples_without_front_view"] == 0 and not (tmp_path / "synthetic" / "errors.jsonl").read_text()
+    front = cv2.imread(str(next((tmp_path / "synthetic").rglob("front_view.png"))))
+    # The synthetic view: sky above the horizon (blue over red in BGR), not the missing photo.
+    assert front[2, :, 0].mean() > front[2, :, 2].mean() + 40
 
 
 def test_scenes_recorded_without_a_camera_get_the_standard_one_unless_turned_off(tmp_path, procedural_scenes):
