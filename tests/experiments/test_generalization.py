@@ -66,6 +66,38 @@ def test_a_folder_that_is_no_real_data_is_refused_naming_it(tmp_path):
         real_kind(tmp_path / "absent")
 
 
+def test_a_nuplan_folder_is_exported_with_its_maps_and_drawn_through_its_own_camera(tmp_path, monkeypatch):
+    pytest.importorskip("pyogrio")
+    from drivemrp.errors import DriveMRPError
+    from drivemrp.experiments.generalization import _export, _real_dataset, _scene_count, nuplan_maps_root, real_kind
+    from drivemrp.sim.sources.nuplan import fixture_writer
+
+    root = tmp_path / "nuplan"
+    fixture_writer.write_dataset(root, images=False)    # a log DB and its GeoPackage map, no camera photos
+    assert real_kind(root) == "nuplan" and nuplan_maps_root(root) == root / "maps"
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    (root / "data").rename(bare / "data")
+    monkeypatch.delenv("NUPLAN_MAPS_ROOT", raising=False)
+    with pytest.raises(DriveMRPError, match="bare: nuPlan log DBs, but no maps"):
+        nuplan_maps_root(bare)
+    monkeypatch.setenv("NUPLAN_MAPS_ROOT", str(root / "maps"))
+    scenes = tmp_path / "scenes"
+    _export(bare, "nuplan", scenes, 1.0, 1, False)
+    assert _scene_count(scenes) > 0
+    data = _real_dataset(scenes, tmp_path / "risk", num_samples=5, logged_only=False, seed=0, workers=1,
+                         progress=False)
+    metadata = json.loads((data / "metadata.json").read_text())
+    assert metadata["num_samples"] > 0 and metadata["samples_without_front_view"] == 0
+    samples = list((data / "test").iterdir())
+    assert all((sample / "front_view.png").is_file() for sample in samples)
+    # Drawn through the log's own CAM_F0 calibration, not the standard camera.
+    from drivemrp.sim.scene.front_camera import standard_front_camera
+
+    camera = json.loads((samples[0] / "trajectory.json").read_text())["camera"]
+    assert not np.allclose(camera["camera_from_ego"], np.asarray(standard_front_camera().camera_from_ego), atol=1e-3)
+
+
 @pytest.mark.slow   # trains, exports, synthesizes two real sets and predicts nine: the slow job
 @pytest.mark.real_data(COMMONROAD, "the CommonRoad scenarios")
 def test_the_table_is_what_its_prediction_files_say(dataset_dir, tmp_path, capsys):
