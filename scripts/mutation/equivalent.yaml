@@ -537,3 +537,78 @@
   operator: NumberReplacer
   line: "model = HistGradientBoostingClassifier(max_iter=200, learning_rate=0.1, random_state=seed)"
   reason: "one boosting round more or less (199, 200, 201): the probe's capacity, not a rule; its accuracies move by a rounding, which no fixed expectation can pin without pinning scikit-learn's internals"
+
+- module: render/sample_selection.py
+  operator: NumberReplacer
+  line: "take = remaining.get(name, 0)"
+  mutated: "take = remaining.get(name, -1)"
+  reason: "a label absent from remaining is skipped by take <= 0 with a default of 0 or -1 alike"
+- module: render/sample_selection.py
+  operator: NumberReplacer
+  line: 'donor_label = (np.full(len(arrays["label"]), -1) if donor_label is None else np.asarray(donor_label))'
+  mutated: 'donor_label = (np.full(len(arrays["label"]), - 2) if donor_label is None else np.asarray(donor_label))'
+  reason: "-1 and -2 both mark a path drawn on its scene: a twin is a donor label >= 0"
+- module: render/sample_selection.py
+  operator: NumberReplacer
+  line: "twin_cap = min(remaining.get(TRANSPLANTED + name, 0), cap if transplant_cap is None else transplant_cap)"
+  mutated: "twin_cap = min(remaining.get(TRANSPLANTED + name, -1), cap if transplant_cap is None else transplant_cap)"
+  reason: "without a twin budget a cap of 0 or -1 keeps no twin alike: the running count of twins starts at 1"
+- module: render/sample_selection.py
+  operator: ReplaceComparisonOperator_NotEq_Gt
+  line: 'extra_flags = arrays["flags"][mine].sum(-1) - (label != RiskLabel.NO_RISK)'
+  reason: "labels are the non-negative RiskLabel values and NO_RISK is 0: != 0 and > 0 agree"
+- module: render/sample_selection.py
+  operator: ReplaceComparisonOperator_NotEq_GtE
+  line: 'extra_flags = arrays["flags"][mine].sum(-1) - (label != RiskLabel.NO_RISK)'
+  reason: "only no-risk rows change, each by the same -1 (they carry no flag): their order is kept and extra (> 0) stays false"
+- module: render/sample_selection.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: 'extra_flags = arrays["flags"][mine].sum(-1) - (label != RiskLabel.NO_RISK)'
+  reason: "flags is (n, 5): axis 1 is the last axis"
+- module: render/sample_selection.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: "finite &= np.isfinite(value[rows]).all(-1)"
+  reason: "every trajectory.* column is (n, T): axis 1 is the last axis"
+- module: render/sample_selection.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: 'shown = np.abs(arrays["trajectory.y_m"][mine]).max(-1) if "trajectory.y_m" in arrays else offsets'
+  reason: "trajectory.y_m is (n, T): axis 1 is the last axis"
+- module: render/sample_selection.py
+  operator: ReplaceComparisonOperator_Gt_NotEq
+  line: "extra = extra_flags > 0"
+  reason: "extra_flags is never negative: a risky row carries its own label's flag, a no-risk row none"
+- module: render/sample_selection.py
+  operator: ReplaceComparisonOperator_NotEq_Lt
+  line: "for name in LABELS_IN_ORDER if name != LABEL_NAMES[RiskLabel.NO_RISK]}"
+  reason: "'no_risk' sorts after the four other label names: < and != keep the same four"
+- module: render/sample_selection.py
+  operator: NumberReplacer
+  line: "LATERAL_BALANCE_EDGES_M = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0)"
+  mutated: ["LATERAL_BALANCE_EDGES_M = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 5.0, 5.0)", "LATERAL_BALANCE_EDGES_M = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 6.0)", "LATERAL_BALANCE_EDGES_M = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.0)"]
+  reason: "the outer bin edges are a tuning choice, not a rule (the balance is an order, never a filter; beyond 3.5 m few paths lie): a test could only restate the numbers. The arithmetic of the bins is tested with edges of its own"
+
+- module: sim/synthesis/transplants.py
+  operator: ReplaceComparisonOperator_Lt_NotEq
+  line: "while slot < M and any(queues):"
+  reason: "slot starts at 0 and grows by one only while below M, so it never passes M: < and != agree"
+- module: sim/synthesis/transplants.py
+  operator: ReplaceComparisonOperator_Lt_NotEq
+  line: "if queue and slot < M:"
+  reason: "slot starts at 0 and grows by one only while below M, so it never passes M: < and != agree"
+- module: sim/synthesis/transplants.py
+  operator: NumberReplacer
+  line: "queues = [sorted(items, key=lambda item: (item[0], item[1], item[3])) for items in by_label.values()]"
+  mutated: "queues = [sorted(items, key=lambda item: (item[0], item[1], item[ 2])) for items in by_label.values()]"
+  reason: "items with the same closeness and pool order come from one entry, so the third key compares an entry with itself (equal) and the stable sort keeps them in row order, as item[3] does"
+- module: sim/synthesis/transplants.py
+  operator: NumberReplacer
+  line: "future_t = np.asarray(scenes.time_s[0], np.float64)[scenes.current_index + 1:]"
+  reason: "every scene of a call shares one time grid (a run's limits): any row of time_s is the same"
+- module: sim/synthesis/transplants.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: "donor_label = np.array([d.label if d is not None else -1 for d in flat])"
+  reason: "a padding slot (no donor) is dropped by `present` whatever label it is given"
+- module: sim/synthesis/transplants.py
+  operator: NumberReplacer
+  line: "donor_label = np.array([d.label if d is not None else -1 for d in flat])"
+  reason: "a padding slot (no donor) is dropped by `present` whatever label it is given"

@@ -64,7 +64,7 @@ targets:
     tests: [tests/core/test_safe_paths.py]
   - name: sample_selection
     modules: [render/sample_selection.py]
-    tests: [tests/render/test_synth_job.py, -k, "quotas or splits_by_log or non_finite or selected_first or budget or transplanted_twins_fill or lateral_balance"]
+    tests: [tests/render/test_sample_selection.py, tests/render/test_synth_job.py, -k, "not synth_job or quotas or splits_by_log or non_finite or selected_first or budget or transplanted_twins_fill or lateral_balance"]
   - name: transplants
     modules: [sim/synthesis/transplants.py]
     tests: [tests/sim/test_transplants.py]
@@ -73,7 +73,7 @@ targets:
     tests: [tests/review/test_review_store.py]
   - name: scoring_kinematics
     modules: [sim/scoring/kinematics.py]
-    tests: [tests/sim/test_scoring.py, -k, "standstill or backs_up or resampling or shorter_horizon or 200000_poses or folded_spline"]
+    tests: [tests/sim/test_scoring_kinematics.py, tests/sim/test_scoring.py, -k, "not test_scoring.py or standstill or backs_up or resampling or shorter_horizon or 200000_poses or folded_spline"]
   - name: motion_probe
     modules: [eval/audit/motion_probe.py]
     tests: [tests/eval/test_motion_probe.py]

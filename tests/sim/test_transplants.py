@@ -81,6 +81,60 @@ def test_the_pool_holds_the_last_scenes_only_and_skips_scenes_not_prepared():
     assert donors == [[None] * 4]
 
 
+def _pool_of(entries):
+    """A pool of scenes ``(scene_id, speed, accel, labels)``, each scene's rows in the order given."""
+    pool = DonorPool(SCENE_LABELS, per_scene_per_label=4, max_scenes=10)
+    for scene_id, speed, accel, labels in entries:
+        pool.add(_arrays([0] * len(labels), labels), [scene_id], _prepared([speed], [accel]))
+    return pool
+
+
+def test_within_a_label_the_nearest_start_by_tolerance_units_comes_first():
+    # a: 0.5 m/s off (0.625 of the 0.8 m/s tolerance); b: 0.3 m/s2 off (0.6 of 0.5 m/s2): b is nearer.
+    pool = _pool_of([("a", 10.5, 0.0, [NR]), ("b", 10.0, 0.3, [NR])])
+    _, donors = pool.draw(["x"], _prepared([10.0], [0.0]), 2, 0.8, 0.5, 3)
+    assert [d.scene_id for d in donors[0]] == ["b", "a"]
+    # a: 1 m/s off (0.5 of 2 m/s); b: 0.3 m/s2 off (0.6 of 0.5 m/s2): a is nearer, though b is first in the pool.
+    pool = _pool_of([("b", 10.0, 0.3, [NR]), ("a", 11.0, 0.0, [NR])])
+    _, donors = pool.draw(["x"], _prepared([10.0], [0.0]), 2, 2.0, 0.5, 3)
+    assert [d.scene_id for d in donors[0]] == ["a", "b"]
+
+
+def test_equally_near_donors_go_in_pool_order_then_row_order():
+    pool = _pool_of([("a", 10.0, 0.0, [COL, NR, NR]), ("b", 10.0, 0.0, [NR])])
+    _, donors = pool.draw(["x"], _prepared([10.0], [0.0]), 4, 1.0, 1.0, 3)
+    # No-risk first (label order), a's two in row order, then b's; the collision takes its turn second.
+    assert [(d.scene_id, d.candidate_index) for d in donors[0]] == [("a", 1), ("a", 0), ("a", 2), ("b", 0)]
+
+
+def test_a_start_exactly_at_the_tolerance_is_taken_and_zero_tolerances_take_exact_matches():
+    pool = _pool_of([("s", 10.5, 0.0, [NR]), ("a", 10.0, -0.25, [COL])])
+    _, donors = pool.draw(["x"], _prepared([10.0], [0.0]), 2, 0.5, 0.25, 3)
+    assert sorted(d.scene_id for d in donors[0]) == ["a", "s"]
+    pool = _pool_of([("same", 10.0, 0.0, [NR]), ("off", 10.0, 0.1, [NR])])
+    _, donors = pool.draw(["x"], _prepared([10.0], [0.0]), 2, 0.0, 0.0, 3)
+    assert [d.scene_id if d else None for d in donors[0]] == ["same", None]
+
+
+def test_a_scene_not_prepared_or_without_donors_does_not_stop_the_next():
+    pool = DonorPool(SCENE_LABELS, per_scene_per_label=2, max_scenes=10)
+    # Scene p is not prepared, q has only an acceleration path (no donor label), r has a no-risk one.
+    pool.add(_arrays([0, 1, 2], [NR, int(RiskLabel.ABNORMAL_ACCELERATION), NR]), ["p", "q", "r"],
+             _prepared([10.0, 10.0, 10.0], [0.0, 0.0, 0.0], ok=[False, True, True]))
+    assert [entry.scene_id for entry in pool.scenes] == ["r"]
+    _, donors = pool.draw(["u", "v"], _prepared([10.0, 10.0], [0.0, 0.0], ok=[False, True]), 1, 1.0, 1.0, 3)
+    assert donors[0] == [None] and [d.scene_id for d in donors[1]] == ["r"]
+
+
+def test_a_donor_record_cannot_be_changed():
+    import dataclasses
+
+    pool = _pool_of([("a", 10.0, 0.0, [NR])])
+    donor = pool.scenes[0].donors[0]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        donor.label = COL
+
+
 @pytest.fixture(scope="module")
 def transplanted(procedural_scenes):
     pairs = procedural_scenes[:32]
@@ -118,6 +172,12 @@ def test_a_transplanted_path_keeps_its_poses_and_changes_its_label(transplanted)
         home = ids.index(donor.scene_id)
         assert abs(speed[home] - speed[target]) <= 1.0 and abs(accel[home] - accel[target]) <= 1.5
         assert twins["candidate_index"][row] >= 1000 and twins["feasible"][row]
+    # Twins go both ways between the labels (a calm path that collides here, a collision path that meets nobody).
+    changes = {(donor.label, int(twins["label"][row])) for row, donor in enumerate(donors)}
+    assert any(new > old for old, new in changes) and any(new < old for old, new in changes), changes
+    # Aimed at nobody on their new scene: no target agent, no target time.
+    assert (twins["target_agent"] == -1).all() and np.isnan(twins["target_time_s"]).all()
+    assert twins["target_ok"].all() and not twins["logged_future"].any()
 
 
 def test_transplanted_labels_hold_under_an_independent_check(transplanted):
