@@ -162,3 +162,21 @@ def test_padding_follows_the_limits(scene_config):
     assert flat["agents.x_m"].shape == (8, 31)
     assert flat["road_map.line_type"].shape == (64,)
     scene.validate()
+
+
+def test_a_share_of_egos_creeps_so_slow_paths_are_not_all_hard_stops(procedural_scenes, scene_config):
+    import dataclasses
+
+    from drivemrp.sim.sources.procedural.generator import generate_scene
+
+    def creeping_share(scenes):
+        speeds = np.array([meta.attributes["ego_speed_mps"] for _, meta in scenes])
+        limits = np.array([meta.attributes["speed_limit_mps"] for _, meta in scenes])
+        # Below the slowest regular draw (0.3 of the limit) yet moving: only a creeping ego is there.
+        return float(np.mean((speeds > 0.1) & (speeds < 0.3 * limits - 0.5)))
+
+    share = creeping_share(procedural_scenes)
+    # 0.2 of the 92 % that move, less those whose history forced them faster.
+    assert 0.1 < share < 0.3, share
+    without = dataclasses.replace(scene_config, ego=dataclasses.replace(scene_config.ego, creeping_probability=0.0))
+    assert creeping_share([generate_scene(without, 7, index) for index in range(100)]) < 0.03

@@ -15,7 +15,10 @@ def sample_ego_motion(rng, config: EgoConfig, speed_limit_mps: float, history_s:
     low, high = config.speed_mps
     if rng.random() < config.stopped_probability or high <= 0:
         return 0.0, 0.0
-    speed = float(np.clip(speed_limit_mps * rng.uniform(0.3, 1.1), max(low, 0.5), high))
+    # Drawn only when asked for, so a config without creeping egos makes the scenes it made before.
+    creeping = config.creeping_probability > 0 and rng.random() < config.creeping_probability
+    target = rng.uniform(*config.creeping_speed_mps) if creeping else speed_limit_mps * rng.uniform(0.3, 1.1)
+    speed = float(np.clip(target, max(low, 0.5), high))
     accel = float(rng.uniform(*config.accel_mps2))
     # v(t) = v0 + a t for t in [-history_s, 0] must stay in [0, high]: (v0 - high) / h <= a <= v0 / h.
     accel = float(np.clip(accel, (speed - high) / history_s, speed / history_s))
