@@ -149,7 +149,9 @@ def add_commands(commands, bench_commands) -> None:
     budget = general.add_mutually_exclusive_group()
     budget.add_argument("--minutes", type=float, default=None, help="training minutes (default 30)")
     budget.add_argument("--steps", type=int, default=None, help="optimiser steps instead (the same on any machine)")
-    general.add_argument("--real-samples", type=int, default=1000, help="real-scene test samples made in all")
+    general.add_argument("--real-samples", type=int, default=1100,
+                         help="real-scene test samples asked for in all (default 1100: where a scene set runs out "
+                              "of a label the balance leaves it a few short, and the test set should hold 1,000)")
     general.add_argument("--anchor-every-s", type=float, default=0.5,
                          help="one real scene every this many seconds of a recording (default 0.5: the shared "
                               "recordings are seconds long)")
