@@ -612,3 +612,51 @@
   operator: NumberReplacer
   line: "donor_label = np.array([d.label if d is not None else -1 for d in flat])"
   reason: "a padding slot (no donor) is dropped by `present` whatever label it is given"
+
+- module: sim/scoring/kinematics.py
+  operator: ReplaceComparisonOperator_Eq_LtE
+  line: "return np.eye(count) if deriv == 0 else np.zeros((count, count))"
+  reason: "derivative orders are 0, 1 or 2: never negative, so <= 0 and == 0 agree"
+- module: sim/scoring/kinematics.py
+  operator: NumberReplacer
+  line: "if window < 3:  # one or two samples: no derivative can be read"
+  mutated: "if window < 2:  # one or two samples: no derivative can be read"
+  reason: "the window is odd (or 1 for one or two samples): it is never 2, so < 2 and < 3 pick the same windows"
+- module: sim/scoring/kinematics.py
+  operator: ReplaceComparisonOperator_Eq_GtE
+  line: "odd = jnp.cumsum(flip, axis=1) % 2 == 1"
+  reason: "a count modulo 2 is 0 or 1: >= 1 and == 1 agree"
+- module: sim/scoring/kinematics.py
+  operator: ReplaceComparisonOperator_Lt_LtE
+  line: "while shift < mask.shape[-1]:"
+  reason: "one more doubling with shift == T shifts every value out: the padding carries have=False, so nothing changes"
+- module: sim/scoring/kinematics.py
+  operator: ReplaceUnaryOperator_Delete_USub
+  line: "while shift < mask.shape[-1]:"
+  reason: "the mask is (M, Tf): axis 1 is the last axis"
+- module: sim/scoring/kinematics.py
+  operator: NumberReplacer
+  line: "if len(source) >= 3:"
+  mutated: "if len(source) >= 2:"
+  reason: "scipy's not-a-knot spline through two points is the straight line the other branch draws"
+- module: sim/scoring/kinematics.py
+  operator: NumberReplacer
+  line: "return values[..., :1] * (1 - w) + values[..., 1:2] * w"
+  mutated: "return values[..., :1] * (1 - w) + values[..., 1: 3] * w"
+  reason: "only two samples reach this line: 1:3 and 1:2 are the same slice"
+- module: sim/scoring/kinematics.py
+  operator: NumberReplacer
+  line: "@functools.lru_cache(maxsize=64)"
+  reason: "the cache's size changes which maps are kept, not what they are"
+- module: sim/scoring/kinematics.py
+  operator: RemoveDecorator
+  line: "@functools.lru_cache(maxsize=64)"
+  reason: "without the cache the maps are built again, the same maps"
+- module: sim/scoring/kinematics.py
+  operator: NumberReplacer
+  line: "MAX_MAPPED_SAMPLES = 1024"
+  reason: "the two ways (the spline's map folded into the filters, or the values resampled on the host) give the same kinematics to float32 rounding (test_resampled_values_score_as_the_folded_spline_map): the bound only chooses between them"
+- module: sim/scoring/kinematics.py
+  operator: NumberReplacer
+  line: "safe_speed = jnp.where(moving, speed, 1.0)"
+  reason: "the unit vectors of samples below standstill are never read: the forward fill keeps moving samples only (a value at a not-yet-filled place is replaced by the initial heading) and flips are masked by moving"

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from drivemrp.sim.scoring.kinematics import (_forward_fill, _savgol_matrix, given_kinematics, kinematic_maps,
-                                             path_heading, resample_to_grid)
+                                             path_heading, resample_to_grid, smoothing_window_steps)
 
 DT_S = 0.1
 
@@ -31,10 +31,39 @@ def test_short_grids_still_read_the_slope_and_the_curvature_of_a_polynomial(coun
     np.testing.assert_array_equal(_savgol_matrix(count, 5, 1, 2, DT_S), np.zeros((count, count)))
 
 
+def test_an_even_grid_gets_the_odd_window_below_it():
+    # Four samples, window 3: inside the grid the quadratic fit over three samples is the central difference,
+    # which for a cubic is not its derivative (a window of 4 would give other numbers).
+    t = np.arange(4) * DT_S
+    cubic = 5.0 * t ** 3
+    central = (cubic[2:] - cubic[:-2]) / (2 * DT_S)
+    np.testing.assert_allclose((_savgol_matrix(4, 5, 2, 1, DT_S) @ cubic)[1:3], central, rtol=1e-9)
+
+
+def test_a_polynomial_order_above_the_window_is_capped_below_it():
+    t = np.arange(3) * DT_S
+    np.testing.assert_allclose(_savgol_matrix(3, 3, 3, 1, DT_S) @ (1.0 + 4.0 * t), np.full(3, 4.0), atol=1e-9)
+
+
+def test_the_smoothing_window_is_odd_and_at_least_three_steps():
+    assert smoothing_window_steps(0.1, 0.2) == 3
+    assert smoothing_window_steps(0.1, 0.4) == 5
+    assert smoothing_window_steps(0.1, 0.5) == 5
+    assert smoothing_window_steps(0.1, 0.05) == 3
+
+
 def test_two_samples_resample_along_the_straight_line_between_them():
     fine = np.array([1.0, 1.5, 2.0, 3.0])
     np.testing.assert_allclose(resample_to_grid(np.array([1.0, 3.0]), np.array([[10.0, 20.0]]), fine),
                                [[10.0, 12.5, 15.0, 20.0]])
+
+
+def test_three_samples_resample_along_their_parabola():
+    # Not-a-knot through three points is the parabola through them (a straight line would miss the middle).
+    source = np.array([0.0, 0.5, 1.0])
+    parabola = lambda t: 3.0 * t ** 2 - t  # noqa: E731
+    fine = np.linspace(0.0, 1.0, 9)
+    np.testing.assert_allclose(resample_to_grid(source, parabola(source), fine), parabola(fine), atol=1e-12)
 
 
 def test_four_samples_resample_a_cubic_exactly():
@@ -63,8 +92,10 @@ def test_a_diagonal_path_and_a_turn_through_the_y_axis_are_not_reversing():
     heading, reversing = _heading([0.6, 0.6, 0.6], [0.8, 0.8, 0.8], initial=np.arctan2(0.8, 0.6))
     np.testing.assert_allclose(heading, np.arctan2(0.8, 0.6), atol=1e-6)
     assert not reversing.any()
-    heading, reversing = _heading([0.1, -0.1], [0.995, 0.995], initial=np.arctan2(0.995, 0.1))
+    # A left turn from heading 0 whose samples pass 84 then 96 degrees: each is 12 degrees off the previous.
+    heading, reversing = _heading([0.1, -0.1], [0.995, 0.995], initial=0.0)
     assert not reversing.any()
+    np.testing.assert_allclose(heading, np.arctan2([0.995, 0.995], [0.1, -0.1]), atol=1e-6)
 
 
 def test_a_right_angle_between_samples_is_a_turn_not_a_reversal():
@@ -76,6 +107,14 @@ def test_a_right_angle_between_samples_is_a_turn_not_a_reversal():
 def test_a_speed_exactly_at_standstill_holds_the_heading():
     heading, _ = _heading([0.25, 0.0, 0.5], [0.0, 0.25, 0.0], standstill=0.25, initial=0.3)
     np.testing.assert_allclose(heading, [0.3, 0.3, 0.0], atol=1e-6)
+
+
+def test_a_car_backing_along_a_diagonal_keeps_facing_forward():
+    # Facing 45 degrees, moving towards 225: the heading stays 45, the samples are reversing.
+    back = -np.sqrt(0.5)
+    heading, reversing = _heading([back, back], [back, back], initial=np.pi / 4)
+    np.testing.assert_allclose(heading, np.pi / 4, atol=1e-6)
+    assert reversing.all()
 
 
 def test_three_reversals_end_reversing():
@@ -92,13 +131,16 @@ def _kinematics(x, y, **kwargs):
         curvature_min_speed_mps=kwargs.pop("curvature_min_speed_mps", 0.5), **kwargs).items()}
 
 
-def test_acceleration_along_a_slanted_straight_path_is_the_path_acceleration():
+def test_acceleration_and_jerk_along_a_slanted_straight_path_are_the_path_s():
     t = np.arange(31) * DT_S
     s = 5.0 * t + 0.5 * 2.0 * t ** 2                     # 2 m/s2 along a line 60 degrees from x
     direction = np.array([np.cos(np.pi / 3), np.sin(np.pi / 3)])
     kin = _kinematics(s * direction[0], s * direction[1], initial_heading_rad=np.pi / 3)
     np.testing.assert_allclose(kin["accel_lon_mps2"], 2.0, atol=2e-3)
     np.testing.assert_allclose(kin["accel_lat_mps2"], 0.0, atol=2e-3)
+    s = 5.0 * t + 3.0 * t ** 3 / 6                       # jerk 3 m/s3 along the same line
+    kin = _kinematics(s * direction[0], s * direction[1], initial_heading_rad=np.pi / 3)
+    np.testing.assert_allclose(kin["jerk_lon_mps3"][4:-4], 3.0, atol=0.02)
 
 
 @pytest.mark.parametrize("speed_mps", [0.6, 8.0])
@@ -123,7 +165,12 @@ def test_a_given_heading_reverses_only_when_the_path_runs_against_it():
     heading = jnp.zeros((1, 21), jnp.float32)
     forward = _kinematics(3.0 * t, np.zeros(21), heading_rad=heading)
     backward = _kinematics(-3.0 * t, np.zeros(21), heading_rad=heading)
-    assert not forward["reversing"].any() and backward["reversing"].all()
+    standing = _kinematics(np.zeros(21), np.zeros(21), heading_rad=heading)
+    assert not forward["reversing"].any() and backward["reversing"].all() and not standing["reversing"].any()
+    # Facing 80 degrees while the path runs towards 160 (80 degrees off: a slide, not a reversal).
+    facing = jnp.full((1, 21), np.deg2rad(80.0), jnp.float32)
+    slide = _kinematics(3.0 * t * np.cos(np.deg2rad(160.0)), 3.0 * t * np.sin(np.deg2rad(160.0)), heading_rad=facing)
+    assert not slide["reversing"].any()
 
 
 def test_curvature_is_zero_at_the_minimum_speed_itself():
