@@ -128,6 +128,11 @@ def add_commands(commands, bench_commands) -> None:
     compare.add_argument("--no-paper-rows", action="store_true", help="leave the paper's quoted rows out")
     compare.set_defaults(handler=_cmd_compare)
 
+    _add_generalization(actions)
+
+
+def _add_generalization(actions) -> None:
+    """``experiment generalization``'s parser."""
     general = actions.add_parser(
         "generalization", help="train on procedural scenes, test zero-shot on real scenes and on expert drives",
         description="Trains the tiny Qwen on a procedural dataset (made in OUT/in_domain/dataset, or --data) for "

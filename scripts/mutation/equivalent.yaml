@@ -660,3 +660,8 @@
   operator: NumberReplacer
   line: "safe_speed = jnp.where(moving, speed, 1.0)"
   reason: "the unit vectors of samples below standstill are never read: the forward fill keeps moving samples only (a value at a not-yet-filled place is replaced by the initial heading) and flips are masked by moving"
+- module: sim/scoring/kinematics.py
+  operator: NumberReplacer
+  line: "safe = jnp.maximum(travel_speed, 1e-6)"
+  mutated: "safe = jnp.maximum(travel_speed, -0.999999)"
+  reason: "the curvature is read only where the travel speed exceeds curvature_min_speed_mps (>= 0), where the maximum is the speed itself either way"

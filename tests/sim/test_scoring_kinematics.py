@@ -186,3 +186,16 @@ def test_curvature_is_zero_at_the_minimum_speed_itself():
     assert speeds[0] == 1.0
     assert float(kin["curvature_per_m"][0, 0]) == 0.0          # exactly at the minimum: not read
     assert float(kin["curvature_per_m"][0, 2]) != 0.0          # above it (speed 1.41): read
+
+
+def test_backing_at_exactly_the_standstill_speed_is_not_reversing():
+    # Hand-made maps (dt 1 s, differences): the path backs at exactly 0.2 m/s against a given heading of 0.
+    num = 3
+    velocity = np.array([[-1.0, 1.0, 0.0], [-0.5, 0.0, 0.5], [0.0, -1.0, 1.0]])
+    maps = jnp.asarray(np.stack([np.eye(num), velocity, np.zeros((num, num)), np.zeros((num, num))]), jnp.float32)
+    x, y = jnp.asarray([[0.0, -0.2, -0.4]], jnp.float32), jnp.zeros((1, num), jnp.float32)
+    at = given_kinematics(maps, x, y, heading_rad=jnp.zeros((1, num)), standstill_speed_mps=0.2,
+                          curvature_min_speed_mps=0.5)
+    faster = given_kinematics(maps, 2 * x, y, heading_rad=jnp.zeros((1, num)), standstill_speed_mps=0.2,
+                              curvature_min_speed_mps=0.5)
+    assert not np.asarray(at["reversing"]).any() and np.asarray(faster["reversing"]).all()
