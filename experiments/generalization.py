@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from pathlib import Path
 
 from drivemrp.atomic_io import atomic_write_text
@@ -65,8 +66,6 @@ def real_kind(folder: Path) -> str:
 
 def nuplan_maps_root(folder: Path) -> Path:
     """A nuPlan --real folder's maps: ``<folder>/maps``, else ``$NUPLAN_MAPS_ROOT``."""
-    import os
-
     if (folder / "maps").is_dir():
         return folder / "maps"
     if os.environ.get("NUPLAN_MAPS_ROOT"):

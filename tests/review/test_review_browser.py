@@ -44,7 +44,7 @@ def served(dataset):
     server = uvicorn.Server(uvicorn.Config(create_app(session), host="127.0.0.1", port=port, log_level="warning"))
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
-    deadline = time.monotonic() + 20
+    deadline = time.monotonic() + 120   # a start-up wait, not a speed check: a busy machine may take long
     while not server.started and time.monotonic() < deadline:
         time.sleep(0.05)
     yield session, f"http://127.0.0.1:{port}/"
