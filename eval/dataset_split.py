@@ -25,6 +25,7 @@ class ReferenceSample:
     label: str
     flags: dict
     folder: Path
+    record: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)  # trajectory.json
 
     @property
     def images(self) -> list[Path]:
@@ -56,7 +57,8 @@ def read_split(data_dir: str | Path, split: str) -> list[ReferenceSample]:
         if label not in LABELS_IN_ORDER:
             raise DriveMRPError(f"{folder / TRAJECTORY_FILE}: field 'label' is {label!r}, expected one of "
                                 f"{', '.join(LABELS_IN_ORDER)}")
-        samples.append(ReferenceSample(str(sample_id), caption, label, dict(trajectory.get("labels") or {}), folder))
+        samples.append(ReferenceSample(str(sample_id), caption, label, dict(trajectory.get("labels") or {}), folder,
+                                       trajectory))
     if not samples:
         raise DriveMRPError(f"{index}: no samples")
     return samples

@@ -1,5 +1,5 @@
 """The paper's table layout for our numbers: rows are methods (or input variants), columns Scene
-Understanding (ROUGE-1 / ROUGE-2 / ROUGE-L / BERTScore) | Motion Risk Prediction (accuracy / macro
+Understanding (ROUGE-1 / ROUGE-2 / ROUGE-L / BERTScore, and our fact precision / recall) | Motion Risk Prediction (accuracy / macro
 recall / macro F1), in percent.
 
 Reference rows from the DriveMRP paper (arXiv 2507.02948) are *quoted*, never measured here, and only the
@@ -11,7 +11,10 @@ quoted row is left empty rather than guessed.
 from __future__ import annotations
 
 COLUMNS = (("rouge1", "ROUGE-1"), ("rouge2", "ROUGE-2"), ("rougeL", "ROUGE-L"), ("bertscore", "BERTScore"),
+           ("fact_precision", "Fact precision"), ("fact_recall", "Fact recall"),
            ("accuracy", "Accuracy"), ("macro_recall", "Recall"), ("macro_f1", "F1"))
+# ``drivemrp eval`` keeps these as fractions (report.json); the table shows every figure in percent.
+FRACTION_KEYS = ("fact_precision", "fact_recall")
 
 PAPER_SOURCE = "DriveMRP paper, arXiv 2507.02948, abstract"
 PAPER_ROWS = {
@@ -39,7 +42,10 @@ def markdown_table(rows: list[dict], *, first_column: str, quoted: list[dict] = 
 
 def metric_row(name: str, scores: dict) -> dict:
     """One table row from ``drivemrp eval``'s per-method scores."""
-    return {"name": name, **{key: scores.get(key) for key, _ in COLUMNS}}
+    row = {"name": name, **{key: scores.get(key) for key, _ in COLUMNS}}
+    for key in FRACTION_KEYS:
+        row[key] = None if row[key] is None else 100 * row[key]
+    return row
 
 
 def paired_difference(correct_a, correct_b) -> tuple[float, float]:

@@ -21,6 +21,8 @@ import numpy as np
 from drivemrp.atomic_io import atomic_write_text
 from drivemrp.errors import DriveMRPError
 from drivemrp.eval.dataset_split import ReferenceSample, read_split
+from drivemrp.eval.fact_score import aggregate as aggregate_facts
+from drivemrp.eval.fact_score import score_answer as fact_score_of
 from drivemrp.label_parser import parse_risk_label
 from drivemrp.eval.predictions import read_predictions
 from drivemrp.eval.repetition import DEGENERATE_REPEATS, is_degenerate
@@ -43,13 +45,24 @@ def score_method(samples: list[ReferenceSample], texts: dict[str, str], *, berts
         bert = bertscore_f1(predictions, references, model=bertscore_model)
     parsed = [parse_risk_label(p) for p in predictions]
     risk = risk_metrics([s.label for s in samples], parsed)
+    facts = [fact_score_of(p, s.caption, s.record) if _has_rule_values(s.record) else None
+             for p, s in zip(predictions, samples)]
     per_sample = [{"id": s.sample_id, "label": s.label, "predicted": parsed[i], "rougeL": float(rouge["rougeL"][i]),
-                   "bertscore": None if bert is None else float(bert[i])} for i, s in enumerate(samples)]
+                   "bertscore": None if bert is None else float(bert[i]),
+                   "fact_precision": None if facts[i] is None else facts[i].precision,
+                   "fact_recall": None if facts[i] is None else facts[i].recall}
+                  for i, s in enumerate(samples)]
     degenerate = sum(is_degenerate(p) for p in predictions)
-    return {"degenerate_answers": degenerate,
+    return {"degenerate_answers": degenerate, **aggregate_facts([f for f in facts if f is not None]),
             "rouge1": 100 * float(rouge["rouge1"].mean()), "rouge2": 100 * float(rouge["rouge2"].mean()),
             "rougeL": 100 * float(rouge["rougeL"].mean()),
             "bertscore": None if bert is None else 100 * float(bert.mean()), **risk, "per_sample": per_sample}
+
+
+def _has_rule_values(record: dict) -> bool:
+    """Whether a record holds what the fact score checks (a dataset written by ``synth``; a hand-made split may
+    hold only the label)."""
+    return all(key in record for key in ("rules", "features", "labels", "trajectory"))
 
 
 def _method_name(path: Path, taken: set[str]) -> str:
@@ -90,6 +103,9 @@ def evaluate(prediction_paths: list[str | Path], data_dir: str | Path, split: st
                             f"e.g. {missing[:3]}")
         scores = score_method(samples, predictions.texts, bertscore_model=model_name, use_bertscore=use_bertscore,
                               bertscore=bert)
+        if scores["fact_unchecked"]:
+            problems.append(f"{scores['fact_unchecked']} scene claims not checked: their records hold no "
+                            "'scene_facts' (a dataset written before synth kept them; write it again to check them)")
         scores.update(problems=problems, model=predictions.model, file=str(path), missing=len(missing),
                       extra=len(extra), cut_at_repeat=len(predictions.cut_at_repeat & split_ids))
         methods[name] = scores
@@ -113,15 +129,19 @@ def _markdown(report: dict, samples: list[ReferenceSample], out_dir: Path) -> st
     lines = [f"# DriveMRP evaluation: split `{report['split']}` ({report['num_samples']} samples)", "",
              f"BERTScore model: `{report['bertscore_model']}`" if report["bertscore_model"] else
              "BERTScore: not computed", "",
-             "| Method | Scene Understanding: ROUGE-1 | ROUGE-2 | ROUGE-L | BERTScore | "
-             "Motion Risk Prediction: Accuracy | Recall | F1 |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| Method | Scene Understanding: ROUGE-1 | ROUGE-2 | ROUGE-L | BERTScore | Fact precision | "
+             "Fact recall | Motion Risk Prediction: Accuracy | Recall | F1 |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for name, m in report["methods"].items():
         lines.append(f"| {_md_text(name)} | {_fmt(m['rouge1'])} | {_fmt(m['rouge2'])} | {_fmt(m['rougeL'])} | "
-                     f"{_fmt(m['bertscore'])} | {_fmt(m['accuracy'])} | {_fmt(m['macro_recall'])} | "
+                     f"{_fmt(m['bertscore'])} | {_fmt(_percent(m.get('fact_precision')))} | "
+                     f"{_fmt(_percent(m.get('fact_recall')))} | {_fmt(m['accuracy'])} | {_fmt(m['macro_recall'])} | "
                      f"{_fmt(m['macro_f1'])} |")
-    lines += ["", "All figures x100. Recall and F1 are macro averages over the five labels; an unparseable "
-              "answer counts as wrong.", ""]
+    lines += ["", "All figures x100 (report.json keeps the fact scores as fractions). Recall and F1 are macro "
+              "averages over the five labels; an unparseable answer counts as wrong. Fact precision: the answer's "
+              "claims (numbers, road users, counts, verdicts) that the sample's record bears out, of all it makes; "
+              "fact recall: the reference's facts the answer states correctly (docs: evaluation, the fact score).",
+              ""]
     for name, m in report["methods"].items():
         lines += [f"## {_md_text(name)}", "", f"Predictions: {_md_code(m['file'])}"
                   + (f" (model {_md_code(m['model'])})" if m["model"] else ""),
@@ -133,6 +153,7 @@ def _markdown(report: dict, samples: list[ReferenceSample], out_dir: Path) -> st
                   "|---|---|---|---|---|"]
         for label, c in m["per_class"].items():
             lines.append(f"| {label} | {c['precision']:.2f} | {c['recall']:.2f} | {c['f1']:.2f} | {c['support']} |")
+        lines += _fact_kind_lines(m)
         lines += ["", f"![confusion matrix]({_md_link(f'confusion_{name}.png')})", ""]
         worst = sorted(m["per_sample"], key=lambda r: (r["predicted"] == r["label"], r["rougeL"]))[:WORST_SAMPLES]
         lines += ["Worst samples (wrong label first, then lowest ROUGE-L):", ""]
@@ -146,6 +167,24 @@ def _markdown(report: dict, samples: list[ReferenceSample], out_dir: Path) -> st
         lines.append("")
     lines += ["![per-class F1](per_class_f1.png)", ""]
     return "\n".join(lines)
+
+
+def _percent(fraction: float | None) -> float | None:
+    return None if fraction is None else 100 * fraction
+
+
+def _fact_kind_lines(m: dict) -> list[str]:
+    """The fact score by claim kind, the kinds with claims or reference facts only."""
+    kinds = m.get("fact_by_kind") or {}
+    if not kinds:
+        return []
+    lines = ["", f"Fact score by claim kind ({m['fact_claims']} claims, {m['fact_unplaced']} unplaced; "
+             f"{m['fact_reference_facts']} reference facts):", "",
+             "| claim kind | claims | true | precision | reference facts | stated | recall |", "|---|---|---|---|---|---|---|"]
+    for kind, k in kinds.items():
+        lines.append(f"| {kind} | {k['claims']} | {k['true']} | {_fmt(_percent(k['precision']))} | "
+                     f"{k['reference_facts']} | {k['stated']} | {_fmt(_percent(k['recall']))} |")
+    return lines
 
 
 _MARKDOWN_SPECIALS = set("\\`*_{}[]()<>#+-.!|~")

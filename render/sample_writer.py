@@ -145,6 +145,7 @@ def render_scene_task(task: SceneTask) -> list[dict]:
             if _STATE.get("rewriter") is not None:
                 caption, source = _STATE["rewriter"].rewrite(sample_id, caption, record["label"])
             record["caption_source"] = source
+            record["scene_facts"] = facts  # what the scene description states, for eval's fact score
             record["bev_frame"] = frame.to_json()
             with atomic_directory(folder) as tmp:
                 (tmp / BEV_IMAGE).write_bytes(_png(bev, config.dataset.png_compression))
