@@ -25,7 +25,7 @@ TOLERANCES = {"speed": f"{SPEED_TOLERANCE_MPS} m/s", "acceleration": f"{ACCEL_TO
               "time": "one trajectory step", "counts, ids, types, verdicts": "exact"}
 
 _SPEED_KINDS = {"ego_speed", "lead_speed", "speed_limit", "plan_speed_start", "plan_speed_end"}
-_DISTANCE_KINDS = {"lead_gap", "pedestrian_distance", "closest_distance", "departure_m", "lateral_offset"}
+_DISTANCE_KINDS = {"count_radius", "lead_gap", "pedestrian_distance", "closest_distance", "departure_m", "lateral_offset"}
 _TIME_KINDS = {"decel_over_s", "accel_over_s", "collision_time", "line_cross_time", "departure_time",
                "closest_time", "horizon"}
 
@@ -73,6 +73,7 @@ def truth_of(kind: str, record: dict, subject: str = ""):
         "ego_speed": facts.get("ego_speed_mps"), "speed_limit": facts.get("speed_limit_mps"),
         "lanes_ego": facts.get("lanes_ego_direction"), "lanes_oncoming": facts.get("lanes_oncoming"),
         "traffic_light": facts.get("traffic_light"), "road_type": facts.get("road_type"),
+        "count_radius": facts.get("agent_counts_within_m"),
         "lead_agent": None if lead is None else {"type": "vehicle", "track_id": lead["track_id"]},
         "lead_gap": None if lead is None else max(float(lead["gap_m"]), 0.0),
         "lead_speed": None if lead is None else lead["speed_mps"],

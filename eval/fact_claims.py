@@ -21,7 +21,8 @@ from drivemrp.caption_format import SECTIONS
 SECTION_NAMES = ("scene", "analysis", "risk")
 
 # Kinds whose truth is the scene at t0 (the record's ``scene_facts``); the others come from the rules.
-SCENE_KINDS = frozenset({"road_type", "lanes_ego", "lanes_oncoming", "speed_limit", "count", "lead_agent",
+SCENE_KINDS = frozenset({"road_type", "lanes_ego", "lanes_oncoming", "speed_limit", "count", "count_radius",
+                         "lead_agent",
                          "lead_gap", "lead_speed", "pedestrian_agent", "pedestrian_distance", "pedestrian_side",
                          "pedestrian_lateral", "traffic_light", "ego_speed"})
 
@@ -100,7 +101,7 @@ _CUE = {name: re.compile(pattern, re.IGNORECASE) for name, pattern in _CUES.item
 _NEGATED = re.compile(r"\b(?:no|not|never|without|nor|neither|nobody)\b(?:\s+[\w-]+){0,2}\s*$", re.IGNORECASE)
 
 _VERDICTS = (  # (kind, value, pattern): verdicts in words, each checked against a rule flag
-    ("braking", "harsh", r"\bbrakes?\s+(?:harshly|hard|heavily|sharply|abruptly)|\b(?:harsh|hard|heavy|sharp|"
+    ("braking", "harsh", r"\bbrak(?:es|ing|e)?\s+(?:harshly|hard|heavily|sharply|abruptly)|\b(?:harsh|hard|heavy|sharp|"
                          r"emergency)\s+brak|\bbrak\w*\s+beyond\s+the\s+comfort|\bdecelerat\w*\s+(?:peaks?|is)\s+"
                          r"(?:severe|excessive)|\bstays?\s+severe"),
     ("braking", "within_limits", r"\bbrak\w*\s+within\s+(?:the\s+)?(?:limits|comfort)|\b(?:gentle|gently|"
@@ -236,9 +237,9 @@ def _read_counts(c: _Clause) -> None:
     for m in _NO_ROAD_USERS.finditer(c.text):
         if c.free(m.start(), m.end()):
             c.add("count", 0, m.start(), m.end(), subject="all")
-    for m in _RADIUS.finditer(c.text):  # "within 50 m" is the radius the counts are over, not a claim
+    for m in _RADIUS.finditer(c.text):  # "within 50 m": the distance the counts are over
         if any(cl.kind == "count" for cl in c.claims) or _NO_ROAD_USERS.search(c.text):
-            c.take(m.start(), m.end())
+            c.add("count_radius", float(m.group(1)), m.start(), m.end())
 
 
 def _place_speed(c: _Clause) -> str:

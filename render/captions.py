@@ -16,6 +16,7 @@ import zlib
 
 from drivemrp.caption_format import SECTIONS, VERDICT_WORDS
 from drivemrp.prompts import DEFAULT_HORIZON_S, horizon_words
+from drivemrp.render.sample_record import COUNT_RADIUS_M
 from drivemrp.risk_labels import LABEL_WORDS
 
 
@@ -63,12 +64,14 @@ def describe_scene(facts: dict, rng: random.Random) -> str:
         parts.append(_pick(rng, ["The speed limit is about {v:.0f} m/s ({k:.0f} km/h).",
                                  "Traffic is limited to roughly {k:.0f} km/h."], v=limit, k=limit * 3.6))
     counts = {k: v for k, v in facts["agent_counts"].items() if v}
+    radius_m = facts.get("agent_counts_within_m", COUNT_RADIUS_M)
     if counts:
         listed = ", ".join(_plural(v, k) for k, v in counts.items())
-        parts.append(_pick(rng, ["Within 50 m there are {x}.", "Nearby traffic: {x} within 50 m.",
-                                 "Around the ego, within 50 m: {x}."], x=listed))
+        parts.append(_pick(rng, ["Within {r:.0f} m there are {x}.", "Nearby traffic: {x} within {r:.0f} m.",
+                                 "Around the ego, within {r:.0f} m: {x}."], x=listed, r=radius_m))
     else:
-        parts.append(_pick(rng, ["No other road users are within 50 m.", "The road around the ego is empty."]))
+        parts.append(_pick(rng, ["No other road users are within {r:.0f} m.", "The road around the ego is empty."],
+                           r=radius_m))
     lead = facts.get("lead_vehicle")
     if lead:
         parts.append(_pick(rng, ["A lead vehicle (id {i}) is {g:.0f} m ahead in the ego lane at {v:.1f} m/s.",

@@ -148,6 +148,9 @@ def sample_record(sample_id: str, sample: SynthSample, scene: Scene, meta: Scene
             "scene": meta.to_json(), "camera": camera, "front_view": front_view}
 
 
+COUNT_RADIUS_M = 50.0  # the captions count road users within this distance of the ego
+
+
 def scene_facts(scene: Scene, meta: SceneMeta) -> dict:
     """What a caption says about the scene: road, lanes, traffic, the lead vehicle, pedestrians, the light."""
     attributes = meta.attributes or {}
@@ -155,7 +158,7 @@ def scene_facts(scene: Scene, meta: SceneMeta) -> dict:
     present = np.asarray(agents.valid)[:, now]
     x, y = np.asarray(agents.x_m)[:, now], np.asarray(agents.y_m)[:, now]
     types = np.asarray(agents.agent_type)
-    near = present & (np.hypot(x, y) < 50.0)
+    near = present & (np.hypot(x, y) < COUNT_RADIUS_M)
     counts = {AGENT_WORDS[t]: int((near & (types == t)).sum()) for t in AgentType if t != AgentType.UNSET}
     speed = np.hypot(np.asarray(agents.vx_mps)[:, now], np.asarray(agents.vy_mps)[:, now])
     half_lane = float(attributes.get("lane_width_m") or 3.5) / 2
@@ -185,6 +188,7 @@ def scene_facts(scene: Scene, meta: SceneMeta) -> dict:
         lanes = int(np.asarray(scene.road_map.lane_centerline_valid).any(-1).sum()) or None
     return {"road_type": attributes.get("road_type") or f"{meta.scenario_type or 'road'} scene".replace("_", " "),
             "lanes_ego_direction": lanes, "lanes_oncoming": attributes.get("lanes_oncoming"),
-            "speed_limit_mps": attributes.get("speed_limit_mps"), "agent_counts": counts, "lead_vehicle": lead,
+            "speed_limit_mps": attributes.get("speed_limit_mps"), "agent_counts": counts,
+            "agent_counts_within_m": COUNT_RADIUS_M, "lead_vehicle": lead,
             "closest_pedestrian": closest_pedestrian, "traffic_light": light, "ego_speed_mps": round(ego_speed, 1),
             "curve_direction": attributes.get("curve_direction"), "location": meta.location}
