@@ -26,8 +26,9 @@ def _pick(rng: random.Random, options: list[str], **values) -> str:
 
 
 def _article(phrase: str) -> str:
-    """``'intersection scene'`` -> ``'an intersection scene'``."""
-    return ("an " if phrase[:1].lower() in "aeiou" else "a ") + phrase
+    """``'intersection scene'`` -> ``'an intersection scene'``, ``'one-way road'`` -> ``'a one-way road'``."""
+    vowel_sound = phrase[:1].lower() in "aeiou" and not phrase.lower().startswith(("one", "uni", "use"))
+    return ("an " if vowel_sound else "a ") + phrase
 
 
 def _agent_phrase(agent: dict) -> str:
