@@ -7,6 +7,7 @@ from pathlib import Path
 from drivemrp.cli_common import REPO_CONFIGS, config_arguments, config_file
 
 DEFAULT_TRAIN_CONFIG = REPO_CONFIGS / "train" / "tiny_cpu.yaml"
+DEFAULT_GRPO_CONFIG = REPO_CONFIGS / "train" / "tiny_grpo_cpu.yaml"
 
 
 def _cmd_vlm_tiny(args) -> int:
@@ -29,7 +30,11 @@ def _cmd_vlm_merge(args) -> int:
 def load_train_config_of(args):
     from drivemrp.vlm.train import load_train_config
 
-    return load_train_config(config_file(args.config, DEFAULT_TRAIN_CONFIG), args.overrides)
+    method = getattr(args, "method", None)
+    default = DEFAULT_GRPO_CONFIG if method == "grpo" else DEFAULT_TRAIN_CONFIG
+    path = default if method == "grpo" and args.config == DEFAULT_TRAIN_CONFIG else args.config
+    overrides = [*([f"method={method}"] if method else []), *args.overrides]
+    return load_train_config(config_file(path, default), overrides)
 
 
 def _cmd_train(args) -> int:
@@ -147,9 +152,14 @@ def _add_train_command(commands) -> None:
                     "full (every weight; the tiny config's); image_min_pixels / image_max_pixels saved with the "
                     "result; eval loss on val, checkpoints with resume, TensorBoard logs in OUTPUT_DIR/runs. Multi-GPU: "
                     "accelerate launch --config_file configs/accelerate/multi_gpu_ddp.yaml -m drivemrp.vlm.train "
-                    "--config ... Example: drivemrp train --config configs/train/tiny_cpu.yaml "
-                    "--set data=runs/dataset")
+                    "--config ... --method grpo: reinforcement from the rules (TRL GRPO) starting from an SFT "
+                    "model, rewarded by the label, the fact precision and recall of the answer and its format "
+                    "(default config configs/train/tiny_grpo_cpu.yaml). Example: drivemrp train --config "
+                    "configs/train/tiny_cpu.yaml --set data=runs/dataset")
     config_arguments(train, DEFAULT_TRAIN_CONFIG, example="optim.max_steps=600", loader=load_train_config_of)
+    train.add_argument("--method", choices=["sft", "grpo"], default=None,
+                       help="sft (supervised on the captions) or grpo (rewarded by the rules); default: the config's "
+                            "'method' (sft)")
     train.set_defaults(handler=_cmd_train)
 
 

@@ -20,7 +20,7 @@ import time
 
 from drivemrp.errors import DriveMRPError
 from drivemrp.eval.dataset_split import ReferenceSample, read_split
-from drivemrp.eval.fact_score import aggregate, score_answer
+from drivemrp.fact_score import aggregate, score_answer
 from drivemrp.eval.text_metrics import rouge_f1
 from drivemrp.machine import describe_machine, print_bench_report
 

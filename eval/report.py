@@ -21,8 +21,8 @@ import numpy as np
 from drivemrp.atomic_io import atomic_write_text
 from drivemrp.errors import DriveMRPError
 from drivemrp.eval.dataset_split import ReferenceSample, read_split
-from drivemrp.eval.fact_score import aggregate as aggregate_facts
-from drivemrp.eval.fact_score import score_answer as fact_score_of
+from drivemrp.fact_score import aggregate as aggregate_facts
+from drivemrp.fact_score import score_answer as fact_score_of
 from drivemrp.label_parser import parse_risk_label
 from drivemrp.eval.predictions import read_predictions
 from drivemrp.eval.repetition import DEGENERATE_REPEATS, is_degenerate

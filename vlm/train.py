@@ -1,4 +1,5 @@
-"""SFT of a VLM on the dataset with TRL's ``SFTTrainer`` and a PEFT LoRA; runs under ``accelerate launch``.
+"""SFT of a VLM on the dataset with TRL's ``SFTTrainer`` and a PEFT LoRA (or GRPO against the rules,
+``method: grpo``: :mod:`drivemrp.vlm.grpo_train`); runs under ``accelerate launch``.
 
     drivemrp train --config configs/train/tiny_cpu.yaml
     accelerate launch --config_file configs/accelerate/multi_gpu_ddp.yaml -m drivemrp.vlm.train \\
@@ -142,7 +143,12 @@ def train(config: TrainConfig, *, use_cpu: bool | None = None, callbacks=None) -
     output_dir = Path(config.output_dir)
     created = ensure_writable_dir(output_dir, "training output folder")
     try:
-        trainer = build_trainer(config, use_cpu=use_cpu, callbacks=callbacks)
+        if config.method == "grpo":
+            from drivemrp.vlm.grpo_train import build_grpo_trainer
+
+            trainer = build_grpo_trainer(config, use_cpu=use_cpu, callbacks=callbacks)
+        else:
+            trainer = build_trainer(config, use_cpu=use_cpu, callbacks=callbacks)
     except BaseException:
         if created:
             remove_if_empty(output_dir)  # an early error leaves no empty folder behind
@@ -153,17 +159,28 @@ def train(config: TrainConfig, *, use_cpu: bool | None = None, callbacks=None) -
     if torch.cuda.is_available():
         torch.cuda.reset_peak_memory_stats()
     result = trainer.train(resume_from_checkpoint=resume)
-    # What predict takes: the base model and the adapter, or (mode full) the trained model alone.
-    saved = output_dir / ("model" if config.mode == "full" else "adapter")
-    trainer.save_model(str(saved))
-    summary = {"model": config.model, "mode": config.mode,
-               "adapter": None if config.mode == "full" else str(saved),
-               "predict_model": str(saved) if config.mode == "full" else config.model,
+    # What predict takes: the base model and the adapter, or (mode full) the trained model alone. A GRPO LoRA
+    # trained on top of a merged SFT adapter fits only that merge, so it is merged too and saved as a whole model.
+    merged = config.method == "grpo" and bool(config.grpo.sft_adapter) and config.mode != "full"
+    whole = config.mode == "full" or merged
+    saved = output_dir / ("model" if whole else "adapter")
+    if merged:
+        if trainer.is_world_process_zero():
+            trainer.accelerator.unwrap_model(trainer.model).merge_and_unload().save_pretrained(str(saved))
+    else:
+        trainer.save_model(str(saved))
+    summary = {"model": config.model, "method": config.method, "mode": config.mode,
+               "adapter": None if whole else str(saved),
+               "predict_model": str(saved) if whole else config.model,
                "resumed_from": resume, "train_loss": result.training_loss, "global_step": trainer.state.global_step,
                "parameters": parameter_counts(trainer.model), "tokens_per_image": trainer.drivemrp_tokens_per_image,
                "speed": _speed(trainer, result),
                "log_history": trainer.state.log_history, "fallbacks": trainer.drivemrp_notes,
                "config": config_to_dict(config)}
+    if config.method == "grpo":
+        from drivemrp.vlm.grpo_train import reward_curve
+
+        summary["reward_curve"] = reward_curve(trainer.state.log_history)
     if trainer.is_world_process_zero():
         trainer.processing_class.save_pretrained(str(saved))
         (output_dir / "train_summary.json").write_text(json.dumps(summary, indent=2, default=str), encoding="utf-8")

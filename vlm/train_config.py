@@ -35,9 +35,37 @@ class OptimSettings:
 
 
 @dataclasses.dataclass(frozen=True)
+class GrpoSettings:
+    """``method: grpo``: TRL's GRPOTrainer, rewarded by the rules' record of each sample (vlm/grpo_rewards.py)."""
+
+    num_generations: int = setting(4, min=2, max=256, doc="answers sampled per prompt (the group compared)")
+    max_completion_length: int = setting(256, min=8, max=8192, doc="tokens per sampled answer")
+    temperature: float = setting(1.0, min=0.05, max=5.0, doc="sampling temperature of the answers")
+    beta: float = setting(0.0, min=0.0, max=10.0, doc="KL penalty to the starting model (0: none, no reference "
+                                                      "model kept)")
+    label_weight: float = setting(1.0, min=0.0, max=100.0, doc="reward: the risk named equals the rules' label")
+    fact_precision_weight: float = setting(1.0, min=0.0, max=100.0,
+                                           doc="reward: the answer's claims that the record bears out, of all it makes")
+    fact_recall_weight: float = setting(0.5, min=0.0, max=100.0,
+                                        doc="reward: the reference's facts the answer states correctly")
+    format_weight: float = setting(0.5, min=0.0, max=100.0,
+                                   doc="reward: the three sections in order (half) and no sentence written twice "
+                                       "(half)")
+    sft_adapter: str = setting("", doc="a LoRA adapter of an SFT run on `model`, merged into it before GRPO "
+                                       "('' = `model` is the SFT model itself, e.g. a mode full run's model folder)")
+
+    def weights(self) -> dict[str, float]:
+        return {"label": self.label_weight, "fact_precision": self.fact_precision_weight,
+                "fact_recall": self.fact_recall_weight, "format": self.format_weight}
+
+
+@dataclasses.dataclass(frozen=True)
 class TrainConfig:
     """``drivemrp train`` / ``accelerate launch -m drivemrp.vlm.train``."""
 
+    method: Literal["sft", "grpo"] = setting("sft", doc="sft: supervised on the captions (TRL SFTTrainer); grpo: "
+                                                       "reinforcement from the rules' record of each sample (TRL "
+                                                       "GRPOTrainer, section grpo), starting from an SFT model")
     model: str = setting("Qwen/Qwen2.5-VL-7B-Instruct", doc="local folder or hub id of the base model")
     data: str = setting("runs/dataset", doc="the dataset folder (drivemrp synth)")
     output_dir: str = setting("runs/train", doc="checkpoints, the adapter, TensorBoard logs")
@@ -51,6 +79,7 @@ class TrainConfig:
     inputs: InputConfig = section(InputConfig)
     lora: LoraSettings = section(LoraSettings)
     optim: OptimSettings = section(OptimSettings)
+    grpo: GrpoSettings = section(GrpoSettings)
     dtype: Literal["bf16", "fp16", "fp32"] = setting("bf16", doc="falls back (and says so) where unsupported")
     attention: Literal["sdpa", "flash_attention_2", "eager"] = setting("sdpa", doc="flash_attention_2 falls "
                                                                                "back to sdpa where not installed")
@@ -91,6 +120,17 @@ class TrainConfig:
     dataloader_workers: int = setting(0, min=0, max=64)
 
     def __post_init__(self):
+        if self.method == "grpo":
+            sft_only = {"risk_loss_weight": self.risk_loss_weight != 1.0,
+                        "risk_only_answer_share": self.risk_only_answer_share > 0,
+                        "vision_label_loss_weight": self.vision_label_loss_weight > 0,
+                        "decoder_label_loss_weight": self.decoder_label_loss_weight > 0}
+            if any(sft_only.values()):
+                names = ", ".join(name for name, on in sft_only.items() if on)
+                raise ValueError(f"method grpo with {names}: these shape the SFT loss, which GRPO does not use; "
+                                 "set them to their defaults (--set vision_label_loss_weight=0 ...)")
+            if not any(self.grpo.weights().values()):
+                raise ValueError("method grpo with every reward weight 0: nothing to learn from")
         # The image-feature head teaches the vision tower, which mode lora freezes: under lora it would train
         # a head on features that never change, so the combination is refused when the config is read.
         if self.vision_label_loss_weight > 0 and self.mode == "lora":

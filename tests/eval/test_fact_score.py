@@ -8,9 +8,9 @@ import re
 
 import pytest
 
-from drivemrp.eval.fact_check import is_true
-from drivemrp.eval.fact_claims import read_claims
-from drivemrp.eval.fact_score import aggregate, score_answer
+from drivemrp.fact_check import is_true
+from drivemrp.fact_claims import read_claims
+from drivemrp.fact_score import aggregate, score_answer
 
 SCENE = ("#Scene description: The scene shows a straight two-way road with 3 lanes in the ego's direction and "
          "2 oncoming lanes. The speed limit is about 14 m/s (50 km/h). Around the ego, within 50 m: 4 vehicles, "

@@ -1,7 +1,7 @@
 """The fact score of answers: how many of their claims are true, and how many of the reference's facts they state.
 
-Per sample, the answer's claims (:mod:`drivemrp.eval.fact_claims`) are checked against the record
-(:mod:`drivemrp.eval.fact_check`):
+Per sample, the answer's claims (:mod:`drivemrp.fact_claims`) are checked against the record
+(:mod:`drivemrp.fact_check`):
 
 - **fact precision** = true claims / claims made (unplaced numbers count as made and not true);
 - **fact recall** = facts of the reference stated correctly / facts of the reference. A fact is a claim's
@@ -18,8 +18,8 @@ from __future__ import annotations
 import dataclasses
 from collections import Counter
 
-from drivemrp.eval.fact_check import checkable, is_true
-from drivemrp.eval.fact_claims import Claim, read_claims
+from drivemrp.fact_check import checkable, is_true
+from drivemrp.fact_claims import Claim, read_claims
 
 
 @dataclasses.dataclass

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from drivemrp.eval.fact_claims import SCENE_KINDS, Claim
+from drivemrp.fact_claims import SCENE_KINDS, Claim
 
 SPEED_TOLERANCE_MPS = 0.5
 ACCEL_TOLERANCE_MPS2 = 0.3

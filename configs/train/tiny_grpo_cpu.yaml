@@ -1,0 +1,38 @@
+# GRPO of the tiny model against the rules, after SFT (drivemrp train --config configs/train/tiny_cpu.yaml):
+#   drivemrp train --method grpo --set model=runs/train-tiny/model
+# Each prompt gets num_generations sampled answers; each answer is rewarded from the sample's record (the
+# label, the fact precision and recall of its claims, the three-section format) and the group's answers are
+# compared with each other (TRL GRPOTrainer). The tiny SFT model is a mode full model, so GRPO trains every
+# weight too; its result lands in OUTPUT_DIR/model.
+method: grpo
+model: runs/train-tiny/model
+data: runs/quickstart/dataset
+output_dir: runs/grpo-tiny
+eval_split: ""
+mode: full
+inputs:
+  bev: true
+  front_view: true
+  trajectory: drawing
+optim:
+  learning_rate: 0.0001  # a tenth of SFT's: GRPO moves an already trained model
+  scheduler: constant
+  warmup_ratio: 0.0
+  max_steps: 60
+  batch_size: 2  # prompts per step; each with num_generations answers
+grpo:
+  num_generations: 4
+  max_completion_length: 224
+  temperature: 1.0
+  beta: 0.0
+  label_weight: 1.0
+  fact_precision_weight: 1.0
+  fact_recall_weight: 0.5
+  format_weight: 0.5
+image_max_pixels: 28672  # as the SFT run: the pictures at the size the model learnt them
+dtype: fp32
+attention: sdpa
+save_steps: 30
+logging_steps: 2
+report_to: tensorboard
+seed: 0

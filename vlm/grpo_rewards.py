@@ -1,0 +1,84 @@
+"""The rewards GRPO trains against, each computed from the sample's record (the rules are the verifier).
+
+Every reward takes TRL's reward-function arguments (``completions`` and the dataset's columns, one entry per
+sampled answer) and returns one float in [0, 1] per answer:
+
+- ``label``: 1 when the risk the answer names (``drivemrp.label_parser``) is the rules' label;
+- ``fact_precision``: the answer's claims that the record bears out, of all it makes (0 for an answer that makes
+  none: saying nothing is not being right);
+- ``fact_recall``: the reference's facts the answer states correctly;
+- ``format``: half for the three section headers in order, half for writing no sentence twice.
+
+TRL weights them (``GRPOConfig.reward_weights``, from the config's ``grpo`` section) and logs each one's mean, so
+the run's log holds the learning curve of every reward.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+
+from drivemrp.caption_format import SECTIONS
+from drivemrp.fact_score import score_answer
+from drivemrp.label_parser import parse_risk_label
+from drivemrp.sentences import cut_at_repeated_sentence
+
+REWARD_NAMES = ("label", "fact_precision", "fact_recall", "format")
+
+
+def completion_text(completion) -> str:
+    """The text of one sampled answer: a string, or a conversation ``[{"role": "assistant", "content": ...}]``
+    whose content is a string or a list of ``{"type": "text", "text": ...}`` parts."""
+    if isinstance(completion, str):
+        return completion
+    parts = []
+    for message in completion:
+        content = message.get("content", "")
+        if isinstance(content, str):
+            parts.append(content)
+        else:
+            parts += [part.get("text", "") for part in content if isinstance(part, dict)]
+    return "".join(parts)
+
+
+@lru_cache(maxsize=4096)
+def _record(record_json: str) -> dict:
+    return json.loads(record_json)
+
+
+def label_reward(completions, label, **_) -> list[float]:
+    return [float(parse_risk_label(completion_text(c)) == true) for c, true in zip(completions, label)]
+
+
+def _fact_scores(completions, reference, record):
+    return [score_answer(completion_text(c), ref, _record(rec)) for c, ref, rec in zip(completions, reference, record)]
+
+
+def fact_precision_reward(completions, reference, record, **_) -> list[float]:
+    return [s.precision or 0.0 for s in _fact_scores(completions, reference, record)]
+
+
+def fact_recall_reward(completions, reference, record, **_) -> list[float]:
+    return [s.recall if s.recall is not None else 1.0 for s in _fact_scores(completions, reference, record)]
+
+
+def format_score(text: str) -> float:
+    positions = [text.find(section) for section in SECTIONS]
+    in_order = min(positions) >= 0 and positions == sorted(positions)
+    _, repeats = cut_at_repeated_sentence(text)
+    return 0.5 * in_order + 0.5 * (not repeats)
+
+
+def format_reward(completions, **_) -> list[float]:
+    return [format_score(completion_text(c)) for c in completions]
+
+
+REWARD_FUNCTIONS = {"label": label_reward, "fact_precision": fact_precision_reward,
+                    "fact_recall": fact_recall_reward, "format": format_reward}
+
+
+def reward_functions(weights: dict[str, float]) -> tuple[list, list[float]]:
+    """The reward functions with a weight above 0, in :data:`REWARD_NAMES` order, and their weights (TRL names
+    each reward by its function's ``__name__`` in the log: ``rewards/label_reward/mean`` ...)."""
+    names = [name for name in REWARD_NAMES if weights.get(name, 0.0) > 0]
+    return [REWARD_FUNCTIONS[name] for name in names], [float(weights[name]) for name in names]
