@@ -104,14 +104,26 @@ def _cmd_bench_train(args) -> int:
 
 
 def _cmd_bench_learnability(args) -> int:
+    from drivemrp.errors import DriveMRPError
     from drivemrp.experiments.learnability_bench import run_learnability_bench
 
-    return run_learnability_bench(
+    common = dict(
         as_json=args.json, out_dir=args.out, minutes=30.0 if args.minutes is None and args.steps is None else args.minutes,
         steps=args.steps, data=args.data, num_samples=args.num_samples,
         arch=args.arch, config_path=config_file(args.config, DEFAULT_TRAIN_CONFIG), overrides=args.overrides,
         curve_points=args.curve_points, max_test_samples=args.max_test_samples, seed=args.seed,
         workers=args.workers, use_bertscore=not args.no_bertscore, schedule=args.schedule, dims=args.dims)
+    if args.method == "sft":
+        return run_learnability_bench(**common)
+    if args.schedule != "constant":
+        raise DriveMRPError(f"--method sft+grpo with --schedule {args.schedule}: the SFT arm of SFT + GRPO is the SFT "
+                            "run's model at a share of its budget, which is the model a shorter budget leaves only "
+                            "under a constant learning rate; use --schedule constant")
+    from drivemrp.experiments.grpo_learnability import run_sft_grpo_bench
+
+    return run_sft_grpo_bench(**common, grpo_share=args.grpo_share,
+                              grpo_config_path=config_file(args.grpo_config, DEFAULT_GRPO_CONFIG),
+                              grpo_overrides=args.grpo_overrides)
 
 
 def _add_vlm_commands(commands) -> None:
@@ -252,6 +264,14 @@ def _add_benches(bench_commands) -> None:
     learn.add_argument("--dims", choices=["tiny", "tiny_wide"], default="tiny_wide",
                        help="qwen2_5_vl: the tiny model's widths (default tiny_wide, which learns the risk faster "
                             "than tiny in the same minutes); a model folder in OUT is reused only at these")
+    learn.add_argument("--method", choices=["sft", "sft+grpo"], default="sft",
+                       help="sft+grpo: the same budget split between SFT and GRPO against the rules, beside SFT "
+                            "alone on the same data and test samples (accuracy, macro F1, fact precision / recall)")
+    learn.add_argument("--grpo-share", type=float, default=0.25, help="sft+grpo: the budget's share given to GRPO")
+    learn.add_argument("--grpo-config", type=Path, default=DEFAULT_GRPO_CONFIG,
+                       help="sft+grpo: the GRPO train config (default: configs/train/tiny_grpo_cpu.yaml)")
+    learn.add_argument("--grpo-set", dest="grpo_overrides", action="append", default=[], metavar="KEY=VALUE",
+                       help="sft+grpo: override a key of the GRPO config, e.g. --grpo-set grpo.num_generations=4")
     learn.add_argument("--json", action="store_true")
     learn.set_defaults(handler=_cmd_bench_learnability)
 

@@ -36,6 +36,19 @@ from drivemrp.vlm.tiny_models import TOY_WIDTHS
 DEFAULT_DIMS = "tiny_wide"
 
 CURVE_SLICE = 48
+SNAPSHOT = "sft-snapshot"
+
+
+def save_snapshot(model, processor, folder: Path) -> None:
+    """The model being trained as a plain model folder with its processor (a LoRA merged into a copy, so
+    training goes on with the adapter)."""
+    import copy
+
+    shutil.rmtree(folder, ignore_errors=True)
+    if hasattr(model, "merge_and_unload"):
+        model = copy.deepcopy(model).merge_and_unload()
+    model.save_pretrained(str(folder))
+    processor.save_pretrained(str(folder))
 REFERENCE_TAIL_TOKENS = 64   # a risk section: a sentence of reasons, then the label sentence
 
 
@@ -119,8 +132,10 @@ def slice_accuracy(model, processor, rows: list[dict], *, max_new_tokens: int, b
 
 
 def _budget_callback(minutes: float | None, steps: int | None, curve_points: int, measure,
-                     schedule: str = "constant"):
-    """The training budget: ``minutes`` of training time or ``steps`` optimiser steps (exactly one is given)."""
+                     schedule: str = "constant", snapshot=None):
+    """The training budget: ``minutes`` of training time or ``steps`` optimiser steps (exactly one is given).
+    ``snapshot``: ``(share, save)``: ``save(model)`` once, when the budget's used share first reaches ``share``
+    (its time not counted): the model a shorter budget would have left, under a constant learning rate."""
     from transformers import TrainerCallback
 
     class TrainingBudget(TrainerCallback):
@@ -135,6 +150,7 @@ def _budget_callback(minutes: float | None, steps: int | None, curve_points: int
             self.pending = [(k + 1) / curve_points for k in range(curve_points)]
             self.curve: list[dict] = []
             self.stopped_at_min = None
+            self.snapshot_at = None  # {"train_minutes", "step"} where the snapshot was taken
 
         def training_minutes(self) -> float:
             return (time.perf_counter() - self.start - self.paused_s) / 60
@@ -163,6 +179,11 @@ def _budget_callback(minutes: float | None, steps: int | None, curve_points: int
         def on_step_end(self, args, state, control, model=None, **kwargs):
             elapsed = self.training_minutes()
             used = self.used_share(state.global_step)
+            if snapshot is not None and self.snapshot_at is None and used >= snapshot[0]:
+                paused = time.perf_counter()
+                snapshot[1](model)
+                self.snapshot_at = {"train_minutes": round(elapsed, 3), "step": state.global_step}
+                self.paused_s += time.perf_counter() - paused
             if used >= 1.0:
                 control.should_training_stop = True
                 self.stopped_at_min = elapsed
@@ -301,7 +322,9 @@ def _train_config(out_dir: Path, model_dir: Path, data_dir: Path, config_path: P
 def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None, num_samples: int, arch: str,
                      config_path: Path | None, overrides: list[str], curve_points: int, max_test_samples: int,
                      seed: int, workers: int | None, use_bertscore: bool = True, schedule: str = "constant",
-                     dims: str = DEFAULT_DIMS, steps: int | None = None) -> dict:
+                     dims: str = DEFAULT_DIMS, steps: int | None = None, snapshot_at_share: float | None = None) -> dict:
+    """One budgeted run (the module docstring); ``snapshot_at_share``: also keep the model as it was at that
+    share of the budget in ``OUT/sft-snapshot`` (``bench learnability --method sft+grpo`` goes on from it)."""
     from drivemrp.vlm.tiny_models import build_tiny_model
     from drivemrp.vlm.train import train
 
@@ -326,7 +349,10 @@ def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None,
     def measure(model):
         return slice_accuracy(model, holder["processor"], curve_rows, max_new_tokens=max_new_tokens)
 
-    budget = _budget_callback(minutes, steps, curve_points, measure, schedule)
+    snapshot = None
+    if snapshot_at_share is not None:
+        snapshot = (snapshot_at_share, lambda model: save_snapshot(model, holder["processor"], out_dir / SNAPSHOT))
+    budget = _budget_callback(minutes, steps, curve_points, measure, schedule, snapshot)
 
     from transformers import TrainerCallback
 
@@ -368,7 +394,8 @@ def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None,
         "report": str(out_dir / "report" / "report.md"), "plot": str(out_dir / "learning_curve.png"),
         # what later steps predict with (experiment generalization): the untrained and the trained model
         "base_model": str(model_dir), "trained_model": summary["predict_model"], "adapter": summary["adapter"],
-        "max_new_tokens": max_new_tokens}
+        "max_new_tokens": max_new_tokens,
+        "snapshot": None if budget.snapshot_at is None else {**budget.snapshot_at, "model": str(out_dir / SNAPSHOT)}}
     _plot(budget.curve, result["majority_accuracy"], out_dir / "learning_curve.png",
           f"bench learnability: tiny {arch}, mode {config.mode}, "
           + (f"{minutes:g} min budget" if steps is None else f"{steps} step budget"))
