@@ -319,24 +319,31 @@ def _train_config(out_dir: Path, model_dir: Path, data_dir: Path, config_path: P
         "resume=false", f"seed={seed}", *overrides])
 
 
-def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None, num_samples: int, arch: str,
-                     config_path: Path | None, overrides: list[str], curve_points: int, max_test_samples: int,
-                     seed: int, workers: int | None, use_bertscore: bool = True, schedule: str = "constant",
-                     dims: str = DEFAULT_DIMS, steps: int | None = None, snapshot_at_share: float | None = None) -> dict:
-    """One budgeted run (the module docstring); ``snapshot_at_share``: also keep the model as it was at that
-    share of the budget in ``OUT/sft-snapshot`` (``bench learnability --method sft+grpo`` goes on from it)."""
+def _tiny_model(out_dir: Path, data_dir: Path, arch: str, dims: str, seed: int) -> Path:
+    """The run's untrained tiny model: built in ``OUT/model-ARCH``, or reused from there at the same widths."""
     from drivemrp.vlm.tiny_models import build_tiny_model
-    from drivemrp.vlm.train import train
 
-    _check_arguments(minutes, steps, schedule, curve_points, dims)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    data_dir = _dataset(out_dir, data, num_samples, seed, workers)
     model_dir = out_dir / f"model-{arch}"
     if not (model_dir / "config.json").is_file():
         # the widths are the Qwen's: LLaVA's tiny model has one size
         build_tiny_model(arch, model_dir, data_dir=data_dir, seed=seed, dims=dims if arch == "qwen2_5_vl" else "tiny")
     elif arch == "qwen2_5_vl":
         _check_reused_widths(model_dir, dims)
+    return model_dir
+
+
+def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None, num_samples: int, arch: str,
+                     config_path: Path | None, overrides: list[str], curve_points: int, max_test_samples: int,
+                     seed: int, workers: int | None, use_bertscore: bool = True, schedule: str = "constant",
+                     dims: str = DEFAULT_DIMS, steps: int | None = None, snapshot_at_share: float | None = None) -> dict:
+    """One budgeted run (the module docstring); ``snapshot_at_share``: also keep the model as it was at that
+    share of the budget in ``OUT/sft-snapshot`` (``bench learnability --method sft+grpo`` goes on from it)."""
+    from drivemrp.vlm.train import train
+
+    _check_arguments(minutes, steps, schedule, curve_points, dims)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    data_dir = _dataset(out_dir, data, num_samples, seed, workers)
+    model_dir = _tiny_model(out_dir, data_dir, arch, dims, seed)
     config = _train_config(out_dir, model_dir, data_dir, config_path, overrides, steps, seed)
     from drivemrp.vlm.processors import load_processor
 
