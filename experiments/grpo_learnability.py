@@ -33,7 +33,9 @@ def _arm(report_scores: dict, train_minutes: float) -> dict:
 
 
 def _grpo_config(snapshot: Path, data_dir: str, out_dir: Path, config_path: Path | None, overrides: list[str],
-                 steps: int | None, seed: int):
+                 steps: int | None, seed: int, max_new_tokens: int):
+    """The GRPO run's config: the config file's rewards and sampling, the snapshot as the model, a constant rate,
+    answers as long as prediction's (the longest caption's tokens and a margin: a cut answer loses its risk)."""
     from drivemrp.config import load_config
     from drivemrp.vlm.train_config import TrainConfig
 
@@ -42,7 +44,8 @@ def _grpo_config(snapshot: Path, data_dir: str, out_dir: Path, config_path: Path
     return load_config(TrainConfig, config_path, [
         "method=grpo", f"model={snapshot}", f"data={data_dir}", f"output_dir={train_dir}",
         f"optim.max_steps={steps or 10000000}", "optim.scheduler=constant", "optim.warmup_ratio=0.0",
-        "report_to=none", "save_steps=10000000", "resume=false", f"seed={seed}", *overrides])
+        "report_to=none", "save_steps=10000000", "resume=false", f"seed={seed}",
+        f"grpo.max_completion_length={max_new_tokens}", *overrides])
 
 
 def _plot_curve(curve: list[dict], path: Path) -> None:
@@ -91,7 +94,7 @@ def run_sft_grpo(*, out_dir: Path, minutes: float | None, steps: int | None, grp
     grpo_dir.mkdir(parents=True, exist_ok=True)
     grpo_steps = None if steps is None else max(1, round(steps * grpo_share))
     config = _grpo_config(Path(sft["snapshot"]["model"]), sft["data"], grpo_dir, grpo_config_path, grpo_overrides,
-                          grpo_steps, seed)
+                          grpo_steps, seed, sft["max_new_tokens"])
     budget = _budget_callback(None if minutes is None else minutes * grpo_share, grpo_steps, 1, lambda model: {})
     summary = train(config, callbacks=[budget])
     grpo_minutes = budget.stopped_at_min or 0.0
