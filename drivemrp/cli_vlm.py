@@ -104,7 +104,6 @@ def _cmd_bench_train(args) -> int:
 
 
 def _cmd_bench_learnability(args) -> int:
-    from drivemrp.errors import DriveMRPError
     from drivemrp.experiments.learnability_bench import run_learnability_bench
 
     common = dict(
@@ -115,10 +114,6 @@ def _cmd_bench_learnability(args) -> int:
         workers=args.workers, use_bertscore=not args.no_bertscore, schedule=args.schedule, dims=args.dims)
     if args.method == "sft":
         return run_learnability_bench(**common)
-    if args.schedule != "constant":
-        raise DriveMRPError(f"--method sft+grpo with --schedule {args.schedule}: the SFT arm of SFT + GRPO is the SFT "
-                            "run's model at a share of its budget, which is the model a shorter budget leaves only "
-                            "under a constant learning rate; use --schedule constant")
     from drivemrp.experiments.grpo_learnability import run_sft_grpo_bench
 
     return run_sft_grpo_bench(**common, grpo_share=args.grpo_share,

@@ -2,7 +2,9 @@
 
 1. SFT alone: ``bench learnability`` for the whole budget (``OUT/sft``), with the model kept as it was at
    ``1 - grpo_share`` of the budget. Under the bench's constant learning rate that snapshot is the model a
-   shorter SFT budget leaves, so one SFT run gives both arms their SFT.
+   shorter SFT budget leaves, so one SFT run gives both arms their SFT. Under ``--schedule hold_decay`` the rate
+   is held until the budget's last fifth, so with a GRPO share of a fifth or more the snapshot is SFT at the held
+   rate, before the decay that only the SFT-alone arm then gets.
 2. GRPO from the snapshot for the rest of the budget (``OUT/grpo``: the GRPO config, ``configs/train/
    tiny_grpo_cpu.yaml`` unless ``--grpo-config``), rewarded from each sample's record.
 3. Both models predict the same test samples and ``drivemrp eval`` scores them: accuracy, macro F1, fact

@@ -22,7 +22,7 @@ optim:
   batch_size: 2  # prompts per step; each with num_generations answers
 grpo:
   num_generations: 4
-  max_completion_length: 224
+  max_completion_length: 288  # the tiny vocabulary writes a caption in 220-270 tokens: a cut answer loses its risk
   temperature: 1.0
   beta: 0.0
   label_weight: 1.0
