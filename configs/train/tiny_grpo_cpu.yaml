@@ -15,11 +15,14 @@ inputs:
   front_view: true
   trajectory: drawing
 optim:
-  learning_rate: 0.0001  # a tenth of SFT's: GRPO moves an already trained model
+  # A twentieth of SFT's rate: Adam moves every weight by about the rate each step whatever the gradient's size,
+  # and a GRPO gradient from a few sampled answers is mostly noise. In short runs from a tiny SFT model (150 steps
+  # of 2 prompts x 4 answers) 1e-3 collapsed the label reward, 2e-4 lowered it, 1e-4 left it flat (lab notes).
+  learning_rate: 0.00005
   scheduler: constant
   warmup_ratio: 0.0
   max_steps: 60
-  batch_size: 2  # prompts per step; each with num_generations answers
+  batch_size: 4  # prompts per step; each with num_generations answers
 grpo:
   num_generations: 4
   max_completion_length: 288  # the tiny vocabulary writes a caption in 220-270 tokens: a cut answer loses its risk
