@@ -35,9 +35,9 @@ def has_scene_facts(record: dict) -> bool:
 
 
 def step_s(record: dict) -> float:
-    """One trajectory step (s): the spacing of the record's times."""
+    """One trajectory step (s): the record's times are the plan's poses after t0, so the first is one step."""
     times = record["trajectory"]["t_s"]
-    return float(times[1] - times[0]) if len(times) > 1 else float(times[0]) if times else 0.1
+    return float(times[0]) if times else 0.1
 
 
 def _close(claimed: float, truth, tolerance: float) -> bool:

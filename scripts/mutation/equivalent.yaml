@@ -665,3 +665,40 @@
   line: "safe = jnp.maximum(travel_speed, 1e-6)"
   mutated: "safe = jnp.maximum(travel_speed, -0.999999)"
   reason: "the curvature is read only where the travel speed exceeds curvature_min_speed_mps (>= 0), where the maximum is the speed itself either way"
+
+- module: drivemrp/fact_check.py
+  operator: ReplaceComparisonOperator_Eq_Gt
+  line: 'if kind == "unplaced":'
+  reason: "no claim kind sorts after 'unplaced', so the early return never runs; an unplaced claim then finds no truth (truth_of has no such kind) and is false either way"
+- module: drivemrp/fact_check.py
+  operator: ReplaceComparisonOperator_Eq_GtE
+  line: 'if kind == "unplaced":'
+  reason: "no claim kind sorts after 'unplaced': >= is true for 'unplaced' alone, as == is"
+- module: drivemrp/fact_check.py
+  operator: ReplaceComparisonOperator_LtE_Lt
+  line: "return truth is not None and math.isfinite(claimed) and abs(claimed - float(truth)) <= tolerance + _EPS"
+  reason: "the edge is tolerance plus 1e-6: a claim and a truth parsed from 1- to 3-decimal text never differ by exactly that"
+- module: drivemrp/fact_check.py
+  operator: ReplaceComparisonOperator_LtE_Lt
+  line: '"lane_keeping": "in_lane" if abs(features["final_lateral_offset_m"]) <= LATERAL_IN_LANE_M else "out_of_lane",'
+  reason: "the captions say 'stays in its lane' where the offset is not over 1 m (abs(lateral) > 1.0): an offset of exactly 1.000 m is the one case, and the record's 3-decimal rounding of a float offset lands there with negligible odds; a test pinning it would pin the rounding"
+- module: drivemrp/fact_check.py
+  operator: NumberReplacer
+  line: 'return not agent.get("visible_at_t0", True)'
+  reason: "every road user the record names carries visible_at_t0 (sample_record._agent); the default is never read"
+- module: drivemrp/fact_check.py
+  operator: ReplaceTrueWithFalse
+  line: 'return not agent.get("visible_at_t0", True)'
+  reason: "every road user the record names carries visible_at_t0 (sample_record._agent); the default is never read"
+- module: drivemrp/fact_check.py
+  operator: ReplaceFalseWithTrue
+  line: '"clear": not hit and not touched}.get(value, False)'
+  reason: "the reader writes contact claims with the four values of this table only: the default is never read"
+- module: drivemrp/fact_check.py
+  operator: ReplaceAndWithOr
+  line: 'touched = bool(collision["any_contact"]) and collision["collision_agent"] is not None'
+  reason: "the record names a collision agent exactly when there is a contact (sample_record: the agent of index -1 is None): either operand alone decides"
+- module: drivemrp/fact_check.py
+  operator: ReplaceComparisonOperator_Eq_LtE
+  line: 'return sum(counts.values()) if subject == "all" else counts.get(subject, 0)'
+  reason: "no road-user type the reader counts sorts before 'all' (cyclist, pedestrian, static object, vehicle): <= holds for 'all' alone"

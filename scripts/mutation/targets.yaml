@@ -77,3 +77,8 @@ targets:
   - name: motion_probe
     modules: [eval/audit/motion_probe.py]
     tests: [tests/eval/test_motion_probe.py]
+  - name: fact_check
+    modules: [drivemrp/fact_check.py]
+    # the hand-written record's claims (each kind true and false at its tolerance); the synthesized captions'
+    # tests need a JAX compile per run and add no case these lack
+    tests: [tests/eval/test_fact_score.py, -k, "not template_captions and not one_number_changed and not record_is_not_changed"]

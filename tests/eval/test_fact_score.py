@@ -254,3 +254,91 @@ def test_the_record_is_not_changed_by_scoring(captioned):
     kept = copy.deepcopy(record)
     score_answer(caption, caption, record)
     assert record == kept
+
+
+# --- each truth of the record at its edges (what the mutation run of fact_check found untested) -----------------
+
+NOT_AT_FAULT = dict(labels__collision=False, rules__collision__contact_class="active_rear")
+CLEAR = dict(labels__collision=False, rules__collision__any_contact=False, rules__collision__collision_agent=None,
+             rules__collision__first_collision_time_s=None, rules__collision__min_distance_m=2.0)
+
+
+@pytest.mark.parametrize("sentence, changes, truth", [
+    ("#Trajectory analysis: Vehicle 4 touches it from behind; the plan itself hits nobody.", NOT_AT_FAULT, True),
+    ("#Trajectory analysis: Vehicle 4 touches it from behind.", {}, False),
+    ("#Trajectory analysis: Vehicle 4 touches it from behind.", CLEAR, False),
+    ("#Trajectory analysis: It stays clear of every road user.", NOT_AT_FAULT, False),
+    ("#Trajectory analysis: It stays clear of every road user.", CLEAR, True),
+])
+def test_contact_verdicts_against_hit_touched_and_clear_records(sentence, changes, truth):
+    contact = [ok for key, ok in _kinds(sentence, _record(**changes)) if key == "contact"]
+    assert contact and all(ok == truth for ok in contact), _kinds(sentence, _record(**changes))
+
+
+def test_hits_nobody_is_false_on_a_collision():
+    assert ("contact", False) in _kinds("#Trajectory analysis: The plan itself hits nobody.")
+    assert ("contact", True) in _kinds("#Trajectory analysis: The plan itself hits nobody.", _record(**CLEAR))
+
+
+def test_ids_and_types_must_match_exactly():
+    assert ("collision_agent", False) in _kinds("#Trajectory analysis: It runs into vehicle 3.")   # a lower id
+    on_pedestrian = _record(rules__collision__collision_agent={"type": "pedestrian", "track_id": 4,
+                                                               "visible_at_t0": True})
+    assert ("collision_agent", False) in _kinds("#Trajectory analysis: It runs into vehicle 4.", on_pedestrian)
+
+
+def test_a_road_user_entering_later_must_be_one_the_pictures_lack():
+    later = _record(rules__collision__collision_agent={"type": "vehicle", "track_id": 4, "visible_at_t0": False})
+    text = "#Trajectory analysis: It runs into a vehicle that enters the scene after t0."
+    assert ("collision_agent", True) in _kinds(text, later)
+    assert ("collision_agent", False) in _kinds(text)               # vehicle 4 is visible at t0
+    assert ("collision_agent", False) in _kinds("#Trajectory analysis: It runs into vehicle 4.", later)
+
+
+def test_counts_of_all_road_users_and_of_a_type_the_record_does_not_list():
+    assert ("count:all", False) in _kinds("#Scene description: No other road users are within 50 m.")
+    empty = _record(scene_facts__agent_counts={"vehicle": 0, "pedestrian": 0})
+    assert ("count:all", True) in _kinds("#Scene description: No other road users are within 50 m.", empty)
+    assert ("count:cyclist", True) in _kinds("#Scene description: Within 50 m there are 0 cyclists.", empty)
+    assert ("count:cyclist", False) in _kinds("#Scene description: Within 50 m there are 1 cyclists.", empty)
+
+
+def test_distance_tolerance_is_half_a_metre_below_five_metres():
+    near = _record(rules__collision__min_distance_m=2.0, **{k: v for k, v in CLEAR.items()
+                                                            if k != "rules__collision__min_distance_m"})
+    text = "#Trajectory analysis: It stays clear of every road user; the closest is vehicle 4, {} m away."
+    assert ("closest_distance", True) in _kinds(text.format("2.5"), near)
+    assert ("closest_distance", False) in _kinds(text.format("2.8"), near)
+
+
+def test_a_negative_gap_or_distance_reads_as_zero():
+    overlapping = _record(scene_facts__lead_vehicle={"track_id": 7, "gap_m": -1.2, "speed_mps": 2.9},
+                          rules__collision__min_distance_m=-0.8)
+    assert ("lead_gap", True) in _kinds("#Scene description: Vehicle 7 leads in the same lane, 0 m ahead.",
+                                        overlapping)
+    assert ("closest_distance", True) in _kinds("#Trajectory analysis: The closest road user along the plan is "
+                                                "vehicle 4, at 0.0 m.", overlapping)
+
+
+def test_claims_about_what_the_record_lacks_are_false():
+    no_lead = _record(scene_facts__lead_vehicle=None)
+    claims = dict(_kinds("#Scene description: A lead vehicle (id 7) is 21 m ahead in the ego lane at 2.9 m/s.",
+                         no_lead))
+    assert claims == {"lead_agent": False, "lead_gap": False, "lead_speed": False}
+
+
+def test_times_of_the_closest_approach_the_departure_and_the_horizon():
+    assert ("closest_time", True) in _kinds("#Trajectory analysis: The plan comes closest to vehicle 4 at t = 1.2 s.")
+    departed = _record(rules__drivable__departed=True, rules__drivable__max_departure_m=0.8,
+                       rules__drivable__first_departure_time_s=1.5)
+    claims = dict(_kinds("#Trajectory risk: The ego leaves the drivable area by 0.8 m at t = 1.5 s.", departed))
+    assert claims == {"departure_m": True, "departure_time": True, "departed": True}
+    # one step (0.1 s) of tolerance either side of the record's last time, 3.0 s
+    assert ("horizon", True) in _kinds("#Trajectory analysis: Over the next 3.1 seconds the plan holds its speed.")
+    assert ("horizon", False) in _kinds("#Trajectory analysis: Over the next 3.2 seconds the plan holds its speed.")
+
+
+def test_the_time_tolerance_is_the_records_own_step():
+    coarse = _record(trajectory__t_s=[0.5 * k for k in range(1, 7)])   # 0.5 s steps
+    assert ("collision_time", True) in _kinds("#Trajectory risk: At t = 1.6 s the ego runs into vehicle 4.", coarse)
+    assert ("collision_time", False) in _kinds("#Trajectory risk: At t = 1.8 s the ego runs into vehicle 4.", coarse)
