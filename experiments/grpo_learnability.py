@@ -56,7 +56,7 @@ def _plot_curve(curve: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
+    fig, ax = plt.subplots(figsize=(6, 4.6), dpi=120)
     steps = [p["step"] for p in curve]
     for key, style in (("fact_precision", "o-"), ("fact_recall", "s-"), ("label", "^-"), ("format", "x:")):
         if any(key in p for p in curve):
@@ -70,7 +70,8 @@ def _plot_curve(curve: list[dict], path: Path) -> None:
     ax.grid(alpha=0.3)
     lines, labels = ax.get_legend_handles_labels()
     more, more_labels = ax2.get_legend_handles_labels()
-    ax.legend(lines + more, labels + more_labels, fontsize=8, loc="lower right")
+    ax.legend(lines + more, labels + more_labels, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16),
+              ncol=3, frameon=False)  # under the axes: the curves fill the plot
     ax.set_title("GRPO against the rules: rewards over steps", fontsize=9)
     fig.tight_layout()
     fig.savefig(path)
