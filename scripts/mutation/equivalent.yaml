@@ -702,3 +702,7 @@
   operator: ReplaceComparisonOperator_Eq_LtE
   line: 'return sum(counts.values()) if subject == "all" else counts.get(subject, 0)'
   reason: "no road-user type the reader counts sorts before 'all' (cyclist, pedestrian, static object, vehicle): <= holds for 'all' alone"
+- module: drivemrp/fact_check.py
+  operator: NumberReplacer
+  line: "return float(times[0]) if times else 0.1"
+  reason: "a record without poses has no event to time (every time truth is None, the horizon too), so the step of an empty plan is never compared"
