@@ -60,11 +60,19 @@ def _checked(text: str, record: dict) -> tuple[list[tuple[Claim, bool]], int]:
     return [(c, is_true(c, record)) for c in kept], len(claims) - len(kept)
 
 
-def score_answer(answer: str, reference: str, record: dict) -> SampleFacts:
-    """The fact score of ``answer`` for the sample of ``record``, whose reference answer is ``reference``."""
+def reference_facts(reference: str, record: dict) -> set[str]:
+    """The facts (claim keys) the reference answer states truly: what recall is counted over."""
+    claims, _ = _checked(reference, record)
+    return {c.key for c, ok in claims if ok}
+
+
+def score_answer(answer: str, reference: str | None, record: dict, *,
+                 reference_keys: set[str] | None = None) -> SampleFacts:
+    """The fact score of ``answer`` for the sample of ``record``, whose reference answer is ``reference``
+    (or whose :func:`reference_facts` are ``reference_keys``, read once for every method scored on it)."""
     claims, unchecked = _checked(answer, record)
-    reference_claims, _ = _checked(reference, record)
-    reference_keys = {c.key for c, ok in reference_claims if ok}
+    if reference_keys is None:
+        reference_keys = reference_facts(reference or "", record)
     stated = {c.key for c, ok in claims if ok} & reference_keys
     return SampleFacts(claims, reference_keys, stated, unchecked)
 

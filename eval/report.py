@@ -22,6 +22,7 @@ from drivemrp.atomic_io import atomic_write_text
 from drivemrp.errors import DriveMRPError
 from drivemrp.eval.dataset_split import ReferenceSample, read_split
 from drivemrp.fact_score import aggregate as aggregate_facts
+from drivemrp.fact_score import reference_facts
 from drivemrp.fact_score import score_answer as fact_score_of
 from drivemrp.label_parser import parse_risk_label
 from drivemrp.eval.predictions import read_predictions
@@ -34,9 +35,11 @@ WORST_SAMPLES = 10
 
 
 def score_method(samples: list[ReferenceSample], texts: dict[str, str], *, bertscore_model: str | None,
-                 use_bertscore: bool = True, bertscore: np.ndarray | None = None) -> dict:
+                 use_bertscore: bool = True, bertscore: np.ndarray | None = None,
+                 reference_keys: list[set[str] | None] | None = None) -> dict:
     """Every metric of one method's texts; ``bertscore``: its per-sample BERTScore F1 where already computed
-    (evaluate scores all methods in one call)."""
+    (evaluate scores all methods in one call); ``reference_keys``: each sample's reference facts where already
+    read (:func:`reference_fact_keys`; None per sample without rule values)."""
     predictions = [texts.get(s.sample_id, "") for s in samples]
     references = [s.caption for s in samples]
     rouge = rouge_f1(predictions, references)
@@ -45,8 +48,10 @@ def score_method(samples: list[ReferenceSample], texts: dict[str, str], *, berts
         bert = bertscore_f1(predictions, references, model=bertscore_model)
     parsed = [parse_risk_label(p) for p in predictions]
     risk = risk_metrics([s.label for s in samples], parsed)
-    facts = [fact_score_of(p, s.caption, s.record) if _has_rule_values(s.record) else None
-             for p, s in zip(predictions, samples)]
+    if reference_keys is None:
+        reference_keys = reference_fact_keys(samples)
+    facts = [None if keys is None else fact_score_of(p, None, s.record, reference_keys=keys)
+             for p, s, keys in zip(predictions, samples, reference_keys)]
     per_sample = [{"id": s.sample_id, "label": s.label, "predicted": parsed[i], "rougeL": float(rouge["rougeL"][i]),
                    "bertscore": None if bert is None else float(bert[i]),
                    "fact_precision": None if facts[i] is None else facts[i].precision,
@@ -57,6 +62,11 @@ def score_method(samples: list[ReferenceSample], texts: dict[str, str], *, berts
             "rouge1": 100 * float(rouge["rouge1"].mean()), "rouge2": 100 * float(rouge["rouge2"].mean()),
             "rougeL": 100 * float(rouge["rougeL"].mean()),
             "bertscore": None if bert is None else 100 * float(bert.mean()), **risk, "per_sample": per_sample}
+
+
+def reference_fact_keys(samples: list[ReferenceSample]) -> list[set[str] | None]:
+    """Each sample's reference facts, read once for all methods (None where the record has no rule values)."""
+    return [reference_facts(s.caption, s.record) if _has_rule_values(s.record) else None for s in samples]
 
 
 def _has_rule_values(record: dict) -> bool:
@@ -91,6 +101,7 @@ def evaluate(prediction_paths: list[str | Path], data_dir: str | Path, split: st
     if use_bertscore:
         bert_per_method = bertscore_f1_of_methods([[p.texts.get(s.sample_id, "") for s in samples] for p in read],
                                                   [s.caption for s in samples], model=model_name)
+    reference_keys = reference_fact_keys(samples)
     for path, predictions, bert in zip(prediction_paths, read, bert_per_method):
         name = _method_name(Path(path), set(methods))
         problems = list(predictions.problems)
@@ -102,7 +113,7 @@ def evaluate(prediction_paths: list[str | Path], data_dir: str | Path, split: st
             problems.append(f"{len(missing)} samples of split '{split}' have no prediction (scored as wrong), "
                             f"e.g. {missing[:3]}")
         scores = score_method(samples, predictions.texts, bertscore_model=model_name, use_bertscore=use_bertscore,
-                              bertscore=bert)
+                              bertscore=bert, reference_keys=reference_keys)
         if scores["fact_unchecked"]:
             problems.append(f"{scores['fact_unchecked']} scene claims not checked: their records hold no "
                             "'scene_facts' (a dataset written before synth kept them; write it again to check them)")

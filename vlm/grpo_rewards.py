@@ -19,7 +19,7 @@ import json
 from functools import lru_cache
 
 from drivemrp.caption_format import SECTIONS
-from drivemrp.fact_score import score_answer
+from drivemrp.fact_score import reference_facts, score_answer
 from drivemrp.label_parser import parse_risk_label
 from drivemrp.sentences import cut_at_repeated_sentence
 
@@ -50,8 +50,15 @@ def label_reward(completions, label, **_) -> list[float]:
     return [float(parse_risk_label(completion_text(c)) == true) for c, true in zip(completions, label)]
 
 
+@lru_cache(maxsize=4096)
+def _reference_keys(reference: str, record_json: str) -> frozenset[str]:
+    """A prompt's reference facts, read once for all its sampled answers and both fact rewards."""
+    return frozenset(reference_facts(reference, _record(record_json)))
+
+
 def _fact_scores(completions, reference, record):
-    return [score_answer(completion_text(c), ref, _record(rec)) for c, ref, rec in zip(completions, reference, record)]
+    return [score_answer(completion_text(c), None, _record(rec), reference_keys=set(_reference_keys(ref, rec)))
+            for c, ref, rec in zip(completions, reference, record)]
 
 
 def fact_precision_reward(completions, reference, record, **_) -> list[float]:
