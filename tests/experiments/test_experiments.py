@@ -73,7 +73,8 @@ def test_compare_lists_models_zero_shot_first_with_evals_scores_and_the_quoted_r
     assert result["rows"][0]["accuracy"] == pytest.approx(direct["accuracy"])
     assert result["rows"][0]["macro_f1"] == pytest.approx(direct["macro_f1"])
     table = (out / "comparison.md").read_text()
-    assert "| model | ROUGE-1 | ROUGE-2 | ROUGE-L | BERTScore | Accuracy | Recall | F1 |" in table
+    assert ("| model | ROUGE-1 | ROUGE-2 | ROUGE-L | BERTScore | Fact precision | Fact recall | Accuracy | Recall | F1 |"
+            in table)
     assert table.count("quoted from the paper, not measured here") == 2 and "88.03" in table
     capsys.readouterr()
     for argv, message in ((["--pred", "A=nothing.jsonl"], "expected MODEL:SETTING=PATH"),
