@@ -44,9 +44,11 @@ def served(dataset):
     server = uvicorn.Server(uvicorn.Config(create_app(session), host="127.0.0.1", port=port, log_level="warning"))
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
-    deadline = time.monotonic() + 120   # a start-up wait, not a speed check: a busy machine may take long
-    while not server.started and time.monotonic() < deadline:
+    # Wait for the server as long as it takes (no clock: a busy machine is slow, not wrong); a server that fails
+    # to start ends its thread, which ends the wait.
+    while not server.started and thread.is_alive():
         time.sleep(0.05)
+    assert server.started, "the review server did not start (its thread ended)"
     yield session, f"http://127.0.0.1:{port}/"
     server.should_exit = True
     thread.join(timeout=10)
