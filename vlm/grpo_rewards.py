@@ -56,17 +56,24 @@ def _reference_keys(reference: str, record_json: str) -> frozenset[str]:
     return frozenset(reference_facts(reference, _record(record_json)))
 
 
-def _fact_scores(completions, reference, record):
-    return [score_answer(completion_text(c), None, _record(rec), reference_keys=set(_reference_keys(ref, rec)))
-            for c, ref, rec in zip(completions, reference, record)]
+@lru_cache(maxsize=4096)
+def _answer_facts(text: str, reference: str, record_json: str) -> tuple[float, float]:
+    """``(precision, recall)`` of one sampled answer: read once for both fact rewards (TRL calls each reward
+    function on the same answers). No claims: precision 0; a reference with no facts: recall 1."""
+    score = score_answer(text, None, _record(record_json), reference_keys=set(_reference_keys(reference, record_json)))
+    return score.precision or 0.0, score.recall if score.recall is not None else 1.0
+
+
+def _fact_scores(completions, reference, record) -> list[tuple[float, float]]:
+    return [_answer_facts(completion_text(c), ref, rec) for c, ref, rec in zip(completions, reference, record)]
 
 
 def fact_precision_reward(completions, reference, record, **_) -> list[float]:
-    return [s.precision or 0.0 for s in _fact_scores(completions, reference, record)]
+    return [precision for precision, _ in _fact_scores(completions, reference, record)]
 
 
 def fact_recall_reward(completions, reference, record, **_) -> list[float]:
-    return [s.recall if s.recall is not None else 1.0 for s in _fact_scores(completions, reference, record)]
+    return [recall for _, recall in _fact_scores(completions, reference, record)]
 
 
 def format_score(text: str) -> float:
