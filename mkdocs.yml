@@ -44,6 +44,7 @@ nav:
       - Evaluation: evaluation.md
       - Review: review.md
       - Running on a cluster: cluster.md
+      - The GPU check: gpu-check.md
   - Reference:
       - Command line: reference/cli.md
       - Configs: reference/configs.md

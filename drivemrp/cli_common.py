@@ -36,6 +36,17 @@ def check_config_of(args: argparse.Namespace) -> object | None:
     return None if loader is None else loader(args)
 
 
+def positive_int(text: str) -> int:
+    """An argparse type: a whole number of at least 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of at least 1, got {text!r}")
+    return value
+
+
 def config_file(path: Path | None, default: Path) -> Path | None:
     """The config file to read: ``path``, else ``default``; None (the built-in defaults) when that is the
     repository's default file and it is absent, as in an installed, non-editable copy."""

@@ -6,8 +6,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from drivemrp.cli_common import (REPO_CONFIGS, add_ray_arguments, config_arguments, config_file, print_config,
-                                  ray_options)
+from drivemrp.cli_common import (REPO_CONFIGS, add_ray_arguments, config_arguments, config_file, positive_int,
+                                  print_config, ray_options)
 from drivemrp.errors import DriveMRPError
 
 DEFAULT_SCENES_CONFIG = REPO_CONFIGS / "scenes" / "procedural.yaml"
@@ -175,7 +175,7 @@ def _cmd_simulate(args) -> int:
 def _cmd_bench_sim(args) -> int:
     from drivemrp.sim.synthesis.bench import run_sim_bench
 
-    return run_sim_bench(quick=args.quick, as_json=args.json)
+    return run_sim_bench(quick=args.quick, as_json=args.json, scene_counts=args.scenes)
 
 
 def _add_scenes_commands(commands) -> None:
@@ -274,6 +274,9 @@ def add_sim_bench(bench_commands) -> None:
                     "for several batch sizes, compile time apart, with a brute-force NumPy and a per-trajectory "
                     "shapely baseline on the same trajectories. Example: drivemrp bench sim --quick --json")
     bench_sim.add_argument("--quick", action="store_true", help="two batch sizes, small baselines (< 30 s)")
+    bench_sim.add_argument("--scenes", type=positive_int, nargs="+", metavar="N",
+                           help="batch sizes in scenes of 640 candidates (default 2 8 25 100; a GPU is busy only "
+                                "from a few hundred); on a GPU the same kernel is also timed on the host CPU")
     bench_sim.add_argument("--json", action="store_true", help="print one JSON object on the last line")
     bench_sim.set_defaults(handler=_cmd_bench_sim)
 

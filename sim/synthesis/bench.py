@@ -125,12 +125,46 @@ def _shapely_rules(scenes, prepared, out, scene: int, rows: np.ndarray, rules: R
     return results
 
 
-def run_sim_bench(*, quick: bool, as_json: bool) -> int:
+def _cpu_rate(kernel, prepared, keys, candidates: int, repeats: int) -> float | None:
+    """Candidates/s of the same kernel on the host CPU when JAX's default device is an accelerator (the
+    baseline a GPU figure is read against), else None."""
+    if jax.default_backend() == "cpu":
+        return None
+    cpu_inputs = jax.device_put((prepared, keys), jax.devices("cpu")[0])
+    jax.block_until_ready(kernel(*cpu_inputs))  # compiles for the CPU
+    return candidates / _time(lambda: jax.block_until_ready(kernel(*cpu_inputs)), repeats)
+
+
+def _print_report(report: dict, sizes: list[dict]) -> None:
+    print(f"machine: {report['machine']['cpu']}, {report['machine']['cores']} cores; JAX {jax.__version__} on "
+          f"{report['devices']} x {report['device']}")
+    setting = report["setting"]
+    print(f"setting: {setting['agents']} agents ({setting['agents_present_mean']:.0f} present) x "
+          f"{setting['future_steps']} steps x {setting['line_segments']} segments, "
+          f"{setting['candidates_per_scene']} candidates per scene, every rule on")
+    for size in sizes:
+        print(f"  batch {size['candidates']:>6} candidates: {size['candidates_per_s']:>10.0f} candidates/s")
+    print(f"compile {report['compile_s']} s; scene preparation {report['prep_ms_per_scene']} ms per scene")
+    print(f"baseline NumPy (brute force): {report['numpy_candidates_per_s']:10.0f} candidates/s "
+          f"-> speedup {report['speedup_vs_numpy']}x")
+    print(f"baseline shapely per trajectory: {report['shapely_candidates_per_s']:8.1f} candidates/s "
+          f"-> speedup {report['speedup_vs_shapely']}x")
+    if "cpu_candidates_per_s" in report:
+        print(f"the same kernel on the host CPU ({report['cpu_batch']} candidates): "
+              f"{report['cpu_candidates_per_s']:10.0f} candidates/s -> speedup {report['speedup_vs_cpu']}x")
+    best = report["candidates_per_s"]
+    print(f"best {best:.0f} candidates/s vs target {TARGET_CANDIDATES_PER_S}: "
+          f"{best / TARGET_CANDIDATES_PER_S:.2f}x; peak memory {report['peak_rss_gib']:.2f} GiB")
+
+
+def run_sim_bench(*, quick: bool, as_json: bool, scene_counts: tuple[int, ...] | None = None) -> int:
+    """``scene_counts``: the batch sizes, in scenes of 640 candidates (default 2, 8, 25, 100; 2, 8 quick);
+    an accelerator needs larger batches to be busy."""
     machine = describe_machine()
     config = load_config(SimulatorConfig, None, [f"categories.candidates_per_category={CANDIDATES_PER_CATEGORY}"])
     rules = RulesConfig()
     per_scene = 5 * CANDIDATES_PER_CATEGORY
-    scene_counts = (2, 8) if quick else (2, 8, 25, 100)
+    scene_counts = tuple(scene_counts or ((2, 8) if quick else (2, 8, 25, 100)))
     repeats = 2 if quick else 3
     scenes, ids = _bench_scenes(max(scene_counts))
     prepare_scenes(jax.tree_util.tree_map(lambda leaf: leaf[:1], scenes), config, rules)  # imports, caches
@@ -158,6 +192,9 @@ def run_sim_bench(*, quick: bool, as_json: bool) -> int:
                       "candidates_per_s": round(candidates / seconds, 1)})
         out = {k: np.asarray(v) for k, v in result.items()}
     best = max(sizes, key=lambda s: s["candidates_per_s"])
+    cpu_count = min(scene_counts[-1], 25)
+    cpu_rate = _cpu_rate(kernel, jax.tree_util.tree_map(lambda leaf: leaf[:cpu_count], prepared_all),
+                         keys_all[:cpu_count], cpu_count * per_scene, repeats)
 
     # Baselines on candidates of the first scenes (the same trajectories the kernel produced).
     baseline_scenes = range(min(2 if quick else 6, scene_counts[-1]))
@@ -183,18 +220,11 @@ def run_sim_bench(*, quick: bool, as_json: bool) -> int:
               "speedup_vs_shapely": round(best["candidates_per_s"] / shapely_rate, 1),
               "target_candidates_per_s": TARGET_CANDIDATES_PER_S, "peak_rss_gib": round(peak_rss_gib, 2),
               "per_batch_size": sizes, "quick": quick}
-    print(f"machine: {machine['cpu']}, {machine['cores']} cores; JAX {jax.__version__} on "
-          f"{report['devices']} x {report['device']}")
-    print(f"setting: {report['setting']['agents']} agents ({agents_present:.0f} present) x "
-          f"{report['setting']['future_steps']} steps x {report['setting']['line_segments']} segments, "
-          f"{per_scene} candidates per scene, every rule on")
-    for size in sizes:
-        print(f"  batch {size['candidates']:>6} candidates: {size['candidates_per_s']:>10.0f} candidates/s")
-    print(f"compile {report['compile_s']} s; scene preparation {report['prep_ms_per_scene']} ms per scene")
-    print(f"baseline NumPy (brute force): {numpy_rate:10.0f} candidates/s -> speedup {report['speedup_vs_numpy']}x")
-    print(f"baseline shapely per trajectory: {shapely_rate:8.1f} candidates/s -> speedup {report['speedup_vs_shapely']}x")
-    print(f"best {best['candidates_per_s']:.0f} candidates/s vs target {TARGET_CANDIDATES_PER_S}: "
-          f"{best['candidates_per_s'] / TARGET_CANDIDATES_PER_S:.2f}x; peak memory {peak_rss_gib:.2f} GiB")
+    if cpu_rate is not None:
+        report["cpu_candidates_per_s"] = round(cpu_rate, 1)
+        report["cpu_batch"] = cpu_count * per_scene
+        report["speedup_vs_cpu"] = round(best["candidates_per_s"] / cpu_rate, 1)
+    _print_report(report, sizes)
     if as_json:
         print(json.dumps(report))
     return 0

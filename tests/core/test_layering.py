@@ -19,7 +19,7 @@ REPO = Path(__file__).resolve().parents[2]
 STAGES = ("sim", "render", "vlm", "eval", "review", "experiments")
 LINT_IMPORTS = Path(sys.executable).with_name("lint-imports")
 # Modules of drivemrp/ that are the command line (above every stage), not the core.
-COMMAND_LINE = {"cli", "docs_reference"}
+COMMAND_LINE = {"cli", "__main__", "docs_reference"}
 
 pytestmark = pytest.mark.skipif(not LINT_IMPORTS.exists(), reason="import-linter is not installed (the dev extra)")
 
