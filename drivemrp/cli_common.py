@@ -7,7 +7,14 @@ import argparse
 from collections.abc import Callable
 from pathlib import Path
 
-REPO_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+def _configs_folder() -> Path:
+    """The default configs: the clone's configs/ (editable installs), else the copy the wheel ships as package
+    data (drivemrp/configs/ in site-packages)."""
+    clone = Path(__file__).resolve().parent.parent / "configs"
+    return clone if clone.is_dir() else Path(__file__).resolve().parent / "configs"
+
+
+REPO_CONFIGS = _configs_folder()
 
 
 def config_arguments(parser: argparse.ArgumentParser, default: Path | None, *, example: str,

@@ -6,8 +6,9 @@ to OUT/gpu_check.json.
 
 Steps: the environment (versions, the GPU torch and JAX see); ``bench sim`` (the JAX kernel on the GPU, and on the
 host CPU for the ratio); ``bench train --full-size`` (Qwen2.5-VL-7B dimensions, bf16, LoRA r 64); a 64-sample
-dataset; random weights at the 7B dimensions; ``drivemrp train`` with the paper's config for 10 steps; ``drivemrp
-predict`` on 8 samples with the adapter. ``--dry-run``: the same steps on the CPU at tiny dimensions.
+dataset; random weights at the 7B dimensions; ``drivemrp train`` with the paper's config for 10 steps (no
+gradient accumulation: the speed per step is the figure, not the optimisation); ``drivemrp predict`` on 8 samples
+with the adapter. ``--dry-run``: the same steps on the CPU at tiny dimensions.
 """
 
 from __future__ import annotations
@@ -124,7 +125,8 @@ def run_steps(check: Check, figures: dict, *, dry_run: bool, site: str) -> None:
     steps = 2 if dry_run else 10
     check.drivemrp("train", "train", "--config", "configs/train/qwen2_5_vl_7b_lora.yaml",
                    "--set", f"model={model}", "--set", f"data={dataset}", "--set", f"output_dir={out / 'train'}",
-                   "--set", f"optim.max_steps={steps}", "--set", "eval_split=", "--set", "report_to=none",
+                   "--set", f"optim.max_steps={steps}", "--set", "optim.gradient_accumulation=1",
+                   "--set", "eval_split=", "--set", "report_to=none",
                    "--set", f"save_steps={steps}", "--set", "logging_steps=1")
     summary = json.loads((out / "train" / "train_summary.json").read_text(encoding="utf-8"))
     figures.update(train_steps=summary["global_step"],

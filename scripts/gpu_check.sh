@@ -37,7 +37,8 @@ fi
 site="$(mktemp -d)"
 trap 'rm -rf "$site"' EXIT
 echo "gpu_check: installing $(ls "$wheels"/*.whl | wc -l) carried wheels into $site (no index, no dependencies) ..."
-"$py" -m pip install --quiet --disable-pip-version-check --no-index --no-deps --target "$site" "$wheels"/*.whl \
+"$py" -m pip install --quiet --disable-pip-version-check --no-index --no-deps --no-compile --no-cache-dir \
+  --target "$site" "$wheels"/*.whl \
   2> >(grep -v "is ignored: it is neither a file nor a directory" >&2)
 # Only the carried wheels and the image's own packages: no user site, no inherited PYTHONPATH, no hub.
 export PYTHONPATH="$site" PYTHONNOUSERSITE=1 HF_HUB_OFFLINE=1 HF_DATASETS_OFFLINE=1 TRANSFORMERS_OFFLINE=1

@@ -13,12 +13,13 @@ from tests.conftest import REPO_ROOT
 
 PROJECT = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())
 STAGE_FOLDERS = PROJECT["tool"]["setuptools"]["package-dir"]     # package -> its folder at the top of the tree
+DATA_PACKAGES = {"drivemrp.configs": "configs"}                   # folders shipped as package data alone
 
 
 def test_every_top_level_package_folder_is_mapped():
     """A stage folder (a folder at the top of the tree holding __init__.py) is in the package-dir mapping."""
     folders = {path.parent.name for path in REPO_ROOT.glob("*/__init__.py")} - {"tests"}
-    assert folders == set(STAGE_FOLDERS.values())
+    assert folders == set(STAGE_FOLDERS.values()) - set(DATA_PACKAGES.values())
 
 
 def _packages_on_disk() -> set[str]:
@@ -33,7 +34,7 @@ def _packages_on_disk() -> set[str]:
 def test_pyproject_lists_every_package_folder():
     project = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())
     listed = set(project["tool"]["setuptools"]["packages"])
-    assert listed == _packages_on_disk()
+    assert listed == _packages_on_disk() | set(DATA_PACKAGES)
     assert project["tool"]["setuptools"]["package-dir"] == STAGE_FOLDERS
 
 
@@ -61,3 +62,11 @@ def test_built_wheel_imports_every_subpackage(tmp_path):
               "import drivemrp; assert drivemrp.__file__.startswith(sys.argv[1]), drivemrp.__file__")
     subprocess.run([sys.executable, "-I", "-c", script, str(tmp_path / "site"), *sorted(packages)], check=True,
                    cwd=tmp_path)
+    # The default configs ship too, and an installed copy reads them (without them, `train --method grpo` of an
+    # installed copy ran on the built-in defaults: LoRA instead of the documented full fine-tune).
+    for config in (REPO_ROOT / "configs").rglob("*.yaml"):
+        assert "drivemrp/configs/" + config.relative_to(REPO_ROOT / "configs").as_posix() in names, config
+    script = ("import sys; sys.path.insert(0, sys.argv[1]); from drivemrp.cli_vlm import DEFAULT_GRPO_CONFIG; "
+              "assert str(DEFAULT_GRPO_CONFIG).startswith(sys.argv[1]) and DEFAULT_GRPO_CONFIG.is_file(), "
+              "DEFAULT_GRPO_CONFIG")
+    subprocess.run([sys.executable, "-I", "-c", script, str(tmp_path / "site")], check=True, cwd=tmp_path)

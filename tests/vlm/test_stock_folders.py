@@ -79,7 +79,7 @@ def test_the_readmes_plain_trl_recipe_trains_on_our_data_without_drivemrp(tiny_m
     assert "drivemrp" not in "".join(line for line in script.read_text().splitlines(True)
                                      if line.lstrip().startswith(("import", "from")))
     out = tmp_path / "trl"
-    done = subprocess.run([sys.executable, "-I", str(script), "--data", str(dataset_dir), "--model",
+    done = subprocess.run([sys.executable, "-P", str(script), "--data", str(dataset_dir), "--model",
                            str(tiny_models["llava"]), "--out", str(out), "--max-steps", "2", "--cpu",
                            "--learning-rate", "1e-3"], capture_output=True, text=True, cwd=str(tmp_path), timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
