@@ -29,7 +29,8 @@ def test_risk_metrics_equal_scikit_learn_on_random_labels(seed):
                                                                     zero_division=0))
     assert ours["macro_f1"] == pytest.approx(100 * f1_score(true, as_str, labels=labels, average="macro",
                                                             zero_division=0))
-    precision, recall, f1, support = precision_recall_fscore_support(true, as_str, labels=labels, zero_division=0)
+    precision, recall, f1, support = precision_recall_fscore_support(true, as_str, labels=labels, average=None,
+                                                                   zero_division=0)
     for i, label in enumerate(labels):
         assert ours["per_class"][label]["precision"] == pytest.approx(100 * precision[i])
         assert ours["per_class"][label]["recall"] == pytest.approx(100 * recall[i])
