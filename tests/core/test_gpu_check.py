@@ -103,8 +103,11 @@ def test_dry_run_from_the_carried_wheels_alone_on_the_image_stand_in(tmp_path):
     assert figures == json.loads((out / "gpu_check.json").read_text())
     assert figures["ok"] and figures["gpu_check"] == "dry-run"
     assert figures["python"].startswith("3.12.")
-    assert figures["versions"]["torch"].startswith("2.11.") and figures["versions"]["transformers"] == "5.17.0"
-    assert figures["versions"]["jax"] == "0.11.2"
+    # The image's torch, JAX and accelerate; transformers is the carried one, over the image's 5.17.
+    (carried_transformers,) = wheels.glob("transformers-*.whl")
+    assert figures["versions"]["torch"].startswith("2.11.") and figures["versions"]["jax"] == "0.11.2"
+    assert figures["versions"]["accelerate"] == "1.15.0"
+    assert figures["versions"]["transformers"] == carried_transformers.name.split("-")[1] != "5.17.0"
     assert set(figures["seconds"]) == {"environment", "bench_sim", "bench_train", "synth", "make_model", "train",
                                        "predict"}
     assert figures["kernel_candidates_per_s"] > 0 and figures["train_steps"] == 2 and figures["predicted"] == 4
