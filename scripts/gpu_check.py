@@ -1,8 +1,8 @@
 """The GPU check's steps, run by scripts/gpu_check.sh on the lent machine's own Python with the carried wheels
 (scripts/gpu_wheels.sh) on PYTHONPATH. Each step is a ``python -m drivemrp`` command in its own process (so one
-step's GPU memory is freed before the next), its output kept in OUT/logs/STEP.log; a failed or late step ends the
-check, and what was measured until then is still written. The last line printed is one JSON object, also written
-to OUT/gpu_check.json.
+step's GPU memory is freed before the next), its output kept in OUT/logs/STEP.log. A failed bench is reported and
+the run goes on; any other failed step, or the deadline, ends the check, and what was measured until then is still
+written. The last line printed is one JSON object, also written to OUT/gpu_check.json.
 
 Steps: the environment (versions, the GPU torch and JAX see); ``bench sim`` (the JAX kernel on the GPU, and on the
 host CPU for the ratio); ``bench train --full-size`` (Qwen2.5-VL-7B dimensions, bf16, LoRA r 64); a 64-sample
@@ -100,22 +100,36 @@ def check_environment(figures: dict, environment: dict, *, dry_run: bool, site: 
         raise StepFailed("environment: torch sees no CUDA GPU")
 
 
-def run_steps(check: Check, figures: dict, *, dry_run: bool, site: str) -> None:
-    out = check.out
-    check_environment(figures, json.loads(check.run("environment", ["-c", ENVIRONMENT_PROBE]).strip()),
-                      dry_run=dry_run, site=site)
-
+def bench_kernel(check: Check, figures: dict, *, dry_run: bool) -> None:
     sim = last_json(check.drivemrp("bench_sim", "bench", "sim", "--json",
-                                   *(["--quick"] if dry_run else ["--scenes", "25", "100", "400", "1000"])))
+                                   # Two batch sizes (64,000 and 256,000 candidates; about 77 KB of device memory each
+                                   # on the CPU): each shape compiles anew.
+                                   *(["--quick"] if dry_run else ["--scenes", "100", "400"])))
     figures.update(kernel_device=sim["device"], kernel_candidates_per_s=sim["candidates_per_s"],
                    kernel_best_batch=sim["best_batch"], kernel_cpu_candidates_per_s=sim.get("cpu_candidates_per_s"),
                    kernel_speedup_vs_cpu=sim.get("speedup_vs_cpu"))
 
+
+def bench_training(check: Check, figures: dict, *, dry_run: bool) -> None:
     bench_train = ["bench", "train", "--json"] + (["--batch-sizes", "1", "--steps", "2"] if dry_run else
                                                   ["--full-size", "--batch-sizes", "1", "2", "--steps", "5"])
     train_bench = last_json(check.drivemrp("bench_train", *bench_train))
     figures["train_bench"] = [{key: row.get(key) for key in ("batch_size", "tokens_per_s", "peak_memory_gib")}
                               for row in train_bench.get("per_batch_size", [])]
+
+
+def run_steps(check: Check, figures: dict, *, dry_run: bool, site: str) -> None:
+    out = check.out
+    check_environment(figures, json.loads(check.run("environment", ["-c", ENVIRONMENT_PROBE]).strip()),
+                      dry_run=dry_run, site=site)
+
+    # The two benches stand apart from the run below: one failing (memory, say) is reported and the rest goes on.
+    for bench in (bench_kernel, bench_training):
+        try:
+            bench(check, figures, dry_run=dry_run)
+        except (StepFailed, ValueError, KeyError) as failure:
+            figures["failed"].append(str(failure).splitlines()[0])
+            print(f"gpu_check: {failure}", file=sys.stderr)
 
     dataset, model = out / "dataset", out / "model"
     check.drivemrp("synth", "synth", "--out", str(dataset), "--num-samples", "64", "--no-progress")
@@ -150,14 +164,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     check = Check(args.out, args.deadline_s)
-    figures: dict = {"gpu_check": "dry-run" if args.dry_run else "gpu", "ok": False}
+    figures: dict = {"gpu_check": "dry-run" if args.dry_run else "gpu", "ok": False, "failed": []}
     start = time.monotonic()
     try:
         run_steps(check, figures, dry_run=args.dry_run, site=os.path.realpath(args.site))
-        figures["ok"] = True
     except StepFailed as failure:
-        figures["failed"] = str(failure).splitlines()[0]
+        figures["failed"].append(str(failure).splitlines()[0])
         print(f"gpu_check: {failure}", file=sys.stderr)
+    figures["ok"] = not figures["failed"]
     figures["seconds"] = check.seconds
     figures["total_s"] = round(time.monotonic() - start, 1)
     line = json.dumps(figures)

@@ -58,6 +58,44 @@ def test_the_environment_must_be_the_image_with_the_carried_wheels(tmp_path, mon
         gpu_check.check_environment({}, {**seen, "prefix": str(REPO_ROOT / ".venv")}, dry_run=True, site=site)
 
 
+def test_a_failed_bench_is_reported_and_the_run_goes_on(tmp_path):
+    """The step runner stands in for the commands here (their real run is the slow dry run below)."""
+    gpu_check = _gpu_check_module()
+    site = str(tmp_path / "site")
+    steps = []
+
+    class CannedCheck:
+        out = tmp_path
+
+        def run(self, step, argv):
+            steps.append(step)
+            return json.dumps({"python": "3.12.3", "versions": {}, "gpu": "H100", "gpus": 1, "jax_backend": "gpu",
+                               "torch_cuda": True, "prefix": "/opt/torch/.venv",
+                               "drivemrp_from": f"{site}/drivemrp/__init__.py"})
+
+        def drivemrp(self, step, *args):
+            steps.append(step)
+            if step == "bench_sim":
+                raise gpu_check.StepFailed("bench_sim: exit 1 (log: bench_sim.log); its last lines:\nout of memory")
+            if step == "bench_train":
+                return '{"per_batch_size": [{"batch_size": 1, "tokens_per_s": 900.0, "peak_memory_gib": 20.0}]}'
+            if step == "train":
+                (tmp_path / "train").mkdir()
+                (tmp_path / "train" / "train_summary.json").write_text(json.dumps(
+                    {"global_step": 10, "speed": {"tokens_per_s_per_process": 850.0, "peak_gpu_memory_gib": 21.5}}))
+            if step == "predict":
+                (tmp_path / "predictions.jsonl").write_text('{"id": "a"}\n{"id": "b"}\n')
+            return ""
+
+    figures = {"failed": []}
+    gpu_check.run_steps(CannedCheck(), figures, dry_run=False, site=site)
+    assert steps == ["environment", "bench_sim", "bench_train", "synth", "make_model", "train", "predict"]
+    assert figures["failed"] == ["bench_sim: exit 1 (log: bench_sim.log); its last lines:"]
+    assert figures["train_bench"] == [{"batch_size": 1, "tokens_per_s": 900.0, "peak_memory_gib": 20.0}]
+    assert figures["train_tokens_per_s_per_gpu"] == 850.0 and figures["predicted"] == 2
+    assert "kernel_candidates_per_s" not in figures
+
+
 def test_last_json_reads_a_bench_line():
     gpu_check = _gpu_check_module()
     assert gpu_check.last_json('machine: x\n{"candidates_per_s": 5}\nafter\n') == {"candidates_per_s": 5}
