@@ -25,7 +25,7 @@ while [ $# -gt 0 ]; do
     --wheels) wheels="$2"; shift ;;
     --out) out="$2"; shift ;;
     --deadline-s) pass+=(--deadline-s "$2"); shift ;;
-    -h|--help) sed -n 2,16p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,15p "$0"; exit 0 ;;
     *) echo "gpu_check: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
   shift
