@@ -2,6 +2,7 @@
 run through the CLI whose model ``drivemrp predict`` loads."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -96,6 +97,49 @@ def test_a_two_step_grpo_run_through_the_cli_writes_a_model_predict_loads(tiny_m
     assert summary["method"] == "grpo" and summary["global_step"] == 2 and summary["adapter"] is None
     assert [p["step"] for p in summary["reward_curve"]] == [1, 2]
     assert {"label", "fact_precision", "fact_recall", "format", "reward"} <= set(summary["reward_curve"][0])
+    preds = tmp_path / "preds.jsonl"
+    assert main(["predict", "--model", str(out / "model"), "--data", str(dataset_dir), "--split", "test",
+                 "--out", str(preds), "--max-samples", "2", "--max-new-tokens", "8"]) == 0
+    assert len(preds.read_text().splitlines()) == 2
+
+
+def test_grpo_from_an_sft_lora_adapter_saves_the_merge_as_a_whole_model(tiny_models, dataset_dir, tmp_path):
+    """A LoRA SFT run, then GRPO with ``grpo.sft_adapter``: the SFT adapter is merged into the base before GRPO's
+    own LoRA, and the result (which fits only that merge) is saved merged, as a whole model predict loads alone."""
+    import torch
+    from safetensors.torch import load_file
+
+    from drivemrp.cli import main
+    from drivemrp.vlm.train import train
+    from tests.vlm.conftest import tiny_train_config
+
+    base = tiny_models["qwen2_5_vl"]
+    sft = train(tiny_train_config(base, dataset_dir, tmp_path / "sft", "optim.max_steps=2", "save_steps=2"))
+    assert sft["adapter"] is not None
+    out = tmp_path / "grpo"
+    assert main(["train", "--method", "grpo", "--set", f"model={base}", "--set", f"data={dataset_dir}",
+                 "--set", f"output_dir={out}", "--set", "mode=lora", "--set", f"grpo.sft_adapter={sft['adapter']}",
+                 "--set", "optim.max_steps=2", "--set", "optim.batch_size=1", "--set", "grpo.num_generations=2",
+                 "--set", "grpo.max_completion_length=12", "--set", "report_to=none", "--set", "logging_steps=1"]) == 0
+    summary = json.loads((out / "train_summary.json").read_text())
+    assert summary["adapter"] is None and summary["predict_model"] == str(out / "model")
+    assert any("SFT adapter" in note and "merged" in note for note in summary["fallbacks"])
+    merged = load_file(str(out / "model" / "model.safetensors"))
+    original = load_file(str(Path(base) / "model.safetensors"))
+    assert not any(key.endswith(("lora_A.weight", "lora_B.weight")) for key in merged)  # merged, no adapter left
+    changed = [key for key in original if key in merged and not torch.equal(original[key], merged[key])]
+    # The language model's linears moved (the merged SFT and GRPO LoRAs); the vision tower (no LoRA) did not.
+    assert changed and not any("visual" in key for key in changed), changed[:5]
+    assert any("visual" in key for key in original)
+    # GRPO started from the SFT merge: the saved weights lie nearer base + SFT adapter than the base alone.
+    from drivemrp.vlm.predict import attach_adapter
+    from drivemrp.vlm.processors import load_model
+
+    sft_model, _ = load_model(base, dtype="fp32")
+    sft_merged = attach_adapter(sft_model, sft["adapter"]).merge_and_unload().state_dict()
+    to_sft = sum(float((merged[key] - sft_merged[key]).norm()) for key in changed if key in sft_merged)
+    to_base = sum(float((merged[key] - original[key]).norm()) for key in changed)
+    assert to_sft < 0.5 * to_base, (to_sft, to_base)
     preds = tmp_path / "preds.jsonl"
     assert main(["predict", "--model", str(out / "model"), "--data", str(dataset_dir), "--split", "test",
                  "--out", str(preds), "--max-samples", "2", "--max-new-tokens", "8"]) == 0
