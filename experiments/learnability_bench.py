@@ -387,6 +387,8 @@ def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None,
         "accuracy": model_scores["accuracy"] / 100, "macro_recall": model_scores["macro_recall"] / 100,
         "macro_f1": model_scores["macro_f1"] / 100, "rougeL": model_scores["rougeL"],
         "bertscore": model_scores["bertscore"], "parseable_share": parsed / max(1, report["num_samples"]),
+        # the explanations' truth (fractions, as report.json keeps them)
+        "fact_precision": model_scores.get("fact_precision"), "fact_recall": model_scores.get("fact_recall"),
         # answers that named a risk on their own (the rest were completed by the label sentence's likelihood)
         "generated_label_share": (parsed - predicted["label_completed"]) / max(1, report["num_samples"]),
         "majority_accuracy": majority["accuracy"] / 100, "majority_macro_f1": majority["macro_f1"] / 100,
@@ -427,6 +429,8 @@ def run_learnability_bench(*, as_json: bool, **kwargs) -> int:
         f"test ({result['test_samples']} samples): accuracy {result['accuracy']:.3f}, macro recall "
         f"{result['macro_recall']:.3f}, macro F1 {result['macro_f1']:.3f}, ROUGE-L {result['rougeL']:.1f}, BERTScore "
         + (f"{result['bertscore']:.1f}" if result["bertscore"] is not None else "off")
+        + (f", fact precision {result['fact_precision']:.3f}, recall {result['fact_recall']:.3f}"
+           if result.get("fact_precision") is not None else "")
         + f", parseable {100 * result['parseable_share']:.0f}% ({100 * result['generated_label_share']:.0f}% "
           f"named a risk on their own, the rest completed by likelihood)",
         f"baselines: majority accuracy {result['majority_accuracy']:.3f} (macro F1 {result['majority_macro_f1']:.3f}), "

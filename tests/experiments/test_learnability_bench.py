@@ -65,6 +65,10 @@ def test_learnability_bench_figures_match_its_files(dataset_dir, tmp_path, capsy
     assert result["dims"] == "tiny_wide" and result["parameters"]["total"] > 500_000   # the bench's default widths
     assert_drawn_png(out / "learning_curve.png")
     assert (out / "report" / "report.md").is_file()
+    scored = json.loads((out / "report" / "report.json").read_text())["methods"]["tiny_qwen2_5_vl"]
+    assert result["fact_precision"] == scored["fact_precision"] and result["fact_recall"] == scored["fact_recall"]
+    assert 0.0 <= result["fact_recall"] <= 1.0   # (precision is None where six steps' answers made no claim)
+    assert result["fact_precision"] is None or 0.0 <= result["fact_precision"] <= 1.0
 
 
 def test_the_linear_schedule_scales_the_trainers_rate_by_the_budget_left():
