@@ -56,47 +56,11 @@ resolve "$work/image.json" -r requirements/gpu-image.txt
 #                    other packages is carried (5.27, this project's tested one, needs huggingface-hub >= 2.4,
 #                    and the image's sentence-transformers needs < 2).
 over_image="transformers"
-"$py" - "$work" "$over_image" > "$work/pins.txt" <<'PY'
-import json, re, sys
-
-norm = lambda name: re.sub(r"[-_.]+", "-", name).lower()
-over_image = {norm(name) for name in sys.argv[2].split()}
-image = {norm(i["metadata"]["name"]): f'{i["metadata"]["name"]}=={i["metadata"]["version"]}'
-         for i in json.load(open(f"{sys.argv[1]}/image.json"))["install"]}
-print("\n".join(pin for key, pin in image.items() if key not in over_image))
-for line in open("requirements/constraints.txt"):
-    pin = line.split("#")[0].strip()
-    key = norm(re.split(r"[=<>!~ ;]", pin)[0]) if pin else ""
-    if pin and key not in image and key not in over_image:
-        print(pin)
-PY
+"$py" scripts/gpu_wheels_plan.py pins "$work" "$over_image" > "$work/pins.txt"
 echo "gpu_wheels: resolving $need against the image's versions ..."
 resolve "$work/need.json" -c "$work/pins.txt" "$need"
 
-"$py" - "$work" "$left_out" > "$work/carry.txt" <<'PY'
-import json, re, sys
-
-work, left_out = sys.argv[1], set(sys.argv[2].split())
-
-
-def packages(report):
-    """{normalised name: (name, version, download url)} of a pip --report."""
-    items = json.load(open(f"{work}/{report}"))["install"]
-    return {re.sub(r"[-_.]+", "-", i["metadata"]["name"]).lower():
-            (i["metadata"]["name"], i["metadata"]["version"], i["download_info"]["url"]) for i in items}
-
-
-image, need = packages("image.json"), packages("need.json")
-named = {re.sub(r"[-_.]+", "-", name).lower() for line in open("requirements/gpu-image-names.txt")
-         if not line.startswith("#") for name in line.split()}
-for key, (name, version, url) in sorted(need.items()):
-    if key in left_out or (key in image and image[key][1] == version):
-        continue
-    if key in named:
-        was = f"the image's {image[key][1]}" if key in image else "the image's own, of another version"
-        print(f"gpu_wheels: carried over {was}: {name} {version}", file=sys.stderr)
-    print(f"{name}=={version} {url}")
-PY
+"$py" scripts/gpu_wheels_plan.py carry "$work" "$left_out" > "$work/carry.txt"
 
 rm -rf "$out"
 mkdir -p "$out"

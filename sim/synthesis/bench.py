@@ -135,14 +135,14 @@ def _cpu_rate(kernel, prepared, keys, candidates: int, repeats: int) -> float | 
     return candidates / _time(lambda: jax.block_until_ready(kernel(*cpu_inputs)), repeats)
 
 
-def _print_report(report: dict, sizes: list[dict]) -> None:
+def _print_report(report: dict) -> None:
     print(f"machine: {report['machine']['cpu']}, {report['machine']['cores']} cores; JAX {jax.__version__} on "
           f"{report['devices']} x {report['device']}")
     setting = report["setting"]
     print(f"setting: {setting['agents']} agents ({setting['agents_present_mean']:.0f} present) x "
           f"{setting['future_steps']} steps x {setting['line_segments']} segments, "
           f"{setting['candidates_per_scene']} candidates per scene, every rule on")
-    for size in sizes:
+    for size in report["per_batch_size"]:
         print(f"  batch {size['candidates']:>6} candidates: {size['candidates_per_s']:>10.0f} candidates/s")
     print(f"compile {report['compile_s']} s; scene preparation {report['prep_ms_per_scene']} ms per scene")
     print(f"baseline NumPy (brute force): {report['numpy_candidates_per_s']:10.0f} candidates/s "
@@ -224,7 +224,7 @@ def run_sim_bench(*, quick: bool, as_json: bool, scene_counts: tuple[int, ...] |
         report["cpu_candidates_per_s"] = round(cpu_rate, 1)
         report["cpu_batch"] = cpu_count * per_scene
         report["speedup_vs_cpu"] = round(best["candidates_per_s"] / cpu_rate, 1)
-    _print_report(report, sizes)
+    _print_report(report)
     if as_json:
         print(json.dumps(report))
     return 0

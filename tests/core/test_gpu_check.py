@@ -25,7 +25,7 @@ def _gpu_check_module():
 
 def test_a_failed_step_ends_the_check_with_its_log_tail(tmp_path):
     gpu_check = _gpu_check_module()
-    check = gpu_check.Check(tmp_path, deadline_s=60)
+    check = gpu_check.Check(tmp_path, deadline_s=3600)   # far past any machine's time for these two steps
     assert check.run("fine", ["-c", "print('measured')"]).strip() == "measured"
     with pytest.raises(gpu_check.StepFailed, match=r"broken: exit 3 .*\n.*went wrong"):
         check.run("broken", ["-c", "import sys; sys.stderr.write('went wrong\\n'); sys.exit(3)"])
@@ -34,10 +34,12 @@ def test_a_failed_step_ends_the_check_with_its_log_tail(tmp_path):
 
 
 def test_a_step_past_the_deadline_is_stopped(tmp_path):
+    """A step that never ends (it sleeps an hour) against a 1-second deadline: stopped, whatever the machine's
+    speed; then no time is left for the next."""
     gpu_check = _gpu_check_module()
     check = gpu_check.Check(tmp_path, deadline_s=1)
     with pytest.raises(gpu_check.StepFailed, match="still running at the check's deadline"):
-        check.run("slow", ["-c", "import time; time.sleep(30)"])
+        check.run("endless", ["-c", "import time; time.sleep(3600)"])
     with pytest.raises(gpu_check.StepFailed, match="no time left"):
         check.run("next", ["-c", "pass"])
 
