@@ -196,7 +196,9 @@ def render_front_base(scene: Scene, config: FrontViewConfig, image: np.ndarray |
         # The markings on a layer of their own too: drawn again over the ribbon, so a crossed line stays visible.
         markings = np.zeros(shape, np.uint8)
         _draw_markings(markings, camera, planes, scene)
-        markings_mask = (markings.max(-1) > 0).astype(np.uint8) * 255
+        # 255 where any channel is lit (inRange marks the all-black pixels; a reduction over the 3-channel axis
+        # was a third of this function's time).
+        markings_mask = cv2.bitwise_not(cv2.inRange(markings, (0, 0, 0), (0, 0, 0)))
         cv2.copyTo(markings, markings_mask, ground)
         agents, mask = _draw_agents(camera, planes, scene, shape)
         base = FrontViewBase(camera, ground, agents, mask, markings=markings, markings_mask=markings_mask)

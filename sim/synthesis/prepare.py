@@ -99,13 +99,12 @@ def _choose_ego_lane(road, config: SimulatorConfig) -> int | None:
     return best
 
 
-def _drivable_raster(road, config: SimulatorConfig) -> np.ndarray:
-    """Distance (m) from each cell centre to the drivable area; 0 inside. Rows run along y, columns along x."""
+def _drivable_mask(road, config: SimulatorConfig) -> np.ndarray:
+    """(HR, WR) uint8, 1 on the cells of the drivable area. Rows run along y, columns along x."""
     index = config.map_index
     res = index.drivable_resolution_m
-    (x0, x1), (y0, y1) = index.drivable_x_range_m, index.drivable_y_range_m
-    width, height = int(round((x1 - x0) / res)), int(round((y1 - y0) / res))
-    mask = np.zeros((height, width), dtype=np.uint8)
+    (x0, _), (y0, _) = index.drivable_x_range_m, index.drivable_y_range_m
+    mask = np.zeros(raster_shape(config), dtype=np.uint8)
     outer, holes = drivable_rings(road)
 
     def fixed_point(ring):  # cell centres at integer pixel coordinates, 4 fractional bits
@@ -116,12 +115,24 @@ def _drivable_raster(road, config: SimulatorConfig) -> np.ndarray:
     for ring in holes:  # cut out, but their edge cells stay inside, as the outlines' edge cells are
         cv2.fillPoly(mask, [fixed_point(ring)], 0, lineType=cv2.LINE_8, shift=4)
         cv2.polylines(mask, [fixed_point(ring)], True, 1, lineType=cv2.LINE_8, shift=4)
-    if not mask.any():
-        return np.full((height, width), 1e3, dtype=np.float32)
-    distance = cv2.distanceTransform((1 - mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    # Distance to the nearest inside cell centre. fillPoly also marks the cells the edge passes through,
-    # which offsets the half-cell overstatement: measured against shapely, mean error ~0, |error| < 1 cell.
-    return np.where(mask > 0, 0.0, distance * res).astype(np.float32)
+    return mask
+
+
+def _distance_from_mask(mask: np.ndarray, res: float) -> np.ndarray:
+    if not cv2.countNonZero(mask):
+        return np.full(mask.shape, 1e3, dtype=np.float32)
+    # Distance to the nearest inside cell centre (0 on the inside cells themselves, the transform's zeros).
+    # fillPoly also marks the cells the edge passes through, which offsets the half-cell overstatement:
+    # measured against shapely, mean error ~0, |error| < 1 cell.
+    distance = cv2.distanceTransform(1 - mask, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    distance *= np.float32(res)
+    return distance
+
+
+def _drivable_raster(road, config: SimulatorConfig) -> np.ndarray:
+    """Distance (m, float32 ``(HR, WR)``) from each cell centre to the drivable area; 0 inside. Rows run along
+    y, columns along x."""
+    return _distance_from_mask(_drivable_mask(road, config), config.map_index.drivable_resolution_m)
 
 
 FAR_EDGE_M = 1e6   # padding edges: a point there, never near and never crossed by a ray from the scene
@@ -271,16 +282,36 @@ def _lines_beside_and_ahead(s0: float, d0: float, s_probe, d_probe, types, valid
             "illegal_line_type": illegal_kind}
 
 
-def prepare_scenes(scenes: Scene, config: SimulatorConfig, rules: RulesConfig) -> PreparedScenes:
-    """Prepare a batch of scenes (batch shape ``(B,)``) for :func:`drivemrp.sim.synthesis.kernel.synthesize`."""
+def prepare_scene(scene: Scene, config: SimulatorConfig, rules: RulesConfig) -> dict:
+    """The per-scene part of :func:`prepare_scenes` for one unbatched scene: its ``skip_reason`` and, where it is
+    OK, the fields of :class:`PreparedScenes` that need the scene alone (shapes without the batch axis), the line
+    bin table included. The costly part of the preparation, so ``drivemrp synth`` runs it in its worker
+    processes ahead of the simulator; :func:`assemble_prepared` joins a batch of them."""
+    try:
+        scene.validate()
+    except SceneValidationError:
+        return {"skip_reason": SkipReason.INVALID_SCENE}
+    prepared = _prepare_one(scene, config, illegal_type_mask(rules))
+    if prepared["skip_reason"] != SkipReason.OK:
+        return prepared
+    road = scene.road_map
+    prepared["bin_segments"], prepared["bin_types"] = bin_segment_table(
+        np.nan_to_num(np.asarray(road.line_start_xy_m, np.float32)),
+        np.nan_to_num(np.asarray(road.line_end_xy_m, np.float32)), np.asarray(road.line_type), prepared["seg_bins"])
+    return prepared
+
+
+def assemble_prepared(scenes: Scene, per_scene: list[dict], config: SimulatorConfig) -> PreparedScenes:
+    """:class:`PreparedScenes` of a batch (batch shape ``(B,)``) from :func:`prepare_scene` of each of its scenes,
+    in order; the agents' boxes, validity and speeds come from the batch itself."""
     (B,) = scenes.batch_shape
-    illegal = illegal_type_mask(rules)
+    if len(per_scene) != B:
+        raise ValueError(f"assemble_prepared: {len(per_scene)} prepared scenes for a batch of {B}")
     current = scenes.current_index
     time_s = np.asarray(scenes.time_s)
     R = config.reference.num_points
     index = config.map_index
-    HR = int(round((index.drivable_y_range_m[1] - index.drivable_y_range_m[0]) / index.drivable_resolution_m))
-    WR = int(round((index.drivable_x_range_m[1] - index.drivable_x_range_m[0]) / index.drivable_resolution_m))
+    HR, WR = raster_shape(config)
     NB = int(np.ceil(R * config.reference.step_m / index.line_bin_m))
     agents = scenes.agents
     A = agents.x_m.shape[1]
@@ -300,20 +331,30 @@ def prepare_scenes(scenes: Scene, config: SimulatorConfig, rules: RulesConfig) -
         "agent_sd": np.zeros((B, A, F, 2), np.float32),
         "logged_ok": np.zeros(B, bool),
     }
-    for b in range(B):
-        scene = index_scene(scenes, b)
-        try:
-            scene.validate()
-        except SceneValidationError:
-            fields["skip_reason"][b] = SkipReason.INVALID_SCENE
-            continue
-        prepared = _prepare_one(scene, config, illegal)
+    bin_segments, bin_types = None, None
+    for b, prepared in enumerate(per_scene):
+        prepared = dict(prepared)
         fields["skip_reason"][b] = prepared.pop("skip_reason")
         if fields["skip_reason"][b] != SkipReason.OK:
             continue
         fields["ok"][b] = True
+        segments, types = prepared.pop("bin_segments"), prepared.pop("bin_types")
+        if bin_segments is None:
+            bin_segments = np.zeros((B,) + segments.shape, segments.dtype)
+            bin_types = np.zeros((B,) + types.shape, types.dtype)
+        bin_segments[b], bin_types[b] = segments, types
         for name, value in prepared.items():
             fields[name][b] = value
+    # A scene left out still has its (empty) bin table: the one an all-empty bin index gives.
+    for b in np.flatnonzero(~fields["ok"]):
+        road = index_scene(scenes.road_map, int(b))
+        segments, types = bin_segment_table(np.nan_to_num(np.asarray(road.line_start_xy_m, np.float32)),
+                                            np.nan_to_num(np.asarray(road.line_end_xy_m, np.float32)),
+                                            np.asarray(road.line_type), fields["seg_bins"][b])
+        if bin_segments is None:
+            bin_segments = np.zeros((B,) + segments.shape, segments.dtype)
+            bin_types = np.zeros((B,) + types.shape, types.dtype)
+        bin_segments[b], bin_types[b] = segments, types
     future = slice(current + 1, None)
     agent_box = np.stack([agents.x_m[:, :, future], agents.y_m[:, :, future], agents.heading_rad[:, :, future],
                           np.broadcast_to(agents.length_m[:, :, None], (B, A, F)),
@@ -322,18 +363,26 @@ def prepare_scenes(scenes: Scene, config: SimulatorConfig, rules: RulesConfig) -
     agent_box = np.where(agent_valid[..., None], np.nan_to_num(agent_box), 0.0)
     agent_speed = np.where(agent_valid, np.nan_to_num(np.hypot(agents.vx_mps[:, :, future], agents.vy_mps[:, :, future])),
                            0.0).astype(np.float32)
-    starts = np.nan_to_num(np.asarray(scenes.road_map.line_start_xy_m, np.float32))
-    ends = np.nan_to_num(np.asarray(scenes.road_map.line_end_xy_m, np.float32))
-    types = np.asarray(scenes.road_map.line_type)
-    tables = [bin_segment_table(starts[b], ends[b], types[b], fields["seg_bins"][b]) for b in range(B)]
     return PreparedScenes(
-        **fields,
-        bin_segments=np.stack([t[0] for t in tables]), bin_types=np.stack([t[1] for t in tables]),
+        **fields, bin_segments=bin_segments, bin_types=bin_types,
         ego_length=np.asarray(scenes.ego.length_m, np.float32), ego_width=np.asarray(scenes.ego.width_m, np.float32),
         ego_rear_to_center=np.asarray(scenes.ego.rear_axle_to_center_m, np.float32),
         future_time=np.asarray(time_s[:, future], np.float32),
         agent_box=agent_box, agent_valid=agent_valid, agent_speed=agent_speed,
         agent_type=np.asarray(agents.agent_type), agent_track_id=np.asarray(agents.track_id))
+
+
+def prepare_scenes(scenes: Scene, config: SimulatorConfig, rules: RulesConfig) -> PreparedScenes:
+    """Prepare a batch of scenes (batch shape ``(B,)``) for :func:`drivemrp.sim.synthesis.kernel.synthesize`."""
+    (B,) = scenes.batch_shape
+    return assemble_prepared(scenes, [prepare_scene(index_scene(scenes, b), config, rules) for b in range(B)], config)
+
+
+def raster_shape(config: SimulatorConfig) -> tuple[int, int]:
+    """(HR, WR): rows (along y) and columns (along x) of the drivable raster."""
+    index = config.map_index
+    return (int(round((index.drivable_y_range_m[1] - index.drivable_y_range_m[0]) / index.drivable_resolution_m)),
+            int(round((index.drivable_x_range_m[1] - index.drivable_x_range_m[0]) / index.drivable_resolution_m)))
 
 
 def raster_geometry(config: SimulatorConfig) -> tuple[float, float, float]:
