@@ -66,6 +66,10 @@ class FolderSource:
         self._cached: tuple[int, object] | None = None
         self._digests: dict[str, str] | None = None
 
+    def __getstate__(self) -> dict:
+        # Sent once to each synth worker: without the shard last read, which each process caches for itself.
+        return {**self.__dict__, "_cached": None}
+
     @staticmethod
     def _unreadable(path: Path) -> int:
         """1 for a file whose header cannot be read, 0 for a readable file that holds no scene."""

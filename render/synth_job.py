@@ -21,7 +21,6 @@ import os
 import threading
 import time
 from collections import Counter, deque
-from itertools import islice
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +30,6 @@ from drivemrp.atomic_io import atomic_write_text
 from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError
 from drivemrp.safe_paths import UnsafePathError, resolve_inside
-from drivemrp.sim.scene.files import SceneSkippedError
 from drivemrp.render.dataset_assembly import assemble_dataset
 from drivemrp.render.front_view import with_front_camera
 from drivemrp.render.run_folder import load_unit, prepare_out_dir, unit_path
@@ -39,14 +37,15 @@ from drivemrp.render.sample_selection import (DRAWN, MULTI_FLAG, SIDEWAYS_COLLIS
                                               label_quotas, multi_flag_budgets, sample_id, select_scene_samples,
                                               sideways_collision_budget, split_for_log, transplant_budgets,
                                               unit_quotas)
-from drivemrp.render.sample_writer import SceneTask, init_worker, render_scene_task
+from drivemrp.render.sample_writer import SceneTask, render_scene_task
+from drivemrp.render.scene_prefetch import ScenePrefetch, init_synth_worker, prefetch_shared
 from drivemrp.render.synth_config import SynthConfig
 from drivemrp.risk_labels import LABELS_IN_ORDER, RiskLabel
 from drivemrp.sim.scene.model import index_scene, stack_scenes
 from drivemrp.sim.scoring.foresight import collisions_at_constant_velocity, label_with_collision
 from drivemrp.sim.synthesis.kernel import synthesize
 from drivemrp.sim.synthesis.sample_values import SynthSample
-from drivemrp.sim.synthesis.prepare import prepare_scenes
+from drivemrp.sim.synthesis.prepare import assemble_prepared
 from drivemrp.sim.synthesis.targets import CATEGORY_ORDER
 from drivemrp.sim.synthesis.transplants import SCENE_LABELS, DonorPool, score_transplants
 
@@ -153,16 +152,6 @@ def _labels_at_constant_velocity(batch_scenes, prepared, arrays, rows: np.ndarra
     return out
 
 
-def read_scene(source, index: int):
-    """``(scene, meta)`` of ``index``, or the error record saying why it cannot be used."""
-    try:
-        return source.scene(index)
-    except SceneSkippedError as exc:
-        return {"scene_index": int(index), "reason": "scene invalid", "error": str(exc)}
-    except (DriveMRPError, ValueError, OSError) as exc:
-        return {"scene_index": int(index), "reason": "scene unreadable", "error": str(exc)}
-
-
 def _unit_budgets(unit: _Unit, config: SynthConfig):
     """What the unit must fill (its label quotas) and the budgets within them; the donor pool and the lateral
     balance where the config asks for them."""
@@ -198,16 +187,16 @@ def _past_patience(unit: _Unit, remaining: dict, config: SynthConfig) -> dict:
 
 
 def _usable_scenes(read: list, source, config: SynthConfig, unit: _Unit):
-    """The batch's readable scenes with their front-view setting and camera image: (scenes, metas, fronts,
-    images); each scene left out is an error record of the unit. Scenes without a camera get the standard one
-    where ``front_view.virtual_camera`` asks for it."""
+    """The batch's readable scenes (``read``: :class:`ScenePrefetch` items) with their preparation, front-view
+    setting and camera image: (scenes, metas, prepared, fronts, images); each scene left out is an error record
+    of the unit. Scenes without a camera get the standard one where ``front_view.virtual_camera`` asks for it."""
     ds = config.dataset
-    scenes, metas, fronts, images = [], [], [], []
+    scenes, metas, prepared, fronts, images = [], [], [], [], []
     for item in read:
         if isinstance(item, dict):
             unit.errors.append(item)
             continue
-        scene, meta = item
+        scene, meta, scene_prepared = item
         scene = with_front_camera(scene, config.front_view)
         front, image_path = bool(np.asarray(scene.camera.present)), None
         if front and meta.camera_image_path:
@@ -232,17 +221,19 @@ def _usable_scenes(read: list, source, config: SynthConfig, unit: _Unit):
                                     "error": f"{candidate}: no such file"})
         scenes.append(scene)
         metas.append(meta)
+        prepared.append(scene_prepared)
         fronts.append(front)
         images.append(image_path)
-    return scenes, metas, fronts, images
+    return scenes, metas, prepared, fronts, images
 
 
-def _simulate(scenes, metas, config: SynthConfig, donor_pool, unit: _Unit, devices):
-    """Synthesis and the transplanted twins on one batch; the unit's counts updated. Returns the stacked
-    scenes, their preparation, the batch, and its rows with each row's donor label and donor."""
+def _simulate(scenes, metas, scenes_prepared, config: SynthConfig, donor_pool, unit: _Unit, devices):
+    """Synthesis and the transplanted twins on one batch (``scenes_prepared``: each scene's ``prepare_scene``
+    fields); the unit's counts updated. Returns the stacked scenes, their preparation, the batch, and its rows
+    with each row's donor label and donor."""
     ds = config.dataset
     batch_scenes = stack_scenes(scenes)
-    prepared = prepare_scenes(batch_scenes, config.simulator, config.rules)
+    prepared = assemble_prepared(batch_scenes, scenes_prepared, config.simulator)
     # The simulator's public entry point, as `drivemrp simulate` calls it (devices: --all-devices).
     batch = synthesize(batch_scenes, config.simulator, config.rules, seed=config.seed,
                        scene_ids=[m.scene_id for m in metas], devices=devices, pad_to=ds.scenes_per_batch,
@@ -291,21 +282,38 @@ def _choose(metas, batch, arrays, donor_label, donors, foreseen: dict, remaining
 
 
 def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progress, max_outstanding: int,
-               outstanding: deque, num_units: int, devices=None) -> None:
-    """Simulate the unit's scenes batch by batch and queue their render tasks."""
+               outstanding: deque, num_units: int, devices=None, scenes_ahead: int = 1, shared=None) -> None:
+    """Simulate the unit's scenes batch by batch (read and prepared in ``pool``, ``scenes_ahead`` batches ahead;
+    ``shared``: the pool's :class:`~drivemrp.render.scene_prefetch.PrefetchShared`) and queue their render tasks."""
     ds = config.dataset
     remaining, donor_pool, balance = _unit_budgets(unit, config)
     indices = source.unit_scene_indices(unit.index, num_units, ds.max_scenes_per_unit)
+    prefetch = ScenePrefetch(pool, indices, ds.scenes_per_batch, unit=unit.index, ahead=scenes_ahead, shared=shared)
+    try:
+        remaining = _draw_batches(unit, prefetch, remaining, donor_pool, balance, source, config, pool, progress,
+                                  max_outstanding, outstanding, devices)
+    finally:
+        prefetch.close()
+    unit.stats["shortfall"] = {k: v for k, v in remaining.items() if v > 0 and not _is_budget(k)}
+    unit.done_drawing = True
+
+
+def _draw_batches(unit: _Unit, prefetch: ScenePrefetch, remaining: dict, donor_pool, balance, source,
+                  config: SynthConfig, pool, progress: _Progress, max_outstanding: int, outstanding: deque,
+                  devices) -> dict:
+    """The loop of :func:`_draw_unit`: batches until the unit's quotas are filled or its scenes used up;
+    returns what is left of ``remaining``."""
+    ds = config.dataset
     while any(v > 0 for k, v in remaining.items() if not _is_budget(k)):
         remaining = _past_patience(unit, remaining, config)
-        read = [read_scene(source, index) for index in islice(indices, ds.scenes_per_batch)]
+        read = prefetch.next_batch()
         if not read:
             break
-        scenes, metas, fronts, images = _usable_scenes(read, source, config, unit)
+        scenes, metas, scenes_prepared, fronts, images = _usable_scenes(read, source, config, unit)
         if not scenes:
             continue
-        batch_scenes, prepared, batch, arrays, donor_label, donors = _simulate(scenes, metas, config, donor_pool,
-                                                                              unit, devices)
+        batch_scenes, prepared, batch, arrays, donor_label, donors = _simulate(scenes, metas, scenes_prepared, config,
+                                                                              donor_pool, unit, devices)
         # dataset.foreseeability: every row's label at constant velocity where only the rows it keeps may be
         # chosen, the chosen rows' alone (after the selection) where it is only recorded.
         only_foreseeable = ds.foreseeability == "only" and not ds.logged_only
@@ -329,8 +337,7 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
                                       callback=lambda r: progress.add(sum(1 for x in r if "id" in x)))
             unit.pending.append(result)
             outstanding.append(result)
-    unit.stats["shortfall"] = {k: v for k, v in remaining.items() if v > 0 and not _is_budget(k)}
-    unit.done_drawing = True
+    return remaining
 
 
 def _finish_unit(out_dir: Path, unit: _Unit, fingerprint: str) -> dict:
@@ -386,9 +393,10 @@ def simulate_and_render_unit(unit_index: int, quota: dict, config: SynthConfig, 
                              out_dir: Path, fingerprint: str) -> dict:
     """One whole work unit in this process (simulation and rendering; sample folders into ``out_dir``); returns
     its record, the same as the one-machine run's (the unit file is left to the caller)."""
-    init_worker(config, str(out_dir))
+    init_synth_worker(config, str(out_dir), source)
     unit = _Unit(unit_index, quota)
-    _draw_unit(unit, source, config, InlinePool(), _Progress(0, False), 1, deque(), num_units)
+    # Nothing ahead: an inline pool would read and prepare scenes the unit may never use.
+    _draw_unit(unit, source, config, InlinePool(), _Progress(0, False), 1, deque(), num_units, scenes_ahead=0)
     return unit_record(out_dir, unit, fingerprint)
 
 
@@ -398,7 +406,7 @@ def _pool_context():
     # the worker module only (the default would re-import the caller's __main__).
     if "forkserver" in methods:
         context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(["drivemrp.render.sample_writer"])
+        context.set_forkserver_preload(["drivemrp.render.sample_writer", "drivemrp.render.scene_prefetch"])
         return context
     return multiprocessing.get_context("spawn")
 
@@ -448,12 +456,16 @@ def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: 
         todo_local = todo
     if todo_local:
         context = _pool_context()
-        with context.Pool(workers, initializer=init_worker, initargs=(config, str(out_dir))) as pool:
+        # Two batches of raster slots: the one being simulated and the one read ahead.
+        shared = prefetch_shared(context, config.simulator, 2 * config.dataset.scenes_per_batch)
+        with context.Pool(workers, initializer=init_synth_worker,
+                          initargs=(config, str(out_dir), source, shared)) as pool:
             outstanding: deque = deque()
             drawn: deque = deque()
             for u in todo_local:
                 unit = _Unit(u, unit_quotas(quotas, u, num_units))
-                _draw_unit(unit, source, config, pool, bar, 4 * workers, outstanding, num_units, devices)
+                _draw_unit(unit, source, config, pool, bar, 16 * workers, outstanding, num_units, devices,
+                           shared=shared)
                 drawn.append(unit)
                 while drawn and all(r.ready() for r in drawn[0].pending):
                     finished = drawn.popleft()
