@@ -134,6 +134,19 @@ def test_rerun_resumes_and_changes_nothing(reference, tmp_path):
     assert tree_digest(out) == before
 
 
+def test_one_worker_writes_the_same_bytes(reference, tmp_path):
+    """Scenes are read and prepared in the worker pool (through shared raster slots): with one worker instead of
+    two, every scene lands elsewhere and the dataset is still the same, byte for byte."""
+    import dataclasses
+
+    out, _ = reference
+    config = dataclasses.replace(small_config(), workers=1)
+    run_synth(config, tmp_path / "one", ProceduralSource(config.procedural, config.seed), progress=False)
+    one, two = tree_digest(tmp_path / "one"), tree_digest(out)
+    assert one.pop("run.json") != two.pop("run.json")   # it records the worker count, a speed setting
+    assert one == two
+
+
 def test_shards_merge_into_the_single_run(reference, tmp_path, capsys):
     out, _ = reference
     config = small_config()
