@@ -13,6 +13,7 @@ dataset folder (:mod:`drivemrp.safe_paths`). No JAX, no torch.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from drivemrp.safe_paths import check_safe_name, resolve_inside
@@ -26,6 +27,16 @@ TRAJECTORY_FILE = "trajectory.json"
 CAPTION_FILE = "caption.txt"
 LLAMAFACTORY_FOLDER = "llamafactory"
 GALLERY_IMAGE = "gallery.png"
+
+
+def record_json_text(record: dict) -> str:
+    """A sample's ``trajectory.json`` text: one top-level key per line (sorted), each value compact JSON.
+
+    Why not ``json.dumps(indent=...)``: any indent runs Python's pure-Python encoder, 3.5x slower than the C
+    one, and writing the record was a tenth of a render worker's time; a key per line still reads and diffs.
+    """
+    lines = [f"{json.dumps(key)}: {json.dumps(record[key], sort_keys=True, allow_nan=False)}" for key in sorted(record)]
+    return "{\n " + ",\n ".join(lines) + "\n}"
 
 
 def plain_image_name(image_name: str) -> str:

@@ -27,7 +27,7 @@ from drivemrp.render.synth_config import SynthConfig
 from drivemrp.sim.scene.model import Scene, SceneMeta
 from drivemrp.sim.synthesis.sample_values import SynthSample
 from drivemrp.dataset_format import (BEV_IMAGE, CAPTION_FILE, FRONT_VIEW_IMAGE, TRAJECTORY_FILE, plain_image_name,
-                                     sample_folder, sample_image_paths)
+                                     record_json_text, sample_folder, sample_image_paths)
 
 
 
@@ -151,7 +151,7 @@ def render_scene_task(task: SceneTask) -> list[dict]:
                 (tmp / BEV_IMAGE).write_bytes(_png(bev, config.dataset.png_compression))
                 if front is not None:
                     (tmp / FRONT_VIEW_IMAGE).write_bytes(_png(front, config.dataset.png_compression))
-                (tmp / TRAJECTORY_FILE).write_text(json.dumps(record, indent=1, sort_keys=True), encoding="utf-8")
+                (tmp / TRAJECTORY_FILE).write_text(record_json_text(record), encoding="utf-8")
                 (tmp / CAPTION_FILE).write_text(caption, encoding="utf-8")
                 if config.dataset.write_plain_images:
                     (tmp / plain_image_name(BEV_IMAGE)).write_bytes(_png(bev_base, config.dataset.png_compression))

@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from drivemrp.dataset_format import CAPTION_FILE, SPLITS, TRAJECTORY_FILE, iter_jsonl_records, split_index_path
+from drivemrp.dataset_format import (CAPTION_FILE, SPLITS, TRAJECTORY_FILE, iter_jsonl_records, record_json_text,
+                                     split_index_path)
 from drivemrp.errors import DriveMRPError
 from drivemrp.machine import describe_machine, print_bench_report
 
@@ -74,7 +75,7 @@ def clone_dataset(base: Path, out: Path, num_samples: int, seed: int = 0) -> Pat
             if isinstance(value, (int, float)):
                 trajectory["rules"][group][key] = round(max(0.0, value + rng.uniform(-0.5, 0.5)) if key in (
                     "min_distance_m", "max_departure_m") else value + rng.uniform(-0.5, 0.5), 3)
-        (target / TRAJECTORY_FILE).write_text(json.dumps(trajectory, indent=1, sort_keys=True), encoding="utf-8")
+        (target / TRAJECTORY_FILE).write_text(record_json_text(trajectory), encoding="utf-8")
         shutil.copy2(source / CAPTION_FILE, target / CAPTION_FILE)
         images = [path.replace(f"/{record['id']}/", f"/{sample_id}/") for path in record.get("images", [])]
         per_split[split].append({**record, "id": sample_id, "images": images})

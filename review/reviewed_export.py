@@ -20,7 +20,7 @@ from pathlib import Path
 
 from drivemrp.atomic_io import atomic_directory, atomic_write_text
 from drivemrp.dataset_format import (CAPTION_FILE, METADATA_FILE, SPLITS, TRAJECTORY_FILE, iter_jsonl_records,
-                                     sample_file, sample_folder, split_index_path)
+                                     record_json_text, sample_file, sample_folder, split_index_path)
 from drivemrp.errors import DriveMRPError
 from drivemrp.prompts import BevMarks
 from drivemrp.caption_format import SECTIONS
@@ -151,7 +151,7 @@ def _export_sample(session, tmp: Path, split: str, sample_id: str, machine: str,
                         "event_id": value.event_id, "time_utc": value.time_utc,
                         "caption_edited": value.caption is not None}
     counts["kept: reviewed"] += 1
-    atomic_write_text(target / TRAJECTORY_FILE, json.dumps(record, indent=1, sort_keys=True))
+    atomic_write_text(target / TRAJECTORY_FILE, record_json_text(record))
     atomic_write_text(target / CAPTION_FILE, caption)
     return record, caption, label
 
