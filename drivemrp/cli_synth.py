@@ -44,6 +44,12 @@ def _synth_config_of(args):
 
 
 def _cmd_synth(args) -> int:
+    if not args.print_config and args.ray is None:
+        from drivemrp.render.synth_worker_modules import SYNTH_WORKER_MODULES
+        from drivemrp.worker_processes import start_worker_server
+
+        # The workers' imports (a few seconds) then run beside this process's own, not after them.
+        start_worker_server(SYNTH_WORKER_MODULES)
     config = load_synth_config(args.config, args.overrides, num_samples=args.num_samples, workers=args.workers,
                                caption_llm=args.caption_llm, caption_model=args.caption_model)
     if args.print_config:

@@ -7,7 +7,10 @@ of a killed run are removed when a run starts.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
+import os
 from pathlib import Path
 
 from drivemrp.atomic_io import atomic_write_text, ensure_writable_dir, remove_stale_temp_dirs
@@ -44,6 +47,24 @@ def unit_is_on_disk(out_dir: Path, record: dict) -> bool:
     where = str(unit_path(out_dir, record["unit"]))
     return all((sample_folder(out_dir, s["split"], s["id"], where=where) / TRAJECTORY_FILE).is_file()
                for s in record["samples"])
+
+
+@contextlib.contextmanager
+def run_folder_lock(out_dir: Path):
+    """Hold ``out_dir`` for one run: an exclusive flock on the folder itself (no file added to the dataset; let
+    go when the run ends or its process dies), or DriveMRPError when another run holds it. Two runs in one
+    folder would each clear the other's half-written samples and log them as errors."""
+    ensure_writable_dir(out_dir)
+    handle = os.open(out_dir, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise DriveMRPError(f"{out_dir}: another synth run is writing this dataset; wait for it to end, or use "
+                                f"another --out") from None
+        yield
+    finally:
+        os.close(handle)
 
 
 def prepare_out_dir(out_dir: Path, run: dict) -> None:

@@ -16,7 +16,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import multiprocessing
 import os
 import threading
 import time
@@ -30,9 +29,10 @@ from drivemrp.atomic_io import atomic_write_text
 from drivemrp.config import config_to_dict
 from drivemrp.errors import DriveMRPError
 from drivemrp.safe_paths import UnsafePathError, resolve_inside
+from drivemrp.worker_processes import worker_context
 from drivemrp.render.dataset_assembly import assemble_dataset
 from drivemrp.render.front_view import with_front_camera
-from drivemrp.render.run_folder import load_unit, prepare_out_dir, unit_path
+from drivemrp.render.run_folder import load_unit, prepare_out_dir, run_folder_lock, unit_path
 from drivemrp.render.sample_selection import (DRAWN, MULTI_FLAG, SIDEWAYS_COLLISIONS, TRANSPLANTED, LateralBalance,
                                               label_quotas, multi_flag_budgets, sample_id, select_scene_samples,
                                               sideways_collision_budget, split_for_log, transplant_budgets,
@@ -40,6 +40,7 @@ from drivemrp.render.sample_selection import (DRAWN, MULTI_FLAG, SIDEWAYS_COLLIS
 from drivemrp.render.sample_writer import SceneTask, render_scene_task
 from drivemrp.render.scene_prefetch import ScenePrefetch, init_synth_worker, prefetch_shared
 from drivemrp.render.synth_config import SynthConfig
+from drivemrp.render.synth_worker_modules import SYNTH_WORKER_MODULES
 from drivemrp.risk_labels import LABELS_IN_ORDER, RiskLabel
 from drivemrp.sim.scene.model import index_scene, stack_scenes
 from drivemrp.sim.scoring.foresight import collisions_at_constant_velocity, label_with_collision
@@ -400,21 +401,11 @@ def simulate_and_render_unit(unit_index: int, quota: dict, config: SynthConfig, 
     return unit_record(out_dir, unit, fingerprint)
 
 
-def _pool_context():
-    methods = multiprocessing.get_all_start_methods()
-    # Never fork a process that holds JAX's threads; forkserver starts clean workers cheaply. Its preload is
-    # the worker module only (the default would re-import the caller's __main__).
-    if "forkserver" in methods:
-        context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(["drivemrp.render.sample_writer", "drivemrp.render.scene_prefetch"])
-        return context
-    return multiprocessing.get_context("spawn")
-
-
 def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: int = 0, num_shards: int = 1,
               progress: bool = True, devices=None, ray=None) -> dict:
-    """``ray``: a :class:`drivemrp.render.ray_synth.RayOptions` to run the units as Ray tasks (same bytes)."""
-    """Make (or resume) the dataset in ``out_dir``; returns the summary printed at the end."""
+    """Make (or resume) the dataset in ``out_dir``; returns the summary printed at the end.
+
+    ``ray``: a :class:`drivemrp.render.ray_synth.RayOptions` to run the units as Ray tasks (same bytes)."""
     if not 0 <= shard_index < num_shards:
         raise DriveMRPError(f"--shard-index {shard_index} must be in [0, --num-shards {num_shards})")
     if ray is not None:   # reach the cluster before any folder is made or any bar is drawn
@@ -422,6 +413,14 @@ def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: 
 
         connect(ray)
     out_dir = Path(out_dir)
+    with run_folder_lock(out_dir):
+        return _run_synth_in(config, out_dir, source, shard_index=shard_index, num_shards=num_shards,
+                             progress=progress, devices=devices, ray=ray)
+
+
+def _run_synth_in(config: SynthConfig, out_dir: Path, source, *, shard_index: int, num_shards: int, progress: bool,
+                  devices, ray) -> dict:
+    """:func:`run_synth` in a folder this run holds."""
     ds = config.dataset
     source_desc = source.describe()
     fingerprint = config_fingerprint(config, source_desc)
@@ -455,7 +454,7 @@ def run_synth(config: SynthConfig, out_dir: str | Path, source, *, shard_index: 
     else:
         todo_local = todo
     if todo_local:
-        context = _pool_context()
+        context = worker_context(SYNTH_WORKER_MODULES)
         # Two batches of raster slots: the one being simulated and the one read ahead.
         shared = prefetch_shared(context, config.simulator, 2 * config.dataset.scenes_per_batch)
         with context.Pool(workers, initializer=init_synth_worker,

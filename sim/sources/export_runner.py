@@ -7,17 +7,10 @@ function (it is pickled to the workers) that returns the per-log result dict of
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 from typing import Callable, Sequence
 
-
-def _context(preload_module: str):
-    if "forkserver" in multiprocessing.get_all_start_methods():
-        context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload([preload_module])  # workers start with the reader already imported
-        return context
-    return multiprocessing.get_context("spawn")
+from drivemrp.worker_processes import worker_context
 
 
 def _indexed(item: tuple) -> tuple[int, dict]:
@@ -48,7 +41,7 @@ def run_over_logs(export_one: Callable[..., dict], jobs: Sequence[tuple], *, wor
                 results.append(export_one(*job))
                 bar.update(1)
         else:
-            with _context(export_one.__module__).Pool(workers) as pool:
+            with worker_context([export_one.__module__]).Pool(workers) as pool:
                 pending = [pool.apply_async(export_one, job) for job in jobs]
                 for item in pending:
                     results.append(item.get())

@@ -686,3 +686,20 @@ def test_the_lateral_balance_draws_the_labels_offset_histograms_together():
     assert plain_distance > 0.6 and plain_accuracy > 0.75
     assert balanced_distance < 0.5 * plain_distance, (balanced_distance, plain_distance)
     assert balanced_accuracy < plain_accuracy - 0.15, (balanced_accuracy, plain_accuracy)
+
+
+def test_a_second_run_on_a_folder_in_use_is_refused(tmp_path):
+    """Two runs in one folder would clear each other's half-written samples (found running two by mistake:
+    1,646 of 5,000 samples logged as errors); the second is refused, naming the folder, and the folder is free
+    again once the first ends."""
+    from drivemrp.render.run_folder import run_folder_lock
+
+    config = small_config("dataset.num_samples=10")
+    out = tmp_path / "busy"
+    with run_folder_lock(out):   # another descriptor: flock excludes it as it would another process
+        with pytest.raises(DriveMRPError, match="another synth run is writing this dataset"):
+            run_synth(config, out, ProceduralSource(config.procedural, config.seed), progress=False)
+        assert not (out / "run.json").exists()
+    summary = run_synth(config, out, ProceduralSource(config.procedural, config.seed), progress=False)
+    assert summary["num_samples"] == 10
+    assert not any(p.name.endswith(".lock") for p in out.rglob("*"))
