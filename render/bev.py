@@ -447,8 +447,9 @@ def draw_footprint_band(image: np.ndarray, canvas: BevCanvas, xy_m: np.ndarray, 
     # the band). One fill per shape: fillPoly given several overlapping polygons fills them even-odd.
     step_m = np.linalg.norm(np.diff(centres, axis=0), axis=-1)
     layer = np.zeros_like(region)                  # speed colours are never black, so black = outside
+    colour_list = np.asarray(colours_bgr).tolist()
     for k in range(len(corners)):
-        colour = tuple(int(c) for c in colours_bgr[k])
+        colour = colour_list[k]
         if k and step_m[k - 1] > 0.5 * length_m:
             cv2.fillConvexPoly(layer, cv2.convexHull(np.concatenate([corners[k - 1], corners[k]])), colour,
                                cv2.LINE_8, _SHIFT)

@@ -85,28 +85,59 @@ def _on_ground(xy: np.ndarray) -> np.ndarray:
 
 
 def _draw_markings(image, camera, planes, scene: Scene) -> None:
+    groups = []   # (ground quads (N, 4, 3), colour): one fill each, in the map's order
     for line_type, a, b in painted_lines(scene, DASH_M):
         if line_type in (LineType.DASHED, LineType.SOLID):
-            quads, colour = [_ground_quads(a, b, _LINE_WIDTH_M)], MARKING
+            groups.append((_ground_quads(a, b, _LINE_WIDTH_M), MARKING))
         elif line_type == LineType.DOUBLE_SOLID:
-            quads = [_ground_quads(a, b, _LINE_WIDTH_M, 0.2), _ground_quads(a, b, _LINE_WIDTH_M, -0.2)]
-            colour = MARKING
+            groups.append((np.concatenate([_ground_quads(a, b, _LINE_WIDTH_M, 0.2),
+                                           _ground_quads(a, b, _LINE_WIDTH_M, -0.2)]), MARKING))
         elif line_type == LineType.ROAD_EDGE:
-            quads, colour = [_ground_quads(a, b, 0.3)], EDGE
+            groups.append((_ground_quads(a, b, 0.3), EDGE))
         else:
-            quads, colour = [_ground_quads(a, b, 0.4)], STOP
-        _fill(image, camera, planes, list(np.concatenate(quads)), colour)
+            groups.append((_ground_quads(a, b, 0.4), STOP))
+    if not groups:
+        return
+    # Every quad clipped and projected in one call; each line still filled on its own (one fillPoly over
+    # several lines would fill where they overlap by parity).
+    group_of = np.repeat(np.arange(len(groups)), [len(quads) for quads, _ in groups])
+    polygons_cam = list(camera.to_camera(np.concatenate([quads for quads, _ in groups])))
+    projected: list[list[np.ndarray]] = [[] for _ in groups]
+    for k, pixels in clip_and_project_polygons(camera, polygons_cam, planes):
+        if len(pixels) >= 3:
+            projected[group_of[k]].append(_fixed(pixels))
+    for polygons, (_, colour) in zip(projected, groups):
+        if polygons:
+            cv2.fillPoly(image, polygons, colour, cv2.LINE_AA, _SHIFT)
 
 
 _BOX_FACES = np.array([[0, 1, 2, 3], [4, 7, 6, 5], [0, 4, 5, 1], [1, 5, 6, 2], [2, 6, 7, 3], [3, 7, 4, 0]])
 
 
 def _box_corners_3d(x, y, heading, length, width, height) -> np.ndarray:
-    """(8, 3): the ground rectangle (counter-clockwise) then the roof."""
-    footprint = box_corners(x, y, heading, length, width)
-    bottom = np.concatenate([footprint, np.zeros((4, 1))], -1)
-    top = np.concatenate([footprint, np.full((4, 1), height)], -1)
-    return np.concatenate([bottom, top])
+    """Boxes ``(A,)`` -> corners ``(A, 8, 3)``: the ground rectangle (counter-clockwise) then the roof."""
+    footprint = box_corners(x, y, heading, length, width)                                   # (A, 4, 2)
+    bottom = np.concatenate([footprint, np.zeros(footprint.shape[:-1] + (1,))], -1)
+    top = np.concatenate([footprint, np.broadcast_to(np.asarray(height, np.float64)[:, None, None],
+                                                     footprint.shape[:-1] + (1,))], -1)
+    return np.concatenate([bottom, top], -2)
+
+
+# Towards the light, camera frame (y down): from above, a little from the camera's side.
+_LIGHT = np.array([0.3, -0.8, -0.5]) / np.linalg.norm([0.3, -0.8, -0.5])
+
+
+def _visible_faces(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For boxes' camera-frame corners ``(A, 8, 3)``: which faces ``(A, 6)`` face the camera (at the origin), and
+    each face's shade ``(A, 6)`` (0.4 in shadow to 1.0 lit)."""
+    faces = corners[:, _BOX_FACES]                                                          # (A, 6, 4, 3)
+    normal = np.cross(faces[..., 1, :] - faces[..., 0, :], faces[..., 2, :] - faces[..., 0, :])
+    norm = np.linalg.norm(normal, axis=-1)
+    normal = normal / np.maximum(norm, 1e-300)[..., None]
+    middle = faces.mean(-2)                                                                  # (A, 6, 3)
+    outward = np.where((np.sum(normal * (middle - corners.mean(1)[:, None]), -1) < 0)[..., None], -normal, normal)
+    facing = (norm >= 1e-9) & (np.sum(outward * middle, -1) < 0)
+    return facing, 0.4 + 0.6 * np.maximum(0.0, outward @ _LIGHT)
 
 
 def _draw_agents(camera, planes, scene: Scene, shape) -> tuple[np.ndarray, np.ndarray]:
@@ -117,44 +148,31 @@ def _draw_agents(camera, planes, scene: Scene, shape) -> tuple[np.ndarray, np.nd
     present = np.flatnonzero(np.asarray(agents.valid)[:, now])
     if not len(present):
         return layer, mask
-    heights = np.asarray(agents.height_m, np.float64)
-    boxes = []
-    for i in present:
-        height = heights[i] if heights[i] > 0 else 1.5
-        corners = camera.to_camera(_box_corners_3d(float(agents.x_m[i, now]), float(agents.y_m[i, now]),
-                                                   float(agents.heading_rad[i, now]), float(agents.length_m[i]),
-                                                   float(agents.width_m[i]), height))
-        # Wholly outside one plane of the view (behind the camera, off to a side): each of its faces would be
-        # culled by the clipping below, after the shading work; skipped here instead (same pixels).
-        if ((corners @ planes[:, :3].T + planes[:, 3]) < 0).all(0).any():
-            continue
-        boxes.append((i, corners))
-    boxes.sort(key=lambda item: -np.linalg.norm(item[1].mean(0)))        # painter's order: far to near
-    # Towards the light, camera frame (y down): from above, a little from the camera's side.
-    light = np.array([0.3, -0.8, -0.5]) / np.linalg.norm([0.3, -0.8, -0.5])
-    for i, corners in boxes:
-        base_colour = np.array(road_user_colour(agents.agent_type[i]), np.float64)
-        centre = corners.mean(0)
-        faces = []
-        for face in _BOX_FACES:
-            points = corners[face]
-            normal = np.cross(points[1] - points[0], points[2] - points[0])
-            norm = np.linalg.norm(normal)
-            if norm < 1e-9:
-                continue
-            normal /= norm
-            if np.dot(normal, points.mean(0) - centre) < 0:
-                normal = -normal                          # outward
-            if np.dot(normal, points.mean(0)) < 0:        # faces the camera (at the origin)
-                faces.append((points, 0.4 + 0.6 * max(0.0, float(np.dot(normal, light)))))
-        for face_index, pixels in clip_and_project_polygons(camera, [points for points, _ in faces], planes):
-            if len(pixels) >= 3:
-                shade = faces[face_index][1]
-                poly = _fixed(pixels)
-                colour = tuple(int(c) for c in np.clip(base_colour * shade, 0, 255))
-                cv2.fillPoly(layer, [poly], colour, cv2.LINE_AA, _SHIFT)
-                cv2.polylines(layer, [poly], True, tuple(int(c * 0.5) for c in colour), 1, cv2.LINE_AA, _SHIFT)
-                cv2.fillPoly(mask, [poly], 255, cv2.LINE_8, _SHIFT)
+    heights = np.asarray(agents.height_m, np.float64)[present]
+    corners = camera.to_camera(_box_corners_3d(
+        np.asarray(agents.x_m, np.float64)[present, now], np.asarray(agents.y_m, np.float64)[present, now],
+        np.asarray(agents.heading_rad, np.float64)[present, now], np.asarray(agents.length_m, np.float64)[present],
+        np.asarray(agents.width_m, np.float64)[present], np.where(heights > 0, heights, 1.5)))     # (A, 8, 3)
+    # A box wholly outside one plane of the view (behind the camera, off to a side) is skipped before the
+    # shading work: clipping would cull each of its faces anyway (same pixels).
+    inside = ~((corners @ planes[:, :3].T + planes[:, 3]) < 0).all(1).any(1)
+    corners, present = corners[inside], present[inside]
+    order = np.argsort(-np.linalg.norm(corners.mean(1), axis=-1), kind="stable")             # painter's: far first
+    corners, present = corners[order], present[order]
+    facing, shade = _visible_faces(corners)
+    box_of_face, face_of_box = np.nonzero(facing)                                            # far box first
+    polygons = list(corners[:, _BOX_FACES][box_of_face, face_of_box])
+    base_colours = np.array([road_user_colour(t) for t in np.asarray(agents.agent_type)[present]],
+                            np.float64).reshape(-1, 3)
+    for k, pixels in clip_and_project_polygons(camera, polygons, planes):
+        if len(pixels) >= 3:
+            b, f = box_of_face[k], face_of_box[k]
+            poly = _fixed(pixels)
+            colour = tuple(int(c) for c in np.clip(base_colours[b] * shade[b, f], 0, 255))
+            cv2.fillPoly(layer, [poly], colour, cv2.LINE_AA, _SHIFT)
+            cv2.polylines(layer, [poly], True, tuple(int(c * 0.5) for c in colour), 1, cv2.LINE_AA, _SHIFT)
+            # One polygon a call: fillPoly given several fills their overlaps by parity, not their union.
+            cv2.fillPoly(mask, [poly], 255, cv2.LINE_8, _SHIFT)
     return layer, mask
 
 
@@ -240,9 +258,14 @@ def draw_trajectory_front(base: FrontViewBase, config: FrontViewConfig, x_m: np.
         colours = np.concatenate([colours, colours[-1:]])
     quads_cam = camera.to_camera(_on_ground(quads))
     overlay = base.ground.copy()
-    for k, pixels in clip_and_project_polygons(camera, list(quads_cam), planes):
-        if len(pixels) >= 3:
-            cv2.fillPoly(overlay, [_fixed(pixels)], tuple(int(c) for c in colours[k]), cv2.LINE_AA, _SHIFT)
+    pieces = [(k, pixels) for k, pixels in clip_and_project_polygons(camera, list(quads_cam), planes)
+              if len(pixels) >= 3]
+    if pieces:   # fixed point in one call; a fill per piece (each its own colour)
+        fixed = np.split(_fixed(np.concatenate([pixels for _, pixels in pieces])),
+                         np.cumsum([len(pixels) for _, pixels in pieces])[:-1])
+        colour_list = colours.tolist()
+        for (k, _), polygon in zip(pieces, fixed):
+            cv2.fillPoly(overlay, [polygon], colour_list[k], cv2.LINE_AA, _SHIFT)
     # Outside the ribbon the overlay equals the ground, so one weighted sum over the image blends only the
     # ribbon (its anti-aliased edges were already blended into the overlay by fillPoly).
     out = cv2.addWeighted(overlay, config.ribbon_alpha, base.ground, 1.0 - config.ribbon_alpha, 0.0)
