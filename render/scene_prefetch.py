@@ -136,10 +136,16 @@ class ScenePrefetch:
             self.queued.append(batch)
             self.batches_queued += 1
 
-    def next_batch(self) -> list:
+    def next_batch(self, read_ahead: bool = True) -> list:
         """The next batch's items, in index order (empty when the indices are used up): each
-        ``(scene, meta, prepared)`` with its raster in ``prepared`` (copied out of its slot), or an error record."""
-        self._queue_batch()
+        ``(scene, meta, prepared)`` with its raster in ``prepared`` (copied out of its slot), or an error record.
+
+        ``read_ahead=False``: queue nothing behind it (the caller expects this batch to be the unit's last: the
+        workers would otherwise read and prepare a batch before the renders that end the unit, for nothing)."""
+        if read_ahead or not self.queued:
+            self._queue_batch()
+        if read_ahead and self.ahead and len(self.queued) < 2:
+            self._queue_batch()   # after a batch taken without read-ahead: this one, then the next behind it
         if not self.queued:
             return []
         items = [result.get() for result in self.queued.popleft()]

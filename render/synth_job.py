@@ -299,15 +299,24 @@ def _draw_unit(unit: _Unit, source, config: SynthConfig, pool, progress: _Progre
     unit.done_drawing = True
 
 
+def _likely_more_batches(remaining: dict, last_yield: dict | None) -> bool:
+    """Whether the unit will probably want a batch after the one it takes now: some quota left is more than the
+    previous batch filled of it (a guess: it only decides whether the workers read ahead, never what is drawn)."""
+    if last_yield is None:
+        return True
+    return any(v > last_yield.get(k, 0) for k, v in remaining.items() if not _is_budget(k) and v > 0)
+
+
 def _draw_batches(unit: _Unit, prefetch: ScenePrefetch, remaining: dict, donor_pool, balance, source,
                   config: SynthConfig, pool, progress: _Progress, max_outstanding: int, outstanding: deque,
                   devices) -> dict:
     """The loop of :func:`_draw_unit`: batches until the unit's quotas are filled or its scenes used up;
     returns what is left of ``remaining``."""
     ds = config.dataset
+    last_yield = None   # per quota key, what the previous batch filled
     while any(v > 0 for k, v in remaining.items() if not _is_budget(k)):
         remaining = _past_patience(unit, remaining, config)
-        read = prefetch.next_batch()
+        read = prefetch.next_batch(read_ahead=_likely_more_batches(remaining, last_yield))
         if not read:
             break
         scenes, metas, scenes_prepared, fronts, images = _usable_scenes(read, source, config, unit)
@@ -320,7 +329,9 @@ def _draw_batches(unit: _Unit, prefetch: ScenePrefetch, remaining: dict, donor_p
         only_foreseeable = ds.foreseeability == "only" and not ds.logged_only
         foreseen = (_labels_at_constant_velocity(batch_scenes, prepared, arrays, np.arange(len(arrays["label"])),
                                                  batch.future_time_s, config) if only_foreseeable else {})
+        before = dict(remaining)
         picks = _choose(metas, batch, arrays, donor_label, donors, foreseen, remaining, balance, config, unit)
+        last_yield = {k: before[k] - remaining.get(k, 0) for k in before if not _is_budget(k)}
         if ds.foreseeability == "record":
             foreseen = _labels_at_constant_velocity(batch_scenes, prepared, arrays,
                                                     np.array([r for p in picks for r in p[2]], int),

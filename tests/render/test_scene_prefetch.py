@@ -42,16 +42,18 @@ def test_assembled_per_scene_preparation_is_the_batch_preparation(config, source
         np.testing.assert_array_equal(np.asarray(getattr(assembled, name)), np.asarray(value), err_msg=name)
 
 
-def test_pool_prefetch_through_raster_slots_matches_preparing_in_place(config, source):
+@pytest.mark.parametrize("read_ahead", [(True,), (False, True), (True, False, False, True)])
+def test_pool_prefetch_through_raster_slots_matches_preparing_in_place(config, source, read_ahead):
     """Seven scenes in batches of two, one batch ahead: every slot set is written more than once (4 batches, 2
-    sets), so a slot reused before its batch was copied out would show as another scene's raster."""
+    sets), so a slot reused before its batch was copied out would show as another scene's raster; batches taken
+    without read-ahead between others (``read_ahead``, cycled) change nothing."""
     context = multiprocessing.get_context("spawn")
     shared = prefetch_shared(context, config.simulator, 2 * 2)
     with context.Pool(2, initializer=init_scene_worker,
                       initargs=(source, config.simulator, config.rules, shared)) as pool:
         prefetch = ScenePrefetch(pool, iter(range(7)), 2, unit=5, ahead=1, shared=shared)
         batches = []
-        while batch := prefetch.next_batch():
+        while batch := prefetch.next_batch(read_ahead=read_ahead[len(batches) % len(read_ahead)]):
             batches.append(batch)
         prefetch.close()
         assert shared.current_unit.value == NO_UNIT
@@ -84,3 +86,41 @@ def test_too_few_raster_slots_are_refused(config):
     shared = prefetch_shared(multiprocessing.get_context("spawn"), config.simulator, 3)
     with pytest.raises(ValueError, match="3 raster slots for 2 batches of 2"):
         ScenePrefetch(None, iter([]), 2, ahead=1, shared=shared)
+
+
+class _CountingPool:
+    """Runs a task when its result is asked for, and counts the tasks given."""
+
+    def __init__(self):
+        self.given = 0
+
+    def apply_async(self, func, args):
+        self.given += 1
+        return _Later(func, args)
+
+
+class _Later:
+    def __init__(self, func, args):
+        self.func, self.args = func, args
+
+    def get(self):
+        return self.func(*self.args)
+
+    def wait(self):
+        return None
+
+
+def test_a_batch_taken_without_read_ahead_queues_nothing_behind_it(config, source, monkeypatch):
+    """The unit's expected last batch: the workers are given no reads that would only be skipped or wasted."""
+    monkeypatch.setattr(scene_prefetch, "_STATE", {})
+    init_scene_worker(source, config.simulator, config.rules, None)
+    pool = _CountingPool()
+    prefetch = ScenePrefetch(pool, iter(range(6)), 2, unit=1, ahead=1)
+    assert pool.given == 2                                     # batch 0 queued at the start
+    assert [m.scene_id for _, m, _ in prefetch.next_batch()] == [source.scene(i)[1].scene_id for i in (0, 1)]
+    assert pool.given == 4                                     # batch 1 read ahead
+    prefetch.next_batch(read_ahead=False)
+    assert pool.given == 4                                     # nothing behind batch 1
+    third = prefetch.next_batch(read_ahead=False)              # not queued yet: read now
+    assert pool.given == 6 and [m.scene_id for _, m, _ in third] == [source.scene(i)[1].scene_id for i in (4, 5)]
+    assert prefetch.next_batch() == []
