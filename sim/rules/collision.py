@@ -18,7 +18,8 @@ bound yet none collides; ``prefilter_saturated`` flags exactly those
 candidates (a conservative flag: about 15 % of candidates in default traffic
 with the default window of 8 steps, while against an exhaustive check of every
 agent 0.03 % of labels differed in dense traffic, 64 scenes x 320 candidates).
-Synthesis stores the flag with every sample and counts it.
+Synthesis stores the flag with every sample and counts it, and checks the candidates it would keep with the
+flag against every agent (:func:`any_contact_exhaustive`, on the host): one in contact is dropped.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from drivemrp.sim.geometry import box_distance_and_overlap_parts
+from drivemrp.sim.geometry import box_distance_and_overlap, box_distance_and_overlap_parts
 from drivemrp.sim.rules.results import Contacts
 
 _FAR_M = 1e6
@@ -151,3 +152,28 @@ def check_collisions(ego_box, agent_box, agent_valid, *, margin_m: float, top_k:
         # fuses with the bound itself (reading top_k's values, or gathering them, is several times slower).
         saturated = ((agent_bound < margin_m).sum(-1) >= k) & ~contacts.collision
     return contacts.replace(prefilter_saturated=saturated, prefilter_bound_m=agent_bound if report_bound else None)
+
+
+def any_contact_exhaustive(ego_box: np.ndarray, agent_box: np.ndarray, agent_valid: np.ndarray, *,
+                           margin_m: float) -> np.ndarray:
+    """On the host, with every agent: whether each candidate comes within ``margin_m`` of any agent at any step.
+
+    For the candidates whose verdict the pre-filter cannot vouch for (``prefilter_saturated``): in dense traffic
+    more than ``top_k`` agents can sit within the bound while the one that is hit ranks past them.
+
+    Args: ego_box (R, F, 5); agent_box (R, A, F, 5) and agent_valid (R, A, F), each candidate's scene's agents.
+    Returns: (R,) bool.
+    """
+    ego_box, agent_box = np.asarray(ego_box, np.float64), np.asarray(agent_box, np.float64)
+    ego = np.broadcast_to(ego_box[:, None], agent_box.shape)                                   # (R, A, F, 5)
+    # Bounding circles first (a cheap bound that never exceeds the true distance); the exact test for the rest.
+    reach = 0.5 * (np.hypot(ego[..., 3], ego[..., 4]) + np.hypot(agent_box[..., 3], agent_box[..., 4]))
+    near = np.asarray(agent_valid, bool) & (
+        np.hypot(ego[..., 0] - agent_box[..., 0], ego[..., 1] - agent_box[..., 1]) - reach < margin_m)
+    hit = np.zeros(ego_box.shape[0], bool)
+    r, a, f = np.nonzero(near)
+    if len(r):
+        distance, overlap = box_distance_and_overlap(ego[r, a, f], agent_box[r, a, f])
+        close = (distance < margin_m) | overlap   # as the kernel's exact test
+        hit[r[close]] = True
+    return hit

@@ -25,7 +25,7 @@ import numpy as np
 from drivemrp.sim.synthesis.frenet import frenet_to_cartesian
 from drivemrp.sim.geometry import corners_from_cos_sin
 from drivemrp.sim.synthesis.polynomials import evaluate
-from drivemrp.sim.rules.collision import check_collisions
+from drivemrp.sim.rules.collision import any_contact_exhaustive, check_collisions
 from drivemrp.sim.rules.collision_class import collision_verdict, footprint_in_several_lanes, labelled_class_mask
 from drivemrp.sim.rules.drivable_area import check_drivable_area
 from drivemrp.sim.rules.feasibility import Infeasible, check_feasibility
@@ -257,7 +257,8 @@ def synthesize(scenes: Scene, config: SimulatorConfig, rules: RulesConfig, *, se
     dt_s = float(time_s[1] - time_s[0])
     out = run_kernel(prepared, scene_keys(seed, scene_ids), config, rules, dt_s, devices, pad_to)
     verdicts = score_logged_futures(scenes, prepared, out, config, rules, scene_ids)
-    batch = collect(out, prepared, scene_ids, time_s[scenes.current_index + 1:], logged_only=logged_only)
+    batch = collect(out, prepared, scene_ids, time_s[scenes.current_index + 1:], margin_m=rules.collision_margin_m,
+                    logged_only=logged_only)
     batch.stats["logged_future"] = _logged_counts(verdicts)
     batch.stats["logged_verdicts"] = verdicts
     return batch
@@ -308,8 +309,28 @@ def _logged_counts(verdicts: list[dict | None]) -> dict:
     return dict(counts)
 
 
+def _contacts_past_prefilter(out: dict[str, np.ndarray], prepared: PreparedScenes, keep: np.ndarray,
+                             margin_m: float) -> np.ndarray:
+    """(B, C) bool: the kept candidates whose no-contact verdict the pre-filter could not vouch for and that an
+    exhaustive check of every agent finds in contact. Dropped, not relabelled: the contact's class (and so the
+    label) is the kernel's to give. A few per thousand in queues, none in most scenes."""
+    missed = np.zeros(keep.shape, bool)
+    b, c = np.nonzero(keep & out["collision.prefilter_saturated"])
+    if not len(b):
+        return missed
+    heading = np.asarray(out["trajectory.heading_rad"][b, c], np.float64)                       # (R, F)
+    to_centre = np.asarray(prepared.ego_rear_to_center, np.float64)[b, None]
+    ego_box = np.stack([out["trajectory.x_m"][b, c] + to_centre * np.cos(heading),
+                        out["trajectory.y_m"][b, c] + to_centre * np.sin(heading), heading,
+                        np.broadcast_to(np.asarray(prepared.ego_length, np.float64)[b, None], heading.shape),
+                        np.broadcast_to(np.asarray(prepared.ego_width, np.float64)[b, None], heading.shape)], -1)
+    missed[b, c] = any_contact_exhaustive(ego_box, np.asarray(prepared.agent_box)[b], np.asarray(prepared.agent_valid)[b],
+                                          margin_m=margin_m)
+    return missed
+
+
 def collect(out: dict[str, np.ndarray], prepared: PreparedScenes, scene_ids: list[str],
-            future_time_s: np.ndarray, *, logged_only: bool = False) -> SynthBatch:
+            future_time_s: np.ndarray, *, margin_m: float, logged_only: bool = False) -> SynthBatch:
     """Keep the samples whose intent is their primary label and that are feasible (with ``logged_only``: the
     feasible logged drives, any label); count the rest."""
     batch, candidates = out["intent"].shape
@@ -319,6 +340,8 @@ def collect(out: dict[str, np.ndarray], prepared: PreparedScenes, scene_ids: lis
     keep = out["target_ok"] & out["feasible"] & (out["label"] == out["intent"]) & scene_ok
     if logged_only:
         keep = out["logged_future"] & out["feasible"] & scene_ok
+    missed = _contacts_past_prefilter(out, prepared, keep, margin_m)
+    keep = keep & ~missed
     stats: dict = {"scenes": batch, "scenes_skipped": {}, "generated": Counter(), "kept": Counter(),
                    "dropped": Counter()}
     for reason in SkipReason:
@@ -340,6 +363,7 @@ def collect(out: dict[str, np.ndarray], prepared: PreparedScenes, scene_ids: lis
             if label != category:
                 count = int((mine & out["target_ok"] & out["feasible"] & (out["label"] == label)).sum())
                 stats["dropped"][f"{name}: rules found {LABEL_NAMES[label]}"] = count
+        stats["dropped"][f"{name}: contact past the pre-filter"] = int((mine & missed).sum())
     stats["dropped"] = Counter({k: v for k, v in stats["dropped"].items() if v})
     # Kept samples whose collision verdict the pre-filter cannot vouch for (see rules/collision.py; the
     # flag is stored per sample as collision.prefilter_saturated).

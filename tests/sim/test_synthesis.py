@@ -214,8 +214,11 @@ def test_every_candidate_not_only_the_kept_ones_agrees_with_the_recheck(procedur
     # Every candidate through collect's bookkeeping (its filter opened): the arrays stay the kernel's own.
     everything = dict(out, target_ok=np.ones_like(out["target_ok"]), feasible=np.ones_like(out["feasible"]),
                       intent=out["label"].copy())
-    batch = collect(everything, prepared, ids, time_s[scenes.current_index + 1:])
-    assert len(batch) == int(np.asarray(prepared.ok).sum()) * out["label"].shape[1]
+    batch = collect(everything, prepared, ids, time_s[scenes.current_index + 1:], margin_m=RULES.collision_margin_m)
+    # All of them but those in a contact the pre-filter could not see (dropped, counted: a few per thousand).
+    past = sum(v for k, v in batch.stats["dropped"].items() if k.endswith("contact past the pre-filter"))
+    assert len(batch) + past == int(np.asarray(prepared.ok).sum()) * out["label"].shape[1]
+    assert past <= 0.02 * len(batch)
     was_dropped = dropped[batch.arrays["scene_index"], batch.arrays["candidate_index"]]
     rng = np.random.default_rng(1)
     chosen = np.r_[rng.choice(np.flatnonzero(was_dropped), 150, replace=False),
