@@ -19,7 +19,7 @@ import dataclasses
 import cv2
 import numpy as np
 
-from drivemrp.sim.geometry import box_corners, box_distance
+from drivemrp.sim.geometry import body_boxes, box_corners, box_distance
 
 CLOSING_M = 0.5  # a road user is marked only if the plan comes at least this much closer to it than at t0 (or touches it)
 
@@ -69,10 +69,8 @@ class ClosestApproach:
 def ego_body_boxes(x_m: np.ndarray, y_m: np.ndarray, heading_rad: np.ndarray, *, length_m: float, width_m: float,
                    rear_axle_to_center_m: float) -> np.ndarray:
     """The ego's body ``(P, 5)`` at rear-axle poses ``(P,)``."""
-    heading = np.asarray(heading_rad, np.float64)
-    return np.stack([np.asarray(x_m, np.float64) + rear_axle_to_center_m * np.cos(heading),
-                     np.asarray(y_m, np.float64) + rear_axle_to_center_m * np.sin(heading), heading,
-                     np.full(heading.shape, length_m), np.full(heading.shape, width_m)], -1)
+    return body_boxes(x_m, y_m, heading_rad, length_m=length_m, width_m=width_m,
+                      rear_axle_to_center_m=rear_axle_to_center_m)
 
 
 def closest_approaches(forecast: RoadUserForecast, ego_boxes: np.ndarray, time_s: np.ndarray, *, within_m: float,

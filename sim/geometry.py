@@ -30,6 +30,17 @@ def box_corners(x, y, heading, length, width, xp=np):
     return corners_from_cos_sin(x, y, xp.cos(heading), xp.sin(heading), length, width, xp=xp)
 
 
+def body_boxes(x_m, y_m, heading_rad, *, length_m, width_m, rear_axle_to_center_m) -> np.ndarray:
+    """A vehicle's body boxes ``(..., 5)`` (centre x, y, heading, length, width) at rear-axle poses ``(...)``; the
+    sizes and the axle-to-centre offset broadcast against the poses (a scalar, or one per row)."""
+    heading = np.asarray(heading_rad, np.float64)
+    to_centre = np.asarray(rear_axle_to_center_m, np.float64)
+    return np.stack([np.asarray(x_m, np.float64) + to_centre * np.cos(heading),
+                     np.asarray(y_m, np.float64) + to_centre * np.sin(heading), heading,
+                     np.broadcast_to(np.asarray(length_m, np.float64), heading.shape),
+                     np.broadcast_to(np.asarray(width_m, np.float64), heading.shape)], -1)
+
+
 def corners_from_cos_sin(x, y, cos_heading, sin_heading, length, width, xp=np):
     """:func:`box_corners` from the heading's cos and sin (when the caller already has them)."""
     x, y, c, s, length, width = (xp.asarray(v)[..., None] for v in (x, y, cos_heading, sin_heading, length, width))

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from drivemrp.sim.synthesis.frenet import frenet_to_cartesian
-from drivemrp.sim.geometry import corners_from_cos_sin
+from drivemrp.sim.geometry import body_boxes, corners_from_cos_sin
 from drivemrp.sim.synthesis.polynomials import evaluate
 from drivemrp.sim.rules.collision import any_contact_exhaustive, check_collisions
 from drivemrp.sim.rules.collision_class import collision_verdict, footprint_in_several_lanes, labelled_class_mask
@@ -318,12 +318,10 @@ def _contacts_past_prefilter(out: dict[str, np.ndarray], prepared: PreparedScene
     b, c = np.nonzero(keep & out["collision.prefilter_saturated"])
     if not len(b):
         return missed
-    heading = np.asarray(out["trajectory.heading_rad"][b, c], np.float64)                       # (R, F)
-    to_centre = np.asarray(prepared.ego_rear_to_center, np.float64)[b, None]
-    ego_box = np.stack([out["trajectory.x_m"][b, c] + to_centre * np.cos(heading),
-                        out["trajectory.y_m"][b, c] + to_centre * np.sin(heading), heading,
-                        np.broadcast_to(np.asarray(prepared.ego_length, np.float64)[b, None], heading.shape),
-                        np.broadcast_to(np.asarray(prepared.ego_width, np.float64)[b, None], heading.shape)], -1)
+    ego_box = body_boxes(out["trajectory.x_m"][b, c], out["trajectory.y_m"][b, c], out["trajectory.heading_rad"][b, c],
+                         length_m=np.asarray(prepared.ego_length)[b, None],
+                         width_m=np.asarray(prepared.ego_width)[b, None],
+                         rear_axle_to_center_m=np.asarray(prepared.ego_rear_to_center)[b, None])    # (R, F, 5)
     missed[b, c] = any_contact_exhaustive(ego_box, np.asarray(prepared.agent_box)[b], np.asarray(prepared.agent_valid)[b],
                                           margin_m=margin_m)
     return missed

@@ -294,11 +294,15 @@ def prepare_scene(scene: Scene, config: SimulatorConfig, rules: RulesConfig) -> 
     prepared = _prepare_one(scene, config, illegal_type_mask(rules))
     if prepared["skip_reason"] != SkipReason.OK:
         return prepared
-    road = scene.road_map
-    prepared["bin_segments"], prepared["bin_types"] = bin_segment_table(
-        np.nan_to_num(np.asarray(road.line_start_xy_m, np.float32)),
-        np.nan_to_num(np.asarray(road.line_end_xy_m, np.float32)), np.asarray(road.line_type), prepared["seg_bins"])
+    prepared["bin_segments"], prepared["bin_types"] = _bin_table(scene.road_map, prepared["seg_bins"])
     return prepared
+
+
+def _bin_table(road, seg_bins):
+    """One unbatched road map's line bin table (:func:`bin_segment_table`) for its ``seg_bins``."""
+    return bin_segment_table(np.nan_to_num(np.asarray(road.line_start_xy_m, np.float32)),
+                             np.nan_to_num(np.asarray(road.line_end_xy_m, np.float32)), np.asarray(road.line_type),
+                             seg_bins)
 
 
 def assemble_prepared(scenes: Scene, per_scene: list[dict], config: SimulatorConfig) -> PreparedScenes:
@@ -331,30 +335,19 @@ def assemble_prepared(scenes: Scene, per_scene: list[dict], config: SimulatorCon
         "agent_sd": np.zeros((B, A, F, 2), np.float32),
         "logged_ok": np.zeros(B, bool),
     }
-    bin_segments, bin_types = None, None
+    tables = [None] * B   # each scene's (bin_segments, bin_types)
     for b, prepared in enumerate(per_scene):
         prepared = dict(prepared)
         fields["skip_reason"][b] = prepared.pop("skip_reason")
         if fields["skip_reason"][b] != SkipReason.OK:
+            # A scene left out still has its (empty) bin table: the one an all-empty bin index gives.
+            tables[b] = _bin_table(index_scene(scenes.road_map, b), fields["seg_bins"][b])
             continue
         fields["ok"][b] = True
-        segments, types = prepared.pop("bin_segments"), prepared.pop("bin_types")
-        if bin_segments is None:
-            bin_segments = np.zeros((B,) + segments.shape, segments.dtype)
-            bin_types = np.zeros((B,) + types.shape, types.dtype)
-        bin_segments[b], bin_types[b] = segments, types
+        tables[b] = prepared.pop("bin_segments"), prepared.pop("bin_types")
         for name, value in prepared.items():
             fields[name][b] = value
-    # A scene left out still has its (empty) bin table: the one an all-empty bin index gives.
-    for b in np.flatnonzero(~fields["ok"]):
-        road = index_scene(scenes.road_map, int(b))
-        segments, types = bin_segment_table(np.nan_to_num(np.asarray(road.line_start_xy_m, np.float32)),
-                                            np.nan_to_num(np.asarray(road.line_end_xy_m, np.float32)),
-                                            np.asarray(road.line_type), fields["seg_bins"][b])
-        if bin_segments is None:
-            bin_segments = np.zeros((B,) + segments.shape, segments.dtype)
-            bin_types = np.zeros((B,) + types.shape, types.dtype)
-        bin_segments[b], bin_types[b] = segments, types
+    bin_segments, bin_types = np.stack([t[0] for t in tables]), np.stack([t[1] for t in tables])
     future = slice(current + 1, None)
     agent_box = np.stack([agents.x_m[:, :, future], agents.y_m[:, :, future], agents.heading_rad[:, :, future],
                           np.broadcast_to(agents.length_m[:, :, None], (B, A, F)),
