@@ -15,7 +15,7 @@ map_index:  # Per-scene map indexes: the drivable-area distance raster and the l
   drivable_x_range_m: [-20.0, 150.0]  # raster extent, ego frame
   drivable_y_range_m: [-60.0, 60.0]  # raster extent, ego frame
   line_bin_m: 4.0  # arc-length bin of the line-segment index; [0.5, 50.0]
-  segments_per_bin: 8  # illegal segments kept per bin (nearest first); [1, 256]
+  segments_per_bin: 32  # slots per bin of the line-segment index; a scene whose fullest bin needs more doubles them (no reachable segment is left out); [1, 256]
   line_lateral_reach_m: 20.0  # lines farther from the reference are ignored; [1.0, 200.0]
   drivable_edges: 4096  # boundary edges kept for exact drivable distances when scoring; [16, 1000000]
 categories:  # How candidates of each risk category are drawn (the intent; labels come from the rules).

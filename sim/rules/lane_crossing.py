@@ -7,8 +7,9 @@ see :func:`drivemrp.sim.geometry.segments_cross`. A corner already across a
 line at t0 only counts if it crosses again.
 
 Only the segments listed in the arc-length bin of the ego's rear axle at the
-start of each step are tested; the bins are built (``scene_prep``) so that
-they hold every illegal segment the footprint can reach within one step.
+start of each step are tested; the bins are built
+(:mod:`drivemrp.sim.synthesis.prepare`) so that they hold every illegal
+segment the footprint can reach within one step (a full bin widens the table).
 """
 
 from __future__ import annotations
@@ -30,6 +31,18 @@ def bin_segment_table(seg_start, seg_end, seg_type, seg_bins):
     table = np.concatenate([seg_start[safe], seg_end[safe]], axis=-1).astype(np.float32)
     table[seg_bins < 0] = _EMPTY_SLOT_M
     return table, np.where(seg_bins >= 0, seg_type[safe], -1).astype(np.int32)
+
+
+def widen_bin_table(table, types, slots: int):
+    """A bin table ``(NB, M, 4)`` / ``(NB, M)`` padded with empty slots to ``(NB, slots, ...)`` (a batch's scenes
+    share the width of its fullest bin)."""
+    import numpy as np
+
+    extra = slots - table.shape[1]
+    if extra <= 0:
+        return table, types
+    return (np.concatenate([table, np.full((table.shape[0], extra, 4), _EMPTY_SLOT_M, table.dtype)], axis=1),
+            np.concatenate([types, np.full((types.shape[0], extra), -1, types.dtype)], axis=1))
 
 
 def check_line_crossings(corners, ego_s, bin_segments, bin_types, *, bin_m: float):

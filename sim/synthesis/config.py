@@ -35,7 +35,9 @@ class MapIndexConfig:
     drivable_x_range_m: tuple[float, float] = setting((-20.0, 150.0), ordered=True, doc="raster extent, ego frame")
     drivable_y_range_m: tuple[float, float] = setting((-60.0, 60.0), ordered=True, doc="raster extent, ego frame")
     line_bin_m: float = setting(4.0, min=0.5, max=50.0, doc="arc-length bin of the line-segment index")
-    segments_per_bin: int = setting(8, min=1, max=256, doc="illegal segments kept per bin (nearest first)")
+    segments_per_bin: int = setting(32, min=1, max=256,
+                                    doc="slots per bin of the line-segment index; a scene whose fullest bin "
+                                        "needs more doubles them (no reachable segment is left out)")
     line_lateral_reach_m: float = setting(20.0, min=1.0, max=200.0, doc="lines farther from the reference are ignored")
     drivable_edges: int = setting(4096, min=16, max=1_000_000,
                                   doc="edges of the drivable area's boundary kept for exact distances (scoring); a "

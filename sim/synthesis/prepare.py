@@ -17,7 +17,7 @@ import numpy as np
 from drivemrp.errors import SceneValidationError
 from drivemrp.sim.synthesis.frenet import build_reference_path, project_to_path
 from drivemrp.sim.synthesis.reference_line import lane_with_neighbours, smooth_polyline
-from drivemrp.sim.rules.lane_crossing import bin_segment_table
+from drivemrp.sim.rules.lane_crossing import bin_segment_table, widen_bin_table
 from drivemrp.sim.rules.config import RulesConfig
 from drivemrp.sim.scene.model import LineType, Scene, drivable_rings, index_scene
 from drivemrp.sim.synthesis.config import SimulatorConfig
@@ -231,27 +231,39 @@ def _prepare_one(scene: Scene, config: SimulatorConfig, illegal: np.ndarray) -> 
 
 
 def _line_bins(scene: Scene, config: SimulatorConfig, s_probe, d_probe, is_illegal) -> np.ndarray:
-    """``(bins, M)``: per bin of the reference line, the illegal line segments a footprint there can reach
-    (nearest first, -1 padding), from each segment's Frenet ``s_probe`` / ``d_probe`` ``(S, 3)``."""
+    """``(bins, W)``: per bin of the reference line, every illegal line segment a footprint there can reach
+    (nearest first, -1 padding). ``W`` is ``segments_per_bin``, or the next power of two that holds the fullest
+    bin: a bin kept to its nearest few dropped a road edge a swerving footprint crossed (a third of procedural
+    scenes have a bin of more than 8 within 6 m of the path: junctions, where stop lines and the crossing road's
+    edges rank nearest), and the crossing went unseen."""
     ego, ref_cfg = scene.ego, config.reference
     bin_m = config.map_index.line_bin_m
     num_bins = int(np.ceil(ref_cfg.num_points * ref_cfg.step_m / bin_m))
-    M = config.map_index.segments_per_bin
     # A bin is looked up by the rear axle's s; the footprint reaches from the rear overhang to the front
     # bumper, and one step of motion at most 4.5 m further.
     reach_back = float(ego.length_m) / 2 - float(ego.rear_axle_to_center_m) + 1.0
     reach_front = float(ego.length_m) / 2 + float(ego.rear_axle_to_center_m) + 5.5
     seg_lo, seg_hi = s_probe.min(-1), s_probe.max(-1)
-    bins = np.full((num_bins, M), -1, dtype=np.int32)
     candidates = np.flatnonzero(is_illegal)
     lateral = np.abs(d_probe).min(-1)
+    members_of = []
     for b in range(num_bins):
         lo, hi = b * bin_m - reach_back, (b + 1) * bin_m + reach_front
         members = candidates[(seg_hi[candidates] >= lo) & (seg_lo[candidates] <= hi)]
-        if len(members) > M:
-            members = members[np.argsort(lateral[members], kind="stable")[:M]]
+        members_of.append(members[np.argsort(lateral[members], kind="stable")])
+    bins = np.full((num_bins, bin_slots(config, max(map(len, members_of), default=0))), -1, dtype=np.int32)
+    for b, members in enumerate(members_of):
         bins[b, :len(members)] = members
     return bins
+
+
+def bin_slots(config: SimulatorConfig, needed: int) -> int:
+    """Slots per bin for a fullest bin of ``needed`` segments: ``segments_per_bin``, doubled until they hold it
+    (powers of two, so that batches share a few compiled shapes)."""
+    slots = config.map_index.segments_per_bin
+    while slots < needed:
+        slots *= 2
+    return slots
 
 
 def _lines_beside_and_ahead(s0: float, d0: float, s_probe, d_probe, types, valid, is_illegal) -> dict:
@@ -326,7 +338,8 @@ def assemble_prepared(scenes: Scene, per_scene: list[dict], config: SimulatorCon
         "ref_curvature": np.zeros((B, R), np.float32),
         **{name: np.zeros(B, np.float32) for name in ("ego_s0", "ego_d0", "ego_s_dot0", "ego_d_dot0", "ego_s_ddot0",
                                                        "ego_speed0", "lane_width")},
-        "seg_bins": np.full((B, NB, index.segments_per_bin), -1, np.int32),
+        "seg_bins": np.full((B, NB, max([index.segments_per_bin] + [p["seg_bins"].shape[-1] for p in per_scene
+                                                                   if "seg_bins" in p])), -1, np.int32),
         "side_line_d": np.full((B, 2), np.nan, np.float32), "side_line_type": np.zeros((B, 2), np.int32),
         "illegal_line_d": np.full((B, 2), np.nan, np.float32), "illegal_line_type": np.zeros((B, 2), np.int32),
         "drivable_distance": np.zeros((B, HR, WR), np.float32),
@@ -344,7 +357,10 @@ def assemble_prepared(scenes: Scene, per_scene: list[dict], config: SimulatorCon
             tables[b] = _bin_table(index_scene(scenes.road_map, b), fields["seg_bins"][b])
             continue
         fields["ok"][b] = True
-        tables[b] = prepared.pop("bin_segments"), prepared.pop("bin_types")
+        slots = fields["seg_bins"].shape[-1]
+        seg_bins = prepared.pop("seg_bins")
+        fields["seg_bins"][b, :, :seg_bins.shape[-1]] = seg_bins
+        tables[b] = widen_bin_table(prepared.pop("bin_segments"), prepared.pop("bin_types"), slots)
         for name, value in prepared.items():
             fields[name][b] = value
     bin_segments, bin_types = np.stack([t[0] for t in tables]), np.stack([t[1] for t in tables])

@@ -108,10 +108,11 @@ def test_given_paths_match_a_shapely_recheck(synthesized):
             near_ties += int(a["collision.closest_step"][row] != closest_step)
         assert bool(a["line.crossed"][row]) == crossed, row
         checked_lines += crossed
-        # Exact at the raster's farthest corner-steps: to 1 mm, except a departure of a few centimetres that
-        # the raster (which counts edge cells as inside) does not see at all.
+        # Exact at the raster's farthest corner-steps: to 1 mm, except a departure within the raster's half cell
+        # (0.1 m; the documented error) that the raster, which counts edge cells as inside, does not see at all.
         ours = a["drivable.max_departure_m"][row]
-        assert ours == pytest.approx(departure, abs=1e-3) or (departure < 0.05 and ours <= departure + 1e-3), \
+        half_cell = 0.5 * CONFIG.map_index.drivable_resolution_m
+        assert ours == pytest.approx(departure, abs=1e-3) or (departure < half_cell and ours <= departure + 1e-3), \
             (row, ours, departure)
         exact_departures += int(abs(ours - departure) < 1e-3)
         # The given poses are kept exactly (the spline passes through them).
