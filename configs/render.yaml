@@ -6,6 +6,7 @@ bev:  # The top-down layout: ego frame, heading up, fitted to each scene (or a f
   metres_per_pixel: 0.25  # [0.02, 5.0]
   ego_row_fraction: 0.75  # ego rear axle row, from the top; [0.0, 1.0]
   max_speed_mps: 30.0  # top of the speed colour scale; [1.0, 100.0]
+  speed_scale: sqrt  # colour at sqrt(speed / max_speed_mps) (sqrt: half the colours for the slowest quarter, so a crawl and a stop differ) or at speed / max_speed_mps (linear)
   draw_history: true  # the ego's past 2 s as a faded line
   draw_agent_ids: true
   draw_legend: true
@@ -32,5 +33,6 @@ front_view:  # The front camera view: the scene image (or a synthetic one) with 
   ribbon: true  # the trajectory as a ribbon of the ego's width; else a thick line
   ribbon_alpha: 0.6  # over a camera image the marking under the ribbon shows through; synthetic views draw markings over it; [0.0, 1.0]
   max_speed_mps: 30.0  # [1.0, 100.0]
+  speed_scale: sqrt  # as the BEV's
   draw_legend: true
   virtual_camera: true  # scenes recorded without a camera (CommonRoad, Argoverse 2 forecasting) get the synthetic view from a standard front camera (the middle of the procedural camera's ranges), as procedural scenes do; false: their samples have the BEV only

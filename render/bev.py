@@ -411,7 +411,8 @@ def render_bev_base(scene: Scene, config: BevConfig, frame: BevFrame | None = No
     rear_to_centre = float(ego.rear_axle_to_center_m)
     _draw_box(image, canvas, rear_to_centre, 0.0, 0.0, float(ego.length_m), float(ego.width_m), EGO)
     if config.draw_legend:
-        draw_speed_legend(image, max_speed_mps=config.max_speed_mps, top_left_px=(8, 18))
+        draw_speed_legend(image, max_speed_mps=config.max_speed_mps, top_left_px=(8, 18),
+                          scale=config.speed_scale)
         draw_type_legend(image, contact_rings=config.closest_approach_within_m > 0
                          and config.closest_approach_contact_ring_px > 0)
     if config.draw_scale_bar:
@@ -518,8 +519,8 @@ def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y
     canvas = BevCanvas(config, frame)
     xy = np.stack([np.r_[0.0, x_m], np.r_[0.0, y_m]], -1)
     speed = np.r_[speed_mps[:1], speed_mps]
-    colours = speed_colours_bgr(0.5 * (speed[1:] + speed[:-1]), config.max_speed_mps)
-    dots = speed_colours_bgr(speed, config.max_speed_mps)
+    colours = speed_colours_bgr(0.5 * (speed[1:] + speed[:-1]), config.max_speed_mps, config.speed_scale)
+    dots = speed_colours_bgr(speed, config.max_speed_mps, config.speed_scale)
     if config.footprint_band_alpha > 0:
         draw_footprint_band(image, canvas, xy, np.r_[0.0, heading_rad], dots, length_m=ego_length_m,
                             width_m=ego_width_m, rear_axle_to_center_m=rear_axle_to_center_m,

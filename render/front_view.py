@@ -221,7 +221,8 @@ def render_front_base(scene: Scene, config: FrontViewConfig, image: np.ndarray |
         agents, mask = _draw_agents(camera, planes, scene, shape)
         base = FrontViewBase(camera, ground, agents, mask, markings=markings, markings_mask=markings_mask)
     if config.draw_legend:
-        draw_speed_legend(base.ground, max_speed_mps=config.max_speed_mps, top_left_px=(8, 18))
+        draw_speed_legend(base.ground, max_speed_mps=config.max_speed_mps, top_left_px=(8, 18),
+                          scale=config.speed_scale)
     return base
 
 
@@ -246,7 +247,7 @@ def draw_trajectory_front(base: FrontViewBase, config: FrontViewConfig, x_m: np.
     xy = np.stack([np.r_[0.0, x_m], np.r_[0.0, y_m]], -1).astype(np.float64)
     heading = np.r_[0.0, heading_rad].astype(np.float64)
     speed = np.r_[speed_mps[:1], speed_mps]
-    colours = speed_colours_bgr(0.5 * (speed[1:] + speed[:-1]), config.max_speed_mps)
+    colours = speed_colours_bgr(0.5 * (speed[1:] + speed[:-1]), config.max_speed_mps, config.speed_scale)
     half = ego_width_m / 2 if config.ribbon else 0.25
     normal = np.stack([-np.sin(heading), np.cos(heading)], -1) * half
     left, right = xy + normal, xy - normal

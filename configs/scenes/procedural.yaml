@@ -51,7 +51,7 @@ ego:  # The ego vehicle (defaults: nuPlan's Chrysler Pacifica).
   rear_axle_to_center_m: 1.461  # [0.0, 10.0]
   speed_mps: [0.0, 30.0]  # [0.0, 60.0]
   stopped_probability: 0.08  # [0.0, 1.0]
-  creeping_probability: 0.0  # share of moving egos that creep at creeping_speed_mps (queues, urban crawl) instead of 0.3-1.1 times the speed limit: without them a slow path is nearly always a hard stop, and a model trained here calls slow real drives abnormal decelerations; [0.0, 1.0]
+  creeping_probability: 0.2  # share of moving egos that creep at creeping_speed_mps (queues, urban crawl) instead of 0.3-1.1 times the speed limit: without them a slow path is nearly always a hard stop, and a model trained here calls slow real drives abnormal decelerations; [0.0, 1.0]
   creeping_speed_mps: [0.5, 4.0]  # [0.0, 60.0]
   accel_mps2: [-2.0, 1.5]  # [-8.0, 8.0]
   lateral_offset_m: 0.3  # max offset from the lane centre; [0.0, 2.0]

@@ -1,9 +1,12 @@
+import cv2
 import numpy as np
+import pytest
 
 from drivemrp.render import palette
 from drivemrp.render.bev import BevCanvas, dash_pieces, draw_trajectory_bev, line_arc_starts, render_bev_base
-from drivemrp.render.render_config import BevConfig
-from drivemrp.render.speed_colours import speed_colours_bgr
+from drivemrp.render.render_config import BevConfig, FrontViewConfig
+from drivemrp.render.speed_colours import (draw_speed_legend, legend_tick_rows, legend_ticks_mps, speed_colours_bgr,
+                                           speed_fraction)
 from tests.render.scene_builders import straight_road_scene
 
 CONFIG = BevConfig(width_px=256, height_px=256, metres_per_pixel=0.25, draw_legend=False, draw_agent_ids=False,
@@ -56,7 +59,7 @@ def test_trajectory_colour_follows_speed_and_drawing_is_deterministic():
     expect_early = speed_colours_bgr(speed[8], CONFIG.max_speed_mps).astype(int)
     expect_late = speed_colours_bgr(speed[26], CONFIG.max_speed_mps).astype(int)
     assert np.abs(early - expect_early).max() < 40 and np.abs(late - expect_late).max() < 40
-    assert np.abs(expect_early - expect_late).max() > 100   # slow and fast look different
+    assert np.abs(expect_early - expect_late).max() > 80   # slow and fast look different (8 against 23 m/s)
 
 
 def test_agents_and_ego_are_drawn_in_their_colours():
@@ -93,3 +96,41 @@ def test_the_second_marks_follow_the_time_grid():
 
     assert [painted(x) for x in (4.0, 8.0)] == [True, True]
     assert [painted(x) for x in (2.0, 6.0, 10.0)] == [False, False, False]
+
+
+def _delta_e(a_bgr, b_bgr) -> float:
+    lab = cv2.cvtColor(np.array([[a_bgr, b_bgr]], np.float32) / 255.0, cv2.COLOR_BGR2Lab)[0]
+    return float(np.linalg.norm(lab[0] - lab[1]))
+
+
+def test_the_sqrt_scale_tells_a_crawl_from_a_stop():
+    """At 0 and 2 m/s the linear scale's colours are a few CIELAB units apart; the sqrt scale (the default)
+    gives the slowest quarter half the colours, and stays monotone and equal at the ends."""
+    crawl_linear = _delta_e(*speed_colours_bgr(np.array([0.0, 2.0]), 30.0, "linear"))
+    crawl_sqrt = _delta_e(*speed_colours_bgr(np.array([0.0, 2.0]), 30.0, "sqrt"))
+    assert crawl_linear < 10.0 < 20.0 < crawl_sqrt
+    assert BevConfig().speed_scale == "sqrt" and FrontViewConfig().speed_scale == "sqrt"
+    fractions = speed_fraction(np.linspace(0.0, 30.0, 61), 30.0, "sqrt")
+    assert np.all(np.diff(fractions) > 0) and fractions[0] == 0.0 and fractions[-1] == 1.0
+    assert np.isclose(speed_fraction(7.5, 30.0, "sqrt"), 0.5)              # a quarter of the range: half the colours
+    for scale in ("linear", "sqrt"):
+        ends = speed_colours_bgr(np.array([0.0, 30.0]), 30.0, scale)
+        assert np.array_equal(ends, speed_colours_bgr(np.array([0.0, 30.0]), 30.0, "linear"))
+    with pytest.raises(ValueError, match="speed scale 'log'"):
+        speed_fraction(1.0, 30.0, "log")
+
+
+def test_the_legend_labels_sit_where_their_speeds_are_drawn():
+    """Each tick label's row is where the bar shows its speed's colour, and a label is written there, on
+    either scale."""
+    for scale in ("linear", "sqrt"):
+        image = np.zeros((400, 200, 3), np.uint8)
+        draw_speed_legend(image, max_speed_mps=30.0, top_left_px=(8, 18), size_px=(12, 110), scale=scale)
+        rows = legend_tick_rows(30.0, scale, 18, 110)
+        for value, row in zip(legend_ticks_mps(30.0, scale), rows):
+            on_bar = image[min(max(row, 19), 126), 12].astype(int)              # off the frame's anti-aliased edge
+            assert np.abs(on_bar - speed_colours_bgr(value, 30.0, scale).astype(int)).max() <= 8, (scale, value)
+            assert image[row - 3:row + 5, 23:40].max() > 150, (scale, value)    # the label's text beside it
+    assert legend_ticks_mps(30.0, "sqrt") == [0.0, 5.0, 10.0, 20.0, 30.0]
+    # 5 m/s on the sqrt scale sits well above 7.5 m/s on the linear one
+    assert legend_tick_rows(30.0, "sqrt", 18, 110)[1] < legend_tick_rows(30.0, "linear", 18, 110)[1] - 10

@@ -430,7 +430,7 @@ def test_units_are_sized_from_a_small_scene_folder(tmp_path, procedural_scenes):
     assert effective_work_units(small_config("dataset.min_scenes_per_unit=2"), source) == 3
     assert effective_work_units(config, ProceduralSource(config.procedural, 0)) == 16
     summary = run_synth(config, tmp_path / "ds", source, progress=False)
-    assert summary["complete"] and summary["num_samples"] >= 8   # 16 units of 0-1 scenes made almost none
+    assert summary["complete"] and summary["num_samples"] >= 6   # 16 units of 0-1 scenes made almost none
 
 
 def test_no_risk_that_moves_sideways_and_collisions_that_keep_lane_are_selected_first():

@@ -164,7 +164,7 @@ def test_padding_follows_the_limits(scene_config):
     scene.validate()
 
 
-def test_creeping_egos_when_asked_for_so_slow_paths_are_not_all_hard_stops(procedural_scenes, scene_config):
+def test_creeping_egos_so_slow_paths_are_not_all_hard_stops(procedural_scenes, scene_config):
     import dataclasses
 
     from drivemrp.sim.sources.procedural.generator import generate_scene
@@ -175,9 +175,9 @@ def test_creeping_egos_when_asked_for_so_slow_paths_are_not_all_hard_stops(proce
         # Below the slowest regular draw (0.3 of the limit) yet moving: only a creeping ego is there.
         return float(np.mean((speeds > 0.1) & (speeds < 0.3 * limits - 0.5)))
 
-    creeping = dataclasses.replace(scene_config, ego=dataclasses.replace(scene_config.ego, creeping_probability=0.2))
-    share = creeping_share([generate_scene(creeping, 7, index) for index in range(200)])
+    assert scene_config.ego.creeping_probability == 0.2
+    share = creeping_share([generate_scene(scene_config, 7, index) for index in range(200)])
     # 0.2 of the 92 % that move, less those whose history forced them faster.
     assert 0.1 < share < 0.3, share
-    assert scene_config.ego.creeping_probability == 0.0      # off by default (see the datasets page)
-    assert creeping_share(procedural_scenes[:100]) < 0.03
+    never = dataclasses.replace(scene_config, ego=dataclasses.replace(scene_config.ego, creeping_probability=0.0))
+    assert creeping_share([generate_scene(never, 7, index) for index in range(100)]) < 0.03

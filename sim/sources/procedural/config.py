@@ -80,7 +80,7 @@ class EgoConfig:
     rear_axle_to_center_m: float = setting(1.461, min=0.0, max=10.0)
     speed_mps: tuple[float, float] = setting((0.0, 30.0), min=0.0, max=60.0, ordered=True)
     stopped_probability: float = setting(0.08, min=0.0, max=1.0)
-    creeping_probability: float = setting(0.0, min=0.0, max=1.0,
+    creeping_probability: float = setting(0.2, min=0.0, max=1.0,
                                           doc="share of moving egos that creep at creeping_speed_mps (queues, "
                                               "urban crawl) instead of 0.3-1.1 times the speed limit: without "
                                               "them a slow path is nearly always a hard stop, and a model trained "
