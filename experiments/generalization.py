@@ -120,7 +120,7 @@ def _real_dataset(scenes_dir: Path, out: Path, *, num_samples: int, logged_only:
 
 def _train(out_dir: Path, *, data: Path | None, num_samples: int, minutes: float | None, steps: int | None,
            seed: int, workers: int | None, max_test_samples: int, use_bertscore: bool, config_path: Path | None,
-           overrides: list[str]) -> dict:
+           overrides: list[str], progress: bool = True) -> dict:
     """The in-domain run (kept when made before with the same budget, data and seed)."""
     from drivemrp.experiments.learnability_bench import run_learnability
 
@@ -137,7 +137,7 @@ def _train(out_dir: Path, *, data: Path | None, num_samples: int, minutes: float
     result = run_learnability(out_dir=folder, minutes=minutes, data=data, num_samples=num_samples,
                               arch="qwen2_5_vl", config_path=config_path, overrides=overrides, curve_points=1,
                               max_test_samples=max_test_samples, seed=seed, workers=workers,
-                              use_bertscore=use_bertscore, steps=steps)
+                              use_bertscore=use_bertscore, steps=steps, progress=progress)
     atomic_write_text(done, json.dumps({"fingerprint": fingerprint, "result": result}, indent=1))
     return result
 
@@ -227,7 +227,7 @@ def run_generalization(*, out_dir: Path, real: list[Path], data: Path | None, nu
     out_dir.mkdir(parents=True, exist_ok=True)
     trained = _train(out_dir, data=data, num_samples=num_samples, minutes=minutes, steps=steps, seed=seed,
                      workers=workers, max_test_samples=max_test_samples or 500, use_bertscore=use_bertscore,
-                     config_path=config_path, overrides=list(overrides))
+                     config_path=config_path, overrides=list(overrides), progress=progress)
     inputs = _inputs(config_path, list(overrides))
     scene_dirs = {}
     for folder, kind in zip(real, kinds):

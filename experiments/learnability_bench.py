@@ -52,7 +52,8 @@ def save_snapshot(model, processor, folder: Path) -> None:
 REFERENCE_TAIL_TOKENS = 64   # a risk section: a sentence of reasons, then the label sentence
 
 
-def _dataset(out_dir: Path, data: Path | None, num_samples: int, seed: int, workers: int | None) -> Path:
+def _dataset(out_dir: Path, data: Path | None, num_samples: int, seed: int, workers: int | None,
+             progress: bool = True) -> Path:
     if data is not None:
         if not (data / "metadata.json").is_file():
             raise DriveMRPError(f"{data}: no metadata.json; expected a dataset folder made by 'drivemrp synth'")
@@ -73,7 +74,7 @@ def _dataset(out_dir: Path, data: Path | None, num_samples: int, seed: int, work
     if workers:
         overrides.append(f"workers={workers}")
     config = load_config(SynthConfig, None, overrides)
-    run_synth(config, folder, ProceduralSource(config.procedural, config.seed), progress=True)
+    run_synth(config, folder, ProceduralSource(config.procedural, config.seed), progress=progress)
     return folder
 
 
@@ -278,7 +279,7 @@ def _check_arguments(minutes, steps, schedule: str, curve_points: int, dims: str
 
 
 def _predict_and_score(summary: dict, arch: str, data_dir: Path, out_dir: Path, config, max_new_tokens: int,
-                       max_test_samples: int, seed: int, use_bertscore: bool):
+                       max_test_samples: int, seed: int, use_bertscore: bool, progress: bool = True):
     """The trained model's predictions on the test split, the majority and random baselines on the same
     samples, and eval's report of the three: (predictions file, predict's counts, the report)."""
     from drivemrp.eval.baselines import baseline_predictions, write_predictions
@@ -292,7 +293,7 @@ def _predict_and_score(summary: dict, arch: str, data_dir: Path, out_dir: Path, 
     model_preds = preds_dir / f"tiny_{arch}.jsonl"
     predicted = predict_split(summary["predict_model"], str(data_dir), "test", model_preds,
                               adapter=summary["adapter"], inputs=config.inputs, batch_size=8,
-                              max_new_tokens=max_new_tokens, max_samples=max_test_samples, progress=True)
+                              max_new_tokens=max_new_tokens, max_samples=max_test_samples, progress=progress)
     # The baselines on the same test samples as the model.
     kept = {json.loads(line)["id"] for line in model_preds.read_text(encoding="utf-8").splitlines()}
     scored_split = split_view(data_dir, "test", kept, out_dir / "scored")
@@ -335,14 +336,15 @@ def _tiny_model(out_dir: Path, data_dir: Path, arch: str, dims: str, seed: int) 
 def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None, num_samples: int, arch: str,
                      config_path: Path | None, overrides: list[str], curve_points: int, max_test_samples: int,
                      seed: int, workers: int | None, use_bertscore: bool = True, schedule: str = "constant",
-                     dims: str = DEFAULT_DIMS, steps: int | None = None, snapshot_at_share: float | None = None) -> dict:
+                     dims: str = DEFAULT_DIMS, steps: int | None = None, snapshot_at_share: float | None = None,
+                     progress: bool = True) -> dict:
     """One budgeted run (the module docstring); ``snapshot_at_share``: also keep the model as it was at that
     share of the budget in ``OUT/sft-snapshot`` (``bench learnability --method sft+grpo`` goes on from it)."""
     from drivemrp.vlm.train import train
 
     _check_arguments(minutes, steps, schedule, curve_points, dims)
     out_dir.mkdir(parents=True, exist_ok=True)
-    data_dir = _dataset(out_dir, data, num_samples, seed, workers)
+    data_dir = _dataset(out_dir, data, num_samples, seed, workers, progress)
     model_dir = _tiny_model(out_dir, data_dir, arch, dims, seed)
     config = _train_config(out_dir, model_dir, data_dir, config_path, overrides, steps, seed)
     from drivemrp.vlm.processors import load_processor
@@ -369,7 +371,7 @@ def run_learnability(*, out_dir: Path, minutes: float | None, data: Path | None,
 
     summary = train(config, callbacks=[GrabProcessor(), budget])
     model_preds, predicted, report = _predict_and_score(summary, arch, data_dir, out_dir, config, max_new_tokens,
-                                                        max_test_samples, seed, use_bertscore)
+                                                        max_test_samples, seed, use_bertscore, progress)
     model_scores, majority, random_scores = report["methods"].values()
     verdicts = split_verdict_agreement(model_preds, data_dir, config.inputs)
     parsed = sum(1 for s in model_scores["per_sample"] if s["predicted"] is not None)

@@ -112,7 +112,9 @@ def test_the_table_is_what_its_prediction_files_say(dataset_dir, tmp_path, capsy
             "--real-samples", "10", "--max-test-samples", "6", "--no-bertscore", "--no-progress", "--out", str(out),
             "--json"]
     assert main(argv) == 0
-    line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    captured = capsys.readouterr()
+    line = json.loads(captured.out.strip().splitlines()[-1])
+    assert "sample/s" not in captured.err and "it/s" not in captured.err     # --no-progress: no bar anywhere
     result = json.loads((out / "generalization.json").read_text())
     assert line["real_scene_samples"] == result["real_scene_samples"] > 0
     assert line["train_steps"] == 2 and line["test_sets"] == ["commonroad"]
