@@ -209,10 +209,38 @@ def score_trajectories(scenes: Scene, trajectories: GivenTrajectories, *, rules:
     start = fine_grid_start(first_step, dt_s, scoring.smoothing_window_s)
     fine_t = np.arange(start, last_step + 1) * dt_s
     given, shared = _on_fine_grid(times, fine_t, -start, x, y, heading, speed, dt_s, scoring)
-    prepared = _trim_edges(prepared if prepared is not None else prepare_scenes(scenes, config, rules))
+    whole = prepared if prepared is not None else prepare_scenes(scenes, config, rules)
+    prepared = _trim_edges(whole)
     kernel = compiled_score_kernel(config, rules, scoring, dt_s, last_step)
     out = {name: np.asarray(value) for name, value in kernel(prepared, given, shared).items()}
-    return _collect(out, prepared, scene_ids, future_t)
+    scores = _collect(out, prepared, scene_ids, future_t)
+    return _exact_where_saturated(scores, scenes, trajectories, whole, rules=rules, config=config, scoring=scoring)
+
+
+def _exact_where_saturated(scores: TrajectoryScores, scenes, trajectories: GivenTrajectories, prepared, *, rules,
+                           config, scoring: ScoringConfig) -> TrajectoryScores:
+    """The candidates whose collision pre-filter saturated (more road users within its bound than
+    ``top_k_agents``: the one it would hit may be past them) scored again against every road user, their values
+    put in place of the first pass's (the flag stays set: it says the verdict came from that second pass)."""
+    num_agents = int(np.shape(scenes.agents.x_m)[1])
+    flagged = np.flatnonzero(scores.arrays["collision.prefilter_saturated"])
+    if not len(flagged) or scoring.top_k_agents >= num_agents:
+        return scores
+    N = scores.num_candidates
+    scene_rows = np.unique(flagged // N)
+    sub_scenes, sub_given, sub_prepared = _rows_of(scenes, trajectories, prepared, scene_rows)
+    exact = score_trajectories(sub_scenes, sub_given, rules=rules, config=config, prepared=sub_prepared,
+                               scoring=dataclasses.replace(scoring, top_k_agents=num_agents),
+                               scene_ids=[scores.scene_ids[b] for b in scene_rows])
+    position = {int(b): k for k, b in enumerate(scene_rows)}
+    source = np.array([position[int(r // N)] * N + int(r % N) for r in flagged])
+    arrays = dict(scores.arrays)
+    for name, values in exact.arrays.items():
+        if name in ("scene_index", "candidate_index", "collision.prefilter_saturated"):
+            continue
+        arrays[name] = arrays[name].copy()
+        arrays[name][flagged] = values[source]
+    return dataclasses.replace(scores, arrays=arrays)
 
 
 def _on_fine_grid(times, fine_t, kept_from: int, x, y, heading, speed, dt_s: float, scoring: ScoringConfig):

@@ -114,8 +114,14 @@ def _score_scene(p: PreparedScenes, given: dict, *, scored_steps: int, config: S
                          jnp.broadcast_to(p.ego_width, heading.shape)], -1)
     future = {name: value[:, 1:] for name, value in traj.items()}
     contacts = check_collisions(ego_box[:, 1:], p.agent_box, p.agent_valid, margin_m=rules.collision_margin_m,
-                                top_k=scoring.top_k_agents, report_saturation=True,
+                                top_k=scoring.top_k_agents, report_saturation=True, report_bound=True,
                                 ego_cos_sin=(future["cos_heading"], future["sin_heading"]), ego_valid=step_valid)
+    # Here "saturated" is "more road users within the bound than were checked exactly", contact or not: a
+    # contact found among the nearest may not be the first one (its step, road user and class decide the label),
+    # and the API scores those candidates again against every road user.
+    checked = min(scoring.top_k_agents, p.agent_box.shape[-3])
+    contacts = contacts.replace(prefilter_saturated=(contacts.prefilter_bound_m < rules.collision_margin_m).sum(-1)
+                                > checked, prefilter_bound_m=None)
     # Frenet s, d of the rear axle (line bins, lanes): from the ego's s at t0 plus the distance driven.
     travelled = jnp.concatenate([jnp.zeros_like(traj["x_m"][:, :1]), jnp.cumsum(
         jnp.hypot(jnp.diff(traj["x_m"], axis=1), jnp.diff(traj["y_m"], axis=1)), axis=1)], axis=1)

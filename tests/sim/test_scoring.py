@@ -284,3 +284,22 @@ def test_resampled_values_score_as_the_folded_spline_map(synthesized, monkeypatc
     for name in ("trajectory.x_m", "trajectory.heading_rad", "trajectory.speed_mps", "trajectory.accel_lon_mps2",
                  "trajectory.jerk_lon_mps3", "feature.speed_max_mps"):
         np.testing.assert_allclose(folded.arrays[name], resampled.arrays[name], atol=2e-3, err_msg=name)
+
+
+def test_saturated_prefilter_candidates_are_scored_against_every_road_user(synthesized):
+    """With one road user checked exactly after the pre-filter, most candidates saturate it; those are scored
+    again against all of them, so every collision value equals a run that checks every road user from the start."""
+    scenes, batch, rows = synthesized
+    given = _given(batch, rows)
+    one = score_trajectories(scenes, given, config=CONFIG, scoring=ScoringConfig(top_k_agents=1))
+    every = score_trajectories(scenes, given, config=CONFIG, scoring=ScoringConfig(top_k_agents=64))
+    saturated = one.arrays["collision.prefilter_saturated"]
+    assert saturated.sum() >= 20 and not every.arrays["collision.prefilter_saturated"].any()
+    for name in ("collision.any_contact", "collision.collision", "collision.first_collision_step",
+                 "collision.collision_track_id", "collision.collision_class", "label", "flags"):
+        np.testing.assert_array_equal(one.arrays[name], every.arrays[name], err_msg=name)
+    # The nearest road user is exact where the second pass ran (elsewhere it is the nearest of those checked, and
+    # nothing came within the margin).
+    for name in ("collision.min_distance_m", "collision.closest_track_id"):
+        np.testing.assert_array_equal(one.arrays[name][saturated], every.arrays[name][saturated], err_msg=name)
+    assert (one.arrays["collision.any_contact"] & saturated).sum() >= 5     # contacts found among the nearest too
