@@ -114,7 +114,7 @@ def test_the_table_is_what_its_prediction_files_say(dataset_dir, tmp_path, capsy
     assert main(argv) == 0
     captured = capsys.readouterr()
     line = json.loads(captured.out.strip().splitlines()[-1])
-    assert "sample/s" not in captured.err and "it/s" not in captured.err     # --no-progress: no bar anywhere
+    assert "synth:" not in captured.err and "predict:" not in captured.err     # --no-progress: none of our bars
     result = json.loads((out / "generalization.json").read_text())
     assert line["real_scene_samples"] == result["real_scene_samples"] > 0
     assert line["train_steps"] == 2 and line["test_sets"] == ["commonroad"]
