@@ -209,3 +209,56 @@ def test_scenes_show_refuses_a_negative_index(tmp_path, capsys):
     first = sorted((tmp_path / "run").glob("*.npz"))[0]
     assert main(["scenes", "show", str(first), "--index", "-1", "--out", str(tmp_path / "p.png")]) == 2
     assert "out of range" in capsys.readouterr().err and not (tmp_path / "p.png").exists()
+
+
+def test_an_invalid_scene_is_logged_and_skipped_and_the_rest_written(tmp_path, monkeypatch):
+    """The file's scenes are validated as one batch; one broken scene makes it fall back to scene by scene."""
+    from drivemrp.sim.scene.model import scene_from_flat, scene_to_flat
+    from drivemrp.sim.sources.procedural import generation_job as scene_generation_job
+    from drivemrp.sim.sources.procedural import generator
+
+    real = generator.generate_scene
+
+    def broken_at_5(config, seed, index):
+        scene, meta = real(config, seed, index)
+        if index == 5:
+            flat = {k: np.array(v, copy=True) for k, v in scene_to_flat(scene).items()}
+            flat["agents.agent_type"][0] = 99                      # no such AgentType
+            scene = scene_from_flat(flat)
+        return scene, meta
+
+    monkeypatch.setattr(scene_generation_job, "generate_scene", broken_at_5)
+    assert _generate(tmp_path / "run", "--workers", "1") == 0
+    errors = [json.loads(line) for line in (tmp_path / "run" / "errors.jsonl").read_text().splitlines()]
+    assert [e["scene_id"] for e in errors] == ["procedural-s4-0000005"]
+    assert "agents.agent_type" in errors[0]["error"] and "AgentType" in errors[0]["error"]
+    shards = [read_scene_shard(p) for p in list_scene_files(tmp_path / "run")]
+    ids = [m.scene_id for s in shards for m in s.metas]
+    assert len(ids) == 22 and "procedural-s4-0000005" not in ids
+
+
+@pytest.mark.parametrize("field, value", [("agents.x_m", np.nan), ("agents.agent_type", 99),
+                                          ("agents.heading_rad", 7.0), ("road_map.line_type", -3),
+                                          ("camera.intrinsics", 0.0), ("agents.length_m", -1.0)])
+def test_a_batch_validates_exactly_when_each_of_its_scenes_does(one_scene, field, value):
+    """The generation job's shortcut: a stacked batch passes validation iff every scene in it passes."""
+    from drivemrp.errors import SceneValidationError
+    from drivemrp.sim.scene.model import scene_from_flat, scene_to_flat, stack_scenes
+
+    scene, _ = one_scene
+    flat = {k: np.array(v, copy=True) for k, v in scene_to_flat(scene).items()}
+    used = np.flatnonzero(flat["agents.valid"].any(-1))[0]
+    if field == "camera.intrinsics":
+        flat[field][0, 0] = value
+    elif flat[field].ndim == 2:
+        flat[field][used, -1] = value                               # a valid agent at its last step
+    elif field.startswith("agents."):
+        flat[field][used] = value
+    else:
+        flat[field][np.flatnonzero(flat["road_map.line_valid"])[0]] = value
+    bad = scene_from_flat(flat)
+    with pytest.raises(SceneValidationError):
+        bad.validate()
+    stack_scenes([scene, scene, scene]).validate()
+    with pytest.raises(SceneValidationError, match=field.split(".")[0]):
+        stack_scenes([scene, bad, scene]).validate()

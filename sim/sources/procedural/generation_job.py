@@ -80,21 +80,47 @@ def _write_manifest(out_dir: Path, config: ProceduralSceneConfig, num_scenes: in
 def _generate_file(task: tuple[ProceduralSceneConfig, int, int, int, str]) -> dict:
     """Worker: generate the scenes of one file and write it. Returns counts and per-scene errors."""
     config, seed, first, last, path = task
-    scenes, metas, errors = [], [], []
+    made, errors = [], []
     for index in range(first, last):
         try:
-            scene, meta = generate_scene(config, seed, index)
-            scene.validate(source=scene_id_for(seed, index))
+            made.append((index, *generate_scene(config, seed, index)))
         except Exception as exc:  # one bad scene never kills the job: log it and go on
-            errors.append({"scene_id": scene_id_for(seed, index), "error": f"{type(exc).__name__}: {exc}",
-                           "traceback": traceback.format_exc(limit=3)})
-            continue
-        scenes.append(scene)
-        metas.append(meta)
-    if scenes:
-        write_scene_shard(path, stack_scenes(scenes), metas)
-    return {"path": path, "written": len(scenes), "errors": errors,
+            errors.append(_error_record(seed, index, exc))
+    stacked = _validated_stack(made, seed, errors)
+    metas = [meta for _, _, meta in made]
+    if metas:
+        write_scene_shard(path, stacked, metas)
+    return {"path": path, "written": len(metas), "errors": errors,
             "layouts": Counter(meta.scenario_type for meta in metas)}
+
+
+def _error_record(seed: int, index: int, exc: Exception) -> dict:
+    return {"scene_id": scene_id_for(seed, index), "error": f"{type(exc).__name__}: {exc}",
+            "traceback": traceback.format_exc(limit=3)}
+
+
+def _validated_stack(made: list, seed: int, errors: list[dict]):
+    """The scenes of ``made`` (``(index, scene, meta)``, in place: the invalid ones removed and logged in
+    ``errors``) stacked. Validated as one batch, which passes exactly when every scene does (each check reads
+    entry by entry) and costs a per-scene check's time once, not 250 times; only a failing batch is checked
+    scene by scene to find the bad ones."""
+    if not made:
+        return None
+    stacked = stack_scenes([scene for _, scene, _ in made])
+    try:
+        stacked.validate(source="batch")
+        return stacked
+    except Exception:  # noqa: BLE001 - which scene failed is found below, one by one
+        pass
+    good = []
+    for index, scene, meta in made:
+        try:
+            scene.validate(source=scene_id_for(seed, index))
+            good.append((index, scene, meta))
+        except Exception as exc:  # one bad scene never kills the job: log it and go on
+            errors.append(_error_record(seed, index, exc))
+    made[:] = good
+    return stack_scenes([scene for _, scene, _ in good]) if good else None
 
 
 def _generate_file_returned(task: tuple[ProceduralSceneConfig, int, int, int, str]) -> dict:
