@@ -122,6 +122,14 @@ def _decimate(points: np.ndarray, keep_every: int) -> np.ndarray:
     return points[idx]
 
 
+def _each_to_ego(polylines: list[np.ndarray], to_ego) -> list[np.ndarray]:
+    """``to_ego`` of each polyline ``(Ni, 2)``, in one call over all their points."""
+    if not polylines:
+        return []
+    moved = to_ego(np.concatenate(polylines))
+    return np.split(moved, np.cumsum([len(p) for p in polylines])[:-1])
+
+
 def _fill_map(flat, layout: RoadLayout, origin, origin_heading, limits: SceneLimits) -> None:
     def to_ego(points):
         return transform_points(np.asarray(points, dtype=np.float64), origin, origin_heading)
@@ -129,9 +137,13 @@ def _fill_map(flat, layout: RoadLayout, origin, origin_heading, limits: SceneLim
     # Lanes: traffic lanes, then connectors; each resampled to at most P points.
     lanes = [(lane.centerline(layout.strips, 2.0), lane.width_m, lane.speed_limit_mps, lane.light)
              for lane in layout.traffic_lanes] + list(layout.extra_lanes)
-    for row, (points, width, speed_limit, light) in enumerate(lanes[: limits.max_lanes]):
-        count = min(limits.lane_points, max(2, len(points)))
-        flat["road_map.lane_centerline_xy_m"][row, :count] = to_ego(_resample_polyline(points, count))
+    lanes = lanes[: limits.max_lanes]
+    resampled = [_resample_polyline(points, min(limits.lane_points, max(2, len(points))))
+                 for points, _, _, _ in lanes]
+    # One frame change for all of them (point by point, so the same values as one call per polyline).
+    for row, ((_, width, speed_limit, light), points) in enumerate(zip(lanes, _each_to_ego(resampled, to_ego))):
+        count = len(points)
+        flat["road_map.lane_centerline_xy_m"][row, :count] = points
         flat["road_map.lane_centerline_valid"][row, :count] = True
         flat["road_map.lane_width_m"][row] = width
         flat["road_map.lane_speed_limit_mps"][row] = speed_limit
@@ -141,8 +153,8 @@ def _fill_map(flat, layout: RoadLayout, origin, origin_heading, limits: SceneLim
     total = sum(len(points) - 1 for points, _ in layout.lines)
     keep_every = int(np.ceil(total / limits.max_line_segments)) if total > limits.max_line_segments else 1
     row = 0
-    for line_id, (points, line_type) in enumerate(layout.lines):
-        points = to_ego(_decimate(points, keep_every))
+    lines_in_ego = _each_to_ego([_decimate(points, keep_every) for points, _ in layout.lines], to_ego)
+    for line_id, ((_, line_type), points) in enumerate(zip(layout.lines, lines_in_ego)):
         count = min(len(points) - 1, limits.max_line_segments - row)
         if count <= 0:
             break

@@ -59,16 +59,17 @@ class RoadCurve:
     def pose(self, s, d=0.0):
         """Points at arc length ``s`` and offset ``d`` (broadcast). Returns ``x, y, heading``, each of s's shape."""
         s = np.asarray(s, dtype=np.float64)
-        d = np.broadcast_to(np.asarray(d, dtype=np.float64), s.shape)
+        d = np.asarray(d, dtype=np.float64)
+        if d.shape != s.shape:
+            d = np.broadcast_to(d, s.shape)
         s_clipped = np.clip(s, 0.0, self.s[-1])
         x = np.interp(s_clipped, self.s, self.xy[:, 0])
         y = np.interp(s_clipped, self.s, self.xy[:, 1])
         heading = np.interp(s_clipped, self.s, self.heading)
+        cos, sin = np.cos(heading), np.sin(heading)
         beyond = s - s_clipped  # negative before the start, positive after the end
-        x = x + beyond * np.cos(heading)
-        y = y + beyond * np.sin(heading)
-        x = x - d * np.sin(heading)
-        y = y + d * np.cos(heading)
+        x = x + beyond * cos - d * sin
+        y = y + beyond * sin + d * cos
         return x, y, heading
 
     def points(self, s, d=0.0) -> np.ndarray:

@@ -60,12 +60,23 @@ class EgoSlot:
     box_road_frame: np.ndarray   # (5,) x, y, heading, length, width of the ego footprint at t0
 
 
+def _body_cdf() -> np.ndarray:
+    """The car bodies' cumulative shares, computed as ``Generator.choice(p=...)`` computes them: a draw of one
+    uniform against it picks the body ``choice`` would (the same stream, at a tenth of its per-call cost)."""
+    weights = np.array([body[0] for body in _CAR_BODIES])
+    cdf = (weights / weights.sum()).cumsum()
+    cdf /= cdf[-1]
+    return cdf
+
+
+_BODY_CDF = _body_cdf()
+
+
 def _sample_vehicle(rng, config: TrafficConfig) -> tuple[float, float, float]:
     if rng.random() < config.truck_probability:
         length_range, width_range, height = _TRUCK_BODY
     else:
-        weights = np.array([body[0] for body in _CAR_BODIES])
-        _, length_range, width_range, height = _CAR_BODIES[int(rng.choice(len(_CAR_BODIES), p=weights / weights.sum()))]
+        _, length_range, width_range, height = _CAR_BODIES[int(_BODY_CDF.searchsorted(rng.random(), side="right"))]
     return float(rng.uniform(*length_range)), float(rng.uniform(*width_range)), height
 
 
@@ -219,17 +230,20 @@ def _simulate_idm(agents: list[_LaneAgent], layout: RoadLayout, ego: EgoSlot, co
     ego_front_u, ego_speed = ego_u - ego.length_m / 2, ego.speed_mps
     has_leader = leader >= 0
     safe_leader = np.where(has_leader, leader, 0)
+    is_ego = leader == -2
+    # Loop invariants hoisted (the same arithmetic, so the same bits): this loop is a sixth of a scene's time.
+    leader_half_len = half_len[safe_leader]
+    no_leader_rear = np.where(has_leader, 0.0, np.inf)
+    braking_scale = 2 * np.sqrt(a_max * b)
     for step in range(future_steps):
-        lead_rear = np.where(has_leader, u[safe_leader] - half_len[safe_leader], np.inf)
-        lead_speed = np.where(has_leader, v[safe_leader], 0.0)
-        is_ego = leader == -2
-        lead_rear = np.where(is_ego, ego_front_u + ego_speed * step * dt, lead_rear)
-        lead_speed = np.where(is_ego, ego_speed, lead_speed)
+        lead_rear = np.where(is_ego, ego_front_u + ego_speed * step * dt,
+                             np.where(has_leader, u[safe_leader] - leader_half_len, no_leader_rear))
+        lead_speed = np.where(is_ego, ego_speed, np.where(has_leader, v[safe_leader], 0.0))
         use_stop = stop_u < lead_rear
         lead_rear = np.where(use_stop, stop_u, lead_rear)
         lead_speed = np.where(use_stop, 0.0, lead_speed)
         gap = np.maximum(lead_rear - (u + half_len), 0.1)
-        desired_gap = s0 + np.maximum(0.0, v * headway + v * (v - lead_speed) / (2 * np.sqrt(a_max * b)))
+        desired_gap = s0 + np.maximum(0.0, v * headway + v * (v - lead_speed) / braking_scale)
         interaction = np.where(np.isfinite(lead_rear), (desired_gap / gap) ** 2, 0.0)
         accel = np.clip(a_max * (1 - (v / v0) ** 4 - interaction), -8.0, a_max)
         v_new = np.maximum(v + accel * dt, 0.0)
