@@ -62,7 +62,7 @@ class RoadCurve:
         d = np.asarray(d, dtype=np.float64)
         if d.shape != s.shape:
             d = np.broadcast_to(d, s.shape)
-        s_clipped = np.clip(s, 0.0, self.s[-1])
+        s_clipped = np.minimum(np.maximum(s, 0.0), self.s[-1])   # np.clip's values, without its wrapper's cost
         x = np.interp(s_clipped, self.s, self.xy[:, 0])
         y = np.interp(s_clipped, self.s, self.xy[:, 1])
         heading = np.interp(s_clipped, self.s, self.heading)

@@ -245,7 +245,7 @@ def _simulate_idm(agents: list[_LaneAgent], layout: RoadLayout, ego: EgoSlot, co
         gap = np.maximum(lead_rear - (u + half_len), 0.1)
         desired_gap = s0 + np.maximum(0.0, v * headway + v * (v - lead_speed) / braking_scale)
         interaction = np.where(np.isfinite(lead_rear), (desired_gap / gap) ** 2, 0.0)
-        accel = np.clip(a_max * (1 - (v / v0) ** 4 - interaction), -8.0, a_max)
+        accel = np.minimum(np.maximum(a_max * (1 - (v / v0) ** 4 - interaction), -8.0), a_max)   # np.clip's values
         v_new = np.maximum(v + accel * dt, 0.0)
         u = u + 0.5 * (v + v_new) * dt
         v = v_new
