@@ -38,3 +38,17 @@ def footprint_corners(x, y, heading_rad, length_m, width_m) -> np.ndarray:
                  np.flatnonzero((along < 0) & (across < 0)), np.flatnonzero((along > 0) & (across < 0))]
         out[index] = ring[[int(o[0]) for o in order]]
     return out
+
+
+def illegal_lines_crossed(road_map, corners_xy, start_corners_xy) -> bool:
+    """Whether any corner's path (``start_corners_xy`` (4, 2) at t0, then ``corners_xy`` (F, 4, 2)) intersects a
+    solid, double-solid or road-edge segment of ``road_map``, by shapely."""
+    from drivemrp.sim.scene.model import LineType
+
+    keep = np.asarray(road_map.line_valid) & np.isin(np.asarray(road_map.line_type),
+                                                     [LineType.SOLID, LineType.DOUBLE_SOLID, LineType.ROAD_EDGE])
+    if not keep.any():
+        return False
+    lines = shapely.linestrings(np.stack([road_map.line_start_xy_m[keep], road_map.line_end_xy_m[keep]], 1))
+    paths = shapely.linestrings(np.moveaxis(np.concatenate([start_corners_xy[None], corners_xy]), 1, 0))
+    return bool(shapely.intersects(paths[:, None], lines[None]).any())

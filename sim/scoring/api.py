@@ -224,7 +224,7 @@ def _exact_where_saturated(scores: TrajectoryScores, scenes, trajectories: Given
     put in place of the first pass's (the flag stays set: it says the verdict came from that second pass)."""
     num_agents = int(np.shape(scenes.agents.x_m)[1])
     flagged = np.flatnonzero(scores.arrays["collision.prefilter_saturated"])
-    if not len(flagged) or scoring.top_k_agents >= num_agents:
+    if not len(flagged) or scoring.top_k_agents >= num_agents or not scoring.exact_where_saturated:
         return scores
     N = scores.num_candidates
     scene_rows = np.unique(flagged // N)

@@ -146,6 +146,7 @@ def score_transplants(scenes, prepared: PreparedScenes, scene_ids: list[str], po
     each kept row's donor.
     """
     from drivemrp.sim.scoring.api import GivenTrajectories, score_trajectories
+    from drivemrp.sim.scoring.config import ScoringConfig
 
     future_t = np.asarray(scenes.time_s[0], np.float64)[scenes.current_index + 1:]
     paths, donors = pool.draw(scene_ids, prepared, paths_per_scene, speed_tolerance_mps, accel_tolerance_mps2,
@@ -154,8 +155,11 @@ def score_transplants(scenes, prepared: PreparedScenes, scene_ids: list[str], po
     present = np.array([d is not None for d in flat])
     if not present.any():
         return {}, []
+    # Without score's second pass over saturated candidates: in queues most transplants saturate the pre-filter,
+    # and re-scoring them (new batch shapes, every road user) more than doubled the synth command's main-process time.
     scores = score_trajectories(scenes, GivenTrajectories(time_s=future_t, **paths), rules=rules,
-                                config=config, scene_ids=scene_ids, prepared=prepared)
+                                config=config, scene_ids=scene_ids, prepared=prepared,
+                                scoring=ScoringConfig(exact_where_saturated=False))
     a = scores.arrays
     donor_label = np.array([d.label if d is not None else -1 for d in flat])
     keep = (present & a["feasible"] & np.asarray(prepared.ok)[a["scene_index"]]

@@ -7,16 +7,16 @@ nearest) dropped a road edge 1.9 m from the path, and a swerving candidate cross
 import dataclasses
 
 import numpy as np
-import shapely
 
 from drivemrp.config import load_config
 from drivemrp.sim.geometry import box_corners
 from drivemrp.sim.rules.config import RulesConfig
-from drivemrp.sim.scene.model import LineType, index_scene, stack_scenes
+from drivemrp.sim.scene.model import index_scene, stack_scenes
 from drivemrp.sim.scoring.api import GivenTrajectories, score_trajectories
 from drivemrp.sim.synthesis.config import SimulatorConfig
 from drivemrp.sim.synthesis.kernel import synthesize
 from drivemrp.sim.synthesis.prepare import assemble_prepared, bin_slots, prepare_scene
+from tests.shapely_footprints import illegal_lines_crossed
 
 RULES = RulesConfig()
 
@@ -62,13 +62,7 @@ def _crossed_by_shapely(scene, x, y, heading) -> bool:
     r2c = float(scene.ego.rear_axle_to_center_m)
     length, width = float(scene.ego.length_m), float(scene.ego.width_m)
     corners = box_corners(x + r2c * np.cos(heading), y + r2c * np.sin(heading), heading, length, width)
-    road = scene.road_map
-    keep = np.asarray(road.line_valid) & np.isin(np.asarray(road.line_type),
-                                                 [LineType.SOLID, LineType.DOUBLE_SOLID, LineType.ROAD_EDGE])
-    lines = shapely.linestrings(np.stack([road.line_start_xy_m[keep], road.line_end_xy_m[keep]], 1))
-    start = box_corners(r2c, 0.0, 0.0, length, width)[None]
-    paths = shapely.linestrings(np.moveaxis(np.concatenate([start, corners]), 1, 0))
-    return bool(shapely.intersects(paths[:, None], lines[None]).any()) if len(lines) else False
+    return illegal_lines_crossed(scene.road_map, corners, box_corners(r2c, 0.0, 0.0, length, width))
 
 
 def test_swerving_paths_cross_the_lines_shapely_finds_with_two_slots_a_bin(procedural_scenes):

@@ -10,11 +10,12 @@ from drivemrp.errors import DriveMRPError
 from drivemrp.risk_labels import RiskLabel
 from drivemrp.sim.geometry import box_corners
 from drivemrp.sim.rules.config import RulesConfig
-from drivemrp.sim.scene.model import LineType, drivable_rings, index_scene, stack_scenes
+from drivemrp.sim.scene.model import drivable_rings, index_scene, stack_scenes
 from drivemrp.sim.scoring.api import GivenTrajectories, score_trajectories
 from drivemrp.sim.scoring.config import ScoringConfig
 from drivemrp.sim.synthesis.config import SimulatorConfig
 from drivemrp.sim.synthesis.kernel import synthesize
+from tests.shapely_footprints import illegal_lines_crossed
 
 CONFIG = load_config(SimulatorConfig, None, ["categories.candidates_per_category=6"])
 RULES = RulesConfig()
@@ -73,12 +74,7 @@ def _shapely_recheck(scene, x, y, heading, rules):
             if distance < min_distance - 1e-4:
                 min_distance, closest_step = distance, step
     road = scene.road_map
-    keep = np.asarray(road.line_valid) & np.isin(np.asarray(road.line_type),
-                                                 [LineType.SOLID, LineType.DOUBLE_SOLID, LineType.ROAD_EDGE])
-    lines = shapely.linestrings(np.stack([road.line_start_xy_m[keep], road.line_end_xy_m[keep]], 1))
-    start = box_corners(r2c, 0.0, 0.0, length, width)[None]
-    paths = shapely.linestrings(np.moveaxis(np.concatenate([start, corners]), 1, 0))
-    crossed = bool(shapely.intersects(paths[:, None], lines[None]).any()) if len(lines) else False
+    crossed = illegal_lines_crossed(road, corners, box_corners(r2c, 0.0, 0.0, length, width))
     outer, holes = drivable_rings(road)
     area = shapely.difference(shapely.union_all([shapely.Polygon(r) for r in outer]),
                               shapely.union_all([shapely.Polygon(r) for r in holes]))
