@@ -8,4 +8,4 @@ use_history: true  # the scene's logged ego history joins the candidate for the 
 max_start_offset_m: 0.5  # a candidate starting farther from the ego's rear axle is refused; [0.0, 100.0]
 exact_drivable_points: 32  # corner-steps per candidate with an exact drivable distance (0: raster only); [0, 120]
 top_k_agents: 4  # agents per candidate checked exactly after the pre-filter; [1, 1024]
-exact_where_saturated: true  # candidates with more road users within the pre-filter's bound than top_k_agents are scored again against every road user (their contact, its step, road user and class exact)
+exact_where_saturated: false  # candidates with more road users within the pre-filter's bound than top_k_agents are scored again against every road user (their contact, its step, road user and class exact; in dense traffic most candidates are, and scoring is several times slower)

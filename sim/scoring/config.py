@@ -34,5 +34,6 @@ class ScoringConfig:
     top_k_agents: int = setting(4, min=1, max=1024,
                                 doc="agents per candidate checked exactly after the distance pre-filter")
     exact_where_saturated: bool = setting(
-        True, doc="candidates with more road users within the pre-filter's bound than top_k_agents are scored "
-                  "again against every road user (their contact, its step, road user and class exact)")
+        False, doc="candidates with more road users within the pre-filter's bound than top_k_agents are scored "
+                   "again against every road user (their contact, its step, road user and class exact; in dense "
+                   "traffic most candidates are, and scoring is several times slower)")

@@ -155,8 +155,8 @@ def score_transplants(scenes, prepared: PreparedScenes, scene_ids: list[str], po
     present = np.array([d is not None for d in flat])
     if not present.any():
         return {}, []
-    # Without score's second pass over saturated candidates: in queues most transplants saturate the pre-filter,
-    # and re-scoring them (new batch shapes, every road user) more than doubled the synth command's main-process time.
+    # Without score's second pass over saturated candidates (ScoringConfig.exact_where_saturated): in queues most
+    # transplants saturate the pre-filter, and re-scoring them more than doubled synth's main-process time.
     scores = score_trajectories(scenes, GivenTrajectories(time_s=future_t, **paths), rules=rules,
                                 config=config, scene_ids=scene_ids, prepared=prepared,
                                 scoring=ScoringConfig(exact_where_saturated=False))

@@ -287,9 +287,13 @@ def test_saturated_prefilter_candidates_are_scored_against_every_road_user(synth
     again against all of them, so every collision value equals a run that checks every road user from the start."""
     scenes, batch, rows = synthesized
     given = _given(batch, rows)
-    one = score_trajectories(scenes, given, config=CONFIG, scoring=ScoringConfig(top_k_agents=1))
+    one = score_trajectories(scenes, given, config=CONFIG,
+                             scoring=ScoringConfig(top_k_agents=1, exact_where_saturated=True))
     every = score_trajectories(scenes, given, config=CONFIG, scoring=ScoringConfig(top_k_agents=64))
     saturated = one.arrays["collision.prefilter_saturated"]
+    default = score_trajectories(scenes, given, config=CONFIG, scoring=ScoringConfig(top_k_agents=1))
+    assert not ScoringConfig().exact_where_saturated
+    assert (default.arrays["collision.first_collision_step"] != every.arrays["collision.first_collision_step"]).any()
     assert saturated.sum() >= 20 and not every.arrays["collision.prefilter_saturated"].any()
     for name in ("collision.any_contact", "collision.collision", "collision.first_collision_step",
                  "collision.collision_track_id", "collision.collision_class", "label", "flags"):
