@@ -4,7 +4,6 @@ its JSON recomputed from the files it left (scikit-learn for the label metrics),
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -71,19 +70,24 @@ def test_learnability_bench_figures_match_its_files(dataset_dir, tmp_path, capsy
     assert result["fact_precision"] is None or 0.0 <= result["fact_precision"] <= 1.0
 
 
-def test_the_linear_schedule_scales_the_trainers_rate_by_the_budget_left():
+def test_the_linear_schedule_scales_the_trainers_rate_by_the_budget_left(monkeypatch):
     import torch
     from transformers import get_constant_schedule
 
+    import types
+
+    from drivemrp.experiments import learnability_bench
     from drivemrp.experiments.learnability_bench import _budget_callback
 
+    now = 1000.0       # a stopped clock: the factors read the share of the budget from it
+    monkeypatch.setattr(learnability_bench, "time", types.SimpleNamespace(perf_counter=lambda: now))
     weights = torch.nn.Parameter(torch.zeros(3))
     optimiser = torch.optim.AdamW([weights], lr=0.01)
     scheduler = get_constant_schedule(optimiser)
     budget = _budget_callback(2.0, None, 1, measure=None, schedule="linear")
     budget.on_train_begin(None, None, None, lr_scheduler=scheduler)
     for left in (1.0, 0.75, 0.25, 0.0):
-        budget.start = time.perf_counter() - 120.0 * (1.0 - left)   # as if that share had run
+        budget.start = now - 120.0 * (1.0 - left)   # as if that share had run
         optimiser.step()
         scheduler.step()
         assert scheduler.get_last_lr()[0] == pytest.approx(0.01 * left, abs=1e-5)
@@ -98,15 +102,21 @@ def test_the_linear_schedule_scales_the_trainers_rate_by_the_budget_left():
 
 @pytest.mark.parametrize("elapsed, expected", [(0.0, 1.0), (60.0, 1.0), (96.0, 1.0), (108.0, 0.5), (120.0, 0.0),
                                                (150.0, 0.0)])
-def test_hold_decay_keeps_the_rate_until_the_last_fifth_of_the_budget(elapsed, expected):
+def test_hold_decay_keeps_the_rate_until_the_last_fifth_of_the_budget(elapsed, expected, monkeypatch):
+    import types
+
+    from drivemrp.experiments import learnability_bench
     from drivemrp.experiments.learnability_bench import _budget_callback
 
+    # A stopped clock: on a busy machine the real one runs on between setting the start and reading the factor.
+    now = 1000.0
+    monkeypatch.setattr(learnability_bench, "time", types.SimpleNamespace(perf_counter=lambda: now))
     budget = _budget_callback(2.0, None, 1, measure=None, schedule="hold_decay")
-    budget.start, budget.paused_s = time.perf_counter() - elapsed, 0.0
+    budget.start, budget.paused_s = now - elapsed, 0.0
     assert budget.lr_factor(step=0) == pytest.approx(expected, abs=1e-4)
     # a step budget: the same shares read from the step count, never the clock
     steps = _budget_callback(None, 120, 1, measure=None, schedule="hold_decay")
-    steps.start, steps.paused_s = time.perf_counter() - 1e6, 0.0
+    steps.start, steps.paused_s = now - 1e6, 0.0
     assert steps.lr_factor(step=int(elapsed)) == pytest.approx(expected, abs=1e-4)
 
 
