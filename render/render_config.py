@@ -7,6 +7,8 @@ from typing import Literal
 
 from drivemrp.config import setting
 
+SpeedScale = Literal["linear", "sqrt"]   # how speed maps onto the colour scale (render/speed_colours.py)
+
 DASH_M = (3.0, 6.0)  # dashed lane lines: 3 m of paint, 6 m of gap (the BEV's default; the front view's)
 
 
@@ -20,7 +22,7 @@ class BevConfig:
     metres_per_pixel: float = setting(0.25, min=0.02, max=5.0)
     ego_row_fraction: float = setting(0.75, min=0.0, max=1.0, doc="ego rear axle row, from the top")
     max_speed_mps: float = setting(30.0, min=1.0, max=100.0, doc="top of the speed colour scale")
-    speed_scale: Literal["linear", "sqrt"] = setting(
+    speed_scale: SpeedScale = setting(
         "sqrt", doc="colour at sqrt(speed / max_speed_mps) (sqrt: half the colours for the slowest quarter, so a "
                     "crawl and a stop differ) or at speed / max_speed_mps (linear)")
     draw_history: bool = setting(True, doc="the ego's past 2 s as a faded line")
@@ -83,7 +85,7 @@ class FrontViewConfig:
     ribbon_alpha: float = setting(0.6, min=0.0, max=1.0, doc="over a camera image the marking under the ribbon shows "
                                                              "through; synthetic views draw markings over it")
     max_speed_mps: float = setting(30.0, min=1.0, max=100.0)
-    speed_scale: Literal["linear", "sqrt"] = setting("sqrt", doc="as the BEV's")
+    speed_scale: SpeedScale = setting("sqrt", doc="as the BEV's")
     draw_legend: bool = setting(True)
     virtual_camera: bool = setting(True, doc="scenes recorded without a camera (CommonRoad, Argoverse 2 forecasting) "
                                              "get the synthetic view from a standard front camera (the middle of "

@@ -13,12 +13,13 @@ element of the pictures uses these colours (:mod:`drivemrp.render.palette`).
 from __future__ import annotations
 
 import functools
-from typing import Literal
+import typing
 
 import cv2
 import numpy as np
 
 from drivemrp.render.palette import SPEED_SCALE_START
+from drivemrp.render.render_config import SpeedScale
 
 
 @functools.lru_cache(maxsize=1)
@@ -28,8 +29,7 @@ def speed_scale_lut() -> np.ndarray:
     return cv2.applyColorMap(ramp, cv2.COLORMAP_PLASMA).reshape(256, 3)
 
 
-SpeedScale = Literal["linear", "sqrt"]
-SPEED_SCALES = ("linear", "sqrt")
+SPEED_SCALES = typing.get_args(SpeedScale)
 
 
 def speed_fraction(speed_mps: np.ndarray, max_speed_mps: float, scale: SpeedScale = "sqrt") -> np.ndarray:

@@ -118,7 +118,7 @@ def _score_scene(p: PreparedScenes, given: dict, *, scored_steps: int, config: S
                                 ego_cos_sin=(future["cos_heading"], future["sin_heading"]), ego_valid=step_valid)
     # Here "saturated" is "more road users within the bound than were checked exactly", contact or not: a
     # contact found among the nearest may not be the first one (its step, road user and class decide the label),
-    # and the API scores those candidates again against every road user.
+    # and with exact_where_saturated the API scores those candidates again against every road user.
     checked = min(scoring.top_k_agents, p.agent_box.shape[-3])
     contacts = contacts.replace(prefilter_saturated=(contacts.prefilter_bound_m < rules.collision_margin_m).sum(-1)
                                 > checked, prefilter_bound_m=None)
