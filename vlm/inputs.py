@@ -23,6 +23,7 @@ from drivemrp.dataset_format import (BEV_IMAGE, FRONT_VIEW_IMAGE, METADATA_FILE,
 from drivemrp.errors import DriveMRPError
 from drivemrp.prompts import DEFAULT_HORIZON_S, BevMarks, risk_prompt
 from drivemrp.vlm.answer_mix import training_answer
+from drivemrp.vlm.sentence_dropout import drop_sentences
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,9 +102,12 @@ def _pick_images(data_dir: Path, images: list[str], inputs: InputConfig, where: 
 
 
 def read_split_rows(data_dir: str | Path, split: str, inputs: InputConfig, *, with_answer: bool = True,
-                    max_samples: int | None = None, risk_only_share: float = 0.0, seed: int = 0) -> list[dict]:
+                    max_samples: int | None = None, risk_only_share: float = 0.0, sentence_dropout: float = 0.0,
+                    seed: int = 0) -> list[dict]:
     """Plain dict rows of ``<data_dir>/<split>.jsonl`` (see the module docstring); ``risk_only_share`` of the
-    answers cut to their risk section (:mod:`drivemrp.vlm.answer_mix`, chosen with ``seed``)."""
+    answers cut to their risk section (:mod:`drivemrp.vlm.answer_mix`), and each sentence before the risk section
+    of the others left out with probability ``sentence_dropout`` (:mod:`drivemrp.vlm.sentence_dropout`), both
+    chosen with ``seed``."""
     data_dir = Path(data_dir)
     if not data_dir.is_dir():
         raise DriveMRPError(f"{data_dir}: dataset folder not found (make one with 'drivemrp synth')")
@@ -132,19 +136,22 @@ def read_split_rows(data_dir: str | Path, split: str, inputs: InputConfig, *, wi
         user = [{"type": "image"} for _ in chosen] + [{"type": "text", "text": prompt}]
         conversation = [{"role": "user", "content": user}]
         if with_answer:
-            answer = training_answer(sample_id, caption, risk_only_share, seed)
+            answer = drop_sentences(training_answer(sample_id, caption, risk_only_share, seed), sample_id,
+                                    sentence_dropout, seed)
             conversation.append({"role": "assistant", "content": [{"type": "text", "text": answer}]})
         rows.append({"id": sample_id, "label": record.get("label"), "images": chosen, "messages": conversation})
     return rows
 
 
 def load_split_dataset(data_dir: str | Path, split: str, inputs: InputConfig, *, with_answer: bool = True,
-                       max_samples: int | None = None, risk_only_share: float = 0.0, seed: int = 0):
-    """``datasets.Dataset`` of a split, images decoded lazily (``risk_only_share``: see :func:`read_split_rows`)."""
+                       max_samples: int | None = None, risk_only_share: float = 0.0, sentence_dropout: float = 0.0,
+                       seed: int = 0):
+    """``datasets.Dataset`` of a split, images decoded lazily (``risk_only_share``, ``sentence_dropout``: see
+    :func:`read_split_rows`)."""
     import datasets
 
     rows = read_split_rows(data_dir, split, inputs, with_answer=with_answer, max_samples=max_samples,
-                           risk_only_share=risk_only_share, seed=seed)
+                           risk_only_share=risk_only_share, sentence_dropout=sentence_dropout, seed=seed)
     if not rows:
         raise DriveMRPError(f"{Path(data_dir) / (split + '.jsonl')}: the split is empty")
     dataset = datasets.Dataset.from_list(rows)

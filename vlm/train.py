@@ -72,7 +72,8 @@ def build_trainer(config: TrainConfig, *, use_cpu: bool | None = None, callbacks
     model, notes = load_model(config.model, dtype=config.dtype, attention=config.attention)
     train = load_split_dataset(config.data, config.train_split, config.inputs,
                                max_samples=config.max_train_samples or None,
-                               risk_only_share=config.risk_only_answer_share, seed=config.seed)
+                               risk_only_share=config.risk_only_answer_share,
+                               sentence_dropout=config.sentence_dropout, seed=config.seed)
     evaluation = None
     if config.eval_split:
         path = split_index_path(config.data, config.eval_split)

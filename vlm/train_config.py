@@ -98,6 +98,13 @@ class TrainConfig:
         doc="share of the training samples whose answer is cut to its '#Trajectory risk:' section (same prompt): "
             "their label must be read from the pictures, not from the analysis before it; chosen by a hash of the "
             "sample id and the seed; the eval split keeps whole answers")
+    sentence_dropout: float = setting(
+        0.0, min=0.0, max=0.9,
+        doc="each sentence of a training answer's scene description and trajectory analysis is left out with "
+            "this probability (headers and the risk section kept; chosen by a hash of the sample id and the "
+            "seed): the model learns that a sentence is optional, so GRPO's sampled answers try leaving out "
+            "what the model cannot read off the pictures (vlm/sentence_dropout.py); the eval split keeps whole "
+            "answers")
     vision_label_loss_weight: float = setting(
         0.0, min=0.0, max=100.0,
         doc="weight of an auxiliary loss: a linear head on the pooled image features the decoder receives "
@@ -123,6 +130,7 @@ class TrainConfig:
         if self.method == "grpo":
             sft_only = {"risk_loss_weight": self.risk_loss_weight != 1.0,
                         "risk_only_answer_share": self.risk_only_answer_share > 0,
+                        "sentence_dropout": self.sentence_dropout > 0,
                         "vision_label_loss_weight": self.vision_label_loss_weight > 0,
                         "decoder_label_loss_weight": self.decoder_label_loss_weight > 0}
             if any(sft_only.values()):
