@@ -72,7 +72,7 @@ def test_reward_functions_follow_the_weights():
 
 
 @pytest.mark.parametrize("override", ["vision_label_loss_weight=1.0", "risk_loss_weight=2.0",
-                                      "risk_only_answer_share=0.5"])
+                                      "risk_only_answer_share=0.5", "sentence_dropout=0.4"])
 def test_grpo_refuses_the_sft_only_losses(override):
     with pytest.raises(ConfigError, match="method grpo"):
         load_config(TrainConfig, None, ["method=grpo", "mode=full", override])
