@@ -17,7 +17,7 @@ _DRAWN = ("The ego's planned trajectory for the next {horizon} is drawn in {wher
           "yellow fast; see the scale). ")
 _MARKS = ("Where the plan closes in on a road user, translucent boxes{where} show the ego (green) and "
           "that road user where each would be when they come closest, if the road user keeps its current velocity. ")
-_RINGS = "A white ring marks where the two would touch. "
+_RINGS = "A white ring marks where the ego would run into that road user. "
 DEFAULT_HORIZON_S = 3.0  # 30 poses at 0.1 s, the scene format's default grid
 
 

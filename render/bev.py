@@ -463,13 +463,17 @@ def draw_footprint_band(image: np.ndarray, canvas: BevCanvas, xy_m: np.ndarray, 
 
 
 def draw_closest_approaches(image: np.ndarray, canvas: BevCanvas, forecast: RoadUserForecast, ego_boxes: np.ndarray,
-                            time_s: np.ndarray) -> None:
-    """In place: for each road user the plan (the ego's body ``ego_boxes (P, 5)`` at ``time_s (P,)``) passes within
+                            time_s: np.ndarray, rear_axle_xy: np.ndarray, heading_rad: np.ndarray,
+                            speed_mps: np.ndarray) -> None:
+    """In place: for each road user the plan (the ego's body ``ego_boxes (P, 5)`` at ``time_s (P,)``; its rear
+    axle ``rear_axle_xy (P, 2)``, ``heading_rad`` and ``speed_mps (P,)``) passes within
     ``closest_approach_within_m`` at constant velocity, its outline at that moment in its colour, joined by a line
-    to its box now, and the ego's outline then in green (see :mod:`drivemrp.render.closest_approach`)."""
+    to its box now, and the ego's outline then in green; a ring where the plan runs into it (see
+    :mod:`drivemrp.render.closest_approach`)."""
     config = canvas.config
     for approach in closest_approaches(forecast, ego_boxes, time_s, within_m=config.closest_approach_within_m,
-                                       max_road_users=config.closest_approach_max_road_users):
+                                       max_road_users=config.closest_approach_max_road_users,
+                                       rear_axle_xy=rear_axle_xy, heading_rad=heading_rad, speed_mps=speed_mps):
         colour = tuple(int(c) for c in forecast.colours[approach.road_user])
         now = forecast.box[approach.road_user]
         ends = canvas.to_fixed(np.stack([now[:2], approach.road_user_box[:2]]))
@@ -479,7 +483,7 @@ def draw_closest_approaches(image: np.ndarray, canvas: BevCanvas, forecast: Road
             if config.closest_approach_fill_alpha > 0:
                 _blend_polygon(image, corners, box_colour, config.closest_approach_fill_alpha)
             cv2.polylines(image, [corners], True, box_colour, 2, cv2.LINE_AA, _SHIFT)
-        if approach.gap_m <= 0.0 and config.closest_approach_contact_ring_px > 0:
+        if approach.ego_runs_into and config.closest_approach_contact_ring_px > 0:
             centre = canvas.to_fixed(contact_point_m(approach.ego_box, approach.road_user_box)[None])[0]
             cv2.circle(image, tuple(int(c) for c in centre), config.closest_approach_contact_ring_px * _SCALE,
                        palette.CONTACT, max(2, config.closest_approach_contact_ring_px // 3), cv2.LINE_AA, _SHIFT)
@@ -539,7 +543,7 @@ def draw_trajectory_bev(image: np.ndarray, config: BevConfig, x_m: np.ndarray, y
     if forecast is not None and config.closest_approach_within_m > 0:
         body = ego_body_boxes(xy[:, 0], xy[:, 1], np.r_[0.0, heading_rad], length_m=ego_length_m, width_m=ego_width_m,
                               rear_axle_to_center_m=rear_axle_to_center_m)
-        draw_closest_approaches(image, canvas, forecast, body, times)
+        draw_closest_approaches(image, canvas, forecast, body, times, xy, np.r_[0.0, heading_rad], speed)
     # The ego box at t0 over the path's start (the prompt calls it the green box), then the end footprint.
     _draw_box(image, canvas, rear_axle_to_center_m, 0.0, 0.0, ego_length_m, ego_width_m, EGO)
     last_heading = float(heading_rad[-1])

@@ -8,8 +8,17 @@ for each road user that the plan passes within ``closest_approach_within_m`` (un
 prediction, from what is known at t0 only: never a road user's future), the ego's outline and the road
 user's outline at the moment of closest approach, joined to where the road user is now. A contact is two
 outlines that touch; a pass that stays clear is two outlines apart. The marks choose road users by the
-distance only, so clear passes get them as well as contacts. Where the two touch, the BEV rings the place
-(:func:`contact_point_m`): at the size a model sees the picture, touching and a metre apart look alike.
+distance only, so clear passes get them as well as contacts. Where the plan runs into the road user, the BEV
+rings the place (:func:`contact_point_m`): at the size a model sees the picture, touching and a metre apart look
+alike.
+
+Which contacts are ringed (:attr:`ClosestApproach.ego_runs_into`): those the plan would cause, by the same tests
+nuPlan's at-fault metric makes of a contact (``sim/rules/collision_class.py``): none where the road user comes
+from behind (its centre more than 150 degrees off the ego's heading, seen from the rear axle: it runs into the
+ego), none while the ego stands still (0.05 m/s or less), and none for bodies that already overlap at t0 (no
+plan causes those). Why: on real recorded traffic half the expert drives of the CommonRoad highway and urban
+scenarios had a follower that, kept at its t0 velocity, closes on the ego from behind; ringed, the model read
+them as the plan's collision, which the label, by design, never makes of them.
 """
 
 from __future__ import annotations
@@ -20,6 +29,7 @@ import cv2
 import numpy as np
 
 from drivemrp.sim.geometry import body_boxes, box_corners, box_distance
+from drivemrp.sim.rules.collision_class import BEHIND_ANGLE_RAD, STOPPED_SPEED_MPS
 
 CLOSING_M = 0.5  # a road user is marked only if the plan comes at least this much closer to it than at t0 (or touches it)
 
@@ -56,7 +66,7 @@ class RoadUserForecast:
 class ClosestApproach:
     """One road user's closest approach: its index in the forecast, the pose index ``k`` and time ``time_s``
     at which it happens, the gap ``gap_m`` (0: the bodies touch), the ego's body box and the road user's box
-    then ``(5,)``."""
+    then ``(5,)``, and whether the plan runs into it there (``ego_runs_into``)."""
 
     road_user: int
     k: int
@@ -64,6 +74,7 @@ class ClosestApproach:
     gap_m: float
     ego_box: np.ndarray
     road_user_box: np.ndarray
+    ego_runs_into: bool = False   # a contact the plan would cause (see the module docstring): the ringed ones
 
 
 def ego_body_boxes(x_m: np.ndarray, y_m: np.ndarray, heading_rad: np.ndarray, *, length_m: float, width_m: float,
@@ -73,12 +84,28 @@ def ego_body_boxes(x_m: np.ndarray, y_m: np.ndarray, heading_rad: np.ndarray, *,
                       rear_axle_to_center_m=rear_axle_to_center_m)
 
 
+def ego_runs_into(road_user_xy: np.ndarray, k: int, gap_m: float, rear_axle_xy: np.ndarray, heading_rad: np.ndarray,
+                  speed_mps: np.ndarray) -> bool:
+    """Whether a contact at pose ``k`` (``gap_m`` <= 0) is one the plan causes: a pose after t0, the ego moving
+    (``speed_mps (P,)`` above nuPlan's 0.05 m/s) and the road user's centre ``(2,)`` not behind it (within 150
+    degrees of the ego's heading ``heading_rad (P,)``, seen from its rear axle ``rear_axle_xy (P, 2)``)."""
+    if gap_m > 0.0 or k < 1 or speed_mps[k] <= STOPPED_SPEED_MPS:
+        return False
+    offset = np.asarray(road_user_xy, np.float64) - rear_axle_xy[k]
+    bearing = np.arctan2(offset[1], offset[0]) - heading_rad[k]
+    return bool(abs(np.arctan2(np.sin(bearing), np.cos(bearing))) <= float(BEHIND_ANGLE_RAD))
+
+
 def closest_approaches(forecast: RoadUserForecast, ego_boxes: np.ndarray, time_s: np.ndarray, *, within_m: float,
-                       max_road_users: int) -> list[ClosestApproach]:
+                       max_road_users: int, rear_axle_xy: np.ndarray | None = None,
+                       heading_rad: np.ndarray | None = None,
+                       speed_mps: np.ndarray | None = None) -> list[ClosestApproach]:
     """The road users whose constant-velocity boxes come within ``within_m`` of the ego's ``ego_boxes (P, 5)`` at
     the poses' times ``time_s (P,)`` (s after t0; the first pose is t0), and closer than at t0 by
     :data:`CLOSING_M` (or touching), nearest first, at most ``max_road_users``; for each, the first pose where
-    its gap is smallest (to a micron)."""
+    its gap is smallest (to a micron). With the ego's rear-axle poses ``rear_axle_xy (P, 2)``, ``heading_rad
+    (P,)`` and ``speed_mps (P,)``, each contact says whether the plan runs into the road user
+    (:func:`ego_runs_into`); without them none does."""
     if not len(forecast.box) or not len(ego_boxes):
         return []
     t = np.asarray(time_s, np.float64)
@@ -102,8 +129,12 @@ def closest_approaches(forecast: RoadUserForecast, ego_boxes: np.ndarray, time_s
     closing = (nearest_gap <= 0.0) | (nearest_gap <= gaps[:, 0] - CLOSING_M)
     chosen = [a for a in np.argsort(nearest_gap, kind="stable")
               if nearest_gap[a] <= within_m and closing[a]][:max_road_users]
+    knows_motion = rear_axle_xy is not None and heading_rad is not None and speed_mps is not None
     return [ClosestApproach(int(near[a]), int(nearest_k[a]), float(t[nearest_k[a]]), float(nearest_gap[a]),
-                            ego_boxes[nearest_k[a]].copy(), moved[a, nearest_k[a]].copy()) for a in chosen]
+                            ego_boxes[nearest_k[a]].copy(), moved[a, nearest_k[a]].copy(),
+                            knows_motion and ego_runs_into(moved[a, nearest_k[a], :2], int(nearest_k[a]),
+                                                           float(nearest_gap[a]), rear_axle_xy, heading_rad,
+                                                           speed_mps)) for a in chosen]
 
 
 def contact_point_m(ego_box: np.ndarray, road_user_box: np.ndarray) -> np.ndarray:

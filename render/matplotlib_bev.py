@@ -77,7 +77,7 @@ def render_bev_matplotlib(scene: Scene, config: BevConfig, x_m, y_m, speed_mps, 
     trajectory.set_clim(0, config.max_speed_mps)
     axes.add_collection(trajectory)
     if heading_rad is not None and config.closest_approach_within_m > 0:
-        _closest_approach_marks(axes, canvas, scene, config, x_m, y_m, heading_rad)
+        _closest_approach_marks(axes, canvas, scene, config, x_m, y_m, heading_rad, speed_mps)
     figure.colorbar(trajectory, cax=figure.add_axes((0.02, 0.7, 0.03, 0.25)))
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
@@ -91,7 +91,8 @@ def _rgb(bgr) -> tuple[float, float, float]:
     return tuple(float(c) / 255.0 for c in bgr[::-1])
 
 
-def _closest_approach_marks(axes, canvas: BevCanvas, scene: Scene, config: BevConfig, x_m, y_m, heading_rad) -> None:
+def _closest_approach_marks(axes, canvas: BevCanvas, scene: Scene, config: BevConfig, x_m, y_m, heading_rad,
+                            speed_mps) -> None:
     from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.patches import Circle
 
@@ -103,7 +104,9 @@ def _closest_approach_marks(axes, canvas: BevCanvas, scene: Scene, config: BevCo
     body = ego_body_boxes(np.r_[0.0, x_m], np.r_[0.0, y_m], np.r_[0.0, heading_rad], length_m=float(ego.length_m),
                           width_m=float(ego.width_m), rear_axle_to_center_m=float(ego.rear_axle_to_center_m))
     approaches = closest_approaches(forecast, body, 0.1 * np.arange(len(body)), within_m=config.closest_approach_within_m,
-                                    max_road_users=config.closest_approach_max_road_users)
+                                    max_road_users=config.closest_approach_max_road_users,
+                                    rear_axle_xy=np.stack([np.r_[0.0, x_m], np.r_[0.0, y_m]], -1),
+                                    heading_rad=np.r_[0.0, heading_rad], speed_mps=np.r_[speed_mps[:1], speed_mps])
     if not approaches:
         return
     polygons, colours, links = [], [], []
@@ -116,7 +119,7 @@ def _closest_approach_marks(axes, canvas: BevCanvas, scene: Scene, config: BevCo
                                        linewidths=2))
     axes.add_collection(LineCollection(links, colors=colours[::2], linewidths=1))
     radius_px = config.closest_approach_contact_ring_px
-    for approach in (a for a in approaches if a.gap_m <= 0.0 and radius_px > 0):
+    for approach in (a for a in approaches if a.ego_runs_into and radius_px > 0):
         centre = canvas.to_px(contact_point_m(approach.ego_box, approach.road_user_box)[None])[0]
         axes.add_patch(Circle(tuple(centre), radius_px, fill=False, edgecolor="white",
                               linewidth=max(2, radius_px // 3) * 0.72))   # px to points at the figure's 100 dpi

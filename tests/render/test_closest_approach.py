@@ -169,3 +169,65 @@ def test_a_white_ring_marks_a_contact_and_only_a_contact(y_m, ring):
     assert x_m.mean() == pytest.approx(22.75, abs=0.6) and abs(y_px_m.mean()) < 0.3   # centred where they meet
     assert (np.abs(radius_px - 16) < 5).mean() > 0.95                                  # a ring, 16 px in radius
     assert (with_ring[changed] >= 200).all(-1).mean() > 0.5                            # white
+
+
+@settings(max_examples=200, deadline=None)
+@given(ax=st.floats(-30, 30), ay=st.floats(-30, 30), heading=st.floats(-np.pi, np.pi), speed=st.floats(0, 20),
+       k=st.integers(0, 5), gap=st.sampled_from([-0.5, 0.0, 0.2]))
+def test_a_contact_is_the_plans_as_nuplan_tells_behind_stopped_and_t0(ax, ay, heading, speed, k, gap):
+    """Against nuPlan's own formulation: a road user is behind when the angle between the ego's heading vector and
+    the vector from its rear axle to the road user (arccos of the normalised dot product) exceeds 150 degrees."""
+    rear = np.tile([[1.0, -2.0]], (6, 1))
+    headings, speeds = np.full(6, heading), np.full(6, speed)
+    to_user = np.array([ax, ay]) - rear[k]
+    if np.linalg.norm(to_user) < 1e-3:
+        return
+    cosine = np.dot([np.cos(heading), np.sin(heading)], to_user) / np.linalg.norm(to_user)
+    angle_deg = np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0)))
+    if abs(angle_deg - 150.0) < 1e-6:
+        return
+    expected = gap <= 0.0 and k >= 1 and speed > 0.05 and angle_deg <= 150.0
+    from drivemrp.render.closest_approach import ego_runs_into
+    assert ego_runs_into(np.array([ax, ay]), k, gap, rear, headings, speeds) == expected
+
+
+def _follower_scene(gap_behind_m: float, speed_mps: float):
+    """A car ``gap_behind_m`` behind the ego in its lane, at ``speed_mps``: kept at that speed it closes on the
+    ego (which drives at 8 m/s) from behind."""
+    flat = {k: v.copy() for k, v in scene_to_flat(straight_road_scene(with_agent=True)).items()}
+    flat["agents.valid"][0] = True
+    flat["agents.x_m"][0], flat["agents.y_m"][0] = -gap_behind_m + speed_mps * flat["time_s"], 0.0
+    flat["agents.vx_mps"][0], flat["agents.vy_mps"][0] = speed_mps, 0.0
+    flat["agents.heading_rad"][0] = 0.0
+    return scene_from_flat(flat)
+
+
+def _ring_pixels(scene, speed_mps: float) -> int:
+    """Pixels the ring adds: the drawing with rings on against the same with rings off (ego at ``speed_mps``)."""
+    def drawn(ring_px):
+        config = BevConfig(**{**CONFIG.__dict__, "closest_approach_contact_ring_px": ring_px})
+        image = render_bev_base(scene, config)
+        t = np.arange(1, 31) * 0.1
+        draw_trajectory_bev(image, config, speed_mps * t, np.zeros(30), np.zeros(30), np.full(30, speed_mps),
+                            time_s=t, forecast=road_user_forecast(scene), ego_length_m=4.8, ego_width_m=2.0,
+                            rear_axle_to_center_m=1.4)
+        return image
+    return int((np.abs(drawn(16).astype(int) - drawn(0).astype(int)).sum(-1) > 30).sum())
+
+
+def test_no_ring_where_a_road_user_runs_into_the_ego_from_behind_or_while_it_stands():
+    follower = _follower_scene(gap_behind_m=9.0, speed_mps=14.0)    # closes 6 m/s on the ego's 8: contact near 0.7 s
+    forecast = road_user_forecast(follower)
+    t, x, y, heading = _straight_path(8.0)
+    body = ego_body_boxes(x, y, heading, **EGO)
+    (approach,) = closest_approaches(forecast, body, t, within_m=3.0, max_road_users=1,
+                                     rear_axle_xy=np.stack([x, y], -1), heading_rad=heading, speed_mps=np.full(31, 8.0))
+    assert approach.gap_m <= 0.0 and approach.k >= 1 and not approach.ego_runs_into   # the marks, no ring
+    assert _ring_pixels(follower, 8.0) == 0
+    # A plan driving at 8 m/s into a car standing in its lane gets its ring (the check above is not one that
+    # never rings).
+    assert _ring_pixels(_standing_scene(0.0), 8.0) > 100
+    # An oncoming car in the ego's lane hits the standing ego: no ring (stopped ego); the moving ego: a ring.
+    oncoming = _follower_scene(gap_behind_m=-30.0, speed_mps=-12.0)
+    assert _ring_pixels(oncoming, 0.0) == 0
+    assert _ring_pixels(oncoming, 8.0) > 100
