@@ -12,13 +12,16 @@ distance only, so clear passes get them as well as contacts. Where the plan runs
 rings the place (:func:`contact_point_m`): at the size a model sees the picture, touching and a metre apart look
 alike.
 
-Which contacts are ringed (:attr:`ClosestApproach.ego_runs_into`): those the plan would cause, by the same tests
-nuPlan's at-fault metric makes of a contact (``sim/rules/collision_class.py``): none where the road user comes
-from behind (its centre more than 150 degrees off the ego's heading, seen from the rear axle: it runs into the
-ego), none while the ego stands still (0.05 m/s or less), and none for bodies that already overlap at t0 (no
-plan causes those). Why: on real recorded traffic half the expert drives of the CommonRoad highway and urban
-scenarios had a follower that, kept at its t0 velocity, closes on the ego from behind; ringed, the model read
-them as the plan's collision, which the label, by design, never makes of them.
+Which contacts are ringed (:attr:`ClosestApproach.ego_runs_into`, :func:`ego_runs_into`): those the plan would
+cause, by the tests nuPlan's at-fault metric makes of a contact, in its order (``sim/rules/collision_class.py``):
+none for bodies that already overlap at t0 (no plan causes those), none while the ego stands (0.05 m/s or less),
+none where the road user comes from behind (its centre more than 150 degrees off the ego's heading, seen from the
+rear axle); a ring for a standing road user and for a contact of the ego's front edge; a side contact only where
+the ego moves sideways (across its heading at t0) towards the road user faster than the road user moves sideways
+towards the ego (nuPlan's test, "the ego is across two lanes", needs lanes the picture does not know). Why: kept at their t0 velocity, the cars
+around the ego in real recorded traffic run into it from behind, into its standing body and into its side from
+the next lane; half the CommonRoad expert drives were ringed, and the model read the ring as the plan's
+collision, which the label never makes of them.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ import dataclasses
 import cv2
 import numpy as np
 
-from drivemrp.sim.geometry import body_boxes, box_corners, box_distance
+from drivemrp.sim.geometry import body_boxes, box_corners, box_distance, box_distance_and_overlap_parts
 from drivemrp.sim.rules.collision_class import BEHIND_ANGLE_RAD, STOPPED_SPEED_MPS
 
 CLOSING_M = 0.5  # a road user is marked only if the plan comes at least this much closer to it than at t0 (or touches it)
@@ -84,16 +87,37 @@ def ego_body_boxes(x_m: np.ndarray, y_m: np.ndarray, heading_rad: np.ndarray, *,
                       rear_axle_to_center_m=rear_axle_to_center_m)
 
 
-def ego_runs_into(road_user_xy: np.ndarray, k: int, gap_m: float, rear_axle_xy: np.ndarray, heading_rad: np.ndarray,
-                  speed_mps: np.ndarray) -> bool:
-    """Whether a contact at pose ``k`` (``gap_m`` <= 0) is one the plan causes: a pose after t0, the ego moving
-    (``speed_mps (P,)`` above nuPlan's 0.05 m/s) and the road user's centre ``(2,)`` not behind it (within 150
-    degrees of the ego's heading ``heading_rad (P,)``, seen from its rear axle ``rear_axle_xy (P, 2)``)."""
-    if gap_m > 0.0 or k < 1 or speed_mps[k] <= STOPPED_SPEED_MPS:
+def ego_runs_into(ego_box: np.ndarray, road_user_box: np.ndarray, road_user_velocity_mps: np.ndarray, *,
+                  k: int, gap_m: float, rear_axle_xy: np.ndarray, heading_rad: float, speed_mps: float) -> bool:
+    """Whether a contact at pose ``k`` (``gap_m`` <= 0) between the ego's body ``ego_box (5,)`` and the road
+    user's ``road_user_box (5,)`` is one the plan causes, in the order of nuPlan's classes (module docstring):
+    not at t0 (``k`` 0), not while the ego stands (``speed_mps`` 0.05 or less), not from behind (the road user's
+    centre more than 150 degrees off ``heading_rad``, seen from the rear axle ``rear_axle_xy (2,)``); then yes for
+    a standing road user (0.05 m/s or less) and for a contact of the ego's front edge; a side contact only where
+    the ego moves across its t0 heading (the frame's y axis: the boxes and velocities are in the ego frame at
+    t0) towards the road user faster than the road user moves across it towards the ego (nuPlan blames a side
+    contact on the ego when it is across two lanes, which the picture cannot know: the ego swerving into a car
+    is its doing, a car drifting into the ego is not)."""
+    if gap_m > 0.0 or k < 1 or speed_mps <= STOPPED_SPEED_MPS:
         return False
-    offset = np.asarray(road_user_xy, np.float64) - rear_axle_xy[k]
-    bearing = np.arctan2(offset[1], offset[0]) - heading_rad[k]
-    return bool(abs(np.arctan2(np.sin(bearing), np.cos(bearing))) <= float(BEHIND_ANGLE_RAD))
+    cos_h, sin_h = np.cos(heading_rad), np.sin(heading_rad)
+    to_user = np.asarray(road_user_box[:2], np.float64) - rear_axle_xy
+    if abs(np.arctan2(-to_user[0] * sin_h + to_user[1] * cos_h, to_user @ [cos_h, sin_h])) > float(BEHIND_ANGLE_RAD):
+        return False
+    road_user_speed = float(np.hypot(*road_user_velocity_mps))
+    if road_user_speed <= STOPPED_SPEED_MPS:
+        return True
+    half_length = ego_box[3] / 2
+    front = (ego_box[0] + half_length * cos_h, ego_box[1] + half_length * sin_h, cos_h, sin_h, 0.0, ego_box[4] / 2)
+    user = (road_user_box[0], road_user_box[1], np.cos(road_user_box[2]), np.sin(road_user_box[2]),
+            road_user_box[3] / 2, road_user_box[4] / 2)
+    front_gap, front_overlap = box_distance_and_overlap_parts(front, user)
+    if front_overlap or front_gap <= 0.0:
+        return True
+    # Sideways is across the ego's lane at t0, the picture's frame (x along the ego's heading then): both bodies
+    # move along it alike, and what closes the gap is the motion across it.
+    side = 1.0 if road_user_box[1] >= ego_box[1] else -1.0
+    return bool(side * speed_mps * sin_h > -side * float(road_user_velocity_mps[1]))
 
 
 def closest_approaches(forecast: RoadUserForecast, ego_boxes: np.ndarray, time_s: np.ndarray, *, within_m: float,
@@ -130,11 +154,16 @@ def closest_approaches(forecast: RoadUserForecast, ego_boxes: np.ndarray, time_s
     chosen = [a for a in np.argsort(nearest_gap, kind="stable")
               if nearest_gap[a] <= within_m and closing[a]][:max_road_users]
     knows_motion = rear_axle_xy is not None and heading_rad is not None and speed_mps is not None
-    return [ClosestApproach(int(near[a]), int(nearest_k[a]), float(t[nearest_k[a]]), float(nearest_gap[a]),
-                            ego_boxes[nearest_k[a]].copy(), moved[a, nearest_k[a]].copy(),
-                            knows_motion and ego_runs_into(moved[a, nearest_k[a], :2], int(nearest_k[a]),
-                                                           float(nearest_gap[a]), rear_axle_xy, heading_rad,
-                                                           speed_mps)) for a in chosen]
+    found = []
+    for a in chosen:
+        k = int(nearest_k[a])
+        runs_into = knows_motion and ego_runs_into(
+            ego_boxes[k], moved[a, k], forecast.velocity_mps[near[a]], k=k, gap_m=float(nearest_gap[a]),
+            rear_axle_xy=np.asarray(rear_axle_xy[k], np.float64), heading_rad=float(heading_rad[k]),
+            speed_mps=float(speed_mps[k]))
+        found.append(ClosestApproach(int(near[a]), k, float(t[k]), float(nearest_gap[a]), ego_boxes[k].copy(),
+                                     moved[a, k].copy(), runs_into))
+    return found
 
 
 def contact_point_m(ego_box: np.ndarray, road_user_box: np.ndarray) -> np.ndarray:

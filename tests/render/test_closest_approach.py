@@ -175,20 +175,46 @@ def test_a_white_ring_marks_a_contact_and_only_a_contact(y_m, ring):
 @given(ax=st.floats(-30, 30), ay=st.floats(-30, 30), heading=st.floats(-np.pi, np.pi), speed=st.floats(0, 20),
        k=st.integers(0, 5), gap=st.sampled_from([-0.5, 0.0, 0.2]))
 def test_a_contact_is_the_plans_as_nuplan_tells_behind_stopped_and_t0(ax, ay, heading, speed, k, gap):
-    """Against nuPlan's own formulation: a road user is behind when the angle between the ego's heading vector and
-    the vector from its rear axle to the road user (arccos of the normalised dot product) exceeds 150 degrees."""
-    rear = np.tile([[1.0, -2.0]], (6, 1))
-    headings, speeds = np.full(6, heading), np.full(6, speed)
-    to_user = np.array([ax, ay]) - rear[k]
+    """Against nuPlan's own formulation, with a standing road user (whose contact is the ego's once it is not
+    behind, standing still itself or at t0): behind is the angle between the ego's heading vector and the vector
+    from its rear axle to the road user (arccos of the normalised dot product) beyond 150 degrees."""
+    from drivemrp.render.closest_approach import ego_runs_into
+
+    rear = np.array([1.0, -2.0])
+    to_user = np.array([ax, ay]) - rear
     if np.linalg.norm(to_user) < 1e-3:
         return
     cosine = np.dot([np.cos(heading), np.sin(heading)], to_user) / np.linalg.norm(to_user)
     angle_deg = np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0)))
     if abs(angle_deg - 150.0) < 1e-6:
         return
+    ego_box = np.array([rear[0] + 1.4 * np.cos(heading), rear[1] + 1.4 * np.sin(heading), heading, 4.8, 2.0])
     expected = gap <= 0.0 and k >= 1 and speed > 0.05 and angle_deg <= 150.0
-    from drivemrp.render.closest_approach import ego_runs_into
-    assert ego_runs_into(np.array([ax, ay]), k, gap, rear, headings, speeds) == expected
+    assert ego_runs_into(ego_box, np.array([ax, ay, 0.3, 4.5, 1.9]), np.zeros(2), k=k, gap_m=gap,
+                         rear_axle_xy=rear, heading_rad=heading, speed_mps=speed) == expected
+
+
+def _side_contact(ego_lateral_mps: float, road_user_lateral_mps: float):
+    """The ego at 8 m/s (sideways at ``ego_lateral_mps``) beside a car in the next lane (3.2 m to its left, its
+    centre 1 m behind the ego's so that the ego's front edge stays clear) at 8 m/s, drifting sideways at
+    ``road_user_lateral_mps`` (negative: towards the ego): the first contact, side to side."""
+    t = np.arange(0, 31) * 0.1
+    x, y = 8.0 * t, ego_lateral_mps * t
+    heading = np.full_like(t, np.arctan2(ego_lateral_mps, 8.0))
+    speed = np.full_like(t, np.hypot(8.0, ego_lateral_mps))
+    forecast = _forecast([[0.4, 3.2, 0.0, 4.8, 2.0]], [[8.0, road_user_lateral_mps]])
+    body = ego_body_boxes(x, y, heading, **EGO)
+    (approach,) = closest_approaches(forecast, body, t, within_m=3.0, max_road_users=1,
+                                     rear_axle_xy=np.stack([x, y], -1), heading_rad=heading, speed_mps=speed)
+    assert approach.gap_m <= 0.0 and approach.k >= 1
+    return approach
+
+
+def test_a_side_contact_is_the_plans_when_the_ego_moves_into_the_road_user_not_when_it_drifts_into_the_ego():
+    assert _side_contact(ego_lateral_mps=1.5, road_user_lateral_mps=0.0).ego_runs_into        # the ego swerves
+    assert not _side_contact(ego_lateral_mps=0.0, road_user_lateral_mps=-1.5).ego_runs_into   # the car drifts in
+    assert _side_contact(ego_lateral_mps=1.5, road_user_lateral_mps=-0.5).ego_runs_into       # both; the ego more
+    assert not _side_contact(ego_lateral_mps=0.5, road_user_lateral_mps=-1.5).ego_runs_into   # both; the car more
 
 
 def _follower_scene(gap_behind_m: float, speed_mps: float):
