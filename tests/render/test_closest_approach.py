@@ -11,7 +11,7 @@ from shapely.geometry import Polygon
 from drivemrp.render import palette
 from drivemrp.render.bev import BevCanvas, draw_trajectory_bev, render_bev_base, road_user_forecast
 from drivemrp.render.closest_approach import (CLOSING_M, RoadUserForecast, closest_approaches, contact_point_m,
-                                              ego_body_boxes)
+                                              ego_body_boxes, ego_runs_into)
 from drivemrp.render.render_config import BevConfig
 from drivemrp.sim.scene.model import scene_from_flat, scene_to_flat
 from tests.render.scene_builders import straight_road_scene
@@ -178,8 +178,6 @@ def test_a_contact_is_the_plans_as_nuplan_tells_behind_stopped_and_t0(ax, ay, he
     """Against nuPlan's own formulation, with a standing road user (whose contact is the ego's once it is not
     behind, standing still itself or at t0): behind is the angle between the ego's heading vector and the vector
     from its rear axle to the road user (arccos of the normalised dot product) beyond 150 degrees."""
-    from drivemrp.render.closest_approach import ego_runs_into
-
     rear = np.array([1.0, -2.0])
     to_user = np.array([ax, ay]) - rear
     if np.linalg.norm(to_user) < 1e-3:
