@@ -22,6 +22,15 @@ VERDICT_WORDS = {
 }
 
 
+def section_starts(text: str) -> list[int] | None:
+    """Offsets of the three :data:`SECTIONS` headers in ``text``, or None when one is missing or they are out of
+    order."""
+    starts = [text.find(header) for header in SECTIONS]
+    if min(starts) < 0 or starts != sorted(starts):
+        return None
+    return starts
+
+
 def read_verdicts(analysis: str) -> dict[str, str | None]:
     """The verdict per fact (``VERDICT_WORDS`` keys) found in a ``verdicts``-style analysis text, None where the
     text says none (no braking sentence, or an answer in another style). The first verdict found wins."""

@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 from functools import lru_cache
 
-from drivemrp.caption_format import SECTIONS
+from drivemrp.caption_format import section_starts
 from drivemrp.fact_score import reference_facts, score_answer
 from drivemrp.label_parser import parse_risk_label
 from drivemrp.sentences import cut_at_repeated_sentence
@@ -77,8 +77,7 @@ def fact_recall_reward(completions, reference, record, **_) -> list[float]:
 
 
 def format_score(text: str) -> float:
-    positions = [text.find(section) for section in SECTIONS]
-    in_order = min(positions) >= 0 and positions == sorted(positions)
+    in_order = section_starts(text) is not None
     _, repeats = cut_at_repeated_sentence(text)
     return 0.5 * in_order + 0.5 * (not repeats)
 

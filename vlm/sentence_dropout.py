@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import hashlib
 
-from drivemrp.caption_format import SECTIONS
+from drivemrp.caption_format import SECTIONS, section_starts
 from drivemrp.sentences import sentence_spans
 
 
@@ -29,21 +29,13 @@ def _dropped(seed: int, sample_id: str, section: int, sentence: int, share: floa
     return int.from_bytes(digest, "big") / 2.0 ** 64 < share
 
 
-def _section_starts(caption: str) -> list[int] | None:
-    """Offsets of the three section headers in order, or None when a header is missing or out of order."""
-    starts = [caption.find(header) for header in SECTIONS]
-    if min(starts) < 0 or starts != sorted(starts):
-        return None
-    return starts
-
-
 def drop_sentences(caption: str, sample_id: str, share: float, seed: int) -> str:
     """``caption`` with each sentence of its first two sections left out with probability ``share`` (0..1);
     the headers and the risk section kept. A caption without the three headers in order comes back whole
     (there is no section to leave sentences out of)."""
     if share <= 0.0:
         return caption
-    starts = _section_starts(caption)
+    starts = section_starts(caption)
     if starts is None:
         return caption
     parts = []
