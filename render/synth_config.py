@@ -117,7 +117,7 @@ class TransplantConfig:
     slow_ego_mps: float = setting(
         2.0, min=0.0, max=100.0,
         doc="an ego slower than this at t0 takes paths drawn on its own scene outside the drawn share (few donors start "
-            "so slow: without it a standing or creeping ego was four times rarer among no-risk samples than among "
+            "so slow: without it a standing or creeping ego was five times rarer among no-risk samples than among "
             "accelerations, and a slow start read as a risk); 0: off")
     patience_scenes: int = setting(
         400, min=1, max=100_000_000,
