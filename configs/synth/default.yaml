@@ -36,7 +36,6 @@ transplants:  # Transplanted twins (sim/synthesis/transplants.py): kept paths sc
   pool_scenes: 64  # donors come from the unit's last this-many scenes (the current batch included); [1, 100000]
   donors_per_scene_per_label: 4  # kept paths of each label a scene gives the pool; [1, 1000]
   max_per_scene_per_label: 4  # transplanted twins of a label a scene may take, beside dataset.max_samples_per_scene_per_label drawn there; [1, 10000]
-  slow_ego_mps: 2.0  # an ego slower than this at t0 takes paths drawn on its own scene outside the drawn share (few donors start so slow: without it a standing or creeping ego was four times rarer among no-risk samples than among accelerations, and a slow start read as a risk); 0: off; [0.0, 100.0]
   patience_scenes: 400  # after this many scenes a unit stops waiting for transplanted twins: paths drawn on their own scene fill the rest of its quota (the metadata says where it happened); [1, 100000000]
 caption_llm:  # Optional rewrite of the template captions through an OpenAI-compatible chat endpoint.
   url: ''  # base URL, e.g. http://127.0.0.1:8000/v1 ('' = templates only)
