@@ -147,8 +147,7 @@ class LateralBalance:
 
 def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remaining: dict[str, int], cap: int,
                          donor_label: np.ndarray | None = None, transplant_cap: int | None = None,
-                         balance: LateralBalance | None = None,
-                         beyond_twins_reach: bool = False) -> tuple[list[int], Counter]:
+                         balance: LateralBalance | None = None) -> tuple[list[int], Counter]:
     """Pick rows of one scene (``rows`` in candidate order) against the ``remaining`` quotas (updated).
 
     ``remaining`` may hold a budget of sideways collisions under ``SIDEWAYS_COLLISIONS`` (updated too): once
@@ -157,12 +156,8 @@ def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remain
     takes them first (after the single-flag ones) while its budget ``TRANSPLANTED + name`` lasts, none without,
     at most ``transplant_cap`` per label (default ``cap``) beside the ``cap`` drawn here, whose own budget is
     ``DRAWN + name`` where given. With a ``balance`` (its counts updated), the labels it ranks order their
-    rows by it instead of the fixed preference (no-risk sideways, collisions in lane first).
-    ``beyond_twins_reach``: twins rarely come to this scene (few donors start in its ego's state, e.g. a standing
-    or creeping ego), so its drawn paths are taken up to ``cap`` whatever is left of the ``DRAWN`` budgets, and
-    not counted against them. Why: such an ego otherwise gets only what is left of a budget that the other
-    scenes spend, and a slow start comes to mean a risk. Returns the chosen rows and the count of rows rejected
-    for bad values (non-finite trajectories).
+    rows by it instead of the fixed preference (no-risk sideways, collisions in lane first). Returns the
+    chosen rows and the count of rows rejected for bad values (non-finite trajectories).
     """
     donor_label = (np.full(len(arrays["label"]), -1) if donor_label is None else np.asarray(donor_label))
     finite = np.ones(len(rows), bool)
@@ -202,8 +197,8 @@ def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remain
         # Transplanted twins only while their budget lasts (none without one), within their own per-scene cap;
         # the paths drawn here within theirs (the same path is never both).
         twin_cap = min(remaining.get(TRANSPLANTED + name, 0), cap if transplant_cap is None else transplant_cap)
-        drawn_cap = cap if beyond_twins_reach else min(remaining.get(DRAWN + name, cap), cap)
-        pick = pick[np.where(twin[pick], np.cumsum(twin[pick]) <= twin_cap, np.cumsum(~twin[pick]) <= drawn_cap)]
+        pick = pick[np.where(twin[pick], np.cumsum(twin[pick]) <= twin_cap,
+                             np.cumsum(~twin[pick]) <= min(remaining.get(DRAWN + name, cap), cap))]
         # Samples with another flag only while the label's budget lasts (they come last in this order), and
         # for collisions sideways ones only while theirs lasts.
         budgets = [(MULTI_FLAG + name, extra)]
@@ -213,8 +208,7 @@ def select_scene_samples(arrays: dict[str, np.ndarray], rows: np.ndarray, remain
             if key in remaining:
                 pick = pick[~counted[pick] | (np.cumsum(counted[pick]) <= remaining[key])]
         pick = pick[:take]
-        spent = budgets + [(TRANSPLANTED + name, twin)] + ([] if beyond_twins_reach else [(DRAWN + name, ~twin)])
-        for key, counted in spent:
+        for key, counted in budgets + [(TRANSPLANTED + name, twin), (DRAWN + name, ~twin)]:
             if key in remaining:
                 remaining[key] -= int(counted[pick].sum())
         mine, shown = mine[pick], shown[pick]

@@ -114,11 +114,6 @@ class TransplantConfig:
     max_per_scene_per_label: int = setting(
         4, min=1, max=10000,
         doc="transplanted twins of a label a scene may take, beside dataset.max_samples_per_scene_per_label drawn there")
-    slow_ego_mps: float = setting(
-        2.0, min=0.0, max=100.0,
-        doc="an ego slower than this at t0 takes paths drawn on its own scene outside the drawn share (few donors start "
-            "so slow: without it a standing or creeping ego was five times rarer among no-risk samples than among "
-            "accelerations, and a slow start read as a risk); 0: off")
     patience_scenes: int = setting(
         400, min=1, max=100_000_000,
         doc="after this many scenes a unit stops waiting for transplanted twins: paths drawn on their own scene fill "

@@ -261,9 +261,6 @@ def _choose(metas, batch, arrays, donor_label, donors, foreseen: dict, remaining
             unit.errors.append({"scene_id": meta.scene_id, "reason": f"simulator skipped: {batch.scene_skip_reasons[k]}"})
             continue
         rows = np.flatnonzero(scene_index == k)
-        # A slow ego draws its own samples outside the drawn budgets: twins from other scenes rarely start so slow.
-        beyond_reach = (any(key.startswith(DRAWN) for key in remaining) and len(rows) > 0
-                        and float(arrays["feature.speed_initial_mps"][rows[0]]) < config.transplants.slow_ego_mps)
         if foreseen:   # dataset.foreseeability=only: the rows whose label a picture of t0 can foresee
             rows = rows[np.array([foreseen[r] for r in rows], int) == arrays["label"][rows]]
         if ds.logged_only:
@@ -271,8 +268,7 @@ def _choose(metas, batch, arrays, donor_label, donors, foreseen: dict, remaining
             remaining["logged"] -= len(chosen)
         else:
             chosen, rejected = select_scene_samples(arrays, rows, remaining, ds.max_samples_per_scene_per_label,
-                                                    donor_label, config.transplants.max_per_scene_per_label, balance,
-                                                    beyond_twins_reach=beyond_reach)
+                                                    donor_label, config.transplants.max_per_scene_per_label, balance)
         _add(unit.stats["selection_rejected"], rejected)
         if not chosen:
             continue

@@ -137,23 +137,3 @@ def test_the_sideways_budget_binds_collisions_only_and_one_metre_is_not_sideways
     remaining = {COLLISION: 2, NO_RISK: 1, LANE_CHANGE: 1, SIDEWAYS_COLLISIONS: 0}
     assert _select(arrays, remaining)[0] == [0, 2, 3]
     assert remaining == {COLLISION: 1, NO_RISK: 0, LANE_CHANGE: 0, SIDEWAYS_COLLISIONS: 0}
-
-
-def test_a_scene_beyond_the_twins_reach_draws_its_own_paths_outside_the_drawn_budget():
-    # Budget of drawn paths spent: an ordinary scene takes none, a slow ego's scene takes up to the cap and
-    # leaves the budget as it was; the quota itself still binds.
-    arrays, _ = _table([0, 0, 0])
-    remaining = {NO_RISK: 5, TRANSPLANTED + NO_RISK: 3, DRAWN + NO_RISK: 0}
-    assert _select(arrays, remaining, cap=2)[0] == []
-    assert _select(arrays, remaining, cap=2, beyond_twins_reach=True)[0] == [0, 1]
-    assert remaining == {NO_RISK: 3, TRANSPLANTED + NO_RISK: 3, DRAWN + NO_RISK: 0}
-    remaining = {NO_RISK: 1, TRANSPLANTED + NO_RISK: 3, DRAWN + NO_RISK: 0}
-    assert _select(arrays, remaining, cap=2, beyond_twins_reach=True)[0] == [0]
-    assert remaining[NO_RISK] == 0
-
-
-def test_twins_on_a_scene_beyond_reach_still_spend_their_own_budget():
-    arrays, donor = _table([0, 0, 0], donor=[-1, 1, -1])
-    remaining = {NO_RISK: 5, TRANSPLANTED + NO_RISK: 3, DRAWN + NO_RISK: 0}
-    assert _select(arrays, remaining, cap=1, donor=donor, beyond_twins_reach=True)[0] == [0, 1]
-    assert remaining == {NO_RISK: 3, TRANSPLANTED + NO_RISK: 2, DRAWN + NO_RISK: 0}

@@ -703,20 +703,3 @@ def test_a_second_run_on_a_folder_in_use_is_refused(tmp_path):
     summary = run_synth(config, out, ProceduralSource(config.procedural, config.seed), progress=False)
     assert summary["num_samples"] == 10
     assert not any(p.name.endswith(".lock") for p in out.rglob("*"))
-
-
-def test_standing_egos_take_their_own_no_risk_paths_without_waiting_for_twins(tmp_path):
-    """Every ego stands: no twin comes, so with the slow-ego rule the no-risk quota fills from paths drawn on
-    each scene at once; without it the drawn third is spent and the unit waits for twins until its patience."""
-    base = ["dataset.num_samples=12", "dataset.work_units=1", "dataset.label_mix={no_risk: 1.0}",
-            "procedural.ego.stopped_probability=1.0", "transplants.patience_scenes=40"]
-    scenes = {}
-    for rule in ("2.0", "0.0"):
-        config = small_config(*base, f"transplants.slow_ego_mps={rule}")
-        out = tmp_path / f"ds{rule}"
-        summary = run_synth(config, out, ProceduralSource(config.procedural, 0), progress=False)
-        assert summary["num_samples"] == 12
-        synthesis = json.loads((out / "metadata.json").read_text())["synthesis"]
-        scenes[rule] = synthesis["scenes_used"]
-        assert ("transplant_patience_reached" in json.dumps(synthesis)) == (rule == "0.0")
-    assert scenes["2.0"] < 40 <= scenes["0.0"]
