@@ -138,11 +138,11 @@ def test_two_node_loopback_cluster_with_a_killed_worker_gives_the_same_bytes(one
     try:
         subprocess.run([*start, "--address", f"127.0.0.1:{port}", "--node-ip-address", "127.0.0.1"], check=True,
                        capture_output=True, env=env, timeout=120)
-        killed = []
+        killed, synth_done = [], threading.Event()
 
         def kill_one_unit_worker():
-            deadline = time.monotonic() + 240
-            while time.monotonic() < deadline and not killed:
+            # Until a unit task is seen or the run is over: no clock, so a busy machine's late start still counts.
+            while not synth_done.is_set() and not killed:
                 listing = subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout
                 for line in listing.splitlines():
                     if "ray::_unit_task" in line:
@@ -156,9 +156,12 @@ def test_two_node_loopback_cluster_with_a_killed_worker_gives_the_same_bytes(one
         killer = threading.Thread(target=kill_one_unit_worker)
         killer.start()
         out = tmp_path / "two-node"
-        result = _drivemrp("synth", "--out", str(out), *SYNTH, "--ray", f"127.0.0.1:{port}", "--ray-output",
-                           "driver", timeout=600)
-        killer.join()
+        try:
+            result = _drivemrp("synth", "--out", str(out), *SYNTH, "--ray", f"127.0.0.1:{port}", "--ray-output",
+                               "driver", timeout=600)
+        finally:
+            synth_done.set()
+            killer.join()
         assert killed, "no unit task was seen running"
         assert "dataset:" in result.stdout
         assert tree_bytes(out) == tree_bytes(one_machine_synth)

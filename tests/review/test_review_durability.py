@@ -25,15 +25,14 @@ def test_kill_9_during_a_stream_of_decisions_loses_none_that_were_acknowledged(d
                                str(port), "--set", "double_review_share=1.0"],
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env={**os.environ, "JAX_PLATFORMS": "cpu"})
     base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
+    # Waits for the server to answer, however busy the machine, and fails only when its process has ended.
+    while server.poll() is None:
         try:
             if httpx.get(f"{base}/api/health", timeout=1).status_code == 200:
                 break
         except httpx.HTTPError:
             time.sleep(0.1)
     else:
-        server.kill()
         pytest.fail(f"the server did not start: {server.stdout.read().decode()}")
     session = open_session(dataset)                    # only to know the ids; closed before the stream
     ids = list(session.index.ids)
